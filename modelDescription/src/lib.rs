@@ -1,1 +1,46 @@
-//! (crate under construction)
+//! FMI 2.0 `modelDescription.xml` (and, for the system exporter, SSP 1.0) as typed Rust.
+//!
+//! One set of types both writes and reads the XML (serde + quick-xml), and [`validate`] applies
+//! the rules the FMI 2.0 standard states and fmpy checks, naming the variable and the rule of
+//! each problem.
+
+mod fmi2;
+mod names;
+mod validate;
+
+pub use fmi2::*;
+pub use names::is_structured_name;
+pub use validate::{Problem, Rule, validate};
+
+/// Errors of reading or writing a model description.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("cannot write modelDescription.xml: {0}")]
+    Write(#[from] quick_xml::SeError),
+    #[error("cannot read modelDescription.xml: {0}")]
+    Read(#[from] quick_xml::DeError),
+}
+
+const XML_DECLARATION: &str = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n";
+
+impl ModelDescription {
+    /// The XML text, indented, with the XML declaration.
+    pub fn to_xml(&self) -> Result<String, Error> {
+        let mut body = String::new();
+        let mut ser = quick_xml::se::Serializer::new(&mut body);
+        ser.indent(' ', 2);
+        serde::Serialize::serialize(self, ser)?;
+        Ok(format!("{XML_DECLARATION}{body}\n"))
+    }
+
+    /// Parses the XML text of a model description.
+    pub fn from_xml(xml: &str) -> Result<Self, Error> {
+        Ok(quick_xml::de::from_str(xml)?)
+    }
+
+    /// The variable at a 1-based `ModelVariables` index, as `ModelStructure` counts them.
+    pub fn variable_at(&self, index: u32) -> Option<&ScalarVariable> {
+        let i = usize::try_from(index).ok()?.checked_sub(1)?;
+        self.model_variables.variables.get(i)
+    }
+}

@@ -1,0 +1,818 @@
+//! The FMI 2.0 `fmiModelDescription` schema as typed Rust.
+//!
+//! Field order follows the XSD's element order (`fmi2ModelDescription.xsd`), because the XML is
+//! written in declaration order and fmpy validates it against that schema. Attributes carry the `@`
+//! prefix quick-xml's serde support uses; optional attributes and elements are skipped when absent,
+//! so nothing empty is ever written.
+
+use serde::{Deserialize, Serialize};
+
+/// The root element.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename = "fmiModelDescription")]
+pub struct ModelDescription {
+    #[serde(rename = "@fmiVersion")]
+    pub fmi_version: String,
+    #[serde(rename = "@modelName")]
+    pub model_name: String,
+    #[serde(rename = "@guid")]
+    pub guid: String,
+    #[serde(
+        rename = "@description",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub description: Option<String>,
+    #[serde(rename = "@author", default, skip_serializing_if = "Option::is_none")]
+    pub author: Option<String>,
+    #[serde(rename = "@version", default, skip_serializing_if = "Option::is_none")]
+    pub version: Option<String>,
+    #[serde(
+        rename = "@copyright",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub copyright: Option<String>,
+    #[serde(rename = "@license", default, skip_serializing_if = "Option::is_none")]
+    pub license: Option<String>,
+    #[serde(
+        rename = "@generationTool",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub generation_tool: Option<String>,
+    #[serde(
+        rename = "@generationDateAndTime",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub generation_date_and_time: Option<String>,
+    #[serde(
+        rename = "@variableNamingConvention",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub variable_naming_convention: Option<NamingConvention>,
+    #[serde(
+        rename = "@numberOfEventIndicators",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub number_of_event_indicators: Option<u32>,
+
+    #[serde(
+        rename = "ModelExchange",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub model_exchange: Option<ModelExchange>,
+    #[serde(
+        rename = "CoSimulation",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub co_simulation: Option<CoSimulation>,
+    #[serde(
+        rename = "UnitDefinitions",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub unit_definitions: Option<UnitDefinitions>,
+    #[serde(
+        rename = "TypeDefinitions",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub type_definitions: Option<TypeDefinitions>,
+    #[serde(
+        rename = "LogCategories",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub log_categories: Option<LogCategories>,
+    #[serde(
+        rename = "DefaultExperiment",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub default_experiment: Option<DefaultExperiment>,
+    #[serde(
+        rename = "VendorAnnotations",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub vendor_annotations: Option<VendorAnnotations>,
+    #[serde(rename = "ModelVariables")]
+    pub model_variables: ModelVariables,
+    #[serde(rename = "ModelStructure")]
+    pub model_structure: ModelStructure,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "camelCase")]
+pub enum NamingConvention {
+    Flat,
+    Structured,
+}
+
+/// Model-exchange capabilities; shoal never writes this, but reads files that have it.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ModelExchange {
+    #[serde(rename = "@modelIdentifier")]
+    pub model_identifier: String,
+    #[serde(
+        rename = "@needsExecutionTool",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub needs_execution_tool: Option<bool>,
+    #[serde(
+        rename = "@completedIntegratorStepNotNeeded",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub completed_integrator_step_not_needed: Option<bool>,
+    #[serde(
+        rename = "@canBeInstantiatedOnlyOncePerProcess",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub can_be_instantiated_only_once_per_process: Option<bool>,
+    #[serde(
+        rename = "@canNotUseMemoryManagementFunctions",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub can_not_use_memory_management_functions: Option<bool>,
+    #[serde(
+        rename = "@canGetAndSetFMUstate",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub can_get_and_set_fmu_state: Option<bool>,
+    #[serde(
+        rename = "@canSerializeFMUstate",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub can_serialize_fmu_state: Option<bool>,
+    #[serde(
+        rename = "@providesDirectionalDerivative",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub provides_directional_derivative: Option<bool>,
+    #[serde(
+        rename = "SourceFiles",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub source_files: Option<SourceFiles>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct CoSimulation {
+    #[serde(rename = "@modelIdentifier")]
+    pub model_identifier: String,
+    #[serde(
+        rename = "@needsExecutionTool",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub needs_execution_tool: Option<bool>,
+    #[serde(
+        rename = "@canHandleVariableCommunicationStepSize",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub can_handle_variable_communication_step_size: Option<bool>,
+    #[serde(
+        rename = "@canInterpolateInputs",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub can_interpolate_inputs: Option<bool>,
+    #[serde(
+        rename = "@maxOutputDerivativeOrder",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub max_output_derivative_order: Option<u32>,
+    #[serde(
+        rename = "@canRunAsynchronuously",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub can_run_asynchronuously: Option<bool>,
+    #[serde(
+        rename = "@canBeInstantiatedOnlyOncePerProcess",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub can_be_instantiated_only_once_per_process: Option<bool>,
+    #[serde(
+        rename = "@canNotUseMemoryManagementFunctions",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub can_not_use_memory_management_functions: Option<bool>,
+    #[serde(
+        rename = "@canGetAndSetFMUstate",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub can_get_and_set_fmu_state: Option<bool>,
+    #[serde(
+        rename = "@canSerializeFMUstate",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub can_serialize_fmu_state: Option<bool>,
+    #[serde(
+        rename = "@providesDirectionalDerivative",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub provides_directional_derivative: Option<bool>,
+    #[serde(
+        rename = "SourceFiles",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub source_files: Option<SourceFiles>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct SourceFiles {
+    #[serde(rename = "File", default)]
+    pub files: Vec<SourceFile>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct SourceFile {
+    #[serde(rename = "@name")]
+    pub name: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct UnitDefinitions {
+    #[serde(rename = "Unit", default)]
+    pub units: Vec<Unit>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Unit {
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(rename = "BaseUnit", default, skip_serializing_if = "Option::is_none")]
+    pub base_unit: Option<BaseUnit>,
+    #[serde(rename = "DisplayUnit", default, skip_serializing_if = "Vec::is_empty")]
+    pub display_units: Vec<DisplayUnit>,
+}
+
+/// SI exponents of a unit (kg m s A K mol cd rad), plus factor and offset.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct BaseUnit {
+    #[serde(rename = "@kg", default, skip_serializing_if = "Option::is_none")]
+    pub kg: Option<i32>,
+    #[serde(rename = "@m", default, skip_serializing_if = "Option::is_none")]
+    pub m: Option<i32>,
+    #[serde(rename = "@s", default, skip_serializing_if = "Option::is_none")]
+    pub s: Option<i32>,
+    #[serde(rename = "@A", default, skip_serializing_if = "Option::is_none")]
+    pub a: Option<i32>,
+    #[serde(rename = "@K", default, skip_serializing_if = "Option::is_none")]
+    pub k: Option<i32>,
+    #[serde(rename = "@mol", default, skip_serializing_if = "Option::is_none")]
+    pub mol: Option<i32>,
+    #[serde(rename = "@cd", default, skip_serializing_if = "Option::is_none")]
+    pub cd: Option<i32>,
+    #[serde(rename = "@rad", default, skip_serializing_if = "Option::is_none")]
+    pub rad: Option<i32>,
+    #[serde(rename = "@factor", default, skip_serializing_if = "Option::is_none")]
+    pub factor: Option<f64>,
+    #[serde(rename = "@offset", default, skip_serializing_if = "Option::is_none")]
+    pub offset: Option<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct DisplayUnit {
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(rename = "@factor", default, skip_serializing_if = "Option::is_none")]
+    pub factor: Option<f64>,
+    #[serde(rename = "@offset", default, skip_serializing_if = "Option::is_none")]
+    pub offset: Option<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct TypeDefinitions {
+    #[serde(rename = "SimpleType", default)]
+    pub simple_types: Vec<SimpleType>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimpleType {
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(
+        rename = "@description",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub description: Option<String>,
+    #[serde(rename = "$value")]
+    pub kind: SimpleTypeKind,
+}
+
+/// The one child of a `SimpleType`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum SimpleTypeKind {
+    Real(RealType),
+    Integer(IntegerType),
+    Boolean(Empty),
+    String(Empty),
+    Enumeration(EnumerationType),
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Empty {}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct RealType {
+    #[serde(rename = "@quantity", default, skip_serializing_if = "Option::is_none")]
+    pub quantity: Option<String>,
+    #[serde(rename = "@unit", default, skip_serializing_if = "Option::is_none")]
+    pub unit: Option<String>,
+    #[serde(
+        rename = "@displayUnit",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub display_unit: Option<String>,
+    #[serde(rename = "@min", default, skip_serializing_if = "Option::is_none")]
+    pub min: Option<f64>,
+    #[serde(rename = "@max", default, skip_serializing_if = "Option::is_none")]
+    pub max: Option<f64>,
+    #[serde(rename = "@nominal", default, skip_serializing_if = "Option::is_none")]
+    pub nominal: Option<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct IntegerType {
+    #[serde(rename = "@quantity", default, skip_serializing_if = "Option::is_none")]
+    pub quantity: Option<String>,
+    #[serde(rename = "@min", default, skip_serializing_if = "Option::is_none")]
+    pub min: Option<i32>,
+    #[serde(rename = "@max", default, skip_serializing_if = "Option::is_none")]
+    pub max: Option<i32>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct EnumerationType {
+    #[serde(rename = "@quantity", default, skip_serializing_if = "Option::is_none")]
+    pub quantity: Option<String>,
+    #[serde(rename = "Item", default)]
+    pub items: Vec<Item>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Item {
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(rename = "@value")]
+    pub value: i32,
+    #[serde(
+        rename = "@description",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub description: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct LogCategories {
+    #[serde(rename = "Category", default)]
+    pub categories: Vec<Category>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Category {
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(
+        rename = "@description",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub description: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct DefaultExperiment {
+    #[serde(
+        rename = "@startTime",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub start_time: Option<f64>,
+    #[serde(rename = "@stopTime", default, skip_serializing_if = "Option::is_none")]
+    pub stop_time: Option<f64>,
+    #[serde(
+        rename = "@tolerance",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub tolerance: Option<f64>,
+    #[serde(rename = "@stepSize", default, skip_serializing_if = "Option::is_none")]
+    pub step_size: Option<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct VendorAnnotations {
+    #[serde(rename = "Tool", default)]
+    pub tools: Vec<Tool>,
+}
+
+/// A vendor annotation. Its free-form content is kept as the tool's name only: shoal writes
+/// annotations without content and ignores the content of foreign ones.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Tool {
+    #[serde(rename = "@name")]
+    pub name: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ModelVariables {
+    #[serde(rename = "ScalarVariable", default)]
+    pub variables: Vec<ScalarVariable>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "camelCase")]
+pub enum Causality {
+    Parameter,
+    CalculatedParameter,
+    Input,
+    Output,
+    Local,
+    Independent,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "camelCase")]
+pub enum Variability {
+    Constant,
+    Fixed,
+    Tunable,
+    Discrete,
+    Continuous,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "camelCase")]
+pub enum Initial {
+    Exact,
+    Approx,
+    Calculated,
+}
+
+macro_rules! keyword_names {
+    ($($ty:ident { $($variant:ident => $text:literal),* })*) => {$(
+        impl $ty {
+            /// The attribute value as written in the XML.
+            pub fn as_str(self) -> &'static str {
+                match self { $($ty::$variant => $text),* }
+            }
+        }
+        impl std::fmt::Display for $ty {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(self.as_str())
+            }
+        }
+    )*};
+}
+
+keyword_names! {
+    Causality {
+        Parameter => "parameter", CalculatedParameter => "calculatedParameter", Input => "input",
+        Output => "output", Local => "local", Independent => "independent"
+    }
+    Variability {
+        Constant => "constant", Fixed => "fixed", Tunable => "tunable", Discrete => "discrete",
+        Continuous => "continuous"
+    }
+    Initial { Exact => "exact", Approx => "approx", Calculated => "calculated" }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScalarVariable {
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(rename = "@valueReference")]
+    pub value_reference: u32,
+    #[serde(
+        rename = "@description",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub description: Option<String>,
+    #[serde(
+        rename = "@causality",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub causality: Option<Causality>,
+    #[serde(
+        rename = "@variability",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub variability: Option<Variability>,
+    #[serde(rename = "@initial", default, skip_serializing_if = "Option::is_none")]
+    pub initial: Option<Initial>,
+    #[serde(
+        rename = "@canHandleMultipleSetPerTimeInstant",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub can_handle_multiple_set_per_time_instant: Option<bool>,
+    #[serde(rename = "$value")]
+    pub kind: VariableKind,
+    /// Tool-specific annotations of the variable; their content is not interpreted.
+    #[serde(
+        rename = "Annotations",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub annotations: Option<VendorAnnotations>,
+}
+
+/// The typed child element of a `ScalarVariable`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum VariableKind {
+    Real(RealVariable),
+    Integer(IntegerVariable),
+    Boolean(BooleanVariable),
+    String(StringVariable),
+    Enumeration(EnumerationVariable),
+}
+
+impl VariableKind {
+    /// The element name: `Real`, `Integer`, ...
+    pub fn type_name(&self) -> &'static str {
+        match self {
+            VariableKind::Real(_) => "Real",
+            VariableKind::Integer(_) => "Integer",
+            VariableKind::Boolean(_) => "Boolean",
+            VariableKind::String(_) => "String",
+            VariableKind::Enumeration(_) => "Enumeration",
+        }
+    }
+
+    /// The `declaredType` attribute, whatever the kind.
+    pub fn declared_type(&self) -> Option<&str> {
+        match self {
+            VariableKind::Real(v) => v.declared_type.as_deref(),
+            VariableKind::Integer(v) => v.declared_type.as_deref(),
+            VariableKind::Boolean(v) => v.declared_type.as_deref(),
+            VariableKind::String(v) => v.declared_type.as_deref(),
+            VariableKind::Enumeration(v) => Some(&v.declared_type),
+        }
+    }
+
+    /// Whether a `start` attribute is present.
+    pub fn has_start(&self) -> bool {
+        match self {
+            VariableKind::Real(v) => v.start.is_some(),
+            VariableKind::Integer(v) => v.start.is_some(),
+            VariableKind::Boolean(v) => v.start.is_some(),
+            VariableKind::String(v) => v.start.is_some(),
+            VariableKind::Enumeration(v) => v.start.is_some(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct RealVariable {
+    #[serde(
+        rename = "@declaredType",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub declared_type: Option<String>,
+    #[serde(rename = "@quantity", default, skip_serializing_if = "Option::is_none")]
+    pub quantity: Option<String>,
+    #[serde(rename = "@unit", default, skip_serializing_if = "Option::is_none")]
+    pub unit: Option<String>,
+    #[serde(
+        rename = "@displayUnit",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub display_unit: Option<String>,
+    #[serde(
+        rename = "@relativeQuantity",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub relative_quantity: Option<bool>,
+    #[serde(rename = "@min", default, skip_serializing_if = "Option::is_none")]
+    pub min: Option<f64>,
+    #[serde(rename = "@max", default, skip_serializing_if = "Option::is_none")]
+    pub max: Option<f64>,
+    #[serde(rename = "@nominal", default, skip_serializing_if = "Option::is_none")]
+    pub nominal: Option<f64>,
+    #[serde(
+        rename = "@unbounded",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub unbounded: Option<bool>,
+    #[serde(rename = "@start", default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<f64>,
+    #[serde(
+        rename = "@derivative",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub derivative: Option<u32>,
+    #[serde(rename = "@reinit", default, skip_serializing_if = "Option::is_none")]
+    pub reinit: Option<bool>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct IntegerVariable {
+    #[serde(
+        rename = "@declaredType",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub declared_type: Option<String>,
+    #[serde(rename = "@quantity", default, skip_serializing_if = "Option::is_none")]
+    pub quantity: Option<String>,
+    #[serde(rename = "@min", default, skip_serializing_if = "Option::is_none")]
+    pub min: Option<i32>,
+    #[serde(rename = "@max", default, skip_serializing_if = "Option::is_none")]
+    pub max: Option<i32>,
+    #[serde(rename = "@start", default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<i32>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct BooleanVariable {
+    #[serde(
+        rename = "@declaredType",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub declared_type: Option<String>,
+    #[serde(rename = "@start", default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<bool>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct StringVariable {
+    #[serde(
+        rename = "@declaredType",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub declared_type: Option<String>,
+    #[serde(rename = "@start", default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct EnumerationVariable {
+    #[serde(rename = "@declaredType")]
+    pub declared_type: String,
+    #[serde(rename = "@quantity", default, skip_serializing_if = "Option::is_none")]
+    pub quantity: Option<String>,
+    #[serde(rename = "@min", default, skip_serializing_if = "Option::is_none")]
+    pub min: Option<i32>,
+    #[serde(rename = "@max", default, skip_serializing_if = "Option::is_none")]
+    pub max: Option<i32>,
+    #[serde(rename = "@start", default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<i32>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ModelStructure {
+    #[serde(rename = "Outputs", default, skip_serializing_if = "Option::is_none")]
+    pub outputs: Option<Unknowns>,
+    #[serde(
+        rename = "Derivatives",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub derivatives: Option<Unknowns>,
+    #[serde(
+        rename = "InitialUnknowns",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub initial_unknowns: Option<Unknowns>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Unknowns {
+    #[serde(rename = "Unknown", default)]
+    pub unknowns: Vec<Unknown>,
+}
+
+/// One `Unknown`: `index` and `dependencies` are 1-based indices into `ModelVariables`.
+/// `dependencies: None` means "depends on all knowns" (attribute absent); `Some(vec![])` means
+/// "depends on nothing" (`dependencies=""`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Unknown {
+    #[serde(rename = "@index")]
+    pub index: u32,
+    #[serde(
+        rename = "@dependencies",
+        default,
+        skip_serializing_if = "Option::is_none",
+        with = "index_list"
+    )]
+    pub dependencies: Option<Vec<u32>>,
+    #[serde(
+        rename = "@dependenciesKind",
+        default,
+        skip_serializing_if = "Option::is_none",
+        with = "word_list"
+    )]
+    pub dependencies_kind: Option<Vec<String>>,
+}
+
+/// Space-separated integer lists, as the XSD's `xs:list` of `xs:unsignedInt`.
+mod index_list {
+    use serde::{Deserialize, Deserializer, Serializer, de::Error};
+
+    pub fn serialize<S: Serializer>(v: &Option<Vec<u32>>, s: S) -> Result<S::Ok, S::Error> {
+        let text = v
+            .as_deref()
+            .unwrap_or_default()
+            .iter()
+            .map(u32::to_string)
+            .collect::<Vec<_>>()
+            .join(" ");
+        s.serialize_str(&text)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<u32>>, D::Error> {
+        let text = String::deserialize(d)?;
+        text.split_whitespace()
+            .map(|w| {
+                w.parse::<u32>()
+                    .map_err(|_| D::Error::custom(format!("'{w}' is not an unsigned index")))
+            })
+            .collect::<Result<Vec<_>, _>>()
+            .map(Some)
+    }
+}
+
+mod word_list {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(v: &Option<Vec<String>>, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&v.as_deref().unwrap_or_default().join(" "))
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<String>>, D::Error> {
+        let text = String::deserialize(d)?;
+        Ok(Some(text.split_whitespace().map(str::to_owned).collect()))
+    }
+}
+
+/// The default `initial` of FMI 2.0 Table 2 (section 2.2.7) for a causality/variability pair, or
+/// `None` when the pair has no default (either illegal or `independent`).
+pub fn default_initial(causality: Causality, variability: Variability) -> Option<Initial> {
+    use Causality as C;
+    use Initial as I;
+    use Variability as V;
+    match (variability, causality) {
+        (V::Constant, C::Output | C::Local) => Some(I::Exact),
+        (V::Fixed | V::Tunable, C::Parameter) => Some(I::Exact),
+        (V::Fixed | V::Tunable, C::CalculatedParameter | C::Local) => Some(I::Calculated),
+        (V::Discrete | V::Continuous, C::Output | C::Local) => Some(I::Calculated),
+        _ => None,
+    }
+}
+
+impl ScalarVariable {
+    /// The causality, with the XSD default `local`.
+    pub fn causality(&self) -> Causality {
+        self.causality.unwrap_or(Causality::Local)
+    }
+
+    /// The variability, with the XSD default `continuous`.
+    pub fn variability(&self) -> Variability {
+        self.variability.unwrap_or(Variability::Continuous)
+    }
+
+    /// The `initial`, explicit or the standard's default for the causality/variability pair.
+    pub fn initial(&self) -> Option<Initial> {
+        self.initial
+            .or_else(|| default_initial(self.causality(), self.variability()))
+    }
+}
