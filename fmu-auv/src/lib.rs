@@ -1,1 +1,26 @@
-//! (crate under construction)
+//! The Hippocampus micro-AUV of the paper (Fossen 6-DOF plant, paper §3.1 and Table 1), its
+//! quasi-LPV subsystem models (§3.2), the gridded LPV controller runtime, the cascaded tracking
+//! loops of Fig. 2, and the planar dynamic unicycle of §5.3.
+//!
+//! Layers, from the bottom up:
+//! - [`params`]: Table 1 plus the facts of DESIGN §4 (positive inertias, z_g, rotor geometry).
+//! - [`plant`]: the nonlinear 6-DOF model with ocean current, rotor allocation and RK4.
+//! - [`lpv_model`]: the quasi-LPV models G_out and G_in that the synthesis crate consumes.
+//! - [`controller`]: gridded continuous-time LPV controllers (JSON), exact ZOH discretisation,
+//!   multilinear interpolation; the planar discrete LPV controller K0 + rho K1.
+//! - [`cascade`]: outer (position) and inner (attitude) loops at their own rates.
+//! - [`unicycle`]: the planar dynamic unicycle and its loop.
+//! - [`vehicle`]: one vehicle = model + control mode + loops, stepped over communication steps
+//!   with sub-steps that end exactly on the communication point. This is what the FMU wraps.
+#![forbid(unsafe_code)]
+
+pub mod cascade;
+pub mod controller;
+pub mod lpv_model;
+pub mod params;
+pub mod plant;
+pub mod unicycle;
+pub mod vehicle;
+
+mod error;
+pub use error::AuvError;

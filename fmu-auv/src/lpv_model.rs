@@ -1,0 +1,245 @@
+//! Quasi-LPV models of the two Hippocampus subsystems (paper §3.2), the plants of the LPV
+//! synthesis (`lpv-synth`).
+//!
+//! Derivation: **the paper's Taylor form with split products**, not Jacobian linearisation.
+//! Every trigonometric function is replaced by its two-term Taylor polynomial,
+//! `cos x ~ 1 - x^2/2`, `sin x ~ x - x^3/6`, `tan x ~ x + x^3/3`, `sec x ~ 1 + x^2/2`, products are
+//! multiplied out, and every monomial that multiplies a state by an input (or by another state)
+//! is split between A(rho) and B(rho) as the paper does (`psi^2 u / 2 = psi^2/4 u + u psi/4 psi`).
+//! Our split rule generalises the paper's example to every monomial `c theta^a psi^b s` (`s` a
+//! velocity) by Euler's identity for homogeneous polynomials: half of it goes to A on `s`, the
+//! other half to B on `theta` and `psi` in the proportions `a/(a+b)` and `b/(a+b)`. So
+//! `A(rho) zeta + B(rho) tau` equals the Taylor polynomial *exactly* whenever rho is consistent
+//! with (zeta, tau): the only model error is the Taylor truncation (the paper keeps the
+//! higher-order terms undivided, Remark 3; dividing them too is exact, so we do).
+//!
+//! Two deviations from the printed paper, both typos there: `T33 = 1/cos(theta) ~ 1 + theta^2/2`
+//! (printed `1 - theta^2/2`), and the pitch restoring moment `z_g W sin(theta) ~ z_g W (1 -
+//! theta^2/6) theta` (printed `theta - theta^3/6` on the diagonal, which would be multiplied by
+//! theta once more). Beyond the paper, G_in keeps the terms linear in phi whose co-factors are
+//! scheduling variables (`phi' ~ p + tan(theta)(r + phi q)`, `theta' ~ q - phi r`,
+//! `psi' ~ sec(theta)(r + phi q)`): the roll angle is what the reference controller loses, and
+//! these are the couplings through which it acts.
+//!
+//! G_out assumes the inner loop has placed the attitude (phi = 0, omega = 0), so the position
+//! subsystem sees theta and psi as inputs; G_in assumes nu_1 = 0 (the Munk moments
+//! (m11 - m33) u w and (m22 - m11) u v are not modelled; they are disturbances to the inner loop).
+//!
+//! Grids (those of `reference/hippocampus-lpvtools-controllers.json`): [`INNER_GRID`] over
+//! (theta, p, q, r) and [`OUTER_GRID`] over (theta, psi, u, v, w).
+//!
+//! Measured accuracy (test `lpv_model_accuracy`): see [`OUTER_ERROR_BOUND`] and
+//! [`INNER_ERROR_BOUND`] for the figures and the set over which they hold.
+
+use nalgebra::DMatrix;
+
+use crate::params::HippoParams;
+
+/// A continuous-time state-space model x' = A x + B u, y = C x + D u.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StateSpace {
+    pub a: DMatrix<f64>,
+    pub b: DMatrix<f64>,
+    pub c: DMatrix<f64>,
+    pub d: DMatrix<f64>,
+}
+
+/// Scheduling names and grid of the inner (attitude) loop: theta [rad], p, q, r [rad/s].
+pub const INNER_SCHEDULING: [&str; 4] = ["theta", "p", "q", "r"];
+pub const INNER_GRID: [&[f64]; 4] = [&[-1.0, 1.0], &[-1.0, 1.0], &[-1.0, 1.0], &[-1.0, 1.0]];
+/// Scheduling names and grid of the outer (position) loop: theta, psi [rad], u, v, w [m/s].
+pub const OUTER_SCHEDULING: [&str; 5] = ["theta", "psi", "u", "v", "w"];
+pub const OUTER_GRID: [&[f64]; 5] = [
+    &[-2.0, -1.0, 0.0, 1.0, 2.0],
+    &[-2.0, -1.0, 0.0, 1.0, 2.0],
+    &[-1.0, 0.0, 1.0],
+    &[-1.0, 0.0, 1.0],
+    &[-1.0, 0.0, 1.0],
+];
+
+/// Measured maximum error of G_out against the nonlinear plant, per unit of speed
+/// `|u|+|v|+|w|` [1/s * s = dimensionless velocity ratio], as a function of the largest angle
+/// magnitude `max(|theta|, |psi|)`: (angle bound [rad], error bound). Only the kinematics carry
+/// error (the surge/sway/heave rows are exact), so the error is the Taylor truncation of R.
+pub const OUTER_ERROR_BOUND: [(f64, f64); 3] = [(0.5, 2.0e-3), (1.0, 6.5e-2), (2.0, 1.3)];
+
+/// Measured maximum error of G_in against the nonlinear plant over the inner grid box
+/// (|theta| <= bound, |p|,|q|,|r| <= 1 rad/s, |phi| <= 0.2 rad, |tau| <= 0.05 N m), absolute,
+/// in rad/s for the Euler rates and rad/s^2 for the angular accelerations.
+pub const INNER_ERROR_BOUND: [(f64, f64); 3] = [(0.25, 2.5e-2), (0.5, 1.5e-1), (1.0, 1.6)];
+
+/// A polynomial in (theta, psi): sum of c * theta^a * psi^b.
+type Poly = Vec<(f64, u32, u32)>;
+
+fn mul(p: &Poly, q: &Poly) -> Poly {
+    let mut out = Vec::with_capacity(p.len() * q.len());
+    for &(c1, a1, b1) in p {
+        for &(c2, a2, b2) in q {
+            out.push((c1 * c2, a1 + a2, b1 + b2));
+        }
+    }
+    out
+}
+
+fn neg(p: &Poly) -> Poly {
+    p.iter().map(|&(c, a, b)| (-c, a, b)).collect()
+}
+
+/// Two-term Taylor polynomials in theta (var 0) or psi (var 1).
+fn cos_t(var: usize) -> Poly {
+    vec![(1.0, 0, 0), (-0.5, e(var, 0, 2), e(var, 1, 2))]
+}
+fn sin_t(var: usize) -> Poly {
+    vec![
+        (1.0, e(var, 0, 1), e(var, 1, 1)),
+        (-1.0 / 6.0, e(var, 0, 3), e(var, 1, 3)),
+    ]
+}
+fn e(var: usize, which: usize, pow: u32) -> u32 {
+    if var == which { pow } else { 0 }
+}
+
+/// Taylor form of R(0, theta, psi) (phi = 0: the outer loop assumes the roll is regulated).
+fn rotation_taylor() -> [[Poly; 3]; 3] {
+    let (ct, st, cp, sp) = (cos_t(0), sin_t(0), cos_t(1), sin_t(1));
+    [
+        [mul(&cp, &ct), neg(&sp), mul(&cp, &st)],
+        [mul(&sp, &ct), cp.clone(), mul(&sp, &st)],
+        [neg(&st), Vec::new(), ct],
+    ]
+}
+
+fn powi(x: f64, n: u32) -> f64 {
+    x.powi(n as i32)
+}
+
+/// G_out with the default (Table 1) parameters. rho = [theta, psi, u, v, w].
+pub fn outer_plant(rho: &[f64; 5]) -> StateSpace {
+    outer_plant_with(&HippoParams::default(), rho)
+}
+
+/// G_out: states [N E D u v w], inputs [f theta psi], outputs [N E D], scheduling
+/// rho = [theta, psi, u, v, w].
+pub fn outer_plant_with(p: &HippoParams, rho: &[f64; 5]) -> StateSpace {
+    let (theta, psi) = (rho[0], rho[1]);
+    let vel = [rho[2], rho[3], rho[4]];
+    let mt = p.m_total();
+    let damp = p.damping();
+    let mut a = DMatrix::zeros(6, 6);
+    let mut b = DMatrix::zeros(6, 3);
+    let r = rotation_taylor();
+    for (i, row) in r.iter().enumerate() {
+        for (j, poly) in row.iter().enumerate() {
+            for &(c, pa, pb) in poly {
+                let mono = c * powi(theta, pa) * powi(psi, pb);
+                if pa + pb == 0 {
+                    a[(i, 3 + j)] += mono;
+                    continue;
+                }
+                let deg = f64::from(pa + pb);
+                a[(i, 3 + j)] += 0.5 * mono;
+                if pa > 0 {
+                    let rest = c * powi(theta, pa - 1) * powi(psi, pb);
+                    b[(i, 1)] += 0.5 * f64::from(pa) / deg * rest * vel[j];
+                }
+                if pb > 0 {
+                    let rest = c * powi(theta, pa) * powi(psi, pb - 1);
+                    b[(i, 2)] += 0.5 * f64::from(pb) / deg * rest * vel[j];
+                }
+            }
+        }
+    }
+    // Surge, sway, heave: m_ii s' = -d_i |s| s (+ f on surge); |s| is the scheduled speed.
+    for j in 0..3 {
+        a[(3 + j, 3 + j)] = -damp[j] * vel[j].abs() / mt[j];
+    }
+    b[(3, 0)] = 1.0 / mt[0];
+    StateSpace {
+        a,
+        b,
+        c: position_output(),
+        d: DMatrix::zeros(3, 3),
+    }
+}
+
+/// G_in with the default (Table 1) parameters. rho = [theta, p, q, r].
+pub fn inner_plant(rho: &[f64; 4]) -> StateSpace {
+    inner_plant_with(&HippoParams::default(), rho)
+}
+
+/// G_in: states [phi theta psi p q r], inputs [tau_phi tau_theta tau_psi], outputs
+/// [phi theta psi], scheduling rho = [theta, p, q, r].
+pub fn inner_plant_with(p: &HippoParams, rho: &[f64; 4]) -> StateSpace {
+    let (theta, pr, qr, rr) = (rho[0], rho[1], rho[2], rho[3]);
+    let m = p.m_total();
+    let damp = p.damping();
+    let k = p.z_g_weight();
+    let tan_t = theta + theta.powi(3) / 3.0;
+    let sec_t = 1.0 + theta * theta / 2.0;
+    let mut a = DMatrix::zeros(6, 6);
+    // Kinematics, linear in phi with scheduled co-factors.
+    a[(0, 0)] = tan_t * qr; // phi' += sin(phi) tan(theta) q ~ phi (tan theta q)
+    a[(0, 3)] = 1.0;
+    a[(0, 5)] = tan_t;
+    a[(1, 0)] = -rr; // theta' += -sin(phi) r
+    a[(1, 4)] = 1.0;
+    a[(2, 0)] = sec_t * qr; // psi' += sin(phi) q / cos(theta)
+    a[(2, 5)] = sec_t;
+    // Restoring: K = -z_g W cos(theta) sin(phi) ~ -z_g W (1 - theta^2/2) phi,
+    //            M = -z_g W sin(theta)          ~ -z_g W (1 - theta^2/6) theta.
+    a[(3, 0)] = -k * (1.0 - theta * theta / 2.0) / m[3];
+    a[(4, 1)] = -k * (1.0 - theta * theta / 6.0) / m[4];
+    // Quadratic damping with the scheduled rate magnitude.
+    a[(3, 3)] = -damp[3] * pr.abs() / m[3];
+    a[(4, 4)] = -damp[4] * qr.abs() / m[4];
+    a[(5, 5)] = -damp[5] * rr.abs() / m[5];
+    // Coriolis: M22 omega' = -omega x (M22 omega) gives Euler's equations
+    // m_p p' = (m_q - m_r) q r, m_q q' = (m_r - m_p) r p, m_r r' = (m_p - m_q) p q (the first is
+    // zero for the symmetric Hippocampus, kept for other parameters); each product of two
+    // scheduled states is split equally between them.
+    let (mp, mq, mr) = (m[3], m[4], m[5]);
+    a[(3, 4)] += 0.5 * (mq - mr) * rr / mp;
+    a[(3, 5)] += 0.5 * (mq - mr) * qr / mp;
+    a[(4, 3)] += 0.5 * (mr - mp) * rr / mq;
+    a[(4, 5)] += 0.5 * (mr - mp) * pr / mq;
+    a[(5, 3)] += 0.5 * (mp - mq) * qr / mr;
+    a[(5, 4)] += 0.5 * (mp - mq) * pr / mr;
+    let mut b = DMatrix::zeros(6, 3);
+    for i in 0..3 {
+        b[(3 + i, i)] = 1.0 / m[3 + i];
+    }
+    StateSpace {
+        a,
+        b,
+        c: position_output(),
+        d: DMatrix::zeros(3, 3),
+    }
+}
+
+/// Both subsystems output their first three states (position, resp. Euler angles), the
+/// quantities whose errors feed the controllers.
+fn position_output() -> DMatrix<f64> {
+    let mut c = DMatrix::zeros(3, 6);
+    for i in 0..3 {
+        c[(i, i)] = 1.0;
+    }
+    c
+}
+
+/// All grid points of a grid in row-major order (last axis fastest), the order of the
+/// controller JSON's `points`.
+pub fn grid_points(axes: &[&[f64]]) -> Vec<Vec<f64>> {
+    let mut out = vec![Vec::new()];
+    for axis in axes {
+        let mut next = Vec::with_capacity(out.len() * axis.len());
+        for prefix in &out {
+            for &v in *axis {
+                let mut p = prefix.clone();
+                p.push(v);
+                next.push(p);
+            }
+        }
+        out = next;
+    }
+    out
+}

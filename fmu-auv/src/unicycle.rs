@@ -1,0 +1,58 @@
+//! The planar dynamic unicycle of the paper's §5.3 (Attallah & Werner 2020), in a fixed z-plane.
+//!
+//! State `[qx, qy, phi, v, omega]` with `(qx, qy)` the *handle point* a distance `d` ahead of the
+//! axle (the point a unicycle can steer in any direction, which is what makes the tracking problem
+//! well posed), `phi` the heading, `v` the forward speed, `omega` the yaw rate:
+//!
+//! ```text
+//! qx' = v cos(phi) - omega d sin(phi) + c_N      v'     = u1 / m
+//! qy' = v sin(phi) + omega d cos(phi) + c_E      omega' = u2 / Iz
+//! ```
+//!
+//! `(c_N, c_E)` is the horizontal ocean current, added kinematically (the vehicle drifts with the
+//! water); the reference file's design plant has none.
+
+use nalgebra::SVector;
+
+pub type UniState = SVector<f64, 5>;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Unicycle {
+    pub d: f64,
+    pub m: f64,
+    pub iz: f64,
+}
+
+impl Unicycle {
+    pub fn derivative(&self, x: &UniState, u: &[f64; 2], current: &[f64; 2]) -> UniState {
+        let (s, c) = x[2].sin_cos();
+        let (v, w) = (x[3], x[4]);
+        UniState::new(
+            v * c - w * self.d * s + current[0],
+            v * s + w * self.d * c + current[1],
+            w,
+            u[0] / self.m,
+            u[1] / self.iz,
+        )
+    }
+
+    pub fn rk4(&self, x: &UniState, dt: f64, u: &[f64; 2], current: &[f64; 2]) -> UniState {
+        let k1 = self.derivative(x, u, current);
+        let k2 = self.derivative(&(x + k1 * (0.5 * dt)), u, current);
+        let k3 = self.derivative(&(x + k2 * (0.5 * dt)), u, current);
+        let k4 = self.derivative(&(x + k3 * dt), u, current);
+        x + (k1 + (k2 + k3) * 2.0 + k4) * (dt / 6.0)
+    }
+
+    /// The controller's input: the position error rotated into the body frame, R(phi)^T (ref - q).
+    pub fn body_error(x: &UniState, q_ref: &[f64; 2]) -> [f64; 2] {
+        let (s, c) = x[2].sin_cos();
+        let (ex, ey) = (q_ref[0] - x[0], q_ref[1] - x[1]);
+        [c * ex + s * ey, -s * ex + c * ey]
+    }
+
+    /// The controller's scheduling parameter rho = d omega.
+    pub fn scheduling(&self, x: &UniState) -> f64 {
+        self.d * x[4]
+    }
+}

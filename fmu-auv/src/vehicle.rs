@@ -1,0 +1,502 @@
+//! One vehicle: a plant (Hippocampus 6-DOF or planar unicycle), a control mode, and the loops,
+//! advanced over communication steps. This is the object the FMU wraps, one per instance.
+//!
+//! # Time
+//! Controller updates happen at absolute instants `t0 + k T` (integer k per loop), independent of
+//! the communication step, so any communication step gives the same trajectory as long as the
+//! inputs are the same. Between updates the plant is integrated with RK4 in sub-steps of at most
+//! `substep`, the last one shortened so that each segment ends exactly on the next controller
+//! update or on the communication point. An update falling on the end of a step happens at the
+//! start of the next one, with the inputs of that new communication point.
+//!
+//! # References: how q_ref and p_ref are combined
+//! The paper's Fig. 3: a position-tracking vehicle tracks the integral of the reference velocity.
+//! The inputs are sampled at communication points; within a step starting at `t_c` the position
+//! reference is extrapolated with the reference velocity,
+//! `q_eff(t) = q_ref(t_c) + p_ref(t_c) (t - t_c)`,
+//! i.e. q_ref plus the integral of p_ref since the last q_ref sample. With (q_ref, p_ref) from the
+//! flocking filter (q' = p) this is the first-order hold of the filter's own trajectory: exact for
+//! straight segments and O(h^2) otherwise, instead of a staircase lagging by up to one step. With
+//! p_ref = 0 it is plain q_ref. `track_error` = |q_eff(t) - x(t)| at the end of the step.
+
+use std::sync::Arc;
+
+use nalgebra::{Vector3, Vector6};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+use crate::AuvError;
+use crate::cascade::Cascade;
+use crate::controller::{AffineLpv, DiscreteLpv, GriddedLpv};
+use crate::params::HippoParams;
+use crate::plant::{Hippocampus, State, rotation, state, substeps};
+use crate::unicycle::{UniState, Unicycle};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum ModelKind {
+    #[default]
+    Hippocampus,
+    Unicycle,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum ControlMode {
+    /// The cascaded LPV loops (or the planar LPV controller for the unicycle).
+    #[default]
+    Internal,
+    /// `f_cmd` and `tau_cmd` drive the rotors (unicycle: u1 = f_cmd, u2 = tau_cmd[3]).
+    External,
+}
+
+/// The controllers of a controller file, discretised for their loops. Keys: `inner`, `outer`
+/// (gridded, continuous time) and `planar_unicycle` (affine, discrete); each is optional, the
+/// vehicle refuses a configuration that needs a missing one.
+#[derive(Debug, Clone, Default)]
+pub struct ControllerSet {
+    pub inner: Option<Arc<DiscreteLpv>>,
+    pub outer: Option<Arc<DiscreteLpv>>,
+    pub planar: Option<Arc<AffineLpv>>,
+}
+
+impl ControllerSet {
+    pub fn from_json_str(
+        text: &str,
+        inner_period: f64,
+        outer_period: f64,
+    ) -> Result<Self, AuvError> {
+        let doc: Value = serde_json::from_str(text).map_err(|e| AuvError::Json {
+            context: "<controller file>".into(),
+            message: e.to_string(),
+        })?;
+        let gridded = |key: &str, period: f64| -> Result<Option<Arc<DiscreteLpv>>, AuvError> {
+            doc.get(key)
+                .map(|v| {
+                    GriddedLpv::from_json(key, v)
+                        .and_then(|c| c.discretize(period))
+                        .map(Arc::new)
+                })
+                .transpose()
+        };
+        Ok(Self {
+            inner: gridded("inner", inner_period)?,
+            outer: gridded("outer", outer_period)?,
+            planar: doc
+                .get("planar_unicycle")
+                .map(|v| AffineLpv::from_json("planar_unicycle", v).map(Arc::new))
+                .transpose()?,
+        })
+    }
+}
+
+/// Parameters of a vehicle (the FMU's parameters).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleConfig {
+    pub model: ModelKind,
+    pub control: ControlMode,
+    pub params: HippoParams,
+    pub unicycle: Unicycle,
+    /// Initial position (NED; the unicycle moves in the plane D = x0[3]) and Euler angles; the
+    /// vehicle starts at rest.
+    pub x0: [f64; 3],
+    pub euler0: [f64; 3],
+    /// Largest RK4 sub-step [s], at most 1 ms.
+    pub substep: f64,
+    pub inner_period: f64,
+    pub outer_period: f64,
+}
+
+impl Default for VehicleConfig {
+    fn default() -> Self {
+        Self {
+            model: ModelKind::Hippocampus,
+            control: ControlMode::Internal,
+            params: HippoParams::default(),
+            unicycle: Unicycle {
+                d: 0.2,
+                m: 1.0,
+                iz: 1.0,
+            },
+            x0: [0.0; 3],
+            euler0: [0.0; 3],
+            substep: 1e-3,
+            inner_period: 1e-3,
+            outer_period: 0.033,
+        }
+    }
+}
+
+/// Inputs at a communication point (held over the step).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Inputs {
+    pub q_ref: [f64; 3],
+    pub p_ref: [f64; 3],
+    pub current: [f64; 3],
+    pub f_cmd: f64,
+    pub tau_cmd: [f64; 3],
+}
+
+/// Outputs at the current time.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Outputs {
+    pub x: [f64; 3],
+    pub v: [f64; 3],
+    pub euler: [f64; 3],
+    pub nu: [f64; 6],
+    pub f: f64,
+    pub tau: [f64; 3],
+    pub track_error: f64,
+}
+
+/// Everything that evolves in time: what an FMU state snapshot must hold.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VehicleState {
+    pub t: f64,
+    pub t_ref: f64,
+    pub q_ref: [f64; 3],
+    pub p_ref: [f64; 3],
+    pub current: [f64; 3],
+    /// 12 entries (eta, nu) for the Hippocampus, 5 (qx, qy, phi, v, omega) for the unicycle.
+    pub plant: Vec<f64>,
+    pub outer_x: Vec<f64>,
+    pub inner_x: Vec<f64>,
+    pub planar_x: Vec<f64>,
+    pub outer_out: [f64; 3],
+    pub inner_out: [f64; 3],
+    /// Applied generalised force: [f, tau_phi, tau_theta, tau_psi] (unicycle: [u1, 0, 0, u2]).
+    pub applied: [f64; 4],
+    pub k_outer: u64,
+    pub k_inner: u64,
+}
+
+#[derive(Debug, Clone)]
+pub struct Vehicle {
+    pub config: VehicleConfig,
+    hippo: Hippocampus,
+    cascade: Option<Cascade>,
+    planar: Option<Arc<AffineLpv>>,
+    t0: f64,
+    s: VehicleState,
+}
+
+fn param_err(name: &str, value: f64, message: &str) -> AuvError {
+    AuvError::Parameter {
+        name: name.into(),
+        value,
+        message: message.into(),
+    }
+}
+
+impl Vehicle {
+    pub fn new(config: VehicleConfig, ctrl: &ControllerSet, t0: f64) -> Result<Self, AuvError> {
+        let hippo = Hippocampus::new(config.params)?;
+        if !(config.substep > 0.0 && config.substep <= 1e-3) {
+            return Err(param_err("substep", config.substep, "must be in (0, 1 ms]"));
+        }
+        for (name, v) in [
+            ("inner_period", config.inner_period),
+            ("outer_period", config.outer_period),
+            ("d", config.unicycle.d),
+            ("unicycle m", config.unicycle.m),
+            ("unicycle Iz", config.unicycle.iz),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(param_err(name, v, "must be > 0 and finite"));
+            }
+        }
+        for (i, v) in config.x0.iter().chain(&config.euler0).enumerate() {
+            if !v.is_finite() {
+                return Err(param_err(
+                    &format!("x0/euler0[{}]", i + 1),
+                    *v,
+                    "must be finite",
+                ));
+            }
+        }
+        let internal = config.control == ControlMode::Internal;
+        let missing = |what: &str| AuvError::Json {
+            context: what.into(),
+            message: "control = internal needs this controller in the controller file".into(),
+        };
+        let mut cascade = None;
+        let mut planar = None;
+        if internal {
+            match config.model {
+                ModelKind::Hippocampus => {
+                    let outer = ctrl.outer.clone().ok_or_else(|| missing("outer"))?;
+                    let inner = ctrl.inner.clone().ok_or_else(|| missing("inner"))?;
+                    // The controllers were discretised for a period; the loop must run at it.
+                    for (c, p, name) in [
+                        (&outer, config.outer_period, "outer_period"),
+                        (&inner, config.inner_period, "inner_period"),
+                    ] {
+                        if (c.period - p).abs() > 1e-12 * p {
+                            return Err(param_err(
+                                name,
+                                p,
+                                &format!("controller `{}` was discretised at {}", c.name, c.period),
+                            ));
+                        }
+                    }
+                    cascade = Some(Cascade::new(outer, inner)?);
+                }
+                ModelKind::Unicycle => {
+                    planar = Some(
+                        ctrl.planar
+                            .clone()
+                            .ok_or_else(|| missing("planar_unicycle"))?,
+                    );
+                }
+            }
+        }
+        let plant = match config.model {
+            ModelKind::Hippocampus => state(config.x0, config.euler0, [0.0; 6])
+                .as_slice()
+                .to_vec(),
+            ModelKind::Unicycle => vec![config.x0[0], config.x0[1], config.euler0[2], 0.0, 0.0],
+        };
+        let s = VehicleState {
+            t: t0,
+            t_ref: t0,
+            q_ref: config.x0,
+            p_ref: [0.0; 3],
+            current: [0.0; 3],
+            plant,
+            outer_x: cascade.as_ref().map_or(vec![], |c| c.outer.x.clone()),
+            inner_x: cascade.as_ref().map_or(vec![], |c| c.inner.x.clone()),
+            planar_x: planar.as_ref().map_or(vec![], |p| vec![0.0; p.n]),
+            outer_out: [0.0; 3],
+            inner_out: [0.0; 3],
+            applied: [0.0; 4],
+            k_outer: 0,
+            k_inner: 0,
+        };
+        Ok(Self {
+            config,
+            hippo,
+            cascade,
+            planar,
+            t0,
+            s,
+        })
+    }
+
+    pub fn time(&self) -> f64 {
+        self.s.t
+    }
+
+    pub fn plant(&self) -> &Hippocampus {
+        &self.hippo
+    }
+
+    /// The dynamic state, for FMU get/set state. Controller states are copied in.
+    pub fn snapshot(&self) -> VehicleState {
+        let mut s = self.s.clone();
+        if let Some(c) = &self.cascade {
+            s.outer_x = c.outer.x.clone();
+            s.inner_x = c.inner.x.clone();
+            s.outer_out = c.outer_out;
+            s.inner_out = c.inner_out;
+        }
+        s
+    }
+
+    /// Restores a snapshot taken from a vehicle of the same configuration.
+    pub fn restore(&mut self, s: &VehicleState) -> Result<(), AuvError> {
+        let bad = |what: &str| AuvError::Json {
+            context: "FMU state".into(),
+            message: format!("{what} does not match this vehicle's configuration"),
+        };
+        if s.plant.len() != self.s.plant.len() {
+            return Err(bad("plant state length"));
+        }
+        if s.planar_x.len() != self.s.planar_x.len() {
+            return Err(bad("planar controller state length"));
+        }
+        if let Some(c) = &mut self.cascade {
+            if s.outer_x.len() != c.outer.x.len() || s.inner_x.len() != c.inner.x.len() {
+                return Err(bad("cascade controller state length"));
+            }
+            c.outer.x.copy_from_slice(&s.outer_x);
+            c.inner.x.copy_from_slice(&s.inner_x);
+            c.outer_out = s.outer_out;
+            c.inner_out = s.inner_out;
+        }
+        self.s = s.clone();
+        Ok(())
+    }
+
+    /// The position reference at time t (see the module docs).
+    pub fn reference_at(&self, t: f64) -> [f64; 3] {
+        let dt = t - self.s.t_ref;
+        std::array::from_fn(|i| self.s.q_ref[i] + self.s.p_ref[i] * dt)
+    }
+
+    fn hippo_state(&self) -> State {
+        State::from_column_slice(&self.s.plant)
+    }
+
+    fn uni_state(&self) -> UniState {
+        UniState::from_column_slice(&self.s.plant)
+    }
+
+    /// Advances from the current time t by h with the inputs of the communication point t.
+    pub fn step(&mut self, h: f64, inp: &Inputs) {
+        let t_start = self.s.t;
+        self.s.q_ref = inp.q_ref;
+        self.s.p_ref = inp.p_ref;
+        self.s.current = inp.current;
+        self.s.t_ref = t_start;
+        let internal = self.config.control == ControlMode::Internal;
+        if !internal {
+            self.apply_external(inp);
+        }
+        let t_end = t_start + h.max(0.0);
+        let mut t = t_start;
+        loop {
+            let next = if internal {
+                self.fire_due_events(t)
+            } else {
+                f64::INFINITY
+            };
+            // Snap to t_end when the next update is within rounding of it, so no sliver remains.
+            let tol = 1e-9 * self.config.inner_period.min(self.config.outer_period);
+            let seg_end = if next < t_end - tol { next } else { t_end };
+            self.integrate(seg_end - t);
+            t = seg_end;
+            if seg_end == t_end {
+                break;
+            }
+        }
+        self.s.t = t_end;
+    }
+
+    fn apply_external(&mut self, inp: &Inputs) {
+        match self.config.model {
+            ModelKind::Hippocampus => {
+                let (_, a) = self.hippo.actuate(inp.f_cmd, &inp.tau_cmd);
+                self.s.applied = a.applied.into();
+            }
+            ModelKind::Unicycle => self.s.applied = [inp.f_cmd, 0.0, 0.0, inp.tau_cmd[2]],
+        }
+    }
+
+    /// Runs every controller update due at time t (outer before inner at a common instant, so the
+    /// inner loop uses the fresh attitude reference) and returns the time of the next update.
+    fn fire_due_events(&mut self, t: f64) -> f64 {
+        let (ti, to) = (self.config.inner_period, self.config.outer_period);
+        let tol = 1e-9 * ti.min(to);
+        match self.config.model {
+            ModelKind::Hippocampus => {
+                let x = self.hippo_state();
+                let q = self.reference_at(t);
+                let cascade = self.cascade.as_mut().expect("internal mode has a cascade");
+                let mut fired = false;
+                while self.t0 + self.s.k_outer as f64 * to <= t + tol {
+                    cascade.update_outer(&x, &q);
+                    self.s.k_outer += 1;
+                    fired = true;
+                }
+                while self.t0 + self.s.k_inner as f64 * ti <= t + tol {
+                    cascade.update_inner(&x);
+                    self.s.k_inner += 1;
+                    fired = true;
+                }
+                if fired {
+                    let (_, a) = self.hippo.actuate(cascade.outer_out[0], &cascade.inner_out);
+                    self.s.applied = a.applied.into();
+                }
+                let next_o = self.t0 + self.s.k_outer as f64 * to;
+                let next_i = self.t0 + self.s.k_inner as f64 * ti;
+                next_o.min(next_i)
+            }
+            ModelKind::Unicycle => {
+                let planar = self
+                    .planar
+                    .as_ref()
+                    .expect("internal mode has a planar controller");
+                let ts = planar.ts;
+                let tol = 1e-9 * ts;
+                while self.t0 + self.s.k_inner as f64 * ts <= t + tol {
+                    let x = self.uni_state();
+                    let q = self.reference_at(t);
+                    let e = Unicycle::body_error(&x, &[q[0], q[1]]);
+                    let rho = self.config.unicycle.scheduling(&x);
+                    let y = planar.step(&mut self.s.planar_x, rho, &e);
+                    self.s.applied = [y[0], 0.0, 0.0, y[1]];
+                    self.s.k_inner += 1;
+                }
+                self.t0 + self.s.k_inner as f64 * ts
+            }
+        }
+    }
+
+    fn integrate(&mut self, h: f64) {
+        if h <= 0.0 {
+            return;
+        }
+        let sub = self.config.substep;
+        match self.config.model {
+            ModelKind::Hippocampus => {
+                let a = self.s.applied;
+                let tau = Vector6::new(a[0], 0.0, 0.0, a[1], a[2], a[3]);
+                let vc = Vector3::from(self.s.current);
+                let x = self.hippo.integrate(&self.hippo_state(), h, sub, &tau, &vc);
+                self.s.plant.copy_from_slice(x.as_slice());
+            }
+            ModelKind::Unicycle => {
+                let u = [self.s.applied[0], self.s.applied[3]];
+                let c = [self.s.current[0], self.s.current[1]];
+                let mut x = self.uni_state();
+                for dt in substeps(h, sub) {
+                    x = self.config.unicycle.rk4(&x, dt, &u, &c);
+                }
+                self.s.plant.copy_from_slice(x.as_slice());
+            }
+        }
+    }
+
+    pub fn outputs(&self) -> Outputs {
+        let q = self.reference_at(self.s.t);
+        let a = self.s.applied;
+        match self.config.model {
+            ModelKind::Hippocampus => {
+                let x = self.hippo_state();
+                let v = rotation(x[3], x[4], x[5]) * Vector3::new(x[6], x[7], x[8]);
+                let pos = [x[0], x[1], x[2]];
+                Outputs {
+                    x: pos,
+                    v: v.into(),
+                    euler: [x[3], x[4], x[5]],
+                    nu: std::array::from_fn(|i| x[6 + i]),
+                    f: a[0],
+                    tau: [a[1], a[2], a[3]],
+                    track_error: dist(&q, &pos),
+                }
+            }
+            ModelKind::Unicycle => {
+                let x = self.uni_state();
+                let u = [a[0], a[3]];
+                let c = [self.s.current[0], self.s.current[1]];
+                let xd = self.config.unicycle.derivative(&x, &u, &c);
+                let pos = [x[0], x[1], self.config.x0[2]];
+                Outputs {
+                    x: pos,
+                    v: [xd[0], xd[1], 0.0],
+                    euler: [0.0, 0.0, x[2]],
+                    nu: [x[3], 0.0, 0.0, 0.0, 0.0, x[4]],
+                    f: a[0],
+                    tau: [0.0, 0.0, a[3]],
+                    track_error: ((q[0] - pos[0]).powi(2) + (q[1] - pos[1]).powi(2)).sqrt(),
+                }
+            }
+        }
+    }
+}
+
+fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
