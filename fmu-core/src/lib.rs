@@ -1,1 +1,32 @@
-//! (crate under construction)
+//! The FMI 2.0 Co-Simulation slave runtime shared by shoal's FMUs, and a small importer.
+//!
+//! A model crate implements the safe [`Model`] trait over a declarative [`Table`] of its
+//! variables and invokes [`export_fmu!`]; this crate provides the rest: the 34 C functions, the
+//! state machine of FMI 2.0 section 4.2.4, pointer and argument checks, logging, FMU state
+//! snapshots and their byte format, the GUID, and the modelDescription.xml and documentation
+//! generated from the table. It is the only crate of shoal with `unsafe` code or `extern "C"`.
+
+pub mod abi;
+pub mod config;
+pub mod describe;
+pub mod docs;
+mod export;
+pub mod guid;
+mod hash;
+pub mod import;
+pub mod instance;
+pub mod log;
+pub mod model;
+pub mod resources;
+mod state_format;
+pub mod status;
+pub mod table;
+pub mod units;
+
+pub use config::ExportConfig;
+pub use describe::{describe, model_description};
+pub use instance::Instance;
+pub use log::Level;
+pub use model::{Context, Model, ModelInfo, Resources};
+pub use status::{Func, Lifecycle, Status};
+pub use table::{Decl, EnumType, Table, Values, Var};

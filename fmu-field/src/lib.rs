@@ -1,1 +1,10 @@
-//! (crate under construction)
+//! The scalar field of the source-seeking problem, and field.fmu.
+
+pub mod field;
+pub mod fmu;
+
+pub use field::{Eval, Field, FieldKind, Quadratic, Source};
+pub use fmu::{FieldConfig, FieldFmu};
+
+#[cfg(feature = "export")]
+fmu_core::export_fmu!(crate::fmu::FieldFmu);

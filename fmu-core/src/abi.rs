@@ -1,0 +1,774 @@
+//! The FMI 2.0 Co-Simulation C ABI over [`Instance`]: every pointer is checked here, every
+//! call runs inside `catch_unwind`, and queued log lines go out through the importer's logger
+//! with `"%s"` as the format (so a `%` in a message is never interpreted).
+//!
+//! This module and [`crate::import`] hold all of shoal's `unsafe` code. The functions are
+//! generic over the model; [`crate::export_fmu!`] instantiates them under the C names.
+
+use std::ffi::{CStr, CString, c_char, c_int, c_uint, c_void};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+
+use crate::instance::{self, CallResult, Instance, SNAPSHOT_MAGIC, Snapshot};
+use crate::log::Level;
+use crate::model::Model;
+use crate::status::{Func, Status};
+use crate::table::Storage;
+
+pub type Fmi2Status = c_int;
+pub type Fmi2Boolean = c_int;
+pub type Fmi2Type = c_int;
+pub type Fmi2StatusKind = c_int;
+pub type Fmi2String = *const c_char;
+pub type Fmi2Component = *mut c_void;
+pub type Fmi2ComponentEnvironment = *mut c_void;
+pub type Fmi2FmuState = *mut c_void;
+pub type Fmi2ValueReference = c_uint;
+
+pub type Logger = unsafe extern "C" fn(
+    Fmi2ComponentEnvironment,
+    Fmi2String,
+    Fmi2Status,
+    Fmi2String,
+    Fmi2String,
+    ...
+);
+pub type AllocateMemory = unsafe extern "C" fn(usize, usize) -> *mut c_void;
+pub type FreeMemory = unsafe extern "C" fn(*mut c_void);
+pub type StepFinished = unsafe extern "C" fn(Fmi2ComponentEnvironment, Fmi2Status);
+
+/// `fmi2CallbackFunctions`.
+#[repr(C)]
+#[derive(Clone, Copy)]
+pub struct CallbackFunctions {
+    pub logger: Option<Logger>,
+    pub allocate_memory: Option<AllocateMemory>,
+    pub free_memory: Option<FreeMemory>,
+    pub step_finished: Option<StepFinished>,
+    pub component_environment: Fmi2ComponentEnvironment,
+}
+
+const FMI2_CO_SIMULATION: Fmi2Type = 1;
+const SLAVE_MAGIC: u64 = 0x5348_4f41_4c46_4d55; // "SHOALFMU"
+
+/// What `fmi2Component` points at.
+#[repr(C)]
+struct Slave<M: Model> {
+    /// First, so a foreign or freed pointer can be recognised before anything else is read.
+    magic: u64,
+    callbacks: CallbackFunctions,
+    instance: Instance<M>,
+}
+
+fn c_text(s: &str) -> CString {
+    CString::new(s.replace('\0', " ")).unwrap_or_default()
+}
+
+/// Sends one line to the importer's logger.
+///
+/// # Safety
+/// `callbacks.logger`, if set, must be a valid `fmi2CallbackLogger`.
+unsafe fn emit(callbacks: &CallbackFunctions, name: &CStr, level: Level, message: &str) {
+    if let Some(logger) = callbacks.logger {
+        let category = c_text(level.category());
+        let text = c_text(message);
+        // SAFETY: the importer promised a valid logger; all strings live through the call.
+        unsafe {
+            logger(
+                callbacks.component_environment,
+                name.as_ptr(),
+                level.status() as Fmi2Status,
+                category.as_ptr(),
+                c"%s".as_ptr(),
+                text.as_ptr(),
+            )
+        };
+    }
+}
+
+fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| (*s).to_owned())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic payload".to_owned())
+}
+
+/// The slave behind a component pointer, if it is one of ours.
+///
+/// # Safety
+/// `c` must be NULL or a pointer returned by `instantiate::<M>` and not yet freed (freed ones
+/// are recognised as long as the memory was not reused).
+unsafe fn slave<'a, M: Model>(c: Fmi2Component) -> Option<&'a mut Slave<M>> {
+    if c.is_null() {
+        return None;
+    }
+    // SAFETY: per the contract above, `c` points at a Slave<M>; magic is read first.
+    let s = unsafe { &mut *c.cast::<Slave<M>>() };
+    (s.magic == SLAVE_MAGIC).then_some(s)
+}
+
+/// Runs `f` on the instance behind `c` inside `catch_unwind`, then forwards its log lines.
+///
+/// # Safety
+/// As for [`slave`].
+unsafe fn call<M: Model>(
+    c: Fmi2Component,
+    func: Func,
+    f: impl FnOnce(&mut Instance<M>) -> CallResult<Status>,
+) -> Fmi2Status {
+    // SAFETY: forwarded contract.
+    let Some(s) = (unsafe { slave::<M>(c) }) else {
+        // No instance, so no logger to tell: the status is all an importer gets.
+        return Status::Error as Fmi2Status;
+    };
+    let status = match catch_unwind(AssertUnwindSafe(|| f(&mut s.instance))) {
+        Ok(Ok(status) | Err(status)) => status,
+        Err(payload) => s.instance.fatal(func, &panic_text(payload.as_ref())),
+    };
+    for (level, message) in s.instance.drain_log() {
+        // SAFETY: callbacks were checked at instantiation.
+        unsafe { emit(&s.callbacks, &s.instance.name, level, &message) };
+    }
+    status as Fmi2Status
+}
+
+/// A slice from a C array, or an error when it is NULL with a non-zero length.
+///
+/// # Safety
+/// A non-NULL `p` must point at `n` valid elements.
+unsafe fn slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
+    if n == 0 {
+        Some(&[])
+    } else if p.is_null() {
+        None
+    } else {
+        // SAFETY: per contract.
+        Some(unsafe { std::slice::from_raw_parts(p, n) })
+    }
+}
+
+/// # Safety
+/// A non-NULL `p` must point at `n` writable elements.
+unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
+    if n == 0 {
+        Some(&mut [])
+    } else if p.is_null() {
+        None
+    } else {
+        // SAFETY: per contract.
+        Some(unsafe { std::slice::from_raw_parts_mut(p, n) })
+    }
+}
+
+fn null_argument<M: Model>(i: &mut Instance<M>, func: Func, what: &str) -> Status {
+    i.fail(func, format!("{what} is NULL"))
+}
+
+/// # Safety
+/// `s` must be NULL or a NUL-terminated string.
+unsafe fn text<'a>(s: Fmi2String) -> Option<Result<&'a str, std::str::Utf8Error>> {
+    // SAFETY: per contract.
+    (!s.is_null()).then(|| unsafe { CStr::from_ptr(s) }.to_str())
+}
+
+pub fn types_platform() -> Fmi2String {
+    c"default".as_ptr()
+}
+
+pub fn version() -> Fmi2String {
+    c"2.0".as_ptr()
+}
+
+/// `fmi2Instantiate`.
+///
+/// # Safety
+/// Strings NULL or NUL-terminated; `functions` NULL or a valid `fmi2CallbackFunctions`.
+pub unsafe fn instantiate<M: Model>(
+    name: Fmi2String,
+    fmu_type: Fmi2Type,
+    guid: Fmi2String,
+    resource_location: Fmi2String,
+    functions: *const CallbackFunctions,
+    _visible: Fmi2Boolean,
+    logging_on: Fmi2Boolean,
+) -> Fmi2Component {
+    if functions.is_null() {
+        return std::ptr::null_mut();
+    }
+    // SAFETY: non-NULL, and the importer passes a valid struct; copied so it need not outlive us.
+    let callbacks = unsafe { *functions };
+    let fail = |name: &CStr, message: String| {
+        // SAFETY: the logger comes from the importer.
+        unsafe { emit(&callbacks, name, Level::Error, &format!("fmi2Instantiate: {message}")) };
+        std::ptr::null_mut()
+    };
+    // SAFETY: per contract.
+    let instance_name = match unsafe { text(name) } {
+        Some(Ok(n)) => n.to_owned(),
+        Some(Err(_)) => return fail(c"?", "instanceName is not UTF-8".into()),
+        None => return fail(c"?", "instanceName is NULL".into()),
+    };
+    let cname = c_text(&instance_name);
+    if fmu_type != FMI2_CO_SIMULATION {
+        return fail(
+            &cname,
+            format!("fmuType {fmu_type} requested, but this FMU is Co-Simulation only (fmi2CoSimulation = 1)"),
+        );
+    }
+    // SAFETY: per contract.
+    let guid = match unsafe { text(guid) } {
+        Some(Ok(g)) => g.to_owned(),
+        Some(Err(_)) => return fail(&cname, "fmuGUID is not UTF-8".into()),
+        None => return fail(&cname, "fmuGUID is NULL".into()),
+    };
+    // SAFETY: per contract.
+    let location = match unsafe { text(resource_location) } {
+        Some(Ok(l)) => Some(l.to_owned()),
+        Some(Err(_)) => return fail(&cname, "fmuResourceLocation is not UTF-8".into()),
+        None => None,
+    };
+    let built = catch_unwind(|| {
+        Instance::<M>::new(&instance_name, &guid, location.as_deref(), logging_on != 0)
+    });
+    match built {
+        Ok(Ok(instance)) => Box::into_raw(Box::new(Slave {
+            magic: SLAVE_MAGIC,
+            callbacks,
+            instance,
+        }))
+        .cast(),
+        Ok(Err(message)) => fail(&cname, message),
+        Err(payload) => fail(
+            &cname,
+            format!("the model panicked: {}", panic_text(payload.as_ref())),
+        ),
+    }
+}
+
+/// `fmi2FreeInstance`.
+///
+/// # Safety
+/// As for [`slave`].
+pub unsafe fn free_instance<M: Model>(c: Fmi2Component) {
+    // SAFETY: per contract.
+    if let Some(s) = unsafe { slave::<M>(c) } {
+        s.magic = 0;
+        // SAFETY: `c` came from Box::into_raw in `instantiate` and is freed once (magic cleared).
+        let boxed = unsafe { Box::from_raw(c.cast::<Slave<M>>()) };
+        let _ = catch_unwind(AssertUnwindSafe(move || drop(boxed)));
+    }
+}
+
+/// `fmi2SetDebugLogging`.
+///
+/// # Safety
+/// `categories` NULL or `n` valid strings.
+pub unsafe fn set_debug_logging<M: Model>(
+    c: Fmi2Component,
+    on: Fmi2Boolean,
+    n: usize,
+    categories: *const Fmi2String,
+) -> Fmi2Status {
+    let f = Func::SetDebugLogging;
+    // SAFETY: per contract.
+    unsafe {
+        call::<M>(c, f, |i| {
+            let Some(list) = slice(categories, n) else {
+                return Err(null_argument(i, f, "categories"));
+            };
+            let mut names = Vec::with_capacity(n);
+            for &p in list {
+                match text(p) {
+                    Some(Ok(s)) => names.push(s),
+                    _ => return Err(i.fail(f, "a category is NULL or not UTF-8")),
+                }
+            }
+            i.set_debug_logging(on != 0, &names)
+        })
+    }
+}
+
+/// # Safety
+/// As for [`slave`].
+pub unsafe fn setup_experiment<M: Model>(
+    c: Fmi2Component,
+    tolerance_defined: Fmi2Boolean,
+    tolerance: f64,
+    start: f64,
+    stop_defined: Fmi2Boolean,
+    stop: f64,
+) -> Fmi2Status {
+    // SAFETY: per contract.
+    unsafe {
+        call::<M>(c, Func::SetupExperiment, |i| {
+            i.setup_experiment(
+                start,
+                (stop_defined != 0).then_some(stop),
+                (tolerance_defined != 0).then_some(tolerance),
+            )
+        })
+    }
+}
+
+/// # Safety
+/// As for [`slave`].
+pub unsafe fn enter_initialization_mode<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    // SAFETY: per contract.
+    unsafe { call::<M>(c, Func::EnterInitializationMode, Instance::enter_initialization_mode) }
+}
+
+/// # Safety
+/// As for [`slave`].
+pub unsafe fn exit_initialization_mode<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    // SAFETY: per contract.
+    unsafe { call::<M>(c, Func::ExitInitializationMode, Instance::exit_initialization_mode) }
+}
+
+/// # Safety
+/// As for [`slave`].
+pub unsafe fn terminate<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    // SAFETY: per contract.
+    unsafe { call::<M>(c, Func::Terminate, Instance::terminate) }
+}
+
+/// # Safety
+/// As for [`slave`].
+pub unsafe fn reset<M: Model>(c: Fmi2Component) -> Fmi2Status {
+    // SAFETY: per contract.
+    unsafe { call::<M>(c, Func::Reset, Instance::reset) }
+}
+
+/// `fmi2GetReal`.
+///
+/// # Safety
+/// `vr` and `value` NULL or `nvr` valid elements.
+pub unsafe fn get_real<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    value: *mut f64,
+) -> Fmi2Status {
+    let f = Func::GetReal;
+    // SAFETY: per contract.
+    unsafe {
+        call::<M>(c, f, |i| match (slice(vr, nvr), slice_mut(value, nvr)) {
+            (Some(vrs), Some(out)) => i.get(f, Storage::Real, vrs, out),
+            _ => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
+        })
+    }
+}
+
+/// `fmi2GetInteger` (also Enumerations).
+///
+/// # Safety
+/// `vr` and `value` NULL or `nvr` valid elements.
+pub unsafe fn get_integer<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    value: *mut c_int,
+) -> Fmi2Status {
+    let f = Func::GetInteger;
+    // SAFETY: per contract.
+    unsafe {
+        call::<M>(c, f, |i| match (slice(vr, nvr), slice_mut(value, nvr)) {
+            (Some(vrs), Some(out)) => i.get(f, Storage::Integer, vrs, out),
+            _ => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
+        })
+    }
+}
+
+/// `fmi2GetBoolean`.
+///
+/// # Safety
+/// `vr` and `value` NULL or `nvr` valid elements.
+pub unsafe fn get_boolean<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    value: *mut Fmi2Boolean,
+) -> Fmi2Status {
+    let f = Func::GetBoolean;
+    // SAFETY: per contract.
+    unsafe {
+        call::<M>(c, f, |i| match (slice(vr, nvr), slice_mut(value, nvr)) {
+            (Some(vrs), Some(out)) => {
+                let mut tmp = vec![false; nvr];
+                let status = i.get(f, Storage::Boolean, vrs, &mut tmp)?;
+                for (o, b) in out.iter_mut().zip(tmp) {
+                    *o = Fmi2Boolean::from(b);
+                }
+                Ok(status)
+            }
+            _ => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
+        })
+    }
+}
+
+/// `fmi2GetString`: the strings stay valid until the next call on the instance.
+///
+/// # Safety
+/// `vr` and `value` NULL or `nvr` valid elements.
+pub unsafe fn get_string<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    value: *mut Fmi2String,
+) -> Fmi2Status {
+    let f = Func::GetString;
+    // SAFETY: per contract.
+    unsafe {
+        call::<M>(c, f, |i| match (slice(vr, nvr), slice_mut(value, nvr)) {
+            (Some(vrs), Some(out)) => {
+                let mut tmp = vec![String::new(); nvr];
+                let status = i.get(f, Storage::String, vrs, &mut tmp)?;
+                i.string_cache = tmp.iter().map(|s| c_text(s)).collect();
+                for (o, s) in out.iter_mut().zip(&i.string_cache) {
+                    *o = s.as_ptr();
+                }
+                Ok(status)
+            }
+            _ => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
+        })
+    }
+}
+
+/// `fmi2SetReal`: NaN, infinities and values outside min/max are refused, naming the variable.
+///
+/// # Safety
+/// `vr` and `value` NULL or `nvr` valid elements.
+pub unsafe fn set_real<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    value: *const f64,
+) -> Fmi2Status {
+    let f = Func::SetReal;
+    // SAFETY: per contract.
+    unsafe {
+        call::<M>(c, f, |i| match (slice(vr, nvr), slice(value, nvr)) {
+            (Some(vrs), Some(vals)) => i.set(f, Storage::Real, vrs, vals, instance::check_real),
+            _ => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
+        })
+    }
+}
+
+/// `fmi2SetInteger` (also Enumerations, checked against their items).
+///
+/// # Safety
+/// `vr` and `value` NULL or `nvr` valid elements.
+pub unsafe fn set_integer<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    value: *const c_int,
+) -> Fmi2Status {
+    let f = Func::SetInteger;
+    // SAFETY: per contract.
+    unsafe {
+        call::<M>(c, f, |i| match (slice(vr, nvr), slice(value, nvr)) {
+            (Some(vrs), Some(vals)) => {
+                i.set(f, Storage::Integer, vrs, vals, instance::check_integer)
+            }
+            _ => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
+        })
+    }
+}
+
+/// # Safety
+/// `vr` and `value` NULL or `nvr` valid elements.
+pub unsafe fn set_boolean<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    value: *const Fmi2Boolean,
+) -> Fmi2Status {
+    let f = Func::SetBoolean;
+    // SAFETY: per contract.
+    unsafe {
+        call::<M>(c, f, |i| match (slice(vr, nvr), slice(value, nvr)) {
+            (Some(vrs), Some(vals)) => {
+                let vals: Vec<bool> = vals.iter().map(|&b| b != 0).collect();
+                i.set(f, Storage::Boolean, vrs, &vals, instance::check_nothing)
+            }
+            _ => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
+        })
+    }
+}
+
+/// # Safety
+/// `vr` and `value` NULL or `nvr` valid elements, each string NULL or NUL-terminated.
+pub unsafe fn set_string<M: Model>(
+    c: Fmi2Component,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    value: *const Fmi2String,
+) -> Fmi2Status {
+    let f = Func::SetString;
+    // SAFETY: per contract.
+    unsafe {
+        call::<M>(c, f, |i| match (slice(vr, nvr), slice(value, nvr)) {
+            (Some(vrs), Some(ptrs)) => {
+                let mut vals = Vec::with_capacity(nvr);
+                for &p in ptrs {
+                    match text(p) {
+                        Some(Ok(s)) => vals.push(s.to_owned()),
+                        Some(Err(_)) => return Err(i.fail(f, "a value is not UTF-8")),
+                        None => return Err(null_argument(i, f, "a string value")),
+                    }
+                }
+                i.set(f, Storage::String, vrs, &vals, instance::check_nothing)
+            }
+            _ => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
+        })
+    }
+}
+
+/// A snapshot behind an `fmi2FMUstate`, if it is one of ours.
+///
+/// # Safety
+/// `p` must be NULL or a state returned by this FMU's GetFMUstate/DeSerializeFMUstate.
+unsafe fn snapshot<'a, M: Model>(p: Fmi2FmuState) -> Option<&'a mut Snapshot<M>> {
+    if p.is_null() {
+        return None;
+    }
+    // SAFETY: per contract; the magic is read first.
+    let s = unsafe { &mut *p.cast::<Snapshot<M>>() };
+    (s.magic == SNAPSHOT_MAGIC).then_some(s)
+}
+
+/// `fmi2GetFMUstate`: a new state, or the given one overwritten.
+///
+/// # Safety
+/// `state` NULL or a valid pointer; `*state` NULL or one of this FMU's states.
+pub unsafe fn get_fmu_state<M: Model>(c: Fmi2Component, state: *mut Fmi2FmuState) -> Fmi2Status {
+    let f = Func::GetFMUstate;
+    // SAFETY: per contract.
+    unsafe {
+        call::<M>(c, f, |i| {
+            if state.is_null() {
+                return Err(null_argument(i, f, "FMUstate"));
+            }
+            if (*state).is_null() {
+                let snap = i.snapshot(f)?;
+                *state = Box::into_raw(Box::new(snap)).cast();
+                Ok(Status::Ok)
+            } else {
+                match snapshot::<M>(*state) {
+                    Some(existing) => i.snapshot_into(existing),
+                    None => Err(i.fail(f, "*FMUstate is neither NULL nor an FMU state of this FMU")),
+                }
+            }
+        })
+    }
+}
+
+/// # Safety
+/// `state` NULL or one of this FMU's states.
+pub unsafe fn set_fmu_state<M: Model>(c: Fmi2Component, state: Fmi2FmuState) -> Fmi2Status {
+    let f = Func::SetFMUstate;
+    // SAFETY: per contract.
+    unsafe {
+        call::<M>(c, f, |i| match snapshot::<M>(state) {
+            Some(s) => i.restore(s),
+            None if state.is_null() => Err(null_argument(i, f, "FMUstate")),
+            None => Err(i.fail(f, "FMUstate is not an FMU state of this FMU")),
+        })
+    }
+}
+
+/// # Safety
+/// `state` NULL or a valid pointer; `*state` NULL or one of this FMU's states.
+pub unsafe fn free_fmu_state<M: Model>(c: Fmi2Component, state: *mut Fmi2FmuState) -> Fmi2Status {
+    let f = Func::FreeFMUstate;
+    // SAFETY: per contract.
+    unsafe {
+        call::<M>(c, f, |i| {
+            i.enter(f)?;
+            if state.is_null() {
+                return Err(null_argument(i, f, "FMUstate"));
+            }
+            if (*state).is_null() {
+                return Ok(Status::Ok);
+            }
+            match snapshot::<M>(*state) {
+                Some(s) => {
+                    s.magic = 0;
+                    drop(Box::from_raw((*state).cast::<Snapshot<M>>()));
+                    *state = std::ptr::null_mut();
+                    Ok(Status::Ok)
+                }
+                None => Err(i.fail(f, "*FMUstate is not an FMU state of this FMU")),
+            }
+        })
+    }
+}
+
+/// # Safety
+/// `state` NULL or one of this FMU's states; `size` NULL or writable.
+pub unsafe fn serialized_fmu_state_size<M: Model>(
+    c: Fmi2Component,
+    state: Fmi2FmuState,
+    size: *mut usize,
+) -> Fmi2Status {
+    let f = Func::SerializedFMUstateSize;
+    // SAFETY: per contract.
+    unsafe {
+        call::<M>(c, f, |i| {
+            i.enter(f)?;
+            let (Some(s), false) = (snapshot::<M>(state), size.is_null()) else {
+                return Err(i.fail(f, "FMUstate or size is NULL or not an FMU state of this FMU"));
+            };
+            let bytes = i.serialize(f, s)?;
+            *size = bytes.len();
+            Ok(Status::Ok)
+        })
+    }
+}
+
+/// # Safety
+/// `state` NULL or one of this FMU's states; `out` NULL or `size` writable bytes.
+pub unsafe fn serialize_fmu_state<M: Model>(
+    c: Fmi2Component,
+    state: Fmi2FmuState,
+    out: *mut c_char,
+    size: usize,
+) -> Fmi2Status {
+    let f = Func::SerializeFMUstate;
+    // SAFETY: per contract.
+    unsafe {
+        call::<M>(c, f, |i| {
+            i.enter(f)?;
+            let Some(s) = snapshot::<M>(state) else {
+                return Err(i.fail(f, "FMUstate is NULL or not an FMU state of this FMU"));
+            };
+            let bytes = i.serialize(f, s)?;
+            if bytes.len() > size {
+                return Err(i.fail(
+                    f,
+                    format!("the buffer has {size} bytes, the state needs {}", bytes.len()),
+                ));
+            }
+            let Some(dst) = slice_mut(out.cast::<u8>(), bytes.len()) else {
+                return Err(null_argument(i, f, "serializedState"));
+            };
+            dst.copy_from_slice(&bytes);
+            Ok(Status::Ok)
+        })
+    }
+}
+
+/// # Safety
+/// `bytes` NULL or `size` readable bytes; `state` NULL or writable, `*state` NULL or ours.
+pub unsafe fn deserialize_fmu_state<M: Model>(
+    c: Fmi2Component,
+    bytes: *const c_char,
+    size: usize,
+    state: *mut Fmi2FmuState,
+) -> Fmi2Status {
+    let f = Func::DeSerializeFMUstate;
+    // SAFETY: per contract.
+    unsafe {
+        call::<M>(c, f, |i| {
+            let (Some(buf), false) = (slice(bytes.cast::<u8>(), size), state.is_null()) else {
+                return Err(null_argument(i, f, "serializedState or FMUstate"));
+            };
+            let snap = i.deserialize(buf)?;
+            match snapshot::<M>(*state) {
+                Some(existing) => *existing = snap,
+                None => *state = Box::into_raw(Box::new(snap)).cast(),
+            }
+            Ok(Status::Ok)
+        })
+    }
+}
+
+/// `fmi2DoStep`.
+///
+/// # Safety
+/// As for [`slave`].
+pub unsafe fn do_step<M: Model>(
+    c: Fmi2Component,
+    t: f64,
+    h: f64,
+    _no_set_fmu_state_prior: Fmi2Boolean,
+) -> Fmi2Status {
+    // SAFETY: per contract.
+    unsafe { call::<M>(c, Func::DoStep, |i| i.do_step(t, h)) }
+}
+
+/// `fmi2CancelStep`, `fmi2GetDirectionalDerivative`, `fmi2SetRealInputDerivatives`,
+/// `fmi2GetRealOutputDerivatives`: not provided (the capability flags say so).
+///
+/// # Safety
+/// As for [`slave`].
+pub unsafe fn unsupported<M: Model>(c: Fmi2Component, func: Func) -> Fmi2Status {
+    // SAFETY: per contract.
+    unsafe { call::<M>(c, func, |i| Err(i.unsupported(func))) }
+}
+
+const DO_STEP_STATUS: Fmi2StatusKind = 0;
+const PENDING_STATUS: Fmi2StatusKind = 1;
+const LAST_SUCCESSFUL_TIME: Fmi2StatusKind = 2;
+const TERMINATED: Fmi2StatusKind = 3;
+
+fn kind_name(kind: Fmi2StatusKind) -> Option<&'static str> {
+    match kind {
+        DO_STEP_STATUS => Some("fmi2DoStepStatus"),
+        PENDING_STATUS => Some("fmi2PendingStatus"),
+        LAST_SUCCESSFUL_TIME => Some("fmi2LastSuccessfulTime"),
+        TERMINATED => Some("fmi2Terminated"),
+        _ => None,
+    }
+}
+
+/// The `fmi2Get*Status` family: `fmi2LastSuccessfulTime` (Real) and `fmi2Terminated`
+/// (Boolean) are answered, the rest is `fmi2Discard` (not available for a synchronous slave).
+///
+/// # Safety
+/// `value` NULL or a writable `T`.
+pub unsafe fn get_status<M: Model, T>(
+    c: Fmi2Component,
+    func: Func,
+    kind: Fmi2StatusKind,
+    value: *mut T,
+    answer: impl FnOnce(&mut Instance<M>, Fmi2StatusKind) -> Option<CallResult<T>>,
+) -> Fmi2Status {
+    // SAFETY: per contract.
+    unsafe {
+        call::<M>(c, func, |i| {
+            i.enter(func)?;
+            let Some(name) = kind_name(kind) else {
+                return Err(i.fail(func, format!("unknown fmi2StatusKind {kind}")));
+            };
+            if value.is_null() {
+                return Err(null_argument(i, func, "value"));
+            }
+            match answer(i, kind) {
+                Some(v) => {
+                    *value = v?;
+                    Ok(Status::Ok)
+                }
+                None => Ok(i.status_unavailable(func, name)),
+            }
+        })
+    }
+}
+
+pub fn real_status<M: Model>(i: &mut Instance<M>, kind: Fmi2StatusKind) -> Option<CallResult<f64>> {
+    (kind == LAST_SUCCESSFUL_TIME).then(|| i.last_successful_time(Func::GetRealStatus))
+}
+
+pub fn boolean_status<M: Model>(
+    i: &mut Instance<M>,
+    kind: Fmi2StatusKind,
+) -> Option<CallResult<Fmi2Boolean>> {
+    (kind == TERMINATED).then(|| {
+        i.terminated(Func::GetBooleanStatus)
+            .map(Fmi2Boolean::from)
+    })
+}
+
+pub fn no_status<M: Model, T>(_: &mut Instance<M>, _: Fmi2StatusKind) -> Option<CallResult<T>> {
+    None
+}

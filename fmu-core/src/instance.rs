@@ -1,0 +1,543 @@
+//! One FMU instance in safe Rust: the FMI 2.0 state machine, value-reference dispatch, steps and
+//! snapshots. The C ABI layer ([`crate::abi`]) only converts pointers and forwards the log lines
+//! collected here to the importer's logger.
+
+use std::ffi::CString;
+
+use model_description::{Causality, Variability};
+use serde::{Deserialize, Serialize};
+
+use crate::config::ExportConfig;
+use crate::log::{Filter, Level};
+use crate::model::{Context, Model, Resources};
+use crate::status::{Func, Lifecycle, Status};
+use crate::table::{Block, Kind, Scalar, Storage, Table, Values};
+
+/// Everything that changes while an instance runs: what `fmi2GetFMUstate` captures.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(bound = "M: Model")]
+pub struct Core<M: Model> {
+    pub lifecycle: Lifecycle,
+    pub time: f64,
+    pub stop_time: Option<f64>,
+    pub values: Values,
+    /// Outputs must be recomputed before the next read.
+    pub dirty: bool,
+    pub model: M,
+}
+
+/// A stored FMU state (`fmi2FMUstate` points at one of these).
+#[derive(Debug, Clone)]
+#[repr(C)]
+pub struct Snapshot<M: Model> {
+    /// [`SNAPSHOT_MAGIC`]: lets the ABI layer refuse a pointer that is not a snapshot of ours.
+    pub magic: u64,
+    /// The GUID of the instance it came from: a snapshot only fits the same interface.
+    pub guid: String,
+    pub core: Core<M>,
+}
+
+pub const SNAPSHOT_MAGIC: u64 = 0x5348_4f41_4c53_4e50; // "SHOALSNP"
+
+/// Results of a call: `Err` carries the status to return (the log line is already queued).
+pub type CallResult<T> = Result<T, Status>;
+
+/// One instance.
+pub struct Instance<M: Model> {
+    pub name: CString,
+    guid: String,
+    table: Table,
+    core: Core<M>,
+    /// The state right after instantiation, for `fmi2Reset`.
+    initial: Core<M>,
+    filter: Filter,
+    /// Log lines not yet forwarded to the importer.
+    pending: Vec<(Level, String)>,
+    /// Keeps the strings `fmi2GetString` returned alive until the next call.
+    pub string_cache: Vec<CString>,
+}
+
+/// Relative tolerance when comparing a master's communication point with the instance's time.
+const TIME_TOLERANCE: f64 = 1e-9;
+
+impl<M: Model> Instance<M> {
+    /// `fmi2Instantiate`: reads the configuration from `resources/config.json` (the defaults when
+    /// the location is NULL), checks the GUID, loads the model's resources.
+    pub fn new(
+        name: &str,
+        guid: &str,
+        resource_location: Option<&str>,
+        logging_on: bool,
+    ) -> Result<Self, String> {
+        let resources = Resources {
+            dir: match resource_location {
+                Some(uri) => Some(crate::resources::uri_to_path(uri)?),
+                None => None,
+            },
+        };
+        let config: ExportConfig<M> = match resources.dir() {
+            Some(_) => {
+                let bytes = resources.read(crate::resources::CONFIG_FILE)?;
+                serde_json::from_slice(&bytes).map_err(|e| {
+                    format!("resources/{}: {e}", crate::resources::CONFIG_FILE)
+                })?
+            }
+            None => ExportConfig::default(),
+        };
+        let (table, mut model) = config
+            .declare()
+            .map_err(|e| format!("resources/{}: {e}", crate::resources::CONFIG_FILE))?;
+        let expected = crate::guid::guid::<M>(&config, &table);
+        if guid != expected {
+            return Err(format!(
+                "GUID mismatch: the importer passed {guid}, but this binary with configuration {} expects {expected} (is modelDescription.xml from another export?)",
+                serde_json::to_string(&config).unwrap_or_default()
+            ));
+        }
+        model.load(&resources)?;
+        let core = Core {
+            lifecycle: Lifecycle::Instantiated,
+            time: 0.0,
+            stop_time: None,
+            values: table.start_values(),
+            dirty: true,
+            model,
+        };
+        Ok(Instance {
+            name: CString::new(name.replace('\0', " ")).unwrap_or_default(),
+            guid: expected,
+            table,
+            initial: core.clone(),
+            core,
+            filter: Filter::new(logging_on),
+            pending: Vec::new(),
+            string_cache: Vec::new(),
+        })
+    }
+
+    pub fn lifecycle(&self) -> Lifecycle {
+        self.core.lifecycle
+    }
+
+    pub fn time(&self) -> f64 {
+        self.core.time
+    }
+
+    pub fn table(&self) -> &Table {
+        &self.table
+    }
+
+    pub fn values(&self) -> &Values {
+        &self.core.values
+    }
+
+    pub fn model(&self) -> &M {
+        &self.core.model
+    }
+
+    /// Queues a log line if the filter lets it through.
+    pub fn log(&mut self, level: Level, message: String) {
+        if self.filter.passes(level) {
+            self.pending.push((level, message));
+        }
+    }
+
+    /// The queued log lines, oldest first, removing them.
+    pub fn drain_log(&mut self) -> Vec<(Level, String)> {
+        std::mem::take(&mut self.pending)
+    }
+
+    /// Fails a call: logs one line naming the function, moves to the error state.
+    pub fn fail(&mut self, func: Func, message: impl AsRef<str>) -> Status {
+        self.log(
+            Level::Error,
+            format!("{}: {}", func.c_name(), message.as_ref()),
+        );
+        if self.core.lifecycle != Lifecycle::Fatal {
+            self.core.lifecycle = Lifecycle::Error;
+        }
+        Status::Error
+    }
+
+    /// A panic inside a call: the instance is unusable from now on.
+    pub fn fatal(&mut self, func: Func, panic_message: &str) -> Status {
+        self.core.lifecycle = Lifecycle::Fatal;
+        self.log(
+            Level::Fatal,
+            format!(
+                "{}: the model panicked: {panic_message}; the instance is unusable, only fmi2FreeInstance is possible",
+                func.c_name()
+            ),
+        );
+        Status::Fatal
+    }
+
+    /// Checks that `func` may be called now.
+    pub fn enter(&mut self, func: Func) -> CallResult<()> {
+        let state = self.core.lifecycle;
+        if func.allowed_in(state) {
+            Ok(())
+        } else {
+            Err(self.fail(func, format!("not allowed in state {state:?}")))
+        }
+    }
+
+    /// Forwards a model's messages; `Warning` if any was a warning.
+    fn absorb(&mut self, ctx: Context) -> Status {
+        let mut status = Status::Ok;
+        for (level, message) in ctx.messages {
+            if level == Level::Warning {
+                status = Status::Warning;
+            }
+            self.log(level, message);
+        }
+        status
+    }
+
+    /// Runs a model callback with a context, turning its error into a failed call.
+    fn with_model(
+        &mut self,
+        func: Func,
+        f: impl FnOnce(&mut M, &mut Values, &mut Context) -> Result<(), String>,
+    ) -> CallResult<Status> {
+        let mut ctx = Context::new(self.core.time);
+        let result = f(&mut self.core.model, &mut self.core.values, &mut ctx);
+        let status = self.absorb(ctx);
+        match result {
+            Ok(()) => Ok(status),
+            Err(e) => Err(self.fail(func, e)),
+        }
+    }
+
+    /// Brings outputs up to date before values are read.
+    fn refresh(&mut self, func: Func) -> CallResult<Status> {
+        if !self.core.dirty {
+            return Ok(Status::Ok);
+        }
+        let init = self.core.lifecycle == Lifecycle::InitializationMode;
+        let status = self.with_model(func, |m, v, ctx| {
+            if init {
+                m.initialize(v, ctx)?;
+            }
+            m.outputs(v, ctx)
+        })?;
+        self.core.dirty = false;
+        Ok(status)
+    }
+
+    pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> CallResult<Status> {
+        self.enter(Func::SetDebugLogging)?;
+        match self.filter.set(on, categories) {
+            Ok(()) => Ok(Status::Ok),
+            Err(e) => Err(self.fail(Func::SetDebugLogging, e)),
+        }
+    }
+
+    pub fn setup_experiment(
+        &mut self,
+        start: f64,
+        stop: Option<f64>,
+        tolerance: Option<f64>,
+    ) -> CallResult<Status> {
+        let f = Func::SetupExperiment;
+        self.enter(f)?;
+        if !start.is_finite() {
+            return Err(self.fail(f, format!("startTime {start} is not finite")));
+        }
+        if let Some(stop) = stop
+            && !(stop.is_finite() && stop >= start)
+        {
+            return Err(self.fail(
+                f,
+                format!("stopTime {stop} is not a finite time at or after startTime {start}"),
+            ));
+        }
+        if let Some(tol) = tolerance
+            && !(tol.is_finite() && tol > 0.0)
+        {
+            return Err(self.fail(f, format!("tolerance {tol} is not positive")));
+        }
+        self.core.time = start;
+        self.core.stop_time = stop;
+        Ok(Status::Ok)
+    }
+
+    pub fn enter_initialization_mode(&mut self) -> CallResult<Status> {
+        self.enter(Func::EnterInitializationMode)?;
+        self.core.lifecycle = Lifecycle::InitializationMode;
+        self.core.dirty = true;
+        Ok(Status::Ok)
+    }
+
+    pub fn exit_initialization_mode(&mut self) -> CallResult<Status> {
+        let f = Func::ExitInitializationMode;
+        self.enter(f)?;
+        // Parameters are final now: initialise from them whatever was read before.
+        self.core.dirty = true;
+        let status = self.refresh(f)?;
+        self.core.lifecycle = Lifecycle::StepComplete;
+        Ok(status)
+    }
+
+    pub fn terminate(&mut self) -> CallResult<Status> {
+        self.enter(Func::Terminate)?;
+        self.core.lifecycle = Lifecycle::Terminated;
+        Ok(Status::Ok)
+    }
+
+    pub fn reset(&mut self) -> CallResult<Status> {
+        self.enter(Func::Reset)?;
+        self.core = self.initial.clone();
+        self.string_cache.clear();
+        Ok(Status::Ok)
+    }
+
+    /// Finds the variable of `vr` and checks that `func` reads or writes its storage.
+    fn variable(&mut self, func: Func, vr: u32, storage: Storage) -> CallResult<(usize, usize)> {
+        let Some((index, j)) = self.table.lookup(vr) else {
+            let n = self.table.variable_count();
+            return Err(self.fail(
+                func,
+                format!("unknown value reference {vr} (this FMU has 0..={})", n.saturating_sub(1)),
+            ));
+        };
+        let block = &self.table.blocks[index];
+        if block.kind.storage() != storage {
+            let msg = format!(
+                "value reference {vr} is {} variable \"{}\", not {storage:?}",
+                block.kind.type_name(),
+                block.name(j)
+            );
+            return Err(self.fail(func, msg));
+        }
+        Ok((index, j))
+    }
+
+    /// `fmi2GetReal` and friends.
+    pub fn get<T: Scalar>(
+        &mut self,
+        func: Func,
+        storage: Storage,
+        vrs: &[u32],
+        out: &mut [T],
+    ) -> CallResult<Status> {
+        self.enter(func)?;
+        let status = self.refresh(func)?;
+        for (k, &vr) in vrs.iter().enumerate() {
+            let (b, j) = self.variable(func, vr, storage)?;
+            out[k] = T::storage(&self.core.values)[self.table.blocks[b].slot + j].clone();
+        }
+        Ok(status)
+    }
+
+    /// `fmi2SetReal` and friends: checks causality, the state and the value.
+    pub fn set<T: Scalar>(
+        &mut self,
+        func: Func,
+        storage: Storage,
+        vrs: &[u32],
+        values: &[T],
+        check: impl Fn(&Block, &Table, &T) -> Result<(), String>,
+    ) -> CallResult<Status> {
+        self.enter(func)?;
+        let state = self.core.lifecycle;
+        for (&vr, value) in vrs.iter().zip(values) {
+            let (b, j) = self.variable(func, vr, storage)?;
+            let block = &self.table.blocks[b];
+            let name = block.name(j);
+            let settable = match (block.causality, block.variability) {
+                (Causality::Input, _) => Ok(()),
+                (Causality::Parameter, Variability::Tunable) => Ok(()),
+                (Causality::Parameter, _) if state != Lifecycle::StepComplete => Ok(()),
+                (Causality::Parameter, _) => Err(format!(
+                    "\"{name}\" is a fixed parameter: it cannot change after initialization"
+                )),
+                (c, _) => Err(format!(
+                    "\"{name}\" has causality {c}: only parameters and inputs can be set"
+                )),
+            };
+            let checked = settable.and_then(|()| {
+                check(block, &self.table, value).map_err(|e| format!("\"{name}\": {e}"))
+            });
+            if let Err(e) = checked {
+                return Err(self.fail(func, e));
+            }
+            let slot = block.slot + j;
+            T::storage_mut(&mut self.core.values)[slot] = value.clone();
+        }
+        self.core.dirty = true;
+        Ok(Status::Ok)
+    }
+
+    pub fn do_step(&mut self, t: f64, h: f64) -> CallResult<Status> {
+        let f = Func::DoStep;
+        self.enter(f)?;
+        if !(h.is_finite() && h > 0.0) {
+            return Err(self.fail(f, format!("communicationStepSize {h} must be positive and finite")));
+        }
+        let now = self.core.time;
+        if !t.is_finite() || (t - now).abs() > TIME_TOLERANCE * (1.0 + now.abs()) {
+            return Err(self.fail(
+                f,
+                format!("currentCommunicationPoint {t} does not match the instance's time {now}"),
+            ));
+        }
+        if let Some(stop) = self.core.stop_time
+            && t + h - stop > TIME_TOLERANCE * (1.0 + stop.abs())
+        {
+            return Err(self.fail(
+                f,
+                format!("a step from {t} by {h} s would pass the stopTime {stop}"),
+            ));
+        }
+        let mut status = self.refresh(f)?;
+        let mut ctx = Context::new(t);
+        let result = self.core.model.step(&mut self.core.values, h, &mut ctx);
+        status = status.max(self.absorb(ctx));
+        if let Err(e) = result {
+            return Err(self.fail(f, format!("step from t = {t} s by {h} s failed: {e}")));
+        }
+        self.core.time = t + h;
+        self.core.dirty = true;
+        Ok(status)
+    }
+
+    pub fn snapshot(&mut self, func: Func) -> CallResult<Snapshot<M>> {
+        self.enter(func)?;
+        Ok(Snapshot {
+            magic: SNAPSHOT_MAGIC,
+            guid: self.guid.clone(),
+            core: self.core.clone(),
+        })
+    }
+
+    /// Overwrites an existing snapshot in place (`fmi2GetFMUstate` with a non-NULL state).
+    pub fn snapshot_into(&mut self, dst: &mut Snapshot<M>) -> CallResult<Status> {
+        self.enter(Func::GetFMUstate)?;
+        dst.guid.clone_from(&self.guid);
+        dst.core.clone_from(&self.core);
+        Ok(Status::Ok)
+    }
+
+    pub fn restore(&mut self, snapshot: &Snapshot<M>) -> CallResult<Status> {
+        let f = Func::SetFMUstate;
+        self.enter(f)?;
+        if snapshot.magic != SNAPSHOT_MAGIC || snapshot.guid != self.guid {
+            return Err(self.fail(f, "the FMU state was not taken from an instance of this FMU"));
+        }
+        self.core = snapshot.core.clone();
+        Ok(Status::Ok)
+    }
+
+    pub fn serialize(&mut self, func: Func, snapshot: &Snapshot<M>) -> CallResult<Vec<u8>> {
+        self.enter(func)?;
+        if snapshot.magic != SNAPSHOT_MAGIC {
+            return Err(self.fail(func, "the FMU state pointer is not an FMU state of this FMU"));
+        }
+        match crate::state_format::encode(&snapshot.guid, &snapshot.core) {
+            Ok(bytes) => Ok(bytes),
+            Err(e) => Err(self.fail(func, e)),
+        }
+    }
+
+    pub fn deserialize(&mut self, bytes: &[u8]) -> CallResult<Snapshot<M>> {
+        let f = Func::DeSerializeFMUstate;
+        self.enter(f)?;
+        match crate::state_format::decode::<M>(&self.guid, bytes) {
+            Ok(core) => Ok(Snapshot {
+                magic: SNAPSHOT_MAGIC,
+                guid: self.guid.clone(),
+                core,
+            }),
+            Err(e) => Err(self.fail(f, e)),
+        }
+    }
+
+    /// `fmi2GetRealStatus(fmi2LastSuccessfulTime)`.
+    pub fn last_successful_time(&mut self, func: Func) -> CallResult<f64> {
+        self.enter(func)?;
+        Ok(self.core.time)
+    }
+
+    /// `fmi2GetBooleanStatus(fmi2Terminated)`: true once the stop time is reached.
+    pub fn terminated(&mut self, func: Func) -> CallResult<bool> {
+        self.enter(func)?;
+        Ok(self.core.lifecycle == Lifecycle::Terminated
+            || self.core.stop_time.is_some_and(|stop| self.core.time >= stop))
+    }
+
+    /// A status query shoal has no answer for: `fmi2Discard` (the standard's "not available").
+    pub fn status_unavailable(&mut self, func: Func, what: &str) -> Status {
+        if let Err(status) = self.enter(func) {
+            return status;
+        }
+        self.log(
+            Level::Warning,
+            format!("{}: {what} is not available (shoal steps synchronously)", func.c_name()),
+        );
+        Status::Discard
+    }
+
+    /// An optional function shoal does not provide.
+    pub fn unsupported(&mut self, func: Func) -> Status {
+        self.fail(
+            func,
+            "not supported by this FMU (see the capability flags in modelDescription.xml)",
+        )
+    }
+}
+
+/// The value checks of `fmi2SetReal`: finite, within min/max.
+pub fn check_real(block: &Block, _: &Table, value: &f64) -> Result<(), String> {
+    if !value.is_finite() {
+        return Err(format!("{value} is not a finite number"));
+    }
+    if let Kind::Real { min, max, unit, .. } = &block.kind {
+        let u = unit.map(|u| format!(" {u}")).unwrap_or_default();
+        if let Some(lo) = min
+            && value < lo
+        {
+            return Err(format!("{value}{u} is below the minimum {lo}{u}"));
+        }
+        if let Some(hi) = max
+            && value > hi
+        {
+            return Err(format!("{value}{u} is above the maximum {hi}{u}"));
+        }
+    }
+    Ok(())
+}
+
+/// The value checks of `fmi2SetInteger`: min/max, and enumeration items.
+pub fn check_integer(block: &Block, table: &Table, value: &i32) -> Result<(), String> {
+    match &block.kind {
+        Kind::Integer { min, max, .. } => {
+            if min.is_some_and(|lo| *value < lo) || max.is_some_and(|hi| *value > hi) {
+                return Err(format!("{value} is outside [{min:?}, {max:?}]"));
+            }
+        }
+        Kind::Enumeration { enumeration, .. } => {
+            let e = &table.enumerations[*enumeration];
+            if e.item_name(*value).is_none() {
+                let items: Vec<String> = e
+                    .items
+                    .iter()
+                    .enumerate()
+                    .map(|(i, (n, _))| format!("{} = {n}", i + 1))
+                    .collect();
+                return Err(format!(
+                    "{value} is not an item of {} ({})",
+                    e.name,
+                    items.join(", ")
+                ));
+            }
+        }
+        _ => {}
+    }
+    Ok(())
+}
+
+/// Booleans and strings need no check beyond their type.
+pub fn check_nothing<T>(_: &Block, _: &Table, _: &T) -> Result<(), String> {
+    Ok(())
+}

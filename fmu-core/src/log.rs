@@ -1,0 +1,96 @@
+//! Log levels, the categories every shoal FMU declares, and the filter `fmi2SetDebugLogging` sets.
+
+use crate::status::Status;
+
+/// How serious a log line is; decides its category and the status passed to the logger.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Level {
+    Info,
+    Warning,
+    Error,
+    Fatal,
+}
+
+/// `LogCategories` of every shoal FMU: (name, description).
+pub const CATEGORIES: &[(&str, &str)] = &[
+    ("logEvents", "Informational messages: initialisation figures, step events"),
+    ("logStatusWarning", "Warnings: questionable parameter values, saturation"),
+    ("logStatusError", "Errors: illegal calls, bad arguments, failed steps"),
+    ("logStatusFatal", "Fatal errors: a panic inside the model; the instance is unusable"),
+    ("logAll", "All of the above"),
+];
+
+impl Level {
+    pub fn category(self) -> &'static str {
+        match self {
+            Level::Info => "logEvents",
+            Level::Warning => "logStatusWarning",
+            Level::Error => "logStatusError",
+            Level::Fatal => "logStatusFatal",
+        }
+    }
+
+    pub fn status(self) -> Status {
+        match self {
+            Level::Info => Status::Ok,
+            Level::Warning => Status::Warning,
+            Level::Error => Status::Error,
+            Level::Fatal => Status::Fatal,
+        }
+    }
+
+    fn index(self) -> usize {
+        match self {
+            Level::Info => 0,
+            Level::Warning => 1,
+            Level::Error => 2,
+            Level::Fatal => 3,
+        }
+    }
+}
+
+/// Which lines reach the logger. Errors and fatal errors always do (an importer must be able to
+/// see why a call failed); informational lines and warnings only with debug logging on for
+/// their category.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Filter {
+    enabled: [bool; 4],
+}
+
+impl Filter {
+    pub fn new(logging_on: bool) -> Self {
+        Filter {
+            enabled: [logging_on; 4],
+        }
+    }
+
+    pub fn passes(&self, level: Level) -> bool {
+        matches!(level, Level::Error | Level::Fatal) || self.enabled[level.index()]
+    }
+
+    /// Applies `fmi2SetDebugLogging`: with no categories, switches all; otherwise the listed
+    /// ones. An unknown category is an error naming it.
+    pub fn set(&mut self, on: bool, categories: &[&str]) -> Result<(), String> {
+        if categories.is_empty() {
+            self.enabled = [on; 4];
+            return Ok(());
+        }
+        for &c in categories {
+            match c {
+                "logAll" => self.enabled = [on; 4],
+                "logEvents" => self.enabled[0] = on,
+                "logStatusWarning" => self.enabled[1] = on,
+                "logStatusError" => self.enabled[2] = on,
+                "logStatusFatal" => self.enabled[3] = on,
+                other => {
+                    let known: Vec<&str> = CATEGORIES.iter().map(|c| c.0).collect();
+                    return Err(format!(
+                        "unknown log category {other:?} (this FMU declares {})",
+                        known.join(", ")
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,107 @@
+//! The safe interface a model implements; the runtime turns it into an FMI 2.0 CS slave.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Serialize, de::DeserializeOwned};
+
+use crate::table::{Table, Values};
+
+/// Static facts about a model, written into its modelDescription.xml.
+#[derive(Debug, Clone, Copy)]
+pub struct ModelInfo {
+    /// `modelName`.
+    pub name: &'static str,
+    /// `CoSimulation/@modelIdentifier`: also the name of the shared library.
+    pub identifier: &'static str,
+    pub description: &'static str,
+    /// DefaultExperiment: start, stop and step (s).
+    pub default_experiment: (f64, f64, f64),
+}
+
+/// Where an instance finds its resources (the unpacked FMU's `resources/` folder), if the
+/// importer gave a location.
+#[derive(Debug, Clone, Default)]
+pub struct Resources {
+    pub dir: Option<PathBuf>,
+}
+
+impl Resources {
+    /// Reads a resource file; the error names the file.
+    pub fn read(&self, name: &str) -> Result<Vec<u8>, String> {
+        let dir = self.dir.as_deref().ok_or_else(|| {
+            format!("resource {name:?} needed, but fmuResourceLocation was NULL")
+        })?;
+        let path = dir.join(name);
+        std::fs::read(&path).map_err(|e| format!("cannot read resource {}: {e}", path.display()))
+    }
+
+    pub fn dir(&self) -> Option<&Path> {
+        self.dir.as_deref()
+    }
+}
+
+/// What a model may say while it works: warnings and informational lines reach the importer's
+/// logger (under `logStatusWarning` and `logEvents`), subject to `fmi2SetDebugLogging`.
+#[derive(Debug, Default)]
+pub struct Context {
+    /// Current simulation time (s).
+    pub time: f64,
+    pub(crate) messages: Vec<(crate::log::Level, String)>,
+}
+
+impl Context {
+    pub fn new(time: f64) -> Self {
+        Context {
+            time,
+            messages: Vec::new(),
+        }
+    }
+
+    pub fn warn(&mut self, message: impl Into<String>) {
+        self.messages.push((crate::log::Level::Warning, message.into()));
+    }
+
+    pub fn info(&mut self, message: impl Into<String>) {
+        self.messages.push((crate::log::Level::Info, message.into()));
+    }
+
+    /// Lines said so far (level, text): for tests and importers of the Rust API.
+    pub fn messages(&self) -> impl Iterator<Item = (&crate::log::Level, &str)> {
+        self.messages.iter().map(|(l, m)| (l, m.as_str()))
+    }
+}
+
+/// A model: physics plus one declarative table of its variables.
+///
+/// The runtime owns the [`Values`] of all variables; the model reads its inputs and parameters
+/// from them and writes its outputs into them. The model value itself is the rest of the state
+/// (serialised whole for `fmi2SerializeFMUstate`, hence the serde bounds).
+pub trait Model: Sized + Send + Clone + Serialize + DeserializeOwned + 'static {
+    /// What is fixed at export (number of agents, ...). Stored in `resources/config.json`.
+    type Config: Serialize + DeserializeOwned + Default + Clone + std::fmt::Debug + PartialEq;
+
+    const INFO: ModelInfo;
+
+    /// Declares every variable of this configuration into `table` and returns the model with its
+    /// handles. Called at export (for the XML and docs) and at instantiation (for dispatch).
+    fn declare(config: &Self::Config, table: &mut Table) -> Self;
+
+    /// Called once at instantiation, with the resources (e.g. a controller file). A failure
+    /// makes `fmi2Instantiate` return NULL with the message logged.
+    fn load(&mut self, resources: &Resources) -> Result<(), String> {
+        let _ = resources;
+        Ok(())
+    }
+
+    /// Sets the internal state from the parameters; must be idempotent. Called before values are
+    /// read in initialisation mode and at `fmi2ExitInitializationMode`. An error names the
+    /// variable and the value.
+    fn initialize(&mut self, values: &mut Values, ctx: &mut Context) -> Result<(), String>;
+
+    /// Writes the outputs from the state and current inputs. Called lazily before values are
+    /// read after anything changed.
+    fn outputs(&mut self, values: &mut Values, ctx: &mut Context) -> Result<(), String>;
+
+    /// Advances the state from `ctx.time` to `ctx.time + h` (h > 0, finite), inputs held.
+    fn step(&mut self, values: &mut Values, h: f64, ctx: &mut Context) -> Result<(), String>;
+}

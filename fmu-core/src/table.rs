@@ -1,0 +1,695 @@
+//! The declarative variable table of a model.
+//!
+//! A model declares its variables once, as blocks (a scalar, or an array such as
+//! `agent[i].x[k]` of shape `[N, 3]`). From that one table come the modelDescription.xml
+//! ([`crate::describe`]), the value-reference dispatch of the runtime ([`crate::instance`]) and
+//! the HTML documentation ([`crate::docs`]), so the XML and the binary cannot disagree.
+//!
+//! Value references are assigned in declaration order, one per scalar, across all types; a
+//! variable's value reference is therefore its 0-based position in `ModelVariables`, which keeps
+//! them unique across types (some importers assume that) and makes `ModelStructure` indices
+//! `vr + 1`.
+
+use std::marker::PhantomData;
+
+use model_description::{Causality, Initial, Variability};
+use serde::{Deserialize, Serialize};
+
+/// The storage of every variable's current value, laid out by the table.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Values {
+    pub real: Vec<f64>,
+    pub integer: Vec<i32>,
+    pub boolean: Vec<bool>,
+    pub string: Vec<String>,
+}
+
+/// A type a variable can have; Enumerations are stored as `i32`, as FMI 2.0 transports them.
+pub trait Scalar: Clone + PartialEq + std::fmt::Debug + Send + Sync + 'static {
+    /// The storage vector of this type.
+    fn storage(v: &Values) -> &Vec<Self>;
+    fn storage_mut(v: &mut Values) -> &mut Vec<Self>;
+}
+
+macro_rules! scalar {
+    ($t:ty, $field:ident) => {
+        impl Scalar for $t {
+            fn storage(v: &Values) -> &Vec<Self> {
+                &v.$field
+            }
+            fn storage_mut(v: &mut Values) -> &mut Vec<Self> {
+                &mut v.$field
+            }
+        }
+    };
+}
+scalar!(f64, real);
+scalar!(i32, integer);
+scalar!(bool, boolean);
+scalar!(String, string);
+
+/// A model's handle on a declared block: a range of slots in [`Values`].
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct Var<T> {
+    block: usize,
+    slot: usize,
+    len: usize,
+    #[serde(skip)]
+    _type: PhantomData<fn() -> T>,
+}
+
+impl<T> Clone for Var<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<T> Copy for Var<T> {}
+
+impl<T: Scalar> Var<T> {
+    /// All values of the block, in row-major order of its shape.
+    pub fn of<'v>(&self, values: &'v Values) -> &'v [T] {
+        &T::storage(values)[self.slot..self.slot + self.len]
+    }
+
+    pub fn of_mut<'v>(&self, values: &'v mut Values) -> &'v mut [T] {
+        &mut T::storage_mut(values)[self.slot..self.slot + self.len]
+    }
+
+    /// The value of a scalar block (the first element of an array block).
+    pub fn get(&self, values: &Values) -> T {
+        self.of(values)[0].clone()
+    }
+
+    pub fn set(&self, values: &mut Values, value: T) {
+        self.of_mut(values)[0] = value;
+    }
+
+    /// Number of scalars in the block.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}
+
+/// The base type of a block, with its type-specific attributes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Kind {
+    Real {
+        unit: Option<&'static str>,
+        min: Option<f64>,
+        max: Option<f64>,
+        nominal: Option<f64>,
+        start: Option<Vec<f64>>,
+    },
+    Integer {
+        min: Option<i32>,
+        max: Option<i32>,
+        start: Option<Vec<i32>>,
+    },
+    Boolean {
+        start: Option<Vec<bool>>,
+    },
+    String {
+        start: Option<Vec<String>>,
+    },
+    Enumeration {
+        /// Index into [`Table::enumerations`].
+        enumeration: usize,
+        start: Option<Vec<i32>>,
+    },
+}
+
+/// Which storage vector a kind lives in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Storage {
+    Real,
+    Integer,
+    Boolean,
+    String,
+}
+
+impl Kind {
+    pub fn storage(&self) -> Storage {
+        match self {
+            Kind::Real { .. } => Storage::Real,
+            Kind::Integer { .. } | Kind::Enumeration { .. } => Storage::Integer,
+            Kind::Boolean { .. } => Storage::Boolean,
+            Kind::String { .. } => Storage::String,
+        }
+    }
+
+    /// The FMI type name, as in the XML element.
+    pub fn type_name(&self) -> &'static str {
+        match self {
+            Kind::Real { .. } => "Real",
+            Kind::Integer { .. } => "Integer",
+            Kind::Boolean { .. } => "Boolean",
+            Kind::String { .. } => "String",
+            Kind::Enumeration { .. } => "Enumeration",
+        }
+    }
+
+    fn start_len(&self) -> Option<usize> {
+        match self {
+            Kind::Real { start, .. } => start.as_ref().map(Vec::len),
+            Kind::Integer { start, .. } | Kind::Enumeration { start, .. } => {
+                start.as_ref().map(Vec::len)
+            }
+            Kind::Boolean { start } => start.as_ref().map(Vec::len),
+            Kind::String { start } => start.as_ref().map(Vec::len),
+        }
+    }
+}
+
+/// What an output depends on, for `ModelStructure/Outputs`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Dependencies {
+    /// Not an output, or an output of the state only (`dependencies=""`).
+    None,
+    /// Element `i` of the first axis depends on every element with the same first index of
+    /// these input blocks (e.g. `agent[i].F` on `agent[i].x[1..3]`).
+    SameRow(Vec<usize>),
+}
+
+/// One declared block of variables.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Block {
+    /// The name with one `{}` per axis, replaced by 1-based indices: `agent[{}].x[{}]`.
+    pub pattern: String,
+    pub shape: Vec<usize>,
+    pub causality: Causality,
+    pub variability: Variability,
+    pub initial: Option<Initial>,
+    pub description: String,
+    pub kind: Kind,
+    pub dependencies: Dependencies,
+    /// Value reference of the first element.
+    pub first_vr: u32,
+    /// Slot of the first element in its storage vector.
+    pub slot: usize,
+}
+
+impl Block {
+    /// Number of scalars.
+    pub fn len(&self) -> usize {
+        self.shape.iter().product()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The name of element `j` (row-major).
+    pub fn name(&self, j: usize) -> String {
+        let mut indices = vec![0usize; self.shape.len()];
+        let mut rest = j;
+        for (axis, n) in self.shape.iter().enumerate().rev() {
+            indices[axis] = rest % n + 1;
+            rest /= n;
+        }
+        let mut out = String::with_capacity(self.pattern.len() + 8);
+        let mut parts = self.pattern.split("{}");
+        out.push_str(parts.next().unwrap_or_default());
+        for (i, part) in parts.enumerate() {
+            out.push_str(&indices[i].to_string());
+            out.push_str(part);
+        }
+        out
+    }
+
+    /// The first-axis index (0-based) of element `j`; 0 for scalars.
+    pub fn row(&self, j: usize) -> usize {
+        let inner: usize = self.shape.iter().skip(1).product();
+        if self.shape.is_empty() { 0 } else { j / inner }
+    }
+
+    /// A short human-readable text of the element's start value, for docs and logs.
+    pub fn start_text(&self, j: usize, table: &Table) -> Option<String> {
+        fn pick<T: Clone>(v: &Option<Vec<T>>, j: usize) -> Option<T> {
+            v.as_ref()
+                .map(|s| if s.len() == 1 { s[0].clone() } else { s[j].clone() })
+        }
+        match &self.kind {
+            Kind::Real { start, .. } => pick(start, j).map(|x| x.to_string()),
+            Kind::Integer { start, .. } => pick(start, j).map(|x| x.to_string()),
+            Kind::Boolean { start } => pick(start, j).map(|x| x.to_string()),
+            Kind::String { start } => pick(start, j),
+            Kind::Enumeration { enumeration, start } => pick(start, j).map(|x| {
+                table.enumerations[*enumeration]
+                    .item_name(x)
+                    .map_or(x.to_string(), str::to_owned)
+            }),
+        }
+    }
+}
+
+/// An enumeration type (`TypeDefinitions/SimpleType/Enumeration`), items numbered from 1.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Enumeration {
+    pub name: &'static str,
+    pub description: &'static str,
+    pub items: Vec<(&'static str, &'static str)>,
+}
+
+impl Enumeration {
+    /// The item name of a value.
+    pub fn item_name(&self, value: i32) -> Option<&'static str> {
+        let i = usize::try_from(value).ok()?.checked_sub(1)?;
+        self.items.get(i).map(|(name, _)| *name)
+    }
+
+    /// The value of an item name.
+    pub fn value_of(&self, name: &str) -> Option<i32> {
+        self.items
+            .iter()
+            .position(|(n, _)| *n == name)
+            .map(|i| i as i32 + 1)
+    }
+}
+
+/// A model's handle on a declared enumeration type.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct EnumType(usize);
+
+/// The whole table: blocks in declaration order, enumeration types, and how many slots each
+/// storage vector needs.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Table {
+    pub blocks: Vec<Block>,
+    pub enumerations: Vec<Enumeration>,
+    counts: [usize; 4],
+    next_vr: u32,
+}
+
+/// A block being declared: `table.add(Decl::real("d").parameter().unit("m").start(7.0).doc("..."))`.
+#[derive(Debug, Clone)]
+#[must_use = "a declaration does nothing until passed to Table::add"]
+pub struct Decl<T> {
+    block: Block,
+    _type: PhantomData<fn() -> T>,
+}
+
+impl<T> Decl<T> {
+    fn new(pattern: &str, kind: Kind) -> Self {
+        Decl {
+            block: Block {
+                pattern: pattern.to_owned(),
+                shape: Vec::new(),
+                causality: Causality::Local,
+                variability: Variability::Continuous,
+                initial: None,
+                description: String::new(),
+                kind,
+                dependencies: Dependencies::None,
+                first_vr: 0,
+                slot: 0,
+            },
+            _type: PhantomData,
+        }
+    }
+
+    /// The shape of an array block; the pattern must have one `{}` per axis.
+    pub fn shape(mut self, shape: &[usize]) -> Self {
+        self.block.shape = shape.to_vec();
+        self
+    }
+
+    /// A parameter fixed at initialisation.
+    pub fn parameter(mut self) -> Self {
+        self.block.causality = Causality::Parameter;
+        self.block.variability = Variability::Fixed;
+        self.block.initial = Some(Initial::Exact);
+        self
+    }
+
+    /// A parameter that may also change between communication steps.
+    pub fn tunable(mut self) -> Self {
+        self.block.causality = Causality::Parameter;
+        self.block.variability = Variability::Tunable;
+        self.block.initial = Some(Initial::Exact);
+        self
+    }
+
+    /// An input, held constant over a communication step.
+    pub fn input(mut self) -> Self {
+        self.block.causality = Causality::Input;
+        self.block.initial = None;
+        if !matches!(self.block.kind, Kind::Real { .. }) {
+            self.block.variability = Variability::Discrete;
+        }
+        self
+    }
+
+    /// An output computed by the model (`initial="calculated"`).
+    pub fn output(mut self) -> Self {
+        self.block.causality = Causality::Output;
+        self.block.initial = Some(Initial::Calculated);
+        if !matches!(self.block.kind, Kind::Real { .. }) {
+            self.block.variability = Variability::Discrete;
+        }
+        self
+    }
+
+    /// A piecewise-constant output (changes only at communication points).
+    pub fn discrete(mut self) -> Self {
+        self.block.variability = Variability::Discrete;
+        self
+    }
+
+    /// The output depends, row by row, on these input blocks (direct feedthrough).
+    pub fn depends_on_row<U>(mut self, inputs: &[Var<U>]) -> Self {
+        self.block.dependencies = Dependencies::SameRow(inputs.iter().map(|v| v.block).collect());
+        self
+    }
+
+    pub fn doc(mut self, description: &str) -> Self {
+        self.block.description = description.to_owned();
+        self
+    }
+}
+
+impl Decl<f64> {
+    pub fn real(pattern: &str) -> Self {
+        Decl::new(
+            pattern,
+            Kind::Real {
+                unit: None,
+                min: None,
+                max: None,
+                nominal: None,
+                start: None,
+            },
+        )
+    }
+
+    /// The SI unit (see [`crate::units`]).
+    pub fn unit(mut self, u: &'static str) -> Self {
+        if let Kind::Real { unit, .. } = &mut self.block.kind {
+            *unit = Some(u);
+        }
+        self
+    }
+
+    pub fn min(mut self, value: f64) -> Self {
+        if let Kind::Real { min, .. } = &mut self.block.kind {
+            *min = Some(value);
+        }
+        self
+    }
+
+    pub fn max(mut self, value: f64) -> Self {
+        if let Kind::Real { max, .. } = &mut self.block.kind {
+            *max = Some(value);
+        }
+        self
+    }
+
+    pub fn nominal(mut self, value: f64) -> Self {
+        if let Kind::Real { nominal, .. } = &mut self.block.kind {
+            *nominal = Some(value);
+        }
+        self
+    }
+
+    /// One start value for every element.
+    pub fn start(self, value: f64) -> Self {
+        self.starts(vec![value])
+    }
+
+    /// One start value per element, row-major.
+    pub fn starts(mut self, values: Vec<f64>) -> Self {
+        if let Kind::Real { start, .. } = &mut self.block.kind {
+            *start = Some(values);
+        }
+        self
+    }
+}
+
+impl Decl<i32> {
+    pub fn integer(pattern: &str) -> Self {
+        Decl::new(
+            pattern,
+            Kind::Integer {
+                min: None,
+                max: None,
+                start: None,
+            },
+        )
+        .discrete()
+    }
+
+    pub fn enumeration(pattern: &str, ty: EnumType) -> Self {
+        Decl::new(
+            pattern,
+            Kind::Enumeration {
+                enumeration: ty.0,
+                start: None,
+            },
+        )
+        .discrete()
+    }
+
+    pub fn range(mut self, lo: i32, hi: i32) -> Self {
+        if let Kind::Integer { min, max, .. } = &mut self.block.kind {
+            *min = Some(lo);
+            *max = Some(hi);
+        }
+        self
+    }
+
+    pub fn start(mut self, value: i32) -> Self {
+        match &mut self.block.kind {
+            Kind::Integer { start, .. } | Kind::Enumeration { start, .. } => {
+                *start = Some(vec![value])
+            }
+            _ => unreachable!("Decl<i32> is Integer or Enumeration"),
+        }
+        self
+    }
+}
+
+impl Decl<bool> {
+    pub fn boolean(pattern: &str) -> Self {
+        Decl::new(pattern, Kind::Boolean { start: None }).discrete()
+    }
+
+    pub fn start(mut self, value: bool) -> Self {
+        self.block.kind = Kind::Boolean {
+            start: Some(vec![value]),
+        };
+        self
+    }
+}
+
+impl Decl<String> {
+    pub fn string(pattern: &str) -> Self {
+        Decl::new(pattern, Kind::String { start: None }).discrete()
+    }
+
+    pub fn start(mut self, value: &str) -> Self {
+        self.block.kind = Kind::String {
+            start: Some(vec![value.to_owned()]),
+        };
+        self
+    }
+}
+
+fn storage_index(s: Storage) -> usize {
+    match s {
+        Storage::Real => 0,
+        Storage::Integer => 1,
+        Storage::Boolean => 2,
+        Storage::String => 3,
+    }
+}
+
+impl Table {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Declares an enumeration type with its items (name, description), numbered from 1.
+    pub fn enumeration(
+        &mut self,
+        name: &'static str,
+        description: &'static str,
+        items: &[(&'static str, &'static str)],
+    ) -> EnumType {
+        self.enumerations.push(Enumeration {
+            name,
+            description,
+            items: items.to_vec(),
+        });
+        EnumType(self.enumerations.len() - 1)
+    }
+
+    /// Declares a block and returns the model's handle on it.
+    ///
+    /// # Panics
+    /// On a declaration that contradicts itself (pattern without one `{}` per axis, or a start
+    /// list of the wrong length): these are programming errors of the model, caught by its tests.
+    pub fn add<T>(&mut self, decl: Decl<T>) -> Var<T> {
+        let mut block = decl.block;
+        let placeholders = block.pattern.matches("{}").count();
+        assert_eq!(
+            placeholders,
+            block.shape.len(),
+            "variable pattern {:?} needs one {{}} per axis of shape {:?}",
+            block.pattern,
+            block.shape
+        );
+        let len = block.len();
+        if let Some(n) = block.kind.start_len() {
+            assert!(
+                n == 1 || n == len,
+                "variable {:?}: {n} start values for {len} elements",
+                block.pattern
+            );
+        }
+        let s = storage_index(block.kind.storage());
+        block.slot = self.counts[s];
+        block.first_vr = self.next_vr;
+        self.counts[s] += len;
+        self.next_vr += u32::try_from(len).expect("fewer than 2^32 variables");
+        let slot = block.slot;
+        self.blocks.push(block);
+        Var {
+            block: self.blocks.len() - 1,
+            slot,
+            len,
+            _type: PhantomData,
+        }
+    }
+
+    /// Number of scalar variables (= number of value references).
+    pub fn variable_count(&self) -> u32 {
+        self.next_vr
+    }
+
+    /// The index of the block holding value reference `vr`, and the element index inside it.
+    pub fn lookup(&self, vr: u32) -> Option<(usize, usize)> {
+        let i = self.blocks.partition_point(|b| b.first_vr <= vr).checked_sub(1)?;
+        let b = &self.blocks[i];
+        let j = (vr - b.first_vr) as usize;
+        (j < b.len()).then_some((i, j))
+    }
+
+    /// Every value at its start (0, false, "" or the first item where no start is declared).
+    pub fn start_values(&self) -> Values {
+        let mut v = Values {
+            real: vec![0.0; self.counts[0]],
+            integer: vec![0; self.counts[1]],
+            boolean: vec![false; self.counts[2]],
+            string: vec![String::new(); self.counts[3]],
+        };
+        fn fill<T: Clone>(dst: &mut [T], start: &Option<Vec<T>>) {
+            if let Some(s) = start {
+                if s.len() == 1 {
+                    dst.fill(s[0].clone());
+                } else {
+                    dst.clone_from_slice(s);
+                }
+            }
+        }
+        for b in &self.blocks {
+            let r = b.slot..b.slot + b.len();
+            match &b.kind {
+                Kind::Real { start, .. } => fill(&mut v.real[r], start),
+                Kind::Integer { start, .. } => fill(&mut v.integer[r], start),
+                Kind::Enumeration { start, .. } => {
+                    v.integer[r.clone()].fill(1);
+                    fill(&mut v.integer[r], start)
+                }
+                Kind::Boolean { start } => fill(&mut v.boolean[r], start),
+                Kind::String { start } => fill(&mut v.string[r], start),
+            }
+        }
+        v
+    }
+
+    /// Replaces the start value of one element, named as in the XML (`quadratic.centre[2]`),
+    /// by a JSON value of its type (an enumeration also takes an item name). This is how an
+    /// export sets parameter defaults; the binary applies the same overrides at instantiation.
+    pub fn override_start(&mut self, name: &str, value: &serde_json::Value) -> Result<(), String> {
+        let found = self
+            .blocks
+            .iter()
+            .enumerate()
+            .find_map(|(b, block)| (0..block.len()).find(|&j| block.name(j) == name).map(|j| (b, j)));
+        let Some((b, j)) = found else {
+            return Err(format!("no variable named {name:?}"));
+        };
+        let enumerations = &self.enumerations;
+        let block = &mut self.blocks[b];
+        let len = block.len();
+        if !matches!(block.causality, Causality::Parameter | Causality::Input) {
+            return Err(format!("{name} has causality {}: only parameters and inputs have a start to set", block.causality));
+        }
+        fn put<T: Clone>(start: &mut Option<Vec<T>>, len: usize, j: usize, v: T) {
+            let mut all = match start.take() {
+                Some(s) if s.len() == len => s,
+                Some(s) => vec![s[0].clone(); len],
+                None => vec![v.clone(); len],
+            };
+            all[j] = v;
+            *start = Some(all);
+        }
+        let bad = |what: &str| format!("{name}: {value} is not {what}");
+        match &mut block.kind {
+            Kind::Real { start, min, max, .. } => {
+                let v = value.as_f64().filter(|v| v.is_finite()).ok_or_else(|| bad("a finite number"))?;
+                if min.is_some_and(|lo| v < lo) || max.is_some_and(|hi| v > hi) {
+                    return Err(format!("{name}: {v} is outside [{min:?}, {max:?}]"));
+                }
+                put(start, len, j, v);
+            }
+            Kind::Integer { start, .. } => {
+                let v = value.as_i64().and_then(|v| i32::try_from(v).ok()).ok_or_else(|| bad("an integer"))?;
+                put(start, len, j, v);
+            }
+            Kind::Enumeration { enumeration, start } => {
+                let e = &enumerations[*enumeration];
+                let v = match value {
+                    serde_json::Value::String(item) => e.value_of(item),
+                    other => other.as_i64().and_then(|v| i32::try_from(v).ok()).filter(|&v| e.item_name(v).is_some()),
+                };
+                let items: Vec<&str> = e.items.iter().map(|i| i.0).collect();
+                let v = v.ok_or_else(|| bad(&format!("one of {}", items.join(", "))))?;
+                put(start, len, j, v);
+            }
+            Kind::Boolean { start } => {
+                let v = value.as_bool().ok_or_else(|| bad("true or false"))?;
+                put(start, len, j, v);
+            }
+            Kind::String { start } => {
+                let v = value.as_str().ok_or_else(|| bad("a string"))?;
+                put(start, len, j, v.to_owned());
+            }
+        }
+        Ok(())
+    }
+
+    /// A stable fingerprint of the interface (names, types, causalities, shapes), for the GUID.
+    pub fn fingerprint(&self) -> String {
+        let mut s = String::new();
+        for b in &self.blocks {
+            s.push_str(&format!(
+                "{}|{:?}|{}|{}|{}|{:?};",
+                b.pattern,
+                b.shape,
+                b.kind.type_name(),
+                b.causality,
+                b.variability,
+                b.kind
+            ));
+        }
+        for e in &self.enumerations {
+            s.push_str(&format!("{}:{:?};", e.name, e.items));
+        }
+        s
+    }
+}
