@@ -1,1 +1,53 @@
-//! (crate under construction)
+//! # fmu-flock — the flocking-filter network of the paper (§2 eq. 2, §4 eqs. 8–10, Theorem 2)
+//!
+//! Olfati-Saber's (2006) alpha-lattice flocking with the paper's Newton-type gamma-agent,
+//! evaluated at the vehicles' measured states, for N agents in 2 or 3 dimensions:
+//!
+//! ```text
+//! q' = p,   p' = -grad V(x) - (L(x) + cI) v - k1 hess F(x) v - k2 grad F(x)   [+ beta-agents]
+//! ```
+//!
+//! Modules:
+//! * [`sigma`] — sigma-norm, bump `rho_h`, `phi`, `phi_alpha`, the potential `psi_alpha` (exact
+//!   integral) — and the sigma-norm convention (`d_alpha = ||d||_sigma`, `r_alpha = ||r||_sigma`).
+//! * [`neighbors`] — O(N) cell-grid neighbour search (hashed cells of size r).
+//! * [`network`] — parameters, dynamics, the filter state and its two integrators.
+//! * [`graph`] — proximity graph, `links`, `lambda2` (dense / Lanczos).
+//! * [`energy`] — `E = V(q) + k2 sum F(q_i) + p'p/2`.
+//! * [`theorem2`] — the margin of Theorem 2, reported also when it fails.
+//!
+//! ## Gains: why the defaults are `c = 2`, `k1 = 0`, `k2 = 0.1`
+//!
+//! The gamma-agent pulls every agent towards the minimiser of F, the alpha-lattice holds them
+//! `d` apart. The equilibrium of a lattice around the source balances `k2 grad F` against the
+//! bounded lattice forces, so the gain `k2` sets a trade-off:
+//! * too large for the field and the pull overwhelms the repulsion near the source: with the
+//!   paper's 3D quadratic field and `k2 = 1` the flock collapses onto the source (pairs at
+//!   distance ~0) — no lattice, and vehicles would collide;
+//! * too small and the flock drifts slowly: the centroid obeys (internal forces cancel)
+//!   `qbar'' = -(c + k1 H) qbar' - k2 H (qbar - q_s)` for a quadratic field, whose slowest pole
+//!   for `c = 2, k1 = 0, k2 = 0.1` and the z curvature `H = 1` is -0.051 1/s: from 25 m away the
+//!   centroid is within 0.5 m after about 80 s, well inside the 150 s the scenario allows.
+//!
+//! `k1` (the Newton term) adds damping `k1 H` along the field's curvature, which slows that
+//! slowest overdamped mode (pole -0.034 at `k1 = 1`); it is therefore 0 by default. `c = 2`
+//! damps the lattice oscillations (natural frequencies of a few rad/s) without making the
+//! approach sluggish. These are the 3D scenario's gains. The flat planar two-Gaussian field
+//! (gradients 0.02–0.2) needs `k2 ≈ 30`; above about 50 the lattice compresses and at 100
+//! agents coincide. Gains are parameters per scenario; the tests use both sets.
+//!
+//! Everything here is safe Rust; the FMI ABI lives in `fmu-core`.
+
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod energy;
+pub mod error;
+pub mod graph;
+pub mod neighbors;
+pub mod network;
+pub mod sigma;
+pub mod theorem2;
+
+pub use error::FlockError;
+pub use network::{BetaParams, Dynamics, FieldSample, Measured, Network, Obstacle, Params};

@@ -1,0 +1,276 @@
+//! O(N) neighbour search: a uniform cell grid (cells of the interaction range) addressed by
+//! spatial hashing.
+//!
+//! Every agent falls in the cell `floor(x / cell)`; any pair closer than `cell` lies in the same
+//! or in adjacent cells. Cells are hashed into a table of `>= 2N` buckets and the agents are
+//! counting-sorted by bucket, so building costs O(N) whatever the extent of the swarm (a dense
+//! bounding-box grid would cost O(volume) for a spread-out swarm, e.g. two distant groups).
+//! Two cells may share a bucket; every candidate is therefore checked against its own cell key,
+//! which also guarantees that each pair is reported exactly once. The forces summed over these
+//! pairs are the brute-force sums (tested to 1e-12 at N = 500).
+
+/// Offsets of the "forward" half of the 3x3x3 stencil: the pair (cell, cell + o) for `o` in this
+/// list, together with pairs inside one cell, visits every pair of adjacent cells once.
+const HALF_STENCIL_3D: [[i64; 3]; 13] = [
+    [1, 0, 0],
+    [-1, 1, 0],
+    [0, 1, 0],
+    [1, 1, 0],
+    [-1, -1, 1],
+    [0, -1, 1],
+    [1, -1, 1],
+    [-1, 0, 1],
+    [0, 0, 1],
+    [1, 0, 1],
+    [-1, 1, 1],
+    [0, 1, 1],
+    [1, 1, 1],
+];
+
+/// The planar half stencil (z offset 0).
+const HALF_STENCIL_2D: [[i64; 3]; 4] = [[1, 0, 0], [-1, 1, 0], [0, 1, 0], [1, 1, 0]];
+
+/// Difference `b - a`, with the z component dropped in planar mode.
+#[inline]
+pub fn diff(a: &[f64; 3], b: &[f64; 3], planar: bool) -> [f64; 3] {
+    [
+        b[0] - a[0],
+        b[1] - a[1],
+        if planar { 0.0 } else { b[2] - a[2] },
+    ]
+}
+
+#[inline]
+fn norm2(z: &[f64; 3]) -> f64 {
+    z[0] * z[0] + z[1] * z[1] + z[2] * z[2]
+}
+
+/// Reusable cell grid (the buffers survive between steps so a step allocates nothing).
+#[derive(Debug, Clone, Default)]
+pub struct CellGrid {
+    cell: f64,
+    planar: bool,
+    mask: u64,
+    /// `start[b]..start[b+1]` are the slots of bucket `b`.
+    start: Vec<u32>,
+    /// Agent index of each slot.
+    agent: Vec<u32>,
+    /// Position and cell key of each slot (copied for locality).
+    pos: Vec<[f64; 3]>,
+    key: Vec<[i64; 3]>,
+}
+
+#[inline]
+fn hash(k: &[i64; 3]) -> u64 {
+    let h = (k[0] as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (k[1] as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
+        ^ (k[2] as u64).wrapping_mul(0x1656_67B1_9E37_79F9);
+    h ^ (h >> 29)
+}
+
+impl CellGrid {
+    /// Empty grid; call [`CellGrid::build`] before querying.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Sort `positions` into cells of edge `cell` (> 0). In planar mode z is ignored.
+    pub fn build(&mut self, positions: &[[f64; 3]], cell: f64, planar: bool) {
+        let n = positions.len();
+        self.cell = cell;
+        self.planar = planar;
+        let buckets = (2 * n).next_power_of_two().max(16);
+        self.mask = buckets as u64 - 1;
+        self.start.clear();
+        self.start.resize(buckets + 1, 0);
+        let inv = 1.0 / cell;
+        // Float-to-int casts saturate (and map NaN to 0), so no position can make this panic.
+        let key_of = |x: &[f64; 3]| {
+            [
+                (x[0] * inv).floor() as i64,
+                (x[1] * inv).floor() as i64,
+                if planar {
+                    0
+                } else {
+                    (x[2] * inv).floor() as i64
+                },
+            ]
+        };
+        for x in positions {
+            let b = (hash(&key_of(x)) & self.mask) as usize;
+            self.start[b + 1] += 1;
+        }
+        for b in 0..buckets {
+            self.start[b + 1] += self.start[b];
+        }
+        self.agent.clear();
+        self.agent.resize(n, 0);
+        self.pos.clear();
+        self.pos.resize(n, [0.0; 3]);
+        self.key.clear();
+        self.key.resize(n, [0; 3]);
+        // Fill using start[b] as a cursor, then restore it (start[b] = old start[b-1] end).
+        for (i, x) in positions.iter().enumerate() {
+            let k = key_of(x);
+            let b = (hash(&k) & self.mask) as usize;
+            let slot = self.start[b] as usize;
+            self.start[b] += 1;
+            self.agent[slot] = i as u32;
+            self.pos[slot] = *x;
+            self.key[slot] = k;
+        }
+        for b in (1..=buckets).rev() {
+            self.start[b] = self.start[b - 1];
+        }
+        self.start[0] = 0;
+    }
+
+    /// Call `f(i, j, z, |z|^2)` once for every unordered pair closer than the cell size, with
+    /// `z = x_j - x_i` (z component zero in planar mode). Pair order is unspecified.
+    pub fn for_each_pair(&self, mut f: impl FnMut(usize, usize, [f64; 3], f64)) {
+        let cut2 = self.cell * self.cell;
+        let stencil: &[[i64; 3]] = if self.planar {
+            &HALF_STENCIL_2D
+        } else {
+            &HALF_STENCIL_3D
+        };
+        let n = self.agent.len();
+        for si in 0..n {
+            let ki = self.key[si];
+            let xi = self.pos[si];
+            let i = self.agent[si] as usize;
+            // Same cell: later slots of the same bucket only, so each pair appears once.
+            let b = (hash(&ki) & self.mask) as usize;
+            for sj in si + 1..self.start[b + 1] as usize {
+                if self.key[sj] == ki {
+                    let z = diff(&xi, &self.pos[sj], self.planar);
+                    let z2 = norm2(&z);
+                    if z2 < cut2 {
+                        f(i, self.agent[sj] as usize, z, z2);
+                    }
+                }
+            }
+            for o in stencil {
+                let kj = [ki[0] + o[0], ki[1] + o[1], ki[2] + o[2]];
+                let b = (hash(&kj) & self.mask) as usize;
+                for sj in self.start[b] as usize..self.start[b + 1] as usize {
+                    if self.key[sj] == kj {
+                        let z = diff(&xi, &self.pos[sj], self.planar);
+                        let z2 = norm2(&z);
+                        if z2 < cut2 {
+                            f(i, self.agent[sj] as usize, z, z2);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The O(N^2) reference: every unordered pair with `i < j` closer than `cutoff`.
+pub fn brute_force_pairs(
+    positions: &[[f64; 3]],
+    cutoff: f64,
+    planar: bool,
+    mut f: impl FnMut(usize, usize, [f64; 3], f64),
+) {
+    let cut2 = cutoff * cutoff;
+    for i in 0..positions.len() {
+        for j in i + 1..positions.len() {
+            let z = diff(&positions[i], &positions[j], planar);
+            let z2 = norm2(&z);
+            if z2 < cut2 {
+                f(i, j, z, z2);
+            }
+        }
+    }
+}
+
+/// Smallest pairwise Euclidean distance (z ignored in planar mode), exact, in O(N) for any
+/// swarm whose nearest pair is within `cell`; otherwise the cell is doubled until a pair is
+/// found (each pass is O(N + pairs within the cell), and packing bounds those pairs).
+/// `None` for fewer than two agents.
+pub fn min_distance(
+    grid: &mut CellGrid,
+    positions: &[[f64; 3]],
+    cell: f64,
+    planar: bool,
+) -> Option<f64> {
+    if positions.len() < 2 {
+        return None;
+    }
+    let mut c = cell;
+    loop {
+        grid.build(positions, c, planar);
+        let mut best = f64::INFINITY;
+        grid.for_each_pair(|_, _, _, z2| best = best.min(z2));
+        if best.is_finite() {
+            return Some(best.sqrt());
+        }
+        if !c.is_finite() {
+            // Non-finite positions: no finite distance exists.
+            return Some(f64::NAN);
+        }
+        c *= 2.0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng, rngs::StdRng};
+
+    fn random(n: usize, side: f64, seed: u64) -> Vec<[f64; 3]> {
+        let mut rng = StdRng::seed_from_u64(seed);
+        (0..n)
+            .map(|_| {
+                [
+                    rng.random_range(-side..side),
+                    rng.random_range(-side..side),
+                    rng.random_range(-side..side),
+                ]
+            })
+            .collect()
+    }
+
+    fn sorted_pairs(pos: &[[f64; 3]], planar: bool, grid: bool) -> Vec<(usize, usize)> {
+        let mut out = Vec::new();
+        let mut push = |i: usize, j: usize, _: [f64; 3], _: f64| out.push((i.min(j), i.max(j)));
+        if grid {
+            let mut g = CellGrid::new();
+            g.build(pos, 8.4, planar);
+            g.for_each_pair(&mut push);
+        } else {
+            brute_force_pairs(pos, 8.4, planar, &mut push);
+        }
+        out.sort_unstable();
+        out
+    }
+
+    #[test]
+    fn grid_finds_exactly_the_brute_force_pairs() {
+        for (seed, planar) in [(1, false), (2, true), (3, false)] {
+            // Negative coordinates and cells straddling zero are covered by the symmetric box.
+            let pos = random(700, 40.0, seed);
+            let g = sorted_pairs(&pos, planar, true);
+            let b = sorted_pairs(&pos, planar, false);
+            assert!(b.len() > 500, "test must exercise many pairs: {}", b.len());
+            assert_eq!(g, b);
+        }
+    }
+
+    #[test]
+    fn min_distance_is_exact_even_for_sparse_swarms() {
+        let mut grid = CellGrid::new();
+        for (side, seed) in [(20.0, 4), (5000.0, 5)] {
+            let pos = random(300, side, seed);
+            let mut brute = f64::INFINITY;
+            brute_force_pairs(&pos, f64::INFINITY, false, |_, _, _, z2| {
+                brute = brute.min(z2)
+            });
+            let got = min_distance(&mut grid, &pos, 8.4, false).unwrap();
+            assert_eq!(got, brute.sqrt());
+        }
+        assert_eq!(min_distance(&mut grid, &[[0.0; 3]], 8.4, false), None);
+    }
+}

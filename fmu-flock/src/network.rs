@@ -1,0 +1,622 @@
+//! The flocking-filter network: parameters, state `(q, p)` and its integration.
+//!
+//! Per agent `i` (paper eqs. 2, 8, 9; DESIGN §4):
+//!
+//! ```text
+//! q_i' = p_i
+//! p_i' = sum_j phi_alpha(||x_j - x_i||_sigma) n_ij  +  sum_j a_ij(x) (v_j - v_i)
+//!        - c v_i  -  k1 hess F(x_i) v_i  -  k2 grad F(x_i)  [+ beta-agent terms]
+//! ```
+//!
+//! i.e. `p' = -grad V(x) - (L(x) + cI) v - k1 hess F(x) v - k2 grad F(x)`: every force is evaluated
+//! at the vehicles' *measured* positions `x` and velocities `v` (the inputs), the vehicles track
+//! the reference `(q, p)` the filter integrates.
+//!
+//! Two ways to advance the filter:
+//!
+//! * [`Network::step_measured`] — what `flock.fmu` does in `fmi2DoStep`. The inputs
+//!   `x, v, grad, hess` are zero-order held over the communication step, so the right-hand side is
+//!   a *constant* acceleration `a` during the step and the filter is a double integrator. It is
+//!   integrated exactly, `q += h p + h^2 a / 2`, `p += h a`, for any step `h`: sub-steps would
+//!   reproduce the same numbers (RK4 is exact on this system), so none are taken.
+//! * [`Network::step_closed_loop`] — the ideal flock of eq. (8) under perfect tracking
+//!   (`x = q`, `v = p`, the field sampled at `q` by a caller-supplied function): classical RK4 with
+//!   sub-steps of at most `substep`, the last one shortened so the step ends exactly at `t + h`.
+//!   The library's scenario tests use it; it is also the reference a co-simulation with small
+//!   communication steps converges to (tested).
+//!
+//! Planar mode (`dim = 2`): distances, forces and the field terms use x and y only; the z
+//! components of `q` and `p` keep their start values.
+
+use crate::error::FlockError;
+use crate::neighbors::{CellGrid, diff};
+use crate::sigma::{AlphaKernel, rho_h, sigma_norm, sigma_norm_sq, sigma1};
+use serde::{Deserialize, Serialize};
+
+/// An obstacle represented by beta-agents (Olfati-Saber 2006, §VII).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Obstacle {
+    /// A solid sphere.
+    Sphere {
+        /// Centre (m).
+        centre: [f64; 3],
+        /// Radius (m), > 0.
+        radius: f64,
+    },
+    /// A plane wall, e.g. the seafloor; agents are kept on the side they start (either side).
+    Plane {
+        /// A point of the plane (m).
+        point: [f64; 3],
+        /// Normal (any length > 0; normalised on validation).
+        normal: [f64; 3],
+    },
+}
+
+/// Constants of the obstacle-avoidance (beta-agent) terms.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BetaParams {
+    /// Distance kept from obstacles `d'` (m); Olfati-Saber uses 0.6 d.
+    pub d_beta: f64,
+    /// Obstacle sensing range `r'` (m); Olfati-Saber uses 1.2 d'.
+    pub r_beta: f64,
+    /// Bump parameter of the beta adjacency (Olfati-Saber uses 0.9).
+    pub h_beta: f64,
+    /// Gain of the repulsive gradient term.
+    pub c1: f64,
+    /// Gain of the velocity-matching term (damps the approach).
+    pub c2: f64,
+}
+
+impl Default for BetaParams {
+    fn default() -> Self {
+        BetaParams {
+            d_beta: 0.6 * 7.0,
+            r_beta: 1.2 * 0.6 * 7.0,
+            h_beta: 0.9,
+            c1: 10.0,
+            c2: 2.0 * 10f64.sqrt(),
+        }
+    }
+}
+
+/// Parameters of the flocking filter. Defaults: the paper's lattice constants and the gains of
+/// the 3D source-seeking scenario (see the crate docs for why `k2 = 0.1`, not 1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Params {
+    /// Lattice (desired inter-agent) distance `d` (m).
+    pub d: f64,
+    /// Interaction range `r` (m), > d.
+    pub r: f64,
+    /// Sigma-norm parameter.
+    pub epsilon: f64,
+    /// Action-function constant `a` (0 < a <= b).
+    pub a: f64,
+    /// Action-function constant `b`.
+    pub b: f64,
+    /// Bump parameter of `rho_h`, in (0, 1).
+    pub h: f64,
+    /// Friction `c` (1/s), >= 0.
+    pub c: f64,
+    /// Newton (Hessian) gain of the gamma-agent, >= 0.
+    pub k1: f64,
+    /// Gradient gain of the gamma-agent, >= 0.
+    pub k2: f64,
+    /// Largest RK4 sub-step of the closed-loop integration (s).
+    pub substep: f64,
+    /// 2 (planar) or 3.
+    pub dim: usize,
+    /// Beta-agent obstacles; none by default.
+    pub obstacles: Vec<Obstacle>,
+    /// Constants of the obstacle terms (unused when there are none).
+    pub beta: BetaParams,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            d: 7.0,
+            r: 1.2 * 7.0,
+            epsilon: 0.1,
+            a: 5.0,
+            b: 5.0,
+            h: 0.2,
+            c: 2.0,
+            k1: 0.0,
+            k2: 0.1,
+            substep: 0.01,
+            dim: 3,
+            obstacles: Vec::new(),
+            beta: BetaParams::default(),
+        }
+    }
+}
+
+fn check(name: &'static str, value: f64, ok: bool, reason: &'static str) -> Result<(), FlockError> {
+    if ok && value.is_finite() {
+        Ok(())
+    } else {
+        Err(FlockError::InvalidParameter {
+            name,
+            value,
+            reason,
+        })
+    }
+}
+
+impl Params {
+    /// Check every range; normalises plane normals.
+    pub fn validate(&mut self) -> Result<(), FlockError> {
+        check("d", self.d, self.d > 0.0, "must be > 0")?;
+        check(
+            "r",
+            self.r,
+            self.r > self.d,
+            "must exceed d (r = 1.2 d in the paper)",
+        )?;
+        check("epsilon", self.epsilon, self.epsilon > 0.0, "must be > 0")?;
+        check(
+            "a",
+            self.a,
+            self.a > 0.0 && self.a <= self.b,
+            "need 0 < a <= b",
+        )?;
+        check("b", self.b, self.b > 0.0, "must be > 0")?;
+        check(
+            "h",
+            self.h,
+            self.h > 0.0 && self.h < 1.0,
+            "must lie in (0, 1)",
+        )?;
+        check("c", self.c, self.c >= 0.0, "must be >= 0")?;
+        check("k1", self.k1, self.k1 >= 0.0, "must be >= 0")?;
+        check("k2", self.k2, self.k2 >= 0.0, "must be >= 0")?;
+        check("substep", self.substep, self.substep > 0.0, "must be > 0")?;
+        check(
+            "dim",
+            self.dim as f64,
+            self.dim == 2 || self.dim == 3,
+            "must be 2 or 3",
+        )?;
+        if !self.obstacles.is_empty() {
+            let bp = &self.beta;
+            check("d_beta", bp.d_beta, bp.d_beta > 0.0, "must be > 0")?;
+            check(
+                "r_beta",
+                bp.r_beta,
+                bp.r_beta >= bp.d_beta,
+                "must be >= d_beta",
+            )?;
+            check(
+                "h_beta",
+                bp.h_beta,
+                bp.h_beta > 0.0 && bp.h_beta < 1.0,
+                "must lie in (0, 1)",
+            )?;
+            check("c1_beta", bp.c1, bp.c1 >= 0.0, "must be >= 0")?;
+            check("c2_beta", bp.c2, bp.c2 >= 0.0, "must be >= 0")?;
+        }
+        for (index, o) in self.obstacles.iter_mut().enumerate() {
+            match o {
+                Obstacle::Sphere { centre, radius } => {
+                    if !(*radius > 0.0
+                        && radius.is_finite()
+                        && centre.iter().all(|v| v.is_finite()))
+                    {
+                        return Err(FlockError::InvalidObstacle {
+                            index,
+                            reason: "sphere needs a finite centre and radius > 0",
+                        });
+                    }
+                }
+                Obstacle::Plane { point, normal } => {
+                    let n = (normal[0] * normal[0] + normal[1] * normal[1] + normal[2] * normal[2])
+                        .sqrt();
+                    if !(n > 0.0 && n.is_finite() && point.iter().all(|v| v.is_finite())) {
+                        return Err(FlockError::InvalidObstacle {
+                            index,
+                            reason: "plane needs a finite point and a non-zero normal",
+                        });
+                    }
+                    normal.iter_mut().for_each(|v| *v /= n);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The interaction kernels for these parameters.
+    pub fn kernel(&self) -> AlphaKernel {
+        AlphaKernel::new(self.d, self.r, self.epsilon, self.a, self.b, self.h)
+    }
+
+    /// True in planar mode.
+    pub fn planar(&self) -> bool {
+        self.dim == 2
+    }
+}
+
+/// The field sampled at one point: value, gradient, Hessian (xx, xy, xz, yy, yz, zz).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FieldSample {
+    /// `F(x)`.
+    pub f: f64,
+    /// `grad F(x)`.
+    pub grad: [f64; 3],
+    /// `hess F(x)` in the DESIGN §3 order xx, xy, xz, yy, yz, zz.
+    pub hess: [f64; 6],
+}
+
+/// The inputs of one communication step (one entry per agent).
+#[derive(Debug, Clone, Copy)]
+pub struct Measured<'a> {
+    /// Measured vehicle positions.
+    pub x: &'a [[f64; 3]],
+    /// Measured vehicle velocities.
+    pub v: &'a [[f64; 3]],
+    /// Field gradient at `x`.
+    pub grad: &'a [[f64; 3]],
+    /// Field Hessian at `x` (xx, xy, xz, yy, yz, zz).
+    pub hess: &'a [[f64; 6]],
+}
+
+/// `H v` for the packed symmetric Hessian.
+#[inline]
+pub fn hess_mul(hs: &[f64; 6], v: &[f64; 3]) -> [f64; 3] {
+    [
+        hs[0] * v[0] + hs[1] * v[1] + hs[2] * v[2],
+        hs[1] * v[0] + hs[3] * v[1] + hs[4] * v[2],
+        hs[2] * v[0] + hs[4] * v[1] + hs[5] * v[2],
+    ]
+}
+
+/// The pure right-hand side: kernels plus gains, no state. Shared by both integrators and by
+/// the energy and graph figures so that all of them use the very same formulas.
+#[derive(Debug, Clone)]
+pub struct Dynamics {
+    /// Validated parameters.
+    pub params: Params,
+    /// Precomputed alpha kernels.
+    pub kernel: AlphaKernel,
+    d_beta_sigma: f64,
+}
+
+impl Dynamics {
+    /// Validate the parameters and precompute the kernels.
+    pub fn new(mut params: Params) -> Result<Self, FlockError> {
+        params.validate()?;
+        let kernel = params.kernel();
+        let d_beta_sigma = sigma_norm(params.beta.d_beta, params.epsilon);
+        Ok(Dynamics {
+            params,
+            kernel,
+            d_beta_sigma,
+        })
+    }
+
+    /// `out_i = p_i'` for measured `x, v` and the field terms at `x` (eq. 9).
+    pub fn accelerations(
+        &self,
+        grid: &mut CellGrid,
+        x: &[[f64; 3]],
+        v: &[[f64; 3]],
+        grad: &[[f64; 3]],
+        hess: &[[f64; 6]],
+        out: &mut [[f64; 3]],
+    ) {
+        let planar = self.params.planar();
+        let kernel = &self.kernel;
+        out.iter_mut().for_each(|o| *o = [0.0; 3]);
+        grid.build(x, kernel.r, planar);
+        grid.for_each_pair(|i, j, z, z2| {
+            let (phi, aij, inv_root) = kernel.pair_terms(z2);
+            let g = phi * inv_root;
+            let (vi, vj) = (&v[i], &v[j]);
+            // Force on i; the force on j is its negative (n_ji = -n_ij, v_i - v_j = -(v_j - v_i)).
+            let t = [
+                g * z[0] + aij * (vj[0] - vi[0]),
+                g * z[1] + aij * (vj[1] - vi[1]),
+                g * z[2] + aij * (vj[2] - vi[2]),
+            ];
+            for k in 0..3 {
+                out[i][k] += t[k];
+                out[j][k] -= t[k];
+            }
+        });
+        let (c, k1, k2) = (self.params.c, self.params.k1, self.params.k2);
+        for i in 0..x.len() {
+            let hv = hess_mul(&hess[i], &v[i]);
+            for k in 0..3 {
+                out[i][k] -= c * v[i][k] + k1 * hv[k] + k2 * grad[i][k];
+            }
+            if !self.params.obstacles.is_empty() {
+                let b = self.beta_force(&x[i], &v[i]);
+                for k in 0..3 {
+                    out[i][k] += b[k];
+                }
+            }
+            if planar {
+                out[i][2] = 0.0;
+            }
+        }
+    }
+
+    /// Beta-agent terms (Olfati-Saber 2006, eqs. 57–60) for one agent at `x` with velocity `v`.
+    fn beta_force(&self, x: &[f64; 3], v: &[f64; 3]) -> [f64; 3] {
+        let bp = &self.params.beta;
+        let planar = self.params.planar();
+        let eps = self.params.epsilon;
+        let mut acc = [0.0; 3];
+        for o in &self.params.obstacles {
+            // Position and velocity of the beta-agent: the projection onto the obstacle.
+            let (qb, pb) = match o {
+                Obstacle::Sphere { centre, radius } => {
+                    let dvec = diff(centre, x, planar);
+                    let dist = (dvec[0] * dvec[0] + dvec[1] * dvec[1] + dvec[2] * dvec[2]).sqrt();
+                    if dist == 0.0 {
+                        continue; // at the centre the projection is undefined
+                    }
+                    let mu = radius / dist;
+                    let a = [dvec[0] / dist, dvec[1] / dist, dvec[2] / dist];
+                    let av = a[0] * v[0] + a[1] * v[1] + a[2] * v[2];
+                    let qb = [
+                        x[0] - (1.0 - mu) * dvec[0],
+                        x[1] - (1.0 - mu) * dvec[1],
+                        x[2] - (1.0 - mu) * dvec[2],
+                    ];
+                    let pb = [
+                        mu * (v[0] - av * a[0]),
+                        mu * (v[1] - av * a[1]),
+                        mu * (v[2] - av * a[2]),
+                    ];
+                    (qb, pb)
+                }
+                Obstacle::Plane { point, normal } => {
+                    let dvec = diff(point, x, planar);
+                    let off = dvec[0] * normal[0] + dvec[1] * normal[1] + dvec[2] * normal[2];
+                    let vn = v[0] * normal[0] + v[1] * normal[1] + v[2] * normal[2];
+                    let qb = [
+                        x[0] - off * normal[0],
+                        x[1] - off * normal[1],
+                        x[2] - off * normal[2],
+                    ];
+                    let pb = [
+                        v[0] - vn * normal[0],
+                        v[1] - vn * normal[1],
+                        v[2] - vn * normal[2],
+                    ];
+                    (qb, pb)
+                }
+            };
+            let z = diff(x, &qb, planar);
+            let z2 = z[0] * z[0] + z[1] * z[1] + z[2] * z[2];
+            if z2 >= bp.r_beta * bp.r_beta {
+                continue;
+            }
+            let s = sigma_norm_sq(z2, eps);
+            let bik = rho_h(s / self.d_beta_sigma, bp.h_beta);
+            let phi_beta = bik * (sigma1(s - self.d_beta_sigma) - 1.0);
+            let g = bp.c1 * phi_beta / (1.0 + eps * z2).sqrt();
+            for k in 0..3 {
+                acc[k] += g * z[k] + bp.c2 * bik * (pb[k] - v[k]);
+            }
+        }
+        acc
+    }
+}
+
+/// Scratch buffers of the closed-loop RK4 (kept so a step allocates nothing).
+#[derive(Debug, Clone, Default)]
+struct Rk4Scratch {
+    qs: Vec<[f64; 3]>,
+    ps: Vec<[f64; 3]>,
+    kq: [Vec<[f64; 3]>; 4],
+    kp: [Vec<[f64; 3]>; 4],
+    grad: Vec<[f64; 3]>,
+    hess: Vec<[f64; 6]>,
+}
+
+/// The filter network: dynamics plus the reference state `(q, p)` of every agent.
+#[derive(Debug, Clone)]
+pub struct Network {
+    dynamics: Dynamics,
+    q: Vec<[f64; 3]>,
+    p: Vec<[f64; 3]>,
+    time: f64,
+    grid: CellGrid,
+    acc: Vec<[f64; 3]>,
+    scratch: Rk4Scratch,
+}
+
+impl Network {
+    /// A network with initial reference states `q0`, `p0` (one entry per agent).
+    pub fn new(params: Params, q0: Vec<[f64; 3]>, p0: Vec<[f64; 3]>) -> Result<Self, FlockError> {
+        if p0.len() != q0.len() {
+            return Err(FlockError::LengthMismatch {
+                what: "p0",
+                expected: q0.len(),
+                got: p0.len(),
+            });
+        }
+        let n = q0.len();
+        Ok(Network {
+            dynamics: Dynamics::new(params)?,
+            q: q0,
+            p: p0,
+            time: 0.0,
+            grid: CellGrid::new(),
+            acc: vec![[0.0; 3]; n],
+            scratch: Rk4Scratch::default(),
+        })
+    }
+
+    /// Number of agents.
+    pub fn len(&self) -> usize {
+        self.q.len()
+    }
+
+    /// True without agents.
+    pub fn is_empty(&self) -> bool {
+        self.q.is_empty()
+    }
+
+    /// Reference positions.
+    pub fn q(&self) -> &[[f64; 3]] {
+        &self.q
+    }
+
+    /// Reference velocities.
+    pub fn p(&self) -> &[[f64; 3]] {
+        &self.p
+    }
+
+    /// Filter time (s) since construction or the last [`Network::set_state`].
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Replace the state (e.g. restoring an FMU state).
+    pub fn set_state(
+        &mut self,
+        q: Vec<[f64; 3]>,
+        p: Vec<[f64; 3]>,
+        time: f64,
+    ) -> Result<(), FlockError> {
+        for (what, got) in [("q", q.len()), ("p", p.len())] {
+            if got != self.len() {
+                return Err(FlockError::LengthMismatch {
+                    what,
+                    expected: self.len(),
+                    got,
+                });
+            }
+        }
+        self.q = q;
+        self.p = p;
+        self.time = time;
+        Ok(())
+    }
+
+    /// Parameters and kernels.
+    pub fn dynamics(&self) -> &Dynamics {
+        &self.dynamics
+    }
+
+    /// The reusable neighbour grid (for graph figures without reallocating).
+    pub fn grid_mut(&mut self) -> &mut CellGrid {
+        &mut self.grid
+    }
+
+    /// Accelerations of the last step (the held right-hand side of `step_measured`).
+    pub fn last_accelerations(&self) -> &[[f64; 3]] {
+        &self.acc
+    }
+
+    fn check_inputs(&self, m: &Measured) -> Result<(), FlockError> {
+        let n = self.len();
+        for (what, got) in [
+            ("x", m.x.len()),
+            ("v", m.v.len()),
+            ("grad", m.grad.len()),
+            ("hess", m.hess.len()),
+        ] {
+            if got != n {
+                return Err(FlockError::LengthMismatch {
+                    what,
+                    expected: n,
+                    got,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// One communication step of length `h` with the inputs zero-order held (see module docs):
+    /// exact double-integrator update under the constant acceleration of eq. (9).
+    pub fn step_measured(&mut self, h: f64, m: &Measured) -> Result<(), FlockError> {
+        self.check_inputs(m)?;
+        self.dynamics
+            .accelerations(&mut self.grid, m.x, m.v, m.grad, m.hess, &mut self.acc);
+        let planar = self.dynamics.params.planar();
+        let dims = if planar { 2 } else { 3 };
+        for ((q, p), a) in self.q.iter_mut().zip(self.p.iter_mut()).zip(&self.acc) {
+            for k in 0..dims {
+                q[k] += h * p[k] + 0.5 * h * h * a[k];
+                p[k] += h * a[k];
+            }
+        }
+        self.time += h;
+        Ok(())
+    }
+
+    /// Advance the ideal closed loop (perfect tracking, `x = q`, `v = p`) by `h` with RK4
+    /// sub-steps of at most `substep`; `field` samples F, its gradient and Hessian at a point.
+    pub fn step_closed_loop(&mut self, h: f64, field: &mut dyn FnMut(&[f64; 3]) -> FieldSample) {
+        let max = self.dynamics.params.substep;
+        let mut left = h;
+        while left > 0.0 {
+            // The last sub-step is shortened to land on t + h; a rounding remainder (below 1e-9
+            // of a sub-step) is merged into the last step instead of becoming a degenerate one.
+            let dt = if left <= max * (1.0 + 1e-9) {
+                left
+            } else {
+                max
+            };
+            self.rk4(dt, field);
+            left -= dt;
+        }
+        self.time += h;
+    }
+
+    fn rk4(&mut self, dt: f64, field: &mut dyn FnMut(&[f64; 3]) -> FieldSample) {
+        let n = self.len();
+        let dims = if self.dynamics.params.planar() { 2 } else { 3 };
+        let s = &mut self.scratch;
+        for v in [&mut s.qs, &mut s.ps, &mut s.grad]
+            .into_iter()
+            .chain(s.kq.iter_mut())
+            .chain(s.kp.iter_mut())
+        {
+            v.resize(n, [0.0; 3]);
+        }
+        s.hess.resize(n, [0.0; 6]);
+        // Stage offsets of classical RK4.
+        let weights = [0.0, 0.5, 0.5, 1.0];
+        for (stage, w) in weights.iter().enumerate() {
+            if stage == 0 {
+                s.qs.copy_from_slice(&self.q);
+                s.ps.copy_from_slice(&self.p);
+            } else {
+                let w = w * dt;
+                for i in 0..n {
+                    for k in 0..dims {
+                        s.qs[i][k] = self.q[i][k] + w * s.kq[stage - 1][i][k];
+                        s.ps[i][k] = self.p[i][k] + w * s.kp[stage - 1][i][k];
+                    }
+                }
+            }
+            s.kq[stage].copy_from_slice(&s.ps);
+            // Perfect tracking: the field is sampled at the reference position itself.
+            for i in 0..n {
+                let f = field(&s.qs[i]);
+                s.grad[i] = f.grad;
+                s.hess[i] = f.hess;
+            }
+            self.dynamics.accelerations(
+                &mut self.grid,
+                &s.qs,
+                &s.ps,
+                &s.grad,
+                &s.hess,
+                &mut s.kp[stage],
+            );
+        }
+        for i in 0..n {
+            for k in 0..dims {
+                self.q[i][k] += dt / 6.0
+                    * (s.kq[0][i][k] + 2.0 * s.kq[1][i][k] + 2.0 * s.kq[2][i][k] + s.kq[3][i][k]);
+                self.p[i][k] += dt / 6.0
+                    * (s.kp[0][i][k] + 2.0 * s.kp[1][i][k] + 2.0 * s.kp[2][i][k] + s.kp[3][i][k]);
+            }
+        }
+    }
+}
