@@ -199,7 +199,14 @@ pub unsafe fn instantiate<M: Model>(
     let callbacks = unsafe { *functions };
     let fail = |name: &CStr, message: String| {
         // SAFETY: the logger comes from the importer.
-        unsafe { emit(&callbacks, name, Level::Error, &format!("fmi2Instantiate: {message}")) };
+        unsafe {
+            emit(
+                &callbacks,
+                name,
+                Level::Error,
+                &format!("fmi2Instantiate: {message}"),
+            )
+        };
         std::ptr::null_mut()
     };
     // SAFETY: per contract.
@@ -212,7 +219,9 @@ pub unsafe fn instantiate<M: Model>(
     if fmu_type != FMI2_CO_SIMULATION {
         return fail(
             &cname,
-            format!("fmuType {fmu_type} requested, but this FMU is Co-Simulation only (fmi2CoSimulation = 1)"),
+            format!(
+                "fmuType {fmu_type} requested, but this FMU is Co-Simulation only (fmi2CoSimulation = 1)"
+            ),
         );
     }
     // SAFETY: per contract.
@@ -314,14 +323,26 @@ pub unsafe fn setup_experiment<M: Model>(
 /// As for [`slave`].
 pub unsafe fn enter_initialization_mode<M: Model>(c: Fmi2Component) -> Fmi2Status {
     // SAFETY: per contract.
-    unsafe { call::<M>(c, Func::EnterInitializationMode, Instance::enter_initialization_mode) }
+    unsafe {
+        call::<M>(
+            c,
+            Func::EnterInitializationMode,
+            Instance::enter_initialization_mode,
+        )
+    }
 }
 
 /// # Safety
 /// As for [`slave`].
 pub unsafe fn exit_initialization_mode<M: Model>(c: Fmi2Component) -> Fmi2Status {
     // SAFETY: per contract.
-    unsafe { call::<M>(c, Func::ExitInitializationMode, Instance::exit_initialization_mode) }
+    unsafe {
+        call::<M>(
+            c,
+            Func::ExitInitializationMode,
+            Instance::exit_initialization_mode,
+        )
+    }
 }
 
 /// # Safety
@@ -556,7 +577,9 @@ pub unsafe fn get_fmu_state<M: Model>(c: Fmi2Component, state: *mut Fmi2FmuState
             } else {
                 match snapshot::<M>(*state) {
                     Some(existing) => i.snapshot_into(existing),
-                    None => Err(i.fail(f, "*FMUstate is neither NULL nor an FMU state of this FMU")),
+                    None => {
+                        Err(i.fail(f, "*FMUstate is neither NULL nor an FMU state of this FMU"))
+                    }
                 }
             }
         })
@@ -617,7 +640,10 @@ pub unsafe fn serialized_fmu_state_size<M: Model>(
         call::<M>(c, f, |i| {
             i.enter(f)?;
             let (Some(s), false) = (snapshot::<M>(state), size.is_null()) else {
-                return Err(i.fail(f, "FMUstate or size is NULL or not an FMU state of this FMU"));
+                return Err(i.fail(
+                    f,
+                    "FMUstate or size is NULL or not an FMU state of this FMU",
+                ));
             };
             let bytes = i.serialize(f, s)?;
             *size = bytes.len();
@@ -646,7 +672,10 @@ pub unsafe fn serialize_fmu_state<M: Model>(
             if bytes.len() > size {
                 return Err(i.fail(
                     f,
-                    format!("the buffer has {size} bytes, the state needs {}", bytes.len()),
+                    format!(
+                        "the buffer has {size} bytes, the state needs {}",
+                        bytes.len()
+                    ),
                 ));
             }
             let Some(dst) = slice_mut(out.cast::<u8>(), bytes.len()) else {
@@ -763,10 +792,7 @@ pub fn boolean_status<M: Model>(
     i: &mut Instance<M>,
     kind: Fmi2StatusKind,
 ) -> Option<CallResult<Fmi2Boolean>> {
-    (kind == TERMINATED).then(|| {
-        i.terminated(Func::GetBooleanStatus)
-            .map(Fmi2Boolean::from)
-    })
+    (kind == TERMINATED).then(|| i.terminated(Func::GetBooleanStatus).map(Fmi2Boolean::from))
 }
 
 pub fn no_status<M: Model, T>(_: &mut Instance<M>, _: Fmi2StatusKind) -> Option<CallResult<T>> {

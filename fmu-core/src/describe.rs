@@ -18,7 +18,10 @@ pub fn model_description<M: Model>(
 }
 
 /// The model description of an already-declared table.
-pub fn describe<M: Model>(config: &ExportConfig<M>, table: &Table) -> Result<md::ModelDescription, String> {
+pub fn describe<M: Model>(
+    config: &ExportConfig<M>,
+    table: &Table,
+) -> Result<md::ModelDescription, String> {
     let info = M::INFO;
     let mut variables = Vec::with_capacity(table.variable_count() as usize);
     let mut units = BTreeSet::new();
@@ -54,12 +57,14 @@ pub fn describe<M: Model>(config: &ExportConfig<M>, table: &Table) -> Result<md:
                         ..Default::default()
                     })
                 }
-                Kind::Integer { min, max, start } => md::VariableKind::Integer(md::IntegerVariable {
-                    min: *min,
-                    max: *max,
-                    start: pick(start, j),
-                    ..Default::default()
-                }),
+                Kind::Integer { min, max, start } => {
+                    md::VariableKind::Integer(md::IntegerVariable {
+                        min: *min,
+                        max: *max,
+                        start: pick(start, j),
+                        ..Default::default()
+                    })
+                }
                 Kind::Boolean { start } => md::VariableKind::Boolean(md::BooleanVariable {
                     start: pick(start, j),
                     ..Default::default()
@@ -211,7 +216,11 @@ pub fn describe<M: Model>(config: &ExportConfig<M>, table: &Table) -> Result<md:
 }
 
 fn pick<T: Clone>(start: &Option<Vec<T>>, j: usize) -> Option<T> {
-    start
-        .as_ref()
-        .map(|s| if s.len() == 1 { s[0].clone() } else { s[j].clone() })
+    start.as_ref().map(|s| {
+        if s.len() == 1 {
+            s[0].clone()
+        } else {
+            s[j].clone()
+        }
+    })
 }

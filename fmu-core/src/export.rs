@@ -22,11 +22,24 @@ macro_rules! export_fmu {
                 abi::version()
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SetDebugLogging(c: Fmi2Component, on: Fmi2Boolean, n: usize, cats: *const Fmi2String) -> Fmi2Status {
+            pub unsafe extern "C" fn fmi2SetDebugLogging(
+                c: Fmi2Component,
+                on: Fmi2Boolean,
+                n: usize,
+                cats: *const Fmi2String,
+            ) -> Fmi2Status {
                 unsafe { abi::set_debug_logging::<$model>(c, on, n, cats) }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2Instantiate(name: Fmi2String, ty: Fmi2Type, guid: Fmi2String, res: Fmi2String, f: *const CallbackFunctions, visible: Fmi2Boolean, log: Fmi2Boolean) -> Fmi2Component {
+            pub unsafe extern "C" fn fmi2Instantiate(
+                name: Fmi2String,
+                ty: Fmi2Type,
+                guid: Fmi2String,
+                res: Fmi2String,
+                f: *const CallbackFunctions,
+                visible: Fmi2Boolean,
+                log: Fmi2Boolean,
+            ) -> Fmi2Component {
                 unsafe { abi::instantiate::<$model>(name, ty, guid, res, f, visible, log) }
             }
             #[unsafe(no_mangle)]
@@ -34,8 +47,17 @@ macro_rules! export_fmu {
                 unsafe { abi::free_instance::<$model>(c) }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SetupExperiment(c: Fmi2Component, tol_defined: Fmi2Boolean, tol: f64, start: f64, stop_defined: Fmi2Boolean, stop: f64) -> Fmi2Status {
-                unsafe { abi::setup_experiment::<$model>(c, tol_defined, tol, start, stop_defined, stop) }
+            pub unsafe extern "C" fn fmi2SetupExperiment(
+                c: Fmi2Component,
+                tol_defined: Fmi2Boolean,
+                tol: f64,
+                start: f64,
+                stop_defined: Fmi2Boolean,
+                stop: f64,
+            ) -> Fmi2Status {
+                unsafe {
+                    abi::setup_experiment::<$model>(c, tol_defined, tol, start, stop_defined, stop)
+                }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2EnterInitializationMode(c: Fmi2Component) -> Fmi2Status {
@@ -54,75 +76,163 @@ macro_rules! export_fmu {
                 unsafe { abi::reset::<$model>(c) }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetReal(c: Fmi2Component, vr: *const Fmi2ValueReference, n: usize, v: *mut f64) -> Fmi2Status {
+            pub unsafe extern "C" fn fmi2GetReal(
+                c: Fmi2Component,
+                vr: *const Fmi2ValueReference,
+                n: usize,
+                v: *mut f64,
+            ) -> Fmi2Status {
                 unsafe { abi::get_real::<$model>(c, vr, n, v) }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetInteger(c: Fmi2Component, vr: *const Fmi2ValueReference, n: usize, v: *mut c_int) -> Fmi2Status {
+            pub unsafe extern "C" fn fmi2GetInteger(
+                c: Fmi2Component,
+                vr: *const Fmi2ValueReference,
+                n: usize,
+                v: *mut c_int,
+            ) -> Fmi2Status {
                 unsafe { abi::get_integer::<$model>(c, vr, n, v) }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetBoolean(c: Fmi2Component, vr: *const Fmi2ValueReference, n: usize, v: *mut Fmi2Boolean) -> Fmi2Status {
+            pub unsafe extern "C" fn fmi2GetBoolean(
+                c: Fmi2Component,
+                vr: *const Fmi2ValueReference,
+                n: usize,
+                v: *mut Fmi2Boolean,
+            ) -> Fmi2Status {
                 unsafe { abi::get_boolean::<$model>(c, vr, n, v) }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetString(c: Fmi2Component, vr: *const Fmi2ValueReference, n: usize, v: *mut Fmi2String) -> Fmi2Status {
+            pub unsafe extern "C" fn fmi2GetString(
+                c: Fmi2Component,
+                vr: *const Fmi2ValueReference,
+                n: usize,
+                v: *mut Fmi2String,
+            ) -> Fmi2Status {
                 unsafe { abi::get_string::<$model>(c, vr, n, v) }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SetReal(c: Fmi2Component, vr: *const Fmi2ValueReference, n: usize, v: *const f64) -> Fmi2Status {
+            pub unsafe extern "C" fn fmi2SetReal(
+                c: Fmi2Component,
+                vr: *const Fmi2ValueReference,
+                n: usize,
+                v: *const f64,
+            ) -> Fmi2Status {
                 unsafe { abi::set_real::<$model>(c, vr, n, v) }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SetInteger(c: Fmi2Component, vr: *const Fmi2ValueReference, n: usize, v: *const c_int) -> Fmi2Status {
+            pub unsafe extern "C" fn fmi2SetInteger(
+                c: Fmi2Component,
+                vr: *const Fmi2ValueReference,
+                n: usize,
+                v: *const c_int,
+            ) -> Fmi2Status {
                 unsafe { abi::set_integer::<$model>(c, vr, n, v) }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SetBoolean(c: Fmi2Component, vr: *const Fmi2ValueReference, n: usize, v: *const Fmi2Boolean) -> Fmi2Status {
+            pub unsafe extern "C" fn fmi2SetBoolean(
+                c: Fmi2Component,
+                vr: *const Fmi2ValueReference,
+                n: usize,
+                v: *const Fmi2Boolean,
+            ) -> Fmi2Status {
                 unsafe { abi::set_boolean::<$model>(c, vr, n, v) }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SetString(c: Fmi2Component, vr: *const Fmi2ValueReference, n: usize, v: *const Fmi2String) -> Fmi2Status {
+            pub unsafe extern "C" fn fmi2SetString(
+                c: Fmi2Component,
+                vr: *const Fmi2ValueReference,
+                n: usize,
+                v: *const Fmi2String,
+            ) -> Fmi2Status {
                 unsafe { abi::set_string::<$model>(c, vr, n, v) }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetFMUstate(c: Fmi2Component, s: *mut Fmi2FmuState) -> Fmi2Status {
+            pub unsafe extern "C" fn fmi2GetFMUstate(
+                c: Fmi2Component,
+                s: *mut Fmi2FmuState,
+            ) -> Fmi2Status {
                 unsafe { abi::get_fmu_state::<$model>(c, s) }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SetFMUstate(c: Fmi2Component, s: Fmi2FmuState) -> Fmi2Status {
+            pub unsafe extern "C" fn fmi2SetFMUstate(
+                c: Fmi2Component,
+                s: Fmi2FmuState,
+            ) -> Fmi2Status {
                 unsafe { abi::set_fmu_state::<$model>(c, s) }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2FreeFMUstate(c: Fmi2Component, s: *mut Fmi2FmuState) -> Fmi2Status {
+            pub unsafe extern "C" fn fmi2FreeFMUstate(
+                c: Fmi2Component,
+                s: *mut Fmi2FmuState,
+            ) -> Fmi2Status {
                 unsafe { abi::free_fmu_state::<$model>(c, s) }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: Fmi2Component, s: Fmi2FmuState, size: *mut usize) -> Fmi2Status {
+            pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+                c: Fmi2Component,
+                s: Fmi2FmuState,
+                size: *mut usize,
+            ) -> Fmi2Status {
                 unsafe { abi::serialized_fmu_state_size::<$model>(c, s, size) }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SerializeFMUstate(c: Fmi2Component, s: Fmi2FmuState, out: *mut c_char, size: usize) -> Fmi2Status {
+            pub unsafe extern "C" fn fmi2SerializeFMUstate(
+                c: Fmi2Component,
+                s: Fmi2FmuState,
+                out: *mut c_char,
+                size: usize,
+            ) -> Fmi2Status {
                 unsafe { abi::serialize_fmu_state::<$model>(c, s, out, size) }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2DeSerializeFMUstate(c: Fmi2Component, bytes: *const c_char, size: usize, s: *mut Fmi2FmuState) -> Fmi2Status {
+            pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+                c: Fmi2Component,
+                bytes: *const c_char,
+                size: usize,
+                s: *mut Fmi2FmuState,
+            ) -> Fmi2Status {
                 unsafe { abi::deserialize_fmu_state::<$model>(c, bytes, size, s) }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetDirectionalDerivative(c: Fmi2Component, _u: *const Fmi2ValueReference, _nu: usize, _z: *const Fmi2ValueReference, _nz: usize, _dv: *const f64, _dz: *mut f64) -> Fmi2Status {
+            pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
+                c: Fmi2Component,
+                _u: *const Fmi2ValueReference,
+                _nu: usize,
+                _z: *const Fmi2ValueReference,
+                _nz: usize,
+                _dv: *const f64,
+                _dz: *mut f64,
+            ) -> Fmi2Status {
                 unsafe { abi::unsupported::<$model>(c, Func::GetDirectionalDerivative) }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SetRealInputDerivatives(c: Fmi2Component, _vr: *const Fmi2ValueReference, _n: usize, _order: *const c_int, _v: *const f64) -> Fmi2Status {
+            pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+                c: Fmi2Component,
+                _vr: *const Fmi2ValueReference,
+                _n: usize,
+                _order: *const c_int,
+                _v: *const f64,
+            ) -> Fmi2Status {
                 unsafe { abi::unsupported::<$model>(c, Func::SetRealInputDerivatives) }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(c: Fmi2Component, _vr: *const Fmi2ValueReference, _n: usize, _order: *const c_int, _v: *mut f64) -> Fmi2Status {
+            pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+                c: Fmi2Component,
+                _vr: *const Fmi2ValueReference,
+                _n: usize,
+                _order: *const c_int,
+                _v: *mut f64,
+            ) -> Fmi2Status {
                 unsafe { abi::unsupported::<$model>(c, Func::GetRealOutputDerivatives) }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2DoStep(c: Fmi2Component, t: f64, h: f64, no_prior: Fmi2Boolean) -> Fmi2Status {
+            pub unsafe extern "C" fn fmi2DoStep(
+                c: Fmi2Component,
+                t: f64,
+                h: f64,
+                no_prior: Fmi2Boolean,
+            ) -> Fmi2Status {
                 unsafe { abi::do_step::<$model>(c, t, h, no_prior) }
             }
             #[unsafe(no_mangle)]
@@ -130,24 +240,72 @@ macro_rules! export_fmu {
                 unsafe { abi::unsupported::<$model>(c, Func::CancelStep) }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetStatus(c: Fmi2Component, k: Fmi2StatusKind, v: *mut Fmi2Status) -> Fmi2Status {
-                unsafe { abi::get_status::<$model, Fmi2Status>(c, Func::GetStatus, k, v, abi::no_status) }
+            pub unsafe extern "C" fn fmi2GetStatus(
+                c: Fmi2Component,
+                k: Fmi2StatusKind,
+                v: *mut Fmi2Status,
+            ) -> Fmi2Status {
+                unsafe {
+                    abi::get_status::<$model, Fmi2Status>(c, Func::GetStatus, k, v, abi::no_status)
+                }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetRealStatus(c: Fmi2Component, k: Fmi2StatusKind, v: *mut f64) -> Fmi2Status {
-                unsafe { abi::get_status::<$model, f64>(c, Func::GetRealStatus, k, v, abi::real_status) }
+            pub unsafe extern "C" fn fmi2GetRealStatus(
+                c: Fmi2Component,
+                k: Fmi2StatusKind,
+                v: *mut f64,
+            ) -> Fmi2Status {
+                unsafe {
+                    abi::get_status::<$model, f64>(c, Func::GetRealStatus, k, v, abi::real_status)
+                }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetIntegerStatus(c: Fmi2Component, k: Fmi2StatusKind, v: *mut c_int) -> Fmi2Status {
-                unsafe { abi::get_status::<$model, c_int>(c, Func::GetIntegerStatus, k, v, abi::no_status) }
+            pub unsafe extern "C" fn fmi2GetIntegerStatus(
+                c: Fmi2Component,
+                k: Fmi2StatusKind,
+                v: *mut c_int,
+            ) -> Fmi2Status {
+                unsafe {
+                    abi::get_status::<$model, c_int>(
+                        c,
+                        Func::GetIntegerStatus,
+                        k,
+                        v,
+                        abi::no_status,
+                    )
+                }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetBooleanStatus(c: Fmi2Component, k: Fmi2StatusKind, v: *mut Fmi2Boolean) -> Fmi2Status {
-                unsafe { abi::get_status::<$model, Fmi2Boolean>(c, Func::GetBooleanStatus, k, v, abi::boolean_status) }
+            pub unsafe extern "C" fn fmi2GetBooleanStatus(
+                c: Fmi2Component,
+                k: Fmi2StatusKind,
+                v: *mut Fmi2Boolean,
+            ) -> Fmi2Status {
+                unsafe {
+                    abi::get_status::<$model, Fmi2Boolean>(
+                        c,
+                        Func::GetBooleanStatus,
+                        k,
+                        v,
+                        abi::boolean_status,
+                    )
+                }
             }
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetStringStatus(c: Fmi2Component, k: Fmi2StatusKind, v: *mut Fmi2String) -> Fmi2Status {
-                unsafe { abi::get_status::<$model, Fmi2String>(c, Func::GetStringStatus, k, v, abi::no_status) }
+            pub unsafe extern "C" fn fmi2GetStringStatus(
+                c: Fmi2Component,
+                k: Fmi2StatusKind,
+                v: *mut Fmi2String,
+            ) -> Fmi2Status {
+                unsafe {
+                    abi::get_status::<$model, Fmi2String>(
+                        c,
+                        Func::GetStringStatus,
+                        k,
+                        v,
+                        abi::no_status,
+                    )
+                }
             }
         }
     };

@@ -2,8 +2,8 @@
 //! the variable table. Binary and XML compute it the same way, so an instance knows whether the
 //! modelDescription.xml it is given belongs to it.
 
-use crate::hash::fnv1a64;
 use crate::config::ExportConfig;
+use crate::hash::fnv1a64;
 use crate::model::Model;
 use crate::table::Table;
 

@@ -78,9 +78,8 @@ impl<M: Model> Instance<M> {
         let config: ExportConfig<M> = match resources.dir() {
             Some(_) => {
                 let bytes = resources.read(crate::resources::CONFIG_FILE)?;
-                serde_json::from_slice(&bytes).map_err(|e| {
-                    format!("resources/{}: {e}", crate::resources::CONFIG_FILE)
-                })?
+                serde_json::from_slice(&bytes)
+                    .map_err(|e| format!("resources/{}: {e}", crate::resources::CONFIG_FILE))?
             }
             None => ExportConfig::default(),
         };
@@ -298,7 +297,10 @@ impl<M: Model> Instance<M> {
             let n = self.table.variable_count();
             return Err(self.fail(
                 func,
-                format!("unknown value reference {vr} (this FMU has 0..={})", n.saturating_sub(1)),
+                format!(
+                    "unknown value reference {vr} (this FMU has 0..={})",
+                    n.saturating_sub(1)
+                ),
             ));
         };
         let block = &self.table.blocks[index];
@@ -373,7 +375,10 @@ impl<M: Model> Instance<M> {
         let f = Func::DoStep;
         self.enter(f)?;
         if !(h.is_finite() && h > 0.0) {
-            return Err(self.fail(f, format!("communicationStepSize {h} must be positive and finite")));
+            return Err(self.fail(
+                f,
+                format!("communicationStepSize {h} must be positive and finite"),
+            ));
         }
         let now = self.core.time;
         if !t.is_finite() || (t - now).abs() > TIME_TOLERANCE * (1.0 + now.abs()) {
@@ -423,7 +428,10 @@ impl<M: Model> Instance<M> {
         let f = Func::SetFMUstate;
         self.enter(f)?;
         if snapshot.magic != SNAPSHOT_MAGIC || snapshot.guid != self.guid {
-            return Err(self.fail(f, "the FMU state was not taken from an instance of this FMU"));
+            return Err(self.fail(
+                f,
+                "the FMU state was not taken from an instance of this FMU",
+            ));
         }
         self.core = snapshot.core.clone();
         Ok(Status::Ok)
@@ -432,7 +440,10 @@ impl<M: Model> Instance<M> {
     pub fn serialize(&mut self, func: Func, snapshot: &Snapshot<M>) -> CallResult<Vec<u8>> {
         self.enter(func)?;
         if snapshot.magic != SNAPSHOT_MAGIC {
-            return Err(self.fail(func, "the FMU state pointer is not an FMU state of this FMU"));
+            return Err(self.fail(
+                func,
+                "the FMU state pointer is not an FMU state of this FMU",
+            ));
         }
         match crate::state_format::encode(&snapshot.guid, &snapshot.core) {
             Ok(bytes) => Ok(bytes),
@@ -463,7 +474,10 @@ impl<M: Model> Instance<M> {
     pub fn terminated(&mut self, func: Func) -> CallResult<bool> {
         self.enter(func)?;
         Ok(self.core.lifecycle == Lifecycle::Terminated
-            || self.core.stop_time.is_some_and(|stop| self.core.time >= stop))
+            || self
+                .core
+                .stop_time
+                .is_some_and(|stop| self.core.time >= stop))
     }
 
     /// A status query shoal has no answer for: `fmi2Discard` (the standard's "not available").
@@ -473,7 +487,10 @@ impl<M: Model> Instance<M> {
         }
         self.log(
             Level::Warning,
-            format!("{}: {what} is not available (shoal steps synchronously)", func.c_name()),
+            format!(
+                "{}: {what} is not available (shoal steps synchronously)",
+                func.c_name()
+            ),
         );
         Status::Discard
     }

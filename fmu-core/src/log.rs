@@ -13,10 +13,22 @@ pub enum Level {
 
 /// `LogCategories` of every shoal FMU: (name, description).
 pub const CATEGORIES: &[(&str, &str)] = &[
-    ("logEvents", "Informational messages: initialisation figures, step events"),
-    ("logStatusWarning", "Warnings: questionable parameter values, saturation"),
-    ("logStatusError", "Errors: illegal calls, bad arguments, failed steps"),
-    ("logStatusFatal", "Fatal errors: a panic inside the model; the instance is unusable"),
+    (
+        "logEvents",
+        "Informational messages: initialisation figures, step events",
+    ),
+    (
+        "logStatusWarning",
+        "Warnings: questionable parameter values, saturation",
+    ),
+    (
+        "logStatusError",
+        "Errors: illegal calls, bad arguments, failed steps",
+    ),
+    (
+        "logStatusFatal",
+        "Fatal errors: a panic inside the model; the instance is unusable",
+    ),
     ("logAll", "All of the above"),
 ];
 

@@ -28,9 +28,10 @@ pub struct Resources {
 impl Resources {
     /// Reads a resource file; the error names the file.
     pub fn read(&self, name: &str) -> Result<Vec<u8>, String> {
-        let dir = self.dir.as_deref().ok_or_else(|| {
-            format!("resource {name:?} needed, but fmuResourceLocation was NULL")
-        })?;
+        let dir = self
+            .dir
+            .as_deref()
+            .ok_or_else(|| format!("resource {name:?} needed, but fmuResourceLocation was NULL"))?;
         let path = dir.join(name);
         std::fs::read(&path).map_err(|e| format!("cannot read resource {}: {e}", path.display()))
     }
@@ -58,11 +59,13 @@ impl Context {
     }
 
     pub fn warn(&mut self, message: impl Into<String>) {
-        self.messages.push((crate::log::Level::Warning, message.into()));
+        self.messages
+            .push((crate::log::Level::Warning, message.into()));
     }
 
     pub fn info(&mut self, message: impl Into<String>) {
-        self.messages.push((crate::log::Level::Info, message.into()));
+        self.messages
+            .push((crate::log::Level::Info, message.into()));
     }
 
     /// Lines said so far (level, text): for tests and importers of the Rust API.

@@ -19,7 +19,8 @@ const MAGIC: &[u8; 8] = b"SHOALFMU";
 const VERSION: u16 = 1;
 
 pub fn encode<M: Model>(guid: &str, core: &Core<M>) -> Result<Vec<u8>, String> {
-    let payload = postcard::to_allocvec(core).map_err(|e| format!("cannot encode the state: {e}"))?;
+    let payload =
+        postcard::to_allocvec(core).map_err(|e| format!("cannot encode the state: {e}"))?;
     let guid_len = u16::try_from(guid.len()).map_err(|_| "GUID too long".to_owned())?;
     let mut out = Vec::with_capacity(payload.len() + guid.len() + 36);
     out.extend_from_slice(MAGIC);

@@ -88,7 +88,10 @@ impl Func {
             ExitInitializationMode => state == L::InitializationMode,
             Terminate | DoStep => state == L::StepComplete,
             GetReal | GetInteger | GetBoolean | GetString => {
-                matches!(state, L::InitializationMode | L::StepComplete | L::Terminated)
+                matches!(
+                    state,
+                    L::InitializationMode | L::StepComplete | L::Terminated
+                )
             }
             SetReal | SetInteger | SetBoolean | SetString => matches!(
                 state,
@@ -100,7 +103,9 @@ impl Func {
                 matches!(state, L::StepComplete | L::Terminated)
             }
             // Not supported by shoal (capability flags say so): always an error.
-            GetDirectionalDerivative | SetRealInputDerivatives | GetRealOutputDerivatives
+            GetDirectionalDerivative
+            | SetRealInputDerivatives
+            | GetRealOutputDerivatives
             | CancelStep => false,
         }
     }

@@ -230,8 +230,13 @@ impl Block {
     /// A short human-readable text of the element's start value, for docs and logs.
     pub fn start_text(&self, j: usize, table: &Table) -> Option<String> {
         fn pick<T: Clone>(v: &Option<Vec<T>>, j: usize) -> Option<T> {
-            v.as_ref()
-                .map(|s| if s.len() == 1 { s[0].clone() } else { s[j].clone() })
+            v.as_ref().map(|s| {
+                if s.len() == 1 {
+                    s[0].clone()
+                } else {
+                    s[j].clone()
+                }
+            })
         }
         match &self.kind {
             Kind::Real { start, .. } => pick(start, j).map(|x| x.to_string()),
@@ -572,7 +577,10 @@ impl Table {
 
     /// The index of the block holding value reference `vr`, and the element index inside it.
     pub fn lookup(&self, vr: u32) -> Option<(usize, usize)> {
-        let i = self.blocks.partition_point(|b| b.first_vr <= vr).checked_sub(1)?;
+        let i = self
+            .blocks
+            .partition_point(|b| b.first_vr <= vr)
+            .checked_sub(1)?;
         let b = &self.blocks[i];
         let j = (vr - b.first_vr) as usize;
         (j < b.len()).then_some((i, j))
@@ -615,11 +623,11 @@ impl Table {
     /// by a JSON value of its type (an enumeration also takes an item name). This is how an
     /// export sets parameter defaults; the binary applies the same overrides at instantiation.
     pub fn override_start(&mut self, name: &str, value: &serde_json::Value) -> Result<(), String> {
-        let found = self
-            .blocks
-            .iter()
-            .enumerate()
-            .find_map(|(b, block)| (0..block.len()).find(|&j| block.name(j) == name).map(|j| (b, j)));
+        let found = self.blocks.iter().enumerate().find_map(|(b, block)| {
+            (0..block.len())
+                .find(|&j| block.name(j) == name)
+                .map(|j| (b, j))
+        });
         let Some((b, j)) = found else {
             return Err(format!("no variable named {name:?}"));
         };
@@ -627,7 +635,10 @@ impl Table {
         let block = &mut self.blocks[b];
         let len = block.len();
         if !matches!(block.causality, Causality::Parameter | Causality::Input) {
-            return Err(format!("{name} has causality {}: only parameters and inputs have a start to set", block.causality));
+            return Err(format!(
+                "{name} has causality {}: only parameters and inputs have a start to set",
+                block.causality
+            ));
         }
         fn put<T: Clone>(start: &mut Option<Vec<T>>, len: usize, j: usize, v: T) {
             let mut all = match start.take() {
@@ -640,22 +651,33 @@ impl Table {
         }
         let bad = |what: &str| format!("{name}: {value} is not {what}");
         match &mut block.kind {
-            Kind::Real { start, min, max, .. } => {
-                let v = value.as_f64().filter(|v| v.is_finite()).ok_or_else(|| bad("a finite number"))?;
+            Kind::Real {
+                start, min, max, ..
+            } => {
+                let v = value
+                    .as_f64()
+                    .filter(|v| v.is_finite())
+                    .ok_or_else(|| bad("a finite number"))?;
                 if min.is_some_and(|lo| v < lo) || max.is_some_and(|hi| v > hi) {
                     return Err(format!("{name}: {v} is outside [{min:?}, {max:?}]"));
                 }
                 put(start, len, j, v);
             }
             Kind::Integer { start, .. } => {
-                let v = value.as_i64().and_then(|v| i32::try_from(v).ok()).ok_or_else(|| bad("an integer"))?;
+                let v = value
+                    .as_i64()
+                    .and_then(|v| i32::try_from(v).ok())
+                    .ok_or_else(|| bad("an integer"))?;
                 put(start, len, j, v);
             }
             Kind::Enumeration { enumeration, start } => {
                 let e = &enumerations[*enumeration];
                 let v = match value {
                     serde_json::Value::String(item) => e.value_of(item),
-                    other => other.as_i64().and_then(|v| i32::try_from(v).ok()).filter(|&v| e.item_name(v).is_some()),
+                    other => other
+                        .as_i64()
+                        .and_then(|v| i32::try_from(v).ok())
+                        .filter(|&v| e.item_name(v).is_some()),
                 };
                 let items: Vec<&str> = e.items.iter().map(|i| i.0).collect();
                 let v = v.ok_or_else(|| bad(&format!("one of {}", items.join(", "))))?;

@@ -154,7 +154,11 @@ impl Field {
             // d2 term / dx_k dx_l = A exp(-g) (2 c_k delta_kl - 4 c_k c_l d_k d_l).
             let a = amplitude * (-g).exp();
             e.f -= a;
-            let u = [2.0 * s.width[0] * d[0], 2.0 * s.width[1] * d[1], 2.0 * s.width[2] * d[2]];
+            let u = [
+                2.0 * s.width[0] * d[0],
+                2.0 * s.width[1] * d[1],
+                2.0 * s.width[2] * d[2],
+            ];
             for r in 0..3 {
                 e.grad[r] += a * u[r];
                 for c in r..3 {
