@@ -1,0 +1,199 @@
+//! `shoal check`: our own validation of any FMI 2.0 CS FMU: the archive, the XML against our
+//! rules, the binary's symbols, and a short run through the importer.
+
+use std::io::Read;
+use std::path::Path;
+
+use model_description::{Causality, ModelDescription, VariableKind};
+
+use crate::error::{CliError, CliResult};
+
+/// What a check found.
+#[derive(Debug, Default)]
+pub struct Report {
+    pub notes: Vec<String>,
+    pub problems: Vec<String>,
+}
+
+/// Checks `fmu`; every problem is listed, none stops the others from being looked for, except
+/// where a later check needs an earlier one (no XML: no run).
+pub fn check(fmu: &Path) -> CliResult<Report> {
+    let mut r = Report::default();
+    let file = std::fs::File::open(fmu)
+        .map_err(|e| CliError::Usage(format!("cannot open {}: {e}", fmu.display())))?;
+    let mut zip = zip::ZipArchive::new(file)
+        .map_err(|e| CliError::Failed(format!("{} is not a zip archive: {e}", fmu.display())))?;
+    let dir =
+        tempfile::tempdir().map_err(|e| CliError::Failed(format!("temporary folder: {e}")))?;
+    zip.extract(dir.path())
+        .map_err(|e| CliError::Failed(format!("cannot unpack {}: {e}", fmu.display())))?;
+    let names: Vec<String> = zip
+        .file_names()
+        .filter_map(|n| n.ok())
+        .map(|n| n.into_owned())
+        .collect();
+    for name in names.iter().filter(|n| n.contains('\\')) {
+        r.problems
+            .push(format!("archive path {name:?} contains a backslash"));
+    }
+
+    let mut xml = String::new();
+    match zip.by_name("modelDescription.xml") {
+        Ok(mut f) => {
+            f.read_to_string(&mut xml)
+                .map_err(|e| CliError::Failed(format!("modelDescription.xml: {e}")))?;
+        }
+        Err(_) => {
+            r.problems.push("modelDescription.xml is missing".into());
+            return Ok(r);
+        }
+    }
+    let md = match ModelDescription::from_xml(&xml) {
+        Ok(md) => md,
+        Err(e) => {
+            r.problems.push(format!("modelDescription.xml: {e}"));
+            return Ok(r);
+        }
+    };
+    for p in model_description::validate(&md) {
+        r.problems.push(format!("modelDescription.xml: {p}"));
+    }
+    let Some(cs) = &md.co_simulation else {
+        r.problems
+            .push("modelDescription.xml declares no CoSimulation interface".into());
+        return Ok(r);
+    };
+    let so = dir
+        .path()
+        .join("binaries/linux64")
+        .join(format!("{}.so", cs.model_identifier));
+    if !so.is_file() {
+        r.problems.push(format!(
+            "binaries/linux64/{}.so is missing (the CoSimulation modelIdentifier names it)",
+            cs.model_identifier
+        ));
+        return Ok(r);
+    }
+    let lib = match fmu_core::import::Library::open(&so) {
+        Ok(l) => l,
+        Err(e) => {
+            r.problems.push(e);
+            return Ok(r);
+        }
+    };
+    let missing = lib.missing_symbols();
+    if !missing.is_empty() {
+        r.problems.push(format!(
+            "the binary lacks {} FMI 2.0 function(s): {}",
+            missing.len(),
+            missing.join(", ")
+        ));
+        return Ok(r);
+    }
+    match lib.version_and_platform() {
+        Ok((v, p)) => {
+            if v != "2.0" {
+                r.problems
+                    .push(format!("fmi2GetVersion returned {v:?}, expected \"2.0\""));
+            }
+            if p != "default" {
+                r.problems.push(format!(
+                    "fmi2GetTypesPlatform returned {p:?}, expected \"default\""
+                ));
+            }
+        }
+        Err(e) => r.problems.push(e),
+    }
+    run(&lib, &md, &dir.path().join("resources"), &mut r);
+    Ok(r)
+}
+
+/// Instantiate, set up, initialise, 10 steps, terminate, free; outputs must be finite.
+fn run(lib: &fmu_core::import::Library, md: &ModelDescription, resources: &Path, r: &mut Report) {
+    let uri = format!("file://{}", resources.display());
+    let slave = match lib.instantiate("check", &md.guid, Some(&uri)) {
+        Ok(s) => s,
+        Err((e, log)) => {
+            r.problems.push(format!("fmi2Instantiate: {e}"));
+            for l in log {
+                r.problems
+                    .push(format!("  FMU log [{}]: {}", l.category, l.message));
+            }
+            return;
+        }
+    };
+    let de = md.default_experiment.clone().unwrap_or_default();
+    let start = de.start_time.unwrap_or(0.0);
+    let h = de.step_size.unwrap_or(0.01);
+    let outputs: Vec<u32> = md
+        .model_variables
+        .variables
+        .iter()
+        .filter(|v| v.causality() == Causality::Output && matches!(v.kind, VariableKind::Real(_)))
+        .map(|v| v.value_reference)
+        .collect();
+    let mut t = start;
+    let mut steps = Vec::new();
+    steps.push(("fmi2SetupExperiment", slave.setup_experiment(start, None)));
+    steps.push((
+        "fmi2EnterInitializationMode",
+        slave.enter_initialization_mode(),
+    ));
+    steps.push((
+        "fmi2ExitInitializationMode",
+        slave.exit_initialization_mode(),
+    ));
+    for _ in 0..10 {
+        steps.push(("fmi2DoStep", slave.do_step(t, h)));
+        t += h;
+    }
+    let (get_status, values) = match slave.get_real(&outputs) {
+        Ok((s, v)) => (Ok(s), v),
+        Err(e) => (Err(e), vec![]),
+    };
+    steps.push(("fmi2GetReal", get_status));
+    steps.push(("fmi2Terminate", slave.terminate()));
+    let mut ok = true;
+    for (name, outcome) in steps {
+        match outcome {
+            Ok(Ok(fmu_core::Status::Ok | fmu_core::Status::Warning)) => {}
+            Ok(Ok(s)) => {
+                ok = false;
+                r.problems.push(format!("{name} returned {s:?}"));
+            }
+            Ok(Err(code)) => {
+                ok = false;
+                r.problems
+                    .push(format!("{name} returned {code}, not an fmi2Status"));
+            }
+            Err(e) => {
+                ok = false;
+                r.problems.push(e);
+            }
+        }
+    }
+    let bad: Vec<u32> = outputs
+        .iter()
+        .zip(&values)
+        .filter(|(_, v)| !v.is_finite())
+        .map(|(vr, _)| *vr)
+        .collect();
+    if !bad.is_empty() {
+        r.problems.push(format!(
+            "outputs with value references {bad:?} are not finite after 10 steps"
+        ));
+    }
+    for l in slave.take_log() {
+        if l.status >= fmu_core::Status::Error as i32 {
+            r.problems
+                .push(format!("FMU log [{}]: {}", l.category, l.message));
+        }
+    }
+    drop(slave);
+    if ok {
+        r.notes.push(format!(
+            "ran Instantiate, SetupExperiment, Enter/ExitInitializationMode, 10 DoSteps of {h} s, Terminate, FreeInstance; {} Real outputs finite",
+            outputs.len()
+        ));
+    }
+}

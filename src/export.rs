@@ -1,0 +1,100 @@
+//! `shoal export`: writes the FMUs of DESIGN §3 into a folder.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use fmu_core::ExportConfig;
+use fmu_field::{FieldConfig, FieldFmu};
+
+use crate::error::{CliError, CliResult};
+use crate::package::{binary_dirs, find_binary, fmu_files, write_fmu};
+
+/// Most agents an export accepts (each agent adds tens of variables to every FMU).
+pub const MAX_AGENTS: usize = 100_000;
+
+/// What to export.
+#[derive(Debug, Clone)]
+pub struct ExportOptions {
+    pub out: PathBuf,
+    pub agents: usize,
+    /// Field kind item name (quadratic, gaussian, time_varying).
+    pub field_kind: Option<String>,
+    pub sources: usize,
+    /// Start overrides per FMU identifier: `field` -> name -> value.
+    pub starts: BTreeMap<String, BTreeMap<String, serde_json::Value>>,
+    pub binaries: Option<PathBuf>,
+}
+
+/// Parses `fmu:name=value` (value as JSON, or as a plain string when it is not JSON).
+pub fn parse_set(text: &str) -> CliResult<(String, String, serde_json::Value)> {
+    let bad = || {
+        CliError::Usage(format!(
+            "--set {text:?}: expected FMU:NAME=VALUE, e.g. field:quadratic.centre[1]=2.5"
+        ))
+    };
+    let (fmu, rest) = text.split_once(':').ok_or_else(bad)?;
+    let (name, value) = rest.split_once('=').ok_or_else(bad)?;
+    let value =
+        serde_json::from_str(value).unwrap_or_else(|_| serde_json::Value::String(value.into()));
+    Ok((fmu.to_owned(), name.to_owned(), value))
+}
+
+fn check_out_dir(out: &Path) -> CliResult<()> {
+    std::fs::create_dir_all(out).map_err(|e| {
+        CliError::Usage(format!(
+            "cannot create output folder {}: {e}",
+            out.display()
+        ))
+    })?;
+    let probe = tempfile::tempfile_in(out);
+    probe.map(drop).map_err(|e| {
+        CliError::Usage(format!(
+            "output folder {} is not writable: {e}",
+            out.display()
+        ))
+    })
+}
+
+/// Writes field.fmu (and the other FMUs as they exist) into `opts.out`; returns the paths.
+pub fn export(opts: &ExportOptions) -> CliResult<Vec<PathBuf>> {
+    if opts.agents == 0 || opts.agents > MAX_AGENTS {
+        return Err(CliError::Usage(format!(
+            "--agents {}: must be between 1 and {MAX_AGENTS}",
+            opts.agents
+        )));
+    }
+    if opts.sources == 0 || opts.sources > 1000 {
+        return Err(CliError::Usage(format!(
+            "--sources {}: must be between 1 and 1000",
+            opts.sources
+        )));
+    }
+    for fmu in opts.starts.keys() {
+        if !["field"].contains(&fmu.as_str()) {
+            return Err(CliError::Usage(format!(
+                "--set {fmu}:...: unknown FMU {fmu:?} (field)"
+            )));
+        }
+    }
+    check_out_dir(&opts.out)?;
+    let dirs = binary_dirs(opts.binaries.as_deref());
+
+    let mut field = ExportConfig::<FieldFmu> {
+        model: FieldConfig {
+            agents: opts.agents,
+            sources: opts.sources,
+        },
+        start: opts.starts.get("field").cloned().unwrap_or_default(),
+    };
+    if let Some(kind) = &opts.field_kind {
+        field
+            .start
+            .insert("kind".into(), serde_json::Value::String(kind.clone()));
+    }
+    // Start values are checked against the table before anything is written.
+    field
+        .declare()
+        .map_err(|e| CliError::Usage(format!("field.fmu: {e}")))?;
+    let files = fmu_files(&field, find_binary("fmu_field", &dirs)?, vec![])?;
+    Ok(vec![write_fmu(&opts.out, &files)?])
+}

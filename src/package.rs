@@ -1,0 +1,143 @@
+//! Writing an FMU archive: modelDescription.xml, the binary, resources and documentation, all
+//! generated from the model's table, written atomically (temporary file, then rename).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use fmu_core::{ExportConfig, Model};
+
+use crate::error::{CliError, CliResult};
+
+/// The files of one FMU, by their path inside the archive.
+pub struct FmuFiles {
+    pub identifier: &'static str,
+    pub files: Vec<(String, Vec<u8>)>,
+}
+
+/// Where the FMU shared libraries are looked for, in order.
+pub fn binary_dirs(explicit: Option<&Path>) -> Vec<PathBuf> {
+    if let Some(d) = explicit {
+        return vec![d.to_path_buf()];
+    }
+    let mut dirs = Vec::new();
+    if let Some(env) = std::env::var_os("SHOAL_FMU_BINARIES") {
+        dirs.push(PathBuf::from(env));
+    }
+    if let Some(exe_dir) = std::env::current_exe()
+        .ok()
+        .and_then(|p| p.parent().map(Path::to_path_buf))
+    {
+        // `make fmus` builds the cdylibs into target/fmu/<profile>, beside target/<profile>.
+        if let (Some(target), Some(profile)) = (exe_dir.parent(), exe_dir.file_name()) {
+            dirs.push(target.join("fmu").join(profile));
+            dirs.push(target.join("fmu").join("release"));
+        }
+        dirs.push(exe_dir);
+    }
+    dirs
+}
+
+/// Finds `lib<crate>.so` and checks that it exports all 34 FMI functions.
+pub fn find_binary(crate_lib: &str, dirs: &[PathBuf]) -> CliResult<Vec<u8>> {
+    let file = format!("lib{crate_lib}.so");
+    let Some(path) = dirs.iter().map(|d| d.join(&file)).find(|p| p.is_file()) else {
+        let searched: Vec<String> = dirs.iter().map(|d| d.display().to_string()).collect();
+        return Err(CliError::Usage(format!(
+            "{file} not found in {}; build the FMU binaries first (`make fmus`) or pass --binaries DIR",
+            searched.join(", ")
+        )));
+    };
+    let lib = fmu_core::import::Library::open(&path).map_err(CliError::Usage)?;
+    let missing = lib.missing_symbols();
+    if !missing.is_empty() {
+        return Err(CliError::Usage(format!(
+            "{} lacks {} of the 34 FMI 2.0 functions ({}): was it built without the `export` feature? (`make fmus`)",
+            path.display(),
+            missing.len(),
+            missing.join(", ")
+        )));
+    }
+    std::fs::read(&path)
+        .map_err(|e| CliError::Usage(format!("cannot read {}: {e}", path.display())))
+}
+
+/// The files of `M`'s FMU for `config`, with the binary and any extra resources.
+pub fn fmu_files<M: Model>(
+    config: &ExportConfig<M>,
+    binary: Vec<u8>,
+    extra_resources: Vec<(String, Vec<u8>)>,
+) -> CliResult<FmuFiles> {
+    let id = M::INFO.identifier;
+    let (md, table) = fmu_core::model_description::<M>(config)
+        .map_err(|e| CliError::Usage(format!("{id}.fmu: {e}")))?;
+    let problems = model_description::validate(&md);
+    if !problems.is_empty() {
+        let list: Vec<String> = problems.iter().map(ToString::to_string).collect();
+        return Err(CliError::Failed(format!(
+            "{id}.fmu: the generated modelDescription.xml is invalid (a bug in shoal):\n  {}",
+            list.join("\n  ")
+        )));
+    }
+    let xml = md
+        .to_xml()
+        .map_err(|e| CliError::Failed(format!("{id}.fmu: {e}")))?;
+    let config_json = serde_json::to_vec_pretty(config)
+        .map_err(|e| CliError::Failed(format!("{id}.fmu: config: {e}")))?;
+    let mut files = vec![
+        ("modelDescription.xml".to_owned(), xml.into_bytes()),
+        (format!("binaries/linux64/{id}.so"), binary),
+        (
+            format!("resources/{}", fmu_core::resources::CONFIG_FILE),
+            config_json,
+        ),
+        (
+            "documentation/index.html".to_owned(),
+            fmu_core::docs::html(&md, &table, "").into_bytes(),
+        ),
+    ];
+    files.extend(
+        extra_resources
+            .into_iter()
+            .map(|(name, bytes)| (format!("resources/{name}"), bytes)),
+    );
+    Ok(FmuFiles {
+        identifier: id,
+        files,
+    })
+}
+
+/// Writes the archive to `dir/<identifier>.fmu` atomically: an error leaves no partial file.
+pub fn write_fmu(dir: &Path, fmu: &FmuFiles) -> CliResult<PathBuf> {
+    let target = dir.join(format!("{}.fmu", fmu.identifier));
+    let unwritable = |e: &dyn std::fmt::Display| {
+        CliError::Usage(format!("cannot write {}: {e}", target.display()))
+    };
+    let tmp = tempfile::Builder::new()
+        .prefix(&format!(".{}.fmu.", fmu.identifier))
+        .tempfile_in(dir)
+        .map_err(|e| unwritable(&e))?;
+    let mut zip = zip::ZipWriter::new(tmp);
+    let options = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated)
+        .unix_permissions(0o644);
+    for (name, bytes) in &fmu.files {
+        let opts = if name.starts_with("binaries/") {
+            options.unix_permissions(0o755)
+        } else {
+            options
+        };
+        zip.start_file(name.as_str(), opts)
+            .map_err(|e| unwritable(&e))?;
+        zip.write_all(bytes).map_err(|e| unwritable(&e))?;
+    }
+    let tmp = zip.finish().map_err(|e| unwritable(&e))?;
+    tmp.as_file().sync_all().map_err(|e| unwritable(&e))?;
+    tmp.persist(&target).map_err(|e| unwritable(&e.error))?;
+    // tempfile creates 0600; an FMU is an ordinary file others may read.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let _ = std::fs::set_permissions(&target, std::fs::Permissions::from_mode(0o644));
+    }
+    Ok(target)
+}
