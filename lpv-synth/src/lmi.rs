@@ -1,0 +1,645 @@
+//! Gridded LPV H-infinity synthesis LMIs (Wu 1995 / LPVTools form with constant Lyapunov
+//! matrices), posed as an SDP for clarabel's PSD cone.
+//!
+//! For every grid point, with `R` (the paper's Q) and `S` (the paper's P) common to all points,
+//! the projected (Gahinet–Apkarian 1994, Thm 4.3) conditions in the gamma-linear form:
+//!
+//! ```text
+//! [N_R 0]' [A R + R A'   R C1'   B1  ] [N_R 0]
+//! [0   I]  [C1 R         -g I    D11 ] [0   I]  < 0,   N_R = ker [B2' D12']
+//!          [B1'          D11'    -g I]
+//!
+//! [N_S 0]' [S A + A' S   S B1    C1' ] [N_S 0]
+//! [0   I]  [B1' S        -g I    D11'] [0   I]  < 0,   N_S = ker [C2 D21]
+//!          [C1           D11     -g I]
+//!
+//! [R I; I S] >= 0
+//! ```
+//!
+//! For the normalised plant of the paper (D12 = [0 I], D21 = [0 I]', D11 = 0) these are
+//! Theorem 1; the projected form accepts the S/KS plant as it is (D11 != 0, D12 = [0; W_KS(inf)]),
+//! so no loop shifting is needed. Strictness is imposed as `<= -margin I` on row-normalised LMIs.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use nalgebra::DMatrix;
+
+use crate::SynthError;
+use crate::ss::{StateSpace, kernel_basis};
+
+/// Partition of a generalised plant: inputs `[w; u]`, outputs `[z; y]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Partition {
+    pub nw: usize,
+    pub nu: usize,
+    pub nz: usize,
+    pub ny: usize,
+}
+
+/// Blocks of a generalised plant.
+#[derive(Clone, Debug)]
+pub struct Blocks {
+    pub a: DMatrix<f64>,
+    pub b1: DMatrix<f64>,
+    pub b2: DMatrix<f64>,
+    pub c1: DMatrix<f64>,
+    pub c2: DMatrix<f64>,
+    pub d11: DMatrix<f64>,
+    pub d12: DMatrix<f64>,
+    pub d21: DMatrix<f64>,
+}
+
+impl Blocks {
+    pub fn split(p: &StateSpace, part: Partition) -> Result<Self, SynthError> {
+        let Partition { nw, nu, nz, ny } = part;
+        if p.nu() != nw + nu || p.ny() != nz + ny {
+            return Err(SynthError::Dimension(format!(
+                "generalised plant has {} inputs / {} outputs, partition says {}+{} / {}+{}",
+                p.nu(),
+                p.ny(),
+                nw,
+                nu,
+                nz,
+                ny
+            )));
+        }
+        let d22 = p.d.view((nz, nw), (ny, nu));
+        if d22.iter().any(|v| *v != 0.0) {
+            return Err(SynthError::Dimension(
+                "D22 must be zero (strictly proper plant from u to y)".into(),
+            ));
+        }
+        Ok(Self {
+            a: p.a.clone(),
+            b1: p.b.columns(0, nw).into_owned(),
+            b2: p.b.columns(nw, nu).into_owned(),
+            c1: p.c.rows(0, nz).into_owned(),
+            c2: p.c.rows(nz, ny).into_owned(),
+            d11: p.d.view((0, 0), (nz, nw)).into_owned(),
+            d12: p.d.view((0, nw), (nz, nu)).into_owned(),
+            d21: p.d.view((nz, 0), (ny, nw)).into_owned(),
+        })
+    }
+}
+
+/// Solver knobs (serde so that they can live in the synthesis config).
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SolverOptions {
+    /// Strictness: every (row-normalised) synthesis LMI is imposed as `<= -margin I`.
+    pub margin: f64,
+    /// Bound on R and S in the first stage (keeps the problem bounded near gamma_opt).
+    pub lyap_bound: f64,
+    /// Relative gamma back-off before the well-conditioning stage (0.05-0.15 recommended).
+    pub backoff: f64,
+    pub max_iter: u32,
+    pub time_limit_s: f64,
+    pub verbose: bool,
+    /// clarabel's chordal decomposition; the synthesis LMIs are dense, so it only adds work.
+    pub chordal_decomposition: bool,
+    /// Relative duality-gap tolerance of stage 1 (gamma minimisation). Interior-point methods
+    /// stall near the optimal gamma of H-infinity problems, and gamma is backed off afterwards
+    /// anyway, so 1e-5 is ample.
+    pub gap_rel: f64,
+}
+
+impl Default for SolverOptions {
+    fn default() -> Self {
+        Self {
+            margin: 1e-7,
+            lyap_bound: 1e4,
+            backoff: 0.1,
+            max_iter: 200,
+            time_limit_s: 600.0,
+            verbose: false,
+            chordal_decomposition: false,
+            gap_rel: 1e-5,
+        }
+    }
+}
+
+/// Outcome of one SDP solve.
+#[derive(Clone, Debug)]
+pub struct SdpInfo {
+    pub status: String,
+    pub iterations: u32,
+    pub solve_time_s: f64,
+}
+
+/// The LMI data of one grid point, precomputed once for both stages.
+struct PointLmis {
+    /// R-LMI: `G0 + sum r_k (a E_k b' + b E_k a') + g Gg >= 0` (sign already flipped).
+    r_lmi: ConeData,
+    s_lmi: ConeData,
+}
+
+/// A PSD cone `G0 + sum_k x_k G_k >= 0` whose linear part in R (or S) has the rank-two form
+/// `a E b' + b E a'` and whose gamma part is `gg`.
+struct ConeData {
+    a: DMatrix<f64>,
+    b: DMatrix<f64>,
+    gg: DMatrix<f64>,
+    g0: DMatrix<f64>,
+    /// Positive normalisation applied to the whole cone (feasibility is unchanged).
+    scale: f64,
+}
+
+fn sym_index(n: usize) -> Vec<(usize, usize)> {
+    let mut v = Vec::with_capacity(n * (n + 1) / 2);
+    for j in 0..n {
+        for i in 0..=j {
+            v.push((i, j));
+        }
+    }
+    v
+}
+
+/// Symmetric matrix from its basis coordinates (`E_ij = e_i e_j' + e_j e_i'` for i != j).
+pub fn unpack_sym(x: &[f64], n: usize) -> DMatrix<f64> {
+    let mut m = DMatrix::zeros(n, n);
+    for (k, &(i, j)) in sym_index(n).iter().enumerate() {
+        m[(i, j)] = x[k];
+        m[(j, i)] = x[k];
+    }
+    m
+}
+
+fn build_point(p: &Blocks, part: Partition) -> Result<PointLmis, SynthError> {
+    let n = p.a.nrows();
+    let Partition { nw, nu, nz, ny } = part;
+    // R side: N_R spans ker [B2' D12'] in (x, z) coordinates.
+    let mut h = DMatrix::zeros(nu, n + nz);
+    h.view_mut((0, 0), (nu, n)).copy_from(&p.b2.transpose());
+    h.view_mut((0, n), (nu, nz)).copy_from(&p.d12.transpose());
+    let nr = kernel_basis(&h).map_err(|_| {
+        SynthError::Numerical("[B2' D12'] lacks full row rank: D12 must have full column rank (control weight needs a high-frequency gain)".into())
+    })?;
+    let kr = nr.ncols();
+    let m = n + nz + nw;
+    let mut t = DMatrix::zeros(m, kr + nw);
+    t.view_mut((0, 0), (n + nz, kr)).copy_from(&nr);
+    t.view_mut((n + nz, kr), (nw, nw))
+        .copy_from(&DMatrix::identity(nw, nw));
+    let mut j = DMatrix::zeros(m, n);
+    j.view_mut((0, 0), (n, n)).copy_from(&p.a);
+    j.view_mut((n, 0), (nz, n)).copy_from(&p.c1);
+    let mut k = DMatrix::zeros(m, n);
+    k.view_mut((0, 0), (n, n))
+        .copy_from(&DMatrix::identity(n, n));
+    let mut mc = DMatrix::zeros(m, m);
+    mc.view_mut((0, n + nz), (n, nw)).copy_from(&p.b1);
+    mc.view_mut((n, n + nz), (nz, nw)).copy_from(&p.d11);
+    mc.view_mut((n + nz, 0), (nw, n))
+        .copy_from(&p.b1.transpose());
+    mc.view_mut((n + nz, n), (nw, nz))
+        .copy_from(&p.d11.transpose());
+    let mut mg = DMatrix::zeros(m, m);
+    for i in n..m {
+        mg[(i, i)] = 1.0;
+    }
+    // LMI F < 0 becomes -F >= 0: the R part flips sign through `a`.
+    let r_lmi = ConeData::new(
+        -(t.transpose() * &j),
+        t.transpose() * &k,
+        t.transpose() * &mg * &t,
+        -(t.transpose() * &mc * &t),
+    );
+
+    // S side: N_S spans ker [C2 D21] in (x, w) coordinates.
+    let mut v = DMatrix::zeros(ny, n + nw);
+    v.view_mut((0, 0), (ny, n)).copy_from(&p.c2);
+    v.view_mut((0, n), (ny, nw)).copy_from(&p.d21);
+    let ns = kernel_basis(&v).map_err(|_| {
+        SynthError::Numerical("[C2 D21] lacks full row rank: D21 must have full row rank".into())
+    })?;
+    let ks = ns.ncols();
+    let mut t = DMatrix::zeros(m, ks + nz);
+    t.view_mut((0, 0), (n + nw, ks)).copy_from(&ns);
+    t.view_mut((n + nw, ks), (nz, nz))
+        .copy_from(&DMatrix::identity(nz, nz));
+    let mut j = DMatrix::zeros(m, n);
+    j.view_mut((0, 0), (n, n)).copy_from(&p.a.transpose());
+    j.view_mut((n, 0), (nw, n)).copy_from(&p.b1.transpose());
+    let mut mc = DMatrix::zeros(m, m);
+    mc.view_mut((0, n + nw), (n, nz))
+        .copy_from(&p.c1.transpose());
+    mc.view_mut((n, n + nw), (nw, nz))
+        .copy_from(&p.d11.transpose());
+    mc.view_mut((n + nw, 0), (nz, n)).copy_from(&p.c1);
+    mc.view_mut((n + nw, n), (nz, nw)).copy_from(&p.d11);
+    let s_lmi = ConeData::new(
+        -(t.transpose() * &j),
+        t.transpose() * &k,
+        t.transpose() * &mg * &t,
+        -(t.transpose() * &mc * &t),
+    );
+    Ok(PointLmis { r_lmi, s_lmi })
+}
+
+impl ConeData {
+    fn new(a: DMatrix<f64>, b: DMatrix<f64>, gg: DMatrix<f64>, g0: DMatrix<f64>) -> Self {
+        // Normalise so that the largest coefficient is about one: the LMIs of different grid
+        // points (and of the two sides) then share one strictness margin.
+        let lin = 2.0 * a.abs().max() * b.abs().max();
+        let s = lin.max(gg.abs().max()).max(g0.abs().max());
+        let scale = if s > 0.0 { 1.0 / s } else { 1.0 };
+        Self {
+            a,
+            b,
+            gg,
+            g0,
+            scale,
+        }
+    }
+
+    fn dim(&self) -> usize {
+        self.g0.nrows()
+    }
+
+    /// Coefficient matrix of basis element `(i, j)` of the Lyapunov variable.
+    fn coeff(&self, i: usize, j: usize) -> DMatrix<f64> {
+        let (ai, bj) = (self.a.column(i), self.b.column(j));
+        let mut g = ai * bj.transpose();
+        if i != j {
+            let (aj, bi) = (self.a.column(j), self.b.column(i));
+            g += aj * bi.transpose();
+        }
+        let gt = g.transpose();
+        (g + gt) * self.scale
+    }
+}
+
+/// svec in clarabel's convention: upper triangle, column-major, off-diagonals times sqrt(2).
+pub fn svec(m: &DMatrix<f64>) -> Vec<f64> {
+    let n = m.nrows();
+    let mut v = Vec::with_capacity(n * (n + 1) / 2);
+    let s2 = std::f64::consts::SQRT_2;
+    for j in 0..n {
+        for i in 0..=j {
+            v.push(if i == j { m[(i, j)] } else { m[(i, j)] * s2 });
+        }
+    }
+    v
+}
+
+/// Column-wise builder of the clarabel constraint `A x + s = b`, `s in K`.
+struct SdpBuilder {
+    ncols: usize,
+    cols: Vec<Vec<(usize, f64)>>,
+    b: Vec<f64>,
+    cones: Vec<SupportedConeT<f64>>,
+}
+
+impl SdpBuilder {
+    fn new(ncols: usize) -> Self {
+        Self {
+            ncols,
+            cols: vec![Vec::new(); ncols],
+            b: Vec::new(),
+            cones: Vec::new(),
+        }
+    }
+
+    /// Adds the cone `g0 + sum_k x_k G_k >= 0`; `terms` gives (column, G_k).
+    fn psd(&mut self, g0: &DMatrix<f64>, terms: impl Iterator<Item = (usize, DMatrix<f64>)>) {
+        let row0 = self.b.len();
+        self.b.extend(svec(g0));
+        for (col, g) in terms {
+            for (r, v) in svec(&g).into_iter().enumerate() {
+                if v != 0.0 {
+                    // s = b - A x  =>  A column = -svec(G_k)
+                    self.cols[col].push((row0 + r, -v));
+                }
+            }
+        }
+        self.cones
+            .push(SupportedConeT::PSDTriangleConeT(g0.nrows()));
+    }
+
+    fn solve(
+        mut self,
+        q: Vec<f64>,
+        opts: &SolverOptions,
+        tol_ok: f64,
+        gap_rel: f64,
+    ) -> Result<(Vec<f64>, SdpInfo), SynthError> {
+        let m = self.b.len();
+        let mut colptr = Vec::with_capacity(self.ncols + 1);
+        let mut rowval = Vec::new();
+        let mut nzval = Vec::new();
+        colptr.push(0);
+        for mut c in std::mem::take(&mut self.cols) {
+            c.sort_by_key(|e| e.0);
+            for (r, v) in c {
+                rowval.push(r);
+                nzval.push(v);
+            }
+            colptr.push(rowval.len());
+        }
+        let a = CscMatrix::new(m, self.ncols, colptr, rowval, nzval);
+        let p = CscMatrix::zeros((self.ncols, self.ncols));
+        let settings: DefaultSettings<f64> = DefaultSettingsBuilder::default()
+            .verbose(opts.verbose)
+            .max_iter(opts.max_iter)
+            .time_limit(opts.time_limit_s)
+            .chordal_decomposition_enable(opts.chordal_decomposition)
+            .tol_gap_rel(gap_rel)
+            .tol_gap_abs(gap_rel)
+            .build()
+            .map_err(|e| SynthError::Config(format!("solver settings: {e:?}")))?;
+        let mut solver = DefaultSolver::new(&p, &q, &a, &self.b, &self.cones, settings)
+            .map_err(|e| SynthError::Numerical(format!("clarabel setup: {e:?}")))?;
+        solver.solve();
+        let sol = &solver.solution;
+        let info = SdpInfo {
+            status: format!("{:?}", sol.status),
+            iterations: sol.iterations,
+            solve_time_s: sol.solve_time,
+        };
+        let fail = |status: SolverStatus| SynthError::Solver {
+            status: format!("{status:?}"),
+            iterations: sol.iterations,
+            cause: likely_cause(status).into(),
+        };
+        match sol.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => Ok((sol.x.clone(), info)),
+            // Near the optimal gamma of an H-infinity problem the interior-point iteration often
+            // stalls with a small duality gap. The last iterate is still usable if it is feasible:
+            // checked here on the unscaled data, with half the strictness margin as tolerance,
+            // so the LMIs still hold strictly. The status is reported as it was.
+            status @ (SolverStatus::InsufficientProgress
+            | SolverStatus::NumericalError
+            | SolverStatus::MaxIterations
+            | SolverStatus::MaxTime) => {
+                if self.feasible(&a, &sol.x, tol_ok) {
+                    Ok((sol.x.clone(), info))
+                } else {
+                    Err(fail(status))
+                }
+            }
+            status => Err(fail(status)),
+        }
+    }
+
+    /// Whether `s = b - A x` lies in every PSD cone up to `-tol`.
+    fn feasible(&self, a: &CscMatrix<f64>, x: &[f64], tol: f64) -> bool {
+        let mut s = self.b.clone();
+        for (col, &xv) in x.iter().enumerate() {
+            for k in a.colptr[col]..a.colptr[col + 1] {
+                s[a.rowval[k]] -= a.nzval[k] * xv;
+            }
+        }
+        let mut off = 0;
+        for cone in &self.cones {
+            let SupportedConeT::PSDTriangleConeT(d) = *cone else {
+                return false;
+            };
+            let len = d * (d + 1) / 2;
+            let m = unsvec(&s[off..off + len], d);
+            off += len;
+            if m.symmetric_eigen().eigenvalues.min() < -tol {
+                return false;
+            }
+        }
+        true
+    }
+}
+
+/// Inverse of [`svec`].
+pub fn unsvec(v: &[f64], d: usize) -> DMatrix<f64> {
+    let mut m = DMatrix::zeros(d, d);
+    let mut k = 0;
+    let r2 = std::f64::consts::FRAC_1_SQRT_2;
+    for j in 0..d {
+        for i in 0..=j {
+            if i == j {
+                m[(i, i)] = v[k];
+            } else {
+                m[(i, j)] = v[k] * r2;
+                m[(j, i)] = v[k] * r2;
+            }
+            k += 1;
+        }
+    }
+    m
+}
+
+fn likely_cause(status: SolverStatus) -> &'static str {
+    match status {
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+            "the LMIs are infeasible: the plant is not stabilisable/detectable at some grid point \
+             or the requested bandwidth/roll-off is beyond what one common Lyapunov pair allows \
+             (try a lower bandwidth, larger peak or control allowance, or a finer look at the worst point)"
+        }
+        SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => {
+            "the SDP is unbounded: gamma or the Lyapunov variables are not bounded (lyap_bound too large?)"
+        }
+        SolverStatus::MaxIterations | SolverStatus::MaxTime => {
+            "the solver ran out of iterations/time: usually a badly scaled realisation \
+             (balance the plant; companion-form realisations are a known cause)"
+        }
+        _ => {
+            "numerical trouble in the interior-point iteration: usually a badly scaled or \
+             unbalanced realisation (companion forms), or a grid point where the plant is \
+             nearly uncontrollable"
+        }
+    }
+}
+
+/// Solution of the gridded LMIs.
+#[derive(Clone, Debug)]
+pub struct LmiSolution {
+    pub r: DMatrix<f64>,
+    pub s: DMatrix<f64>,
+    /// Minimised gamma (stage 1).
+    pub gamma_opt: f64,
+    /// Backed-off gamma at which R, S were recomputed (stage 2); the controllers meet it.
+    pub gamma: f64,
+    /// Smallest eigenvalue of [R I; I S] after stage 2.
+    pub coupling_min_eig: f64,
+    pub stage1: SdpInfo,
+    pub stage2: Option<SdpInfo>,
+}
+
+/// Stage 1 only: the minimal gamma over common (R, S) for the given grid plants.
+pub fn min_gamma(
+    plants: &[Blocks],
+    part: Partition,
+    opts: &SolverOptions,
+) -> Result<(DMatrix<f64>, DMatrix<f64>, f64, SdpInfo), SynthError> {
+    let n = plants
+        .first()
+        .ok_or_else(|| SynthError::Config("no grid points".into()))?
+        .a
+        .nrows();
+    let lmis = plants
+        .iter()
+        .map(|p| build_point(p, part))
+        .collect::<Result<Vec<_>, _>>()?;
+    let nv = n * (n + 1) / 2;
+    let ig = 2 * nv;
+    let mut sdp = SdpBuilder::new(2 * nv + 1);
+    add_lmis(&mut sdp, &lmis, n, Some(Gamma::Variable(ig)), opts.margin);
+    add_coupling(&mut sdp, n, None);
+    add_bounds(&mut sdp, n, opts.lyap_bound);
+    let mut q = vec![0.0; 2 * nv + 1];
+    q[ig] = 1.0;
+    let (x, info) = sdp.solve(q, opts, 0.5 * opts.margin, opts.gap_rel)?;
+    Ok((
+        unpack_sym(&x[0..nv], n),
+        unpack_sym(&x[nv..2 * nv], n),
+        x[ig],
+        info,
+    ))
+}
+
+/// Both stages: minimise gamma, back it off, then maximise the smallest eigenvalue of the
+/// coupling matrix with R, S no larger than in stage 1 (a bounded condition number for the
+/// reconstruction, which inverts I - R S).
+pub fn solve(
+    plants: &[Blocks],
+    part: Partition,
+    opts: &SolverOptions,
+) -> Result<LmiSolution, SynthError> {
+    let (r1, s1, gamma_opt, stage1) = min_gamma(plants, part, opts)?;
+    let n = r1.nrows();
+    let gamma = gamma_opt * (1.0 + opts.backoff);
+    let lmis = plants
+        .iter()
+        .map(|p| build_point(p, part))
+        .collect::<Result<Vec<_>, _>>()?;
+    let nv = n * (n + 1) / 2;
+    let it = 2 * nv;
+    let kappa = r1
+        .clone()
+        .symmetric_eigen()
+        .eigenvalues
+        .max()
+        .max(s1.clone().symmetric_eigen().eigenvalues.max())
+        .max(1.0);
+    let mut sdp = SdpBuilder::new(2 * nv + 1);
+    // The back-off leaves slack, so a larger strictness margin is affordable here: it keeps the
+    // reconstruction away from the boundary.
+    // One variable t is the margin of every (normalised) synthesis LMI and the smallest
+    // eigenvalue of the coupling: maximising it moves the solution to the middle of the
+    // feasible set that the back-off opened, which is what the reconstruction needs.
+    add_lmis(&mut sdp, &lmis, n, Some(Gamma::Fixed(gamma, it)), 0.0);
+    add_coupling(&mut sdp, n, Some(it));
+    add_bounds(&mut sdp, n, kappa);
+    let mut q = vec![0.0; 2 * nv + 1];
+    q[it] = -1.0;
+    let (x, stage2) = sdp.solve(q, opts, 0.0, 1e-7)?;
+    if x[it] <= 0.0 {
+        return Err(SynthError::Numerical(format!(
+            "well-conditioning stage found no strict margin (t = {:.3e}) at gamma = {gamma:.4}: increase the back-off",
+            x[it]
+        )));
+    }
+    let r = unpack_sym(&x[0..nv], n);
+    let s = unpack_sym(&x[nv..2 * nv], n);
+    let coupling_min_eig = coupling(&r, &s).symmetric_eigen().eigenvalues.min();
+    Ok(LmiSolution {
+        r,
+        s,
+        gamma_opt,
+        gamma,
+        coupling_min_eig,
+        stage1,
+        stage2: Some(stage2),
+    })
+}
+
+pub fn coupling(r: &DMatrix<f64>, s: &DMatrix<f64>) -> DMatrix<f64> {
+    let n = r.nrows();
+    let mut m = DMatrix::zeros(2 * n, 2 * n);
+    m.view_mut((0, 0), (n, n)).copy_from(r);
+    m.view_mut((n, n), (n, n)).copy_from(s);
+    m.view_mut((0, n), (n, n))
+        .copy_from(&DMatrix::identity(n, n));
+    m.view_mut((n, 0), (n, n))
+        .copy_from(&DMatrix::identity(n, n));
+    m
+}
+
+/// How gamma enters [`add_lmis`].
+enum Gamma {
+    /// Decision variable in this column.
+    Variable(usize),
+    /// Fixed value; the column holds the strictness margin variable t (`<= -t I`).
+    Fixed(f64, usize),
+}
+
+/// Adds the two LMIs of every grid point.
+fn add_lmis(sdp: &mut SdpBuilder, lmis: &[PointLmis], n: usize, gamma: Option<Gamma>, margin: f64) {
+    let nv = n * (n + 1) / 2;
+    let idx = sym_index(n);
+    for pl in lmis {
+        for (cone, off) in [(&pl.r_lmi, 0usize), (&pl.s_lmi, nv)] {
+            let d = cone.dim();
+            let mut g0 = &cone.g0 * cone.scale - DMatrix::<f64>::identity(d, d) * margin;
+            let lin = idx
+                .iter()
+                .enumerate()
+                .map(|(k, &(i, j))| (off + k, cone.coeff(i, j)));
+            let extra = match gamma {
+                Some(Gamma::Variable(ig)) => Some((ig, &cone.gg * cone.scale)),
+                Some(Gamma::Fixed(g, it)) => {
+                    g0 += &cone.gg * (cone.scale * g);
+                    Some((it, -DMatrix::<f64>::identity(d, d)))
+                }
+                None => None,
+            };
+            sdp.psd(&g0, lin.chain(extra));
+        }
+    }
+}
+
+/// `[R I; I S] - t I >= 0` (t a variable when `t_col` is given, else 0).
+fn add_coupling(sdp: &mut SdpBuilder, n: usize, t_col: Option<usize>) {
+    let nv = n * (n + 1) / 2;
+    let mut g0 = DMatrix::zeros(2 * n, 2 * n);
+    for i in 0..n {
+        g0[(i, n + i)] = 1.0;
+        g0[(n + i, i)] = 1.0;
+    }
+    let idx = sym_index(n);
+    let place = |i: usize, j: usize, off: usize| {
+        let mut g = DMatrix::zeros(2 * n, 2 * n);
+        g[(off + i, off + j)] = 1.0;
+        g[(off + j, off + i)] = 1.0;
+        g
+    };
+    let terms_r = idx
+        .iter()
+        .enumerate()
+        .map(move |(k, &(i, j))| (k, place(i, j, 0)));
+    let terms_s = idx
+        .iter()
+        .enumerate()
+        .map(move |(k, &(i, j))| (nv + k, place(i, j, n)));
+    match t_col {
+        Some(it) => {
+            let t = std::iter::once((it, -DMatrix::<f64>::identity(2 * n, 2 * n)));
+            sdp.psd(&g0, terms_r.chain(terms_s).chain(t));
+        }
+        None => sdp.psd(&g0, terms_r.chain(terms_s)),
+    }
+}
+
+/// `bound I - R >= 0` and `bound I - S >= 0`.
+fn add_bounds(sdp: &mut SdpBuilder, n: usize, bound: f64) {
+    let nv = n * (n + 1) / 2;
+    let idx = sym_index(n);
+    let g0 = DMatrix::<f64>::identity(n, n) * bound;
+    for off in [0, nv] {
+        let terms = idx.iter().enumerate().map(move |(k, &(i, j))| {
+            let mut g = DMatrix::zeros(n, n);
+            g[(i, j)] = -1.0;
+            g[(j, i)] = -1.0;
+            (off + k, g)
+        });
+        sdp.psd(&g0, terms);
+    }
+}

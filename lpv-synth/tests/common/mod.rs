@@ -1,0 +1,90 @@
+//! Small textbook LPV plants (our own copies, independent of fmu-auv) for the synthesis tests.
+#![allow(dead_code)]
+
+use lpv_synth::{
+    ControlWeight, LoopConfig, LoopWeights, LpvPlant, SensitivityWeight, StateSpace, SynthError,
+};
+use nalgebra::DMatrix;
+
+/// Two masses coupled by a spring whose stiffness is scheduled, each driven by its own force:
+/// m x1'' = -k0 x1 - c x1' + k(rho)(x2 - x1) + u1, same for x2; outputs x1, x2.
+/// rho in [-1, 1], k(rho) = 1 + 0.8 rho.
+pub struct TwoCarts;
+
+impl LpvPlant for TwoCarts {
+    fn scheduling(&self) -> Vec<String> {
+        vec!["rho".into()]
+    }
+    fn error_names(&self) -> Vec<String> {
+        vec!["x1_ref - x1".into(), "x2_ref - x2".into()]
+    }
+    fn input_names(&self) -> Vec<String> {
+        vec!["u1".into(), "u2".into()]
+    }
+    fn at(&self, rho: &[f64]) -> Result<StateSpace, SynthError> {
+        let k = 1.0 + 0.8 * rho[0];
+        let (k0, c) = (0.5, 0.4);
+        #[rustfmt::skip]
+        let a = DMatrix::from_row_slice(4, 4, &[
+            0.0, 0.0, 1.0, 0.0,
+            0.0, 0.0, 0.0, 1.0,
+            -k0 - k, k, -c, 0.0,
+            k, -k0 - k, 0.0, -c,
+        ]);
+        let mut b = DMatrix::zeros(4, 2);
+        b[(2, 0)] = 1.0;
+        b[(3, 1)] = 1.0;
+        let mut cm = DMatrix::zeros(2, 4);
+        cm[(0, 0)] = 1.0;
+        cm[(1, 1)] = 1.0;
+        StateSpace::new(a, b, cm, DMatrix::zeros(2, 2))
+    }
+}
+
+/// A scheduled "yaw-like" plant with a pure integrator: psi' = r, r' = -d(rho) r + u / J,
+/// d(rho) = 2 + rho, rho in [-1, 1]. The shape of the AUV's heading channel.
+pub struct Integrator;
+
+impl LpvPlant for Integrator {
+    fn scheduling(&self) -> Vec<String> {
+        vec!["rho".into()]
+    }
+    fn error_names(&self) -> Vec<String> {
+        vec!["psi_ref - psi".into()]
+    }
+    fn input_names(&self) -> Vec<String> {
+        vec!["tau".into()]
+    }
+    fn at(&self, rho: &[f64]) -> Result<StateSpace, SynthError> {
+        let d = 2.0 + rho[0];
+        let j = 0.02;
+        let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, -d]);
+        let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0 / j]);
+        let c = DMatrix::from_row_slice(1, 2, &[1.0, 0.0]);
+        StateSpace::new(a, b, c, DMatrix::zeros(1, 1))
+    }
+}
+
+pub fn weights(omega_b: f64, u_max: Vec<f64>) -> LoopWeights {
+    LoopWeights {
+        sensitivity: SensitivityWeight {
+            omega_b,
+            peak: 2.0,
+            eps: 1e-3,
+        },
+        control: ControlWeight {
+            u_max,
+            omega_u: 10.0 * omega_b,
+            low: 100.0,
+            eps_u: 0.1,
+        },
+    }
+}
+
+pub fn loop_config(omega_b: f64, u_max: Vec<f64>) -> LoopConfig {
+    LoopConfig {
+        weights: weights(omega_b, u_max),
+        grid: None,
+        pole_shift: 0.0,
+    }
+}
