@@ -24,6 +24,8 @@ pub mod table;
 pub mod units;
 
 pub use config::ExportConfig;
+/// The typed modelDescription crate, for models and tests that inspect the XML.
+pub use model_description as md;
 pub use describe::{describe, model_description};
 pub use instance::Instance;
 pub use log::Level;
