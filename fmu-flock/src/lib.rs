@@ -15,6 +15,7 @@
 //! * [`graph`] — proximity graph, `links`, `lambda2` (dense / Lanczos).
 //! * [`energy`] — `E = V(q) + k2 sum F(q_i) + p'p/2`.
 //! * [`theorem2`] — the margin of Theorem 2, reported also when it fails.
+//! * [`fmu`] — flock.fmu on fmu-core's `Model` (DESIGN §3 interface).
 //!
 //! ## Gains: why the defaults are `c = 2`, `k1 = 0`, `k2 = 0.1`
 //!
@@ -43,6 +44,7 @@
 
 pub mod energy;
 pub mod error;
+pub mod fmu;
 pub mod graph;
 pub mod neighbors;
 pub mod network;
@@ -50,4 +52,8 @@ pub mod sigma;
 pub mod theorem2;
 
 pub use error::FlockError;
+pub use fmu::{FlockConfig, FlockFmu};
 pub use network::{BetaParams, Dynamics, FieldSample, Measured, Network, Obstacle, Params};
+
+#[cfg(feature = "export")]
+fmu_core::export_fmu!(crate::fmu::FlockFmu);

@@ -271,7 +271,7 @@ pub fn hess_mul(hs: &[f64; 6], v: &[f64; 3]) -> [f64; 3] {
 
 /// The pure right-hand side: kernels plus gains, no state. Shared by both integrators and by
 /// the energy and graph figures so that all of them use the very same formulas.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Dynamics {
     /// Validated parameters.
     pub params: Params,
@@ -416,14 +416,20 @@ struct Rk4Scratch {
 }
 
 /// The filter network: dynamics plus the reference state `(q, p)` of every agent.
-#[derive(Debug, Clone)]
+///
+/// Serialises to its parameters and state only (the FMU state); the neighbour grid and the
+/// integrator buffers are scratch and rebuilt on use.
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Network {
     dynamics: Dynamics,
     q: Vec<[f64; 3]>,
     p: Vec<[f64; 3]>,
     time: f64,
+    #[serde(skip)]
     grid: CellGrid,
+    #[serde(skip)]
     acc: Vec<[f64; 3]>,
+    #[serde(skip)]
     scratch: Rk4Scratch,
 }
 
@@ -534,6 +540,8 @@ impl Network {
     /// exact double-integrator update under the constant acceleration of eq. (9).
     pub fn step_measured(&mut self, h: f64, m: &Measured) -> Result<(), FlockError> {
         self.check_inputs(m)?;
+        // The buffer is scratch, not state: empty after deserialisation.
+        self.acc.resize(self.q.len(), [0.0; 3]);
         self.dynamics
             .accelerations(&mut self.grid, m.x, m.v, m.grad, m.hess, &mut self.acc);
         let planar = self.dynamics.params.planar();

@@ -70,7 +70,7 @@ pub fn sigma1(z: f64) -> f64 {
 }
 
 /// The Olfati-Saber interaction kernels with every constant precomputed.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct AlphaKernel {
     /// Sigma-norm parameter `eps`.
     pub eps: f64,

@@ -1,0 +1,540 @@
+//! flock.fmu: the filter network of N agents with the DESIGN §3 interface.
+//!
+//! * Inputs (held over a communication step): `agent[i].x[1..3]`, `agent[i].v[1..3]` (measured
+//!   vehicle states), `agent[i].grad[1..3]`, `agent[i].hess[1..6]` (field at x; xx, xy, xz, yy,
+//!   yz, zz), and one extension, `agent[i].F` (the field value, only used for the `energy`
+//!   output; field.fmu provides it; when left unconnected at 0 the energy lacks its field term).
+//! * Outputs: `agent[i].q_ref[1..3]`, `agent[i].p_ref[1..3]` (the filter state), `lambda2`
+//!   (algebraic connectivity of the *weighted* proximity graph, a_ij = rho_h(||.||_sigma /
+//!   r_alpha)), `links`, `energy` (`E = V(q) + k2 sum F + p'p/2`), `min_distance`. The graph
+//!   figures are those of the reference formation q — the flock's own state, which the vehicles
+//!   track — so every output depends on the state only (`dependencies=""`), none on the inputs
+//!   directly.
+//! * `fmi2DoStep` integrates exactly under the held inputs (see [`crate::network`]), so any
+//!   communication step works and no sub-step parameter is needed: a `substep` variable would
+//!   change nothing and is therefore not declared.
+//! * Fixed at export ([`FlockConfig`]): the number of agents, the dimension, and the number of
+//!   sphere and plane obstacles (beta-agents; none by default).
+//! * Theorem 2: its margin (with `theorem2.c_F` and `theorem2.gamma_out`) is logged at
+//!   initialisation, including when the condition fails (as it does for any gamma_out >= 1).
+
+use fmu_core::{Context, Decl, Model, ModelInfo, Table, Values, Var};
+use serde::{Deserialize, Serialize};
+
+use crate::energy::energy;
+use crate::graph::Graph;
+use crate::neighbors::{CellGrid, min_distance};
+use crate::network::{BetaParams, Measured, Network, Obstacle, Params};
+use crate::theorem2::theorem2;
+
+/// What an export fixes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FlockConfig {
+    /// Number of agents N.
+    pub agents: usize,
+    /// 3, or 2 for the planar mode (z ignored and kept at its start value).
+    pub dim: usize,
+    /// Number of sphere obstacles.
+    pub spheres: usize,
+    /// Number of plane obstacles (e.g. the seafloor).
+    pub planes: usize,
+}
+
+impl Default for FlockConfig {
+    fn default() -> Self {
+        FlockConfig {
+            agents: 20,
+            dim: 3,
+            spheres: 0,
+            planes: 0,
+        }
+    }
+}
+
+/// Default start positions: a square (planar) or cubic lattice of spacing d = 7 m, so that an
+/// FMU whose start values are not overridden begins as a valid alpha-lattice at rest.
+fn lattice_start(n: usize, dim: usize) -> Vec<f64> {
+    let side = if dim == 2 {
+        (n as f64).sqrt().ceil() as usize
+    } else {
+        (n as f64).cbrt().ceil() as usize
+    }
+    .max(1);
+    (0..n)
+        .flat_map(|i| {
+            let (a, b, c) = (i % side, (i / side) % side, i / (side * side));
+            [
+                7.0 * a as f64,
+                7.0 * b as f64,
+                if dim == 2 { 0.0 } else { 7.0 * c as f64 },
+            ]
+        })
+        .collect()
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Vars {
+    x: Var<f64>,
+    v: Var<f64>,
+    grad: Var<f64>,
+    hess: Var<f64>,
+    f: Var<f64>,
+    q_ref: Var<f64>,
+    p_ref: Var<f64>,
+    lambda2: Var<f64>,
+    links: Var<i32>,
+    energy: Var<f64>,
+    min_distance: Var<f64>,
+    d: Var<f64>,
+    r: Var<f64>,
+    epsilon: Var<f64>,
+    a: Var<f64>,
+    b: Var<f64>,
+    h: Var<f64>,
+    c: Var<f64>,
+    k1: Var<f64>,
+    k2: Var<f64>,
+    q0: Var<f64>,
+    p0: Var<f64>,
+    c_f: Var<f64>,
+    gamma_out: Var<f64>,
+    beta_d: Var<f64>,
+    beta_r: Var<f64>,
+    beta_h: Var<f64>,
+    beta_c1: Var<f64>,
+    beta_c2: Var<f64>,
+    sphere_centre: Var<f64>,
+    sphere_radius: Var<f64>,
+    plane_point: Var<f64>,
+    plane_normal: Var<f64>,
+}
+
+/// The flock FMU: variable handles plus the network (the FMU state).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct FlockFmu {
+    config: FlockConfig,
+    v: Vars,
+    /// None until initialised.
+    net: Option<Network>,
+    #[serde(skip)]
+    grid: CellGrid,
+}
+
+fn rows3(s: &[f64]) -> Vec<[f64; 3]> {
+    s.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+}
+
+fn rows6(s: &[f64]) -> Vec<[f64; 6]> {
+    s.chunks_exact(6)
+        .map(|c| [c[0], c[1], c[2], c[3], c[4], c[5]])
+        .collect()
+}
+
+impl FlockFmu {
+    /// The parameters the variable values describe.
+    pub fn params(&self, values: &Values) -> Params {
+        let v = &self.v;
+        let mut obstacles = Vec::new();
+        let (sc, sr) = (v.sphere_centre.of(values), v.sphere_radius.of(values));
+        for j in 0..self.config.spheres {
+            obstacles.push(Obstacle::Sphere {
+                centre: [sc[3 * j], sc[3 * j + 1], sc[3 * j + 2]],
+                radius: sr[j],
+            });
+        }
+        let (pp, pn) = (v.plane_point.of(values), v.plane_normal.of(values));
+        for j in 0..self.config.planes {
+            obstacles.push(Obstacle::Plane {
+                point: [pp[3 * j], pp[3 * j + 1], pp[3 * j + 2]],
+                normal: [pn[3 * j], pn[3 * j + 1], pn[3 * j + 2]],
+            });
+        }
+        Params {
+            d: v.d.get(values),
+            r: v.r.get(values),
+            epsilon: v.epsilon.get(values),
+            a: v.a.get(values),
+            b: v.b.get(values),
+            h: v.h.get(values),
+            c: v.c.get(values),
+            k1: v.k1.get(values),
+            k2: v.k2.get(values),
+            substep: Params::default().substep,
+            dim: self.config.dim,
+            obstacles,
+            beta: BetaParams {
+                d_beta: v.beta_d.get(values),
+                r_beta: v.beta_r.get(values),
+                h_beta: v.beta_h.get(values),
+                c1: v.beta_c1.get(values),
+                c2: v.beta_c2.get(values),
+            },
+        }
+    }
+
+    /// The network (after initialisation).
+    pub fn network(&self) -> Option<&Network> {
+        self.net.as_ref()
+    }
+}
+
+impl Model for FlockFmu {
+    type Config = FlockConfig;
+
+    const INFO: ModelInfo = ModelInfo {
+        name: "shoal.flock",
+        identifier: "flock",
+        description: "Flocking-filter network of N agents (Olfati-Saber alpha-lattice + Newton-type gamma-agent, evaluated at the vehicles' measured states): reference positions and velocities for the vehicles to track, with lambda2, links, energy and minimum distance",
+        default_experiment: (0.0, 200.0, 0.1),
+    };
+
+    fn declare(config: &FlockConfig, t: &mut Table) -> Self {
+        let n = config.agents;
+        let start = lattice_start(n, config.dim);
+        let dp = Params::default();
+        let bp = BetaParams::default();
+        let x = t.add(
+            Decl::real("agent[{}].x[{}]")
+                .shape(&[n, 3])
+                .input()
+                .unit("m")
+                .starts(start.clone())
+                .doc("measured position of vehicle i (N, E, D)"),
+        );
+        let v = t.add(
+            Decl::real("agent[{}].v[{}]")
+                .shape(&[n, 3])
+                .input()
+                .unit("m/s")
+                .start(0.0)
+                .doc("measured inertial velocity of vehicle i"),
+        );
+        let grad = t.add(
+            Decl::real("agent[{}].grad[{}]")
+                .shape(&[n, 3])
+                .input()
+                .unit("1/m")
+                .start(0.0)
+                .doc("gradient of F at x_i"),
+        );
+        let hess = t.add(
+            Decl::real("agent[{}].hess[{}]")
+                .shape(&[n, 6])
+                .input()
+                .unit("1/m2")
+                .start(0.0)
+                .doc("Hessian of F at x_i: xx, xy, xz, yy, yz, zz"),
+        );
+        let f = t.add(
+            Decl::real("agent[{}].F")
+                .shape(&[n])
+                .input()
+                .unit("1")
+                .start(0.0)
+                .doc("F at x_i; used only for the energy output (extension of DESIGN §3; 0 when unconnected)"),
+        );
+        let q_ref = t.add(
+            Decl::real("agent[{}].q_ref[{}]")
+                .shape(&[n, 3])
+                .output()
+                .unit("m")
+                .doc("reference position q_i for vehicle i to track"),
+        );
+        let p_ref = t.add(
+            Decl::real("agent[{}].p_ref[{}]")
+                .shape(&[n, 3])
+                .output()
+                .unit("m/s")
+                .doc("reference velocity p_i for vehicle i to track"),
+        );
+        let lambda2 = t.add(
+            Decl::real("lambda2")
+                .output()
+                .unit("1")
+                .doc("algebraic connectivity of the weighted proximity graph of q (a_ij = rho_h(||q_j - q_i||_sigma / r_alpha)); 0 when disconnected; exact up to 300 agents, Lanczos beyond"),
+        );
+        let links = t.add(
+            Decl::integer("links")
+                .output()
+                .doc("number of pairs of q closer than r"),
+        );
+        let energy = t.add(
+            Decl::real("energy")
+                .output()
+                .doc("E = V(q) + k2 sum_i F_i + p'p/2 with psi_alpha normalised to 0 beyond r (non-increasing under perfect tracking in a convex field)"),
+        );
+        let min_distance = t.add(
+            Decl::real("min_distance")
+                .output()
+                .unit("m")
+                .doc("smallest pairwise distance of q now (x, y only in planar mode); +inf for a single agent"),
+        );
+        let real_param = |t: &mut Table, name: &str, unit: &'static str, start: f64, doc: &str| {
+            t.add(
+                Decl::real(name)
+                    .parameter()
+                    .unit(unit)
+                    .start(start)
+                    .doc(doc),
+            )
+        };
+        let d = real_param(t, "d", "m", dp.d, "lattice distance d (paper: 7 m)");
+        let r = real_param(t, "r", "m", dp.r, "interaction range r > d (paper: 1.2 d)");
+        let epsilon = real_param(
+            t,
+            "epsilon",
+            "1/m2",
+            dp.epsilon,
+            "sigma-norm parameter (paper: 0.1); d_alpha = ||d||_sigma, r_alpha = ||r||_sigma",
+        );
+        let a = real_param(
+            t,
+            "a",
+            "1",
+            dp.a,
+            "action-function constant a, 0 < a <= b (paper: 5)",
+        );
+        let b = real_param(t, "b", "1", dp.b, "action-function constant b (paper: 5)");
+        let h = real_param(
+            t,
+            "h",
+            "1",
+            dp.h,
+            "bump-function parameter h in (0, 1) (paper: 0.2)",
+        );
+        let c = real_param(t, "c", "1/s", dp.c, "friction c");
+        let k1 = real_param(
+            t,
+            "k1",
+            "1",
+            dp.k1,
+            "Newton (Hessian) gain of the gamma-agent",
+        );
+        let k2 = real_param(
+            t,
+            "k2",
+            "1",
+            dp.k2,
+            "gradient gain of the gamma-agent (0.1 for the paper's 3D field; about 30 for its planar field)",
+        );
+        let q0 = t.add(
+            Decl::real("agent[{}].q0[{}]")
+                .shape(&[n, 3])
+                .parameter()
+                .unit("m")
+                .starts(start)
+                .doc("initial reference position (set it to the vehicle's start position)"),
+        );
+        let p0 = t.add(
+            Decl::real("agent[{}].p0[{}]")
+                .shape(&[n, 3])
+                .parameter()
+                .unit("m/s")
+                .start(0.0)
+                .doc("initial reference velocity"),
+        );
+        let c_f = real_param(
+            t,
+            "theorem2.c_F",
+            "1/m2",
+            4.0,
+            "Lipschitz constant of grad F for the Theorem 2 margin (4 for the paper's 3D field)",
+        );
+        let gamma_out = real_param(
+            t,
+            "theorem2.gamma_out",
+            "1",
+            4.06,
+            "tracking performance of the vehicles for the Theorem 2 margin (paper: 4.06)",
+        );
+        let beta_d = real_param(
+            t,
+            "beta.d",
+            "m",
+            bp.d_beta,
+            "distance kept from obstacles d' (Olfati-Saber: 0.6 d)",
+        );
+        let beta_r = real_param(
+            t,
+            "beta.r",
+            "m",
+            bp.r_beta,
+            "obstacle sensing range r' (1.2 d')",
+        );
+        let beta_h = real_param(
+            t,
+            "beta.h",
+            "1",
+            bp.h_beta,
+            "bump parameter of the obstacle terms",
+        );
+        let beta_c1 = real_param(t, "beta.c1", "1", bp.c1, "gain of the obstacle repulsion");
+        let beta_c2 = real_param(
+            t,
+            "beta.c2",
+            "1/s",
+            bp.c2,
+            "gain of the obstacle velocity matching",
+        );
+        let (ns, np) = (config.spheres, config.planes);
+        let sphere_centre = t.add(
+            Decl::real("sphere[{}].centre[{}]")
+                .shape(&[ns, 3])
+                .parameter()
+                .unit("m")
+                .start(0.0)
+                .doc("centre of sphere obstacle j"),
+        );
+        let sphere_radius = t.add(
+            Decl::real("sphere[{}].radius")
+                .shape(&[ns])
+                .parameter()
+                .unit("m")
+                .start(1.0)
+                .min(0.0)
+                .doc("radius of sphere obstacle j"),
+        );
+        let plane_point = t.add(
+            Decl::real("plane[{}].point[{}]")
+                .shape(&[np, 3])
+                .parameter()
+                .unit("m")
+                .start(0.0)
+                .doc("a point of plane obstacle j"),
+        );
+        let plane_normal = t.add(
+            Decl::real("plane[{}].normal[{}]")
+                .shape(&[np, 3])
+                .parameter()
+                .unit("1")
+                .starts((0..np).flat_map(|_| [0.0, 0.0, 1.0]).collect())
+                .doc("normal of plane obstacle j (any length > 0)"),
+        );
+        FlockFmu {
+            config: config.clone(),
+            v: Vars {
+                x,
+                v,
+                grad,
+                hess,
+                f,
+                q_ref,
+                p_ref,
+                lambda2,
+                links,
+                energy,
+                min_distance,
+                d,
+                r,
+                epsilon,
+                a,
+                b,
+                h,
+                c,
+                k1,
+                k2,
+                q0,
+                p0,
+                c_f,
+                gamma_out,
+                beta_d,
+                beta_r,
+                beta_h,
+                beta_c1,
+                beta_c2,
+                sphere_centre,
+                sphere_radius,
+                plane_point,
+                plane_normal,
+            },
+            net: None,
+            grid: CellGrid::new(),
+        }
+    }
+
+    fn initialize(&mut self, values: &mut Values, ctx: &mut Context) -> Result<(), String> {
+        let params = self.params(values);
+        let q0 = rows3(self.v.q0.of(values));
+        let p0 = rows3(self.v.p0.of(values));
+        if let Some(bad) = q0.iter().chain(&p0).flatten().find(|x| !x.is_finite()) {
+            return Err(format!("agent[i].q0 / p0 must be finite, got {bad}"));
+        }
+        let net = Network::new(params, q0, p0).map_err(|e| e.to_string())?;
+        let p = &net.dynamics().params;
+        let t2 = theorem2(
+            &net.dynamics().kernel,
+            p.c,
+            p.k1,
+            p.k2,
+            self.v.c_f.get(values),
+            self.v.gamma_out.get(values),
+            p.dim,
+        );
+        ctx.info(t2.summary());
+        self.net = Some(net);
+        Ok(())
+    }
+
+    fn outputs(&mut self, values: &mut Values, _ctx: &mut Context) -> Result<(), String> {
+        let net = self
+            .net
+            .as_ref()
+            .ok_or("flock outputs read before initialisation")?;
+        let (q, p) = (net.q(), net.p());
+        for (dst, src) in [(self.v.q_ref, q), (self.v.p_ref, p)] {
+            for (o, s) in dst.of_mut(values).chunks_exact_mut(3).zip(src) {
+                o.copy_from_slice(s);
+            }
+        }
+        let dy = net.dynamics();
+        let planar = dy.params.planar();
+        let g = Graph::proximity(&dy.kernel, &mut self.grid, q, planar, true);
+        self.v
+            .links
+            .set(values, i32::try_from(g.links()).unwrap_or(i32::MAX));
+        self.v.lambda2.set(values, g.lambda2().value);
+        let md = min_distance(&mut self.grid, q, dy.params.r, planar).unwrap_or(f64::INFINITY);
+        self.v.min_distance.set(values, md);
+        let f = self.v.f.of(values).to_vec();
+        let e = energy(
+            &dy.kernel,
+            &mut self.grid,
+            q,
+            p,
+            Some(&f),
+            dy.params.k2,
+            planar,
+        );
+        self.v.energy.set(values, e.total);
+        Ok(())
+    }
+
+    fn step(&mut self, values: &mut Values, h: f64, _ctx: &mut Context) -> Result<(), String> {
+        let net = self.net.as_mut().ok_or("doStep before initialisation")?;
+        let (x, v) = (rows3(self.v.x.of(values)), rows3(self.v.v.of(values)));
+        let (grad, hess) = (rows3(self.v.grad.of(values)), rows6(self.v.hess.of(values)));
+        net.step_measured(
+            h,
+            &Measured {
+                x: &x,
+                v: &v,
+                grad: &grad,
+                hess: &hess,
+            },
+        )
+        .map_err(|e| e.to_string())?;
+        if let Some(i) = net
+            .q()
+            .iter()
+            .chain(net.p())
+            .position(|s| !s.iter().all(|c| c.is_finite()))
+        {
+            return Err(format!(
+                "reference state of agent {} is no longer finite (non-finite inputs?)",
+                i % net.len() + 1
+            ));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,220 @@
+//! flock.fmu through fmu-core's safe instance API: interface, perfect-tracking co-simulation of
+//! the 3D scenario with the inputs held over 0.1 s steps, state round trip, parameter errors.
+
+mod common;
+
+use common::{SOURCE_3D, centroid, dist, edge_lengths, min_pair, minmax, quadratic_3d};
+use fmu_core::table::Storage;
+use fmu_core::{
+    ExportConfig, Func, Instance, Level, Table, guid::guid, instance::check_real, model_description,
+};
+use fmu_flock::FlockFmu;
+
+fn the_guid() -> String {
+    let cfg = ExportConfig::<FlockFmu>::default();
+    let (table, _) = cfg.declare().unwrap();
+    guid::<FlockFmu>(&cfg, &table)
+}
+
+fn new() -> Instance<FlockFmu> {
+    Instance::new("flock", &the_guid(), None, true).unwrap()
+}
+
+/// Value references of a block by its pattern, in row-major order.
+fn vrs(table: &Table, pattern: &str) -> Vec<u32> {
+    let b = table
+        .blocks
+        .iter()
+        .find(|b| b.pattern == pattern)
+        .unwrap_or_else(|| panic!("no block {pattern}"));
+    (0..b.len() as u32).map(|j| b.first_vr + j).collect()
+}
+
+fn get(i: &mut Instance<FlockFmu>, vr: &[u32]) -> Vec<f64> {
+    let mut out = vec![0.0; vr.len()];
+    i.get(Func::GetReal, Storage::Real, vr, &mut out).unwrap();
+    out
+}
+
+fn set(i: &mut Instance<FlockFmu>, vr: &[u32], values: &[f64]) {
+    i.set(Func::SetReal, Storage::Real, vr, values, check_real)
+        .unwrap();
+}
+
+fn rows(v: &[f64]) -> Vec<[f64; 3]> {
+    v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+}
+
+#[test]
+fn interface_is_the_design_contract() {
+    let (md, table) = model_description::<FlockFmu>(&ExportConfig::default()).unwrap();
+    let xml = format!("{md:?}");
+    for name in [
+        "agent[20].x[3]",
+        "agent[20].v[3]",
+        "agent[20].grad[3]",
+        "agent[20].hess[6]",
+        "agent[20].q_ref[3]",
+        "agent[20].p_ref[3]",
+        "lambda2",
+        "links",
+        "energy",
+        "min_distance",
+        "agent[20].q0[3]",
+        "agent[20].p0[3]",
+        "epsilon",
+        "k2",
+    ] {
+        assert!(xml.contains(&format!("\"{name}\"")), "missing {name}");
+    }
+    assert!(vrs(&table, "agent[{}].hess[{}]").len() == 120);
+}
+
+#[test]
+fn initialisation_logs_theorem2_and_outputs_start_lattice() {
+    let mut i = new();
+    i.setup_experiment(0.0, None, None).unwrap();
+    i.enter_initialization_mode().unwrap();
+    i.exit_initialization_mode().unwrap();
+    let log = i.drain_log();
+    let t2 = log
+        .iter()
+        .find(|(l, m)| *l == Level::Info && m.contains("Theorem 2"))
+        .expect("Theorem 2 logged");
+    assert!(t2.1.contains("FAILS"), "{}", t2.1);
+    let table = i.table().clone();
+    let q = rows(&get(&mut i, &vrs(&table, "agent[{}].q_ref[{}]")));
+    // Default start: cubic lattice of spacing d, so min distance d and one connected graph.
+    let md = get(&mut i, &vrs(&table, "min_distance"))[0];
+    assert!((md - 7.0).abs() < 1e-12 && (min_pair(&q, false) - 7.0).abs() < 1e-12);
+    assert!(get(&mut i, &vrs(&table, "lambda2"))[0] > 0.0);
+    let mut links = [0];
+    i.get(
+        Func::GetInteger,
+        Storage::Integer,
+        &vrs(&table, "links"),
+        &mut links,
+    )
+    .unwrap();
+    assert_eq!(links[0] as usize, edge_lengths(&q, 8.4, false).len());
+}
+
+/// One perfect-tracking co-simulation step: x = q_ref, v = p_ref, field at x.
+fn track(i: &mut Instance<FlockFmu>, table: &Table, t: f64, h: f64) {
+    let q = get(i, &vrs(table, "agent[{}].q_ref[{}]"));
+    let p = get(i, &vrs(table, "agent[{}].p_ref[{}]"));
+    let s: Vec<_> = rows(&q).iter().map(quadratic_3d).collect();
+    set(i, &vrs(table, "agent[{}].x[{}]"), &q);
+    set(i, &vrs(table, "agent[{}].v[{}]"), &p);
+    set(
+        i,
+        &vrs(table, "agent[{}].grad[{}]"),
+        &s.iter().flat_map(|s| s.grad).collect::<Vec<_>>(),
+    );
+    set(
+        i,
+        &vrs(table, "agent[{}].hess[{}]"),
+        &s.iter().flat_map(|s| s.hess).collect::<Vec<_>>(),
+    );
+    set(
+        i,
+        &vrs(table, "agent[{}].F"),
+        &s.iter().map(|s| s.f).collect::<Vec<_>>(),
+    );
+    i.do_step(t, h).unwrap();
+}
+
+#[test]
+fn cosimulated_3d_scenario_with_held_inputs_reaches_the_lattice() {
+    let mut rng = common::rng(42);
+    let q0 = common::uniform_box(&mut rng, 20, [6.0, 13.0, 10.0], [46.0, 53.0, 50.0]);
+    let mut i = new();
+    let table = i.table().clone();
+    i.setup_experiment(0.0, Some(200.0), None).unwrap();
+    i.enter_initialization_mode().unwrap();
+    set(&mut i, &vrs(&table, "agent[{}].q0[{}]"), &q0.concat());
+    i.exit_initialization_mode().unwrap();
+    let e0 = {
+        // Energy needs F at the start positions.
+        let f: Vec<f64> = q0.iter().map(|x| quadratic_3d(x).f).collect();
+        set(&mut i, &vrs(&table, "agent[{}].F"), &f);
+        get(&mut i, &vrs(&table, "energy"))[0]
+    };
+    let h = 0.1;
+    let mut min_after_20 = f64::INFINITY;
+    let mut worst_centroid = 0.0f64;
+    for n in 0..2000 {
+        track(&mut i, &table, n as f64 * h, h);
+        let t = (n + 1) as f64 * h;
+        if t >= 20.0 - 1e-9 {
+            min_after_20 = min_after_20.min(get(&mut i, &vrs(&table, "min_distance"))[0]);
+        }
+        if t >= 150.0 - 1e-9 {
+            let q = rows(&get(&mut i, &vrs(&table, "agent[{}].q_ref[{}]")));
+            worst_centroid = worst_centroid.max(dist(&centroid(&q), &SOURCE_3D, false));
+        }
+    }
+    let q = rows(&get(&mut i, &vrs(&table, "agent[{}].q_ref[{}]")));
+    let (lo, hi) = minmax(&edge_lengths(&q, 8.4, false));
+    let lambda2 = get(&mut i, &vrs(&table, "lambda2"))[0];
+    let e = get(&mut i, &vrs(&table, "energy"))[0];
+    eprintln!(
+        "fmu, h = 0.1 s: centroid error (t >= 150 s) {worst_centroid:.2e} m, min distance after 20 s {:.3} d, edges [{:.3} d, {:.3} d], lambda2 {lambda2:.4}, energy {e0:.1} -> {e:.3}",
+        min_after_20 / 7.0,
+        lo / 7.0,
+        hi / 7.0
+    );
+    assert!(worst_centroid < 0.5);
+    assert!(min_after_20 > 0.7 * 7.0);
+    assert!(lo >= 0.8 * 7.0 && hi <= 1.2 * 7.0);
+    assert!(lambda2 > 0.0);
+    assert!(e < 0.1 * e0);
+}
+
+#[test]
+fn state_round_trip_replays_bit_identically() {
+    let mut i = new();
+    let table = i.table().clone();
+    i.setup_experiment(0.0, None, None).unwrap();
+    i.enter_initialization_mode().unwrap();
+    let mut rng = common::rng(5);
+    let q0 = common::uniform_box(&mut rng, 20, [0.0; 3], [25.0; 3]);
+    set(&mut i, &vrs(&table, "agent[{}].q0[{}]"), &q0.concat());
+    i.exit_initialization_mode().unwrap();
+    for n in 0..10 {
+        track(&mut i, &table, n as f64 * 0.1, 0.1);
+    }
+    let snap = i.snapshot(Func::GetFMUstate).unwrap();
+    let bytes = i.serialize(Func::SerializeFMUstate, &snap).unwrap();
+    let run = |i: &mut Instance<FlockFmu>| -> Vec<u64> {
+        for n in 10..30 {
+            track(i, &table, n as f64 * 0.1, 0.1);
+        }
+        let mut out = get(i, &vrs(&table, "agent[{}].q_ref[{}]"));
+        out.extend(get(i, &vrs(&table, "energy")));
+        out.extend(get(i, &vrs(&table, "lambda2")));
+        out.iter().map(|x| x.to_bits()).collect()
+    };
+    let first = run(&mut i);
+    i.restore(&snap).unwrap();
+    assert_eq!(run(&mut i), first);
+    let mut j = new();
+    let restored = j.deserialize(&bytes).unwrap();
+    j.restore(&restored).unwrap();
+    assert_eq!(run(&mut j), first);
+}
+
+#[test]
+fn bad_parameters_fail_initialisation_with_the_name() {
+    let mut i = new();
+    let table = i.table().clone();
+    i.enter_initialization_mode().unwrap();
+    set(&mut i, &vrs(&table, "r"), &[5.0]); // r < d
+    assert!(i.exit_initialization_mode().is_err());
+    let log = i.drain_log();
+    assert!(
+        log.iter()
+            .any(|(l, m)| *l == Level::Error && m.contains("`r`")),
+        "{log:?}"
+    );
+}
