@@ -45,12 +45,30 @@ fn norm2(z: &[f64; 3]) -> f64 {
     z[0] * z[0] + z[1] * z[1] + z[2] * z[2]
 }
 
+/// How cells map to buckets.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+enum Layout {
+    /// Not built yet.
+    #[default]
+    Empty,
+    /// One bucket per cell of the bounding box, x fastest (raster order): used when the box
+    /// holds at most `DENSE_CELLS_PER_AGENT * N` cells, i.e. for any compact swarm. Agents are
+    /// then sorted spatially, and the three cells `x-1..x+1` of a stencil row are one contiguous
+    /// range of slots.
+    Dense { origin: [i64; 3], dims: [i64; 3] },
+    /// Hashed cells (`>= 2N` buckets), O(N) whatever the extent of the swarm.
+    Hashed { mask: u64 },
+}
+
+/// Largest ratio of bounding-box cells to agents for the dense layout (memory O(N) either way).
+const DENSE_CELLS_PER_AGENT: i64 = 8;
+
 /// Reusable cell grid (the buffers survive between steps so a step allocates nothing).
 #[derive(Debug, Clone, Default)]
 pub struct CellGrid {
     cell: f64,
     planar: bool,
-    mask: u64,
+    layout: Layout,
     /// `start[b]..start[b+1]` are the slots of bucket `b`.
     start: Vec<u32>,
     /// Agent index of each slot.
@@ -58,6 +76,8 @@ pub struct CellGrid {
     /// Position and cell key of each slot (copied for locality).
     pos: Vec<[f64; 3]>,
     key: Vec<[i64; 3]>,
+    /// Scratch for callers that work in slot order (see [`CellGrid::take_scratch`]).
+    scratch: (Vec<[f64; 3]>, Vec<[f64; 3]>),
 }
 
 #[inline]
@@ -74,15 +94,33 @@ impl CellGrid {
         Self::default()
     }
 
+    /// True when the last build used the dense (bounding-box) layout.
+    pub fn is_dense(&self) -> bool {
+        matches!(self.layout, Layout::Dense { .. })
+    }
+
+    /// Bucket of a cell key, `None` outside a dense grid.
+    #[inline]
+    fn bucket(&self, k: &[i64; 3]) -> Option<usize> {
+        match self.layout {
+            Layout::Dense { origin, dims } => {
+                let r = [k[0] - origin[0], k[1] - origin[1], k[2] - origin[2]];
+                if (0..3).all(|a| r[a] >= 0 && r[a] < dims[a]) {
+                    Some(((r[2] * dims[1] + r[1]) * dims[0] + r[0]) as usize)
+                } else {
+                    None
+                }
+            }
+            Layout::Hashed { mask } => Some((hash(k) & mask) as usize),
+            Layout::Empty => None,
+        }
+    }
+
     /// Sort `positions` into cells of edge `cell` (> 0). In planar mode z is ignored.
     pub fn build(&mut self, positions: &[[f64; 3]], cell: f64, planar: bool) {
         let n = positions.len();
         self.cell = cell;
         self.planar = planar;
-        let buckets = (2 * n).next_power_of_two().max(16);
-        self.mask = buckets as u64 - 1;
-        self.start.clear();
-        self.start.resize(buckets + 1, 0);
         let inv = 1.0 / cell;
         // Float-to-int casts saturate (and map NaN to 0), so no position can make this panic.
         let key_of = |x: &[f64; 3]| {
@@ -96,8 +134,41 @@ impl CellGrid {
                 },
             ]
         };
-        for x in positions {
-            let b = (hash(&key_of(x)) & self.mask) as usize;
+        self.key.clear();
+        self.key.extend(positions.iter().map(key_of));
+        let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
+        for k in &self.key {
+            for a in 0..3 {
+                lo[a] = lo[a].min(k[a]);
+                hi[a] = hi[a].max(k[a]);
+            }
+        }
+        let limit = DENSE_CELLS_PER_AGENT * n as i64 + 64;
+        // Extents computed in i128 so that saturated keys cannot overflow.
+        let dims: Vec<i128> = (0..3).map(|a| hi[a] as i128 - lo[a] as i128 + 1).collect();
+        let cells = dims.iter().try_fold(1i128, |acc, d| {
+            (acc * d <= limit as i128).then_some(acc * d)
+        });
+        let buckets = match cells {
+            Some(c) if n > 0 => {
+                self.layout = Layout::Dense {
+                    origin: lo,
+                    dims: [dims[0] as i64, dims[1] as i64, dims[2] as i64],
+                };
+                c as usize
+            }
+            _ => {
+                let b = (2 * n).next_power_of_two().max(16);
+                self.layout = Layout::Hashed { mask: b as u64 - 1 };
+                b
+            }
+        };
+        self.start.clear();
+        self.start.resize(buckets + 1, 0);
+        for k in &self.key {
+            let b = self
+                .bucket(k)
+                .expect("every agent's own cell is in the grid");
             self.start[b + 1] += 1;
         }
         for b in 0..buckets {
@@ -107,59 +178,123 @@ impl CellGrid {
         self.agent.resize(n, 0);
         self.pos.clear();
         self.pos.resize(n, [0.0; 3]);
-        self.key.clear();
-        self.key.resize(n, [0; 3]);
+        let keys = std::mem::take(&mut self.key);
+        let mut sorted_keys = vec![[0i64; 3]; n];
         // Fill using start[b] as a cursor, then restore it (start[b] = old start[b-1] end).
-        for (i, x) in positions.iter().enumerate() {
-            let k = key_of(x);
-            let b = (hash(&k) & self.mask) as usize;
+        for (i, (x, k)) in positions.iter().zip(&keys).enumerate() {
+            let b = self.bucket(k).expect("own cell");
             let slot = self.start[b] as usize;
             self.start[b] += 1;
             self.agent[slot] = i as u32;
             self.pos[slot] = *x;
-            self.key[slot] = k;
+            sorted_keys[slot] = *k;
         }
+        self.key = sorted_keys;
         for b in (1..=buckets).rev() {
             self.start[b] = self.start[b - 1];
         }
         self.start[0] = 0;
     }
 
+    /// Agent index of every slot (slots are the grid's internal, spatially sorted order).
+    pub fn slot_agents(&self) -> &[u32] {
+        &self.agent
+    }
+
+    /// Two scratch buffers of `N` vectors for slot-ordered work (return them with
+    /// [`CellGrid::put_scratch`] to reuse the allocation).
+    pub fn take_scratch(&mut self) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+        std::mem::take(&mut self.scratch)
+    }
+
+    /// Give the scratch buffers back.
+    pub fn put_scratch(&mut self, s: (Vec<[f64; 3]>, Vec<[f64; 3]>)) {
+        self.scratch = s;
+    }
+
     /// Call `f(i, j, z, |z|^2)` once for every unordered pair closer than the cell size, with
     /// `z = x_j - x_i` (z component zero in planar mode). Pair order is unspecified.
     pub fn for_each_pair(&self, mut f: impl FnMut(usize, usize, [f64; 3], f64)) {
+        let agent = &self.agent;
+        self.for_each_pair_slots(|si, sj, z, z2| f(agent[si] as usize, agent[sj] as usize, z, z2));
+    }
+
+    /// As [`CellGrid::for_each_pair`], with slot indices instead of agent indices.
+    pub fn for_each_pair_slots(&self, mut f: impl FnMut(usize, usize, [f64; 3], f64)) {
         let cut2 = self.cell * self.cell;
-        let stencil: &[[i64; 3]] = if self.planar {
-            &HALF_STENCIL_2D
-        } else {
-            &HALF_STENCIL_3D
+        let planar = self.planar;
+        let pos = &self.pos;
+        let mut visit = |si: usize, range: std::ops::Range<usize>, check: Option<&[i64; 3]>| {
+            let xi = pos[si];
+            for sj in range {
+                if let Some(k) = check
+                    && self.key[sj] != *k
+                {
+                    continue;
+                }
+                let z = diff(&xi, &pos[sj], planar);
+                let z2 = norm2(&z);
+                if z2 < cut2 {
+                    f(si, sj, z, z2);
+                }
+            }
         };
-        let n = self.agent.len();
-        for si in 0..n {
-            let ki = self.key[si];
-            let xi = self.pos[si];
-            let i = self.agent[si] as usize;
-            // Same cell: later slots of the same bucket only, so each pair appears once.
-            let b = (hash(&ki) & self.mask) as usize;
-            for sj in si + 1..self.start[b + 1] as usize {
-                if self.key[sj] == ki {
-                    let z = diff(&xi, &self.pos[sj], self.planar);
-                    let z2 = norm2(&z);
-                    if z2 < cut2 {
-                        f(i, self.agent[sj] as usize, z, z2);
+        match self.layout {
+            Layout::Empty => {}
+            Layout::Dense { origin, dims } => {
+                // Forward half of the stencil as rows: the rest of the own cell, cell x+1 of the
+                // own row, and the rows (dy, dz) = (1, 0), (-1, 1), (0, 1), (1, 1) for x-1..x+1.
+                let rows: &[[i64; 2]] = if planar {
+                    &[[1, 0]]
+                } else {
+                    &[[1, 0], [-1, 1], [0, 1], [1, 1]]
+                };
+                let bucket = |r: [i64; 3]| ((r[2] * dims[1] + r[1]) * dims[0] + r[0]) as usize;
+                for si in 0..pos.len() {
+                    let k = self.key[si];
+                    let r = [k[0] - origin[0], k[1] - origin[1], k[2] - origin[2]];
+                    let own = bucket(r);
+                    let own_end = self.start[own + 1] as usize;
+                    let next_end = if r[0] + 1 < dims[0] {
+                        self.start[own + 2] as usize
+                    } else {
+                        own_end
+                    };
+                    visit(si, si + 1..next_end, None);
+                    for row in rows {
+                        let (y, z) = (r[1] + row[0], r[2] + row[1]);
+                        if y < 0 || y >= dims[1] || z < 0 || z >= dims[2] {
+                            continue;
+                        }
+                        let first = bucket([(r[0] - 1).max(0), y, z]);
+                        let last = bucket([(r[0] + 1).min(dims[0] - 1), y, z]);
+                        visit(
+                            si,
+                            self.start[first] as usize..self.start[last + 1] as usize,
+                            None,
+                        );
                     }
                 }
             }
-            for o in stencil {
-                let kj = [ki[0] + o[0], ki[1] + o[1], ki[2] + o[2]];
-                let b = (hash(&kj) & self.mask) as usize;
-                for sj in self.start[b] as usize..self.start[b + 1] as usize {
-                    if self.key[sj] == kj {
-                        let z = diff(&xi, &self.pos[sj], self.planar);
-                        let z2 = norm2(&z);
-                        if z2 < cut2 {
-                            f(i, self.agent[sj] as usize, z, z2);
-                        }
+            Layout::Hashed { .. } => {
+                let stencil: &[[i64; 3]] = if planar {
+                    &HALF_STENCIL_2D
+                } else {
+                    &HALF_STENCIL_3D
+                };
+                for si in 0..pos.len() {
+                    let ki = self.key[si];
+                    // Same cell: later slots of the same bucket only, so each pair appears once.
+                    let b = self.bucket(&ki).expect("own cell");
+                    visit(si, si + 1..self.start[b + 1] as usize, Some(&ki));
+                    for o in stencil {
+                        let kj = [ki[0] + o[0], ki[1] + o[1], ki[2] + o[2]];
+                        let b = self.bucket(&kj).expect("hashed buckets cover every key");
+                        visit(
+                            si,
+                            self.start[b] as usize..self.start[b + 1] as usize,
+                            Some(&kj),
+                        );
                     }
                 }
             }
@@ -257,6 +392,31 @@ mod tests {
             assert!(b.len() > 500, "test must exercise many pairs: {}", b.len());
             assert_eq!(g, b);
         }
+    }
+
+    #[test]
+    fn dense_and_hashed_layouts_find_the_same_pairs() {
+        // Two compact clusters 10 km apart: the bounding box is huge, so the grid hashes.
+        let mut pos = random(300, 30.0, 7);
+        pos.extend(
+            random(300, 30.0, 8)
+                .into_iter()
+                .map(|x| [x[0] + 1e4, x[1], x[2] - 1e4]),
+        );
+        let mut g = CellGrid::new();
+        g.build(&pos, 8.4, false);
+        assert!(!g.is_dense());
+        assert_eq!(
+            sorted_pairs(&pos, false, true),
+            sorted_pairs(&pos, false, false)
+        );
+        g.build(&pos[..300], 8.4, false);
+        assert!(g.is_dense());
+        // Planar mode with different depths: z must not matter.
+        assert_eq!(
+            sorted_pairs(&pos, true, true),
+            sorted_pairs(&pos, true, false)
+        );
     }
 
     #[test]

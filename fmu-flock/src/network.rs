@@ -305,12 +305,19 @@ impl Dynamics {
     ) {
         let planar = self.params.planar();
         let kernel = &self.kernel;
-        out.iter_mut().for_each(|o| *o = [0.0; 3]);
         grid.build(x, kernel.r, planar);
-        grid.for_each_pair(|i, j, z, z2| {
+        // Work in the grid's spatially sorted slot order (gather v, scatter the forces) so the
+        // pair loop touches memory locally even when agent numbering is random.
+        let (mut vs, mut fs) = grid.take_scratch();
+        let agents = grid.slot_agents();
+        vs.clear();
+        vs.extend(agents.iter().map(|&a| v[a as usize]));
+        fs.clear();
+        fs.resize(agents.len(), [0.0; 3]);
+        grid.for_each_pair_slots(|i, j, z, z2| {
             let (phi, aij, inv_root) = kernel.pair_terms(z2);
             let g = phi * inv_root;
-            let (vi, vj) = (&v[i], &v[j]);
+            let (vi, vj) = (&vs[i], &vs[j]);
             // Force on i; the force on j is its negative (n_ji = -n_ij, v_i - v_j = -(v_j - v_i)).
             let t = [
                 g * z[0] + aij * (vj[0] - vi[0]),
@@ -318,10 +325,14 @@ impl Dynamics {
                 g * z[2] + aij * (vj[2] - vi[2]),
             ];
             for k in 0..3 {
-                out[i][k] += t[k];
-                out[j][k] -= t[k];
+                fs[i][k] += t[k];
+                fs[j][k] -= t[k];
             }
         });
+        for (f, &a) in fs.iter().zip(agents) {
+            out[a as usize] = *f;
+        }
+        grid.put_scratch((vs, fs));
         let (c, k1, k2) = (self.params.c, self.params.k1, self.params.k2);
         for i in 0..x.len() {
             let hv = hess_mul(&hess[i], &v[i]);
