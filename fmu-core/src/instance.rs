@@ -87,6 +87,12 @@ impl<M: Model> Instance<M> {
             .declare()
             .map_err(|e| format!("resources/{}: {e}", crate::resources::CONFIG_FILE))?;
         let expected = crate::guid::guid::<M>(&config, &table);
+        if guid != expected && resources.dir().is_none() {
+            return Err(format!(
+                "GUID mismatch: fmuResourceLocation is NULL, so this binary assumed its default configuration {} (GUID {expected}), but the importer passed {guid}: pass the FMU's resources location",
+                serde_json::to_string(&config).unwrap_or_default()
+            ));
+        }
         if guid != expected {
             return Err(format!(
                 "GUID mismatch: the importer passed {guid}, but this binary with configuration {} expects {expected} (is modelDescription.xml from another export?)",

@@ -1,0 +1,48 @@
+"""Fixtures for the Python-driven tests: the shoal binary, and FMUs exported by it."""
+
+import os
+import pathlib
+import subprocess
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+
+def shoal_binary() -> pathlib.Path:
+    exe = pathlib.Path(os.environ.get("SHOAL_BIN", ROOT / "target" / "release" / "shoal"))
+    if not exe.is_file():
+        pytest.fail(f"{exe} not found: build with `make build` (or set SHOAL_BIN)")
+    return exe
+
+
+def fmu_binaries() -> pathlib.Path:
+    return pathlib.Path(os.environ.get("SHOAL_FMU_BINARIES", ROOT / "target" / "fmu" / "release"))
+
+
+def shoal(*args: str, check: bool = True) -> subprocess.CompletedProcess:
+    """Runs the shoal CLI; returns the completed process (stdout/stderr as text)."""
+    return subprocess.run(
+        [str(shoal_binary()), *args],
+        capture_output=True,
+        text=True,
+        check=check,
+        env={**os.environ, "SHOAL_FMU_BINARIES": str(fmu_binaries())},
+    )
+
+
+def export(out: pathlib.Path, *args: str) -> pathlib.Path:
+    shoal("export", "--out", str(out), *args)
+    return out
+
+
+@pytest.fixture(scope="session")
+def fmus20(tmp_path_factory) -> pathlib.Path:
+    """The default export: 20 agents."""
+    return export(tmp_path_factory.mktemp("fmu20"), "--agents", "20")
+
+
+@pytest.fixture(scope="session")
+def fmus1(tmp_path_factory) -> pathlib.Path:
+    """A one-agent export with the default configuration (instantiable without resources)."""
+    return export(tmp_path_factory.mktemp("fmu1"), "--agents", "1")
