@@ -5,9 +5,13 @@ use std::path::{Path, PathBuf};
 
 use fmu_core::ExportConfig;
 use fmu_field::{FieldConfig, FieldFmu};
+use fmu_flock::{FlockConfig, FlockFmu};
 
 use crate::error::{CliError, CliResult};
 use crate::package::{binary_dirs, find_binary, fmu_files, write_fmu};
+
+/// The FMUs an export writes, by model identifier.
+pub const FMUS: [&str; 2] = ["field", "flock"];
 
 /// Most agents an export accepts (each agent adds tens of variables to every FMU).
 pub const MAX_AGENTS: usize = 100_000;
@@ -20,6 +24,8 @@ pub struct ExportOptions {
     /// Field kind item name (quadratic, gaussian, time_varying).
     pub field_kind: Option<String>,
     pub sources: usize,
+    /// 3, or 2 for the planar scenario (flock.fmu ignores z).
+    pub dim: usize,
     /// Start overrides per FMU identifier: `field` -> name -> value.
     pub starts: BTreeMap<String, BTreeMap<String, serde_json::Value>>,
     pub binaries: Option<PathBuf>,
@@ -63,6 +69,9 @@ pub fn export(opts: &ExportOptions) -> CliResult<Vec<PathBuf>> {
             opts.agents
         )));
     }
+    if opts.dim != 2 && opts.dim != 3 {
+        return Err(CliError::Usage(format!("--dim {}: must be 2 or 3", opts.dim)));
+    }
     if opts.sources == 0 || opts.sources > 1000 {
         return Err(CliError::Usage(format!(
             "--sources {}: must be between 1 and 1000",
@@ -70,9 +79,10 @@ pub fn export(opts: &ExportOptions) -> CliResult<Vec<PathBuf>> {
         )));
     }
     for fmu in opts.starts.keys() {
-        if !["field"].contains(&fmu.as_str()) {
+        if !FMUS.contains(&fmu.as_str()) {
             return Err(CliError::Usage(format!(
-                "--set {fmu}:...: unknown FMU {fmu:?} (field)"
+                "--set {fmu}:...: unknown FMU {fmu:?} (one of {})",
+                FMUS.join(", ")
             )));
         }
     }
@@ -91,10 +101,32 @@ pub fn export(opts: &ExportOptions) -> CliResult<Vec<PathBuf>> {
             .start
             .insert("kind".into(), serde_json::Value::String(kind.clone()));
     }
-    // Start values are checked against the table before anything is written.
-    field
+    let flock = ExportConfig::<FlockFmu> {
+        model: FlockConfig {
+            agents: opts.agents,
+            dim: opts.dim,
+            ..FlockConfig::default()
+        },
+        start: opts.starts.get("flock").cloned().unwrap_or_default(),
+    };
+    // Every FMU is prepared (start values checked, binaries found) before any is written, so a
+    // bad argument leaves the folder as it was.
+    let packages = vec![
+        prepare(&field, "fmu_field", &dirs, vec![])?,
+        prepare(&flock, "fmu_flock", &dirs, vec![])?,
+    ];
+    packages.iter().map(|p| write_fmu(&opts.out, p)).collect()
+}
+
+fn prepare<M: fmu_core::Model>(
+    config: &ExportConfig<M>,
+    library: &str,
+    dirs: &[PathBuf],
+    resources: Vec<(String, Vec<u8>)>,
+) -> CliResult<crate::package::FmuFiles> {
+    let id = M::INFO.identifier;
+    config
         .declare()
-        .map_err(|e| CliError::Usage(format!("field.fmu: {e}")))?;
-    let files = fmu_files(&field, find_binary("fmu_field", &dirs)?, vec![])?;
-    Ok(vec![write_fmu(&opts.out, &files)?])
+        .map_err(|e| CliError::Usage(format!("{id}.fmu: {e}")))?;
+    fmu_files(config, find_binary(library, dirs)?, resources)
 }

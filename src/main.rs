@@ -32,7 +32,7 @@ enum Command {
         /// Output folder (created if missing).
         #[arg(long)]
         out: PathBuf,
-        /// Number of agents N: query points of field.fmu.
+        /// Number of agents N: query points of field.fmu, agents of flock.fmu.
         #[arg(long, default_value_t = 20)]
         agents: usize,
         /// Default kind of field.fmu: quadratic (the paper's 3D field), gaussian (its planar
@@ -42,6 +42,9 @@ enum Command {
         /// Number of Gaussian sources in field.fmu.
         #[arg(long, default_value_t = 2)]
         sources: usize,
+        /// Space dimension of the flock: 3, or 2 for the planar scenario.
+        #[arg(long, default_value_t = 3)]
+        dim: usize,
         /// Default value of a parameter: FMU:NAME=VALUE, e.g. field:quadratic.centre[1]=2.5
         /// (repeatable).
         #[arg(long = "set", value_name = "FMU:NAME=VALUE")]
@@ -64,6 +67,7 @@ fn run(cli: Cli) -> CliResult<()> {
             agents,
             field,
             sources,
+            dim,
             set,
             binaries,
         } => {
@@ -77,6 +81,7 @@ fn run(cli: Cli) -> CliResult<()> {
                 agents,
                 field_kind: field,
                 sources,
+                dim,
                 starts,
                 binaries,
             })?;

@@ -534,10 +534,10 @@ pub fn check_real(block: &Block, _: &Table, value: &f64) -> Result<(), String> {
 /// The value checks of `fmi2SetInteger`: min/max, and enumeration items.
 pub fn check_integer(block: &Block, table: &Table, value: &i32) -> Result<(), String> {
     match &block.kind {
-        Kind::Integer { min, max, .. } => {
-            if min.is_some_and(|lo| *value < lo) || max.is_some_and(|hi| *value > hi) {
-                return Err(format!("{value} is outside [{min:?}, {max:?}]"));
-            }
+        Kind::Integer { min, max, .. }
+            if min.is_some_and(|lo| *value < lo) || max.is_some_and(|hi| *value > hi) =>
+        {
+            return Err(format!("{value} is outside [{min:?}, {max:?}]"));
         }
         Kind::Enumeration { enumeration, .. } => {
             let e = &table.enumerations[*enumeration];

@@ -7,6 +7,9 @@
 //!   sources with `c = 0.01` at (-3, 12) and `c = 0.02` at (17, 5) (`c_j3 = 0`: independent of z).
 //! - time-varying: the gaussian sum with `s_j(t) = s_j + v_j t` and `A_j(t) = A_j + Adot_j t`.
 
+// Index loops over r, c mirror the formulas (P_rc, H_rc) more clearly than iterator chains.
+#![allow(clippy::needless_range_loop)]
+
 use serde::{Deserialize, Serialize};
 
 /// The kind of field, as the `kind` enumeration of field.fmu numbers it (1-based).

@@ -262,6 +262,7 @@ impl Model for FlockFmu {
         let energy = t.add(
             Decl::real("energy")
                 .output()
+                .unit("m2/s2")
                 .doc("E = V(q) + k2 sum_i F_i + p'p/2 with psi_alpha normalised to 0 beyond r (non-increasing under perfect tracking in a convex field)"),
         );
         let min_distance = t.add(

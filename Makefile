@@ -1,0 +1,68 @@
+# shoal — the two commands of a fresh machine are `make demo` and `make test`.
+# Everything they need is installed here: Debian packages (when run as root), the Rust build,
+# and a Python venv with the pinned tools of tests/requirements.txt.
+
+SHELL := /bin/bash
+.SHELLFLAGS := -eu -o pipefail -c
+CARGO ?= cargo
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+# The FMU shared libraries are built with each model crate's `export` feature into their own
+# target folder, so that the shoal binary (which links the model crates as plain libraries)
+# and the FMU binaries never overwrite each other.
+FMU_TARGET := target/fmu
+FMU_CRATES := fmu-field fmu-flock fmu-auv
+FMU_FEATURES := $(foreach c,$(FMU_CRATES),$(c)/export)
+SHOAL := target/release/shoal
+DEB_PACKAGES := pkg-config libclang-dev libopenblas-dev libgfortran-12-dev python3-venv
+export SHOAL_FMU_BINARIES := $(CURDIR)/$(FMU_TARGET)/release
+
+.PHONY: all demo test deps venv build fmus test-rust test-python lint clean
+
+all: build fmus
+
+deps:
+	@missing=""; \
+	for p in $(DEB_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    echo "installing Debian packages:$$missing"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; \
+	  else \
+	    echo "missing Debian packages:$$missing — run make as root or install them" >&2; exit 1; \
+	  fi; \
+	fi
+
+$(VENV)/.installed: tests/requirements.txt
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install -q --disable-pip-version-check -r tests/requirements.txt
+	touch $@
+
+venv: $(VENV)/.installed
+
+build: deps
+	$(CARGO) build --release --workspace --bins
+
+fmus: deps
+	$(CARGO) build --release --target-dir $(FMU_TARGET) $(foreach c,$(FMU_CRATES),-p $(c)) --features "$(FMU_FEATURES)"
+
+test-rust: deps
+	$(CARGO) test --release --workspace
+
+test-python: build fmus venv
+	SHOAL_BIN=$(CURDIR)/$(SHOAL) $(PY) -m pytest tests/python -q
+
+lint: deps
+	$(CARGO) fmt --all -- --check
+	$(CARGO) clippy --all-targets -- -D warnings
+
+test: test-rust test-python lint
+
+demo: build fmus venv
+	$(SHOAL) export --out out/demo/fmu --agents 20
+	$(SHOAL) check out/demo/fmu/field.fmu
+	$(PY) examples/field_demo.py out/demo/fmu/field.fmu
+
+clean:
+	rm -rf target out $(VENV)
