@@ -1,7 +1,8 @@
-"""The misuse matrix, against the real field.fmu binary through ctypes: every fmi2 function
+"""The misuse matrix, against the real FMU binaries through ctypes: every fmi2 function
 called in every state where FMI 2.0 forbids it returns fmi2Error and logs a line naming the
 function; NULL pointers, unknown value references, NaN, bad steps and a panic are handled
-with the right status, and the process lives on."""
+with the right status, and the process lives on. Generic tests run on every exported FMU;
+the variables they use are picked from each FMU's model description."""
 
 import math
 from ctypes import byref, c_char, c_char_p, c_double, c_int, c_size_t, c_void_p
@@ -37,9 +38,29 @@ LEGAL = {
 }
 
 
+FMUS = ["field", "flock"]
+
+
+@pytest.fixture(params=FMUS)
+def any_fmu(request, fmus20, tmp_path):
+    return RawFmu(fmus20 / f"{request.param}.fmu", tmp_path / "unpacked")
+
+
 @pytest.fixture()
 def fmu(fmus20, tmp_path):
+    """field.fmu, which has a debug parameter that panics (for the fatal state)."""
     return RawFmu(fmus20 / "field.fmu", tmp_path / "unpacked")
+
+
+def pick(f, causality, types=("Real",), variability=None):
+    for v in f.md.modelVariables:
+        if v.causality == causality and v.type in types and (variability is None or v.variability == variability):
+            return v.valueReference
+    return None
+
+
+def states_of(f):
+    return STATES if "debug.panic_on_step" in f.vr else [s for s in STATES if s != "fatal"]
 
 
 def reach(f, state):
@@ -69,10 +90,12 @@ def reach(f, state):
 
 def call(f, name, c, snap, buf):
     """Calls fmi2<name> with arguments that are valid apart from the state."""
-    x1 = vrs(f.vr["agent[1].x[1]"])
-    F1 = vrs(f.vr["agent[1].F"])
-    kind = vrs(f.vr["kind"])
-    flag = vrs(f.vr["debug.panic_on_step"])
+    x1 = vrs(pick(f, "input"))
+    F1 = vrs(pick(f, "output"))
+    int_vr, bool_vr = pick(f, "parameter", ("Integer", "Enumeration")), pick(f, "input", ("Boolean",))
+    bool_vr = bool_vr if bool_vr is not None else pick(f, "parameter", ("Boolean",), "tunable")
+    kind, n_int = (vrs(int_vr), 1) if int_vr is not None else (None, 0)
+    flag, n_bool = (vrs(bool_vr), 1) if bool_vr is not None else (None, 0)
     out_d, out_i, out_s = (c_double * 1)(), (c_int * 1)(), (c_char_p * 1)()
     fresh = c_void_p()
     return {
@@ -83,12 +106,12 @@ def call(f, name, c, snap, buf):
         "Terminate": lambda: f.Terminate(c),
         "Reset": lambda: f.Reset(c),
         "GetReal": lambda: f.GetReal(c, F1, 1, out_d),
-        "GetInteger": lambda: f.GetInteger(c, kind, 1, out_i),
-        "GetBoolean": lambda: f.GetBoolean(c, flag, 1, out_i),
+        "GetInteger": lambda: f.GetInteger(c, kind, n_int, out_i),
+        "GetBoolean": lambda: f.GetBoolean(c, flag, n_bool, out_i),
         "GetString": lambda: f.GetString(c, None, 0, out_s),
         "SetReal": lambda: f.SetReal(c, x1, 1, reals(1.0)),
         "SetInteger": lambda: f.SetInteger(c, None, 0, None),
-        "SetBoolean": lambda: f.SetBoolean(c, flag, 1, ints(0)),
+        "SetBoolean": lambda: f.SetBoolean(c, flag, n_bool, ints(0)),
         "SetString": lambda: f.SetString(c, None, 0, None),
         "GetFMUstate": lambda: f.GetFMUstate(c, byref(fresh)),
         "SetFMUstate": lambda: f.SetFMUstate(c, snap),
@@ -110,9 +133,11 @@ def call(f, name, c, snap, buf):
 
 
 @pytest.mark.parametrize("name", sorted(LEGAL))
-def test_illegal_states_return_error_and_log(fmu, name):
+def test_illegal_states_return_error_and_log(any_fmu, name):
+    fmu = any_fmu
     checked = 0
-    for state in STATES:
+    states = states_of(fmu)
+    for state in states:
         c, snap, buf = reach(fmu, state)
         mark = len(fmu.log)
         status = call(fmu, name, c, snap, buf)
@@ -125,10 +150,11 @@ def test_illegal_states_return_error_and_log(fmu, name):
             checked += 1
         fmu.FreeFMUstate(c, byref(snap))
         fmu.FreeInstance(c)
-    assert checked == len(STATES) - len(LEGAL[name])
+    assert checked == len([s for s in states if s not in LEGAL[name]])
 
 
-def test_error_state_is_left_only_by_reset_or_a_stored_state(fmu):
+def test_error_state_is_left_only_by_reset_or_a_stored_state(any_fmu):
+    fmu = any_fmu
     c, snap, _ = reach(fmu, "error")
     assert fmu.DoStep(c, 0.0, 0.1, 1) == ERROR
     assert fmu.SetFMUstate(c, snap) == OK  # snapshot was taken in the instantiated state
@@ -140,7 +166,8 @@ def test_error_state_is_left_only_by_reset_or_a_stored_state(fmu):
     fmu.FreeInstance(c2)
 
 
-def test_null_component_is_an_error_not_a_crash(fmu):
+def test_null_component_is_an_error_not_a_crash(any_fmu):
+    fmu = any_fmu
     for name in sorted(LEGAL):
         assert call(fmu, name, None, None, (c_char * 8)()) == ERROR, name
     fmu.FreeInstance(None)
@@ -148,7 +175,14 @@ def test_null_component_is_an_error_not_a_crash(fmu):
     assert fmu.GetTypesPlatform() == b"default"
 
 
-def test_null_arrays_unknown_references_nan_and_bad_steps(fmu):
+def test_null_arrays_unknown_references_nan_and_bad_steps(any_fmu):
+    fmu = any_fmu
+    x_in, y_out = pick(fmu, "input"), pick(fmu, "output")
+    fixed = pick(fmu, "parameter", ("Real", "Integer", "Enumeration"), "fixed")
+    fixed_v = next(v for v in fmu.md.modelVariables if v.valueReference == fixed)
+    set_fixed = (lambda c: fmu.SetReal(c, vrs(fixed), 1, reals(float(fixed_v.start)))) if fixed_v.type == "Real" \
+        else (lambda c: fmu.SetInteger(c, vrs(fixed), 1, ints(int(fixed_v.start))))
+    set_name = "SetReal" if fixed_v.type == "Real" else "SetInteger"
     def fresh():
         c, snap, _ = reach(fmu, "stepComplete")
         fmu.FreeFMUstate(c, byref(snap))
@@ -161,10 +195,10 @@ def test_null_arrays_unknown_references_nan_and_bad_steps(fmu):
         ("SetString", lambda c: fmu.SetString(c, vrs(0), 1, None), "NULL"),
         ("GetReal", lambda c: fmu.GetReal(c, vrs(10**6), 1, (c_double * 1)()), "unknown value reference 1000000"),
         ("SetReal", lambda c: fmu.SetReal(c, vrs(fmu.vr["agent[3].x[2]"]), 1, reals(math.nan)), "agent[3].x[2]"),
-        ("SetReal", lambda c: fmu.SetReal(c, vrs(fmu.vr["agent[1].x[1]"]), 1, reals(math.inf)), "not a finite number"),
-        ("SetReal", lambda c: fmu.SetReal(c, vrs(fmu.vr["agent[1].F"]), 1, reals(0.0)), "causality output"),
-        ("SetInteger", lambda c: fmu.SetInteger(c, vrs(fmu.vr["kind"]), 1, ints(2)), "fixed parameter"),
-        ("GetInteger", lambda c: fmu.GetInteger(c, vrs(fmu.vr["agent[1].F"]), 1, (c_int * 1)()), "not Integer"),
+        ("SetReal", lambda c: fmu.SetReal(c, vrs(x_in), 1, reals(math.inf)), "not a finite number"),
+        ("SetReal", lambda c: fmu.SetReal(c, vrs(y_out), 1, reals(0.0)), "causality output"),
+        (set_name, set_fixed, "fixed parameter"),
+        ("GetInteger", lambda c: fmu.GetInteger(c, vrs(y_out), 1, (c_int * 1)()), "not Integer"),
         ("DoStep", lambda c: fmu.DoStep(c, 0.0, 0.0, 1), "positive"),
         ("DoStep", lambda c: fmu.DoStep(c, 0.0, -0.5, 1), "positive"),
         ("DoStep", lambda c: fmu.DoStep(c, 0.0, math.nan, 1), "positive"),
@@ -182,7 +216,8 @@ def test_null_arrays_unknown_references_nan_and_bad_steps(fmu):
         fmu.FreeInstance(c)
 
 
-def test_status_queries(fmu):
+def test_status_queries(any_fmu):
+    fmu = any_fmu
     c, snap, _ = reach(fmu, "stepComplete")
     assert fmu.DoStep(c, 0.0, 0.25, 1) == OK
     t = c_double()

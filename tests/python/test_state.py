@@ -1,6 +1,6 @@
-"""FMU state round trips through fmpy: get/set replays bit-identically; serialize, free the
-instance, deserialize into a new one and continue equals the uninterrupted run; foreign or
-truncated buffers are refused."""
+"""FMU state round trips through fmpy, for every FMU: get/set replays bit-identically;
+serialize, free the instance, deserialize into a new one and continue equals the
+uninterrupted run; foreign, truncated or corrupted buffers are refused."""
 
 import numpy as np
 import pytest
@@ -8,41 +8,42 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
-N = 20
 
-
-@pytest.fixture()
-def env(fmus20, tmp_path):
-    fmu = str(fmus20 / "field.fmu")
+@pytest.fixture(params=["field", "flock"])
+def env(request, fmus20, tmp_path):
+    fmu = str(fmus20 / f"{request.param}.fmu")
     md = read_model_description(fmu)
     d = extract(fmu, str(tmp_path / "x"))
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    return md, d, vr
+    inputs = [v.valueReference for v in md.modelVariables if v.causality == "input" and v.type == "Real"]
+    outputs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    return md, d, vr, inputs, outputs
 
 
 def new(env, name="s"):
-    md, d, vr = env
-    s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier="field", instanceName=name)
+    md, d, vr, _, _ = env
+    s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName=name)
     s.instantiate()
     s.setupExperiment(startTime=0.0)
     s.enterInitializationMode()
-    s.setInteger([vr["kind"]], [3])  # time_varying: the outputs depend on the time state
-    s.setReal([vr["source[1].velocity[1]"], vr["source[2].amplitude_rate"]], [0.3, -0.004])
+    if "kind" in vr:
+        # field.fmu: the time-varying kind, so that the outputs depend on the time state.
+        s.setInteger([vr["kind"]], [3])
+        s.setReal([vr["source[1].velocity[1]"], vr["source[2].amplitude_rate"]], [0.3, -0.004])
     s.exitInitializationMode()
     return s
 
 
 def steps(env, s, j0, n, h=0.1):
     """Steps j0 .. j0+n-1 of one run: t = j h, so a continued run sees the very same times."""
-    _, _, vr = env
-    xs = [vr[f"agent[{i}].x[{k}]"] for i in range(1, N + 1) for k in range(1, 4)]
-    outs = [vr[f"agent[{i}].{q}"] for i in range(1, N + 1) for q in ("F", "grad[1]", "hess[4]")]
+    _, _, _, inputs, outputs = env
     rows = []
     for j in range(j0, j0 + n):
         t = j * h
-        s.setReal(xs, list(np.cos(np.arange(len(xs)) + t) * 8.0))
+        s.setReal(inputs, list(np.cos(np.arange(len(inputs)) + 0.3 * t) * 2.0))
         s.doStep(t, h)
-        rows.append(s.getReal(outs))
+        rows.append(s.getReal(outputs))
     return np.array(rows)
 
 
@@ -53,7 +54,8 @@ def test_get_step_set_step_is_bit_identical(env):
     s.setFMUstate(state)
     again = steps(env, s, 0, 100)
     assert first.tobytes() == again.tobytes()
-    assert np.ptp(first[:, 0]) > 0, "outputs must change over the run for this to mean anything"
+    assert np.isfinite(first).all()
+    assert np.ptp(first, axis=0).max() > 0, "outputs must change over the run for this to mean anything"
     s.freeFMUstate(state)
     s.terminate()
     s.freeInstance()

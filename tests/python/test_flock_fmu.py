@@ -1,0 +1,71 @@
+"""flock.fmu exported by `shoal export`, in fmpy: valid, the DESIGN §3 interface, and the paper's
+3D source seeking with perfect tracking (x = q_ref, v = p_ref fed back, the field computed here
+from its formulas) converging on the source as a connected lattice."""
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+from fmpy.validation import validate_fmu
+
+from field_formulas import PAPER_3D, quadratic
+
+N = 20
+
+
+def test_fmpy_validation_finds_no_problem(fmus20):
+    assert validate_fmu(str(fmus20 / "flock.fmu")) == []
+
+
+def test_interface_is_the_design_contract(fmus20):
+    md = read_model_description(str(fmus20 / "flock.fmu"))
+    v = {x.name: x for x in md.modelVariables}
+    for i in range(1, N + 1):
+        for k in range(1, 4):
+            for name in ("x", "v", "grad"):
+                assert v[f"agent[{i}].{name}[{k}]"].causality == "input"
+            for name in ("q_ref", "p_ref", "q0", "p0"):
+                assert f"agent[{i}].{name}[{k}]" in v
+            assert v[f"agent[{i}].q_ref[{k}]"].causality == "output"
+            assert v[f"agent[{i}].q0[{k}]"].causality == "parameter"
+        for k in range(1, 7):
+            assert v[f"agent[{i}].hess[{k}]"].causality == "input"
+    for name in ("lambda2", "links", "energy", "min_distance"):
+        assert v[name].causality == "output"
+    for name in ("d", "r", "epsilon", "a", "b", "h", "c", "k1", "k2"):
+        assert v[name].causality == "parameter" and v[name].description
+
+
+def test_perfect_tracking_finds_the_source(fmus20, tmp_path):
+    fmu = str(fmus20 / "flock.fmu")
+    md = read_model_description(fmu)
+    vr = {x.name: x.valueReference for x in md.modelVariables}
+    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu, str(tmp_path / "x")),
+                  modelIdentifier="flock", instanceName="flock")
+    s.instantiate()
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    rng = np.random.default_rng(11)
+    # Random start in a 40 m cube whose centre is 25 m from the source, at rest.
+    centre = PAPER_3D["centre"] + 25.0 * np.array([1.0, 1.0, 1.0]) / np.sqrt(3.0)
+    q0 = centre + rng.uniform(-20, 20, size=(N, 3))
+    s.setReal([vr[f"agent[{i}].q0[{k}]"] for i in range(1, N + 1) for k in range(1, 4)], list(q0.ravel()))
+    s.exitInitializationMode()
+    idx = lambda name, n: [vr[f"agent[{i}].{name}[{k}]"] for i in range(1, N + 1) for k in range(1, n + 1)]
+    q_ref, p_ref = idx("q_ref", 3), idx("p_ref", 3)
+    x_in, v_in, g_in, h_in = idx("x", 3), idx("v", 3), idx("grad", 3), idx("hess", 6)
+    h, t = 0.1, 0.0
+    for _ in range(2000):
+        q = np.array(s.getReal(q_ref)).reshape(N, 3)
+        p = np.array(s.getReal(p_ref))
+        g, H = zip(*[quadratic(qi, **PAPER_3D)[1:] for qi in q])
+        s.setReal(x_in + v_in + g_in + h_in, list(q.ravel()) + list(p) + list(np.ravel(g)) + list(np.ravel(H)))
+        s.doStep(t, h)
+        t += h
+    q = np.array(s.getReal(q_ref)).reshape(N, 3)
+    lambda2, dmin = s.getReal([vr["lambda2"], vr["min_distance"]])
+    d = s.getReal([vr["d"]])[0]
+    assert np.linalg.norm(q.mean(axis=0) - PAPER_3D["centre"]) < 0.5
+    assert lambda2 > 0
+    assert dmin > 0.7 * d
+    s.terminate()
+    s.freeInstance()
