@@ -1,0 +1,136 @@
+"""The shoal CLI: export's argument errors (exit code 2, a message, nothing written), its atomic
+writes, and `shoal check` catching broken FMUs that the tests build: an invalid
+modelDescription.xml, a GUID mismatch, and a binary with a missing symbol."""
+
+import pathlib
+import re
+import shutil
+import subprocess
+import zipfile
+
+import pytest
+
+from conftest import export, shoal
+from fmi2_raw import SIGNATURES
+
+
+def test_bad_agent_counts_and_folders_exit_2_and_write_nothing(tmp_path):
+    for n in ("0", "100001"):
+        r = shoal("export", "--out", str(tmp_path / "a"), "--agents", n, check=False)
+        assert r.returncode == 2 and "--agents" in r.stderr, r.stderr
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    r = shoal("export", "--out", str(blocker / "sub"), check=False)
+    assert r.returncode == 2 and str(blocker / "sub") in r.stderr
+    r = shoal("export", "--out", str(tmp_path / "b"), "--set", "field:nonsense=1", check=False)
+    assert r.returncode == 2 and "nonsense" in r.stderr
+    r = shoal("export", "--out", str(tmp_path / "c"), "--set", "field:kind=cubic", check=False)
+    assert r.returncode == 2 and "quadratic, gaussian, time_varying" in r.stderr
+    r = shoal("export", "--out", str(tmp_path / "d"), "--set", "field:agent[1].F=3", check=False)
+    assert r.returncode == 2 and "causality output" in r.stderr
+    r = shoal("export", "--out", str(tmp_path / "e"), "--dim", "4", check=False)
+    assert r.returncode == 2
+    for d in ("a", "b", "c", "d", "e"):
+        assert not (tmp_path / d).exists() or list((tmp_path / d).iterdir()) == []
+
+
+def test_a_failed_export_leaves_no_partial_fmu(tmp_path):
+    # A binaries folder with field's library but not flock's: export fails before writing.
+    partial = tmp_path / "bin"
+    partial.mkdir()
+    from conftest import fmu_binaries
+    shutil.copy(fmu_binaries() / "libfmu_field.so", partial)
+    out = tmp_path / "out"
+    r = shoal("export", "--out", str(out), "--binaries", str(partial), check=False)
+    assert r.returncode == 2 and "libfmu_flock.so not found" in r.stderr
+    assert list(out.iterdir()) == []
+
+
+def test_overrides_reach_the_xml(tmp_path):
+    export(tmp_path, "--agents", "2", "--field", "gaussian", "--set", "field:quadratic.centre[2]=-1.5")
+    xml = zipfile.ZipFile(tmp_path / "field.fmu").read("modelDescription.xml").decode()
+    assert re.search(r'name="quadratic.centre\[2\]"[^>]*>\s*<Real[^>]*start="-1.5"', xml)
+    assert re.search(r'name="kind"[^>]*>\s*<Enumeration[^>]*start="2"', xml)
+    names = zipfile.ZipFile(tmp_path / "field.fmu").namelist()
+    assert {"modelDescription.xml", "binaries/linux64/field.so", "resources/config.json",
+            "documentation/index.html"} <= set(names)
+    doc = zipfile.ZipFile(tmp_path / "field.fmu").read("documentation/index.html").decode()
+    assert "agent[2].hess[6]" in doc and "1/m2" in doc
+
+
+def rewrite(src: pathlib.Path, dst: pathlib.Path, edit) -> pathlib.Path:
+    """Copies an FMU, passing each member through edit(name, bytes) -> bytes or None (drop)."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            data = edit(item.filename, zin.read(item.filename))
+            if data is not None:
+                zout.writestr(item, data)
+    return dst
+
+
+def test_check_passes_a_good_fmu(fmus20):
+    for name in ("field", "flock"):
+        r = shoal("check", str(fmus20 / f"{name}.fmu"))
+        assert "no problems found" in r.stdout and "10 DoSteps" in r.stdout
+
+
+def test_check_catches_an_invalid_model_description(fmus20, tmp_path):
+    def dup(name, data):
+        if name == "modelDescription.xml":
+            return data.replace(b'name="agent[2].F"', b'name="agent[1].F"', 1)
+        return data
+    bad = rewrite(fmus20 / "field.fmu", tmp_path / "dup.fmu", dup)
+    r = shoal("check", str(bad), check=False)
+    assert r.returncode == 1 and "UniqueName" in r.stderr and "agent[1].F" in r.stderr
+
+
+def test_check_catches_a_guid_mismatch(fmus20, tmp_path):
+    def guid(name, data):
+        if name == "modelDescription.xml":
+            return re.sub(rb'guid="[^"]*"', b'guid="{00000000-0000-0000-0000-000000000000}"', data, count=1)
+        return data
+    bad = rewrite(fmus20 / "field.fmu", tmp_path / "guid.fmu", guid)
+    r = shoal("check", str(bad), check=False)
+    assert r.returncode == 1 and "GUID mismatch" in r.stderr and "fmi2Instantiate" in r.stderr
+
+
+def test_check_catches_a_missing_symbol(fmus20, tmp_path):
+    # A C library with 33 of the 34 functions (each a do-nothing stub returning fmi2Error).
+    src = tmp_path / "broken.c"
+    lines = ["#include <stddef.h>"]
+    for name in SIGNATURES:
+        if name == "fmi2CancelStep":
+            continue
+        if name in ("fmi2GetTypesPlatform", "fmi2GetVersion"):
+            lines.append(f'const char* {name}(void) {{ return "x"; }}')
+        elif name == "fmi2Instantiate":
+            lines.append(f"void* {name}() {{ return NULL; }}")
+        elif name == "fmi2FreeInstance":
+            lines.append(f"void {name}() {{}}")
+        else:
+            lines.append(f"int {name}() {{ return 3; }}")
+    src.write_text("\n".join(lines) + "\n")
+    lib = tmp_path / "field.so"
+    subprocess.run(["cc", "-shared", "-fPIC", "-o", str(lib), str(src)], check=True)
+    so = lib.read_bytes()
+
+    def swap(name, data):
+        return so if name == "binaries/linux64/field.so" else data
+    bad = rewrite(fmus20 / "field.fmu", tmp_path / "nosym.fmu", swap)
+    r = shoal("check", str(bad), check=False)
+    assert r.returncode == 1 and "fmi2CancelStep" in r.stderr and "lacks 1" in r.stderr
+
+    def drop(name, data):
+        return None if name.startswith("binaries/") else data
+    bad = rewrite(fmus20 / "field.fmu", tmp_path / "nobin.fmu", drop)
+    r = shoal("check", str(bad), check=False)
+    assert r.returncode == 1 and "binaries/linux64/field.so is missing" in r.stderr
+
+
+def test_check_of_a_file_that_is_not_an_fmu(tmp_path):
+    f = tmp_path / "x.fmu"
+    f.write_text("hello")
+    r = shoal("check", str(f), check=False)
+    assert r.returncode == 1 and "not a zip archive" in r.stderr
+    r = shoal("check", str(tmp_path / "missing.fmu"), check=False)
+    assert r.returncode == 2 and "cannot open" in r.stderr
