@@ -535,10 +535,7 @@ impl DiscreteLpv {
                 }
             }
         }
-        ad.complex_eigenvalues()
-            .iter()
-            .map(|z| z.norm())
-            .fold(0.0, f64::max)
+        spectral_radius(&ad)
     }
 
     fn cell_centre_radius(&self) -> f64 {
@@ -598,6 +595,38 @@ impl DiscreteLpv {
         }
         let _ = p;
     }
+}
+
+/// Spectral radius of a square matrix. Uses the real Schur form when its QR iteration converges
+/// (nalgebra's plain `complex_eigenvalues` iterates without limit and hangs on some of the
+/// reference controllers' matrices); otherwise Gelfand's formula rho = lim ||A^k||^(1/k) with
+/// k = 2^12, an upper bound tight to about (ln cond / 4096) relative.
+pub fn spectral_radius(a: &DMatrix<f64>) -> f64 {
+    if a.nrows() == 0 {
+        return 0.0;
+    }
+    if let Some(schur) = nalgebra::linalg::Schur::try_new(a.clone(), 1e-14, 20_000) {
+        return schur
+            .complex_eigenvalues()
+            .iter()
+            .map(|z| z.norm())
+            .fold(0.0, f64::max);
+    }
+    // Repeated squaring with renormalisation: log_scale tracks ln of the factored-out norms.
+    let mut m = a.clone();
+    let mut log_scale = 0.0;
+    let mut k = 1.0;
+    for _ in 0..12 {
+        let norm = m.norm();
+        if norm == 0.0 {
+            return 0.0;
+        }
+        m /= norm;
+        log_scale += norm.ln() / k;
+        m = &m * &m;
+        k *= 2.0;
+    }
+    (log_scale + m.norm().ln() / k).exp()
 }
 
 #[inline]

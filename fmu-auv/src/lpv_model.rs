@@ -61,12 +61,15 @@ pub const OUTER_GRID: [&[f64]; 5] = [
 /// `|u|+|v|+|w|` [1/s * s = dimensionless velocity ratio], as a function of the largest angle
 /// magnitude `max(|theta|, |psi|)`: (angle bound [rad], error bound). Only the kinematics carry
 /// error (the surge/sway/heave rows are exact), so the error is the Taylor truncation of R.
-pub const OUTER_ERROR_BOUND: [(f64, f64); 3] = [(0.5, 2.0e-3), (1.0, 6.5e-2), (2.0, 1.3)];
+pub const OUTER_ERROR_BOUND: [(f64, f64); 3] = [(0.5, 5.0e-3), (1.0, 4.5e-2), (2.0, 0.85)];
 
 /// Measured maximum error of G_in against the nonlinear plant over the inner grid box
-/// (|theta| <= bound, |p|,|q|,|r| <= 1 rad/s, |phi| <= 0.2 rad, |tau| <= 0.05 N m), absolute,
-/// in rad/s for the Euler rates and rad/s^2 for the angular accelerations.
-pub const INNER_ERROR_BOUND: [(f64, f64); 3] = [(0.25, 2.5e-2), (0.5, 1.5e-1), (1.0, 1.6)];
+/// (|theta| <= bound, |p|,|q|,|r| <= 1 rad/s, |phi| <= 0.2 rad, nu_1 = 0):
+/// (theta bound [rad], absolute error of the Euler-rate rows [rad/s], error of the
+/// angular-acceleration rows relative to their largest magnitude). The acceleration rows err
+/// through sin(phi) ~ phi in the roll restoring moment and the Taylor forms of cos/sin(theta);
+/// the Euler-rate rows through tan/sec(theta) and the dropped phi^2 terms.
+pub const INNER_ERROR_BOUND: [(f64, f64, f64); 2] = [(0.5, 0.022, 0.011), (1.0, 0.39, 0.05)];
 
 /// A polynomial in (theta, psi): sum of c * theta^a * psi^b.
 type Poly = Vec<(f64, u32, u32)>;

@@ -224,7 +224,10 @@ impl Vehicle {
                 ModelKind::Hippocampus => {
                     let outer = ctrl.outer.clone().ok_or_else(|| missing("outer"))?;
                     let inner = ctrl.inner.clone().ok_or_else(|| missing("inner"))?;
-                    // The controllers were discretised for a period; the loop must run at it.
+                    // Interface first (a controller on the wrong loop is the likelier mistake),
+                    // then the period: the controllers were discretised for one, the loop must
+                    // run at it.
+                    let built = Cascade::new(outer.clone(), inner.clone())?;
                     for (c, p, name) in [
                         (&outer, config.outer_period, "outer_period"),
                         (&inner, config.inner_period, "inner_period"),
@@ -237,7 +240,7 @@ impl Vehicle {
                             ));
                         }
                     }
-                    cascade = Some(Cascade::new(outer, inner)?);
+                    cascade = Some(built);
                 }
                 ModelKind::Unicycle => {
                     planar = Some(
@@ -361,7 +364,14 @@ impl Vehicle {
             // Snap to t_end when the next update is within rounding of it, so no sliver remains.
             let tol = 1e-9 * self.config.inner_period.min(self.config.outer_period);
             let seg_end = if next < t_end - tol { next } else { t_end };
-            self.integrate(seg_end - t);
+            // The last segment's length is taken from h itself, not from (t_start + h) - t, so a
+            // step without an update inside integrates exactly h (time stamps round, h does not).
+            let len = if seg_end == t_end {
+                h.max(0.0) - (t - t_start)
+            } else {
+                seg_end - t
+            };
+            self.integrate(len);
             t = seg_end;
             if seg_end == t_end {
                 break;

@@ -1,0 +1,321 @@
+//! The cascaded loops with the reference controllers, the external mode, and the reference
+//! combination. DESIGN §5: the published 6-DOF controllers do not stabilise the plant, so these
+//! tests check that the runtime runs them *exactly as specified*, never that they track.
+
+use fmu_auv::cascade::wrap_angle;
+use fmu_auv::params::HippoParams;
+use fmu_auv::plant::{Hippocampus, rotation, state};
+use fmu_auv::vehicle::{ControlMode, ControllerSet, Inputs, Vehicle, VehicleConfig};
+use nalgebra::{DMatrix, DVector, Vector3};
+use serde_json::Value;
+
+const REF: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../shared/reference/hippocampus-lpvtools-controllers.json"
+);
+
+/// An independent implementation of the gridded controller: own JSON walk, own matrix
+/// exponential (Taylor series with scaling and squaring, not nalgebra's Pade), own multilinear
+/// weights over all 2^d corners.
+struct TestLpv {
+    axes: Vec<Vec<f64>>,
+    ad: Vec<DMatrix<f64>>,
+    bd: Vec<DMatrix<f64>>,
+    c: Vec<DMatrix<f64>>,
+    d: Vec<DMatrix<f64>>,
+    x: DVector<f64>,
+}
+
+fn mat(v: &Value) -> DMatrix<f64> {
+    let rows: Vec<Vec<f64>> = serde_json::from_value(v.clone()).unwrap();
+    DMatrix::from_fn(rows.len(), rows[0].len(), |i, j| rows[i][j])
+}
+
+fn expm_taylor(m: &DMatrix<f64>) -> DMatrix<f64> {
+    let norm = m.amax() * m.nrows() as f64;
+    let s = if norm > 0.5 {
+        (norm / 0.5).log2().ceil() as i32
+    } else {
+        0
+    };
+    let a = m / 2f64.powi(s);
+    let n = m.nrows();
+    let mut term = DMatrix::identity(n, n);
+    let mut sum = DMatrix::identity(n, n);
+    for k in 1..30 {
+        term = &term * &a / k as f64;
+        sum += &term;
+    }
+    for _ in 0..s {
+        sum = &sum * &sum;
+    }
+    sum
+}
+
+impl TestLpv {
+    fn new(v: &Value, h: f64) -> Self {
+        let axes: Vec<Vec<f64>> = serde_json::from_value(v["grid"].clone()).unwrap();
+        let mut t = TestLpv {
+            axes,
+            ad: vec![],
+            bd: vec![],
+            c: vec![],
+            d: vec![],
+            x: DVector::zeros(0),
+        };
+        for p in v["points"].as_array().unwrap() {
+            let (a, b) = (mat(&p["A"]), mat(&p["B"]));
+            let (n, m) = (a.nrows(), b.ncols());
+            let mut aug = DMatrix::zeros(n + m, n + m);
+            aug.view_mut((0, 0), (n, n)).copy_from(&(&a * h));
+            aug.view_mut((0, n), (n, m)).copy_from(&(&b * h));
+            let e = expm_taylor(&aug);
+            t.ad.push(e.view((0, 0), (n, n)).into_owned());
+            t.bd.push(e.view((0, n), (n, m)).into_owned());
+            t.c.push(mat(&p["C"]));
+            t.d.push(mat(&p["D"]));
+            t.x = DVector::zeros(n);
+        }
+        t
+    }
+
+    fn step(&mut self, rho: &[f64], e: &[f64; 3]) -> [f64; 3] {
+        let dims = self.axes.len();
+        let cells: Vec<(usize, f64)> = (0..dims)
+            .map(|k| {
+                let a = &self.axes[k];
+                let x = rho[k].clamp(a[0], a[a.len() - 1]);
+                let i = (0..a.len() - 1).rfind(|&i| a[i] <= x).unwrap_or(0);
+                (i, (x - a[i]) / (a[i + 1] - a[i]))
+            })
+            .collect();
+        let n = self.x.len();
+        let (mut ad, mut bd) = (DMatrix::zeros(n, n), DMatrix::zeros(n, 3));
+        let (mut c, mut d) = (DMatrix::zeros(3, n), DMatrix::zeros(3, 3));
+        for corner in 0..(1usize << dims) {
+            let (mut flat, mut w) = (0, 1.0);
+            for (k, &(i, t)) in cells.iter().enumerate() {
+                let up = (corner >> (dims - 1 - k)) & 1;
+                flat = flat * self.axes[k].len() + i + up;
+                w *= if up == 1 { t } else { 1.0 - t };
+            }
+            ad += &self.ad[flat] * w;
+            bd += &self.bd[flat] * w;
+            c += &self.c[flat] * w;
+            d += &self.d[flat] * w;
+        }
+        let ev = DVector::from_row_slice(e);
+        let y = &c * &self.x + &d * &ev;
+        self.x = &ad * &self.x + &bd * &ev;
+        [y[0], y[1], y[2]]
+    }
+}
+
+fn helix(t: f64) -> ([f64; 3], [f64; 3]) {
+    let w = 2.0 * std::f64::consts::PI / 200.0;
+    (
+        [3.0 * (w * t).sin(), 3.0 * (w * t).cos(), t / 100.0],
+        [3.0 * w * (w * t).cos(), -3.0 * w * (w * t).sin(), 0.01],
+    )
+}
+
+#[test]
+fn reference_6dof_controllers_run_exactly_as_specified() {
+    let text = std::fs::read_to_string(REF).unwrap();
+    let doc: Value = serde_json::from_str(&text).unwrap();
+    let set = ControllerSet::from_json_str(&text, 1e-3, 0.033).unwrap();
+    let cfg = VehicleConfig {
+        x0: [0.0, 3.0, 0.0],
+        ..Default::default()
+    };
+    let mut veh = Vehicle::new(cfg, &set, 0.0).unwrap();
+
+    let plant = Hippocampus::new(HippoParams::default()).unwrap();
+    let mut outer = TestLpv::new(&doc["outer"], 0.033);
+    let mut inner = TestLpv::new(&doc["inner"], 1e-3);
+    let mut x = state([0.0, 3.0, 0.0], [0.0; 3], [0.0; 6]);
+    let mut cmd = [0.0; 3];
+    let mut worst: f64 = 0.0;
+    for k in 0..3000 {
+        let t = k as f64 * 1e-3;
+        let (q, p) = helix(t);
+        if k % 33 == 0 {
+            let e = [q[0] - x[0], q[1] - x[1], q[2] - x[2]];
+            cmd = outer.step(&[x[4], wrap_angle(x[5]), x[6], x[7], x[8]], &e);
+        }
+        let e = [-x[3], cmd[1] - x[4], wrap_angle(cmd[2] - x[5])];
+        let tau = inner.step(&[x[4], x[9], x[10], x[11]], &e);
+        let (u, _) = plant.actuate(cmd[0], &tau);
+        x = plant.rk4(&x, 1e-3, &u, &Vector3::zeros());
+
+        veh.step(
+            1e-3,
+            &Inputs {
+                q_ref: q,
+                p_ref: p,
+                ..Default::default()
+            },
+        );
+        let o = veh.outputs();
+        let ours = [o.x[0], o.x[1], o.x[2], o.euler[0], o.euler[1], o.euler[2]];
+        for i in 0..6 {
+            let scale = 1.0 + x[i].abs();
+            worst = worst.max((ours[i] - x[i]).abs() / scale);
+        }
+        assert!(
+            (o.f - u[0]).abs() <= 1e-9 * (1.0 + u[0].abs()),
+            "t = {t}: f {} vs {}",
+            o.f,
+            u[0]
+        );
+        for i in 0..3 {
+            assert!(
+                (o.tau[i] - u[3 + i]).abs() <= 1e-9 * (1e-3 + u[3 + i].abs()),
+                "t = {t}: tau {:?} vs {:?}",
+                o.tau,
+                u
+            );
+        }
+    }
+    let o = veh.outputs();
+    eprintln!(
+        "reference 6-DOF pair after 3 s: phi = {:.3} rad, theta = {:.3}, psi = {:.3}, f = {:.3e} N, \
+         track error {:.3} m; max relative deviation from the independent run {worst:.2e}",
+        o.euler[0], o.euler[1], o.euler[2], o.f, o.track_error
+    );
+    assert!(
+        worst < 1e-9,
+        "runtime deviates from the independent computation by {worst}"
+    );
+    assert!(o.x.iter().chain(&o.euler).all(|v| v.is_finite()));
+}
+
+/// Open-loop inputs: thrust and three torques as slow sinusoids.
+fn sinusoids(t: f64) -> Inputs {
+    Inputs {
+        f_cmd: 1.5 + (0.3 * t).sin(),
+        tau_cmd: [
+            0.002 * (0.7 * t).sin(),
+            0.02 * (0.2 * t).cos(),
+            0.01 * (0.1 * t + 0.5).sin(),
+        ],
+        ..Default::default()
+    }
+}
+
+#[test]
+fn external_mode_equals_the_plant_api() {
+    let cfg = VehicleConfig {
+        control: ControlMode::External,
+        euler0: [0.05, -0.1, 0.3],
+        ..Default::default()
+    };
+    let mut veh = Vehicle::new(cfg, &ControllerSet::default(), 0.0).unwrap();
+    let plant = Hippocampus::new(HippoParams::default()).unwrap();
+    let mut x = state([0.0; 3], [0.05, -0.1, 0.3], [0.0; 6]);
+    for k in 0..30_000 {
+        let inp = sinusoids(k as f64 * 1e-3);
+        let (u, _) = plant.actuate(inp.f_cmd, &inp.tau_cmd);
+        x = plant.rk4(&x, 1e-3, &u, &Vector3::zeros());
+        veh.step(1e-3, &inp);
+    }
+    let o = veh.outputs();
+    for i in 0..3 {
+        assert_eq!(o.x[i], x[i]);
+        assert_eq!(o.euler[i], x[3 + i]);
+    }
+    eprintln!(
+        "open-loop sinusoids, 30 s: x = {:?}, euler = {:?}",
+        o.x, o.euler
+    );
+}
+
+#[test]
+fn external_path_follows_r_not_r_transposed() {
+    // Pitched (theta0) and yawed (psi0), the pitch held by a torque balancing the restoring
+    // moment: the body x axis is fixed, the surge obeys m u' = f - d u^2, and the path is the
+    // straight line x(t) = R(0, theta0, psi0) e1 * U tc ln cosh(t / tc).
+    let hp = HippoParams::default();
+    let (theta0, psi0, f) = (-0.4, 0.9, 2.0);
+    let cfg = VehicleConfig {
+        control: ControlMode::External,
+        euler0: [0.0, theta0, psi0],
+        ..Default::default()
+    };
+    let mut veh = Vehicle::new(cfg, &ControllerSet::default(), 0.0).unwrap();
+    let inp = Inputs {
+        f_cmd: f,
+        tau_cmd: [0.0, hp.z_g_weight() * theta0.sin(), 0.0],
+        ..Default::default()
+    };
+    for _ in 0..200 {
+        veh.step(0.1, &inp);
+    }
+    let m11 = hp.m - hp.x_udot;
+    let d = -hp.x_uu;
+    let (big_u, tc) = ((f / d).sqrt(), m11 / (f * d).sqrt());
+    let dist = big_u * tc * (20.0 / tc).cosh().ln();
+    let r = rotation(0.0, theta0, psi0);
+    let expect = r * Vector3::new(dist, 0.0, 0.0);
+    let wrong = r.transpose() * Vector3::new(dist, 0.0, 0.0);
+    let o = veh.outputs();
+    let got = Vector3::from(o.x);
+    eprintln!("path end {got:?}, expected {expect:?}, with R^T {wrong:?}");
+    assert!((got - expect).norm() < 1e-6, "{got:?} vs {expect:?}");
+    assert!(
+        (wrong - expect).norm() > 5.0,
+        "the test must be able to see R^T"
+    );
+    // The inertial velocity output is R nu_1 as well.
+    let v = Vector3::from(o.v);
+    assert!((v - r * Vector3::new(o.nu[0], 0.0, 0.0)).norm() < 1e-12);
+    assert!((v.normalize() - r.column(0)).norm() < 1e-9);
+}
+
+#[test]
+fn position_reference_is_q_ref_plus_integrated_p_ref() {
+    // External mode, vehicle at rest at the origin: track_error at the end of a 2 s step is the
+    // distance to q_ref + p_ref * 2 s, not to q_ref.
+    let cfg = VehicleConfig {
+        control: ControlMode::External,
+        ..Default::default()
+    };
+    let mut veh = Vehicle::new(cfg, &ControllerSet::default(), 0.0).unwrap();
+    let inp = Inputs {
+        q_ref: [1.0, 0.0, 2.0],
+        p_ref: [0.5, 0.0, -1.0],
+        ..Default::default()
+    };
+    veh.step(2.0, &inp);
+    assert!((veh.outputs().track_error - (4.0f64 + 0.0).sqrt()).abs() < 1e-12);
+    assert_eq!(veh.reference_at(3.0), [2.5, 0.0, -1.0]);
+    // A new sample restarts the integration from the new q_ref.
+    veh.step(
+        1.0,
+        &Inputs {
+            p_ref: [0.0; 3],
+            ..inp
+        },
+    );
+    assert!((veh.outputs().track_error - 5f64.sqrt()).abs() < 1e-12);
+}
+
+#[test]
+fn cascade_refuses_controllers_on_the_wrong_loop() {
+    let text = std::fs::read_to_string(REF).unwrap();
+    let set = ControllerSet::from_json_str(&text, 1e-3, 0.033).unwrap();
+    let swapped = ControllerSet {
+        inner: set.outer.clone(),
+        outer: set.inner.clone(),
+        planar: None,
+    };
+    let err = Vehicle::new(VehicleConfig::default(), &swapped, 0.0).unwrap_err();
+    assert!(err.to_string().contains("scheduled on"), "{err}");
+    // A loop period that differs from the discretisation period is refused, naming it.
+    let cfg = VehicleConfig {
+        outer_period: 0.05,
+        ..Default::default()
+    };
+    let err = Vehicle::new(cfg, &set, 0.0).unwrap_err();
+    assert!(err.to_string().contains("outer_period"), "{err}");
+}
