@@ -70,7 +70,10 @@ pub fn export(opts: &ExportOptions) -> CliResult<Vec<PathBuf>> {
         )));
     }
     if opts.dim != 2 && opts.dim != 3 {
-        return Err(CliError::Usage(format!("--dim {}: must be 2 or 3", opts.dim)));
+        return Err(CliError::Usage(format!(
+            "--dim {}: must be 2 or 3",
+            opts.dim
+        )));
     }
     if opts.sources == 0 || opts.sources > 1000 {
         return Err(CliError::Usage(format!(

@@ -24,11 +24,11 @@ pub mod table;
 pub mod units;
 
 pub use config::ExportConfig;
-/// The typed modelDescription crate, for models and tests that inspect the XML.
-pub use model_description as md;
 pub use describe::{describe, model_description};
 pub use instance::Instance;
 pub use log::Level;
 pub use model::{Context, Model, ModelInfo, Resources};
+/// The typed modelDescription crate, for models and tests that inspect the XML.
+pub use model_description as md;
 pub use status::{Func, Lifecycle, Status};
 pub use table::{Decl, EnumType, Table, Values, Var};

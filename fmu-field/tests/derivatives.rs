@@ -31,7 +31,11 @@ fn fields() -> Vec<(&'static str, Field)> {
 }
 
 fn rel(a: &[f64], b: &[f64]) -> f64 {
-    let diff = a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    let diff = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
     let scale = a.iter().map(|x| x.abs()).fold(0.0, f64::max);
     diff / scale.max(1e-300)
 }
@@ -72,7 +76,10 @@ fn gradient_and_hessian_match_finite_differences() {
             worst_g = worst_g.max(rel(&e.grad, &g_fd));
             worst_h = worst_h.max(rel(&e.hess, &h_fd));
         }
-        assert!(worst_g < 1e-6, "{name}: gradient relative error {worst_g:e}");
+        assert!(
+            worst_g < 1e-6,
+            "{name}: gradient relative error {worst_g:e}"
+        );
         assert!(worst_h < 1e-6, "{name}: Hessian relative error {worst_h:e}");
         eprintln!("{name}: worst relative error gradient {worst_g:.1e}, Hessian {worst_h:.1e}");
     }
@@ -98,7 +105,10 @@ fn paper_fields_have_their_sources_where_the_paper_says() {
         // sits ~0.1 m off the nominal centre, so the gradient there is small, not zero.
         assert!(c.grad.iter().all(|g| g.abs() < 5e-3), "{:?}", c.grad);
     }
-    assert_eq!(fp.eval([0.0, 0.0, 0.0], 0.0).f, fp.eval([0.0, 0.0, 42.0], 0.0).f);
+    assert_eq!(
+        fp.eval([0.0, 0.0, 0.0], 0.0).f,
+        fp.eval([0.0, 0.0, 42.0], 0.0).f
+    );
 }
 
 #[test]

@@ -32,7 +32,11 @@ fn vr(table: &fmu_core::Table, name: &str) -> u32 {
 #[test]
 fn outputs_are_the_formulas_for_each_kind() {
     let (mut i, t) = instance(1);
-    let xs = [vr(&t, "agent[1].x[1]"), vr(&t, "agent[1].x[2]"), vr(&t, "agent[1].x[3]")];
+    let xs = [
+        vr(&t, "agent[1].x[1]"),
+        vr(&t, "agent[1].x[2]"),
+        vr(&t, "agent[1].x[3]"),
+    ];
     let outs: Vec<u32> = std::iter::once(vr(&t, "agent[1].F"))
         .chain((1..=3).map(|k| vr(&t, &format!("agent[1].grad[{k}]"))))
         .chain((1..=6).map(|k| vr(&t, &format!("agent[1].hess[{k}]"))))
@@ -43,15 +47,23 @@ fn outputs_are_the_formulas_for_each_kind() {
         if kind == 2 {
             // kind is a fixed parameter: switch it through Reset and initialisation.
             i.reset().unwrap();
-            i.set(Func::SetInteger, Storage::Integer, &[vr(&t, "kind")], &[2], check_integer)
-                .unwrap();
+            i.set(
+                Func::SetInteger,
+                Storage::Integer,
+                &[vr(&t, "kind")],
+                &[2],
+                check_integer,
+            )
+            .unwrap();
             i.enter_initialization_mode().unwrap();
             i.exit_initialization_mode().unwrap();
         }
         for x in [[0.0, 0.0, 0.0], [1.5, -2.0, 7.0], [-3.0, 11.0, 0.5]] {
-            i.set(Func::SetReal, Storage::Real, &xs, &x, check_real).unwrap();
+            i.set(Func::SetReal, Storage::Real, &xs, &x, check_real)
+                .unwrap();
             let mut out = vec![0.0; outs.len()];
-            i.get(Func::GetReal, Storage::Real, &outs, &mut out).unwrap();
+            i.get(Func::GetReal, Storage::Real, &outs, &mut out)
+                .unwrap();
             let e = field.eval(x, 0.0);
             let expected: Vec<f64> = std::iter::once(e.f).chain(e.grad).chain(e.hess).collect();
             assert_eq!(out, expected, "kind {kind} at {x:?}");
@@ -62,24 +74,50 @@ fn outputs_are_the_formulas_for_each_kind() {
 #[test]
 fn kind_rejects_unknown_items_and_fixed_parameters_stay_fixed() {
     let (mut i, t) = instance(1);
-    assert!(i
-        .set(Func::SetInteger, Storage::Integer, &[vr(&t, "kind")], &[4], check_integer)
-        .is_err());
+    assert!(
+        i.set(
+            Func::SetInteger,
+            Storage::Integer,
+            &[vr(&t, "kind")],
+            &[4],
+            check_integer
+        )
+        .is_err()
+    );
     let (mut i, t) = instance(1);
     i.enter_initialization_mode().unwrap();
     i.exit_initialization_mode().unwrap();
-    assert!(i
-        .set(Func::SetInteger, Storage::Integer, &[vr(&t, "kind")], &[2], check_integer)
-        .is_err());
+    assert!(
+        i.set(
+            Func::SetInteger,
+            Storage::Integer,
+            &[vr(&t, "kind")],
+            &[2],
+            check_integer
+        )
+        .is_err()
+    );
     // Tunable parameters may change while stepping: move the source.
     let (mut i, t) = instance(1);
     i.enter_initialization_mode().unwrap();
     i.exit_initialization_mode().unwrap();
     i.do_step(0.0, 0.1).unwrap();
-    i.set(Func::SetReal, Storage::Real, &[vr(&t, "quadratic.centre[1]")], &[0.0], check_real)
-        .unwrap();
+    i.set(
+        Func::SetReal,
+        Storage::Real,
+        &[vr(&t, "quadratic.centre[1]")],
+        &[0.0],
+        check_real,
+    )
+    .unwrap();
     let mut f = [0.0];
-    i.get(Func::GetReal, Storage::Real, &[vr(&t, "agent[1].F")], &mut f).unwrap();
+    i.get(
+        Func::GetReal,
+        Storage::Real,
+        &[vr(&t, "agent[1].F")],
+        &mut f,
+    )
+    .unwrap();
     assert_eq!(f[0], 2.0 * 64.0 + 0.5 * 25.0);
 }
 
@@ -95,14 +133,31 @@ fn the_description_of_20_agents_is_valid() {
     let (md, table) = fmu_core::model_description::<FieldFmu>(&cfg).unwrap();
     assert_eq!(fmu_core::md::validate(&md), vec![]);
     assert_eq!(table.start_values().integer, vec![3]);
-    let names: Vec<&str> = md.model_variables.variables.iter().map(|v| v.name.as_str()).collect();
-    for n in ["agent[20].x[3]", "agent[20].F", "agent[20].grad[3]", "agent[20].hess[6]", "source[3].centre[3]"] {
+    let names: Vec<&str> = md
+        .model_variables
+        .variables
+        .iter()
+        .map(|v| v.name.as_str())
+        .collect();
+    for n in [
+        "agent[20].x[3]",
+        "agent[20].F",
+        "agent[20].grad[3]",
+        "agent[20].hess[6]",
+        "source[3].centre[3]",
+    ] {
         assert!(names.contains(&n), "{n} missing");
     }
     // agent[i].F depends exactly on agent[i].x[1..3].
     let f20 = names.iter().position(|n| *n == "agent[20].F").unwrap() as u32 + 1;
     let x20: Vec<u32> = (1..=3)
-        .map(|k| names.iter().position(|n| *n == format!("agent[20].x[{k}]")).unwrap() as u32 + 1)
+        .map(|k| {
+            names
+                .iter()
+                .position(|n| *n == format!("agent[20].x[{k}]"))
+                .unwrap() as u32
+                + 1
+        })
         .collect();
     let outputs = &md.model_structure.outputs.as_ref().unwrap().unknowns;
     let u = outputs.iter().find(|u| u.index == f20).unwrap();

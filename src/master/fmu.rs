@@ -1,0 +1,368 @@
+//! One FMU file opened for co-simulation (rust-fmi import + its typed model description), and
+//! one running instance of it with the calls the master makes, each turning a bad status into
+//! a [`Failure`] that names the instance, the function and the time.
+
+use std::collections::HashMap;
+use std::ffi::CString;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+use fmi::fmi2::import::Fmi2Import;
+use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
+use fmi::fmi2::{Fmi2Error, Fmi2Res};
+use model_description::{Causality, ModelDescription, ScalarVariable, SimpleTypeKind, VariableKind};
+
+use super::{Failure, ParamValue, SetupError, logs};
+
+/// An FMU file, unpacked once and shared by all its instances (on any thread).
+pub struct FmuFile {
+    pub path: PathBuf,
+    import: Fmi2Import,
+    pub md: ModelDescription,
+    by_name: HashMap<String, usize>,
+}
+
+/// A parameter value compiled against the variable's type.
+#[derive(Debug, Clone)]
+pub enum SetOp {
+    Real(u32, f64),
+    Integer(u32, i32),
+    Boolean(u32, bool),
+    String(u32, CString),
+}
+
+/// What a variable is, as far as the master cares.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    Real,
+    Integer,
+    Boolean,
+    String,
+    Enumeration,
+}
+
+impl FmuFile {
+    /// Unpacks `path` (rust-fmi extracts it to a temporary folder) and reads its description.
+    pub fn open(path: &Path) -> Result<Self, SetupError> {
+        let bad = |what: String| SetupError(format!("{}: {what}", path.display()));
+        let xml = read_model_description(path).map_err(bad)?;
+        let md = ModelDescription::from_xml(&xml)
+            .map_err(|e| bad(format!("modelDescription.xml: {e}")))?;
+        if md.fmi_version != "2.0" {
+            return Err(bad(format!(
+                "fmiVersion {:?}: the master imports FMI 2.0 only",
+                md.fmi_version
+            )));
+        }
+        if md.co_simulation.is_none() {
+            return Err(bad("not a Co-Simulation FMU (no <CoSimulation>)".into()));
+        }
+        let import: Fmi2Import =
+            fmi::import::from_path(path).map_err(|e| bad(format!("cannot import: {e}")))?;
+        let by_name = md
+            .model_variables
+            .variables
+            .iter()
+            .enumerate()
+            .map(|(i, v)| (v.name.clone(), i))
+            .collect();
+        Ok(FmuFile {
+            path: path.to_owned(),
+            import,
+            md,
+            by_name,
+        })
+    }
+
+    /// The variable called `name`, or an error naming the FMU, the component and the name.
+    pub fn variable(&self, component: &str, name: &str) -> Result<&ScalarVariable, SetupError> {
+        self.by_name
+            .get(name)
+            .map(|&i| &self.md.model_variables.variables[i])
+            .ok_or_else(|| {
+                SetupError(format!(
+                    "component {component:?} ({}): no variable {name:?}",
+                    self.path.display()
+                ))
+            })
+    }
+
+    /// Index of a variable in `ModelVariables` (the order of result columns).
+    pub fn index_of(&self, name: &str) -> Option<usize> {
+        self.by_name.get(name).copied()
+    }
+
+    /// The model's default experiment (start, stop, step), where it declares one.
+    pub fn default_experiment(&self) -> (Option<f64>, Option<f64>, Option<f64>) {
+        self.md
+            .default_experiment
+            .as_ref()
+            .map(|d| (d.start_time, d.stop_time, d.step_size))
+            .unwrap_or((None, None, None))
+    }
+
+    /// Compiles a parameter value against the variable's type; errors name component,
+    /// variable and value.
+    pub fn compile(
+        &self,
+        component: &str,
+        name: &str,
+        value: &ParamValue,
+    ) -> Result<SetOp, SetupError> {
+        let var = self.variable(component, name)?;
+        let vr = var.value_reference;
+        let bad = |why: &str| {
+            SetupError(format!(
+                "component {component:?}: parameter {name} = {value}: {why}"
+            ))
+        };
+        if matches!(
+            var.causality,
+            Some(Causality::Output)
+                | Some(Causality::Local)
+                | Some(Causality::Independent)
+                | Some(Causality::CalculatedParameter)
+        ) || var.causality.is_none()
+        {
+            return Err(bad("the variable is not a parameter or an input"));
+        }
+        Ok(match (&var.kind, value) {
+            (VariableKind::Real(_), ParamValue::Real(x)) => SetOp::Real(vr, *x),
+            (VariableKind::Real(_), ParamValue::Integer(i)) => SetOp::Real(vr, *i as f64),
+            (VariableKind::Integer(_), ParamValue::Integer(i)) => SetOp::Integer(
+                vr,
+                i32::try_from(*i).map_err(|_| bad("out of the range of an FMI Integer"))?,
+            ),
+            (VariableKind::Enumeration(e), ParamValue::Integer(i)) => {
+                let i = i32::try_from(*i).map_err(|_| bad("out of range"))?;
+                let items = self.items(&e.declared_type);
+                if !items.is_empty() && !items.iter().any(|(_, v)| *v == i) {
+                    return Err(bad(&format!(
+                        "not a value of {} (items: {})",
+                        e.declared_type,
+                        describe_items(&items)
+                    )));
+                }
+                SetOp::Integer(vr, i)
+            }
+            (VariableKind::Enumeration(e), ParamValue::String(s)) => {
+                let items = self.items(&e.declared_type);
+                let v = items.iter().find(|(n, _)| n == s).ok_or_else(|| {
+                    bad(&format!(
+                        "not an item of {} (items: {})",
+                        e.declared_type,
+                        describe_items(&items)
+                    ))
+                })?;
+                SetOp::Integer(vr, v.1)
+            }
+            (VariableKind::Boolean(_), ParamValue::Boolean(b)) => SetOp::Boolean(vr, *b),
+            (VariableKind::String(_), ParamValue::String(s)) => SetOp::String(
+                vr,
+                CString::new(s.as_str()).map_err(|_| bad("contains a NUL character"))?,
+            ),
+            (kind, _) => {
+                return Err(bad(&format!(
+                    "the variable is of type {}",
+                    kind.type_name()
+                )));
+            }
+        })
+    }
+
+    fn items(&self, declared_type: &str) -> Vec<(String, i32)> {
+        self.md
+            .type_definitions
+            .iter()
+            .flat_map(|t| &t.simple_types)
+            .filter(|t| t.name == declared_type)
+            .flat_map(|t| match &t.kind {
+                SimpleTypeKind::Enumeration(e) => {
+                    e.items.iter().map(|i| (i.name.clone(), i.value)).collect()
+                }
+                _ => Vec::new(),
+            })
+            .collect()
+    }
+}
+
+fn describe_items(items: &[(String, i32)]) -> String {
+    items
+        .iter()
+        .map(|(n, v)| format!("{n}={v}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Kind of a variable, for connection and recording checks.
+pub fn kind_of(var: &ScalarVariable) -> Kind {
+    match var.kind {
+        VariableKind::Real(_) => Kind::Real,
+        VariableKind::Integer(_) => Kind::Integer,
+        VariableKind::Boolean(_) => Kind::Boolean,
+        VariableKind::String(_) => Kind::String,
+        VariableKind::Enumeration(_) => Kind::Enumeration,
+    }
+}
+
+fn read_model_description(path: &Path) -> Result<String, String> {
+    let file = std::fs::File::open(path).map_err(|e| format!("cannot open: {e}"))?;
+    let mut zip = zip::ZipArchive::new(file).map_err(|e| format!("not an FMU archive: {e}"))?;
+    let mut entry = zip
+        .by_name("modelDescription.xml")
+        .map_err(|_| "the archive has no modelDescription.xml".to_string())?;
+    let mut xml = String::new();
+    entry
+        .read_to_string(&mut xml)
+        .map_err(|e| format!("cannot read modelDescription.xml: {e}"))?;
+    Ok(xml)
+}
+
+/// One instance, with the value references it exchanges.
+pub struct Unit {
+    pub name: String,
+    inst: InstanceCS,
+    /// Real inputs set before every step, in the order the master sends them.
+    in_vrs: Vec<u32>,
+    /// Real outputs, then Integer outputs (returned as f64), in the order the master expects.
+    out_real: Vec<u32>,
+    out_int: Vec<u32>,
+    int_buf: Vec<i32>,
+    /// Time the instance is at, for failure reports.
+    pub time: f64,
+}
+
+/// What the master tells a unit to exchange.
+#[derive(Debug, Clone)]
+pub struct UnitPlan {
+    pub name: String,
+    pub file: usize,
+    pub params: Vec<SetOp>,
+    pub in_vrs: Vec<u32>,
+    pub out_real: Vec<u32>,
+    pub out_int: Vec<u32>,
+}
+
+impl UnitPlan {
+    pub fn n_in(&self) -> usize {
+        self.in_vrs.len()
+    }
+    pub fn n_out(&self) -> usize {
+        self.out_real.len() + self.out_int.len()
+    }
+}
+
+fn status_name(e: &Fmi2Error) -> &'static str {
+    match e {
+        Fmi2Error::Discard => "fmi2Discard",
+        Fmi2Error::Error => "fmi2Error",
+        Fmi2Error::Fatal => "fmi2Fatal",
+        Fmi2Error::TypesPlatformMismatch(_) => "types platform mismatch",
+    }
+}
+
+impl Unit {
+    fn check(&self, func: &'static str, r: Result<Fmi2Res, Fmi2Error>) -> Result<(), Failure> {
+        r.map(drop).map_err(|e| Failure {
+            instance: self.name.clone(),
+            function: func.to_owned(),
+            time: self.time,
+            status: status_name(&e).to_owned(),
+            log: logs::last_lines(&self.name),
+        })
+    }
+
+    /// fmi2Instantiate, fmi2SetupExperiment, the parameters, fmi2EnterInitializationMode.
+    pub fn start(
+        plan: &UnitPlan,
+        file: &FmuFile,
+        start: f64,
+        stop: Option<f64>,
+    ) -> Result<Unit, Failure> {
+        logs::clear(&plan.name);
+        let inst = file
+            .import
+            .instantiate_cs(&plan.name, false, true)
+            .map_err(|e| Failure {
+                instance: plan.name.clone(),
+                function: "fmi2Instantiate".into(),
+                time: start,
+                status: e.to_string(),
+                log: logs::last_lines(&plan.name),
+            })?;
+        let mut unit = Unit {
+            name: plan.name.clone(),
+            inst,
+            in_vrs: plan.in_vrs.clone(),
+            out_real: plan.out_real.clone(),
+            out_int: plan.out_int.clone(),
+            int_buf: vec![0; plan.out_int.len()],
+            time: start,
+        };
+        let r = Common::setup_experiment(&mut unit.inst, None, start, stop);
+        unit.check("fmi2SetupExperiment", r)?;
+        for op in &plan.params {
+            let r = match op {
+                SetOp::Real(vr, x) => Common::set_real(&mut unit.inst, &[*vr], &[*x]),
+                SetOp::Integer(vr, i) => Common::set_integer(&mut unit.inst, &[*vr], &[*i]),
+                SetOp::Boolean(vr, b) => {
+                    Common::set_boolean(&mut unit.inst, &[*vr], &[i32::from(*b)])
+                }
+                SetOp::String(vr, s) => Common::set_string(&mut unit.inst, &[*vr], &[s.clone()])
+                    .map(|()| Fmi2Res::OK),
+            };
+            let func = match op {
+                SetOp::Real(..) => "fmi2SetReal",
+                SetOp::Integer(..) => "fmi2SetInteger",
+                SetOp::Boolean(..) => "fmi2SetBoolean",
+                SetOp::String(..) => "fmi2SetString",
+            };
+            unit.check(func, r)?;
+        }
+        let r = Common::enter_initialization_mode(&mut unit.inst);
+        unit.check("fmi2EnterInitializationMode", r)?;
+        Ok(unit)
+    }
+
+    pub fn set_inputs(&mut self, values: &[f64]) -> Result<(), Failure> {
+        if self.in_vrs.is_empty() {
+            return Ok(());
+        }
+        let r = Common::set_real(&mut self.inst, &self.in_vrs, values);
+        self.check("fmi2SetReal", r)
+    }
+
+    /// Appends the outputs (Reals, then Integers as f64) to `out`.
+    pub fn get_outputs(&mut self, out: &mut Vec<f64>) -> Result<(), Failure> {
+        if !self.out_real.is_empty() {
+            let at = out.len();
+            out.resize(at + self.out_real.len(), 0.0);
+            let r = Common::get_real(&mut self.inst, &self.out_real, &mut out[at..]);
+            self.check("fmi2GetReal", r)?;
+        }
+        if !self.out_int.is_empty() {
+            let r = Common::get_integer(&mut self.inst, &self.out_int, &mut self.int_buf);
+            self.check("fmi2GetInteger", r)?;
+            out.extend(self.int_buf.iter().map(|&i| f64::from(i)));
+        }
+        Ok(())
+    }
+
+    pub fn exit_init(&mut self) -> Result<(), Failure> {
+        let r = Common::exit_initialization_mode(&mut self.inst);
+        self.check("fmi2ExitInitializationMode", r)
+    }
+
+    pub fn do_step(&mut self, t: f64, h: f64) -> Result<(), Failure> {
+        self.time = t;
+        let r = CoSimulation::do_step(&self.inst, t, h, true);
+        self.check("fmi2DoStep", r)?;
+        self.time = t + h;
+        Ok(())
+    }
+
+    pub fn terminate(&mut self) -> Result<(), Failure> {
+        let r = Common::terminate(&mut self.inst);
+        self.check("fmi2Terminate", r)
+    }
+}

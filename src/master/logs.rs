@@ -1,0 +1,78 @@
+//! Capture of the FMUs' log lines.
+//!
+//! rust-fmi hands every `fmi2CallbackLogger` call to the `log` crate, with the instance name as
+//! the record's target and the FMI status mapped to a level. The master installs this logger
+//! once per process and keeps the last lines of each instance, so that a failure report can
+//! quote what the FMU said just before it failed.
+
+use std::collections::{HashMap, VecDeque};
+use std::sync::{Mutex, OnceLock};
+
+/// Lines kept per instance.
+const KEEP: usize = 20;
+
+struct Capture {
+    lines: Mutex<HashMap<String, VecDeque<String>>>,
+    /// Echo FMU messages of level `Warn` and above on stderr (the CLI wants them; tests do not).
+    echo: std::sync::atomic::AtomicBool,
+}
+
+static CAPTURE: OnceLock<&'static Capture> = OnceLock::new();
+
+impl log::Log for Capture {
+    fn enabled(&self, _: &log::Metadata) -> bool {
+        true
+    }
+
+    fn log(&self, record: &log::Record) {
+        let line = format!("[{}] {}", record.level(), record.args());
+        if record.level() <= log::Level::Warn && self.echo.load(std::sync::atomic::Ordering::Relaxed)
+        {
+            eprintln!("{}: {line}", record.target());
+        }
+        let mut map = self.lines.lock().unwrap_or_else(|p| p.into_inner());
+        let q = map.entry(record.target().to_owned()).or_default();
+        if q.len() == KEEP {
+            q.pop_front();
+        }
+        q.push_back(line);
+    }
+
+    fn flush(&self) {}
+}
+
+fn capture() -> &'static Capture {
+    CAPTURE.get_or_init(|| {
+        let c: &'static Capture = Box::leak(Box::new(Capture {
+            lines: Mutex::new(HashMap::new()),
+            echo: std::sync::atomic::AtomicBool::new(false),
+        }));
+        // Another logger may already be installed (by an embedding program); then FMU lines go
+        // there and failure reports say that no lines were captured.
+        if log::set_logger(c).is_ok() {
+            log::set_max_level(log::LevelFilter::Trace);
+        }
+        c
+    })
+}
+
+/// Installs the capture (idempotent); `echo` prints FMU warnings and errors on stderr.
+pub fn install(echo: bool) {
+    capture()
+        .echo
+        .store(echo, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Forgets what an instance of this name logged before (a new run reuses names).
+pub fn clear(instance: &str) {
+    let mut map = capture().lines.lock().unwrap_or_else(|p| p.into_inner());
+    map.remove(instance);
+}
+
+/// The last lines an instance logged, oldest first.
+pub fn last_lines(instance: &str) -> Vec<String> {
+    let map = capture().lines.lock().unwrap_or_else(|p| p.into_inner());
+    map.get(instance)
+        .map(|q| q.iter().cloned().collect())
+        .unwrap_or_default()
+}

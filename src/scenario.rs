@@ -1,0 +1,612 @@
+//! Scenarios (`examples/scenarios/*.toml`): what to simulate, turned into a master [`System`].
+//!
+//! A scenario names the number of agents, the field, the flock's gains, the vehicles and
+//! their initial positions (explicit, or uniformly random in a box from a seed, at least
+//! `min_separation` apart), and the experiment. Every table refuses unknown keys; an error
+//! names the file, the line and the key. `set` tables pass any further parameter to an FMU by
+//! its modelDescription name (checked against the FMU when the system is set up).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::master::{
+    ComponentSpec, Connection, Coupling, Experiment, InitialInputs, ParamValue, System, VarRef,
+};
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    pub agents: usize,
+    /// 3, or 2 for planar scenarios (vehicles in the plane z = `initial.plane_z`).
+    #[serde(default = "three")]
+    pub dim: usize,
+    pub experiment: ExperimentCfg,
+    /// Absent for scenarios whose reference is not the flock (the helix).
+    pub field: Option<FieldCfg>,
+    pub flock: Option<FlockCfg>,
+    pub vehicles: VehiclesCfg,
+    pub initial: InitialCfg,
+    /// The helix reference for a single vehicle (instead of field + flock).
+    pub helix: Option<HelixCfg>,
+}
+
+fn three() -> usize {
+    3
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum CouplingCfg {
+    Jacobi,
+    GaussSeidel,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum InitialInputsCfg {
+    /// Inputs start at the connected outputs' initial values (libcosim's convention).
+    Outputs,
+    /// Inputs are 0.0 in the first step (fmpy's simulate_ssp convention).
+    Zero,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentCfg {
+    #[serde(default)]
+    pub start: f64,
+    pub stop: f64,
+    pub step: f64,
+    #[serde(default = "jacobi")]
+    pub coupling: CouplingCfg,
+    #[serde(default = "outputs")]
+    pub initial_inputs: InitialInputsCfg,
+}
+
+fn jacobi() -> CouplingCfg {
+    CouplingCfg::Jacobi
+}
+fn outputs() -> InitialInputsCfg {
+    InitialInputsCfg::Outputs
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum FieldKind {
+    Quadratic,
+    Gaussian,
+    TimeVarying,
+}
+
+impl FieldKind {
+    pub fn item(self) -> &'static str {
+        match self {
+            FieldKind::Quadratic => "quadratic",
+            FieldKind::Gaussian => "gaussian",
+            FieldKind::TimeVarying => "time_varying",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FieldCfg {
+    pub kind: FieldKind,
+    /// Quadratic field: source and diagonal weights (F = sum_k w_k (x_k - s_k)^2).
+    pub centre: Option<[f64; 3]>,
+    pub weight: Option<[f64; 3]>,
+    /// Gaussian sources (gaussian and time_varying kinds).
+    #[serde(default)]
+    pub sources: Vec<SourceCfg>,
+    /// Lipschitz constant of grad F, for the Theorem 2 margin.
+    pub c_f: f64,
+    #[serde(default)]
+    pub set: BTreeMap<String, toml::Value>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SourceCfg {
+    pub centre: [f64; 3],
+    pub width: [f64; 3],
+    #[serde(default = "one")]
+    pub amplitude: f64,
+    #[serde(default)]
+    pub velocity: [f64; 3],
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// The flock's parameters (absent ones keep flock.fmu's defaults: the paper's values).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FlockCfg {
+    pub d: Option<f64>,
+    pub r: Option<f64>,
+    pub epsilon: Option<f64>,
+    pub a: Option<f64>,
+    pub b: Option<f64>,
+    pub h: Option<f64>,
+    pub c: Option<f64>,
+    pub k1: Option<f64>,
+    pub k2: Option<f64>,
+    /// Tracking performance of the vehicles, for the Theorem 2 margin (paper: 4.06).
+    pub gamma_out: Option<f64>,
+    #[serde(default)]
+    pub set: BTreeMap<String, toml::Value>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum VehicleModel {
+    /// No vehicle FMU: the measured state is the reference (x = q_ref, v = p_ref).
+    Perfect,
+    Hippocampus,
+    Unicycle,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehiclesCfg {
+    pub model: VehicleModel,
+    #[serde(default)]
+    pub set: BTreeMap<String, toml::Value>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialCfg {
+    /// Explicit positions (one per agent), or a random draw:
+    pub positions: Option<Vec<[f64; 3]>>,
+    #[serde(default)]
+    pub seed: u64,
+    pub min: Option<[f64; 3]>,
+    pub max: Option<[f64; 3]>,
+    #[serde(default)]
+    pub min_separation: f64,
+    /// Planar scenarios: the depth of the plane.
+    #[serde(default)]
+    pub plane_z: f64,
+}
+
+/// Helix q(t) = centre + (R cos(w t), R sin(w t), climb t).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HelixCfg {
+    pub radius: f64,
+    pub omega: f64,
+    pub climb: f64,
+    #[serde(default)]
+    pub centre: [f64; 3],
+}
+
+/// A scenario file, read and checked.
+#[derive(Debug, Clone)]
+pub struct Loaded {
+    pub path: PathBuf,
+    pub scenario: Scenario,
+    /// Initial positions of the agents.
+    pub positions: Vec<[f64; 3]>,
+}
+
+pub fn load(path: &Path) -> Result<Loaded, String> {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    let scenario: Scenario =
+        toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let bad = |key: &str, why: String| format!("{}: {key}: {why}", path.display());
+    let s = &scenario;
+    if s.agents == 0 || s.agents > 10_000 {
+        return Err(bad("agents", format!("{} must be 1..=10000", s.agents)));
+    }
+    if s.dim != 2 && s.dim != 3 {
+        return Err(bad("dim", format!("{} must be 2 or 3", s.dim)));
+    }
+    let e = &s.experiment;
+    if !(e.step > 0.0 && e.stop > e.start && e.step.is_finite() && e.stop.is_finite()) {
+        return Err(bad(
+            "experiment",
+            format!(
+                "start = {}, stop = {}, step = {}: need step > 0 and stop > start",
+                e.start, e.stop, e.step
+            ),
+        ));
+    }
+    match (&s.helix, &s.field, &s.flock) {
+        (Some(_), None, None) => {
+            if s.agents != 1 || s.vehicles.model == VehicleModel::Perfect {
+                return Err(bad(
+                    "helix",
+                    "a helix scenario has one real vehicle (agents = 1, model hippocampus)".into(),
+                ));
+            }
+        }
+        (None, Some(f), Some(_)) => {
+            if f.kind != FieldKind::Quadratic && f.sources.is_empty() {
+                return Err(bad(
+                    "field.sources",
+                    format!("kind {} needs at least one source", f.kind.item()),
+                ));
+            }
+            if f.kind == FieldKind::Quadratic && !f.sources.is_empty() {
+                return Err(bad(
+                    "field.sources",
+                    "a quadratic field has no Gaussian sources (use centre, weight)".into(),
+                ));
+            }
+        }
+        _ => {
+            return Err(bad(
+                "helix / field / flock",
+                "give either [helix], or both [field] and [flock]".into(),
+            ));
+        }
+    }
+    let positions = initial_positions(s).map_err(|why| bad("initial", why))?;
+    Ok(Loaded {
+        path: path.to_owned(),
+        scenario,
+        positions,
+    })
+}
+
+/// SplitMix64: a documented, version-independent generator, so a seed means the same
+/// positions in every build of shoal.
+struct SplitMix(u64);
+
+impl SplitMix {
+    fn next_f64(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+fn initial_positions(s: &Scenario) -> Result<Vec<[f64; 3]>, String> {
+    let i = &s.initial;
+    if let Some(p) = &i.positions {
+        if p.len() != s.agents {
+            return Err(format!(
+                "positions has {} entries for {} agents",
+                p.len(),
+                s.agents
+            ));
+        }
+        return Ok(p.clone());
+    }
+    let (Some(lo), Some(hi)) = (i.min, i.max) else {
+        return Err("give positions, or min and max of the box to draw them from".into());
+    };
+    let dims = if s.dim == 2 { 2 } else { 3 };
+    if (0..dims).any(|k| !(hi[k] > lo[k])) {
+        return Err(format!("max {hi:?} must exceed min {lo:?}"));
+    }
+    let mut rng = SplitMix(i.seed);
+    let mut out: Vec<[f64; 3]> = Vec::with_capacity(s.agents);
+    let mut tries = 0u64;
+    while out.len() < s.agents {
+        tries += 1;
+        if tries > 1_000_000 {
+            return Err(format!(
+                "cannot place {} agents {} m apart in the box {lo:?}..{hi:?}",
+                s.agents, i.min_separation
+            ));
+        }
+        let mut p = [0.0; 3];
+        for k in 0..3 {
+            p[k] = lo[k] + (hi[k] - lo[k]) * rng.next_f64();
+        }
+        if s.dim == 2 {
+            p[2] = i.plane_z;
+        }
+        let far = out.iter().all(|q| {
+            let d2: f64 = (0..dims).map(|k| (p[k] - q[k]).powi(2)).sum();
+            d2 >= i.min_separation * i.min_separation
+        });
+        if far {
+            out.push(p);
+        }
+    }
+    Ok(out)
+}
+
+fn param(v: &toml::Value, file: &Path, key: &str) -> Result<ParamValue, String> {
+    Ok(match v {
+        toml::Value::Float(x) => ParamValue::Real(*x),
+        toml::Value::Integer(i) => ParamValue::Integer(*i),
+        toml::Value::Boolean(b) => ParamValue::Boolean(*b),
+        toml::Value::String(s) => ParamValue::String(s.clone()),
+        other => {
+            return Err(format!(
+                "{}: {key} = {other}: a parameter value is a number, boolean or string",
+                file.display()
+            ));
+        }
+    })
+}
+
+/// Zero-padded instance names (`auv01`..`auv20`): no name is a prefix of another, which
+/// fmpy's parameter matching (by name prefix) needs.
+pub fn vehicle_name(i: usize, n: usize) -> String {
+    let width = n.to_string().len();
+    format!("auv{:0width$}", i + 1)
+}
+
+/// Where the FMUs of a system are.
+#[derive(Debug, Clone)]
+pub struct FmuPaths {
+    pub field: PathBuf,
+    pub flock: PathBuf,
+    pub auv: PathBuf,
+}
+
+impl FmuPaths {
+    pub fn in_dir(dir: &Path) -> Self {
+        FmuPaths {
+            field: dir.join("field.fmu"),
+            flock: dir.join("flock.fmu"),
+            auv: dir.join("auv.fmu"),
+        }
+    }
+}
+
+impl Loaded {
+    pub fn coupling(&self) -> Coupling {
+        match self.scenario.experiment.coupling {
+            CouplingCfg::Jacobi => Coupling::Jacobi,
+            CouplingCfg::GaussSeidel => Coupling::GaussSeidel,
+        }
+    }
+
+    pub fn initial_inputs(&self) -> InitialInputs {
+        match self.scenario.experiment.initial_inputs {
+            InitialInputsCfg::Outputs => InitialInputs::Outputs,
+            InitialInputsCfg::Zero => InitialInputs::Zero,
+        }
+    }
+
+    /// Number of Gaussian sources field.fmu must be exported with.
+    pub fn field_sources(&self) -> usize {
+        self.scenario
+            .field
+            .as_ref()
+            .map(|f| f.sources.len().max(1))
+            .unwrap_or(1)
+    }
+
+    pub fn vehicle_names(&self) -> Vec<String> {
+        let n = self.scenario.agents;
+        (0..n).map(|i| vehicle_name(i, n)).collect()
+    }
+
+    /// The components, connections and experiment of the scenario (DESIGN §3 names).
+    pub fn system(&self, fmus: &FmuPaths) -> Result<System, String> {
+        let s = &self.scenario;
+        let n = s.agents;
+        let mut components = Vec::new();
+        let mut connections = Vec::new();
+        let mut record = Vec::new();
+        let conn = |a: &str, av: String, b: &str, bv: String| Connection {
+            from: VarRef::new(a, &av),
+            to: VarRef::new(b, &bv),
+        };
+        let set_params = |set: &BTreeMap<String, toml::Value>,
+                          table: &str,
+                          params: &mut Vec<(String, ParamValue)>|
+         -> Result<(), String> {
+            for (k, v) in set {
+                params.push((
+                    k.clone(),
+                    param(v, &self.path, &format!("{table}.set.{k}"))?,
+                ));
+            }
+            Ok(())
+        };
+        if let (Some(field), Some(flock)) = (&s.field, &s.flock) {
+            let mut fp = vec![("kind".to_string(), ParamValue::String(field.kind.item().into()))];
+            if let Some(c) = field.centre {
+                for (k, x) in c.iter().enumerate() {
+                    fp.push((format!("quadratic.centre[{}]", k + 1), ParamValue::Real(*x)));
+                }
+            }
+            if let Some(w) = field.weight {
+                for (k, x) in w.iter().enumerate() {
+                    fp.push((format!("quadratic.weight[{}]", k + 1), ParamValue::Real(*x)));
+                }
+            }
+            for (j, src) in field.sources.iter().enumerate() {
+                let j = j + 1;
+                fp.push((
+                    format!("source[{j}].amplitude"),
+                    ParamValue::Real(src.amplitude),
+                ));
+                for k in 0..3 {
+                    let kk = k + 1;
+                    fp.push((
+                        format!("source[{j}].centre[{kk}]"),
+                        ParamValue::Real(src.centre[k]),
+                    ));
+                    fp.push((
+                        format!("source[{j}].width[{kk}]"),
+                        ParamValue::Real(src.width[k]),
+                    ));
+                    fp.push((
+                        format!("source[{j}].velocity[{kk}]"),
+                        ParamValue::Real(src.velocity[k]),
+                    ));
+                }
+            }
+            set_params(&field.set, "field", &mut fp)?;
+            components.push(ComponentSpec {
+                name: "field".into(),
+                fmu: fmus.field.clone(),
+                params: fp,
+            });
+            let mut qp = Vec::new();
+            for (name, v) in [
+                ("d", flock.d),
+                ("r", flock.r),
+                ("epsilon", flock.epsilon),
+                ("a", flock.a),
+                ("b", flock.b),
+                ("h", flock.h),
+                ("c", flock.c),
+                ("k1", flock.k1),
+                ("k2", flock.k2),
+                ("theorem2.gamma_out", flock.gamma_out),
+                ("theorem2.c_F", Some(field.c_f)),
+            ] {
+                if let Some(v) = v {
+                    qp.push((name.to_string(), ParamValue::Real(v)));
+                }
+            }
+            for (i, p) in self.positions.iter().enumerate() {
+                for k in 0..3 {
+                    qp.push((
+                        format!("agent[{}].q0[{}]", i + 1, k + 1),
+                        ParamValue::Real(p[k]),
+                    ));
+                }
+            }
+            set_params(&flock.set, "flock", &mut qp)?;
+            components.push(ComponentSpec {
+                name: "flock".into(),
+                fmu: fmus.flock.clone(),
+                params: qp,
+            });
+            for v in ["lambda2", "links", "energy", "min_distance"] {
+                record.push(VarRef::new("flock", v));
+            }
+            for i in 1..=n {
+                for k in 1..=3 {
+                    connections.push(conn(
+                        "field",
+                        format!("agent[{i}].grad[{k}]"),
+                        "flock",
+                        format!("agent[{i}].grad[{k}]"),
+                    ));
+                }
+                for k in 1..=6 {
+                    connections.push(conn(
+                        "field",
+                        format!("agent[{i}].hess[{k}]"),
+                        "flock",
+                        format!("agent[{i}].hess[{k}]"),
+                    ));
+                }
+                connections.push(conn(
+                    "field",
+                    format!("agent[{i}].F"),
+                    "flock",
+                    format!("agent[{i}].F"),
+                ));
+            }
+        }
+        let names = self.vehicle_names();
+        if s.vehicles.model != VehicleModel::Perfect {
+            for (i, name) in names.iter().enumerate() {
+                let mut vp = vec![(
+                    "model".to_string(),
+                    ParamValue::String(
+                        match s.vehicles.model {
+                            VehicleModel::Unicycle => "unicycle",
+                            _ => "hippocampus",
+                        }
+                        .into(),
+                    ),
+                )];
+                for k in 0..3 {
+                    vp.push((
+                        format!("x0[{}]", k + 1),
+                        ParamValue::Real(self.positions[i][k]),
+                    ));
+                }
+                set_params(&s.vehicles.set, "vehicles", &mut vp)?;
+                components.push(ComponentSpec {
+                    name: name.clone(),
+                    fmu: fmus.auv.clone(),
+                    params: vp,
+                });
+                record.push(VarRef::new(name, "track_error"));
+            }
+        }
+        if s.flock.is_some() {
+            for (i, name) in names.iter().enumerate() {
+                let a = i + 1;
+                for k in 1..=3 {
+                    let (xs, xv, vv) = if s.vehicles.model == VehicleModel::Perfect {
+                        (
+                            "flock",
+                            format!("agent[{a}].q_ref[{k}]"),
+                            format!("agent[{a}].p_ref[{k}]"),
+                        )
+                    } else {
+                        (name.as_str(), format!("x[{k}]"), format!("v[{k}]"))
+                    };
+                    connections.push(conn(xs, xv.clone(), "field", format!("agent[{a}].x[{k}]")));
+                    connections.push(conn(xs, xv, "flock", format!("agent[{a}].x[{k}]")));
+                    connections.push(conn(xs, vv, "flock", format!("agent[{a}].v[{k}]")));
+                    if s.vehicles.model != VehicleModel::Perfect {
+                        connections.push(conn(
+                            "flock",
+                            format!("agent[{a}].q_ref[{k}]"),
+                            name,
+                            format!("q_ref[{k}]"),
+                        ));
+                        connections.push(conn(
+                            "flock",
+                            format!("agent[{a}].p_ref[{k}]"),
+                            name,
+                            format!("p_ref[{k}]"),
+                        ));
+                    }
+                }
+            }
+        }
+        if s.helix.is_some() {
+            for k in 1..=3 {
+                for v in [format!("x[{k}]"), format!("q_ref[{k}]")] {
+                    record.push(VarRef::new(&names[0], &v));
+                }
+            }
+        }
+        let e = &s.experiment;
+        Ok(System {
+            components,
+            connections,
+            experiment: Experiment {
+                start: e.start,
+                stop: e.stop,
+                step: e.step,
+            },
+            record,
+        })
+    }
+
+    /// The helix reference at t: (q, p).
+    pub fn helix_at(h: &HelixCfg, t: f64) -> ([f64; 3], [f64; 3]) {
+        let (s, c) = (h.omega * t).sin_cos();
+        (
+            [
+                h.centre[0] + h.radius * c,
+                h.centre[1] + h.radius * s,
+                h.centre[2] + h.climb * t,
+            ],
+            [
+                -h.radius * h.omega * s,
+                h.radius * h.omega * c,
+                h.climb,
+            ],
+        )
+    }
+}
