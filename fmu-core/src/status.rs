@@ -25,9 +25,22 @@ pub enum Lifecycle {
     Fatal,
 }
 
-/// The 34 functions of the FMI 2.0 CS API (for the state table and log lines).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Func {
+macro_rules! functions {
+    ($($name:ident),* $(,)?) => {
+        /// The 34 functions of the FMI 2.0 CS API (for the state table and log lines).
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        pub enum Func {
+            $($name),*
+        }
+
+        impl Func {
+            /// Every function, for tests and the importer's symbol check.
+            pub const ALL: [Func; 34] = [$(Func::$name),*];
+        }
+    };
+}
+
+functions!(
     GetTypesPlatform,
     GetVersion,
     SetDebugLogging,
@@ -62,7 +75,7 @@ pub enum Func {
     GetIntegerStatus,
     GetBooleanStatus,
     GetStringStatus,
-}
+);
 
 impl Func {
     /// The C name, e.g. `fmi2DoStep`.
@@ -109,45 +122,4 @@ impl Func {
             | CancelStep => false,
         }
     }
-
-    /// Every function, for tests and the importer's symbol check.
-    pub const ALL: [Func; 34] = {
-        use Func::*;
-        [
-            GetTypesPlatform,
-            GetVersion,
-            SetDebugLogging,
-            Instantiate,
-            FreeInstance,
-            SetupExperiment,
-            EnterInitializationMode,
-            ExitInitializationMode,
-            Terminate,
-            Reset,
-            GetReal,
-            GetInteger,
-            GetBoolean,
-            GetString,
-            SetReal,
-            SetInteger,
-            SetBoolean,
-            SetString,
-            GetFMUstate,
-            SetFMUstate,
-            FreeFMUstate,
-            SerializedFMUstateSize,
-            SerializeFMUstate,
-            DeSerializeFMUstate,
-            GetDirectionalDerivative,
-            SetRealInputDerivatives,
-            GetRealOutputDerivatives,
-            DoStep,
-            CancelStep,
-            GetStatus,
-            GetRealStatus,
-            GetIntegerStatus,
-            GetBooleanStatus,
-            GetStringStatus,
-        ]
-    };
 }

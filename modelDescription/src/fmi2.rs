@@ -115,59 +115,12 @@ pub enum NamingConvention {
     Structured,
 }
 
-/// Model-exchange capabilities; shoal never writes this, but reads files that have it.
+/// The model-exchange interface of a foreign FMU. shoal's FMUs are Co-Simulation only, so only
+/// the identifier is kept; the other attributes are read and ignored.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct ModelExchange {
     #[serde(rename = "@modelIdentifier")]
     pub model_identifier: String,
-    #[serde(
-        rename = "@needsExecutionTool",
-        default,
-        skip_serializing_if = "Option::is_none"
-    )]
-    pub needs_execution_tool: Option<bool>,
-    #[serde(
-        rename = "@completedIntegratorStepNotNeeded",
-        default,
-        skip_serializing_if = "Option::is_none"
-    )]
-    pub completed_integrator_step_not_needed: Option<bool>,
-    #[serde(
-        rename = "@canBeInstantiatedOnlyOncePerProcess",
-        default,
-        skip_serializing_if = "Option::is_none"
-    )]
-    pub can_be_instantiated_only_once_per_process: Option<bool>,
-    #[serde(
-        rename = "@canNotUseMemoryManagementFunctions",
-        default,
-        skip_serializing_if = "Option::is_none"
-    )]
-    pub can_not_use_memory_management_functions: Option<bool>,
-    #[serde(
-        rename = "@canGetAndSetFMUstate",
-        default,
-        skip_serializing_if = "Option::is_none"
-    )]
-    pub can_get_and_set_fmu_state: Option<bool>,
-    #[serde(
-        rename = "@canSerializeFMUstate",
-        default,
-        skip_serializing_if = "Option::is_none"
-    )]
-    pub can_serialize_fmu_state: Option<bool>,
-    #[serde(
-        rename = "@providesDirectionalDerivative",
-        default,
-        skip_serializing_if = "Option::is_none"
-    )]
-    pub provides_directional_derivative: Option<bool>,
-    #[serde(
-        rename = "SourceFiles",
-        default,
-        skip_serializing_if = "Option::is_none"
-    )]
-    pub source_files: Option<SourceFiles>,
 }
 
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
