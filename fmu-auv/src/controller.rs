@@ -435,13 +435,15 @@ impl GriddedLpv {
             };
             check_finite(&ad, "Ad = expm(A h)")?;
             check_finite(&bd, "Bd")?;
-            for i in 0..n {
-                packed.extend((0..n).map(|j| ad[(i, j)]));
-                packed.extend((0..m).map(|j| bd[(i, j)]));
+            // Column-major [Ad Bd; C D]: column j of the block is contiguous, so the update is
+            // a sequence of axpys `out += z_j * column_j` that vectorise without reassociation.
+            for j in 0..n {
+                packed.extend((0..n).map(|i| ad[(i, j)]));
+                packed.extend((0..p).map(|i| s.c[(i, j)]));
             }
-            for i in 0..p {
-                packed.extend((0..n).map(|j| s.c[(i, j)]));
-                packed.extend((0..m).map(|j| s.d[(i, j)]));
+            for j in 0..m {
+                packed.extend((0..n).map(|i| bd[(i, j)]));
+                packed.extend((0..p).map(|i| s.d[(i, j)]));
             }
         }
         let mut d = DiscreteLpv {
@@ -489,7 +491,7 @@ pub struct DiscreteLpv {
     pub m: usize,
     pub p: usize,
     pub period: f64,
-    /// Per point, row-major `(n+p) x (n+m)`: `[Ad Bd; C D]`.
+    /// Per point, column-major `(n+p) x (n+m)`: `[Ad Bd; C D]`.
     packed: Vec<f64>,
     radius_points: f64,
     radius_centres: f64,
@@ -525,13 +527,12 @@ impl DiscreteLpv {
         if n == 0 {
             return 0.0;
         }
-        let cols = n + self.m;
         let mut ad = DMatrix::zeros(n, n);
         for &(pt, w) in weights {
             let base = pt * self.block();
             for i in 0..n {
                 for j in 0..n {
-                    ad[(i, j)] += w * self.packed[base + i * cols + j];
+                    ad[(i, j)] += w * self.packed[base + j * (n + self.p) + i];
                 }
             }
         }
@@ -567,33 +568,43 @@ impl DiscreteLpv {
     pub fn step(&self, x: &mut [f64], rho: &[f64], e: &[f64], y: &mut [f64], s: &mut Scratch) {
         let (n, m, p) = (self.n, self.m, self.p);
         debug_assert_eq!((x.len(), e.len(), y.len()), (n, m, p));
-        let cols = n + m;
         let block = self.block();
         self.grid.weights(rho, &mut s.weights, &mut s.tmp);
         s.z.clear();
         s.z.extend_from_slice(x);
         s.z.extend_from_slice(e);
-        let mat: &[f64] = if let [(pt, _)] = s.weights[..] {
-            // A single corner has weight exactly 1: use the point's matrices as they are.
-            &self.packed[pt * block..(pt + 1) * block]
-        } else {
-            s.blend.clear();
-            s.blend.resize(block, 0.0);
+        let rows = n + p;
+        s.blend.clear();
+        s.blend.resize(rows, 0.0);
+        if rows == 15 {
+            // The Hippocampus loops (12 states, 3 in, 3 out): a fixed-size accumulator that lives
+            // in registers, about twice as fast as the general path.
+            let mut acc = [0.0; 15];
             for &(pt, w) in &s.weights {
-                let src = &self.packed[pt * block..(pt + 1) * block];
-                for (dst, v) in s.blend.iter_mut().zip(src) {
-                    *dst += w * v;
+                let mat = &self.packed[pt * block..(pt + 1) * block];
+                for (col, &zj) in mat.chunks_exact(15).zip(&s.z) {
+                    let wz = w * zj;
+                    for (a, c) in acc.iter_mut().zip(col) {
+                        *a += wz * c;
+                    }
                 }
             }
-            &s.blend
-        };
-        for (i, yi) in y.iter_mut().enumerate() {
-            *yi = dot(&mat[(n + i) * cols..(n + i + 1) * cols], &s.z);
+            s.blend.copy_from_slice(&acc);
+        } else {
+            for &(pt, w) in &s.weights {
+                let mat = &self.packed[pt * block..(pt + 1) * block];
+                for (col, &zj) in mat.chunks_exact(rows.max(1)).zip(&s.z) {
+                    let wz = w * zj;
+                    for (a, c) in s.blend.iter_mut().zip(col) {
+                        *a += wz * c;
+                    }
+                }
+            }
         }
-        for (i, xi) in x.iter_mut().enumerate() {
-            *xi = dot(&mat[i * cols..(i + 1) * cols], &s.z);
-        }
-        let _ = p;
+        // sum_i w_i M_i z with M_i z accumulated column by column; a single corner has w = 1
+        // exactly, so at a grid point this is that point's update to rounding of the products.
+        x.copy_from_slice(&s.blend[..n]);
+        y.copy_from_slice(&s.blend[n..]);
     }
 }
 
@@ -627,11 +638,6 @@ pub fn spectral_radius(a: &DMatrix<f64>) -> f64 {
         k *= 2.0;
     }
     (log_scale + m.norm().ln() / k).exp()
-}
-
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// A ready-to-run gridded controller: the shared discretised model and this instance's state.
