@@ -8,6 +8,8 @@
 //! point in closed form ([`reconstruct`]) → verify each frozen closed loop with an independent
 //! Hamiltonian H-infinity norm ([`synth`]).
 
+pub mod auv;
+pub mod eig;
 pub mod lmi;
 pub mod lpv;
 pub mod reconstruct;
@@ -63,4 +65,94 @@ pub struct Progress {
     pub stage: Stage,
     pub done: usize,
     pub total: usize,
+}
+
+/// The loops shoal synthesises.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Loop {
+    /// Attitude loop (G_in), 100 rad/s by default.
+    Inner,
+    /// Position loop (G_out), 1 rad/s by default.
+    Outer,
+}
+
+impl Loop {
+    pub fn name(self) -> &'static str {
+        match self {
+            Loop::Inner => "inner",
+            Loop::Outer => "outer",
+        }
+    }
+}
+
+impl std::str::FromStr for Loop {
+    type Err = SynthError;
+    fn from_str(s: &str) -> Result<Self, SynthError> {
+        match s {
+            "inner" => Ok(Loop::Inner),
+            "outer" => Ok(Loop::Outer),
+            other => Err(SynthError::Config(format!(
+                "unknown loop {other:?} (expected inner or outer)"
+            ))),
+        }
+    }
+}
+
+/// Synthesis configuration (serde: a JSON/TOML file may override any part; missing parts take
+/// the defaults at the paper's bandwidths).
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    /// Vehicle parameters (Table 1 by default).
+    pub params: fmu_auv::params::HippoParams,
+    pub inner: LoopConfig,
+    pub outer: LoopConfig,
+    pub solver: SolverOptions,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        let params = fmu_auv::params::HippoParams::default();
+        Self {
+            params,
+            inner: auv::default_inner(&params),
+            outer: auv::default_outer(&params),
+            solver: SolverOptions::default(),
+        }
+    }
+}
+
+/// Entry point for the CLI: synthesise one loop of the Hippocampus cascade.
+pub fn synthesize(
+    loop_kind: Loop,
+    config: &Config,
+    progress: &mut dyn FnMut(Progress),
+) -> Result<Report, SynthError> {
+    let (plant, cfg, default_grid): (Box<dyn LpvPlant>, &LoopConfig, Vec<Vec<f64>>) =
+        match loop_kind {
+            Loop::Inner => (
+                Box::new(auv::InnerLoop {
+                    params: config.params,
+                }),
+                &config.inner,
+                auv::inner_grid(),
+            ),
+            Loop::Outer => (
+                Box::new(auv::OuterLoop {
+                    params: config.params,
+                }),
+                &config.outer,
+                auv::outer_grid(),
+            ),
+        };
+    let grid = Grid::new(cfg.grid.clone().unwrap_or(default_grid))?;
+    synthesize_lpv(
+        loop_kind.name(),
+        plant.as_ref(),
+        &grid,
+        cfg,
+        &config.solver,
+        progress,
+    )
 }

@@ -259,23 +259,22 @@ impl StateSpace {
         Ok(max_singular_complex(&g))
     }
 
-    pub fn poles(&self) -> Vec<Complex<f64>> {
-        if self.nx() == 0 {
-            return Vec::new();
-        }
-        self.a.complex_eigenvalues().iter().copied().collect()
+    pub fn poles(&self) -> Result<Vec<Complex<f64>>, SynthError> {
+        eigenvalues(&self.a)
     }
 
     /// Largest real part of the poles (negative = asymptotically stable).
-    pub fn spectral_abscissa(&self) -> f64 {
-        self.poles()
+    pub fn spectral_abscissa(&self) -> Result<f64, SynthError> {
+        Ok(self
+            .poles()?
             .iter()
             .map(|p| p.re)
-            .fold(f64::NEG_INFINITY, f64::max)
+            .fold(f64::NEG_INFINITY, f64::max))
     }
 
+    /// Asymptotic stability; an eigenvalue failure counts as "not shown stable".
     pub fn is_stable(&self) -> bool {
-        self.nx() == 0 || self.spectral_abscissa() < 0.0
+        self.nx() == 0 || self.spectral_abscissa().is_ok_and(|a| a < 0.0)
     }
 
     /// H-infinity norm of a stable system to relative accuracy `rel_tol`, by the Hamiltonian
@@ -284,15 +283,20 @@ impl StateSpace {
     /// infinite L2 gain as a causal operator, reported as an error so that callers cannot mistake it
     /// for a number.
     pub fn hinf_norm(&self, rel_tol: f64) -> Result<(f64, f64), SynthError> {
-        if !self.is_stable() {
-            return Err(SynthError::Unstable(self.spectral_abscissa()));
+        let abscissa = if self.nx() == 0 {
+            f64::NEG_INFINITY
+        } else {
+            self.spectral_abscissa()?
+        };
+        if abscissa >= 0.0 {
+            return Err(SynthError::Unstable(abscissa));
         }
         let mut gl = max_singular_real(&self.d);
         let mut wpeak = f64::INFINITY;
         // Initial lower bound: DC, and the frequencies of all poles (the B–S choice of the most
         // lightly damped pole is contained in this set; trying them all costs little).
         let mut cands = vec![0.0];
-        for p in self.poles() {
+        for p in self.poles()? {
             cands.push(p.norm());
             if p.im.abs() > 0.0 {
                 cands.push(p.im.abs());
@@ -365,8 +369,7 @@ impl StateSpace {
         h.view_mut((n, 0), (n, n)).copy_from(&h21);
         h.view_mut((n, n), (n, n)).copy_from(&h22);
         let scale = h.abs().max().max(1.0);
-        let mut ws: Vec<f64> = h
-            .complex_eigenvalues()
+        let mut ws: Vec<f64> = eigenvalues(&h)?
             .iter()
             .filter(|l| l.im >= 0.0 && l.re.abs() <= 1e-8 * scale.max(l.norm()))
             .map(|l| l.im)
@@ -376,6 +379,8 @@ impl StateSpace {
         Ok(ws)
     }
 }
+
+pub use crate::eig::eigenvalues;
 
 /// Common diagonal balancing for a family of systems (all grid points of an LPV plant) so that a
 /// single state coordinate system serves every point: it balances the element-wise maxima.

@@ -1,15 +1,15 @@
 //! The item-1 toolkit against independent computations: H-infinity norm vs a dense frequency
 //! sweep, interconnections vs direct frequency-response algebra.
 
-use lpv_synth::ss::{StateSpace, sweep_peak};
+use lpv_synth::ss::{StateSpace, eigenvalues, sweep_peak};
 use nalgebra::{Complex, DMatrix};
 use rand::{Rng, SeedableRng, rngs::StdRng};
 
 /// A random stable system: random A shifted so its spectral abscissa is `-margin`.
 fn random_stable(rng: &mut StdRng, n: usize, m: usize, p: usize, margin: f64) -> StateSpace {
     let mut a = DMatrix::from_fn(n, n, |_, _| rng.random_range(-3.0..3.0));
-    let abscissa = a
-        .complex_eigenvalues()
+    let abscissa = eigenvalues(&a)
+        .unwrap()
         .iter()
         .map(|l| l.re)
         .fold(f64::NEG_INFINITY, f64::max);
@@ -163,4 +163,69 @@ fn balancing_preserves_the_transfer_function_and_evens_out_scales() {
         spread(&bal.a),
         spread(&sys.a)
     );
+}
+
+#[test]
+fn eigenvalues_of_known_spectra() {
+    // Similarity transforms of a known block-diagonal spectrum with a wide dynamic range (the
+    // closed loops of the inner loop have poles from -0.1 to -2e5).
+    let mut rng = StdRng::seed_from_u64(3);
+    let spec: Vec<(f64, f64)> = vec![
+        (-2.3e5, 0.0),
+        (-1e4, 0.0),
+        (-1e4, 0.0),
+        (-90.0, 69.0),
+        (-16.0, 27.0),
+        (-0.1, 0.0),
+        (-0.1, 0.0),
+        (0.0, 3.0),
+        (2.0, 0.0),
+    ];
+    let n: usize = spec
+        .iter()
+        .map(|&(_, im)| if im != 0.0 { 2 } else { 1 })
+        .sum();
+    let mut d = DMatrix::zeros(n, n);
+    let mut k = 0;
+    for &(re, im) in &spec {
+        if im != 0.0 {
+            d[(k, k)] = re;
+            d[(k + 1, k + 1)] = re;
+            d[(k, k + 1)] = im;
+            d[(k + 1, k)] = -im;
+            k += 2;
+        } else {
+            d[(k, k)] = re;
+            k += 1;
+        }
+    }
+    for _ in 0..20 {
+        let t = DMatrix::from_fn(n, n, |i, j| {
+            rng.random_range(-1.0..1.0) + if i == j { 3.0 } else { 0.0 }
+        });
+        let m = &t * &d * t.clone().try_inverse().unwrap();
+        let mut got = eigenvalues(&m).unwrap();
+        assert_eq!(got.len(), n);
+        for &(re, im) in &spec {
+            for sgn in if im != 0.0 {
+                vec![1.0, -1.0]
+            } else {
+                vec![1.0]
+            } {
+                let target = Complex::new(re, sgn * im);
+                let (pos, dist) = got
+                    .iter()
+                    .enumerate()
+                    .map(|(i, l)| (i, (l - target).norm()))
+                    .min_by(|a, b| a.1.total_cmp(&b.1))
+                    .unwrap();
+                // Repeated eigenvalues are sensitive; relative 1e-6 of the largest is ample.
+                assert!(
+                    dist < 1e-6 * 2.3e5 + 1e-6 * target.norm(),
+                    "{target} missing, nearest at {dist}"
+                );
+                got.remove(pos);
+            }
+        }
+    }
 }

@@ -1,0 +1,85 @@
+//! Writes the data of the python-control cross-check (tests/python/test_synthesis_crosscheck.py):
+//! for each loop, three frozen grid points with the augmented S/KS plant exactly as the LMIs
+//! see it (unbalanced; the balancing is internal) and the LMI's minimal gamma.
+//!
+//! `cargo run --release -p lpv-synth --example crosscheck -- OUT.json`
+//!
+//! Riccati-based hinfsyn (SLICOT SB10AD) requires that no plant pole lie on the imaginary axis
+//! (the S/KS plant with D21 = I inherits the plant's poles in A - B1 D21^-1 C2); the AUV models
+//! have pure integrators (heading; N, E, D; and the velocities at zero speed). So the cross-check
+//! plants move every plant pole left by `pole_shift` = 1e-3 omega_b, identically on both sides.
+
+use lpv_synth::auv::{InnerLoop, OuterLoop};
+use lpv_synth::synth::frozen_gamma;
+use lpv_synth::{Config, LoopConfig, LpvPlant, SolverOptions};
+use serde_json::json;
+
+fn rows(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
+    (0..m.nrows())
+        .map(|i| m.row(i).iter().copied().collect())
+        .collect()
+}
+
+fn points(
+    name: &str,
+    plant: &dyn LpvPlant,
+    cfg: &LoopConfig,
+    opts: &SolverOptions,
+    rhos: &[Vec<f64>],
+) -> Result<Vec<serde_json::Value>, lpv_synth::SynthError> {
+    let mut cfg = cfg.clone();
+    cfg.pole_shift = 1e-3 * cfg.weights.sensitivity.omega_b;
+    let mut out = Vec::new();
+    for rho in rhos {
+        let t = std::time::Instant::now();
+        let (gamma, p, part) = frozen_gamma(plant, rho, &cfg, opts)?;
+        eprintln!(
+            "{name} {rho:?}: LMI gamma {gamma:.5} ({:.2} s)",
+            t.elapsed().as_secs_f64()
+        );
+        out.push(json!({
+            "loop": name,
+            "rho": rho,
+            "A": rows(&p.a), "B": rows(&p.b), "C": rows(&p.c), "D": rows(&p.d),
+            "nmeas": part.ny, "ncon": part.nu,
+            "gamma_lmi": gamma,
+            "pole_shift": cfg.pole_shift,
+        }));
+    }
+    Ok(out)
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let out = std::env::args()
+        .nth(1)
+        .ok_or("usage: crosscheck OUT.json")?;
+    let config = Config::default();
+    let mut all = points(
+        "inner",
+        &InnerLoop {
+            params: config.params,
+        },
+        &config.inner,
+        &config.solver,
+        &[
+            vec![-1.0, -1.0, -1.0, -1.0],
+            vec![0.0, 0.0, 0.0, 0.0],
+            vec![1.0, -1.0, 1.0, 1.0],
+        ],
+    )?;
+    all.extend(points(
+        "outer",
+        &OuterLoop {
+            params: config.params,
+        },
+        &config.outer,
+        &config.solver,
+        &[
+            vec![0.0, 0.0, 0.0, 0.0, 0.0],
+            vec![1.0, -1.0, 1.0, 0.0, -1.0],
+            vec![-2.0, 2.0, 1.0, 1.0, 1.0],
+        ],
+    )?);
+    std::fs::write(&out, serde_json::to_string_pretty(&all)?)?;
+    Ok(())
+}

@@ -1,0 +1,134 @@
+//! The Hippocampus loops of the paper (§3.2, §5.1) as LPV plants for the synthesis, from the
+//! quasi-LPV models of `fmu-auv` (one source of truth for the physics), and the default weights
+//! at the paper's bandwidths.
+
+use fmu_auv::lpv_model::{
+    INNER_GRID, INNER_SCHEDULING, OUTER_GRID, OUTER_SCHEDULING, inner_plant_with, outer_plant_with,
+};
+use fmu_auv::params::HippoParams;
+
+use crate::SynthError;
+use crate::lpv::LpvPlant;
+use crate::ss::StateSpace;
+use crate::synth::LoopConfig;
+use crate::weights::{ControlWeight, LoopWeights, SensitivityWeight};
+
+fn convert(s: fmu_auv::lpv_model::StateSpace) -> Result<StateSpace, SynthError> {
+    StateSpace::new(s.a, s.b, s.c, s.d)
+}
+
+fn fixed<const N: usize>(rho: &[f64]) -> Result<[f64; N], SynthError> {
+    rho.try_into().map_err(|_| {
+        SynthError::Dimension(format!(
+            "{} scheduling values, the model has {N}",
+            rho.len()
+        ))
+    })
+}
+
+/// G_in: attitude subsystem, states [phi theta psi p q r], inputs tau, scheduling theta p q r.
+#[derive(Clone, Debug, Default)]
+pub struct InnerLoop {
+    pub params: HippoParams,
+}
+
+impl LpvPlant for InnerLoop {
+    fn scheduling(&self) -> Vec<String> {
+        INNER_SCHEDULING.iter().map(|s| s.to_string()).collect()
+    }
+    fn error_names(&self) -> Vec<String> {
+        ["phi_ref - phi", "theta_ref - theta", "psi_ref - psi"]
+            .map(String::from)
+            .to_vec()
+    }
+    fn input_names(&self) -> Vec<String> {
+        ["tau_phi", "tau_theta", "tau_psi"]
+            .map(String::from)
+            .to_vec()
+    }
+    fn at(&self, rho: &[f64]) -> Result<StateSpace, SynthError> {
+        convert(inner_plant_with(&self.params, &fixed::<4>(rho)?))
+    }
+}
+
+/// G_out: position subsystem, states [N E D u v w], inputs [f theta psi], scheduling
+/// theta psi u v w.
+#[derive(Clone, Debug, Default)]
+pub struct OuterLoop {
+    pub params: HippoParams,
+}
+
+impl LpvPlant for OuterLoop {
+    fn scheduling(&self) -> Vec<String> {
+        OUTER_SCHEDULING.iter().map(|s| s.to_string()).collect()
+    }
+    fn error_names(&self) -> Vec<String> {
+        ["N_ref - N", "E_ref - E", "D_ref - D"]
+            .map(String::from)
+            .to_vec()
+    }
+    fn input_names(&self) -> Vec<String> {
+        ["f", "theta_ref", "psi_ref"].map(String::from).to_vec()
+    }
+    fn at(&self, rho: &[f64]) -> Result<StateSpace, SynthError> {
+        convert(outer_plant_with(&self.params, &fixed::<5>(rho)?))
+    }
+}
+
+pub fn inner_grid() -> Vec<Vec<f64>> {
+    INNER_GRID.iter().map(|a| a.to_vec()).collect()
+}
+
+pub fn outer_grid() -> Vec<Vec<f64>> {
+    OUTER_GRID.iter().map(|a| a.to_vec()).collect()
+}
+
+/// Actuator scales from the rotor limits (DESIGN §4): |tau_phi| <= 4 Cd f_max,
+/// |tau_theta|, |tau_psi| <= 4 h f_max, |f| <= 4 f_max.
+fn torque_limits(p: &HippoParams) -> [f64; 3] {
+    let f4 = 4.0 * p.rotor_max;
+    [f4 * p.c_d, f4 * p.arm, f4 * p.arm]
+}
+
+/// Default inner-loop weights: bandwidth 100 rad/s (paper §5.1).
+pub fn default_inner(p: &HippoParams) -> LoopConfig {
+    LoopConfig {
+        weights: LoopWeights {
+            sensitivity: SensitivityWeight {
+                omega_b: 100.0,
+                peak: 2.0,
+                eps: 1e-3,
+            },
+            control: ControlWeight {
+                u_max: torque_limits(p).to_vec(),
+                omega_u: 1000.0,
+                low: 100.0,
+                eps_u: 0.1,
+            },
+        },
+        grid: None,
+        pole_shift: 0.0,
+    }
+}
+
+/// Default outer-loop weights: bandwidth 1 rad/s (paper §5.1). The outer "inputs" theta and psi
+/// are attitude references, scaled by an angle regarded as large (0.5 rad).
+pub fn default_outer(p: &HippoParams) -> LoopConfig {
+    LoopConfig {
+        weights: LoopWeights {
+            sensitivity: SensitivityWeight {
+                omega_b: 1.0,
+                peak: 2.0,
+                eps: 1e-3,
+            },
+            control: ControlWeight {
+                u_max: vec![4.0 * p.rotor_max, 0.5, 0.5],
+                omega_u: 10.0,
+                low: 100.0,
+                eps_u: 0.1,
+            },
+        },
+        grid: None,
+        pole_shift: 0.0,
+    }
+}
