@@ -12,10 +12,12 @@
 //! - [`unicycle`]: the planar dynamic unicycle and its loop.
 //! - [`vehicle`]: one vehicle = model + control mode + loops, stepped over communication steps
 //!   with sub-steps that end exactly on the communication point. This is what the FMU wraps.
+//! - [`fmu`]: auv.fmu on fmu-core (DESIGN §3 interface, `resources/controller.json`).
 #![forbid(unsafe_code)]
 
 pub mod cascade;
 pub mod controller;
+pub mod fmu;
 pub mod lpv_model;
 pub mod params;
 pub mod plant;
@@ -24,3 +26,6 @@ pub mod vehicle;
 
 mod error;
 pub use error::AuvError;
+
+#[cfg(feature = "export")]
+fmu_core::export_fmu!(crate::fmu::AuvFmu);

@@ -150,6 +150,8 @@ pub struct Outputs {
 /// Everything that evolves in time: what an FMU state snapshot must hold.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct VehicleState {
+    /// Start time: controller updates happen at t0 + k T.
+    pub t0: f64,
     pub t: f64,
     pub t_ref: f64,
     pub q_ref: [f64; 3],
@@ -174,7 +176,6 @@ pub struct Vehicle {
     hippo: Hippocampus,
     cascade: Option<Cascade>,
     planar: Option<Arc<AffineLpv>>,
-    t0: f64,
     s: VehicleState,
 }
 
@@ -258,6 +259,7 @@ impl Vehicle {
             ModelKind::Unicycle => vec![config.x0[0], config.x0[1], config.euler0[2], 0.0, 0.0],
         };
         let s = VehicleState {
+            t0,
             t: t0,
             t_ref: t0,
             q_ref: config.x0,
@@ -278,7 +280,6 @@ impl Vehicle {
             hippo,
             cascade,
             planar,
-            t0,
             s,
         })
     }
@@ -401,12 +402,12 @@ impl Vehicle {
                 let q = self.reference_at(t);
                 let cascade = self.cascade.as_mut().expect("internal mode has a cascade");
                 let mut fired = false;
-                while self.t0 + self.s.k_outer as f64 * to <= t + tol {
+                while self.s.t0 + self.s.k_outer as f64 * to <= t + tol {
                     cascade.update_outer(&x, &q);
                     self.s.k_outer += 1;
                     fired = true;
                 }
-                while self.t0 + self.s.k_inner as f64 * ti <= t + tol {
+                while self.s.t0 + self.s.k_inner as f64 * ti <= t + tol {
                     cascade.update_inner(&x);
                     self.s.k_inner += 1;
                     fired = true;
@@ -415,8 +416,8 @@ impl Vehicle {
                     let (_, a) = self.hippo.actuate(cascade.outer_out[0], &cascade.inner_out);
                     self.s.applied = a.applied.into();
                 }
-                let next_o = self.t0 + self.s.k_outer as f64 * to;
-                let next_i = self.t0 + self.s.k_inner as f64 * ti;
+                let next_o = self.s.t0 + self.s.k_outer as f64 * to;
+                let next_i = self.s.t0 + self.s.k_inner as f64 * ti;
                 next_o.min(next_i)
             }
             ModelKind::Unicycle => {
@@ -426,7 +427,7 @@ impl Vehicle {
                     .expect("internal mode has a planar controller");
                 let ts = planar.ts;
                 let tol = 1e-9 * ts;
-                while self.t0 + self.s.k_inner as f64 * ts <= t + tol {
+                while self.s.t0 + self.s.k_inner as f64 * ts <= t + tol {
                     let x = self.uni_state();
                     let q = self.reference_at(t);
                     let e = Unicycle::body_error(&x, &[q[0], q[1]]);
@@ -435,7 +436,7 @@ impl Vehicle {
                     self.s.applied = [y[0], 0.0, 0.0, y[1]];
                     self.s.k_inner += 1;
                 }
-                self.t0 + self.s.k_inner as f64 * ts
+                self.s.t0 + self.s.k_inner as f64 * ts
             }
         }
     }
