@@ -28,8 +28,9 @@
 //! Grids (those of `reference/hippocampus-lpvtools-controllers.json`): [`INNER_GRID`] over
 //! (theta, p, q, r) and [`OUTER_GRID`] over (theta, psi, u, v, w).
 //!
-//! Measured accuracy (test `lpv_model_accuracy`): see [`OUTER_ERROR_BOUND`] and
-//! [`INNER_ERROR_BOUND`] for the figures and the set over which they hold.
+//! Measured accuracy (tests/lpv_model.rs): see [`OUTER_ERROR_BOUND`] and [`INNER_ERROR_BOUND`]
+//! for the figures and the set over which they hold; both tests also fail if a bound is more
+//! than twice the measurement, so the stated figures stay honest.
 
 use nalgebra::DMatrix;
 
@@ -57,10 +58,14 @@ pub const OUTER_GRID: [&[f64]; 5] = [
     &[-1.0, 0.0, 1.0],
 ];
 
-/// Measured maximum error of G_out against the nonlinear plant, per unit of speed
-/// `|u|+|v|+|w|` [1/s * s = dimensionless velocity ratio], as a function of the largest angle
-/// magnitude `max(|theta|, |psi|)`: (angle bound [rad], error bound). Only the kinematics carry
-/// error (the surge/sway/heave rows are exact), so the error is the Taylor truncation of R.
+/// Measured maximum error of G_out against the nonlinear plant (phi = 0, omega = 0), as
+/// (angle bound [rad], error bound): the largest row error of `A zeta + B tau - f(zeta, tau)`
+/// divided by the speed `|u|+|v|+|w|`, over all points with `max(|theta|,|psi|) <= angle bound`,
+/// angles on a 0.25 rad lattice over [-2, 2], speeds on a 0.5 m/s lattice over [-1, 1], thrust 0 and
+/// 3 N. Only the kinematic rows carry error (the surge/sway/heave rows are exact), so this is the
+/// Taylor truncation of R; it grows as angle^4 (checked: halving the angles divides it by ~15.7).
+/// At the grid edge (2 rad) the two-term Taylor forms are poor (cos 2 = -0.42 vs 1 - 2 = -1):
+/// a synthesis over the full outer grid designs against a model that is 80 % off there.
 pub const OUTER_ERROR_BOUND: [(f64, f64); 3] = [(0.5, 5.0e-3), (1.0, 4.5e-2), (2.0, 0.85)];
 
 /// Measured maximum error of G_in against the nonlinear plant over the inner grid box
