@@ -32,9 +32,17 @@ fn points(
     let mut out = Vec::new();
     for rho in rhos {
         let t = std::time::Instant::now();
-        let (gamma, p, part) = frozen_gamma(plant, rho, &cfg, opts)?;
+        // A solver failure is recorded, not fatal: the Python side reports it as a failure next
+        // to what hinfsyn says about the same plant.
+        let (gamma, p, part, error) = match frozen_gamma(plant, rho, &cfg, opts) {
+            Ok((g, p, part)) => (Some(g), p, part, None),
+            Err(e) => {
+                let (p, part) = lpv_synth::synth::frozen_plant(plant, rho, &cfg)?;
+                (None, p, part, Some(e.to_string()))
+            }
+        };
         eprintln!(
-            "{name} {rho:?}: LMI gamma {gamma:.5} ({:.2} s)",
+            "{name} {rho:?}: LMI gamma {gamma:?} {error:?} ({:.2} s)",
             t.elapsed().as_secs_f64()
         );
         out.push(json!({
@@ -43,6 +51,7 @@ fn points(
             "A": rows(&p.a), "B": rows(&p.b), "C": rows(&p.c), "D": rows(&p.d),
             "nmeas": part.ny, "ncon": part.nu,
             "gamma_lmi": gamma,
+            "error": error,
             "pole_shift": cfg.pole_shift,
         }));
     }
@@ -75,9 +84,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         &config.outer,
         &config.solver,
         &[
-            vec![0.0, 0.0, 0.0, 0.0, 0.0],
-            vec![1.0, -1.0, 1.0, 0.0, -1.0],
-            vec![-2.0, 2.0, 1.0, 1.0, 1.0],
+            // Points with all three speeds nonzero: at zero speed the quasi-LPV G_out has no
+            // authority over sway/heave (v, w are driven by nothing and undamped) and no
+            // controller exists; see BENCH_NOTES.md.
+            vec![0.0, 0.0, 1.0, 1.0, 1.0],
+            vec![1.0, -1.0, 1.0, -1.0, 1.0],
+            vec![-2.0, 2.0, -1.0, 1.0, -1.0],
         ],
     )?);
     std::fs::write(&out, serde_json::to_string_pretty(&all)?)?;

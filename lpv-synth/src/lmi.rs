@@ -426,6 +426,13 @@ pub fn unsvec(v: &[f64], d: usize) -> DMatrix<f64> {
     m
 }
 
+/// Solver stops that a re-scaled retry may cure (as opposed to certificates of infeasibility).
+fn is_numerical(e: &SynthError) -> bool {
+    matches!(e, SynthError::Solver { status, .. }
+        if status.contains("NumericalError") || status.contains("InsufficientProgress")
+            || status.contains("MaxIterations"))
+}
+
 fn likely_cause(status: SolverStatus) -> &'static str {
     match status {
         SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
@@ -480,13 +487,35 @@ pub fn min_gamma(
         .collect::<Result<Vec<_>, _>>()?;
     let nv = n * (n + 1) / 2;
     let ig = 2 * nv;
-    let mut sdp = SdpBuilder::new(2 * nv + 1);
-    add_lmis(&mut sdp, &lmis, n, Some(Gamma::Variable(ig)), opts.margin);
-    add_coupling(&mut sdp, n, None);
-    add_bounds(&mut sdp, n, opts.lyap_bound);
-    let mut q = vec![0.0; 2 * nv + 1];
-    q[ig] = 1.0;
-    let (x, info) = sdp.solve(q, opts, 0.5 * opts.margin, opts.gap_rel)?;
+    // Near gamma_opt the Lyapunov variables want to grow without bound in some directions, which
+    // is what makes the interior-point iteration stall. A tighter bound costs little gamma (it
+    // only excludes near-singular certificates), so on a numerical failure retry with the bound
+    // lowered, twice, before giving up with the first error.
+    let mut first_err = None;
+    let mut bound = opts.lyap_bound;
+    let mut solved = None;
+    for _ in 0..3 {
+        let mut sdp = SdpBuilder::new(2 * nv + 1);
+        add_lmis(&mut sdp, &lmis, n, Some(Gamma::Variable(ig)), opts.margin);
+        add_coupling(&mut sdp, n, None);
+        add_bounds(&mut sdp, n, bound);
+        let mut q = vec![0.0; 2 * nv + 1];
+        q[ig] = 1.0;
+        match sdp.solve(q, opts, 0.5 * opts.margin, opts.gap_rel) {
+            Ok(r) => {
+                solved = Some(r);
+                break;
+            }
+            Err(e @ SynthError::Solver { .. }) if is_numerical(&e) => {
+                first_err.get_or_insert(e);
+                bound *= 0.1;
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    let Some((x, info)) = solved else {
+        return Err(first_err.unwrap_or_else(|| SynthError::Numerical("stage 1 failed".into())));
+    };
     Ok((
         unpack_sym(&x[0..nv], n),
         unpack_sym(&x[nv..2 * nv], n),

@@ -242,3 +242,14 @@ pub fn frozen_gamma(
     let (_, _, g, _) = lmi::min_gamma(&[b], prob.part, opts)?;
     Ok((g, prob.plants[0].clone(), prob.part))
 }
+
+/// The augmented plant at one frozen point (unbalanced) and its partition.
+pub fn frozen_plant(
+    plant: &dyn LpvPlant,
+    rho: &[f64],
+    cfg: &LoopConfig,
+) -> Result<(StateSpace, Partition), SynthError> {
+    let grid = Grid::new(rho.iter().map(|&r| vec![r]).collect())?;
+    let prob = grid_problem(plant, &grid, cfg)?;
+    Ok((prob.plants[0].clone(), prob.part))
+}

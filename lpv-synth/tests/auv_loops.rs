@@ -1,0 +1,75 @@
+//! The Hippocampus loops (fmu-auv's quasi-LPV models) through the library entry point.
+
+use lpv_synth::auv::InnerLoop;
+use lpv_synth::weights::augment;
+use lpv_synth::{Config, GriddedController, Loop, LpvPlant, Progress, Stage, synthesize};
+use rand::{Rng, SeedableRng, rngs::StdRng};
+
+#[test]
+fn inner_loop_full_grid_guarantee_and_off_grid() {
+    let config = Config::default();
+    let mut stages = Vec::new();
+    let rep = synthesize(Loop::Inner, &config, &mut |p: Progress| {
+        if stages.last() != Some(&p.stage) {
+            stages.push(p.stage);
+        }
+    })
+    .unwrap();
+    assert_eq!(
+        stages,
+        [
+            Stage::Assembling,
+            Stage::Solving,
+            Stage::Reconstructing,
+            Stage::Verifying
+        ]
+    );
+    assert_eq!(rep.grid_points, 16);
+    assert_eq!(rep.controller_order, 12);
+    let ctrl: GriddedController = serde_json::from_value(rep.controller.clone()).unwrap();
+    // Layout of the reference file.
+    assert_eq!(ctrl.scheduling, ["theta", "p", "q", "r"]);
+    assert_eq!(ctrl.time, "continuous");
+    assert_eq!(ctrl.points[1].index, [0, 0, 0, 1]);
+    assert_eq!(ctrl.outputs, ["tau_phi", "tau_theta", "tau_psi"]);
+
+    // Every grid point, re-checked from the JSON alone with the independent norm.
+    let plant = InnerLoop::default();
+    let grid = ctrl.grid().unwrap();
+    for k in 0..grid.len() {
+        let rho = grid.point(&grid.index(k));
+        let p = augment(&plant.at(&rho).unwrap(), &config.inner.weights).unwrap();
+        let cl = p.lft_lower(&ctrl.system(k).unwrap()).unwrap();
+        let (nrm, _) = cl.hinf_norm(1e-7).unwrap();
+        assert!(
+            nrm <= rep.gamma * (1.0 + 1e-3),
+            "{rho:?}: {nrm} > {}",
+            rep.gamma
+        );
+    }
+    // 200 random off-grid points with the interpolated controller: stable; worst norm reported.
+    let mut rng = StdRng::seed_from_u64(2026);
+    let mut worst = (0.0, vec![]);
+    for _ in 0..200 {
+        let rho: Vec<f64> = (0..4).map(|_| rng.random_range(-1.0..=1.0)).collect();
+        let p = augment(&plant.at(&rho).unwrap(), &config.inner.weights).unwrap();
+        let cl = p.lft_lower(&ctrl.interpolate(&rho).unwrap()).unwrap();
+        let (nrm, _) = cl
+            .hinf_norm(1e-6)
+            .unwrap_or_else(|e| panic!("off-grid {rho:?}: {e}"));
+        if nrm > worst.0 {
+            worst = (nrm, rho);
+        }
+    }
+    eprintln!(
+        "inner: gamma_opt {:.4}, gamma {:.4}, worst grid {:.4} at {:?}, worst of 200 off-grid {:.4} at {:?}, {} iterations, {:.2} s",
+        rep.gamma_opt,
+        rep.gamma,
+        rep.worst_point.norm,
+        rep.worst_point.rho,
+        worst.0,
+        worst.1,
+        rep.iterations,
+        rep.wall_time_s
+    );
+}
