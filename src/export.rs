@@ -5,13 +5,14 @@ use std::path::{Path, PathBuf};
 
 use fmu_core::ExportConfig;
 use fmu_field::{FieldConfig, FieldFmu};
+use fmu_auv::fmu::{AuvConfig, AuvFmu, CONTROLLER_FILE};
 use fmu_flock::{FlockConfig, FlockFmu};
 
 use crate::error::{CliError, CliResult};
 use crate::package::{binary_dirs, find_binary, fmu_files, write_fmu};
 
 /// The FMUs an export writes, by model identifier.
-pub const FMUS: [&str; 2] = ["field", "flock"];
+pub const FMUS: [&str; 3] = ["field", "flock", "auv"];
 
 /// Most agents an export accepts (each agent adds tens of variables to every FMU).
 pub const MAX_AGENTS: usize = 100_000;
@@ -29,6 +30,20 @@ pub struct ExportOptions {
     /// Start overrides per FMU identifier: `field` -> name -> value.
     pub starts: BTreeMap<String, BTreeMap<String, serde_json::Value>>,
     pub binaries: Option<PathBuf>,
+    /// Gridded LPV controller file for auv.fmu (the reference file's JSON layout).
+    pub controller: Option<PathBuf>,
+}
+
+/// Reads and validates a controller file; the error names the file and what is wrong in it.
+fn read_controller(path: &Path) -> CliResult<Vec<u8>> {
+    let bytes = std::fs::read(path)
+        .map_err(|e| CliError::Usage(format!("--controller {}: {e}", path.display())))?;
+    let text = std::str::from_utf8(&bytes)
+        .map_err(|_| CliError::Usage(format!("--controller {}: not UTF-8 text", path.display())))?;
+    // The default loop periods of auv.fmu: inner 1 ms, outer 33 ms.
+    fmu_auv::vehicle::ControllerSet::from_json_str(text, 1e-3, 0.033)
+        .map_err(|e| CliError::Usage(format!("--controller {}: {e}", path.display())))?;
+    Ok(bytes)
 }
 
 /// Parses `fmu:name=value` (value as JSON, or as a plain string when it is not JSON).
@@ -114,10 +129,28 @@ pub fn export(opts: &ExportOptions) -> CliResult<Vec<PathBuf>> {
     };
     // Every FMU is prepared (start values checked, binaries found) before any is written, so a
     // bad argument leaves the folder as it was.
-    let packages = vec![
+    let mut packages = vec![
         prepare(&field, "fmu_field", &dirs, vec![])?,
         prepare(&flock, "fmu_flock", &dirs, vec![])?,
     ];
+    match &opts.controller {
+        Some(path) => {
+            let auv = ExportConfig::<AuvFmu> {
+                model: AuvConfig {},
+                start: opts.starts.get("auv").cloned().unwrap_or_default(),
+            };
+            let controller = read_controller(path)?;
+            packages.push(prepare(
+                &auv,
+                "fmu_auv",
+                &dirs,
+                vec![(CONTROLLER_FILE.to_owned(), controller)],
+            )?);
+        }
+        None => eprintln!(
+            "shoal export: auv.fmu not written: it needs a controller file (--controller FILE)"
+        ),
+    }
     packages.iter().map(|p| write_fmu(&opts.out, p)).collect()
 }
 

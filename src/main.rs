@@ -52,6 +52,10 @@ enum Command {
         /// Folder holding the FMU shared libraries (default: target/fmu/release beside shoal).
         #[arg(long)]
         binaries: Option<PathBuf>,
+        /// Gridded LPV controllers for auv.fmu (JSON in the layout of the reference file);
+        /// without it auv.fmu is not written.
+        #[arg(long)]
+        controller: Option<PathBuf>,
     },
     /// Validate an FMI 2.0 CS FMU: archive, modelDescription.xml, symbols, and a short run.
     Check {
@@ -70,6 +74,7 @@ fn run(cli: Cli) -> CliResult<()> {
             dim,
             set,
             binaries,
+            controller,
         } => {
             let mut starts: BTreeMap<String, BTreeMap<String, serde_json::Value>> = BTreeMap::new();
             for s in &set {
@@ -84,6 +89,7 @@ fn run(cli: Cli) -> CliResult<()> {
                 dim,
                 starts,
                 binaries,
+                controller,
             })?;
             for path in written {
                 println!("wrote {}", path.display());

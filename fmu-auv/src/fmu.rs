@@ -153,6 +153,7 @@ fn params_from_vec(v: &[f64; 21]) -> HippoParams {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct AuvFmu {
     v: Vars,
+    #[serde(skip)]
     resource_dir: Option<PathBuf>,
     /// The validated controller file, discretised for (inner_period, outer_period).
     #[serde(skip)]
@@ -478,6 +479,14 @@ impl Model for AuvFmu {
             vehicle: None,
             state: None,
         }
+    }
+
+    fn rebind(&mut self, live: &Self) {
+        // The controller comes from this instance's resources, not from where the state was
+        // taken (possibly another process, whose unpacked FMU is gone).
+        self.resource_dir.clone_from(&live.resource_dir);
+        self.ctrl_text.clone_from(&live.ctrl_text);
+        self.ctrl.clone_from(&live.ctrl);
     }
 
     fn load(&mut self, resources: &Resources) -> Result<(), String> {

@@ -439,7 +439,9 @@ impl<M: Model> Instance<M> {
                 "the FMU state was not taken from an instance of this FMU",
             ));
         }
-        self.core = snapshot.core.clone();
+        let mut core = snapshot.core.clone();
+        core.model.rebind(&self.core.model);
+        self.core = core;
         Ok(Status::Ok)
     }
 

@@ -96,6 +96,13 @@ pub trait Model: Sized + Send + Clone + Serialize + DeserializeOwned + 'static {
         Ok(())
     }
 
+    /// After a stored FMU state replaced the model (`fmi2SetFMUstate`), takes back from `live`
+    /// what [`Model::load`] prepared from this instance's own resources: a stored state may come
+    /// from another process, whose resource folder is gone. Default: nothing to take back.
+    fn rebind(&mut self, live: &Self) {
+        let _ = live;
+    }
+
     /// Sets the internal state from the parameters; must be idempotent. Called before values are
     /// read in initialisation mode and at `fmi2ExitInitializationMode`. An error names the
     /// variable and the value.
