@@ -4,7 +4,13 @@
 mod check;
 mod error;
 mod export;
+mod master;
 mod package;
+mod plots;
+mod results;
+mod scenario;
+mod simulate;
+mod ssp;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -62,6 +68,54 @@ enum Command {
         /// The .fmu file.
         fmu: PathBuf,
     },
+    /// Run a scenario (examples/scenarios/*.toml) with shoal's co-simulation master; writes
+    /// results.csv, summary.json and PNG plots into --out.
+    Simulate {
+        /// The scenario file.
+        scenario: PathBuf,
+        /// Output folder (created if missing).
+        #[arg(long)]
+        out: PathBuf,
+        /// Folder holding field.fmu, flock.fmu (and auv.fmu); default: export them into OUT/fmu.
+        #[arg(long)]
+        fmus: Option<PathBuf>,
+        /// Folder holding the FMU shared libraries (for the export).
+        #[arg(long)]
+        binaries: Option<PathBuf>,
+        /// Threads stepping the vehicles (results do not depend on it).
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// Coupling: jacobi or gauss-seidel (default: the scenario's).
+        #[arg(long)]
+        coupling: Option<String>,
+        /// Initial connected inputs: outputs (libcosim's convention) or zero (fmpy's).
+        #[arg(long)]
+        initial_inputs: Option<String>,
+        /// Stop time instead of the scenario's.
+        #[arg(long)]
+        stop: Option<f64>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+        /// No PNG plots.
+        #[arg(long)]
+        no_plots: bool,
+    },
+    /// Write a scenario as an SSP 1.0 archive (SystemStructure.ssd + resources/*.fmu) for
+    /// fmpy, OSP libcosim or OMSimulator.
+    Ssp {
+        /// The scenario file.
+        scenario: PathBuf,
+        /// The .ssp file to write.
+        #[arg(short = 'o', long = "out")]
+        out: PathBuf,
+        /// Folder holding the FMUs to pack; default: export them.
+        #[arg(long)]
+        fmus: Option<PathBuf>,
+        /// Folder holding the FMU shared libraries (for the export).
+        #[arg(long)]
+        binaries: Option<PathBuf>,
+    },
 }
 
 fn run(cli: Cli) -> CliResult<()> {
@@ -114,6 +168,73 @@ fn run(cli: Cli) -> CliResult<()> {
                     report.problems.len()
                 )))
             }
+        }
+        Command::Simulate {
+            scenario,
+            out,
+            fmus,
+            binaries,
+            threads,
+            coupling,
+            initial_inputs,
+            stop,
+            quiet,
+            no_plots,
+        } => {
+            let coupling = match coupling.as_deref() {
+                None => None,
+                Some("jacobi") => Some(master::Coupling::Jacobi),
+                Some("gauss-seidel") => Some(master::Coupling::GaussSeidel),
+                Some(other) => {
+                    return Err(CliError::Usage(format!(
+                        "--coupling {other:?}: jacobi or gauss-seidel"
+                    )));
+                }
+            };
+            let initial = match initial_inputs.as_deref() {
+                None => None,
+                Some("outputs") => Some(master::InitialInputs::Outputs),
+                Some("zero") => Some(master::InitialInputs::Zero),
+                Some(other) => {
+                    return Err(CliError::Usage(format!(
+                        "--initial-inputs {other:?}: outputs or zero"
+                    )));
+                }
+            };
+            let summary = simulate::simulate(&simulate::SimulateArgs {
+                scenario,
+                out: out.clone(),
+                fmus,
+                binaries,
+                threads,
+                coupling,
+                initial,
+                stop,
+                progress: !quiet,
+                plots: !no_plots,
+            })?;
+            println!(
+                "{}: {} agents, {} s simulated in {:.2} s ({:.1}x real time); centroid to source: {:?} m; lambda2 = {:?}; wrote {}",
+                summary.scenario,
+                summary.agents,
+                summary.simulated_time_s,
+                summary.wall_time_s,
+                summary.real_time_factor,
+                summary.centroid_distance_to_source,
+                summary.lambda2_final,
+                out.display()
+            );
+            Ok(())
+        }
+        Command::Ssp {
+            scenario,
+            out,
+            fmus,
+            binaries,
+        } => {
+            ssp::write_ssp(&scenario, &out, fmus.as_deref(), binaries.as_deref())?;
+            println!("wrote {}", out.display());
+            Ok(())
         }
     }
 }

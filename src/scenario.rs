@@ -197,8 +197,8 @@ pub struct Loaded {
 }
 
 pub fn load(path: &Path) -> Result<Loaded, String> {
-    let text =
-        std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
     let scenario: Scenario =
         toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
     let bad = |key: &str, why: String| format!("{}: {key}: {why}", path.display());
@@ -288,7 +288,7 @@ fn initial_positions(s: &Scenario) -> Result<Vec<[f64; 3]>, String> {
         return Err("give positions, or min and max of the box to draw them from".into());
     };
     let dims = if s.dim == 2 { 2 } else { 3 };
-    if (0..dims).any(|k| !(hi[k] > lo[k])) {
+    if (0..dims).any(|k| hi[k] <= lo[k] || hi[k].is_nan() || lo[k].is_nan()) {
         return Err(format!("max {hi:?} must exceed min {lo:?}"));
     }
     let mut rng = SplitMix(i.seed);
@@ -413,7 +413,10 @@ impl Loaded {
             Ok(())
         };
         if let (Some(field), Some(flock)) = (&s.field, &s.flock) {
-            let mut fp = vec![("kind".to_string(), ParamValue::String(field.kind.item().into()))];
+            let mut fp = vec![(
+                "kind".to_string(),
+                ParamValue::String(field.kind.item().into()),
+            )];
             if let Some(c) = field.centre {
                 for (k, x) in c.iter().enumerate() {
                     fp.push((format!("quadratic.centre[{}]", k + 1), ParamValue::Real(*x)));
@@ -471,10 +474,10 @@ impl Loaded {
                 }
             }
             for (i, p) in self.positions.iter().enumerate() {
-                for k in 0..3 {
+                for (k, x) in p.iter().enumerate() {
                     qp.push((
                         format!("agent[{}].q0[{}]", i + 1, k + 1),
-                        ParamValue::Real(p[k]),
+                        ParamValue::Real(*x),
                     ));
                 }
             }
@@ -575,9 +578,7 @@ impl Loaded {
         }
         if s.helix.is_some() {
             for k in 1..=3 {
-                for v in [format!("x[{k}]"), format!("q_ref[{k}]")] {
-                    record.push(VarRef::new(&names[0], &v));
-                }
+                record.push(VarRef::new(&names[0], &format!("x[{k}]")));
             }
         }
         let e = &s.experiment;
@@ -602,11 +603,146 @@ impl Loaded {
                 h.centre[1] + h.radius * s,
                 h.centre[2] + h.climb * t,
             ],
-            [
-                -h.radius * h.omega * s,
-                h.radius * h.omega * c,
-                h.climb,
-            ],
+            [-h.radius * h.omega * s, h.radius * h.omega * c, h.climb],
         )
     }
+}
+
+/// A generic system file: any FMUs, connected by name (`[[component]]`, `[[connection]]`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SystemFile {
+    pub name: String,
+    pub experiment: ExperimentCfg,
+    pub component: Vec<ComponentCfg>,
+    #[serde(default)]
+    pub connection: Vec<ConnectionCfg>,
+    /// Outputs to record besides the connected ones, as `component.variable`.
+    #[serde(default)]
+    pub record: Vec<String>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ComponentCfg {
+    pub name: String,
+    /// The FMU, relative to the system file's folder.
+    pub fmu: PathBuf,
+    /// Copies of this component (`name1`..`nameK`, zero-padded): e.g. many vehicles.
+    pub copies: Option<usize>,
+    #[serde(default)]
+    pub params: BTreeMap<String, toml::Value>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConnectionCfg {
+    pub from: String,
+    pub to: String,
+}
+
+/// True when the TOML text is a generic system file (it has `[[component]]` tables).
+pub fn is_system_file(text: &str) -> bool {
+    text.parse::<toml::Table>()
+        .map(|t| t.contains_key("component"))
+        .unwrap_or(false)
+}
+
+fn split_ref(s: &str, file: &Path, key: &str) -> Result<VarRef, String> {
+    s.split_once('.')
+        .map(|(c, v)| VarRef::new(c, v))
+        .ok_or_else(|| {
+            format!(
+                "{}: {key} = {s:?}: expected component.variable",
+                file.display()
+            )
+        })
+}
+
+/// A loaded system file.
+#[derive(Debug, Clone)]
+pub struct LoadedSystem {
+    pub name: String,
+    pub system: System,
+    pub coupling: Coupling,
+    pub initial: InitialInputs,
+}
+
+pub fn load_system(path: &Path) -> Result<LoadedSystem, String> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    let f: SystemFile = toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let base = path.parent().unwrap_or(Path::new("."));
+    let mut components = Vec::new();
+    for c in &f.component {
+        let mut params = Vec::new();
+        for (k, v) in &c.params {
+            params.push((
+                k.clone(),
+                param(v, path, &format!("component {}.params.{k}", c.name))?,
+            ));
+        }
+        let fmu = base.join(&c.fmu);
+        match c.copies {
+            None => components.push(ComponentSpec {
+                name: c.name.clone(),
+                fmu,
+                params,
+            }),
+            Some(0) => {
+                return Err(format!(
+                    "{}: component {}: copies = 0",
+                    path.display(),
+                    c.name
+                ));
+            }
+            Some(k) => {
+                let width = k.to_string().len();
+                for i in 1..=k {
+                    components.push(ComponentSpec {
+                        name: format!("{}{i:0width$}", c.name),
+                        fmu: fmu.clone(),
+                        params: params.clone(),
+                    });
+                }
+            }
+        }
+    }
+    let connections = f
+        .connection
+        .iter()
+        .map(|c| {
+            Ok(Connection {
+                from: split_ref(&c.from, path, "connection.from")?,
+                to: split_ref(&c.to, path, "connection.to")?,
+            })
+        })
+        .collect::<Result<Vec<_>, String>>()?;
+    let record = f
+        .record
+        .iter()
+        .map(|r| split_ref(r, path, "record"))
+        .collect::<Result<Vec<_>, _>>()?;
+    let e = &f.experiment;
+    Ok(LoadedSystem {
+        name: f.name.clone(),
+        system: System {
+            components,
+            connections,
+            experiment: Experiment {
+                start: e.start,
+                stop: e.stop,
+                step: e.step,
+            },
+            record,
+        },
+        coupling: match e.coupling {
+            CouplingCfg::Jacobi => Coupling::Jacobi,
+            CouplingCfg::GaussSeidel => Coupling::GaussSeidel,
+        },
+        initial: match e.initial_inputs {
+            InitialInputsCfg::Outputs => InitialInputs::Outputs,
+            InitialInputsCfg::Zero => InitialInputs::Zero,
+        },
+    })
 }

@@ -6,6 +6,7 @@
 
 mod fmi2;
 mod names;
+pub mod ssp;
 mod validate;
 
 pub use fmi2::*;

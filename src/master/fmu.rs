@@ -10,7 +10,9 @@ use std::path::{Path, PathBuf};
 use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
 use fmi::fmi2::{Fmi2Error, Fmi2Res};
-use model_description::{Causality, ModelDescription, ScalarVariable, SimpleTypeKind, VariableKind};
+use model_description::{
+    Causality, ModelDescription, ScalarVariable, SimpleTypeKind, VariableKind,
+};
 
 use super::{Failure, ParamValue, SetupError, logs};
 
@@ -90,15 +92,6 @@ impl FmuFile {
     /// Index of a variable in `ModelVariables` (the order of result columns).
     pub fn index_of(&self, name: &str) -> Option<usize> {
         self.by_name.get(name).copied()
-    }
-
-    /// The model's default experiment (start, stop, step), where it declares one.
-    pub fn default_experiment(&self) -> (Option<f64>, Option<f64>, Option<f64>) {
-        self.md
-            .default_experiment
-            .as_ref()
-            .map(|d| (d.start_time, d.stop_time, d.step_size))
-            .unwrap_or((None, None, None))
     }
 
     /// Compiles a parameter value against the variable's type; errors name component,
@@ -247,9 +240,6 @@ impl UnitPlan {
     pub fn n_in(&self) -> usize {
         self.in_vrs.len()
     }
-    pub fn n_out(&self) -> usize {
-        self.out_real.len() + self.out_int.len()
-    }
 }
 
 fn status_name(e: &Fmi2Error) -> &'static str {
@@ -308,8 +298,10 @@ impl Unit {
                 SetOp::Boolean(vr, b) => {
                     Common::set_boolean(&mut unit.inst, &[*vr], &[i32::from(*b)])
                 }
-                SetOp::String(vr, s) => Common::set_string(&mut unit.inst, &[*vr], &[s.clone()])
-                    .map(|()| Fmi2Res::OK),
+                SetOp::String(vr, s) => {
+                    Common::set_string(&mut unit.inst, &[*vr], std::slice::from_ref(s))
+                        .map(|()| Fmi2Res::OK)
+                }
             };
             let func = match op {
                 SetOp::Real(..) => "fmi2SetReal",

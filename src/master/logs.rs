@@ -26,7 +26,8 @@ impl log::Log for Capture {
 
     fn log(&self, record: &log::Record) {
         let line = format!("[{}] {}", record.level(), record.args());
-        if record.level() <= log::Level::Warn && self.echo.load(std::sync::atomic::Ordering::Relaxed)
+        if record.level() <= log::Level::Warn
+            && self.echo.load(std::sync::atomic::Ordering::Relaxed)
         {
             eprintln!("{}: {line}", record.target());
         }

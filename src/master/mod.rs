@@ -365,10 +365,23 @@ fn plan(system: &System, files: &[FmuFile], file_of: &[usize]) -> Result<Plan, S
         units[c].in_vrs.push(v.value_reference);
         in_slots[c].push(slot_of[&conn.from]);
     }
+    // Which component owns each bus slot, to keep connected components out of one stage: in
+    // Gauss-Seidel a component must see the outputs of those before it.
+    let mut owner = vec![0; columns.len()];
+    for (c, slots) in out_slots.iter().enumerate() {
+        for &s in slots {
+            owner[s] = c;
+        }
+    }
     let mut stages: Vec<std::ops::Range<usize>> = Vec::new();
     for c in 0..units.len() {
         match stages.last_mut() {
-            Some(s) if file_of[s.start] == file_of[c] => s.end = c + 1,
+            Some(s)
+                if file_of[s.start] == file_of[c]
+                    && !in_slots[c].iter().any(|&x| s.contains(&owner[x])) =>
+            {
+                s.end = c + 1
+            }
             _ => stages.push(c..c + 1),
         }
     }
@@ -553,7 +566,9 @@ pub fn run(
                 route.lanes.push((
                     w + 1,
                     ids.iter().flat_map(|&u| plan.in_slots[u].clone()).collect(),
-                    ids.iter().flat_map(|&u| plan.out_slots[u].clone()).collect(),
+                    ids.iter()
+                        .flat_map(|&u| plan.out_slots[u].clone())
+                        .collect(),
                 ));
             }
         } else {
@@ -562,7 +577,9 @@ pub fn run(
             route.lanes.push((
                 0,
                 ids.iter().flat_map(|&u| plan.in_slots[u].clone()).collect(),
-                ids.iter().flat_map(|&u| plan.out_slots[u].clone()).collect(),
+                ids.iter()
+                    .flat_map(|&u| plan.out_slots[u].clone())
+                    .collect(),
             ));
         }
         routes.push(route);
@@ -599,20 +616,23 @@ pub fn run(
         for (w, ids) in lane_units.iter().enumerate().skip(1) {
             let (tx, rx_cmd) = mpsc::channel::<Cmd>();
             let (tx_reply, rx) = mpsc::channel::<Reply>();
-            let mut lane = make_lane(ids);
             let name = format!("shoal-lane-{w}");
-            let spawned = std::thread::Builder::new()
-                .name(name.clone())
-                .spawn_scoped(scope, move || {
-                    for mut cmd in rx_cmd {
-                        let r = lane.run(cmd.op, cmd.stage, &cmd.inputs, &mut cmd.out);
-                        let last = matches!(cmd.op, Op::Terminate) || r.is_err();
-                        if tx_reply.send(r.map(|()| (cmd.inputs, cmd.out))).is_err() || last {
-                            break;
+            let make_lane = &make_lane;
+            let spawned =
+                std::thread::Builder::new()
+                    .name(name.clone())
+                    .spawn_scoped(scope, move || {
+                        // Built here: the instances are created on, and never leave, this thread.
+                        let mut lane = make_lane(ids);
+                        for mut cmd in rx_cmd {
+                            let r = lane.run(cmd.op, cmd.stage, &cmd.inputs, &mut cmd.out);
+                            let last = matches!(cmd.op, Op::Terminate) || r.is_err();
+                            if tx_reply.send(r.map(|()| (cmd.inputs, cmd.out))).is_err() || last {
+                                break;
+                            }
                         }
-                    }
-                    // Instances are freed here, on the thread that created them.
-                });
+                        // Instances are freed here, on the thread that created them.
+                    });
             if let Err(err) = spawned {
                 return Err(SetupError(format!("cannot start a worker thread: {err}")));
             }
@@ -664,13 +684,14 @@ impl Exec<'_, '_, '_> {
             let (mut inputs, out) = w.bufs.take().unwrap_or_default();
             inputs.clear();
             inputs.extend(ins.iter().map(|&s| self.bus[s]));
-            if w.tx.send(Cmd {
-                op,
-                stage,
-                inputs,
-                out,
-            })
-            .is_err()
+            if w.tx
+                .send(Cmd {
+                    op,
+                    stage,
+                    inputs,
+                    out,
+                })
+                .is_err()
             {
                 return Err(lost(&w.name));
             }

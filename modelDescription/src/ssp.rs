@@ -1,0 +1,389 @@
+//! SSP 1.0 `SystemStructure.ssd` as typed Rust: the subset a system of FMU components needs
+//! (components with connectors and inline parameter values, connections, the default
+//! experiment with OSP's fixed-step annotation, which libcosim reads for its step size).
+//!
+//! Element order follows `SystemStructureDescription.xsd` (fmpy validates SSDs against it).
+//! Names carry their namespace prefixes literally (`ssd:`, `ssc:`, `ssv:`, `osp:`), declared on
+//! the root element. quick-xml's deserializer matches local names, hence the prefix-less
+//! aliases: reading does not check namespaces.
+
+use serde::{Deserialize, Serialize};
+
+pub const NS_SSD: &str = "http://ssp-standard.org/SSP1/SystemStructureDescription";
+pub const NS_SSC: &str = "http://ssp-standard.org/SSP1/SystemStructureCommon";
+pub const NS_SSV: &str = "http://ssp-standard.org/SSP1/SystemStructureParameterValues";
+pub const NS_OSP: &str = "http://opensimulationplatform.com/SSP/OSPAnnotations";
+/// The annotation type libcosim looks for.
+pub const OSP_ANNOTATION: &str = "com.opensimulationplatform";
+
+/// `ssd:SystemStructureDescription`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename = "ssd:SystemStructureDescription")]
+pub struct SystemStructureDescription {
+    #[serde(rename = "@xmlns:ssd", default)]
+    pub xmlns_ssd: String,
+    #[serde(rename = "@xmlns:ssc", default)]
+    pub xmlns_ssc: String,
+    #[serde(rename = "@xmlns:ssv", default)]
+    pub xmlns_ssv: String,
+    #[serde(rename = "@xmlns:osp", default)]
+    pub xmlns_osp: String,
+    #[serde(rename = "@version")]
+    pub version: String,
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(rename = "ssd:System", alias = "System")]
+    pub system: System,
+    #[serde(
+        rename = "ssd:DefaultExperiment",
+        alias = "DefaultExperiment",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub default_experiment: Option<DefaultExperiment>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct System {
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(
+        rename = "@description",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub description: Option<String>,
+    #[serde(rename = "ssd:Elements", alias = "Elements")]
+    pub elements: Elements,
+    #[serde(
+        rename = "ssd:Connections",
+        alias = "Connections",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub connections: Option<Connections>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Elements {
+    #[serde(rename = "ssd:Component", alias = "Component", default)]
+    pub components: Vec<Component>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Component {
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(rename = "@type")]
+    pub kind: String,
+    /// Path of the FMU inside the SSP archive, e.g. `resources/flock.fmu`.
+    #[serde(rename = "@source")]
+    pub source: String,
+    #[serde(
+        rename = "ssd:Connectors",
+        alias = "Connectors",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub connectors: Option<Connectors>,
+    #[serde(
+        rename = "ssd:ParameterBindings",
+        alias = "ParameterBindings",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub parameter_bindings: Option<ParameterBindings>,
+}
+
+/// The MIME type of an FMU component.
+pub const FMU_COMPONENT: &str = "application/x-fmu-sharedlibrary";
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Connectors {
+    #[serde(rename = "ssd:Connector", alias = "Connector", default)]
+    pub connectors: Vec<Connector>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ConnectorKind {
+    Input,
+    Output,
+    Parameter,
+    CalculatedParameter,
+    Inout,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Connector {
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(rename = "@kind")]
+    pub kind: ConnectorKind,
+    /// `ssc:Real` (the only connector type shoal writes; it names the unit where known).
+    #[serde(
+        rename = "ssc:Real",
+        alias = "Real",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub real: Option<RealType>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct RealType {
+    #[serde(rename = "@unit", default, skip_serializing_if = "Option::is_none")]
+    pub unit: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ParameterBindings {
+    #[serde(rename = "ssd:ParameterBinding", alias = "ParameterBinding", default)]
+    pub bindings: Vec<ParameterBinding>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ParameterBinding {
+    #[serde(rename = "ssd:ParameterValues", alias = "ParameterValues")]
+    pub values: ParameterValues,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ParameterValues {
+    #[serde(rename = "ssv:ParameterSet", alias = "ParameterSet")]
+    pub set: ParameterSet,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ParameterSet {
+    #[serde(rename = "@version")]
+    pub version: String,
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(rename = "ssv:Parameters", alias = "Parameters")]
+    pub parameters: Parameters,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Parameters {
+    #[serde(rename = "ssv:Parameter", alias = "Parameter", default)]
+    pub parameters: Vec<Parameter>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Parameter {
+    #[serde(rename = "@name")]
+    pub name: String,
+    #[serde(rename = "$value")]
+    pub value: ParameterValue,
+}
+
+/// One typed value. Enumerations are written as `ssv:Integer` (their item value): fmpy reads
+/// enumeration parameters with `int(value)` and libcosim sets them as integers.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum ParameterValue {
+    #[serde(rename = "ssv:Real", alias = "Real")]
+    Real {
+        #[serde(rename = "@value")]
+        value: f64,
+    },
+    #[serde(rename = "ssv:Integer", alias = "Integer")]
+    Integer {
+        #[serde(rename = "@value")]
+        value: i64,
+    },
+    #[serde(rename = "ssv:Boolean", alias = "Boolean")]
+    Boolean {
+        #[serde(rename = "@value")]
+        value: bool,
+    },
+    #[serde(rename = "ssv:String", alias = "String")]
+    String {
+        #[serde(rename = "@value")]
+        value: String,
+    },
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Connections {
+    #[serde(rename = "ssd:Connection", alias = "Connection", default)]
+    pub connections: Vec<Connection>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Connection {
+    #[serde(rename = "@startElement")]
+    pub start_element: String,
+    #[serde(rename = "@startConnector")]
+    pub start_connector: String,
+    #[serde(rename = "@endElement")]
+    pub end_element: String,
+    #[serde(rename = "@endConnector")]
+    pub end_connector: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DefaultExperiment {
+    #[serde(rename = "@startTime")]
+    pub start_time: f64,
+    #[serde(rename = "@stopTime")]
+    pub stop_time: f64,
+    #[serde(
+        rename = "ssd:Annotations",
+        alias = "Annotations",
+        default,
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub annotations: Option<Annotations>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Annotations {
+    #[serde(rename = "ssc:Annotation", alias = "Annotation", default)]
+    pub annotations: Vec<OspAnnotation>,
+}
+
+/// `<ssc:Annotation type="com.opensimulationplatform"><osp:Algorithm><osp:FixedStepAlgorithm
+/// baseStepSize=".."/></osp:Algorithm></ssc:Annotation>`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OspAnnotation {
+    #[serde(rename = "@type")]
+    pub kind: String,
+    #[serde(rename = "osp:Algorithm", alias = "Algorithm")]
+    pub algorithm: OspAlgorithm,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OspAlgorithm {
+    #[serde(rename = "osp:FixedStepAlgorithm", alias = "FixedStepAlgorithm")]
+    pub fixed_step: FixedStepAlgorithm,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FixedStepAlgorithm {
+    #[serde(rename = "@baseStepSize")]
+    pub base_step_size: f64,
+}
+
+impl SystemStructureDescription {
+    /// An empty description with the namespaces declared.
+    pub fn new(name: &str, system: System) -> Self {
+        SystemStructureDescription {
+            xmlns_ssd: NS_SSD.into(),
+            xmlns_ssc: NS_SSC.into(),
+            xmlns_ssv: NS_SSV.into(),
+            xmlns_osp: NS_OSP.into(),
+            version: "1.0".into(),
+            name: name.into(),
+            system,
+            default_experiment: None,
+        }
+    }
+
+    /// The default experiment with libcosim's fixed-step annotation.
+    pub fn with_experiment(mut self, start: f64, stop: f64, step: f64) -> Self {
+        self.default_experiment = Some(DefaultExperiment {
+            start_time: start,
+            stop_time: stop,
+            annotations: Some(Annotations {
+                annotations: vec![OspAnnotation {
+                    kind: OSP_ANNOTATION.into(),
+                    algorithm: OspAlgorithm {
+                        fixed_step: FixedStepAlgorithm {
+                            base_step_size: step,
+                        },
+                    },
+                }],
+            }),
+        });
+        self
+    }
+
+    /// The XML text, indented, with the XML declaration.
+    pub fn to_xml(&self) -> Result<String, crate::Error> {
+        let mut body = String::new();
+        let mut ser = quick_xml::se::Serializer::new(&mut body);
+        ser.indent(' ', 2);
+        serde::Serialize::serialize(self, ser)?;
+        Ok(format!("{}{body}\n", crate::XML_DECLARATION))
+    }
+
+    /// Parses an SSD written with the prefixes above.
+    pub fn from_xml(xml: &str) -> Result<Self, crate::Error> {
+        Ok(quick_xml::de::from_str(xml)?)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample() -> SystemStructureDescription {
+        SystemStructureDescription::new(
+            "demo",
+            System {
+                name: "demo".into(),
+                description: None,
+                elements: Elements {
+                    components: vec![Component {
+                        name: "a".into(),
+                        kind: FMU_COMPONENT.into(),
+                        source: "resources/a.fmu".into(),
+                        connectors: Some(Connectors {
+                            connectors: vec![Connector {
+                                name: "x[1]".into(),
+                                kind: ConnectorKind::Output,
+                                real: Some(RealType::default()),
+                            }],
+                        }),
+                        parameter_bindings: Some(ParameterBindings {
+                            bindings: vec![ParameterBinding {
+                                values: ParameterValues {
+                                    set: ParameterSet {
+                                        version: "1.0".into(),
+                                        name: "a".into(),
+                                        parameters: Parameters {
+                                            parameters: vec![
+                                                Parameter {
+                                                    name: "k".into(),
+                                                    value: ParameterValue::Real { value: 0.1 },
+                                                },
+                                                Parameter {
+                                                    name: "kind".into(),
+                                                    value: ParameterValue::Integer { value: 2 },
+                                                },
+                                            ],
+                                        },
+                                    },
+                                },
+                            }],
+                        }),
+                    }],
+                },
+                connections: Some(Connections {
+                    connections: vec![Connection {
+                        start_element: "a".into(),
+                        start_connector: "x[1]".into(),
+                        end_element: "a".into(),
+                        end_connector: "u".into(),
+                    }],
+                }),
+            },
+        )
+        .with_experiment(0.0, 10.0, 0.1)
+    }
+
+    #[test]
+    fn round_trip_and_shape() {
+        let ssd = sample();
+        let xml = ssd.to_xml().unwrap();
+        assert!(
+            xml.contains(r#"<osp:FixedStepAlgorithm baseStepSize="0.1"/>"#),
+            "{xml}"
+        );
+        assert!(xml.contains(r#"<ssv:Real value="0.1"/>"#), "{xml}");
+        assert!(xml.contains(r#"<ssc:Annotation type="com.opensimulationplatform">"#));
+        let back = SystemStructureDescription::from_xml(&xml).unwrap();
+        assert_eq!(back, ssd);
+    }
+}

@@ -1,0 +1,435 @@
+//! PNG plots of a run, after the paper's figures: trajectories with the communication links at
+//! the end (Fig. 7 in 3D, Fig. 9 in the plane over the field), lambda2(t) (Fig. 8), the
+//! distance to the source over time, and for the helix the reference against the vehicle and
+//! the tracking error (Figs. 5, 6).
+
+use std::path::{Path, PathBuf};
+
+use plotters::prelude::*;
+
+use crate::results::{Recorder, dist};
+use crate::scenario::{FieldKind, Loaded};
+use crate::simulate::{positions, sources_at};
+
+type PlotResult<T> = Result<T, Box<dyn std::error::Error>>;
+
+const SIZE: (u32, u32) = (1000, 800);
+
+fn palette(i: usize) -> RGBColor {
+    let c = Palette99::pick(i).to_rgba();
+    RGBColor(c.0, c.1, c.2)
+}
+
+fn raw_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    lo.is_finite().then_some((lo, hi))
+}
+
+/// The data's range with 5 % margins (1 unit around a constant).
+fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    match raw_range(values) {
+        None => (0.0, 1.0),
+        Some((lo, hi)) if hi - lo < 1e-12 => (lo - 0.5, hi + 0.5),
+        Some((lo, hi)) => {
+            let pad = (hi - lo) * 0.05;
+            (lo - pad, hi + pad)
+        }
+    }
+}
+
+/// Interaction range r of the scenario's flock (the links drawn are pairs closer than r).
+fn link_range(loaded: &Loaded) -> f64 {
+    let p = fmu_flock::Params::default();
+    loaded
+        .scenario
+        .flock
+        .as_ref()
+        .and_then(|f| f.r)
+        .unwrap_or(p.r)
+}
+
+/// Writes every plot that applies to the scenario; returns the files.
+pub fn write_all(dir: &Path, loaded: &Loaded, rec: &Recorder) -> PlotResult<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    let pos = positions(loaded, rec);
+    if loaded.scenario.helix.is_some() {
+        out.push(helix(dir, loaded, rec, &pos)?);
+        if let Some(p) = tracking_error(dir, loaded, rec)? {
+            out.push(p);
+        }
+        return Ok(out);
+    }
+    if loaded.scenario.dim == 3 {
+        out.push(trajectories_3d(dir, loaded, &pos)?);
+    } else {
+        out.push(trajectories_planar(dir, loaded, &pos)?);
+    }
+    if let Some(l) = rec.series("flock.lambda2") {
+        out.push(series_plot(
+            &dir.join("lambda2.png"),
+            "Algebraic connectivity lambda2 of the proximity graph",
+            "lambda2",
+            &rec.times,
+            &[("lambda2".into(), l)],
+        )?);
+    }
+    out.push(distance_plot(dir, loaded, rec, &pos)?);
+    Ok(out)
+}
+
+fn links(last: &[[f64; 3]], r: f64, dim: usize) -> Vec<(usize, usize)> {
+    let mut l = Vec::new();
+    for i in 0..last.len() {
+        for j in i + 1..last.len() {
+            if dist(&last[i], &last[j], dim) < r {
+                l.push((i, j));
+            }
+        }
+    }
+    l
+}
+
+fn trajectories_3d(dir: &Path, loaded: &Loaded, pos: &[Vec<[f64; 3]>]) -> PlotResult<PathBuf> {
+    let path = dir.join("trajectories.png");
+    let root = BitMapBackend::new(&path, SIZE).into_drawing_area();
+    root.fill(&WHITE)?;
+    let all = || pos.iter().flatten();
+    let sources = sources_at(loaded, 0.0);
+    let xr = range(all().map(|p| p[0]).chain(sources.iter().map(|s| s[0])));
+    let yr = range(all().map(|p| p[1]).chain(sources.iter().map(|s| s[1])));
+    let zr = range(all().map(|p| p[2]).chain(sources.iter().map(|s| s[2])));
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "{}: {} agents, trajectories (dashed) and links at the end",
+                loaded.scenario.name, loaded.scenario.agents
+            ),
+            ("sans-serif", 24),
+        )
+        .margin(20)
+        .build_cartesian_3d(xr.0..xr.1, zr.0..zr.1, yr.0..yr.1)?;
+    chart.with_projection(|mut p| {
+        p.yaw = 0.6;
+        p.pitch = 0.35;
+        p.scale = 0.85;
+        p.into_matrix()
+    });
+    chart
+        .configure_axes()
+        .x_labels(6)
+        .y_labels(6)
+        .z_labels(6)
+        .draw()?;
+    let n = pos.first().map_or(0, Vec::len);
+    for i in 0..n {
+        let c = palette(i);
+        // Every other sample segment drawn: a dashed trajectory.
+        let pts: Vec<(f64, f64, f64)> = pos.iter().map(|p| (p[i][0], p[i][2], p[i][1])).collect();
+        let stride = (pts.len() / 60).max(1);
+        for (k, w) in pts.chunks(stride).enumerate() {
+            if k % 2 == 0 {
+                chart.draw_series(LineSeries::new(w.iter().copied(), c.stroke_width(1)))?;
+            }
+        }
+        if let Some(p) = pos.first() {
+            chart.draw_series(std::iter::once(Circle::new(
+                (p[i][0], p[i][2], p[i][1]),
+                3,
+                c.filled(),
+            )))?;
+        }
+    }
+    if let Some(last) = pos.last() {
+        for (i, j) in links(last, link_range(loaded), 3) {
+            let (a, b) = (last[i], last[j]);
+            chart.draw_series(LineSeries::new(
+                [(a[0], a[2], a[1]), (b[0], b[2], b[1])],
+                BLACK.stroke_width(2),
+            ))?;
+        }
+        chart.draw_series(
+            last.iter()
+                .map(|p| Circle::new((p[0], p[2], p[1]), 5, BLUE.filled())),
+        )?;
+    }
+    chart.draw_series(
+        sources
+            .iter()
+            .map(|s| Cross::new((s[0], s[2], s[1]), 10, RED.stroke_width(3))),
+    )?;
+    root.draw(&Text::new(
+        "axes: x (N), z (D, depth), y (E); o start, filled end, x source",
+        (30, SIZE.1 as i32 - 30),
+        ("sans-serif", 18),
+    ))?;
+    root.present()?;
+    Ok(path.clone())
+}
+
+fn field_value(loaded: &Loaded, x: f64, y: f64, z: f64) -> f64 {
+    let Some(f) = &loaded.scenario.field else {
+        return 0.0;
+    };
+    match f.kind {
+        FieldKind::Quadratic => {
+            let c = f.centre.unwrap_or([1.0, 8.0, 5.0]);
+            let w = f.weight.unwrap_or([1.0, 2.0, 0.5]);
+            w[0] * (x - c[0]).powi(2) + w[1] * (y - c[1]).powi(2) + w[2] * (z - c[2]).powi(2)
+        }
+        _ => -f
+            .sources
+            .iter()
+            .map(|s| {
+                let p = [x, y, z];
+                s.amplitude
+                    * (-(0..3)
+                        .map(|k| s.width[k] * (p[k] - s.centre[k]).powi(2))
+                        .sum::<f64>())
+                    .exp()
+            })
+            .sum::<f64>(),
+    }
+}
+
+fn trajectories_planar(dir: &Path, loaded: &Loaded, pos: &[Vec<[f64; 3]>]) -> PlotResult<PathBuf> {
+    let path = dir.join("trajectories.png");
+    let root = BitMapBackend::new(&path, SIZE).into_drawing_area();
+    root.fill(&WHITE)?;
+    let all = || pos.iter().flatten();
+    let sources = sources_at(loaded, 0.0);
+    let xr = range(all().map(|p| p[0]).chain(sources.iter().map(|s| s[0])));
+    let yr = range(all().map(|p| p[1]).chain(sources.iter().map(|s| s[1])));
+    let z = loaded.scenario.initial.plane_z;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "{}: {} agents over the field F, trajectories (dashed), links at the end",
+                loaded.scenario.name, loaded.scenario.agents
+            ),
+            ("sans-serif", 22),
+        )
+        .margin(20)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)?;
+    chart
+        .configure_mesh()
+        .x_desc("x (N) [m]")
+        .y_desc("y (E) [m]")
+        .draw()?;
+    // The field as shaded bands of F (darker = more concentrated), with band edges: contours.
+    let (nx, ny) = (200usize, 160usize);
+    let (dx, dy) = ((xr.1 - xr.0) / nx as f64, (yr.1 - yr.0) / ny as f64);
+    let mut vals = Vec::with_capacity(nx * ny);
+    for j in 0..ny {
+        for i in 0..nx {
+            vals.push(field_value(
+                loaded,
+                xr.0 + (i as f64 + 0.5) * dx,
+                yr.0 + (j as f64 + 0.5) * dy,
+                z,
+            ));
+        }
+    }
+    let (lo, hi) = range(vals.iter().copied());
+    let bands = 12.0;
+    chart.draw_series(
+        (0..ny)
+            .flat_map(|j| (0..nx).map(move |i| (i, j)))
+            .map(|(i, j)| {
+                let v = vals[j * nx + i];
+                let level = ((hi - v) / (hi - lo) * bands).floor() / bands;
+                let shade = (255.0 - 120.0 * level) as u8;
+                let x0 = xr.0 + i as f64 * dx;
+                let y0 = yr.0 + j as f64 * dy;
+                Rectangle::new(
+                    [(x0, y0), (x0 + dx, y0 + dy)],
+                    RGBColor(shade, shade, 255).filled(),
+                )
+            }),
+    )?;
+    let n = pos.first().map_or(0, Vec::len);
+    for i in 0..n {
+        let c = palette(i);
+        let pts: Vec<(f64, f64)> = pos.iter().map(|p| (p[i][0], p[i][1])).collect();
+        chart.draw_series(DashedLineSeries::new(pts, 6, 4, c.stroke_width(1)))?;
+    }
+    if let Some(last) = pos.last() {
+        for (i, j) in links(last, link_range(loaded), 2) {
+            chart.draw_series(LineSeries::new(
+                [(last[i][0], last[i][1]), (last[j][0], last[j][1])],
+                BLACK.stroke_width(2),
+            ))?;
+        }
+        chart.draw_series(
+            last.iter()
+                .map(|p| Circle::new((p[0], p[1]), 5, BLACK.filled())),
+        )?;
+    }
+    chart.draw_series(
+        sources
+            .iter()
+            .map(|s| Cross::new((s[0], s[1]), 10, RED.stroke_width(3))),
+    )?;
+    root.present()?;
+    Ok(path.clone())
+}
+
+fn series_plot(
+    path: &Path,
+    title: &str,
+    y_desc: &str,
+    t: &[f64],
+    series: &[(String, Vec<f64>)],
+) -> PlotResult<PathBuf> {
+    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (t0, t1) = (
+        t.first().copied().unwrap_or(0.0),
+        t.last().copied().unwrap_or(1.0),
+    );
+    let (lo, hi) = range(series.iter().flat_map(|s| s.1.iter().copied()));
+    // Non-negative quantities (distances, lambda2, errors) are drawn from 0.
+    let nonneg =
+        raw_range(series.iter().flat_map(|s| s.1.iter().copied())).is_some_and(|(l, _)| l >= 0.0);
+    let lo = if nonneg { 0.0 } else { lo };
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(20)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(t0..t1.max(t0 + 1e-9), lo..hi)?;
+    chart
+        .configure_mesh()
+        .x_desc("t [s]")
+        .y_desc(y_desc)
+        .draw()?;
+    for (i, (name, v)) in series.iter().enumerate() {
+        let c = if series.len() == 1 { BLUE } else { palette(i) };
+        let width = if name.starts_with("centroid") { 3 } else { 1 };
+        chart
+            .draw_series(LineSeries::new(
+                t.iter().copied().zip(v.iter().copied()),
+                c.stroke_width(width),
+            ))?
+            .label(name.clone())
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    if series.len() <= 6 {
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()?;
+    }
+    root.present()?;
+    Ok(path.to_owned())
+}
+
+fn distance_plot(
+    dir: &Path,
+    loaded: &Loaded,
+    rec: &Recorder,
+    pos: &[Vec<[f64; 3]>],
+) -> PlotResult<PathBuf> {
+    let dim = loaded.scenario.dim;
+    let n_src = sources_at(loaded, 0.0).len();
+    // Per source: the centroid distance of the agents nearest to that source at each time.
+    let mut series: Vec<(String, Vec<f64>)> = (0..n_src)
+        .map(|j| {
+            (
+                format!("centroid of group {} to source {}", j + 1, j + 1),
+                Vec::new(),
+            )
+        })
+        .collect();
+    let mut nearest = vec![Vec::new(); pos.first().map_or(0, Vec::len)];
+    for (t, p) in rec.times.iter().zip(pos) {
+        let src = sources_at(loaded, *t);
+        let (_, centroid, near) = crate::results::groups(p, &src, dim);
+        for (j, c) in centroid.into_iter().enumerate() {
+            series[j].1.push(c);
+        }
+        for (i, d) in near.into_iter().enumerate() {
+            nearest[i].push(d);
+        }
+    }
+    series.extend(
+        nearest
+            .into_iter()
+            .enumerate()
+            .map(|(i, d)| (format!("agent {}", i + 1), d)),
+    );
+    series_plot(
+        &dir.join("distance_to_source.png"),
+        "Distance to the nearest source: agents (thin), group centroids (thick)",
+        "distance [m]",
+        &rec.times,
+        &series,
+    )
+}
+
+fn helix(
+    dir: &Path,
+    loaded: &Loaded,
+    rec: &Recorder,
+    pos: &[Vec<[f64; 3]>],
+) -> PlotResult<PathBuf> {
+    let path = dir.join("helix.png");
+    let Some(h) = &loaded.scenario.helix else {
+        return Err("not a helix scenario".into());
+    };
+    let reference: Vec<[f64; 3]> = rec
+        .times
+        .iter()
+        .map(|&t| Loaded::helix_at(h, t).0)
+        .collect();
+    let root = BitMapBackend::new(&path, SIZE).into_drawing_area();
+    root.fill(&WHITE)?;
+    let all = || pos.iter().flatten().chain(reference.iter());
+    let xr = range(all().map(|p| p[0]));
+    let yr = range(all().map(|p| p[1]));
+    let zr = range(all().map(|p| p[2]));
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Helix tracking: reference (red) and vehicle (blue)",
+            ("sans-serif", 24),
+        )
+        .margin(20)
+        .build_cartesian_3d(xr.0..xr.1, zr.0..zr.1, yr.0..yr.1)?;
+    chart.with_projection(|mut p| {
+        p.yaw = 0.6;
+        p.pitch = 0.3;
+        p.scale = 0.85;
+        p.into_matrix()
+    });
+    chart.configure_axes().draw()?;
+    chart.draw_series(LineSeries::new(
+        reference.iter().map(|p| (p[0], p[2], p[1])),
+        RED.stroke_width(2),
+    ))?;
+    chart.draw_series(LineSeries::new(
+        pos.iter().map(|p| (p[0][0], p[0][2], p[0][1])),
+        BLUE.stroke_width(2),
+    ))?;
+    root.present()?;
+    Ok(path.clone())
+}
+
+fn tracking_error(dir: &Path, loaded: &Loaded, rec: &Recorder) -> PlotResult<Option<PathBuf>> {
+    let Some(e) = rec.series(&format!("{}.track_error", loaded.vehicle_names()[0])) else {
+        return Ok(None);
+    };
+    series_plot(
+        &dir.join("tracking_error.png"),
+        "Tracking error ||q_ref - x||",
+        "error [m]",
+        &rec.times,
+        &[("track_error".into(), e)],
+    )
+    .map(Some)
+}

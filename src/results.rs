@@ -1,0 +1,204 @@
+//! Results of a run: `results.csv` (streamed, flushed at the end whatever the outcome), the
+//! rows kept in memory for the summary and the plots, the progress bar, and `summary.json`.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+
+use crate::master::Observer;
+
+/// Writes every row to CSV (time first, then the columns, fmpy-style `component.variable`
+/// names) and keeps them for the summary.
+pub struct Recorder {
+    csv: Option<BufWriter<File>>,
+    pub columns: Vec<String>,
+    pub times: Vec<f64>,
+    pub rows: Vec<Vec<f64>>,
+    bar: Option<ProgressBar>,
+    stop: f64,
+}
+
+impl Recorder {
+    /// `csv`: where to write (None: memory only); `progress`: show a bar up to `stop`.
+    pub fn new(csv: Option<&Path>, progress: bool, stop: f64) -> std::io::Result<Self> {
+        let csv = match csv {
+            Some(p) => Some(BufWriter::new(File::create(p)?)),
+            None => None,
+        };
+        let bar = progress.then(|| {
+            let b = ProgressBar::new(1000);
+            b.set_style(
+                ProgressStyle::with_template("{bar:40} {msg}").expect("the template is valid"),
+            );
+            b
+        });
+        Ok(Recorder {
+            csv,
+            columns: Vec::new(),
+            times: Vec::new(),
+            rows: Vec::new(),
+            bar,
+            stop,
+        })
+    }
+
+    pub fn column(&self, name: &str) -> Option<usize> {
+        self.columns.iter().position(|c| c == name)
+    }
+
+    /// The series of one column.
+    pub fn series(&self, name: &str) -> Option<Vec<f64>> {
+        let c = self.column(name)?;
+        Some(self.rows.iter().map(|r| r[c]).collect())
+    }
+
+    /// Flushes the CSV and closes the bar.
+    pub fn finish(&mut self) -> std::io::Result<()> {
+        if let Some(b) = self.bar.take() {
+            b.finish();
+        }
+        if let Some(w) = self.csv.as_mut() {
+            w.flush()?;
+        }
+        Ok(())
+    }
+}
+
+impl Observer for Recorder {
+    fn columns(&mut self, names: &[String]) {
+        self.columns = names.to_vec();
+    }
+
+    fn sample(&mut self, time: f64, values: &[f64]) -> std::io::Result<()> {
+        if let Some(w) = self.csv.as_mut() {
+            if self.times.is_empty() {
+                write!(w, "time")?;
+                for c in &self.columns {
+                    write!(w, ",{c}")?;
+                }
+                writeln!(w)?;
+            }
+            // Rust's shortest round-trip formatting: the CSV holds the exact doubles.
+            write!(w, "{time:?}")?;
+            for v in values {
+                write!(w, ",{v:?}")?;
+            }
+            writeln!(w)?;
+        }
+        self.times.push(time);
+        self.rows.push(values.to_vec());
+        Ok(())
+    }
+
+    fn progress(&mut self, time: f64, wall_s: f64) {
+        if let Some(b) = &self.bar {
+            let frac = (time / self.stop).clamp(0.0, 1.0);
+            b.set_position((frac * 1000.0) as u64);
+            let rtf = if wall_s > 0.0 { time / wall_s } else { 0.0 };
+            b.set_message(format!(
+                "t = {time:.1} / {:.1} s, {rtf:.1}x real time",
+                self.stop
+            ));
+        }
+    }
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    pub scenario: String,
+    pub description: String,
+    pub agents: usize,
+    pub status: String,
+    /// Set when the run failed: instance, function, time and the FMU's last log lines.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub failure: Option<String>,
+    pub coupling: String,
+    pub initial_inputs: String,
+    pub threads: usize,
+    pub vehicles: String,
+    pub final_positions: Vec<[f64; 3]>,
+    pub sources: Vec<[f64; 3]>,
+    pub distance_to_nearest_source: Vec<f64>,
+    /// Per source: the distance from the centroid of the agents nearest to it.
+    pub centroid_distance_to_source: Vec<f64>,
+    /// Agents per source group (nearest source).
+    pub group_sizes: Vec<usize>,
+    pub min_pairwise_distance: f64,
+    pub lambda2_final: Option<f64>,
+    pub lambda2_min: Option<f64>,
+    pub links_final: Option<f64>,
+    pub theorem2_margin: Option<f64>,
+    pub theorem2: Option<serde_json::Value>,
+    /// Helix: RMS tracking error after the first 10 s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rms_tracking_error_after_10s: Option<f64>,
+    /// Macro steps completed.
+    pub steps: u64,
+    pub simulated_time_s: f64,
+    pub wall_time_s: f64,
+    pub real_time_factor: f64,
+}
+
+/// Distance in the scenario's dimension (x, y only when planar).
+pub fn dist(a: &[f64; 3], b: &[f64; 3], dim: usize) -> f64 {
+    (0..dim).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
+}
+
+/// Smallest pairwise distance of one set of positions.
+pub fn min_pairwise(p: &[[f64; 3]], dim: usize) -> f64 {
+    let mut m = f64::INFINITY;
+    for i in 0..p.len() {
+        for j in i + 1..p.len() {
+            m = m.min(dist(&p[i], &p[j], dim));
+        }
+    }
+    m
+}
+
+/// Groups agents by nearest source; returns (group sizes, centroid distance per source,
+/// distance of each agent to its nearest source).
+pub fn groups(
+    positions: &[[f64; 3]],
+    sources: &[[f64; 3]],
+    dim: usize,
+) -> (Vec<usize>, Vec<f64>, Vec<f64>) {
+    let mut sums = vec![[0.0; 3]; sources.len()];
+    let mut sizes = vec![0usize; sources.len()];
+    let mut nearest = Vec::new();
+    for p in positions {
+        let (j, d) = sources
+            .iter()
+            .enumerate()
+            .map(|(j, s)| (j, dist(p, s, dim)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap_or((0, f64::NAN));
+        nearest.push(d);
+        if !sources.is_empty() {
+            sizes[j] += 1;
+            for k in 0..3 {
+                sums[j][k] += p[k];
+            }
+        }
+    }
+    let centroid = sources
+        .iter()
+        .enumerate()
+        .map(|(j, s)| {
+            if sizes[j] == 0 {
+                f64::NAN
+            } else {
+                let c = [
+                    sums[j][0] / sizes[j] as f64,
+                    sums[j][1] / sizes[j] as f64,
+                    sums[j][2] / sizes[j] as f64,
+                ];
+                dist(&c, s, dim)
+            }
+        })
+        .collect();
+    (sizes, centroid, nearest)
+}

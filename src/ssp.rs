@@ -1,0 +1,234 @@
+//! `shoal ssp SCENARIO -o FILE.ssp`: the scenario's system as an SSP 1.0 archive
+//! (`SystemStructure.ssd` + `resources/*.fmu`) that fmpy, OSP libcosim and OMSimulator load.
+//!
+//! The SSD holds one component per master component (same instance names), a connector for
+//! every connected input and output, the parameter values inline (`ssv:ParameterSet`; an
+//! enumeration as its integer item value, since fmpy and libcosim set enumerations as
+//! integers), the connections, and the default experiment with `osp:FixedStepAlgorithm`.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::Write;
+use std::path::Path;
+
+use model_description::VariableKind;
+use model_description::ssp::{
+    Component, Connection, Connections, Connector, ConnectorKind, Connectors, Elements,
+    FMU_COMPONENT, Parameter, ParameterBinding, ParameterBindings, ParameterSet, ParameterValue,
+    ParameterValues, Parameters, RealType, System, SystemStructureDescription,
+};
+
+use crate::error::{CliError, CliResult};
+use crate::master::fmu::{FmuFile, SetOp};
+use crate::scenario::{self, FmuPaths, VehicleModel};
+
+/// Builds the SSD of a system whose FMU files are opened; `source` maps an FMU path to its
+/// name inside the archive.
+pub fn ssd_of(
+    name: &str,
+    system: &crate::master::System,
+    open: &dyn Fn(&Path) -> Result<std::sync::Arc<FmuFile>, String>,
+    source: &dyn Fn(&Path) -> String,
+) -> Result<SystemStructureDescription, String> {
+    // Connectors: per component, its connected inputs and outputs, in model-description order.
+    let mut used: BTreeMap<&str, BTreeSet<(&str, ConnectorKind)>> = BTreeMap::new();
+    for c in &system.connections {
+        used.entry(&c.from.component)
+            .or_default()
+            .insert((&c.from.variable, ConnectorKind::Output));
+        used.entry(&c.to.component)
+            .or_default()
+            .insert((&c.to.variable, ConnectorKind::Input));
+    }
+    let mut components = Vec::new();
+    for spec in &system.components {
+        let file = open(&spec.fmu)?;
+        let mut connectors: Vec<(usize, Connector)> = Vec::new();
+        for (var, kind) in used.get(spec.name.as_str()).into_iter().flatten() {
+            let v = file.variable(&spec.name, var).map_err(|e| e.to_string())?;
+            if !matches!(v.kind, VariableKind::Real(_)) {
+                return Err(format!(
+                    "{}.{var}: only Real connectors are written",
+                    spec.name
+                ));
+            }
+            connectors.push((
+                file.index_of(var).unwrap_or(usize::MAX),
+                Connector {
+                    name: (*var).to_owned(),
+                    kind: *kind,
+                    // No unit: SSP would then require a matching ssd:Units definition.
+                    real: Some(RealType { unit: None }),
+                },
+            ));
+        }
+        connectors.sort_by_key(|(i, _)| *i);
+        let mut parameters = Vec::new();
+        for (pname, value) in &spec.params {
+            let op = file
+                .compile(&spec.name, pname, value)
+                .map_err(|e| e.to_string())?;
+            // libcosim ignores FMI 2.0 Enumeration variables (with a warning); where the value is
+            // the FMU's start value anyway (shoal exports the scenario's field kind as the start),
+            // leaving it out keeps every tool on the same, explicit footing.
+            if let (VariableKind::Enumeration(e), SetOp::Integer(_, i)) = (
+                &file
+                    .variable(&spec.name, pname)
+                    .map_err(|e| e.to_string())?
+                    .kind,
+                &op,
+            ) && e.start == Some(*i)
+            {
+                continue;
+            }
+            parameters.push(Parameter {
+                name: pname.clone(),
+                value: match op {
+                    SetOp::Real(_, x) => ParameterValue::Real { value: x },
+                    SetOp::Integer(_, i) => ParameterValue::Integer {
+                        value: i64::from(i),
+                    },
+                    SetOp::Boolean(_, b) => ParameterValue::Boolean { value: b },
+                    SetOp::String(_, s) => ParameterValue::String {
+                        value: s.to_string_lossy().into_owned(),
+                    },
+                },
+            });
+        }
+        components.push(Component {
+            name: spec.name.clone(),
+            kind: FMU_COMPONENT.into(),
+            source: source(&spec.fmu),
+            connectors: (!connectors.is_empty()).then(|| Connectors {
+                connectors: connectors.into_iter().map(|(_, c)| c).collect(),
+            }),
+            parameter_bindings: (!parameters.is_empty()).then(|| ParameterBindings {
+                bindings: vec![ParameterBinding {
+                    values: ParameterValues {
+                        set: ParameterSet {
+                            version: "1.0".into(),
+                            name: format!("{}-parameters", spec.name),
+                            parameters: Parameters { parameters },
+                        },
+                    },
+                }],
+            }),
+        });
+    }
+    let connections = system
+        .connections
+        .iter()
+        .map(|c| Connection {
+            start_element: c.from.component.clone(),
+            start_connector: c.from.variable.clone(),
+            end_element: c.to.component.clone(),
+            end_connector: c.to.variable.clone(),
+        })
+        .collect::<Vec<_>>();
+    let e = system.experiment;
+    Ok(SystemStructureDescription::new(
+        name,
+        System {
+            name: name.into(),
+            description: None,
+            elements: Elements { components },
+            connections: (!connections.is_empty()).then_some(Connections { connections }),
+        },
+    )
+    .with_experiment(e.start, e.stop, e.step))
+}
+
+/// Writes the scenario's SSP archive atomically.
+pub fn write_ssp(
+    scenario_path: &Path,
+    out: &Path,
+    fmus: Option<&Path>,
+    binaries: Option<&Path>,
+) -> CliResult<()> {
+    let text = std::fs::read_to_string(scenario_path)
+        .map_err(|e| CliError::Usage(format!("{}: cannot read: {e}", scenario_path.display())))?;
+    let tmp_fmus;
+    let (name, system) = if scenario::is_system_file(&text) {
+        let ls = scenario::load_system(scenario_path).map_err(CliError::Usage)?;
+        (ls.name, ls.system)
+    } else {
+        let loaded = scenario::load(scenario_path).map_err(CliError::Usage)?;
+        let dir = match fmus {
+            Some(d) => d.to_owned(),
+            None => {
+                tmp_fmus = tempfile::tempdir().map_err(|e| {
+                    CliError::Usage(format!("cannot create a temporary folder: {e}"))
+                })?;
+                crate::simulate::export_for(&loaded, tmp_fmus.path(), binaries)?;
+                tmp_fmus.path().to_owned()
+            }
+        };
+        let paths = FmuPaths::in_dir(&dir);
+        if loaded.scenario.vehicles.model != VehicleModel::Perfect && !paths.auv.is_file() {
+            return Err(CliError::Usage(format!(
+                "{}: vehicles need {}",
+                scenario_path.display(),
+                paths.auv.display()
+            )));
+        }
+        let system = loaded.system(&paths).map_err(CliError::Usage)?;
+        (loaded.scenario.name.clone(), system)
+    };
+    let cache: std::cell::RefCell<BTreeMap<std::path::PathBuf, std::sync::Arc<FmuFile>>> =
+        Default::default();
+    let open = |p: &Path| -> Result<std::sync::Arc<FmuFile>, String> {
+        if let Some(f) = cache.borrow().get(p) {
+            return Ok(f.clone());
+        }
+        let f = std::sync::Arc::new(FmuFile::open(p).map_err(|e| e.to_string())?);
+        cache.borrow_mut().insert(p.to_owned(), f.clone());
+        Ok(f)
+    };
+    let source = |p: &Path| {
+        format!(
+            "resources/{}",
+            p.file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
+        )
+    };
+    let ssd = ssd_of(&name, &system, &open, &source)
+        .map_err(|e| CliError::Usage(format!("{}: {e}", scenario_path.display())))?;
+    let xml = ssd
+        .to_xml()
+        .map_err(|e| CliError::Failed(format!("SystemStructure.ssd: {e}")))?;
+    let files: BTreeSet<&Path> = system.components.iter().map(|c| c.fmu.as_path()).collect();
+    let unwritable =
+        |e: &dyn std::fmt::Display| CliError::Usage(format!("cannot write {}: {e}", out.display()));
+    let parent = out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent).map_err(|e| unwritable(&e))?;
+    let tmp = tempfile::Builder::new()
+        .prefix(".shoal-ssp.")
+        .tempfile_in(parent)
+        .map_err(|e| unwritable(&e))?;
+    let mut zip = zip::ZipWriter::new(tmp);
+    let options = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated)
+        .unix_permissions(0o644);
+    zip.start_file("SystemStructure.ssd", options)
+        .map_err(|e| unwritable(&e))?;
+    zip.write_all(xml.as_bytes()).map_err(|e| unwritable(&e))?;
+    for f in files {
+        let bytes = std::fs::read(f)
+            .map_err(|e| CliError::Usage(format!("cannot read {}: {e}", f.display())))?;
+        // FMUs are zip archives already: stored, not deflated again.
+        let stored = options.compression_method(zip::CompressionMethod::Stored);
+        zip.start_file(source(f), stored)
+            .map_err(|e| unwritable(&e))?;
+        zip.write_all(&bytes).map_err(|e| unwritable(&e))?;
+    }
+    let tmp = zip.finish().map_err(|e| unwritable(&e))?;
+    tmp.persist(out).map_err(|e| unwritable(&e.error))?;
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let _ = std::fs::set_permissions(out, std::fs::Permissions::from_mode(0o644));
+    }
+    Ok(())
+}

@@ -1,0 +1,222 @@
+"""shoal's co-simulation master, driven through `shoal simulate`.
+
+On a C FMU that shoal's runtime did not build (tests/fixtures/c-fmu, compiled here with cc):
+Jacobi and Gauss-Seidel coupling against their closed forms, failure reports, Ctrl-C, thread
+independence. On the exported FMUs: the paper's 3D scenario (perfect tracking) for 5 seeds,
+and the scenario file's error messages.
+"""
+
+import csv
+import json
+import math
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from conftest import ROOT, fmu_binaries, shoal, shoal_binary
+
+sys.path.insert(0, str(ROOT / "tests" / "fixtures" / "c-fmu"))
+import build as cfmu  # noqa: E402
+
+SCENARIOS = ROOT / "examples" / "scenarios"
+
+
+@pytest.fixture(scope="module")
+def counter(tmp_path_factory) -> pathlib.Path:
+    return cfmu.build(tmp_path_factory.mktemp("cfmu"))
+
+
+def read_csv(path: pathlib.Path):
+    with open(path) as f:
+        rows = list(csv.reader(f))
+    head = rows[0]
+    return head, [[float(x) for x in r] for r in rows[1:]]
+
+
+def column(path, name):
+    head, rows = read_csv(path)
+    i = head.index(name)
+    return [r[0] for r in rows], [r[i] for r in rows]
+
+
+def two_counters(dir: pathlib.Path, fmu: pathlib.Path, coupling: str, extra_b: str = "") -> pathlib.Path:
+    """a: y = 1 + 2 t; b: y' = u with u = a.y."""
+    p = dir / f"two-{coupling}.toml"
+    p.write_text(f"""
+name = "two-counters"
+record = ["b.y", "b.steps"]
+
+[experiment]
+stop = 1.0
+step = 0.1
+coupling = "{coupling}"
+
+[[component]]
+name = "a"
+fmu = "{fmu}"
+params = {{ rate = 2.0, x0 = 1.0 }}
+
+[[component]]
+name = "b"
+fmu = "{fmu}"
+params = {{ rate = 0.0, gain = 1.0 {extra_b} }}
+
+[[connection]]
+from = "a.y"
+to = "b.u"
+""")
+    return p
+
+
+@pytest.mark.parametrize("coupling", ["jacobi", "gauss-seidel"])
+def test_c_fmu_coupling_matches_closed_form(tmp_path, counter, coupling):
+    system = two_counters(tmp_path, counter, coupling)
+    out = tmp_path / coupling
+    shoal("simulate", str(system), "--out", str(out), "--quiet")
+    t, yb = column(out / "results.csv", "b.y")
+    _, ya = column(out / "results.csv", "a.y")
+    _, steps = column(out / "results.csv", "b.steps")
+    assert len(t) == 11 and t[-1] == 1.0
+    h = 0.1
+    expect_b = [0.0]
+    for k in range(10):
+        # Jacobi: b integrates a's output at the start of the step; Gauss-Seidel: a's output
+        # after a has stepped (the end of the step).
+        ua = 1.0 + 2.0 * (k * h if coupling == "jacobi" else (k + 1) * h)
+        expect_b.append(expect_b[-1] + h * ua)
+    assert max(abs(a - b) for a, b in zip(yb, expect_b)) < 1e-12, (yb, expect_b)
+    assert max(abs(y - (1.0 + 2.0 * tt)) for y, tt in zip(ya, t)) < 1e-12
+    assert steps == [float(k) for k in range(11)]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "completed" and summary["steps"] == 10
+    assert summary["coupling"] == coupling
+
+
+def test_c_fmu_failure_names_instance_function_time_and_log(tmp_path, counter):
+    system = two_counters(tmp_path, counter, "jacobi", extra_b=", fail_time = 0.55")
+    out = tmp_path / "fail"
+    r = shoal("simulate", str(system), "--out", str(out), "--quiet", check=False)
+    assert r.returncode == 1, r.stderr
+    # The step from t = 0.6 is the first with t >= 0.55.
+    assert "b failed in fmi2DoStep at t = 0.6" in r.stderr, r.stderr
+    assert "fail_time 0.55 reached at t = 0.6" in r.stderr, r.stderr
+    t, yb = column(out / "results.csv", "b.y")
+    assert t[-1] == pytest.approx(0.6) and len(t) == 7  # every completed step was flushed
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed"
+    assert "fmi2DoStep" in summary["failure"] and "fail_time" in summary["failure"]
+
+
+def test_c_fmu_bad_parameter_names_component_and_variable(tmp_path, counter):
+    system = two_counters(tmp_path, counter, "jacobi", extra_b=", gian = 1.0")
+    r = shoal("simulate", str(system), "--out", str(tmp_path / "o"), "--quiet", check=False)
+    assert r.returncode == 2
+    assert 'component "b"' in r.stderr and '"gian"' in r.stderr, r.stderr
+
+
+def many_counters(dir: pathlib.Path, fmu: pathlib.Path, copies: int, stop: float, step: float) -> pathlib.Path:
+    p = dir / f"many-{copies}.toml"
+    conns = "\n".join(
+        f'[[connection]]\nfrom = "src.y"\nto = "c{i:0{len(str(copies))}d}.u"\n' for i in range(1, copies + 1)
+    )
+    p.write_text(f"""
+name = "many-counters"
+
+[experiment]
+stop = {stop}
+step = {step}
+
+[[component]]
+name = "src"
+fmu = "{fmu}"
+params = {{ rate = 0.5 }}
+
+[[component]]
+name = "c"
+fmu = "{fmu}"
+copies = {copies}
+params = {{ rate = 0.25, gain = 1.0 }}
+
+{conns}
+""")
+    return p
+
+
+def test_threads_do_not_change_results(tmp_path, counter):
+    system = many_counters(tmp_path, counter, 16, 2.0, 0.01)
+    outs = []
+    for threads in (1, 2, 8):
+        out = tmp_path / f"t{threads}"
+        shoal("simulate", str(system), "--out", str(out), "--quiet", "--threads", str(threads))
+        outs.append((out / "results.csv").read_bytes())
+    assert outs[0] == outs[1] == outs[2]
+    head, rows = read_csv(tmp_path / "t1" / "results.csv")
+    assert len(rows) == 201 and "src.y" in head
+
+
+def test_ctrl_c_flushes_results_and_summary(tmp_path, counter):
+    system = many_counters(tmp_path, counter, 2, 1e9, 0.001)
+    out = tmp_path / "int"
+    p = subprocess.Popen(
+        [str(shoal_binary()), "simulate", str(system), "--out", str(out), "--quiet"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    csv_path = out / "results.csv"
+    deadline = time.time() + 20
+    while time.time() < deadline and not (csv_path.is_file() and csv_path.stat().st_size > 0):
+        time.sleep(0.05)
+    time.sleep(0.3)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=30)
+    assert p.returncode == 1, err
+    assert "interrupted at t =" in err, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and summary["steps"] > 0
+    head, rows = read_csv(csv_path)  # every row complete: the file ends on a full line
+    assert len(rows) == summary["steps"] + 1 and all(len(r) == len(head) for r in rows)
+
+
+def scenario_copy(dir: pathlib.Path, name: str, replace: dict) -> pathlib.Path:
+    text = (SCENARIOS / name).read_text()
+    for a, b in replace.items():
+        assert a in text, a
+        text = text.replace(a, b)
+    p = dir / name
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
+def test_source_seeking_3d_perfect_tracking(tmp_path, seed):
+    """The paper's 3D outcome with perfect tracking: centroid within 0.5 m of (1, 8, 5), no
+    pair ever closer than 1 m, the final graph connected."""
+    sc = scenario_copy(tmp_path, "source-seeking-3d.toml", {"seed = 1": f"seed = {seed}"})
+    out = tmp_path / "run"
+    shoal("simulate", str(sc), "--out", str(out), "--quiet", "--no-plots")
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "completed" and s["vehicles"] == "perfect"
+    assert s["agents"] == 20 and len(s["final_positions"]) == 20
+    assert s["centroid_distance_to_source"][0] < 0.5, s["centroid_distance_to_source"]
+    assert s["min_pairwise_distance"] > 1.0
+    assert s["lambda2_final"] > 0.0
+    assert s["simulated_time_s"] == 150.0 and s["real_time_factor"] > 1.0
+    assert s["theorem2_margin"] < 0  # the paper's condition cannot hold for gamma_out >= 1
+
+
+def test_scenario_unknown_key_names_file_line_and_key(tmp_path):
+    sc = scenario_copy(tmp_path, "source-seeking-3d.toml", {"k2 = 0.1": "k2 = 0.1\nkk2 = 3"})
+    r = shoal("simulate", str(sc), "--out", str(tmp_path / "o"), "--quiet", check=False)
+    assert r.returncode == 2
+    assert str(sc) in r.stderr and "line" in r.stderr and "kk2" in r.stderr, r.stderr
+
+
+def test_scenario_bad_value_names_key(tmp_path):
+    sc = scenario_copy(tmp_path, "source-seeking-3d.toml", {'coupling = "jacobi"': 'coupling = "jakobi"'})
+    r = shoal("simulate", str(sc), "--out", str(tmp_path / "o"), "--quiet", check=False)
+    assert r.returncode == 2
+    assert "coupling" in r.stderr and "jakobi" in r.stderr and "line" in r.stderr, r.stderr
