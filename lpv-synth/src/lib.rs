@@ -40,6 +40,7 @@ pub enum SynthError {
     Solver {
         status: String,
         iterations: u32,
+        solve_time_s: f64,
         cause: String,
     },
     #[error("controller reconstruction at grid point {index:?}: {detail}")]

@@ -361,6 +361,7 @@ impl SdpBuilder {
         let fail = |status: SolverStatus| SynthError::Solver {
             status: format!("{status:?}"),
             iterations: sol.iterations,
+            solve_time_s: sol.solve_time,
             cause: likely_cause(status).into(),
         };
         match sol.status {
@@ -424,6 +425,13 @@ pub fn unsvec(v: &[f64], d: usize) -> DMatrix<f64> {
         }
     }
     m
+}
+
+fn last_solve_time(e: &SynthError) -> f64 {
+    match e {
+        SynthError::Solver { solve_time_s, .. } => *solve_time_s,
+        _ => 0.0,
+    }
 }
 
 /// Solver stops that a re-scaled retry may cure (as opposed to certificates of infeasibility).
@@ -494,7 +502,8 @@ pub fn min_gamma(
     let mut first_err = None;
     let mut bound = opts.lyap_bound;
     let mut solved = None;
-    for _ in 0..3 {
+    let (mut spent_it, mut spent_s) = (0, 0.0);
+    for attempt in 0..3 {
         let mut sdp = SdpBuilder::new(2 * nv + 1);
         add_lmis(&mut sdp, &lmis, n, Some(Gamma::Variable(ig)), opts.margin);
         add_coupling(&mut sdp, n, None);
@@ -502,11 +511,25 @@ pub fn min_gamma(
         let mut q = vec![0.0; 2 * nv + 1];
         q[ig] = 1.0;
         match sdp.solve(q, opts, 0.5 * opts.margin, opts.gap_rel) {
-            Ok(r) => {
-                solved = Some(r);
+            Ok((x, mut info)) => {
+                // Report the whole cost, and that retries happened.
+                info.iterations += spent_it;
+                info.solve_time_s += spent_s;
+                if attempt > 0 {
+                    info.status = format!(
+                        "{} (after {attempt} retr{} with a tighter Lyapunov bound, now {bound:.0e})",
+                        info.status,
+                        if attempt == 1 { "y" } else { "ies" }
+                    );
+                }
+                solved = Some((x, info));
                 break;
             }
             Err(e @ SynthError::Solver { .. }) if is_numerical(&e) => {
+                if let SynthError::Solver { iterations, .. } = &e {
+                    spent_it += iterations;
+                }
+                spent_s += last_solve_time(&e);
                 first_err.get_or_insert(e);
                 bound *= 0.1;
             }
@@ -534,38 +557,66 @@ pub fn solve(
 ) -> Result<LmiSolution, SynthError> {
     let (r1, s1, gamma_opt, stage1) = min_gamma(plants, part, opts)?;
     let n = r1.nrows();
-    let gamma = gamma_opt * (1.0 + opts.backoff);
     let lmis = plants
         .iter()
         .map(|p| build_point(p, part))
         .collect::<Result<Vec<_>, _>>()?;
     let nv = n * (n + 1) / 2;
     let it = 2 * nv;
-    let kappa = r1
+    let kappa1 = r1
         .clone()
         .symmetric_eigen()
         .eigenvalues
         .max()
         .max(s1.clone().symmetric_eigen().eigenvalues.max())
         .max(1.0);
-    let mut sdp = SdpBuilder::new(2 * nv + 1);
-    // The back-off leaves slack, so a larger strictness margin is affordable here: it keeps the
-    // reconstruction away from the boundary.
     // One variable t is the margin of every (normalised) synthesis LMI and the smallest
     // eigenvalue of the coupling: maximising it moves the solution to the middle of the
-    // feasible set that the back-off opened, which is what the reconstruction needs.
-    add_lmis(&mut sdp, &lmis, n, Some(Gamma::Fixed(gamma, it)), 0.0);
-    add_coupling(&mut sdp, n, Some(it));
-    add_bounds(&mut sdp, n, kappa);
-    let mut q = vec![0.0; 2 * nv + 1];
-    q[it] = -1.0;
-    let (x, stage2) = sdp.solve(q, opts, 0.0, 1e-7)?;
-    if x[it] <= 0.0 {
-        return Err(SynthError::Numerical(format!(
-            "well-conditioning stage found no strict margin (t = {:.3e}) at gamma = {gamma:.4}: increase the back-off",
-            x[it]
-        )));
+    // feasible set that the back-off opened, which is what the reconstruction needs. If no
+    // positive margin is found (stage 1 stopped inexactly, or the bound from stage 1 is too
+    // tight), retry with a looser bound, then with 1.5x the back-off (still within 5-15 % for
+    // the default 0.1).
+    let attempts = [
+        (opts.backoff, 1.0),
+        (opts.backoff, 10.0),
+        (opts.backoff * 1.5, 10.0),
+    ];
+    let mut last_t = f64::NAN;
+    let mut found = None;
+    let (mut spent_it, mut spent_s) = (0, 0.0);
+    for &(backoff, kf) in &attempts {
+        let gamma = gamma_opt * (1.0 + backoff);
+        let mut sdp = SdpBuilder::new(2 * nv + 1);
+        add_lmis(&mut sdp, &lmis, n, Some(Gamma::Fixed(gamma, it)), 0.0);
+        add_coupling(&mut sdp, n, Some(it));
+        add_bounds(&mut sdp, n, kappa1 * kf);
+        let mut q = vec![0.0; 2 * nv + 1];
+        q[it] = -1.0;
+        match sdp.solve(q, opts, 0.0, 1e-7) {
+            Ok((x, mut info)) => {
+                spent_it += info.iterations;
+                spent_s += info.solve_time_s;
+                last_t = x[it];
+                if x[it] > 0.0 {
+                    info.iterations = spent_it;
+                    info.solve_time_s = spent_s;
+                    found = Some((x, info, gamma));
+                    break;
+                }
+            }
+            Err(e) if is_numerical(&e) => {
+                spent_s += last_solve_time(&e);
+            }
+            Err(e) => return Err(e),
+        }
     }
+    let Some((x, stage2, gamma)) = found else {
+        return Err(SynthError::Numerical(format!(
+            "well-conditioning stage found no strict margin (t = {last_t:.3e}) up to gamma = \
+             {:.4}: increase the back-off",
+            gamma_opt * (1.0 + opts.backoff * 1.5)
+        )));
+    };
     let r = unpack_sym(&x[0..nv], n);
     let s = unpack_sym(&x[nv..2 * nv], n);
     let coupling_min_eig = coupling(&r, &s).symmetric_eigen().eigenvalues.min();
@@ -671,4 +722,33 @@ fn add_bounds(sdp: &mut SdpBuilder, n: usize, bound: f64) {
         });
         sdp.psd(&g0, terms);
     }
+}
+
+/// The stage-1 cones in a tool-neutral form, for posing the same SDP elsewhere (the cvxpy
+/// benchmark): per cone `scale * (g0 + a R b' + b R a' + gamma gg) - margin I >= 0`, where the
+/// Lyapunov variable is R for `side == "R"` and S for `side == "S"`.
+pub fn stage1_data(plants: &[Blocks], part: Partition) -> Result<serde_json::Value, SynthError> {
+    let rows = |m: &DMatrix<f64>| -> Vec<Vec<f64>> {
+        (0..m.nrows())
+            .map(|i| m.row(i).iter().copied().collect())
+            .collect()
+    };
+    let mut cones = Vec::new();
+    for p in plants {
+        let pl = build_point(p, part)?;
+        for (side, c) in [("R", &pl.r_lmi), ("S", &pl.s_lmi)] {
+            cones.push(serde_json::json!({
+                "side": side,
+                "a": rows(&c.a),
+                "b": rows(&c.b),
+                "gg": rows(&c.gg),
+                "g0": rows(&c.g0),
+                "scale": c.scale,
+            }));
+        }
+    }
+    Ok(serde_json::json!({
+        "n": plants.first().map_or(0, |p| p.a.nrows()),
+        "cones": cones,
+    }))
 }

@@ -73,3 +73,51 @@ fn inner_loop_full_grid_guarantee_and_off_grid() {
         rep.wall_time_s
     );
 }
+
+#[test]
+fn outer_loop_coarse_grid_guarantee_and_off_grid() {
+    // Coarse version of the default outer envelope (2 points per axis) to keep test time small.
+    let mut config = Config::default();
+    config.outer.grid = Some(vec![
+        vec![-0.3, 0.3],
+        vec![-0.5, 0.5],
+        vec![0.2, 1.0],
+        vec![-0.2, 0.2],
+        vec![-0.2, 0.2],
+    ]);
+    let rep = synthesize(Loop::Outer, &config, &mut |_| {}).unwrap();
+    let ctrl: GriddedController = serde_json::from_value(rep.controller.clone()).unwrap();
+    assert_eq!(ctrl.inputs, ["N_ref - N", "E_ref - E", "D_ref - D"]);
+    let plant = lpv_synth::auv::OuterLoop::default();
+    let grid = ctrl.grid().unwrap();
+    for k in 0..grid.len() {
+        let rho = grid.point(&grid.index(k));
+        let p = augment(&plant.at(&rho).unwrap(), &config.outer.weights).unwrap();
+        let cl = p.lft_lower(&ctrl.system(k).unwrap()).unwrap();
+        let (nrm, _) = cl.hinf_norm(1e-7).unwrap();
+        assert!(
+            nrm <= rep.gamma * (1.0 + 1e-3),
+            "{rho:?}: {nrm} > {}",
+            rep.gamma
+        );
+    }
+    let mut rng = StdRng::seed_from_u64(7);
+    let mut worst: f64 = 0.0;
+    for _ in 0..200 {
+        let rho: Vec<f64> = grid
+            .axes
+            .iter()
+            .map(|a| rng.random_range(a[0]..=a[a.len() - 1]))
+            .collect();
+        let p = augment(&plant.at(&rho).unwrap(), &config.outer.weights).unwrap();
+        let cl = p.lft_lower(&ctrl.interpolate(&rho).unwrap()).unwrap();
+        let (nrm, _) = cl
+            .hinf_norm(1e-6)
+            .unwrap_or_else(|e| panic!("off-grid {rho:?}: {e}"));
+        worst = worst.max(nrm);
+    }
+    eprintln!(
+        "outer (coarse): gamma_opt {:.4}, gamma {:.4}, worst grid {:.4}, worst of 200 off-grid {worst:.4}, {:.2} s",
+        rep.gamma_opt, rep.gamma, rep.worst_point.norm, rep.wall_time_s
+    );
+}

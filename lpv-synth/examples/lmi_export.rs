@@ -1,0 +1,68 @@
+//! Exports the stage-1 SDP (gamma minimisation) of one loop for the cvxpy benchmark
+//! (`lpv-synth/benches/lmi_cvxpy.py`) and times the same problem here.
+//!
+//! `cargo run --release -p lpv-synth --example lmi_export -- inner|outer OUT.json [config.json]`
+
+use std::time::Instant;
+
+use lpv_synth::auv::{InnerLoop, OuterLoop};
+use lpv_synth::{Config, Grid, Loop, LpvPlant, auv, lmi, synth};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let lp: Loop = args.first().map_or("inner", String::as_str).parse()?;
+    let out = args
+        .get(1)
+        .ok_or("usage: lmi_export LOOP OUT.json [config.json]")?;
+    let config: Config = match args.get(2) {
+        Some(f) => serde_json::from_str(&std::fs::read_to_string(f)?)?,
+        None => Config::default(),
+    };
+    let (plant, cfg, grid): (Box<dyn LpvPlant>, _, _) = match lp {
+        Loop::Inner => (
+            Box::new(InnerLoop {
+                params: config.params,
+            }),
+            &config.inner,
+            config.inner.grid.clone().unwrap_or_else(auv::inner_grid),
+        ),
+        Loop::Outer => (
+            Box::new(OuterLoop {
+                params: config.params,
+            }),
+            &config.outer,
+            config.outer.grid.clone().unwrap_or_else(auv::outer_grid),
+        ),
+    };
+    let grid = Grid::new(grid)?;
+    let t0 = Instant::now();
+    let prob = synth::grid_problem(plant.as_ref(), &grid, cfg)?;
+    let blocks = prob
+        .balanced
+        .iter()
+        .map(|p| lmi::Blocks::split(p, prob.part))
+        .collect::<Result<Vec<_>, _>>()?;
+    let (_, _, gamma, info) = lmi::min_gamma(&blocks, prob.part, &config.solver)?;
+    let wall = t0.elapsed().as_secs_f64();
+    let mut data = lmi::stage1_data(&blocks, prob.part)?;
+    data["margin"] = config.solver.margin.into();
+    data["lyap_bound"] = config.solver.lyap_bound.into();
+    data["rust"] = serde_json::json!({
+        "gamma": gamma,
+        "status": info.status,
+        "iterations": info.iterations,
+        "solve_time_s": info.solve_time_s,
+        "wall_time_s": wall,
+        "grid_points": grid.len(),
+    });
+    std::fs::write(out, serde_json::to_string(&data)?)?;
+    println!(
+        "{}: {} points, gamma {gamma:.5} ({}, {} it), clarabel {:.3} s, wall (assembly + solve) {wall:.3} s",
+        lp.name(),
+        grid.len(),
+        info.status,
+        info.iterations,
+        info.solve_time_s
+    );
+    Ok(())
+}
