@@ -41,15 +41,8 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     }
 }
 
-/// Interaction range r of the scenario's flock (the links drawn are pairs closer than r).
 fn link_range(loaded: &Loaded) -> f64 {
-    let p = fmu_flock::Params::default();
-    loaded
-        .scenario
-        .flock
-        .as_ref()
-        .and_then(|f| f.r)
-        .unwrap_or(p.r)
+    crate::simulate::flock_range(loaded)
 }
 
 /// Writes every plot that applies to the scenario; returns the files.

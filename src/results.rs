@@ -125,9 +125,16 @@ pub struct Summary {
     pub distance_to_nearest_source: Vec<f64>,
     /// Per source: the distance from the centroid of the agents nearest to it.
     pub centroid_distance_to_source: Vec<f64>,
+    /// Per source: the largest centroid distance over the second half of the run (the moving
+    /// source of the time-varying scenario: after the flock has caught up).
+    pub centroid_distance_max_second_half: Vec<f64>,
     /// Agents per source group (nearest source).
     pub group_sizes: Vec<usize>,
     pub min_pairwise_distance: f64,
+    /// The same after the first 20 s (the planar criterion).
+    pub min_pairwise_distance_after_20s: f64,
+    /// Per source: the group of agents nearest to it at the end.
+    pub groups: Vec<GroupReport>,
     pub lambda2_final: Option<f64>,
     pub lambda2_min: Option<f64>,
     pub links_final: Option<f64>,
@@ -201,4 +208,103 @@ pub fn groups(
         })
         .collect();
     (sizes, centroid, nearest)
+}
+
+/// Convex hull (x, y) by Andrew's monotone chain, counter-clockwise.
+pub fn hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let mut p = points.to_vec();
+    p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    };
+    let mut h: Vec<[f64; 2]> = Vec::new();
+    for pass in 0..2 {
+        let start = h.len();
+        let pts: Vec<[f64; 2]> = if pass == 0 {
+            p.clone()
+        } else {
+            p.iter().rev().copied().collect()
+        };
+        for x in pts {
+            while h.len() >= start + 2 && cross(h[h.len() - 2], h[h.len() - 1], x) <= 0.0 {
+                h.pop();
+            }
+            h.push(x);
+        }
+        h.pop();
+    }
+    h
+}
+
+/// Signed distance of x inside the hull (negative: outside); -inf for fewer than 3 points.
+pub fn hull_margin(h: &[[f64; 2]], x: [f64; 2]) -> f64 {
+    if h.len() < 3 {
+        return f64::NEG_INFINITY;
+    }
+    (0..h.len())
+        .map(|i| {
+            let (a, b) = (h[i], h[(i + 1) % h.len()]);
+            let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+            ((b[0] - a[0]) * (x[1] - a[1]) - (b[1] - a[1]) * (x[0] - a[0])) / len
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Whether the agents `members` form a connected graph with links shorter than r.
+pub fn connected(p: &[[f64; 3]], members: &[usize], r: f64, dim: usize) -> bool {
+    if members.is_empty() {
+        return false;
+    }
+    let mut seen = vec![false; members.len()];
+    let mut stack = vec![0];
+    seen[0] = true;
+    while let Some(i) = stack.pop() {
+        for j in 0..members.len() {
+            if !seen[j] && dist(&p[members[i]], &p[members[j]], dim) < r {
+                seen[j] = true;
+                stack.push(j);
+            }
+        }
+    }
+    seen.iter().all(|&s| s)
+}
+
+/// Per source group at the end: (source inside the group's hull by this margin, nearest
+/// agent's distance, group connected).
+#[derive(Debug, Clone, Serialize)]
+pub struct GroupReport {
+    pub size: usize,
+    pub source_hull_margin: f64,
+    pub nearest_agent_distance: f64,
+    pub connected: bool,
+}
+
+pub fn group_reports(p: &[[f64; 3]], sources: &[[f64; 3]], r: f64, dim: usize) -> Vec<GroupReport> {
+    let nearest_source = |x: &[f64; 3]| {
+        sources
+            .iter()
+            .enumerate()
+            .map(|(j, s)| (j, dist(x, s, dim)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(j, _)| j)
+    };
+    sources
+        .iter()
+        .enumerate()
+        .map(|(j, s)| {
+            let members: Vec<usize> = (0..p.len())
+                .filter(|&i| nearest_source(&p[i]) == Some(j))
+                .collect();
+            let pts: Vec<[f64; 2]> = members.iter().map(|&i| [p[i][0], p[i][1]]).collect();
+            GroupReport {
+                size: members.len(),
+                source_hull_margin: hull_margin(&hull(&pts), [s[0], s[1]]),
+                nearest_agent_distance: members
+                    .iter()
+                    .map(|&i| dist(&p[i], s, dim))
+                    .fold(f64::INFINITY, f64::min),
+                connected: connected(p, &members, r, dim),
+            }
+        })
+        .collect()
 }

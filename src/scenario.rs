@@ -12,7 +12,8 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use crate::master::{
-    ComponentSpec, Connection, Coupling, Experiment, InitialInputs, ParamValue, System, VarRef,
+    ComponentSpec, Connection, Coupling, Experiment, InitialInputs, ParamValue, Signal, SignalKind,
+    System, VarRef,
 };
 
 #[derive(Debug, Clone, Deserialize)]
@@ -156,6 +157,9 @@ pub enum VehicleModel {
 #[serde(deny_unknown_fields)]
 pub struct VehiclesCfg {
     pub model: VehicleModel,
+    /// Controller file exported into auv.fmu (relative to the scenario file); default: the
+    /// export's own.
+    pub controller: Option<PathBuf>,
     #[serde(default)]
     pub set: BTreeMap<String, toml::Value>,
 }
@@ -250,6 +254,10 @@ pub fn load(path: &Path) -> Result<Loaded, String> {
         }
     }
     let positions = initial_positions(s).map_err(|why| bad("initial", why))?;
+    let mut scenario = scenario;
+    if let Some(c) = &scenario.vehicles.controller {
+        scenario.vehicles.controller = Some(path.parent().unwrap_or(Path::new(".")).join(c));
+    }
     Ok(Loaded {
         path: path.to_owned(),
         scenario,
@@ -576,9 +584,23 @@ impl Loaded {
                 }
             }
         }
-        if s.helix.is_some() {
+        let mut signals = Vec::new();
+        if let Some(h) = &s.helix {
             for k in 1..=3 {
                 record.push(VarRef::new(&names[0], &format!("x[{k}]")));
+                for (var, velocity) in [("q_ref", false), ("p_ref", true)] {
+                    signals.push(Signal {
+                        to: VarRef::new(&names[0], &format!("{var}[{k}]")),
+                        kind: SignalKind::Helix {
+                            radius: h.radius,
+                            omega: h.omega,
+                            climb: h.climb,
+                            centre: h.centre,
+                            axis: k - 1,
+                            velocity,
+                        },
+                    });
+                }
             }
         }
         let e = &s.experiment;
@@ -591,6 +613,7 @@ impl Loaded {
                 step: e.step,
             },
             record,
+            signals,
         })
     }
 
@@ -735,6 +758,7 @@ pub fn load_system(path: &Path) -> Result<LoadedSystem, String> {
                 step: e.step,
             },
             record,
+            signals: Vec::new(),
         },
         coupling: match e.coupling {
             CouplingCfg::Jacobi => Coupling::Jacobi,

@@ -39,8 +39,12 @@ pub fn export_for(loaded: &Loaded, dir: &Path, binaries: Option<&Path>) -> CliRe
         dim: s.dim,
         starts: BTreeMap::new(),
         binaries: binaries.map(Path::to_owned),
-        // auv.fmu's default (its own synthesized controller).
-        controller: None,
+        // Perfect tracking has no vehicles: no controller to validate and pack.
+        controller: if s.vehicles.model == VehicleModel::Perfect {
+            None
+        } else {
+            s.vehicles.controller.clone()
+        },
     })?;
     Ok(())
 }
@@ -127,6 +131,16 @@ fn theorem2(loaded: &Loaded) -> Option<fmu_flock::theorem2::Theorem2> {
     ))
 }
 
+/// Interaction range r of the scenario's flock (links are pairs closer than r).
+pub fn flock_range(loaded: &Loaded) -> f64 {
+    loaded
+        .scenario
+        .flock
+        .as_ref()
+        .and_then(|f| f.r)
+        .unwrap_or(fmu_flock::Params::default().r)
+}
+
 /// The summary of a finished (or stopped) run.
 pub fn summarize(
     loaded: &Loaded,
@@ -140,6 +154,7 @@ pub fn summarize(
     let last = pos.last().cloned().unwrap_or_default();
     let sources = sources_at(loaded, outcome.time);
     let (sizes, centroid, nearest) = groups(&last, &sources, dim);
+    let group_reports = crate::results::group_reports(&last, &sources, flock_range(loaded), dim);
     let min_pair = pos
         .iter()
         .map(|p| min_pairwise(p, dim))
@@ -170,11 +185,31 @@ pub fn summarize(
         threads: opts.threads,
         vehicles: format!("{:?}", s.vehicles.model).to_lowercase(),
         final_positions: last,
-        sources,
+        sources: sources.clone(),
         distance_to_nearest_source: nearest,
         centroid_distance_to_source: centroid,
+        centroid_distance_max_second_half: {
+            let t_half = (s.experiment.start + outcome.time) / 2.0;
+            let mut worst = vec![0.0f64; sources.len()];
+            for (t, p) in rec.times.iter().zip(&pos) {
+                if *t >= t_half {
+                    let (_, c, _) = groups(p, &sources_at(loaded, *t), dim);
+                    for (w, c) in worst.iter_mut().zip(c) {
+                        *w = w.max(c);
+                    }
+                }
+            }
+            worst
+        },
         group_sizes: sizes,
         min_pairwise_distance: min_pair,
+        min_pairwise_distance_after_20s: pos
+            .iter()
+            .zip(&rec.times)
+            .filter(|(_, t)| **t >= s.experiment.start + 20.0)
+            .map(|(p, _)| min_pairwise(p, dim))
+            .fold(f64::INFINITY, f64::min),
+        groups: group_reports,
         lambda2_final: lambda2.as_ref().and_then(|l| l.last().copied()),
         lambda2_min: lambda2
             .as_ref()
@@ -268,8 +303,11 @@ fn simulate_system(args: &SimulateArgs) -> CliResult<Summary> {
         sources: Vec::new(),
         distance_to_nearest_source: Vec::new(),
         centroid_distance_to_source: Vec::new(),
+        centroid_distance_max_second_half: Vec::new(),
         group_sizes: Vec::new(),
         min_pairwise_distance: f64::NAN,
+        min_pairwise_distance_after_20s: f64::NAN,
+        groups: Vec::new(),
         lambda2_final: None,
         lambda2_min: None,
         links_final: None,

@@ -29,6 +29,12 @@ pub fn ssd_of(
     open: &dyn Fn(&Path) -> Result<std::sync::Arc<FmuFile>, String>,
     source: &dyn Fn(&Path) -> String,
 ) -> Result<SystemStructureDescription, String> {
+    if let Some(sig) = system.signals.first() {
+        return Err(format!(
+            "{} is driven by a master signal (e.g. the helix reference), which SSP 1.0 cannot express",
+            sig.to
+        ));
+    }
     // Connectors: per component, its connected inputs and outputs, in model-description order.
     let mut used: BTreeMap<&str, BTreeSet<(&str, ConnectorKind)>> = BTreeMap::new();
     for c in &system.connections {

@@ -106,6 +106,55 @@ pub struct System {
     pub experiment: Experiment,
     /// Outputs recorded besides the connected ones (e.g. `flock.lambda2`).
     pub record: Vec<VarRef>,
+    /// Inputs the master drives with a function of time (held over each step, like any
+    /// input), e.g. the helix reference of a single vehicle.
+    pub signals: Vec<Signal>,
+}
+
+/// A master-driven input.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Signal {
+    pub to: VarRef,
+    pub kind: SignalKind,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SignalKind {
+    /// Component `axis` (0..3) of the helix c + (R cos wt, R sin wt, climb t), or of its
+    /// time derivative when `velocity`.
+    Helix {
+        radius: f64,
+        omega: f64,
+        climb: f64,
+        centre: [f64; 3],
+        axis: usize,
+        velocity: bool,
+    },
+}
+
+impl SignalKind {
+    pub fn at(&self, t: f64) -> f64 {
+        match *self {
+            SignalKind::Helix {
+                radius,
+                omega,
+                climb,
+                centre,
+                axis,
+                velocity,
+            } => {
+                let (s, c) = (omega * t).sin_cos();
+                match (axis, velocity) {
+                    (0, false) => centre[0] + radius * c,
+                    (1, false) => centre[1] + radius * s,
+                    (_, false) => centre[2] + climb * t,
+                    (0, true) => -radius * omega * s,
+                    (1, true) => radius * omega * c,
+                    (_, true) => climb,
+                }
+            }
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -250,6 +299,8 @@ struct Plan {
     columns: Vec<String>,
     /// Ranges of unit indices forming the stages.
     stages: Vec<std::ops::Range<usize>>,
+    /// Bus slots the master writes itself.
+    signals: Vec<(usize, SignalKind)>,
 }
 
 fn plan(system: &System, files: &[FmuFile], file_of: &[usize]) -> Result<Plan, SetupError> {
@@ -346,6 +397,26 @@ fn plan(system: &System, files: &[FmuFile], file_of: &[usize]) -> Result<Plan, S
     }
     let mut in_slots = vec![Vec::new(); units.len()];
     let mut fed: HashSet<VarRef> = HashSet::new();
+    let mut signal_slots = Vec::new();
+    for sig in &system.signals {
+        let c = comp(&sig.to)?;
+        let f = &files[file_of[c]];
+        let v = f.variable(&sig.to.component, &sig.to.variable)?;
+        if v.causality != Some(Causality::Input) || fmu::kind_of(v) != Kind::Real {
+            return Err(SetupError(format!(
+                "signal -> {}: not a Real input",
+                sig.to
+            )));
+        }
+        if !fed.insert(sig.to.clone()) {
+            return Err(SetupError(format!("signal -> {}: driven twice", sig.to)));
+        }
+        let slot = columns.len();
+        columns.push(sig.to.to_string());
+        signal_slots.push((slot, sig.kind));
+        units[c].in_vrs.push(v.value_reference);
+        in_slots[c].push(slot);
+    }
     for conn in &system.connections {
         let c = comp(&conn.to)?;
         let f = &files[file_of[c]];
@@ -367,7 +438,9 @@ fn plan(system: &System, files: &[FmuFile], file_of: &[usize]) -> Result<Plan, S
     }
     // Which component owns each bus slot, to keep connected components out of one stage: in
     // Gauss-Seidel a component must see the outputs of those before it.
-    let mut owner = vec![0; columns.len()];
+    // Signal slots keep owner 0: no component produces them, so they never split a stage
+    // (a signal feeding component 0 itself is harmless: stages start at it).
+    let mut owner = vec![usize::MAX; columns.len()];
     for (c, slots) in out_slots.iter().enumerate() {
         for &s in slots {
             owner[s] = c;
@@ -378,7 +451,9 @@ fn plan(system: &System, files: &[FmuFile], file_of: &[usize]) -> Result<Plan, S
         match stages.last_mut() {
             Some(s)
                 if file_of[s.start] == file_of[c]
-                    && !in_slots[c].iter().any(|&x| s.contains(&owner[x])) =>
+                    && !in_slots[c]
+                        .iter()
+                        .any(|&x| owner[x] != usize::MAX && s.contains(&owner[x])) =>
             {
                 s.end = c + 1
             }
@@ -391,6 +466,7 @@ fn plan(system: &System, files: &[FmuFile], file_of: &[usize]) -> Result<Plan, S
         out_slots,
         columns,
         stages,
+        signals: signal_slots,
     })
 }
 
@@ -797,6 +873,7 @@ impl Exec<'_, '_, '_> {
             if let Err(f) = self.start() {
                 return Status::Failed(f);
             }
+            self.drive(plan, time);
             if let Err(f) = self.all(Op::Get) {
                 return Status::Failed(f);
             }
@@ -821,6 +898,7 @@ impl Exec<'_, '_, '_> {
             if opts.initial == InitialInputs::Zero {
                 self.bus.iter_mut().for_each(|v| *v = 0.0);
             }
+            // (Signals are functions of time, not connections: driven in every mode.)
             let n = ((e.stop - e.start) / e.step - 1e-9).ceil().max(0.0) as u64;
             loop {
                 let h = e.step;
@@ -843,6 +921,7 @@ impl Exec<'_, '_, '_> {
                     h
                 };
                 let defer = opts.coupling == Coupling::Jacobi;
+                self.drive(plan, t);
                 self.pending.clear();
                 for s in 0..self.routes.len() {
                     if let Err(f) = self.stage(Op::Step(t, h), s, defer) {
@@ -860,6 +939,8 @@ impl Exec<'_, '_, '_> {
                 if steps == n && opts.initial == InitialInputs::Outputs {
                     time = e.stop;
                 }
+                // The row shows the signals at its own time (the next step starts from them).
+                self.drive(plan, time);
                 if let Err(err) = observer.sample(time, &self.bus) {
                     return Status::ObserverFailed(err.to_string());
                 }
@@ -878,6 +959,13 @@ impl Exec<'_, '_, '_> {
             time,
             steps,
             wall_s: wall.elapsed().as_secs_f64(),
+        }
+    }
+
+    /// Writes the master-driven inputs for time t.
+    fn drive(&mut self, plan: &Plan, t: f64) {
+        for (slot, kind) in &plan.signals {
+            self.bus[*slot] = kind.at(t);
         }
     }
 
