@@ -147,6 +147,8 @@ pub struct Summary {
     pub steps: u64,
     pub simulated_time_s: f64,
     pub wall_time_s: f64,
+    /// Part of the wall time spent loading, instantiating and initialising the FMUs.
+    pub setup_time_s: f64,
     pub real_time_factor: f64,
 }
 

@@ -221,6 +221,7 @@ pub fn summarize(
         steps: outcome.steps,
         simulated_time_s: outcome.time - s.experiment.start,
         wall_time_s: outcome.wall_s,
+        setup_time_s: outcome.setup_s,
         real_time_factor: if outcome.wall_s > 0.0 {
             (outcome.time - s.experiment.start) / outcome.wall_s
         } else {
@@ -317,6 +318,7 @@ fn simulate_system(args: &SimulateArgs) -> CliResult<Summary> {
         steps: outcome.steps,
         simulated_time_s: simulated,
         wall_time_s: outcome.wall_s,
+        setup_time_s: outcome.setup_s,
         real_time_factor: if outcome.wall_s > 0.0 {
             simulated / outcome.wall_s
         } else {

@@ -262,6 +262,8 @@ pub struct Outcome {
     pub time: f64,
     pub steps: u64,
     pub wall_s: f64,
+    /// Part of `wall_s` spent loading, instantiating and initialising the FMUs.
+    pub setup_s: f64,
 }
 
 /// Receives the recorded values (column order of [`Observer::columns`]).
@@ -618,13 +620,10 @@ pub fn run(
     let wall = Instant::now();
 
     // Distribute each multi-member stage over the workers in contiguous slices.
-    let n_workers = if opts.threads > 1 {
-        plan.stages
-            .iter()
-            .map(|s| s.len())
-            .max()
-            .unwrap_or(1)
-            .min(opts.threads)
+    let widest = plan.stages.iter().map(|s| s.len()).max().unwrap_or(1);
+    // No stage to share out: everything stays on the calling thread.
+    let n_workers = if opts.threads > 1 && widest > 1 {
+        widest.min(opts.threads)
     } else {
         0
     };
@@ -869,6 +868,7 @@ impl Exec<'_, '_, '_> {
     ) -> Outcome {
         let mut steps = 0u64;
         let mut time = e.start;
+        let mut setup_s = f64::NAN;
         let status = (|| -> Status {
             if let Err(f) = self.start() {
                 return Status::Failed(f);
@@ -892,6 +892,7 @@ impl Exec<'_, '_, '_> {
             if let Err(f) = self.all(Op::Get) {
                 return Status::Failed(f);
             }
+            setup_s = wall.elapsed().as_secs_f64();
             if let Err(err) = observer.sample(time, &self.bus) {
                 return Status::ObserverFailed(err.to_string());
             }
@@ -959,6 +960,7 @@ impl Exec<'_, '_, '_> {
             time,
             steps,
             wall_s: wall.elapsed().as_secs_f64(),
+            setup_s,
         }
     }
 

@@ -267,3 +267,25 @@ def test_helix_is_refused_by_ssp(tmp_path):
     assert r.returncode == 2
     assert "auv1.q_ref[1] is driven by a master signal" in r.stderr, r.stderr
     assert not (tmp_path / "h.ssp").exists()
+
+
+def test_vehicle_threads_bit_identical(tmp_path):
+    """20 auv.fmu instances stepped on 1, 2 and 8 threads give byte-identical results. (The
+    authors' published 6-DOF controller barely moves the vehicles, DESIGN §5; it is used here
+    as a deterministic controller file, not for the outcome.)"""
+    ref = ROOT.parent / "shared" / "reference" / "hippocampus-lpvtools-controllers.json"
+    sc = scenario_copy(tmp_path, "source-seeking-3d.toml",
+                       {'model = "perfect"': f'model = "hippocampus"\ncontroller = "{ref}"'})
+    fmus = tmp_path / "fmu"
+    shoal("export", "--out", str(fmus), "--agents", "20", "--controller", str(ref))
+    csvs = []
+    for threads in (1, 2, 8):
+        out = tmp_path / f"t{threads}"
+        shoal("simulate", str(sc), "--out", str(out), "--fmus", str(fmus), "--stop", "3",
+              "--threads", str(threads), "--quiet", "--no-plots")
+        s = json.loads((out / "summary.json").read_text())
+        assert s["status"] == "completed" and s["threads"] == threads and s["vehicles"] == "hippocampus"
+        csvs.append((out / "results.csv").read_bytes())
+    assert csvs[0] == csvs[1] == csvs[2]
+    head, rows = read_csv(tmp_path / "t1" / "results.csv")
+    assert "auv20.x[3]" in head and "flock.agent[20].q_ref[3]" in head and len(rows) == 31

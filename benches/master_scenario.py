@@ -1,0 +1,117 @@
+"""The 3D scenario's wall time and real-time factor in shoal's master, fmpy's simulate_ssp and
+libcosimpy, side by side on the same FMUs and SSP; and shoal's scaling with the number of
+vehicles.
+
+    python benches/master_scenario.py [--shoal target/release/shoal] [--stop 20]
+        [--controller FILE] [--scaling 20,100,1000]
+
+With --controller, the vehicles are auv.fmu instances running that controller file; without
+it the scenario runs with perfect tracking (field.fmu + flock.fmu only).
+"""
+
+import argparse
+import json
+import os
+import pathlib
+import re
+import subprocess
+import tempfile
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SCENARIO = ROOT / "examples" / "scenarios" / "source-seeking-3d.toml"
+
+
+def scenario(d: pathlib.Path, agents: int, controller) -> pathlib.Path:
+    text = SCENARIO.read_text()
+    text = re.sub(r"^agents = \d+", f"agents = {agents}", text, flags=re.M)
+    if controller:
+        text = text.replace('model = "perfect"', f'model = "hippocampus"\ncontroller = "{controller}"')
+    # Room for many agents: the box grows with the cube root of N.
+    scale = (agents / 20) ** (1 / 3)
+    text = text.replace("min = [-20.0, -20.0, -10.0]", f"min = [{-20 * scale}, {-20 * scale}, {-10 * scale}]")
+    text = text.replace("max = [20.0, 20.0, 10.0]", f"max = [{20 * scale}, {20 * scale}, {10 * scale}]")
+    p = d / f"s{agents}.toml"
+    p.write_text(text)
+    return p
+
+
+def run_shoal(shoal, sc, fmus, out, stop, threads):
+    subprocess.run([shoal, "simulate", str(sc), "--out", str(out), "--fmus", str(fmus), "--stop", str(stop),
+                    "--threads", str(threads), "--quiet", "--no-plots"], check=True, capture_output=True)
+    s = json.loads((out / "summary.json").read_text())
+    return s["wall_time_s"], s["wall_time_s"] - s["setup_time_s"]
+
+
+def run_fmpy(ssp, stop, step):
+    from fmpy.ssp.simulation import simulate_ssp
+    from fmpy.ssp.ssd import ParameterSet, read_ssd
+
+    ssd = read_ssd(str(ssp))
+    ps = ParameterSet(name="ssd")
+    for c in ssd.system.elements:
+        for b in c.parameterBindings:
+            for s in b.parameterValues:
+                for p in s.parameters:
+                    p.name = f"{c.name}.{p.name}"
+                    ps.parameters.append(p)
+    t0 = time.perf_counter()
+    simulate_ssp(str(ssp), start_time=0.0, stop_time=stop, step_size=step, parameter_set=ps)
+    return time.perf_counter() - t0
+
+
+def run_libcosim(ssp, stop):
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+
+    log_output_level(CosimLogLevel.ERROR)
+    t0 = time.perf_counter()
+    ex = CosimExecution.from_ssp_file(str(ssp))
+    assert ex.simulate_until(int(round(stop * 1e9)))
+    return time.perf_counter() - t0
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--shoal", default=os.environ.get("SHOAL_BIN", str(ROOT / "target" / "release" / "shoal")))
+    ap.add_argument("--stop", type=float, default=20.0)
+    ap.add_argument("--controller")
+    ap.add_argument("--scaling", default="20,100,1000")
+    ap.add_argument("--scaling-stop", type=float, default=5.0)
+    a = ap.parse_args()
+    print(f"load average before: {os.getloadavg()}, {os.cpu_count()} cores")
+    vehicles = "auv.fmu (controller " + a.controller + ")" if a.controller else "perfect tracking"
+    with tempfile.TemporaryDirectory() as tmp:
+        d = pathlib.Path(tmp)
+        fmus = d / "fmu"
+        extra = ["--controller", a.controller] if a.controller else []
+        subprocess.run([a.shoal, "export", "--out", str(fmus), "--agents", "20", *extra], check=True, capture_output=True)
+        sc = scenario(d, 20, a.controller)
+        ssp = d / "s.ssp"
+        subprocess.run([a.shoal, "ssp", str(sc), "-o", str(ssp), "--fmus", str(fmus)], check=True, capture_output=True)
+        w1, s1 = run_shoal(a.shoal, sc, fmus, d / "o1", a.stop, 1)
+        w2, s2 = run_shoal(a.shoal, sc, fmus, d / "o2", a.stop, 2)
+        rows = [
+            ("shoal, 1 thread", w1),
+            ("shoal, 2 threads", w2),
+            ("fmpy simulate_ssp", run_fmpy(ssp, a.stop, 0.1)),
+            ("libcosimpy", run_libcosim(ssp, a.stop)),
+        ]
+        print(f"3D scenario, 20 agents, {vehicles}, {a.stop} s simulated, step 0.1 s (wall includes loading):")
+        for name, wall in rows:
+            print(f"  {name:20s} wall {wall:8.3f} s   real-time factor {a.stop / wall:9.1f}x")
+        print(f"  shoal stepping only: 1 thread {s1:.3f} s ({a.stop / s1:.1f}x), 2 threads {s2:.3f} s ({a.stop / s2:.1f}x)")
+        print(f"scaling (shoal, {vehicles}, {a.scaling_stop} s simulated):")
+        for n in [int(x) for x in a.scaling.split(",")]:
+            f = d / f"fmu{n}"
+            subprocess.run([a.shoal, "export", "--out", str(f), "--agents", str(n), *extra], check=True, capture_output=True)
+            s = scenario(d, n, a.controller)
+            for threads in (1, 2):
+                w, st = run_shoal(a.shoal, s, f, d / f"so{n}", a.scaling_stop, threads)
+                print(f"  N = {n:5d}, {threads} thread(s): {st / a.scaling_stop * 1e3:9.1f} ms stepping per simulated second"
+                      f" (setup {w - st:.2f} s)")
+    print(f"load average after: {os.getloadavg()}")
+
+
+if __name__ == "__main__":
+    main()
