@@ -310,3 +310,31 @@ pub fn group_reports(p: &[[f64; 3]], sources: &[[f64; 3]], r: f64, dim: usize) -
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hull_margin_inside_and_outside() {
+        let h = hull(&[[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0], [2.0, 2.0]]);
+        assert_eq!(h.len(), 4);
+        assert!((hull_margin(&h, [2.0, 1.0]) - 1.0).abs() < 1e-12);
+        assert!(hull_margin(&h, [5.0, 2.0]) < 0.0);
+        assert_eq!(hull_margin(&h[..2], [0.0, 0.0]), f64::NEG_INFINITY);
+    }
+
+    #[test]
+    fn groups_by_nearest_source() {
+        let p = [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [10.0, 0.0, 0.0]];
+        let s = [[1.0, 0.0, 0.0], [10.0, 1.0, 0.0]];
+        let (sizes, centroid, nearest) = groups(&p, &s, 3);
+        assert_eq!(sizes, vec![2, 1]);
+        assert!(centroid[0].abs() < 1e-12 && (centroid[1] - 1.0).abs() < 1e-12);
+        assert_eq!(nearest, vec![1.0, 1.0, 1.0]);
+        assert!(connected(&p, &[0, 1], 2.5, 3) && !connected(&p, &[0, 1, 2], 2.5, 3));
+        // Planar distances ignore z.
+        assert_eq!(dist(&[0.0, 0.0, 5.0], &[3.0, 4.0, -5.0], 2), 5.0);
+        assert_eq!(min_pairwise(&p, 3), 2.0);
+    }
+}

@@ -770,3 +770,121 @@ pub fn load_system(path: &Path) -> Result<LoadedSystem, String> {
         },
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    const MINIMAL: &str = r#"
+name = "t"
+agents = 4
+[experiment]
+stop = 1.0
+step = 0.1
+[field]
+kind = "quadratic"
+c_f = 4.0
+[flock]
+k2 = 0.1
+[vehicles]
+model = "perfect"
+[initial]
+seed = 3
+min = [0.0, 0.0, 0.0]
+max = [30.0, 30.0, 30.0]
+min_separation = 5.0
+"#;
+
+    #[test]
+    fn unknown_key_names_file_line_and_key() {
+        let d = tempfile::tempdir().unwrap();
+        let p = write(
+            d.path(),
+            "s.toml",
+            &MINIMAL.replace("k2 = 0.1", "k2 = 0.1\nkk = 1"),
+        );
+        let e = load(&p).unwrap_err();
+        assert!(
+            e.contains("s.toml") && e.contains("line 12") && e.contains("kk"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn bad_values_are_named() {
+        let d = tempfile::tempdir().unwrap();
+        let p = write(
+            d.path(),
+            "s.toml",
+            &MINIMAL.replace("agents = 4", "agents = 0"),
+        );
+        let e = load(&p).unwrap_err();
+        assert!(e.contains("agents") && e.contains('0'), "{e}");
+        let p = write(
+            d.path(),
+            "s.toml",
+            &MINIMAL.replace("step = 0.1", "step = -0.1"),
+        );
+        assert!(load(&p).unwrap_err().contains("step = -0.1"));
+        let p = write(
+            d.path(),
+            "s.toml",
+            &MINIMAL.replace("\"perfect\"", "\"boat\""),
+        );
+        let e = load(&p).unwrap_err();
+        assert!(e.contains("boat") && e.contains("line"), "{e}");
+    }
+
+    #[test]
+    fn seeded_positions_are_reproducible_and_separated() {
+        let d = tempfile::tempdir().unwrap();
+        let p = write(d.path(), "s.toml", MINIMAL);
+        let a = load(&p).unwrap().positions;
+        let b = load(&p).unwrap().positions;
+        assert_eq!(a, b);
+        assert_eq!(a.len(), 4);
+        for i in 0..4 {
+            for j in i + 1..4 {
+                let d2: f64 = (0..3).map(|k| (a[i][k] - a[j][k]).powi(2)).sum();
+                assert!(d2.sqrt() >= 5.0);
+            }
+            assert!(a[i].iter().all(|x| (0.0..30.0).contains(x)));
+        }
+        let other = write(d.path(), "o.toml", &MINIMAL.replace("seed = 3", "seed = 4"));
+        assert_ne!(load(&other).unwrap().positions, a);
+    }
+
+    #[test]
+    fn perfect_tracking_system_connects_flock_to_itself_and_the_field() {
+        let d = tempfile::tempdir().unwrap();
+        let p = write(d.path(), "s.toml", MINIMAL);
+        let l = load(&p).unwrap();
+        let sys = l.system(&FmuPaths::in_dir(d.path())).unwrap();
+        assert_eq!(sys.components.len(), 2);
+        // Per agent: field -> flock 10, flock -> field x 3, flock -> flock x 3 and v 3.
+        assert_eq!(sys.connections.len(), 4 * 19);
+        let q0 = sys.components[1]
+            .params
+            .iter()
+            .find(|(n, _)| n == "agent[4].q0[3]")
+            .unwrap();
+        assert_eq!(q0.1, ParamValue::Real(l.positions[3][2]));
+    }
+
+    #[test]
+    fn vehicle_names_are_prefix_free() {
+        let names: Vec<String> = (0..20).map(|i| vehicle_name(i, 20)).collect();
+        assert_eq!(names[0], "auv01");
+        for a in &names {
+            for b in &names {
+                assert!(a == b || !b.starts_with(a.as_str()));
+            }
+        }
+    }
+}

@@ -478,6 +478,7 @@ fn open_files(system: &System) -> Result<(Vec<FmuFile>, Vec<usize>), SetupError>
     let mut files = Vec::new();
     let mut file_of = Vec::new();
     let mut names = HashSet::new();
+    // Names first: a clash is reported before any file is opened.
     for c in &system.components {
         if c.name.is_empty() || c.name.contains('.') {
             return Err(SetupError(format!(
@@ -491,6 +492,8 @@ fn open_files(system: &System) -> Result<(Vec<FmuFile>, Vec<usize>), SetupError>
                 c.name
             )));
         }
+    }
+    for c in &system.components {
         let i = match seen.get(&c.fmu) {
             Some(&i) => i,
             None => {
@@ -1002,5 +1005,78 @@ fn lost(worker: &str) -> Failure {
         time: f64::NAN,
         status: "the thread stopped (panicked)".into(),
         log: Vec::new(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn helix_signal_and_its_derivative() {
+        let k = |axis, velocity| SignalKind::Helix {
+            radius: 3.0,
+            omega: 0.5,
+            climb: 0.1,
+            centre: [1.0, 2.0, 3.0],
+            axis,
+            velocity,
+        };
+        let t = 1.3;
+        let eps = 1e-6;
+        for axis in 0..3 {
+            let fd = (k(axis, false).at(t + eps) - k(axis, false).at(t - eps)) / (2.0 * eps);
+            assert!((fd - k(axis, true).at(t)).abs() < 1e-8);
+        }
+        assert_eq!(k(0, false).at(0.0), 4.0);
+        assert_eq!(k(2, false).at(10.0), 4.0);
+    }
+
+    #[test]
+    fn failure_report_quotes_the_log() {
+        let f = Failure {
+            instance: "auv03".into(),
+            function: "fmi2DoStep".into(),
+            time: 1.5,
+            status: "fmi2Error".into(),
+            log: vec!["[ERROR] diverged".into()],
+        };
+        let s = f.to_string();
+        assert!(s.starts_with("auv03 failed in fmi2DoStep at t = 1.5 s (fmi2Error)"));
+        assert!(s.ends_with("\n    [ERROR] diverged"));
+    }
+
+    #[test]
+    fn bad_experiments_and_missing_files_are_setup_errors() {
+        struct Null;
+        impl Observer for Null {
+            fn columns(&mut self, _: &[String]) {}
+            fn sample(&mut self, _: f64, _: &[f64]) -> std::io::Result<()> {
+                Ok(())
+            }
+        }
+        let mut sys = System {
+            components: vec![ComponentSpec {
+                name: "a".into(),
+                fmu: "/nonexistent/a.fmu".into(),
+                params: vec![],
+            }],
+            connections: vec![],
+            experiment: Experiment {
+                start: 0.0,
+                stop: 1.0,
+                step: 0.0,
+            },
+            record: vec![],
+            signals: vec![],
+        };
+        let e = run(&sys, &Options::default(), &mut Null).unwrap_err();
+        assert!(e.0.contains("step = 0"), "{e}");
+        sys.experiment.step = 0.1;
+        let e = run(&sys, &Options::default(), &mut Null).unwrap_err();
+        assert!(e.0.contains("/nonexistent/a.fmu"), "{e}");
+        sys.components.push(sys.components[0].clone());
+        let e = run(&sys, &Options::default(), &mut Null).unwrap_err();
+        assert!(e.0.contains("used twice"), "{e}");
     }
 }
