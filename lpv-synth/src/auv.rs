@@ -111,6 +111,23 @@ pub fn default_inner(p: &HippoParams) -> LoopConfig {
     }
 }
 
+/// The default outer envelope. Not fmu-auv's `OUTER_GRID` (the reference file's 675 points): G_out
+/// has no input acting on sway and heave and no lateral authority at zero surge, so at every grid
+/// point with `v = 0` or `w = 0` an undamped, unreachable mode sits at s = 0 and no controller
+/// exists there (the synthesis says so, naming the point). With `|v|, |w| >= 0.2` those modes are
+/// damped by the scheduled quadratic drag, and with `u >= 0.2` the attitude inputs reach N, E, D.
+/// Angles stay where the second-order Taylor model is accurate (fmu-auv's `OUTER_ERROR_BOUND`).
+/// Outside the box the FMU clamps the scheduling to the grid edge.
+pub fn default_outer_grid() -> Vec<Vec<f64>> {
+    vec![
+        vec![-0.3, 0.0, 0.3],
+        vec![-0.5, 0.0, 0.5],
+        vec![0.2, 0.6, 1.0],
+        vec![-0.2, 0.2],
+        vec![-0.2, 0.2],
+    ]
+}
+
 /// Default outer-loop weights: bandwidth 1 rad/s (paper §5.1). The outer "inputs" theta and psi
 /// are attitude references, scaled by an angle regarded as large (0.5 rad).
 pub fn default_outer(p: &HippoParams) -> LoopConfig {
@@ -128,7 +145,7 @@ pub fn default_outer(p: &HippoParams) -> LoopConfig {
                 eps_u: 0.1,
             },
         },
-        grid: None,
+        grid: Some(default_outer_grid()),
         pole_shift: 0.0,
     }
 }

@@ -135,6 +135,18 @@ pub fn synthesize_lpv(
         .iter()
         .map(|p| Blocks::split(p, prob.part))
         .collect::<Result<Vec<_>, _>>()?;
+    // Fail early, and say where, if a grid point cannot be stabilised at all: the SDP would only
+    // report a numerical failure or an absurd gamma.
+    for (k, b) in blocks.iter().enumerate() {
+        if let Some(detail) = pbh_defect(b)? {
+            let idx = grid.index(k);
+            return Err(SynthError::Plant(format!(
+                "grid point {idx:?} (rho = {:?}): {detail}; no controller exists there, \
+                 choose a grid that avoids it",
+                grid.point(&idx)
+            )));
+        }
+    }
     progress(Progress {
         stage: Stage::Solving,
         done: 0,
@@ -252,4 +264,45 @@ pub fn frozen_plant(
     let grid = Grid::new(rho.iter().map(|&r| vec![r]).collect())?;
     let prob = grid_problem(plant, &grid, cfg)?;
     Ok((prob.plants[0].clone(), prob.part))
+}
+
+/// PBH test of the augmented plant: a mode with Re >= 0 that `u` cannot reach or `y` cannot see.
+fn pbh_defect(b: &Blocks) -> Result<Option<String>, SynthError> {
+    use nalgebra::{Complex, DMatrix};
+    let n = b.a.nrows();
+    let scale = b.a.abs().max().max(1.0);
+    for l in crate::ss::eigenvalues(&b.a)? {
+        if l.re < -1e-9 * scale {
+            continue;
+        }
+        let shifted = |extra: &DMatrix<f64>, right: bool| -> f64 {
+            let (r, c) = if right {
+                (n, n + extra.ncols())
+            } else {
+                (n + extra.nrows(), n)
+            };
+            let m = DMatrix::<Complex<f64>>::from_fn(r, c, |i, j| {
+                if i < n && j < n {
+                    Complex::new(b.a[(i, j)], 0.0) - if i == j { l } else { Complex::new(0.0, 0.0) }
+                } else if right {
+                    Complex::new(extra[(i, j - n)], 0.0)
+                } else {
+                    Complex::new(extra[(i - n, j)], 0.0)
+                }
+            });
+            m.svd(false, false).singular_values.min()
+        };
+        let tol = 1e-9 * scale;
+        if shifted(&b.b2, true) <= tol {
+            return Ok(Some(format!(
+                "mode {l:.3e} is not stabilisable from the control inputs"
+            )));
+        }
+        if shifted(&b.c2, false) <= tol {
+            return Ok(Some(format!(
+                "mode {l:.3e} is not detectable from the measurements"
+            )));
+        }
+    }
+    Ok(None)
 }

@@ -140,7 +140,7 @@ impl LpvPlant for Unstabilisable {
 }
 
 #[test]
-fn solver_failure_reports_status_and_cause() {
+fn unstabilisable_grid_point_is_named() {
     let cfg = loop_config(1.0, vec![1.0]);
     let grid = Grid::new(vec![vec![0.0, 1.0]]).unwrap();
     let err = synthesize_lpv(
@@ -153,9 +153,37 @@ fn solver_failure_reports_status_and_cause() {
     )
     .unwrap_err();
     match &err {
-        SynthError::Solver { status, cause, .. } => {
-            assert!(status.contains("Infeasible"), "status {status}");
-            assert!(cause.contains("stabilisable"), "cause {cause}");
+        SynthError::Plant(msg) => {
+            assert!(
+                msg.contains("[0]") && msg.contains("not stabilisable"),
+                "{msg}"
+            );
+        }
+        other => panic!("expected a plant error, got {other}"),
+    }
+}
+
+#[test]
+fn solver_failure_reports_status_and_cause() {
+    // Two interior-point iterations cannot solve anything: the error must carry the status, the
+    // iteration count and a likely cause.
+    let cfg = loop_config(1.0, vec![1.0, 1.0]);
+    let grid = Grid::new(vec![vec![-1.0, 1.0]]).unwrap();
+    let opts = SolverOptions {
+        max_iter: 2,
+        ..SolverOptions::default()
+    };
+    let err = synthesize_lpv("carts", &TwoCarts, &grid, &cfg, &opts, &mut |_| {}).unwrap_err();
+    match &err {
+        SynthError::Solver {
+            status,
+            iterations,
+            cause,
+            ..
+        } => {
+            assert_eq!(status, "MaxIterations");
+            assert_eq!(*iterations, 2);
+            assert!(cause.contains("iterations"), "cause {cause}");
         }
         other => panic!("expected a solver error, got {other}"),
     }
