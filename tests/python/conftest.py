@@ -7,6 +7,9 @@ import subprocess
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
+# The paper authors' published controllers (DESIGN §5): they do not stabilise the 6-DOF plant,
+# but they are a controller file of the right layout for the runtime's tests.
+REFERENCE_CONTROLLERS = ROOT.parent / "shared" / "reference" / "hippocampus-lpvtools-controllers.json"
 
 
 def shoal_binary() -> pathlib.Path:
@@ -39,7 +42,8 @@ def export(out: pathlib.Path, *args: str) -> pathlib.Path:
 @pytest.fixture(scope="session")
 def fmus20(tmp_path_factory) -> pathlib.Path:
     """The default export: 20 agents."""
-    return export(tmp_path_factory.mktemp("fmu20"), "--agents", "20")
+    return export(tmp_path_factory.mktemp("fmu20"), "--agents", "20",
+                  "--controller", str(REFERENCE_CONTROLLERS))
 
 
 @pytest.fixture(scope="session")

@@ -69,7 +69,7 @@ def rewrite(src: pathlib.Path, dst: pathlib.Path, edit) -> pathlib.Path:
 
 
 def test_check_passes_a_good_fmu(fmus20):
-    for name in ("field", "flock"):
+    for name in ("field", "flock", "auv"):
         r = shoal("check", str(fmus20 / f"{name}.fmu"))
         assert "no problems found" in r.stdout and "10 DoSteps" in r.stdout
 

@@ -38,7 +38,7 @@ LEGAL = {
 }
 
 
-FMUS = ["field", "flock"]
+FMUS = ["field", "flock", "auv"]
 
 
 @pytest.fixture(params=FMUS)
@@ -178,6 +178,7 @@ def test_null_component_is_an_error_not_a_crash(any_fmu):
 def test_null_arrays_unknown_references_nan_and_bad_steps(any_fmu):
     fmu = any_fmu
     x_in, y_out = pick(fmu, "input"), pick(fmu, "output")
+    x_name = next(v.name for v in fmu.md.modelVariables if v.valueReference == x_in)
     fixed = pick(fmu, "parameter", ("Real", "Integer", "Enumeration"), "fixed")
     fixed_v = next(v for v in fmu.md.modelVariables if v.valueReference == fixed)
     set_fixed = (lambda c: fmu.SetReal(c, vrs(fixed), 1, reals(float(fixed_v.start)))) if fixed_v.type == "Real" \
@@ -194,7 +195,7 @@ def test_null_arrays_unknown_references_nan_and_bad_steps(any_fmu):
         ("SetReal", lambda c: fmu.SetReal(c, None, 2, reals(1.0, 2.0)), "NULL"),
         ("SetString", lambda c: fmu.SetString(c, vrs(0), 1, None), "NULL"),
         ("GetReal", lambda c: fmu.GetReal(c, vrs(10**6), 1, (c_double * 1)()), "unknown value reference 1000000"),
-        ("SetReal", lambda c: fmu.SetReal(c, vrs(fmu.vr["agent[3].x[2]"]), 1, reals(math.nan)), "agent[3].x[2]"),
+        ("SetReal", lambda c: fmu.SetReal(c, vrs(x_in), 1, reals(math.nan)), x_name),
         ("SetReal", lambda c: fmu.SetReal(c, vrs(x_in), 1, reals(math.inf)), "not a finite number"),
         ("SetReal", lambda c: fmu.SetReal(c, vrs(y_out), 1, reals(0.0)), "causality output"),
         (set_name, set_fixed, "fixed parameter"),

@@ -9,7 +9,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
 
-@pytest.fixture(params=["field", "flock"])
+@pytest.fixture(params=["field", "flock", "auv"])
 def env(request, fmus20, tmp_path):
     fmu = str(fmus20 / f"{request.param}.fmu")
     md = read_model_description(fmu)
