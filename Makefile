@@ -43,6 +43,7 @@ venv: $(VENV)/.installed
 
 build: deps
 	$(CARGO) build --release --workspace --bins
+	$(CARGO) build --release -p fmu-auv --example open_loop
 
 fmus: deps
 	$(CARGO) build --release --target-dir $(FMU_TARGET) $(foreach c,$(FMU_CRATES),-p $(c)) --features "$(FMU_FEATURES)"
