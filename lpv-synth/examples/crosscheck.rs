@@ -72,7 +72,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         &config.solver,
         &[
             vec![-1.0, -1.0, -1.0, -1.0],
-            vec![0.0, 0.0, 0.0, 0.0],
+            vec![1.0, 1.0, -1.0, -1.0],
             vec![1.0, -1.0, 1.0, 1.0],
         ],
     )?;
@@ -84,12 +84,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         &config.outer,
         &config.solver,
         &[
-            // Points with all three speeds nonzero: at zero speed the quasi-LPV G_out has no
-            // authority over sway/heave (v, w are driven by nothing and undamped) and no
-            // controller exists; see BENCH_NOTES.md.
-            vec![0.0, 0.0, 1.0, 1.0, 1.0],
-            vec![1.0, -1.0, 1.0, -1.0, 1.0],
-            vec![-2.0, 2.0, -1.0, 1.0, -1.0],
+            // Points of the default outer grid (`auv::default_outer_grid`; at zero speeds the
+            // quasi-LPV G_out has no controller at all, see there).
+            vec![0.0, 0.0, 0.6, 0.2, 0.2],
+            vec![0.3, -0.5, 0.2, -0.2, 0.2],
+            vec![-0.3, 0.5, 1.0, 0.2, -0.2],
         ],
     )?);
     std::fs::write(&out, serde_json::to_string_pretty(&all)?)?;
