@@ -214,16 +214,40 @@ fn run(cli: Cli) -> CliResult<()> {
                 plots: !no_plots,
             })?;
             println!(
-                "{}: {} agents, {} s simulated in {:.2} s ({:.1}x real time); centroid to source: {:?} m; lambda2 = {:?}; wrote {}",
+                "{}: {} agents, {} s simulated in {:.2} s ({:.1}x real time)",
                 summary.scenario,
                 summary.agents,
                 summary.simulated_time_s,
                 summary.wall_time_s,
                 summary.real_time_factor,
-                summary.centroid_distance_to_source,
-                summary.lambda2_final,
-                out.display()
             );
+            for (j, (src, d)) in summary
+                .sources
+                .iter()
+                .zip(&summary.centroid_distance_to_source)
+                .enumerate()
+            {
+                println!(
+                    "  source {} at ({:.2}, {:.2}, {:.2}): centroid of its {} agents {:.3} m away",
+                    j + 1,
+                    src[0],
+                    src[1],
+                    src[2],
+                    summary.group_sizes.get(j).copied().unwrap_or(0),
+                    d
+                );
+            }
+            if let Some(l) = summary.lambda2_final {
+                println!(
+                    "  lambda2 = {l:.4} at the end (minimum {:.4}); closest pair over the run {:.3} m",
+                    summary.lambda2_min.unwrap_or(f64::NAN),
+                    summary.min_pairwise_distance
+                );
+            }
+            if let Some(e) = summary.rms_tracking_error_after_10s {
+                println!("  RMS tracking error after 10 s: {e:.4} m");
+            }
+            println!("  wrote {}", out.display());
             Ok(())
         }
         Command::Ssp {

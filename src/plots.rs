@@ -49,6 +49,7 @@ fn link_range(loaded: &Loaded) -> f64 {
 pub fn write_all(dir: &Path, loaded: &Loaded, rec: &Recorder) -> PlotResult<Vec<PathBuf>> {
     let mut out = Vec::new();
     let pos = positions(loaded, rec);
+    let t_end = rec.times.last().copied().unwrap_or(0.0);
     if loaded.scenario.helix.is_some() {
         out.push(helix(dir, loaded, rec, &pos)?);
         if let Some(p) = tracking_error(dir, loaded, rec)? {
@@ -57,9 +58,9 @@ pub fn write_all(dir: &Path, loaded: &Loaded, rec: &Recorder) -> PlotResult<Vec<
         return Ok(out);
     }
     if loaded.scenario.dim == 3 {
-        out.push(trajectories_3d(dir, loaded, &pos)?);
+        out.push(trajectories_3d(dir, loaded, &pos, t_end)?);
     } else {
-        out.push(trajectories_planar(dir, loaded, &pos)?);
+        out.push(trajectories_planar(dir, loaded, &pos, t_end)?);
     }
     if let Some(l) = rec.series("flock.lambda2") {
         out.push(series_plot(
@@ -86,12 +87,25 @@ fn links(last: &[[f64; 3]], r: f64, dim: usize) -> Vec<(usize, usize)> {
     l
 }
 
-fn trajectories_3d(dir: &Path, loaded: &Loaded, pos: &[Vec<[f64; 3]>]) -> PlotResult<PathBuf> {
+fn trajectories_3d(
+    dir: &Path,
+    loaded: &Loaded,
+    pos: &[Vec<[f64; 3]>],
+    t_end: f64,
+) -> PlotResult<PathBuf> {
     let path = dir.join("trajectories.png");
     let root = BitMapBackend::new(&path, SIZE).into_drawing_area();
     root.fill(&WHITE)?;
     let all = || pos.iter().flatten();
-    let sources = sources_at(loaded, 0.0);
+    // Drifting sources: where they started and where they are at the end.
+    let mut sources = sources_at(loaded, 0.0);
+    let moved: Vec<([f64; 3], [f64; 3])> = sources
+        .iter()
+        .copied()
+        .zip(sources_at(loaded, t_end))
+        .filter(|(a, b)| a != b)
+        .collect();
+    sources.extend(moved.iter().map(|m| m.1));
     let xr = range(all().map(|p| p[0]).chain(sources.iter().map(|s| s[0])));
     let yr = range(all().map(|p| p[1]).chain(sources.iter().map(|s| s[1])));
     let zr = range(all().map(|p| p[2]).chain(sources.iter().map(|s| s[2])));
@@ -149,15 +163,21 @@ fn trajectories_3d(dir: &Path, loaded: &Loaded, pos: &[Vec<[f64; 3]>]) -> PlotRe
                 .map(|p| Circle::new((p[0], p[2], p[1]), 5, BLUE.filled())),
         )?;
     }
+    for (a, b) in &moved {
+        chart.draw_series(LineSeries::new(
+            [(a[0], a[2], a[1]), (b[0], b[2], b[1])],
+            RED.stroke_width(2),
+        ))?;
+    }
     chart.draw_series(
         sources
             .iter()
             .map(|s| Cross::new((s[0], s[2], s[1]), 10, RED.stroke_width(3))),
     )?;
     root.draw(&Text::new(
-        "axes: x (N), z (D, depth), y (E); o start, filled end, x source",
-        (30, SIZE.1 as i32 - 30),
-        ("sans-serif", 18),
+        "axes: x (N), z (D, depth), y (E); small dots: start, large: end; x: source (start, end)",
+        (20, 50),
+        ("sans-serif", 16),
     ))?;
     root.present()?;
     Ok(path.clone())
@@ -188,12 +208,25 @@ fn field_value(loaded: &Loaded, x: f64, y: f64, z: f64) -> f64 {
     }
 }
 
-fn trajectories_planar(dir: &Path, loaded: &Loaded, pos: &[Vec<[f64; 3]>]) -> PlotResult<PathBuf> {
+fn trajectories_planar(
+    dir: &Path,
+    loaded: &Loaded,
+    pos: &[Vec<[f64; 3]>],
+    t_end: f64,
+) -> PlotResult<PathBuf> {
     let path = dir.join("trajectories.png");
     let root = BitMapBackend::new(&path, SIZE).into_drawing_area();
     root.fill(&WHITE)?;
     let all = || pos.iter().flatten();
-    let sources = sources_at(loaded, 0.0);
+    // Drifting sources: where they started and where they are at the end.
+    let mut sources = sources_at(loaded, 0.0);
+    let moved: Vec<([f64; 3], [f64; 3])> = sources
+        .iter()
+        .copied()
+        .zip(sources_at(loaded, t_end))
+        .filter(|(a, b)| a != b)
+        .collect();
+    sources.extend(moved.iter().map(|m| m.1));
     let xr = range(all().map(|p| p[0]).chain(sources.iter().map(|s| s[0])));
     let yr = range(all().map(|p| p[1]).chain(sources.iter().map(|s| s[1])));
     let z = loaded.scenario.initial.plane_z;
@@ -262,6 +295,12 @@ fn trajectories_planar(dir: &Path, loaded: &Loaded, pos: &[Vec<[f64; 3]>]) -> Pl
             last.iter()
                 .map(|p| Circle::new((p[0], p[1]), 5, BLACK.filled())),
         )?;
+    }
+    for (a, b) in &moved {
+        chart.draw_series(LineSeries::new(
+            [(a[0], a[1]), (b[0], b[1])],
+            RED.stroke_width(2),
+        ))?;
     }
     chart.draw_series(
         sources
