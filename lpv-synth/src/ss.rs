@@ -233,6 +233,39 @@ impl StateSpace {
         (self.scale_states(&t), t)
     }
 
+    /// Zero-order-hold discretisation `(Ad, Bd)` at period `h` (exponential of the augmented
+    /// matrix `[[A, B], [0, 0]] h`), as the FMU's controller runtime samples the controllers.
+    pub fn zoh(&self, h: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+        let (n, m) = (self.nx(), self.nu());
+        let mut big = DMatrix::zeros(n + m, n + m);
+        big.view_mut((0, 0), (n, n)).copy_from(&(&self.a * h));
+        big.view_mut((0, n), (n, m)).copy_from(&(&self.b * h));
+        let e = big.exp();
+        (
+            e.view((0, 0), (n, n)).into_owned(),
+            e.view((0, n), (n, m)).into_owned(),
+        )
+    }
+
+    /// Spectral radius of the sampled-data loop: plant `self` and controller `k` (input
+    /// `e = -y`, reference zero) both held and sampled at period `h`.
+    pub fn sampled_loop_radius(&self, k: &StateSpace, h: f64) -> Result<f64, SynthError> {
+        let (ad, bd) = self.zoh(h);
+        let (akd, bkd) = k.zoh(h);
+        let (n, nk) = (self.nx(), k.nx());
+        let mut acl = DMatrix::zeros(n + nk, n + nk);
+        acl.view_mut((0, 0), (n, n))
+            .copy_from(&(&ad - &bd * &k.d * &self.c));
+        acl.view_mut((0, n), (n, nk)).copy_from(&(&bd * &k.c));
+        acl.view_mut((n, 0), (nk, n))
+            .copy_from(&(-(&bkd * &self.c)));
+        acl.view_mut((n, n), (nk, nk)).copy_from(&akd);
+        Ok(eigenvalues(&acl)?
+            .iter()
+            .map(|l| l.norm())
+            .fold(0.0, f64::max))
+    }
+
     /// Frequency response `G(s)` at a complex point.
     pub fn eval(&self, s: Complex<f64>) -> Result<DMatrix<Complex<f64>>, SynthError> {
         let n = self.nx();
