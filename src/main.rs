@@ -82,6 +82,9 @@ enum Command {
         /// Folder holding the FMU shared libraries (for the export).
         #[arg(long)]
         binaries: Option<PathBuf>,
+        /// Controller file for auv.fmu (instead of the scenario's `vehicles.controller`).
+        #[arg(long)]
+        controller: Option<PathBuf>,
         /// Threads stepping the vehicles (results do not depend on it).
         #[arg(long, default_value_t = 1)]
         threads: usize,
@@ -174,6 +177,7 @@ fn run(cli: Cli) -> CliResult<()> {
             out,
             fmus,
             binaries,
+            controller,
             threads,
             coupling,
             initial_inputs,
@@ -206,6 +210,7 @@ fn run(cli: Cli) -> CliResult<()> {
                 out: out.clone(),
                 fmus,
                 binaries,
+                controller,
                 threads,
                 coupling,
                 initial,

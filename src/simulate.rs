@@ -17,6 +17,8 @@ pub struct SimulateArgs {
     /// Folder with field.fmu, flock.fmu (and auv.fmu): used instead of exporting.
     pub fmus: Option<PathBuf>,
     pub binaries: Option<PathBuf>,
+    /// Overrides the scenario's `vehicles.controller`.
+    pub controller: Option<PathBuf>,
     pub threads: usize,
     pub coupling: Option<Coupling>,
     pub initial: Option<InitialInputs>,
@@ -353,6 +355,9 @@ pub fn simulate(args: &SimulateArgs) -> CliResult<Summary> {
     let mut loaded = scenario::load(&args.scenario).map_err(CliError::Usage)?;
     if let Some(stop) = args.stop {
         loaded.scenario.experiment.stop = stop;
+    }
+    if let Some(c) = &args.controller {
+        loaded.scenario.vehicles.controller = Some(c.clone());
     }
     std::fs::create_dir_all(&args.out)
         .map_err(|e| CliError::Usage(format!("cannot create {}: {e}", args.out.display())))?;

@@ -289,3 +289,26 @@ def test_vehicle_threads_bit_identical(tmp_path):
     assert csvs[0] == csvs[1] == csvs[2]
     head, rows = read_csv(tmp_path / "t1" / "results.csv")
     assert "auv20.x[3]" in head and "flock.agent[20].q_ref[3]" in head and len(rows) == 31
+
+
+def test_helix_reference_reaches_the_vehicle(tmp_path):
+    """The master drives auv1's q_ref/p_ref with the helix (held over each step); the CSV shows
+    them at each row's time, and the summary carries the RMS tracking error after 10 s. (The
+    published controller does not move the vehicle, DESIGN §5: no outcome is asserted.)"""
+    ref = ROOT.parent / "shared" / "reference" / "hippocampus-lpvtools-controllers.json"
+    out = tmp_path / "hx"
+    shoal("simulate", str(SCENARIOS / "helix.toml"), "--out", str(out), "--controller", str(ref),
+          "--stop", "12", "--quiet")
+    head, rows = read_csv(out / "results.csv")
+    col = {n: i for i, n in enumerate(head)}
+    r, w, climb, c = 3.0, 0.1, 0.05, (-3.0, 0.0, 0.0)
+    for row in rows[:: 10]:
+        t = row[0]
+        assert row[col["auv1.q_ref[1]"]] == pytest.approx(c[0] + r * math.cos(w * t), abs=1e-12)
+        assert row[col["auv1.q_ref[2]"]] == pytest.approx(c[1] + r * math.sin(w * t), abs=1e-12)
+        assert row[col["auv1.q_ref[3]"]] == pytest.approx(c[2] + climb * t, abs=1e-12)
+        assert row[col["auv1.p_ref[2]"]] == pytest.approx(r * w * math.cos(w * t), abs=1e-12)
+    s = json.loads((out / "summary.json").read_text())
+    errs = [row[col["auv1.track_error"]] for row in rows if row[0] >= 10.0]
+    assert s["rms_tracking_error_after_10s"] == pytest.approx(math.sqrt(sum(e * e for e in errs) / len(errs)))
+    assert (out / "helix.png").stat().st_size > 10_000 and (out / "tracking_error.png").stat().st_size > 10_000
