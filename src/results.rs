@@ -58,7 +58,8 @@ impl Recorder {
     /// Flushes the CSV and closes the bar.
     pub fn finish(&mut self) -> std::io::Result<()> {
         if let Some(b) = self.bar.take() {
-            b.finish();
+            // Cleared: the summary printed next says where the run ended.
+            b.finish_and_clear();
         }
         if let Some(w) = self.csv.as_mut() {
             w.flush()?;
