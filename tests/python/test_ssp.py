@@ -30,19 +30,32 @@ def read_csv(path):
     return {n: data[:, i] for i, n in enumerate(head)}
 
 
-@pytest.fixture(scope="module")
-def setup(tmp_path_factory):
+REFERENCE_CONTROLLERS = ROOT.parent / "shared" / "reference" / "hippocampus-lpvtools-controllers.json"
+
+
+@pytest.fixture(scope="module", params=["perfect", "auv"])
+def setup(request, tmp_path_factory):
+    """The scenario with perfect tracking, and with 20 auv.fmu instances in the loop (running
+    the authors' published controller file: deterministic, though it barely moves the vehicles,
+    DESIGN §5; the comparison is about the co-simulation, not the outcome)."""
     d = tmp_path_factory.mktemp("ssp")
     fmus = d / "fmu"
-    shoal("export", "--out", str(fmus), "--agents", "20")
+    scenario = SCENARIO
+    extra = []
+    if request.param == "auv":
+        extra = ["--controller", str(REFERENCE_CONTROLLERS)]
+        scenario = d / "s.toml"
+        scenario.write_text(SCENARIO.read_text().replace('model = "perfect"', 'model = "hippocampus"'))
+    shoal("export", "--out", str(fmus), "--agents", "20", *extra)
     ssp = d / "system.ssp"
-    shoal("ssp", str(SCENARIO), "-o", str(ssp), "--fmus", str(fmus))
+    shoal("ssp", str(scenario), "-o", str(ssp), "--fmus", str(fmus))
     runs = {}
     for mode in ("zero", "outputs"):
         out = d / mode
-        shoal("simulate", str(SCENARIO), "--out", str(out), "--fmus", str(fmus), "--stop", str(STOP),
+        shoal("simulate", str(scenario), "--out", str(out), "--fmus", str(fmus), "--stop", str(STOP),
               "--initial-inputs", mode, "--quiet", "--no-plots")
         runs[mode] = read_csv(out / "results.csv")
+    runs["vehicles"] = request.param
     return ssp, runs
 
 
@@ -51,16 +64,22 @@ def rel_err(a, b):
 
 
 def test_ssp_archive_structure(setup):
-    ssp, _ = setup
+    ssp, runs = setup
+    auv = runs["vehicles"] == "auv"
     with zipfile.ZipFile(ssp) as z:
         names = set(z.namelist())
-        assert names == {"SystemStructure.ssd", "resources/field.fmu", "resources/flock.fmu"}
+        expect = {"SystemStructure.ssd", "resources/field.fmu", "resources/flock.fmu"}
+        assert names == (expect | {"resources/auv.fmu"} if auv else expect)
         ssd = z.read("SystemStructure.ssd").decode()
     assert '<osp:FixedStepAlgorithm baseStepSize="0.1"/>' in ssd
     assert '<ssd:DefaultExperiment startTime="0" stopTime="150">' in ssd
-    # 20 agents: field -> flock (grad 3, hess 6, F 1) and flock -> field/flock (x 3 twice, v 3).
-    assert ssd.count("<ssd:Connection ") == 20 * (3 + 6 + 1) + 20 * 9
+    # Per agent: field -> flock (grad 3, hess 6, F 1), x to field and flock and v to flock
+    # (9), and with vehicles flock -> vehicle (q_ref 3, p_ref 3).
+    assert ssd.count("<ssd:Connection ") == 20 * (10 + 9 + (6 if auv else 0))
     assert '<ssv:Parameter name="k2">' in ssd and '<ssv:Parameter name="agent[20].q0[3]">' in ssd
+    if auv:
+        assert ssd.count('<ssd:Component name="auv') == 20
+        assert '<ssv:Parameter name="x0[3]">' in ssd
 
 
 def fmpy_run(ssp):
@@ -99,7 +118,7 @@ def test_fmpy_matches_shoal_zero_mode(setup):
     print(f"fmpy vs shoal (zero mode): {compared} columns x {len(r)} rows, worst relative error {worst:.3g}")
     assert worst <= REL, worst
     # The convention matters: shoal's default mode differs from fmpy's in the first steps.
-    d = max(rel_err(runs["outputs"][n][1:11], runs["zero"][n][1:11]) for n in ("flock.agent[1].p_ref[1]",))
+    d = rel_err(runs["outputs"]["flock.agent[1].p_ref[1]"][1:11], runs["zero"]["flock.agent[1].p_ref[1]"][1:11])
     assert d > 1e-6
 
 
