@@ -17,6 +17,9 @@ FMU_FEATURES := $(foreach c,$(FMU_CRATES),$(c)/export)
 SHOAL := target/release/shoal
 DEB_PACKAGES := pkg-config libclang-dev libopenblas-dev libgfortran-12-dev python3-venv
 export SHOAL_FMU_BINARIES := $(CURDIR)/$(FMU_TARGET)/release
+# clarabel's dense linear algebra runs in OpenBLAS: its own threads only fight the synthesis
+# for the two cores (one solve measured 2.4x slower with them).
+export OPENBLAS_NUM_THREADS := 1
 
 .PHONY: all demo test deps venv build fmus test-rust test-python lint clean
 

@@ -11,6 +11,7 @@ mod results;
 mod scenario;
 mod simulate;
 mod ssp;
+mod synthesize;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -62,6 +63,20 @@ enum Command {
         /// without it auv.fmu is not written.
         #[arg(long)]
         controller: Option<PathBuf>,
+    },
+    /// Synthesise one loop's gridded LPV H-infinity controller (LMIs, clarabel) and write it as
+    /// controller JSON (the layout auv.fmu reads).
+    Synthesize {
+        /// inner (attitude, 100 rad/s) or outer (position, 1 rad/s).
+        #[arg(long = "loop")]
+        loop_name: String,
+        /// JSON configuration (weights, grids, solver options) in lpv-synth's Config layout;
+        /// default: the paper's bandwidths.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Output controller JSON.
+        #[arg(short = 'o', long = "out")]
+        out: PathBuf,
     },
     /// Validate an FMI 2.0 CS FMU: archive, modelDescription.xml, symbols, and a short run.
     Check {
@@ -153,6 +168,11 @@ fn run(cli: Cli) -> CliResult<()> {
             }
             Ok(())
         }
+        Command::Synthesize {
+            loop_name,
+            config,
+            out,
+        } => synthesize::synthesize(&loop_name, config.as_deref(), &out),
         Command::Check { fmu } => {
             let report = check::check(&fmu)?;
             for n in &report.notes {

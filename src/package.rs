@@ -106,6 +106,21 @@ pub fn fmu_files<M: Model>(
     })
 }
 
+/// Writes `bytes` to `path` atomically (temporary file in the same folder, then rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> CliResult<()> {
+    let fail = |e: &dyn std::fmt::Display| {
+        CliError::Usage(format!("cannot write {}: {e}", path.display()))
+    };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(|e| fail(&e))?;
+    tmp.write_all(bytes).map_err(|e| fail(&e))?;
+    tmp.persist(path).map_err(|e| fail(&e.error))?;
+    Ok(())
+}
+
 /// Writes the archive to `dir/<identifier>.fmu` atomically: an error leaves no partial file.
 pub fn write_fmu(dir: &Path, fmu: &FmuFiles) -> CliResult<PathBuf> {
     let target = dir.join(format!("{}.fmu", fmu.identifier));

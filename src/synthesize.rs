@@ -1,0 +1,68 @@
+//! `shoal synthesize`: one loop's gridded LPV H-infinity synthesis (lpv-synth), with progress,
+//! the figures a designer checks, and the controller JSON auv.fmu reads.
+
+use std::path::Path;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use lpv_synth::{Config, Loop, Progress, SynthError};
+
+use crate::error::{CliError, CliResult};
+
+pub fn synthesize(loop_name: &str, config: Option<&Path>, out: &Path) -> CliResult<()> {
+    let lp: Loop = loop_name.parse().map_err(|e: SynthError| {
+        CliError::Usage(format!(
+            "--loop {loop_name}: {e} (planar is not synthesised yet)"
+        ))
+    })?;
+    let config: Config = match config {
+        None => Config::default(),
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| CliError::Usage(format!("--config {}: {e}", path.display())))?;
+            serde_json::from_str(&text).map_err(|e| {
+                CliError::Usage(format!(
+                    "--config {}: line {}, column {}: {e}",
+                    path.display(),
+                    e.line(),
+                    e.column()
+                ))
+            })?
+        }
+    };
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template("{prefix:>14} [{bar:30}] {pos}/{len} grid points {elapsed}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let report = lpv_synth::synthesize(lp, &config, &mut |p: Progress| {
+        bar.set_prefix(format!("{:?}", p.stage));
+        bar.set_length(p.total as u64);
+        bar.set_position(p.done as u64);
+    });
+    bar.finish_and_clear();
+    let report = report.map_err(|e| CliError::Failed(format!("{loop_name} loop: {e}")))?;
+    let json = serde_json::to_string_pretty(&report.controller)
+        .map_err(|e| CliError::Failed(format!("controller JSON: {e}")))?;
+    crate::package::write_atomic(out, json.as_bytes())?;
+    println!(
+        "{} loop: gamma {:.4} (minimised {:.4}, backed off for a well-conditioned coupling, min eig {:.2e}); solver {}, {} iterations, solve {:.2} s, wall {:.2} s",
+        report.loop_name,
+        report.gamma,
+        report.gamma_opt,
+        report.coupling_min_eig,
+        report.solver_status,
+        report.iterations,
+        report.solve_time_s,
+        report.wall_time_s
+    );
+    println!(
+        "{} grid points, controller order {}; worst grid point {:?} (rho = {:?}): closed-loop H-infinity norm {:.4}",
+        report.grid_points,
+        report.controller_order,
+        report.worst_point.index,
+        report.worst_point.rho,
+        report.worst_point.norm
+    );
+    println!("wrote {}", out.display());
+    Ok(())
+}
