@@ -3,9 +3,9 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use fmu_auv::fmu::{AuvConfig, AuvFmu, CONTROLLER_FILE};
 use fmu_core::ExportConfig;
 use fmu_field::{FieldConfig, FieldFmu};
-use fmu_auv::fmu::{AuvConfig, AuvFmu, CONTROLLER_FILE};
 use fmu_flock::{FlockConfig, FlockFmu};
 
 use crate::error::{CliError, CliResult};
