@@ -15,7 +15,8 @@ FMU_TARGET := target/fmu
 FMU_CRATES := fmu-field fmu-flock fmu-auv
 FMU_FEATURES := $(foreach c,$(FMU_CRATES),$(c)/export)
 SHOAL := target/release/shoal
-DEB_PACKAGES := pkg-config libclang-dev libopenblas-dev libgfortran-12-dev python3-venv
+DEB_PACKAGES := pkg-config libclang-dev libopenblas-dev libgfortran-12-dev python3-venv \
+	libfontconfig1-dev fonts-dejavu-core gcc binutils
 export SHOAL_FMU_BINARIES := $(CURDIR)/$(FMU_TARGET)/release
 # clarabel's dense linear algebra runs in OpenBLAS: its own threads only fight the synthesis
 # for the two cores (one solve measured 2.4x slower with them).
@@ -63,10 +64,15 @@ lint: deps
 
 test: test-rust test-python lint
 
+# The paper's 3D scenario: 20 agents seeking the source of F = (x-1)^2 + 2(y-8)^2 + 0.5(z-5)^2.
+# (Its vehicles track perfectly until shoal's own 6-DOF controllers pass the helix bars; see
+# examples/scenarios/source-seeking-3d.toml.)
 demo: build fmus venv
 	$(SHOAL) export --out out/demo/fmu --agents 20
 	$(SHOAL) check out/demo/fmu/field.fmu
 	$(PY) examples/field_demo.py out/demo/fmu/field.fmu
+	$(SHOAL) ssp examples/scenarios/source-seeking-3d.toml -o out/demo/system.ssp --fmus out/demo/fmu
+	$(SHOAL) simulate examples/scenarios/source-seeking-3d.toml --out out/demo/run --fmus out/demo/fmu
 
 clean:
 	rm -rf target out $(VENV)
