@@ -5,7 +5,9 @@ side-by-side ratio with the criterion bench `cargo bench -p fmu-flock --bench st
 Same formulas (Olfati-Saber 2006 sigma-norm convention, paper defaults d=7, r=1.2d, eps=0.1,
 a=b=5, h=0.2, c=2, k1=0, k2=0.1) and the same step: inputs x, v, grad, hess held over a
 communication step of 0.1 s, one force evaluation, exact double-integrator update.
-Same swarm: uniform random in a cube sized for 9 expected neighbours within r.
+Same swarm: uniform random in a cube whose side is calibrated so that the measured mean
+neighbour count within r is 9 (as `swarm` in fmu-flock/benches/step.rs; boundary agents have
+fewer neighbours, so the cube is a little smaller than the bulk density 9 / (4/3 pi r^3) gives).
 
 Usage: python3 benches/flock_numpy.py [N ...]   (default 1000)
 """
@@ -62,12 +64,29 @@ def do_step(q, p, h, x, v, grad, hess):
     return q + h * p + 0.5 * h * h * a, p + h * a
 
 
+def mean_neighbours(x):
+    z = x[None, :, :] - x[:, None, :]
+    z2 = np.einsum("ijk,ijk->ij", z, z)
+    return ((z2 < R * R).sum() - len(x)) / len(x)
+
+
+def swarm(n, rng, neighbours=9.0):
+    unit = rng.uniform(0.0, 1.0, (n, 3))
+    side = (n * 4.0 / 3.0 * np.pi * R**3 / neighbours) ** (1.0 / 3.0)
+    if n > 10:
+        for _ in range(30):
+            mean = mean_neighbours(unit * side)
+            if abs(mean - neighbours) < 0.02:
+                break
+            side *= (mean / neighbours) ** (1.0 / 3.0)
+    return unit * side
+
+
 def main():
     sizes = [int(a) for a in sys.argv[1:]] or [1000]
     rng = np.random.default_rng(1)
     for n in sizes:
-        side = (n * 4.0 / 3.0 * np.pi * R**3 / 9.0) ** (1.0 / 3.0)
-        x = rng.uniform(0.0, side, (n, 3))
+        x = swarm(n, rng)
         v = rng.uniform(-1.0, 1.0, (n, 3))
         grad = np.stack([2 * (x[:, 0] - 1), 4 * (x[:, 1] - 8), x[:, 2] - 5], axis=1)
         hess = np.tile([2.0, 0.0, 0.0, 4.0, 0.0, 1.0], (n, 1))
@@ -78,7 +97,7 @@ def main():
             q, p = do_step(q, p, 0.1, x, v, grad, hess)
             reps += 1
         dt = (time.perf_counter() - t0) / reps
-        print(f"N = {n}: {dt * 1e3:.2f} ms per doStep, {reps / (time.perf_counter() - t0):.1f} steps/s, "
+        print(f"N = {n} (mean neighbours {mean_neighbours(x):.2f}): {dt * 1e3:.2f} ms per doStep, {reps / (time.perf_counter() - t0):.1f} steps/s, "
               f"{dt / n * 1e9:.0f} ns per agent (numpy {np.__version__})")
 
 

@@ -55,13 +55,88 @@ enum Layout {
     /// holds at most `DENSE_CELLS_PER_AGENT * N` cells, i.e. for any compact swarm. Agents are
     /// then sorted spatially, and the three cells `x-1..x+1` of a stencil row are one contiguous
     /// range of slots.
-    Dense { origin: [i64; 3], dims: [i64; 3] },
+    ///
+    /// Cells are `cell / reach` wide and the stencil reaches `reach` cells each way. `reach = 2`
+    /// cuts the candidate volume from 27 r^3 to 15.6 r^3, but with branch-free candidate
+    /// filtering a candidate costs less than the extra rows (13 instead of 5 per agent): measured
+    /// 183 us against 133 us per step at N = 1000, so [`DENSE_REACH`] is 1.
+    Dense {
+        origin: [i64; 3],
+        dims: [i64; 3],
+        reach: i64,
+    },
     /// Hashed cells (`>= 2N` buckets), O(N) whatever the extent of the swarm.
     Hashed { mask: u64 },
 }
 
 /// Largest ratio of bounding-box cells to agents for the dense layout (memory O(N) either way).
 const DENSE_CELLS_PER_AGENT: i64 = 8;
+
+/// Sub-division of the interaction range for the dense layout (cells of `cell / DENSE_REACH`).
+const DENSE_REACH: i64 = 1;
+
+/// Pairs per chunk of [`CellGrid::for_each_pair_chunk`]: long enough for the kernels to
+/// vectorise, short enough to stay in L1.
+pub const PAIR_CHUNK: usize = 512;
+
+/// Stencil rows of the forward half at `DENSE_REACH`.
+const MAX_ROWS: usize = (1 + 2 * DENSE_REACH * (DENSE_REACH + 1)) as usize;
+
+/// A chunk of neighbour pairs (structure of arrays; entries `0..len` are valid). Segment
+/// `(si, end)` of `seg` (entries from the previous segment's end to `end`) holds the pairs of
+/// slot `si`: slots `slot[k]` with `z2[k] = |x_slot - x_si|^2 < cell^2` (z ignored in planar
+/// mode). `g` and `a` are per-pair scratch for the caller.
+#[derive(Debug, Clone, Default)]
+pub struct NeighbourBatch {
+    /// Number of valid entries.
+    pub len: usize,
+    /// `(slot, end)` segments.
+    pub seg: Vec<(u32, u32)>,
+    /// Neighbour slots.
+    pub slot: Vec<u32>,
+    /// Squared distances.
+    pub z2: Vec<f64>,
+    /// Caller scratch.
+    pub g: Vec<f64>,
+    /// Caller scratch.
+    pub a: Vec<f64>,
+}
+
+impl NeighbourBatch {
+    fn reserve_total(&mut self, need: usize) {
+        if self.slot.len() < need {
+            let m = need.max(2 * self.slot.len()).max(64);
+            self.slot.resize(m, 0);
+            for v in [&mut self.z2, &mut self.g, &mut self.a] {
+                v.resize(m, 0.0);
+            }
+        }
+    }
+
+    /// Append the candidates `range` of `pos` around `xi`, keeping those closer than
+    /// `sqrt(cut2)`. Branch-free: every candidate is written, the count advances only for hits.
+    /// The caller has reserved room for every candidate.
+    #[inline(always)]
+    fn gather(
+        &mut self,
+        pos: &[[f64; 3]],
+        range: std::ops::Range<usize>,
+        xi: &[f64; 3],
+        cut2: f64,
+        planar: bool,
+    ) {
+        let mut c = self.len;
+        let first = range.start;
+        for (sj, p) in pos[range].iter().enumerate() {
+            let z = diff(xi, p, planar);
+            self.slot[c] = (first + sj) as u32;
+            let z2 = norm2(&z);
+            self.z2[c] = z2;
+            c += usize::from(z2 < cut2);
+        }
+        self.len = c;
+    }
+}
 
 /// Reusable cell grid (the buffers survive between steps so a step allocates nothing).
 #[derive(Debug, Clone, Default)]
@@ -76,8 +151,20 @@ pub struct CellGrid {
     /// Position and cell key of each slot (copied for locality).
     pos: Vec<[f64; 3]>,
     key: Vec<[i64; 3]>,
+    /// Scratch for the counting sort (kept so that a build allocates nothing).
+    key_tmp: Vec<[i64; 3]>,
     /// Scratch for callers that work in slot order (see [`CellGrid::take_scratch`]).
     scratch: (Vec<[f64; 3]>, Vec<[f64; 3]>),
+    batch: NeighbourBatch,
+}
+
+/// `t.floor() as i64` without the libm call (baseline x86-64 has no rounding instruction):
+/// the cast truncates and saturates, one is subtracted below a negative non-integer. Equal to
+/// the saturating `floor` cast for every input, NaN (0) and infinities included.
+#[inline]
+fn floor_i64(t: f64) -> i64 {
+    let i = t as i64;
+    i.saturating_sub(i64::from(t < i as f64))
 }
 
 #[inline]
@@ -103,7 +190,7 @@ impl CellGrid {
     #[inline]
     fn bucket(&self, k: &[i64; 3]) -> Option<usize> {
         match self.layout {
-            Layout::Dense { origin, dims } => {
+            Layout::Dense { origin, dims, .. } => {
                 let r = [k[0] - origin[0], k[1] - origin[1], k[2] - origin[2]];
                 if (0..3).all(|a| r[a] >= 0 && r[a] < dims[a]) {
                     Some(((r[2] * dims[1] + r[1]) * dims[0] + r[0]) as usize)
@@ -121,43 +208,50 @@ impl CellGrid {
         let n = positions.len();
         self.cell = cell;
         self.planar = planar;
-        let inv = 1.0 / cell;
-        // Float-to-int casts saturate (and map NaN to 0), so no position can make this panic.
-        let key_of = |x: &[f64; 3]| {
-            [
-                (x[0] * inv).floor() as i64,
-                (x[1] * inv).floor() as i64,
-                if planar {
-                    0
-                } else {
-                    (x[2] * inv).floor() as i64
-                },
-            ]
+        let limit = DENSE_CELLS_PER_AGENT * n as i64 + 64;
+        // Dense layouts, finest first: half cells with a reach-2 stencil, then cells of the
+        // range; a swarm too spread out for either is hashed.
+        let mut layout = None;
+        let reaches: &[i64] = if DENSE_REACH > 1 {
+            &[DENSE_REACH, 1]
+        } else {
+            &[1]
         };
-        self.key.clear();
-        self.key.extend(positions.iter().map(key_of));
-        let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
-        for k in &self.key {
-            for a in 0..3 {
-                lo[a] = lo[a].min(k[a]);
-                hi[a] = hi[a].max(k[a]);
+        for &reach in reaches {
+            self.compute_keys(positions, cell / reach as f64, planar);
+            let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
+            for k in &self.key {
+                for a in 0..3 {
+                    lo[a] = lo[a].min(k[a]);
+                    hi[a] = hi[a].max(k[a]);
+                }
+            }
+            // Extents computed in i128 so that saturated keys cannot overflow.
+            let dims: Vec<i128> = (0..3).map(|a| hi[a] as i128 - lo[a] as i128 + 1).collect();
+            let cells = dims.iter().try_fold(1i128, |acc, d| {
+                (acc * d <= limit as i128).then_some(acc * d)
+            });
+            if let Some(c) = cells
+                && n > 0
+            {
+                layout = Some((
+                    Layout::Dense {
+                        origin: lo,
+                        dims: [dims[0] as i64, dims[1] as i64, dims[2] as i64],
+                        reach,
+                    },
+                    c as usize,
+                ));
+                break;
             }
         }
-        let limit = DENSE_CELLS_PER_AGENT * n as i64 + 64;
-        // Extents computed in i128 so that saturated keys cannot overflow.
-        let dims: Vec<i128> = (0..3).map(|a| hi[a] as i128 - lo[a] as i128 + 1).collect();
-        let cells = dims.iter().try_fold(1i128, |acc, d| {
-            (acc * d <= limit as i128).then_some(acc * d)
-        });
-        let buckets = match cells {
-            Some(c) if n > 0 => {
-                self.layout = Layout::Dense {
-                    origin: lo,
-                    dims: [dims[0] as i64, dims[1] as i64, dims[2] as i64],
-                };
-                c as usize
+        let buckets = match layout {
+            Some((l, c)) => {
+                self.layout = l;
+                c
             }
-            _ => {
+            None => {
+                // The keys of the last attempt are those of cells of the range.
                 let b = (2 * n).next_power_of_two().max(16);
                 self.layout = Layout::Hashed { mask: b as u64 - 1 };
                 b
@@ -179,7 +273,9 @@ impl CellGrid {
         self.pos.clear();
         self.pos.resize(n, [0.0; 3]);
         let keys = std::mem::take(&mut self.key);
-        let mut sorted_keys = vec![[0i64; 3]; n];
+        let mut sorted_keys = std::mem::take(&mut self.key_tmp);
+        sorted_keys.clear();
+        sorted_keys.resize(n, [0i64; 3]);
         // Fill using start[b] as a cursor, then restore it (start[b] = old start[b-1] end).
         for (i, (x, k)) in positions.iter().zip(&keys).enumerate() {
             let b = self.bucket(k).expect("own cell");
@@ -190,10 +286,26 @@ impl CellGrid {
             sorted_keys[slot] = *k;
         }
         self.key = sorted_keys;
+        self.key_tmp = keys;
         for b in (1..=buckets).rev() {
             self.start[b] = self.start[b - 1];
         }
         self.start[0] = 0;
+    }
+
+    /// `self.key[i] = floor(x_i / cell)` (z key 0 in planar mode).
+    fn compute_keys(&mut self, positions: &[[f64; 3]], cell: f64, planar: bool) {
+        let inv = 1.0 / cell;
+        // Float-to-int casts saturate (and map NaN to 0), so no position can make this panic.
+        let key_of = |x: &[f64; 3]| {
+            [
+                floor_i64(x[0] * inv),
+                floor_i64(x[1] * inv),
+                if planar { 0 } else { floor_i64(x[2] * inv) },
+            ]
+        };
+        self.key.clear();
+        self.key.extend(positions.iter().map(key_of));
     }
 
     /// Agent index of every slot (slots are the grid's internal, spatially sorted order).
@@ -210,6 +322,94 @@ impl CellGrid {
     /// Give the scratch buffers back.
     pub fn put_scratch(&mut self, s: (Vec<[f64; 3]>, Vec<[f64; 3]>)) {
         self.scratch = s;
+    }
+
+    /// Call `f(slot_positions, chunk)` for chunks of about [`PAIR_CHUNK`] pairs until every
+    /// unordered pair closer than the cell size has appeared exactly once. The same pairs as [`CellGrid::for_each_pair_slots`], found
+    /// with branch-free candidate filtering so the caller can process them as arrays.
+    pub fn for_each_pair_chunk(&mut self, mut f: impl FnMut(&[[f64; 3]], &mut NeighbourBatch)) {
+        let mut batch = std::mem::take(&mut self.batch);
+        let cut2 = self.cell * self.cell;
+        let planar = self.planar;
+        let pos = &self.pos;
+        match self.layout {
+            Layout::Empty => {}
+            Layout::Dense {
+                origin,
+                dims,
+                reach,
+            } => {
+                let bucket = |r: [i64; 3]| ((r[2] * dims[1] + r[1]) * dims[0] + r[0]) as usize;
+                let zmax = if planar { 0 } else { reach };
+                let start = &self.start;
+                // At most 1 + reach + reach (2 reach + 1) rows per slot, reach <= DENSE_REACH.
+                let mut rows = [(0usize, 0usize); MAX_ROWS];
+                for si in 0..pos.len() {
+                    let k = self.key[si];
+                    let r = [k[0] - origin[0], k[1] - origin[1], k[2] - origin[2]];
+                    let x_lo = (r[0] - reach).max(0);
+                    let x_hi = (r[0] + reach).min(dims[0] - 1);
+                    let own_row_end = start[bucket([x_hi, r[1], r[2]]) + 1] as usize;
+                    rows[0] = (si + 1, own_row_end);
+                    let mut nrows = 1;
+                    let mut total = own_row_end - si - 1;
+                    for dz in 0..=zmax {
+                        let z = r[2] + dz;
+                        if z >= dims[2] {
+                            break;
+                        }
+                        let dy_lo = if dz == 0 { 1 } else { -reach };
+                        for dy in dy_lo..=reach {
+                            let y = r[1] + dy;
+                            if y < 0 || y >= dims[1] {
+                                continue;
+                            }
+                            let first = start[bucket([x_lo, y, z])] as usize;
+                            let last = start[bucket([x_hi, y, z]) + 1] as usize;
+                            rows[nrows] = (first, last);
+                            nrows += 1;
+                            total += last - first;
+                        }
+                    }
+                    batch.reserve_total(batch.len + total);
+                    let xi = pos[si];
+                    for &(first, last) in &rows[..nrows] {
+                        batch.gather(pos, first..last, &xi, cut2, planar);
+                    }
+                    batch.seg.push((si as u32, batch.len as u32));
+                    if batch.len >= PAIR_CHUNK {
+                        f(pos, &mut batch);
+                        batch.len = 0;
+                        batch.seg.clear();
+                    }
+                }
+            }
+            Layout::Hashed { .. } => {
+                // Rare (very spread-out swarms): collect through the generic pair visitor.
+                self.for_each_pair_slots(|si, sj, _, z2| {
+                    let c = batch.len;
+                    batch.reserve_total(c + 1);
+                    batch.slot[c] = sj as u32;
+                    batch.z2[c] = z2;
+                    batch.len += 1;
+                    match batch.seg.last_mut() {
+                        Some(last) if last.0 == si as u32 => last.1 = batch.len as u32,
+                        _ => batch.seg.push((si as u32, batch.len as u32)),
+                    }
+                    if batch.len >= PAIR_CHUNK {
+                        f(pos, &mut batch);
+                        batch.len = 0;
+                        batch.seg.clear();
+                    }
+                });
+            }
+        }
+        if batch.len > 0 {
+            f(pos, &mut batch);
+        }
+        batch.len = 0;
+        batch.seg.clear();
+        self.batch = batch;
     }
 
     /// Call `f(i, j, z, |z|^2)` once for every unordered pair closer than the cell size, with
@@ -241,38 +441,40 @@ impl CellGrid {
         };
         match self.layout {
             Layout::Empty => {}
-            Layout::Dense { origin, dims } => {
-                // Forward half of the stencil as rows: the rest of the own cell, cell x+1 of the
-                // own row, and the rows (dy, dz) = (1, 0), (-1, 1), (0, 1), (1, 1) for x-1..x+1.
-                let rows: &[[i64; 2]] = if planar {
-                    &[[1, 0]]
-                } else {
-                    &[[1, 0], [-1, 1], [0, 1], [1, 1]]
-                };
+            Layout::Dense {
+                origin,
+                dims,
+                reach,
+            } => {
+                // Forward half of the (2 reach + 1)^3 stencil as rows of 2 reach + 1 cells,
+                // each one contiguous range of slots: the rest of the own row (own cell after
+                // this slot, cells x+1..x+reach), then the rows (dy, 0) for dy = 1..reach and
+                // (dy, dz) for dz = 1..reach, dy = -reach..reach, each spanning x-reach..x+reach.
                 let bucket = |r: [i64; 3]| ((r[2] * dims[1] + r[1]) * dims[0] + r[0]) as usize;
+                let zmax = if planar { 0 } else { reach };
+                let start = &self.start;
                 for si in 0..pos.len() {
                     let k = self.key[si];
                     let r = [k[0] - origin[0], k[1] - origin[1], k[2] - origin[2]];
-                    let own = bucket(r);
-                    let own_end = self.start[own + 1] as usize;
-                    let next_end = if r[0] + 1 < dims[0] {
-                        self.start[own + 2] as usize
-                    } else {
-                        own_end
-                    };
-                    visit(si, si + 1..next_end, None);
-                    for row in rows {
-                        let (y, z) = (r[1] + row[0], r[2] + row[1]);
-                        if y < 0 || y >= dims[1] || z < 0 || z >= dims[2] {
-                            continue;
+                    let x_lo = (r[0] - reach).max(0);
+                    let x_hi = (r[0] + reach).min(dims[0] - 1);
+                    let own_row_end = start[bucket([x_hi, r[1], r[2]]) + 1] as usize;
+                    visit(si, si + 1..own_row_end, None);
+                    for dz in 0..=zmax {
+                        let z = r[2] + dz;
+                        if z >= dims[2] {
+                            break;
                         }
-                        let first = bucket([(r[0] - 1).max(0), y, z]);
-                        let last = bucket([(r[0] + 1).min(dims[0] - 1), y, z]);
-                        visit(
-                            si,
-                            self.start[first] as usize..self.start[last + 1] as usize,
-                            None,
-                        );
+                        let dy_lo = if dz == 0 { 1 } else { -reach };
+                        for dy in dy_lo..=reach {
+                            let y = r[1] + dy;
+                            if y < 0 || y >= dims[1] {
+                                continue;
+                            }
+                            let first = start[bucket([x_lo, y, z])] as usize;
+                            let last = start[bucket([x_hi, y, z]) + 1] as usize;
+                            visit(si, first..last, None);
+                        }
                     }
                 }
             }
@@ -417,6 +619,74 @@ mod tests {
             sorted_pairs(&pos, true, true),
             sorted_pairs(&pos, true, false)
         );
+    }
+
+    #[test]
+    fn neighbour_batches_hold_exactly_the_brute_force_pairs() {
+        // Dense (one cluster) and hashed (two distant clusters), 3D and planar.
+        let mut far = random(300, 30.0, 7);
+        far.extend(
+            random(300, 30.0, 8)
+                .into_iter()
+                .map(|x| [x[0] + 1e4, x[1], x[2] - 1e4]),
+        );
+        for (pos, planar, dense) in [
+            (random(700, 40.0, 1), false, true),
+            (random(700, 40.0, 2), true, true),
+            (far.clone(), false, false),
+            (far, true, false),
+        ] {
+            let mut g = CellGrid::new();
+            g.build(&pos, 8.4, planar);
+            assert_eq!(g.is_dense(), dense);
+            let agents = g.slot_agents().to_vec();
+            let mut got = Vec::new();
+            g.for_each_pair_chunk(|xs, b| {
+                let mut k0 = 0;
+                let pairs = b.seg.iter().flat_map(|&(si, end)| {
+                    let r = k0..end as usize;
+                    k0 = end as usize;
+                    r.map(move |k| (si as usize, k))
+                });
+                let pairs: Vec<_> = pairs.collect();
+                assert_eq!(pairs.len(), b.len);
+                for (si, k) in pairs {
+                    let sj = b.slot[k] as usize;
+                    let z = diff(&xs[si], &xs[sj], planar);
+                    assert_eq!(b.z2[k], norm2(&z));
+                    let (i, j) = (agents[si] as usize, agents[sj] as usize);
+                    got.push((i.min(j), i.max(j)));
+                }
+            });
+            got.sort_unstable();
+            assert_eq!(got, sorted_pairs(&pos, planar, false));
+        }
+    }
+
+    #[test]
+    fn floor_without_libm_is_floor() {
+        for t in [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            -1.0,
+            1.0,
+            -1.5,
+            2.999_999_999,
+            -2.000_000_001,
+            1e300,
+            -1e300,
+            9.3e18,
+            -9.3e18,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+        ] {
+            assert_eq!(floor_i64(t), t.floor() as i64, "{t}");
+        }
     }
 
     #[test]

@@ -309,27 +309,44 @@ impl Dynamics {
         // Work in the grid's spatially sorted slot order (gather v, scatter the forces) so the
         // pair loop touches memory locally even when agent numbering is random.
         let (mut vs, mut fs) = grid.take_scratch();
-        let agents = grid.slot_agents();
         vs.clear();
-        vs.extend(agents.iter().map(|&a| v[a as usize]));
+        vs.extend(grid.slot_agents().iter().map(|&a| v[a as usize]));
         fs.clear();
-        fs.resize(agents.len(), [0.0; 3]);
-        grid.for_each_pair_slots(|i, j, z, z2| {
-            let (phi, aij, inv_root) = kernel.pair_terms(z2);
-            let g = phi * inv_root;
-            let (vi, vj) = (&vs[i], &vs[j]);
-            // Force on i; the force on j is its negative (n_ji = -n_ij, v_i - v_j = -(v_j - v_i)).
-            let t = [
-                g * z[0] + aij * (vj[0] - vi[0]),
-                g * z[1] + aij * (vj[1] - vi[1]),
-                g * z[2] + aij * (vj[2] - vi[2]),
-            ];
-            for k in 0..3 {
-                fs[i][k] += t[k];
-                fs[j][k] -= t[k];
+        fs.resize(vs.len(), [0.0; 3]);
+        // Pairs come in chunks (structure of arrays): the kernels run over a whole chunk, which
+        // vectorises, then the forces are accumulated pair by pair.
+        grid.for_each_pair_chunk(|xs, b| {
+            let n = b.len;
+            kernel.pair_terms_batch(&b.z2[..n], &mut b.g[..n], &mut b.a[..n]);
+            let mut k0 = 0;
+            for &(i, end) in &b.seg {
+                let (i, end) = (i as usize, end as usize);
+                let (xi, vi) = (xs[i], vs[i]);
+                let mut fi = [0.0; 3];
+                for k in k0..end {
+                    let j = b.slot[k] as usize;
+                    let (g, aij) = (b.g[k], b.a[k]);
+                    let z = diff(&xi, &xs[j], planar);
+                    let vj = &vs[j];
+                    // Force on i; the force on j is its negative (n_ji = -n_ij,
+                    // v_i - v_j = -(v_j - v_i)).
+                    let t = [
+                        g * z[0] + aij * (vj[0] - vi[0]),
+                        g * z[1] + aij * (vj[1] - vi[1]),
+                        g * z[2] + aij * (vj[2] - vi[2]),
+                    ];
+                    for c in 0..3 {
+                        fi[c] += t[c];
+                        fs[j][c] -= t[c];
+                    }
+                }
+                for c in 0..3 {
+                    fs[i][c] += fi[c];
+                }
+                k0 = end;
             }
         });
-        for (f, &a) in fs.iter().zip(agents) {
+        for (f, &a) in fs.iter().zip(grid.slot_agents()) {
             out[a as usize] = *f;
         }
         grid.put_scratch((vs, fs));

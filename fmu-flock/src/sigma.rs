@@ -178,13 +178,78 @@ impl AlphaKernel {
     /// Force magnitude and direction on agent i from a neighbour at `z = x_j - x_i`
     /// (`z2 = ||z||^2 < r^2`): returns `(phi_alpha(s), a_ij, 1/sqrt(1 + eps z2))` so that
     /// `phi_alpha n_ij = phi_alpha * z / sqrt(1 + eps z2)`.
+    ///
+    /// The hot path of every force evaluation. Same formulas as [`AlphaKernel::phi_alpha`] and
+    /// [`AlphaKernel::adjacency`]; the bump's cosine is evaluated by [`bump_cos2`] (within a few
+    /// ulp of `0.5 (1 + cos)`, tested), which is several times cheaper than the libm call.
     #[inline]
     pub fn pair_terms(&self, z2: f64) -> (f64, f64, f64) {
         let root = (1.0 + self.eps * z2).sqrt();
         let s = z2 / (1.0 + root);
-        let aij = rho_h(s / self.r_alpha, self.h);
+        let t = s / self.r_alpha;
+        let aij = if t < self.h {
+            1.0
+        } else if t <= 1.0 {
+            bump_cos2(std::f64::consts::FRAC_PI_2 * (t - self.h) / (1.0 - self.h))
+        } else {
+            0.0
+        };
         (aij * self.phi(s - self.d_alpha), aij, 1.0 / root)
     }
+}
+
+impl AlphaKernel {
+    /// [`AlphaKernel::pair_terms`] over a batch: `g[k] = phi_alpha(s_k) / sqrt(1 + eps z2_k)`
+    /// (the factor of `z` in the gradient force) and `aij[k] = a_ij`, for the squared distances
+    /// `z2[k] < r^2`. Branch-free (the bump's flat part is the clamp of its argument to 0, where
+    /// [`bump_cos2`] is exactly 1), so the loop vectorises.
+    pub fn pair_terms_batch(&self, z2: &[f64], g: &mut [f64], aij: &mut [f64]) {
+        let (eps, r_alpha, h, d_alpha, c_phi) =
+            (self.eps, self.r_alpha, self.h, self.d_alpha, self.c_phi);
+        let (apb, amb) = (self.a + self.b, self.a - self.b);
+        let half_pi = std::f64::consts::FRAC_PI_2;
+        // u = pi/2 (s / r_alpha - h) / (1 - h) with the constant divisions hoisted (3 divisions
+        // per pair instead of 5; the difference is a rounding, tested against the reference).
+        let u_scale = half_pi / ((1.0 - h) * r_alpha);
+        let u_shift = half_pi * h / (1.0 - h);
+        for ((&z2, g), aij) in z2.iter().zip(g.iter_mut()).zip(aij.iter_mut()) {
+            let root = (1.0 + eps * z2).sqrt();
+            let s = z2 / (1.0 + root);
+            let u = (s * u_scale - u_shift).max(0.0).min(half_pi);
+            let a = bump_cos2(u);
+            let w = s - d_alpha + c_phi;
+            let phi = 0.5 * (apb * (w / (1.0 + w * w).sqrt()) + amb);
+            *g = a * phi / root;
+            *aij = a;
+        }
+    }
+}
+
+/// `cos(u)^2 = (1 + cos 2u) / 2` for `u` in `[0, pi/2]` (the half-cosine of `rho_h` with
+/// `2u = pi (z - h) / (1 - h)`): Taylor series of `cos` to degree 20, whose truncation error on
+/// this interval is below `(pi/2)^22 / 22! = 1.9e-17`, evaluated by Horner in `u^2`.
+#[inline]
+pub fn bump_cos2(u: f64) -> f64 {
+    // (-1)^k / (2k)!, k = 0..=10.
+    const C: [f64; 11] = [
+        1.0,
+        -0.5,
+        0.041666666666666664,
+        -0.001388888888888889,
+        2.48015873015873e-05,
+        -2.755731922398589e-07,
+        2.08767569878681e-09,
+        -1.1470745597729725e-11,
+        4.779477332387385e-14,
+        -1.5619206968586225e-16,
+        4.110317623312165e-19,
+    ];
+    let w = u * u;
+    let mut c = C[10];
+    for k in (0..10).rev() {
+        c = c * w + C[k];
+    }
+    c * c
 }
 
 #[cfg(test)]
@@ -211,6 +276,31 @@ mod tests {
         let k = paper();
         assert!((k.d_alpha - 14.289_916).abs() < 1e-6, "{}", k.d_alpha);
         assert!((k.r_alpha - 18.383_094).abs() < 1e-6, "{}", k.r_alpha);
+    }
+
+    #[test]
+    fn polynomial_bump_matches_the_libm_cosine() {
+        let mut worst = 0.0f64;
+        for i in 0..=100_000 {
+            let u = std::f64::consts::FRAC_PI_2 * i as f64 / 100_000.0;
+            let exact = 0.5 * (1.0 + (2.0 * u).cos());
+            worst = worst.max((bump_cos2(u) - exact).abs());
+        }
+        assert!(worst <= 1e-15, "{worst:e}");
+        // And the pair terms equal the reference kernels.
+        let k = paper();
+        for i in 1..2000 {
+            let z2 = (k.r * i as f64 / 2000.0).powi(2);
+            let s = sigma_norm_sq(z2, k.eps);
+            let (phi, aij, inv_root) = k.pair_terms(z2);
+            assert!((aij - k.adjacency(s)).abs() <= 1e-15);
+            assert!((phi - k.phi_alpha(s)).abs() <= 1e-14);
+            assert!((inv_root - 1.0 / (1.0 + k.eps * z2).sqrt()).abs() <= 1e-16);
+            let (mut g, mut a) = ([0.0], [0.0]);
+            k.pair_terms_batch(&[z2], &mut g, &mut a);
+            assert!((a[0] - k.adjacency(s)).abs() <= 1e-15);
+            assert!((g[0] - k.phi_alpha(s) / (1.0 + k.eps * z2).sqrt()).abs() <= 1e-14);
+        }
     }
 
     #[test]
