@@ -153,6 +153,8 @@ pub struct CellGrid {
     key: Vec<[i64; 3]>,
     /// Scratch for the counting sort (kept so that a build allocates nothing).
     key_tmp: Vec<[i64; 3]>,
+    /// Scratch: bucket of each agent during the sort.
+    own_bucket: Vec<u32>,
     /// Scratch for callers that work in slot order (see [`CellGrid::take_scratch`]).
     scratch: (Vec<[f64; 3]>, Vec<[f64; 3]>),
     batch: NeighbourBatch,
@@ -259,11 +261,14 @@ impl CellGrid {
         };
         self.start.clear();
         self.start.resize(buckets + 1, 0);
+        let mut own = std::mem::take(&mut self.own_bucket);
+        own.clear();
         for k in &self.key {
             let b = self
                 .bucket(k)
                 .expect("every agent's own cell is in the grid");
             self.start[b + 1] += 1;
+            own.push(b as u32);
         }
         for b in 0..buckets {
             self.start[b + 1] += self.start[b];
@@ -277,8 +282,8 @@ impl CellGrid {
         sorted_keys.clear();
         sorted_keys.resize(n, [0i64; 3]);
         // Fill using start[b] as a cursor, then restore it (start[b] = old start[b-1] end).
-        for (i, (x, k)) in positions.iter().zip(&keys).enumerate() {
-            let b = self.bucket(k).expect("own cell");
+        for (i, ((x, k), &b)) in positions.iter().zip(&keys).zip(&own).enumerate() {
+            let b = b as usize;
             let slot = self.start[b] as usize;
             self.start[b] += 1;
             self.agent[slot] = i as u32;
@@ -287,6 +292,8 @@ impl CellGrid {
         }
         self.key = sorted_keys;
         self.key_tmp = keys;
+
+        self.own_bucket = own;
         for b in (1..=buckets).rev() {
             self.start[b] = self.start[b - 1];
         }
