@@ -87,6 +87,20 @@ fn links(last: &[[f64; 3]], r: f64, dim: usize) -> Vec<(usize, usize)> {
     l
 }
 
+/// The source positions to mark (at the start, and at the end where they drifted) and the
+/// drifting ones as (start, end) pairs.
+fn source_marks(loaded: &Loaded, t_end: f64) -> (Vec<[f64; 3]>, Vec<([f64; 3], [f64; 3])>) {
+    let mut sources = sources_at(loaded, 0.0);
+    let moved: Vec<([f64; 3], [f64; 3])> = sources
+        .iter()
+        .copied()
+        .zip(sources_at(loaded, t_end))
+        .filter(|(a, b)| a != b)
+        .collect();
+    sources.extend(moved.iter().map(|m| m.1));
+    (sources, moved)
+}
+
 fn trajectories_3d(
     dir: &Path,
     loaded: &Loaded,
@@ -97,15 +111,7 @@ fn trajectories_3d(
     let root = BitMapBackend::new(&path, SIZE).into_drawing_area();
     root.fill(&WHITE)?;
     let all = || pos.iter().flatten();
-    // Drifting sources: where they started and where they are at the end.
-    let mut sources = sources_at(loaded, 0.0);
-    let moved: Vec<([f64; 3], [f64; 3])> = sources
-        .iter()
-        .copied()
-        .zip(sources_at(loaded, t_end))
-        .filter(|(a, b)| a != b)
-        .collect();
-    sources.extend(moved.iter().map(|m| m.1));
+    let (sources, moved) = source_marks(loaded, t_end);
     let xr = range(all().map(|p| p[0]).chain(sources.iter().map(|s| s[0])));
     let yr = range(all().map(|p| p[1]).chain(sources.iter().map(|s| s[1])));
     let zr = range(all().map(|p| p[2]).chain(sources.iter().map(|s| s[2])));
@@ -218,15 +224,7 @@ fn trajectories_planar(
     let root = BitMapBackend::new(&path, SIZE).into_drawing_area();
     root.fill(&WHITE)?;
     let all = || pos.iter().flatten();
-    // Drifting sources: where they started and where they are at the end.
-    let mut sources = sources_at(loaded, 0.0);
-    let moved: Vec<([f64; 3], [f64; 3])> = sources
-        .iter()
-        .copied()
-        .zip(sources_at(loaded, t_end))
-        .filter(|(a, b)| a != b)
-        .collect();
-    sources.extend(moved.iter().map(|m| m.1));
+    let (sources, moved) = source_marks(loaded, t_end);
     let xr = range(all().map(|p| p[0]).chain(sources.iter().map(|s| s[0])));
     let yr = range(all().map(|p| p[1]).chain(sources.iter().map(|s| s[1])));
     let z = loaded.scenario.initial.plane_z;
