@@ -87,11 +87,14 @@ fn links(last: &[[f64; 3]], r: f64, dim: usize) -> Vec<(usize, usize)> {
     l
 }
 
+/// A drifting source: where it was at the start, and at the end.
+type Drift = ([f64; 3], [f64; 3]);
+
 /// The source positions to mark (at the start, and at the end where they drifted) and the
 /// drifting ones as (start, end) pairs.
-fn source_marks(loaded: &Loaded, t_end: f64) -> (Vec<[f64; 3]>, Vec<([f64; 3], [f64; 3])>) {
+fn source_marks(loaded: &Loaded, t_end: f64) -> (Vec<[f64; 3]>, Vec<Drift>) {
     let mut sources = sources_at(loaded, 0.0);
-    let moved: Vec<([f64; 3], [f64; 3])> = sources
+    let moved: Vec<Drift> = sources
         .iter()
         .copied()
         .zip(sources_at(loaded, t_end))
