@@ -5,7 +5,7 @@
 //! Why our own: nalgebra 0.35's `complex_eigenvalues` iterates without bound and its
 //! `Schur::try_new` fails to converge on the closed loops this crate produces (poles from -0.1 to
 //! -2e5 in one 24x24 matrix); `hqr`'s exceptional shifts handle them. LAPACK is not an option
-//! without `unsafe` FFI, which the house rules forbid here.
+//! without foreign-function calls, which the house rules keep in fmu-core.
 
 use nalgebra::{Complex, DMatrix};
 

@@ -5,7 +5,7 @@
 //!   same FMU file form one *stage* (the N vehicles). A stage's members are independent of each
 //!   other within a step (each reads the bus as it was before the stage), so they may step on
 //!   several threads; the results do not depend on the number of threads.
-//! * **Threads without `unsafe`.** rust-fmi's instances hold the C component pointer and are
+//! * **Threads in safe code only.** rust-fmi's instances hold the C component pointer and are
 //!   therefore not `Send`. Instead of asserting otherwise, every instance is created, used and
 //!   freed on one thread: a worker thread owns a fixed slice of each parallel stage and gets its
 //!   inputs and returns its outputs through channels. (So rayon's work stealing, which moves
