@@ -331,6 +331,43 @@ impl CellGrid {
         self.scratch = s;
     }
 
+    /// The slot ranges a dense grid searches for the partners of slot `si`: the forward half of
+    /// the (2 reach + 1)^3 stencil as rows of 2 reach + 1 cells, each one contiguous range of
+    /// slots: the rest of the own row (own cell after this slot, cells x+1..x+reach), then the
+    /// rows (dy, 0) for dy = 1..reach and (dy, dz) for dz = 1..reach, dy = -reach..reach, each
+    /// spanning x-reach..x+reach. Every unordered pair is thus searched exactly once.
+    fn dense_rows(
+        &self,
+        si: usize,
+        origin: [i64; 3],
+        dims: [i64; 3],
+        reach: i64,
+        mut row: impl FnMut(std::ops::Range<usize>),
+    ) {
+        let bucket = |r: [i64; 3]| ((r[2] * dims[1] + r[1]) * dims[0] + r[0]) as usize;
+        let zmax = if self.planar { 0 } else { reach };
+        let start = &self.start;
+        let k = self.key[si];
+        let r = [k[0] - origin[0], k[1] - origin[1], k[2] - origin[2]];
+        let x_lo = (r[0] - reach).max(0);
+        let x_hi = (r[0] + reach).min(dims[0] - 1);
+        row(si + 1..start[bucket([x_hi, r[1], r[2]]) + 1] as usize);
+        for dz in 0..=zmax {
+            let z = r[2] + dz;
+            if z >= dims[2] {
+                break;
+            }
+            let dy_lo = if dz == 0 { 1 } else { -reach };
+            for dy in dy_lo..=reach {
+                let y = r[1] + dy;
+                if y < 0 || y >= dims[1] {
+                    continue;
+                }
+                row(start[bucket([x_lo, y, z])] as usize..start[bucket([x_hi, y, z]) + 1] as usize);
+            }
+        }
+    }
+
     /// Call `f(slot_positions, chunk)` for chunks of about [`PAIR_CHUNK`] pairs until every
     /// unordered pair closer than the cell size has appeared exactly once. The same pairs as [`CellGrid::for_each_pair_slots`], found
     /// with branch-free candidate filtering so the caller can process them as arrays.
@@ -346,38 +383,16 @@ impl CellGrid {
                 dims,
                 reach,
             } => {
-                let bucket = |r: [i64; 3]| ((r[2] * dims[1] + r[1]) * dims[0] + r[0]) as usize;
-                let zmax = if planar { 0 } else { reach };
-                let start = &self.start;
                 // At most 1 + reach + reach (2 reach + 1) rows per slot, reach <= DENSE_REACH.
                 let mut rows = [(0usize, 0usize); MAX_ROWS];
                 for si in 0..pos.len() {
-                    let k = self.key[si];
-                    let r = [k[0] - origin[0], k[1] - origin[1], k[2] - origin[2]];
-                    let x_lo = (r[0] - reach).max(0);
-                    let x_hi = (r[0] + reach).min(dims[0] - 1);
-                    let own_row_end = start[bucket([x_hi, r[1], r[2]]) + 1] as usize;
-                    rows[0] = (si + 1, own_row_end);
-                    let mut nrows = 1;
-                    let mut total = own_row_end - si - 1;
-                    for dz in 0..=zmax {
-                        let z = r[2] + dz;
-                        if z >= dims[2] {
-                            break;
-                        }
-                        let dy_lo = if dz == 0 { 1 } else { -reach };
-                        for dy in dy_lo..=reach {
-                            let y = r[1] + dy;
-                            if y < 0 || y >= dims[1] {
-                                continue;
-                            }
-                            let first = start[bucket([x_lo, y, z])] as usize;
-                            let last = start[bucket([x_hi, y, z]) + 1] as usize;
-                            rows[nrows] = (first, last);
-                            nrows += 1;
-                            total += last - first;
-                        }
-                    }
+                    let mut nrows = 0;
+                    let mut total = 0;
+                    self.dense_rows(si, origin, dims, reach, |range| {
+                        rows[nrows] = (range.start, range.end);
+                        nrows += 1;
+                        total += range.len();
+                    });
                     batch.reserve_total(batch.len + total);
                     let xi = pos[si];
                     for &(first, last) in &rows[..nrows] {
@@ -453,36 +468,8 @@ impl CellGrid {
                 dims,
                 reach,
             } => {
-                // Forward half of the (2 reach + 1)^3 stencil as rows of 2 reach + 1 cells,
-                // each one contiguous range of slots: the rest of the own row (own cell after
-                // this slot, cells x+1..x+reach), then the rows (dy, 0) for dy = 1..reach and
-                // (dy, dz) for dz = 1..reach, dy = -reach..reach, each spanning x-reach..x+reach.
-                let bucket = |r: [i64; 3]| ((r[2] * dims[1] + r[1]) * dims[0] + r[0]) as usize;
-                let zmax = if planar { 0 } else { reach };
-                let start = &self.start;
                 for si in 0..pos.len() {
-                    let k = self.key[si];
-                    let r = [k[0] - origin[0], k[1] - origin[1], k[2] - origin[2]];
-                    let x_lo = (r[0] - reach).max(0);
-                    let x_hi = (r[0] + reach).min(dims[0] - 1);
-                    let own_row_end = start[bucket([x_hi, r[1], r[2]]) + 1] as usize;
-                    visit(si, si + 1..own_row_end, None);
-                    for dz in 0..=zmax {
-                        let z = r[2] + dz;
-                        if z >= dims[2] {
-                            break;
-                        }
-                        let dy_lo = if dz == 0 { 1 } else { -reach };
-                        for dy in dy_lo..=reach {
-                            let y = r[1] + dy;
-                            if y < 0 || y >= dims[1] {
-                                continue;
-                            }
-                            let first = start[bucket([x_lo, y, z])] as usize;
-                            let last = start[bucket([x_hi, y, z]) + 1] as usize;
-                            visit(si, first..last, None);
-                        }
-                    }
+                    self.dense_rows(si, origin, dims, reach, |range| visit(si, range, None));
                 }
             }
             Layout::Hashed { .. } => {
