@@ -119,8 +119,8 @@ def test_two_instances_with_different_parameters_stay_independent(fmus20, tmp_pa
         s.freeInstance()
 
 
-def run_instance(d, md, vr, k, out, barrier=None):
-    s = slave(d, md, f"t{k}")
+def run_instance(s, vr, k, out, barrier=None):
+    """Steps an instantiated slave `s` through 200 steps; stores F of every agent per step."""
     s.setupExperiment(startTime=0.0)
     s.enterInitializationMode()
     s.setReal([vr["quadratic.weight[1]"]], [1.0 + k])
@@ -147,9 +147,12 @@ def test_eight_instances_on_eight_threads_equal_sequential(fmus20, tmp_path):
     vr = {v.name: v.valueReference for v in md.modelVariables}
     sequential, parallel = {}, {}
     for k in range(8):
-        run_instance(d, md, vr, k, sequential)
+        run_instance(slave(d, md, f"s{k}"), vr, k, sequential)
+    # fmpy loads the library with os.chdir (process-wide, not thread-safe): instantiate here,
+    # step on the threads.
+    slaves = [slave(d, md, f"t{k}") for k in range(8)]
     barrier = threading.Barrier(8)
-    threads = [threading.Thread(target=run_instance, args=(d, md, vr, k, parallel, barrier))
+    threads = [threading.Thread(target=run_instance, args=(slaves[k], vr, k, parallel, barrier))
                for k in range(8)]
     for t in threads:
         t.start()
