@@ -1,11 +1,12 @@
 //! Exports the stage-1 SDP (gamma minimisation) of one loop for the cvxpy benchmark
 //! (`lpv-synth/benches/lmi_cvxpy.py`) and times the same problem here.
 //!
-//! `cargo run --release -p lpv-synth --example lmi_export -- inner|outer OUT.json [config.json]`
+//! `cargo run --release -p lpv-synth --example lmi_export -- inner|outer|planar OUT.json [config.json]`
 
 use std::time::Instant;
 
 use lpv_synth::auv::{InnerLoop, OuterLoop};
+use lpv_synth::planar::{DEFAULT_RHO, ShapedPlanar};
 use lpv_synth::{Config, Grid, Loop, LpvPlant, auv, lmi, synth};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -32,6 +33,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }),
             &config.outer,
             config.outer.grid.clone().unwrap_or_else(auv::outer_grid),
+        ),
+        // The plant the planar SDP sees: the unicycle behind its PI pre-compensator.
+        Loop::Planar => (
+            Box::new(ShapedPlanar {
+                plant: config.planar.plant,
+                integral_corner: config.planar.integral_corner,
+            }),
+            &config.planar.synthesis,
+            config
+                .planar
+                .synthesis
+                .grid
+                .clone()
+                .unwrap_or_else(|| vec![DEFAULT_RHO.to_vec()]),
         ),
     };
     let grid = Grid::new(grid)?;

@@ -12,6 +12,7 @@ pub mod auv;
 pub mod eig;
 pub mod lmi;
 pub mod lpv;
+pub mod planar;
 pub mod reconstruct;
 pub mod ss;
 pub mod synth;
@@ -76,6 +77,8 @@ pub enum Loop {
     Inner,
     /// Position loop (G_out), 1 rad/s by default.
     Outer,
+    /// The planar dynamic unicycle's controller (paper §5.3), discrete affine `K0 + rho K1`.
+    Planar,
 }
 
 impl Loop {
@@ -83,6 +86,7 @@ impl Loop {
         match self {
             Loop::Inner => "inner",
             Loop::Outer => "outer",
+            Loop::Planar => "planar",
         }
     }
 }
@@ -93,8 +97,9 @@ impl std::str::FromStr for Loop {
         match s {
             "inner" => Ok(Loop::Inner),
             "outer" => Ok(Loop::Outer),
+            "planar" => Ok(Loop::Planar),
             other => Err(SynthError::Config(format!(
-                "unknown loop {other:?} (expected inner or outer)"
+                "unknown loop {other:?} (expected inner, outer or planar)"
             ))),
         }
     }
@@ -109,6 +114,8 @@ pub struct Config {
     pub params: fmu_auv::params::HippoParams,
     pub inner: LoopConfig,
     pub outer: LoopConfig,
+    /// The planar unicycle's controller (its own plant constants, sample period, weights, grid).
+    pub planar: planar::PlanarConfig,
     pub solver: SolverOptions,
 }
 
@@ -119,12 +126,15 @@ impl Default for Config {
             params,
             inner: auv::default_inner(&params),
             outer: auv::default_outer(&params),
+            planar: planar::PlanarConfig::default(),
             solver: SolverOptions::default(),
         }
     }
 }
 
-/// Entry point for the CLI: synthesise one loop of the Hippocampus cascade.
+/// Entry point for the CLI: synthesise one loop of the Hippocampus cascade, or the planar
+/// controller (whose report's `controller` is the `planar_unicycle` object; the sampled-data
+/// checks are in [`planar::synthesize`]'s report).
 pub fn synthesize(
     loop_kind: Loop,
     config: &Config,
@@ -146,6 +156,10 @@ pub fn synthesize(
                 &config.outer,
                 auv::outer_grid(),
             ),
+            Loop::Planar => {
+                return planar::synthesize(&config.planar, &config.solver, progress)
+                    .map(|r| r.report);
+            }
         };
     let grid = Grid::new(cfg.grid.clone().unwrap_or(default_grid))?;
     synthesize_lpv(

@@ -1,0 +1,87 @@
+//! shoal's planar unicycle controller: the synthesis succeeds, every grid point's closed loop is
+//! stable with an independent H-infinity norm within gamma, the interpolated controller between
+//! the points is stable, and the shipped discrete affine law is what auv.fmu's loader reads and
+//! stabilises the sampled-data loop.
+
+use fmu_auv::controller::AffineLpv;
+use lpv_synth::planar::{PlanarConfig, ShapedPlanar, sampled_radius};
+use lpv_synth::weights::augment;
+use lpv_synth::{Config, Loop, LpvPlant, SolverOptions, planar, synthesize};
+use nalgebra::DMatrix;
+
+#[test]
+fn planar_synthesis_guarantee_on_grid_and_between() {
+    let cfg = PlanarConfig::default();
+    let rep = planar::synthesize(&cfg, &SolverOptions::default(), &mut |_| {}).unwrap();
+    let r = &rep.report;
+    assert_eq!(r.grid_points, 2);
+    let shaped = ShapedPlanar {
+        plant: cfg.plant,
+        integral_corner: cfg.integral_corner,
+    };
+    let w = &cfg.synthesis.weights;
+    // Every grid point, re-checked from the design controller alone with the Hamiltonian norm.
+    let grid = rep.design.grid().unwrap();
+    for k in 0..grid.len() {
+        let rho = grid.point(&grid.index(k));
+        let p = augment(&shaped.at(&rho).unwrap(), w).unwrap();
+        let cl = p.lft_lower(&rep.design.system(k).unwrap()).unwrap();
+        assert!(cl.is_stable(), "rho = {rho:?}: closed loop unstable");
+        let (nrm, _) = cl.hinf_norm(1e-7).unwrap();
+        assert!(
+            nrm <= r.gamma * (1.0 + 1e-3),
+            "rho = {rho:?}: ||T|| = {nrm} > gamma = {}",
+            r.gamma
+        );
+    }
+    // Between the points (not certified by the common X, Y at two points): interpolated
+    // continuous controller, stable, worst norm reported.
+    let mut worst: f64 = 0.0;
+    for i in 1..20 {
+        let rho = -0.2 + 0.4 * i as f64 / 20.0;
+        let p = augment(&shaped.at(&[rho]).unwrap(), w).unwrap();
+        let cl = p
+            .lft_lower(&rep.design.interpolate(&[rho]).unwrap())
+            .unwrap();
+        let (nrm, _) = cl
+            .hinf_norm(1e-6)
+            .unwrap_or_else(|e| panic!("rho = {rho}: {e}"));
+        worst = worst.max(nrm);
+    }
+    eprintln!(
+        "planar: gamma_opt {:.4}, gamma {:.4}, worst grid norm {:.4}, worst of 19 interior points {:.4}, {} iterations, {:.2} s",
+        r.gamma_opt, r.gamma, r.worst_point.norm, worst, r.iterations, r.wall_time_s
+    );
+
+    // The shipped object: auv.fmu's loader takes it unchanged, with the design constants.
+    let k = AffineLpv::from_json("planar_unicycle", &r.controller).unwrap();
+    assert_eq!((k.ts, k.d, k.m, k.iz), (cfg.ts, 0.2, 1.0, 1.0));
+    assert_eq!(k.n, r.controller_order);
+    // Its sampled-data loop, recomputed here from the loader's matrices, at endpoints and between.
+    let to = |m: &DMatrix<f64>| m.clone();
+    for rho in [-0.2, -0.13, 0.0, 0.02, 0.13, 0.2] {
+        let kd: [DMatrix<f64>; 4] = std::array::from_fn(|i| to(&k.k0[i]) + to(&k.k1[i]) * rho);
+        let radius = sampled_radius(&cfg.plant.at(&[rho]).unwrap(), &kd, cfg.ts).unwrap();
+        assert!(
+            radius < 1.0,
+            "rho = {rho}: sampled-data spectral radius {radius}"
+        );
+    }
+    // At an endpoint the affine law is exactly the discretised endpoint controller (ZOH of the
+    // shipped continuous controller), to rounding.
+    let ka = shaped.shipped(&rep.design.system(0).unwrap()).unwrap();
+    let (ad, bd) = ka.zoh(cfg.ts);
+    let a_at = &k.k0[0] + &k.k1[0] * -0.2;
+    let b_at = &k.k0[1] + &k.k1[1] * -0.2;
+    assert!((a_at - ad).amax() <= 1e-12 * 10.0_f64.max(k.k0[0].amax()));
+    assert!((b_at - bd).amax() <= 1e-12 * 10.0_f64.max(k.k0[1].amax()));
+}
+
+#[test]
+fn planar_is_a_loop_of_the_entry_point_and_refuses_a_non_affine_grid() {
+    assert_eq!("planar".parse::<Loop>().unwrap(), Loop::Planar);
+    let mut config = Config::default();
+    config.planar.synthesis.grid = Some(vec![vec![-0.2, 0.0, 0.2]]);
+    let err = synthesize(Loop::Planar, &config, &mut |_| {}).unwrap_err();
+    assert!(err.to_string().contains("exactly two points"), "{err}");
+}
