@@ -67,7 +67,8 @@ enum Command {
     /// Synthesise one loop's gridded LPV H-infinity controller (LMIs, clarabel) and write it as
     /// controller JSON (the layout auv.fmu reads).
     Synthesize {
-        /// inner (attitude, 100 rad/s) or outer (position, 1 rad/s).
+        /// inner (attitude, 100 rad/s), outer (position, 1 rad/s) or planar (the unicycle's
+        /// discrete affine controller, written in the `planar_unicycle` layout).
         #[arg(long = "loop")]
         loop_name: String,
         /// JSON configuration (weights, grids, solver options) in lpv-synth's Config layout;

@@ -9,11 +9,9 @@ use lpv_synth::{Config, Loop, Progress, SynthError};
 use crate::error::{CliError, CliResult};
 
 pub fn synthesize(loop_name: &str, config: Option<&Path>, out: &Path) -> CliResult<()> {
-    let lp: Loop = loop_name.parse().map_err(|e: SynthError| {
-        CliError::Usage(format!(
-            "--loop {loop_name}: {e} (planar is not synthesised yet)"
-        ))
-    })?;
+    let lp: Loop = loop_name
+        .parse()
+        .map_err(|e: SynthError| CliError::Usage(format!("--loop {loop_name}: {e}")))?;
     let config: Config = match config {
         None => Config::default(),
         Some(path) => {
@@ -34,13 +32,21 @@ pub fn synthesize(loop_name: &str, config: Option<&Path>, out: &Path) -> CliResu
         ProgressStyle::with_template("{prefix:>14} [{bar:30}] {pos}/{len} grid points {elapsed}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let report = lpv_synth::synthesize(lp, &config, &mut |p: Progress| {
+    let mut progress = |p: Progress| {
         bar.set_prefix(format!("{:?}", p.stage));
         bar.set_length(p.total as u64);
         bar.set_position(p.done as u64);
-    });
+    };
+    // The planar loop also reports the sampled-data checks of its discrete affine law.
+    let result = if lp == Loop::Planar {
+        lpv_synth::planar::synthesize(&config.planar, &config.solver, &mut progress)
+            .map(|r| (r.report, r.sampled))
+    } else {
+        lpv_synth::synthesize(lp, &config, &mut progress).map(|r| (r, vec![]))
+    };
     bar.finish_and_clear();
-    let report = report.map_err(|e| CliError::Failed(format!("{loop_name} loop: {e}")))?;
+    let (report, sampled) =
+        result.map_err(|e| CliError::Failed(format!("{loop_name} loop: {e}")))?;
     let json = serde_json::to_string_pretty(&report.controller)
         .map_err(|e| CliError::Failed(format!("controller JSON: {e}")))?;
     crate::package::write_atomic(out, json.as_bytes())?;
@@ -63,6 +69,15 @@ pub fn synthesize(loop_name: &str, config: Option<&Path>, out: &Path) -> CliResu
         report.worst_point.rho,
         report.worst_point.norm
     );
+    if let Some(worst) = sampled.iter().max_by(|a, b| a.radius.total_cmp(&b.radius)) {
+        println!(
+            "discrete K0 + rho K1 at Ts = {} s (ZOH endpoints, affine between): sampled-data loop stable at {} values of rho, largest spectral radius {:.6} (rho = {})",
+            config.planar.ts,
+            sampled.len(),
+            worst.radius,
+            worst.rho
+        );
+    }
     println!("wrote {}", out.display());
     Ok(())
 }
