@@ -208,18 +208,22 @@ impl AlphaKernel {
             (self.eps, self.r_alpha, self.h, self.d_alpha, self.c_phi);
         let (apb, amb) = (self.a + self.b, self.a - self.b);
         let half_pi = std::f64::consts::FRAC_PI_2;
-        // u = pi/2 (s / r_alpha - h) / (1 - h) with the constant divisions hoisted (3 divisions
-        // per pair instead of 5; the difference is a rounding, tested against the reference).
+        // u = pi/2 (s / r_alpha - h) / (1 - h) with the constant divisions hoisted (with the
+        // common denominator below, 2 divisions per pair instead of 5; the difference is a
+        // rounding, tested against the reference).
         let u_scale = half_pi / ((1.0 - h) * r_alpha);
         let u_shift = half_pi * h / (1.0 - h);
+        let (half_apb, half_amb) = (0.5 * apb, 0.5 * amb);
         for ((&z2, g), aij) in z2.iter().zip(g.iter_mut()).zip(aij.iter_mut()) {
             let root = (1.0 + eps * z2).sqrt();
             let s = z2 / (1.0 + root);
             let u = (s * u_scale - u_shift).max(0.0).min(half_pi);
             let a = bump_cos2(u);
             let w = s - d_alpha + c_phi;
-            let phi = 0.5 * (apb * (w / (1.0 + w * w).sqrt()) + amb);
-            *g = a * phi / root;
+            let q = (1.0 + w * w).sqrt();
+            // phi / root = ((a+b)/2 w/q + (a-b)/2) / root over one denominator: the divider
+            // (square roots and divisions) bounds this loop.
+            *g = a * (half_apb * w + half_amb * q) / (q * root);
             *aij = a;
         }
     }
