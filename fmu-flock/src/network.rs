@@ -313,21 +313,25 @@ impl Dynamics {
         vs.extend(grid.slot_agents().iter().map(|&a| v[a as usize]));
         fs.clear();
         fs.resize(vs.len(), [0.0; 3]);
+        // Plain slices, so that the pair loop keeps their pointers in registers (through the
+        // vectors it would reload them after every store).
+        let (slot_v, slot_f) = (&vs[..], &mut fs[..]);
         // Pairs come in chunks (structure of arrays): the kernels run over a whole chunk, which
         // vectorises, then the forces are accumulated pair by pair.
-        grid.for_each_pair_chunk(|xs, b| {
+        // Captured by value (`move`): through a reference `planar` is reloaded per pair.
+        grid.for_each_pair_chunk(move |xs, b| {
             let n = b.len;
             kernel.pair_terms_batch(&b.z2[..n], &mut b.g[..n], &mut b.a[..n]);
             let mut k0 = 0;
             for &(i, end) in &b.seg {
                 let (i, end) = (i as usize, end as usize);
-                let (xi, vi) = (xs[i], vs[i]);
+                let (xi, vi) = (xs[i], slot_v[i]);
                 let mut fi = [0.0; 3];
-                for k in k0..end {
-                    let j = b.slot[k] as usize;
-                    let (g, aij) = (b.g[k], b.a[k]);
+                let pairs = b.slot[k0..end].iter().zip(&b.g[k0..end]).zip(&b.a[k0..end]);
+                for ((&j, &g), &aij) in pairs {
+                    let j = j as usize;
                     let z = diff(&xi, &xs[j], planar);
-                    let vj = &vs[j];
+                    let vj = &slot_v[j];
                     // Force on i; the force on j is its negative (n_ji = -n_ij,
                     // v_i - v_j = -(v_j - v_i)).
                     let t = [
@@ -337,35 +341,36 @@ impl Dynamics {
                     ];
                     for c in 0..3 {
                         fi[c] += t[c];
-                        fs[j][c] -= t[c];
+                        slot_f[j][c] -= t[c];
                     }
                 }
                 for c in 0..3 {
-                    fs[i][c] += fi[c];
+                    slot_f[i][c] += fi[c];
                 }
                 k0 = end;
             }
         });
-        for (f, &a) in fs.iter().zip(grid.slot_agents()) {
-            out[a as usize] = *f;
-        }
-        grid.put_scratch((vs, fs));
+        // The agents' own terms, added while the forces go back to agent order (one pass).
         let (c, k1, k2) = (self.params.c, self.params.k1, self.params.k2);
-        for i in 0..x.len() {
-            let hv = hess_mul(&hess[i], &v[i]);
-            for k in 0..3 {
-                out[i][k] -= c * v[i][k] + k1 * hv[k] + k2 * grad[i][k];
-            }
-            if !self.params.obstacles.is_empty() {
-                let b = self.beta_force(&x[i], &v[i]);
+        let obstacles = !self.params.obstacles.is_empty();
+        for (f, &a) in fs.iter().zip(grid.slot_agents()) {
+            let a = a as usize;
+            let (vi, gi) = (&v[a], &grad[a]);
+            let hv = hess_mul(&hess[a], vi);
+            let mut o: [f64; 3] =
+                std::array::from_fn(|k| f[k] - (c * vi[k] + k1 * hv[k] + k2 * gi[k]));
+            if obstacles {
+                let b = self.beta_force(&x[a], vi);
                 for k in 0..3 {
-                    out[i][k] += b[k];
+                    o[k] += b[k];
                 }
             }
             if planar {
-                out[i][2] = 0.0;
+                o[2] = 0.0;
             }
+            out[a] = o;
         }
+        grid.put_scratch((vs, fs));
     }
 
     /// Beta-agent terms (Olfati-Saber 2006, eqs. 57–60) for one agent at `x` with velocity `v`.
