@@ -51,19 +51,22 @@ enum Layout {
     /// Not built yet.
     #[default]
     Empty,
-    /// One bucket per cell of the bounding box, x fastest (raster order): used when the box
-    /// holds at most `DENSE_CELLS_PER_AGENT * N` cells, i.e. for any compact swarm. Agents are
-    /// then sorted spatially, and the three cells `x-1..x+1` of a stencil row are one contiguous
-    /// range of slots.
+    /// One bucket per cell of the bounding box (`dims` cells per axis), x fastest (raster
+    /// order): used when the box holds at most `DENSE_CELLS_PER_AGENT * N` cells, i.e. for any
+    /// compact swarm. Agents are then sorted spatially and any run of cells along x within one
+    /// (y, z) row is one contiguous range of slots; walking the rows gives each agent's row
+    /// without storing a key per agent.
     ///
-    /// Cells are `cell / reach` wide and the stencil reaches `reach` cells each way. `reach = 2`
-    /// cuts the candidate volume from 27 r^3 to 15.6 r^3, but with branch-free candidate
-    /// filtering a candidate costs less than the extra rows (13 instead of 5 per agent): measured
-    /// 183 us against 133 us per step at N = 1000, so [`DENSE_REACH`] is 1.
+    /// Cells are `cell` wide in y and z but `cell / fine` in x, so that the searched run of a
+    /// row follows the agent's window `x +- cell` (2 + 1/fine cells on average) instead of
+    /// three whole cells: a third fewer candidates for the same 5 rows per agent. (Half cells
+    /// in all three axes cut the candidates further but visit 13 rows per agent, which was
+    /// measured slower: 183 us against 133 us per step at N = 1000.)
     Dense {
-        origin: [i64; 3],
-        dims: [i64; 3],
-        reach: i64,
+        dims: [usize; 3],
+        fine: usize,
+        /// First x cell of the box (in x cells of `cell / fine`).
+        origin_x: f64,
     },
     /// Hashed cells (`>= 2N` buckets), O(N) whatever the extent of the swarm.
     Hashed { mask: u64 },
@@ -72,15 +75,22 @@ enum Layout {
 /// Largest ratio of bounding-box cells to agents for the dense layout (memory O(N) either way).
 const DENSE_CELLS_PER_AGENT: i64 = 8;
 
-/// Sub-division of the interaction range for the dense layout (cells of `cell / DENSE_REACH`).
-const DENSE_REACH: i64 = 1;
+/// Sub-division of the x axis for the dense layout (see [`Layout::Dense`]); a box too large
+/// for it is tried with `fine = 1` before falling back to hashing.
+const FINE_X: usize = 8;
+
+/// Rounding allowance (relative to the coordinate, in x cells) of a search window: far above
+/// the few ulp by which a window and the keys can disagree, so that no partner is missed; a
+/// wider window costs at most a candidate.
+const SLACK: f64 = 1e-9;
 
 /// Pairs per chunk of [`CellGrid::for_each_pair_chunk`]: long enough for the kernels to
 /// vectorise, short enough to stay in L1.
 pub const PAIR_CHUNK: usize = 512;
 
-/// Stencil rows of the forward half at `DENSE_REACH`.
-const MAX_ROWS: usize = (1 + 2 * DENSE_REACH * (DENSE_REACH + 1)) as usize;
+/// The forward half of the 8 rows (dy, dz) adjacent to a cell's own row in a dense grid:
+/// with the rest of the own row it visits every pair of adjacent cells once.
+const FORWARD_ROWS: [[i64; 2]; 4] = [[1, 0], [-1, 1], [0, 1], [1, 1]];
 
 /// A chunk of neighbour pairs (structure of arrays; entries `0..len` are valid). Segment
 /// `(si, end)` of `seg` (entries from the previous segment's end to `end`) holds the pairs of
@@ -142,18 +152,22 @@ impl NeighbourBatch {
 #[derive(Debug, Clone, Default)]
 pub struct CellGrid {
     cell: f64,
+    /// `fine / cell`: x times this, floored, is an agent's x cell in a dense grid.
+    inv_x: f64,
     planar: bool,
     layout: Layout,
     /// `start[b]..start[b+1]` are the slots of bucket `b`.
     start: Vec<u32>,
     /// Agent index of each slot.
     agent: Vec<u32>,
-    /// Position and cell key of each slot (copied for locality).
+    /// Position of each slot (copied for locality).
     pos: Vec<[f64; 3]>,
+    /// Cell key of each slot, hashed layout only (there a bucket may hold several cells, so
+    /// every candidate is checked against its own key).
     key: Vec<[i64; 3]>,
-    /// Scratch for the counting sort (kept so that a build allocates nothing).
+    /// Scratch for the counting sort (kept so that a build allocates nothing): the cell key
+    /// and the bucket of each agent.
     key_tmp: Vec<[i64; 3]>,
-    /// Scratch: bucket of each agent during the sort.
     own_bucket: Vec<u32>,
     /// Scratch for callers that work in slot order (see [`CellGrid::take_scratch`]).
     scratch: (Vec<[f64; 3]>, Vec<[f64; 3]>),
@@ -188,20 +202,21 @@ impl CellGrid {
         matches!(self.layout, Layout::Dense { .. })
     }
 
-    /// Bucket of a cell key, `None` outside a dense grid.
-    #[inline]
-    fn bucket(&self, k: &[i64; 3]) -> Option<usize> {
+    /// Sub-division of the x cells of a dense layout (None when hashed).
+    #[cfg(test)]
+    fn fine(&self) -> Option<usize> {
         match self.layout {
-            Layout::Dense { origin, dims, .. } => {
-                let r = [k[0] - origin[0], k[1] - origin[1], k[2] - origin[2]];
-                if (0..3).all(|a| r[a] >= 0 && r[a] < dims[a]) {
-                    Some(((r[2] * dims[1] + r[1]) * dims[0] + r[0]) as usize)
-                } else {
-                    None
-                }
-            }
-            Layout::Hashed { mask } => Some((hash(k) & mask) as usize),
-            Layout::Empty => None,
+            Layout::Dense { fine, .. } => Some(fine),
+            _ => None,
+        }
+    }
+
+    /// Bucket of a cell key in the hashed layout.
+    #[inline]
+    fn hashed_bucket(&self, k: &[i64; 3]) -> usize {
+        match self.layout {
+            Layout::Hashed { mask } => (hash(k) & mask) as usize,
+            _ => unreachable!("hashed layout only"),
         }
     }
 
@@ -210,109 +225,104 @@ impl CellGrid {
         let n = positions.len();
         self.cell = cell;
         self.planar = planar;
-        let limit = DENSE_CELLS_PER_AGENT * n as i64 + 64;
-        // Dense layouts, finest first: half cells with a reach-2 stencil, then cells of the
-        // range; a swarm too spread out for either is hashed.
-        let mut layout = None;
-        let reaches: &[i64] = if DENSE_REACH > 1 {
-            &[DENSE_REACH, 1]
-        } else {
-            &[1]
-        };
-        for &reach in reaches {
-            self.compute_keys(positions, cell / reach as f64, planar);
-            let (mut lo, mut hi) = ([i64::MAX; 3], [i64::MIN; 3]);
-            for k in &self.key {
-                for a in 0..3 {
-                    lo[a] = lo[a].min(k[a]);
-                    hi[a] = hi[a].max(k[a]);
-                }
-            }
-            // Extents computed in i128 so that saturated keys cannot overflow.
-            let dims: Vec<i128> = (0..3).map(|a| hi[a] as i128 - lo[a] as i128 + 1).collect();
-            let cells = dims.iter().try_fold(1i128, |acc, d| {
-                (acc * d <= limit as i128).then_some(acc * d)
-            });
-            if let Some(c) = cells
-                && n > 0
-            {
-                layout = Some((
-                    Layout::Dense {
-                        origin: lo,
-                        dims: [dims[0] as i64, dims[1] as i64, dims[2] as i64],
-                        reach,
-                    },
-                    c as usize,
-                ));
-                break;
-            }
-        }
-        let buckets = match layout {
-            Some((l, c)) => {
-                self.layout = l;
-                c
-            }
-            None => {
-                // The keys of the last attempt are those of cells of the range.
-                let b = (2 * n).next_power_of_two().max(16);
-                self.layout = Layout::Hashed { mask: b as u64 - 1 };
-                b
-            }
-        };
-        self.start.clear();
-        self.start.resize(buckets + 1, 0);
+        let inv = 1.0 / cell;
+        let limit = (DENSE_CELLS_PER_AGENT * n as i64 + 64) as f64;
         let mut own = std::mem::take(&mut self.own_bucket);
         own.clear();
-        for k in &self.key {
-            let b = self
-                .bucket(k)
-                .expect("every agent's own cell is in the grid");
-            self.start[b + 1] += 1;
-            own.push(b as u32);
+        let mut keys = std::mem::take(&mut self.key_tmp);
+        keys.clear();
+        // Bounding box of the finite coordinates (`min`/`max` skip NaN).
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        for x in positions {
+            for a in 0..3 {
+                lo[a] = lo[a].min(x[a]);
+                hi[a] = hi[a].max(x[a]);
+            }
         }
-        for b in 0..buckets {
-            self.start[b + 1] += self.start[b];
+        for a in 0..3 {
+            if (planar && a == 2) || lo[a] > hi[a] {
+                // Planar, or only NaN on this axis: one layer of cells.
+                (lo[a], hi[a]) = (0.0, 0.0);
+            }
         }
-        self.agent.clear();
+        // Dense with fine x cells, else dense with cubic cells; a swarm too spread out for
+        // either (or with infinite coordinates) is hashed.
+        let mut buckets = None;
+        for fine in [FINE_X, 1] {
+            self.inv_x = fine as f64 * inv;
+            let scale = [self.inv_x, inv, inv];
+            // First cell and number of cells per axis (as floats: an extent too large for
+            // the dense layout must not overflow on its way to the test).
+            let origin: [f64; 3] = std::array::from_fn(|a| (lo[a] * scale[a]).floor());
+            let dims: [f64; 3] = std::array::from_fn(|a| {
+                let d = (hi[a] * scale[a]).floor() - origin[a] + 1.0;
+                if d.is_nan() { 1.0 } else { d }
+            });
+            if n == 0 || dims.iter().product::<f64>() > limit {
+                continue;
+            }
+            let d = dims.map(|d| d as usize);
+            self.layout = Layout::Dense {
+                dims: d,
+                fine,
+                origin_x: origin[0],
+            };
+            // Cell index per axis: the truncating cast is the floor for the non-negative
+            // offsets of finite coordinates and gives 0 for NaN; the clamp keeps rounding at
+            // the far face inside the box.
+            let cell_of = |x: f64, a: usize| ((x * scale[a] - origin[a]) as usize).min(d[a] - 1);
+            own.extend(positions.iter().map(|x| {
+                let z = if planar { 0 } else { cell_of(x[2], 2) };
+                ((z * d[1] + cell_of(x[1], 1)) * d[0] + cell_of(x[0], 0)) as u32
+            }));
+            buckets = Some(d[0] * d[1] * d[2]);
+            break;
+        }
+        let buckets = buckets.unwrap_or_else(|| {
+            let b = (2 * n).next_power_of_two().max(16);
+            self.layout = Layout::Hashed { mask: b as u64 - 1 };
+            // Float-to-int casts saturate (and map NaN to 0), so no position can make this
+            // panic.
+            keys.extend(positions.iter().map(|x| {
+                [
+                    floor_i64(x[0] * inv),
+                    floor_i64(x[1] * inv),
+                    if planar { 0 } else { floor_i64(x[2] * inv) },
+                ]
+            }));
+            own.extend(keys.iter().map(|k| self.hashed_bucket(k) as u32));
+            b
+        });
+        // Counting sort: count into start[b], make start[b] the end of bucket b, then fill
+        // backwards, which leaves start[b] at the bucket's first slot (no restoring pass) and
+        // keeps input order within a bucket.
+        self.start.clear();
+        self.start.resize(buckets + 1, 0);
+        for &b in &own {
+            self.start[b as usize] += 1;
+        }
+        let mut end = 0;
+        for s in &mut self.start[..buckets] {
+            end += *s;
+            *s = end;
+        }
+        self.start[buckets] = n as u32;
         self.agent.resize(n, 0);
-        self.pos.clear();
         self.pos.resize(n, [0.0; 3]);
-        let keys = std::mem::take(&mut self.key);
-        let mut sorted_keys = std::mem::take(&mut self.key_tmp);
-        sorted_keys.clear();
-        sorted_keys.resize(n, [0i64; 3]);
-        // Fill using start[b] as a cursor, then restore it (start[b] = old start[b-1] end).
-        for (i, ((x, k), &b)) in positions.iter().zip(&keys).zip(&own).enumerate() {
-            let b = b as usize;
-            let slot = self.start[b] as usize;
-            self.start[b] += 1;
+        for (i, (x, &b)) in positions.iter().zip(&own).enumerate().rev() {
+            let cursor = &mut self.start[b as usize];
+            *cursor -= 1;
+            let slot = *cursor as usize;
             self.agent[slot] = i as u32;
             self.pos[slot] = *x;
-            sorted_keys[slot] = *k;
         }
-        self.key = sorted_keys;
-        self.key_tmp = keys;
-
-        self.own_bucket = own;
-        for b in (1..=buckets).rev() {
-            self.start[b] = self.start[b - 1];
-        }
-        self.start[0] = 0;
-    }
-
-    /// `self.key[i] = floor(x_i / cell)` (z key 0 in planar mode).
-    fn compute_keys(&mut self, positions: &[[f64; 3]], cell: f64, planar: bool) {
-        let inv = 1.0 / cell;
-        // Float-to-int casts saturate (and map NaN to 0), so no position can make this panic.
-        let key_of = |x: &[f64; 3]| {
-            [
-                floor_i64(x[0] * inv),
-                floor_i64(x[1] * inv),
-                if planar { 0 } else { floor_i64(x[2] * inv) },
-            ]
-        };
         self.key.clear();
-        self.key.extend(positions.iter().map(key_of));
+        if !self.is_dense() {
+            self.key
+                .extend(self.agent.iter().map(|&i| keys[i as usize]));
+        }
+        self.key_tmp = keys;
+        self.own_bucket = own;
     }
 
     /// Agent index of every slot (slots are the grid's internal, spatially sorted order).
@@ -331,39 +341,50 @@ impl CellGrid {
         self.scratch = s;
     }
 
-    /// The slot ranges a dense grid searches for the partners of slot `si`: the forward half of
-    /// the (2 reach + 1)^3 stencil as rows of 2 reach + 1 cells, each one contiguous range of
-    /// slots: the rest of the own row (own cell after this slot, cells x+1..x+reach), then the
-    /// rows (dy, 0) for dy = 1..reach and (dy, dz) for dz = 1..reach, dy = -reach..reach, each
-    /// spanning x-reach..x+reach. Every unordered pair is thus searched exactly once.
-    fn dense_rows(
+    /// Walk the agents of a dense grid row by row: `f(si, own_end, rows)` for the agent at
+    /// slot `si`, to be paired with the slots `si + 1..own_end` (the rest of its own row up to
+    /// `cell` ahead in x) and with the slot ranges `rows` of the forward adjacent rows (see
+    /// [`FORWARD_ROWS`]; empty outside the grid), each the run of x cells within `cell` of the
+    /// agent. Every unordered pair closer than `cell` is thus searched exactly once.
+    #[inline(always)]
+    fn dense_walk(
         &self,
-        si: usize,
-        origin: [i64; 3],
-        dims: [i64; 3],
-        reach: i64,
-        mut row: impl FnMut(std::ops::Range<usize>),
+        dims: [usize; 3],
+        fine: usize,
+        origin_x: f64,
+        mut f: impl FnMut(usize, usize, &[(usize, usize); 4]),
     ) {
-        let bucket = |r: [i64; 3]| ((r[2] * dims[1] + r[1]) * dims[0] + r[0]) as usize;
-        let zmax = if self.planar { 0 } else { reach };
         let start = &self.start;
-        let k = self.key[si];
-        let r = [k[0] - origin[0], k[1] - origin[1], k[2] - origin[2]];
-        let x_lo = (r[0] - reach).max(0);
-        let x_hi = (r[0] + reach).min(dims[0] - 1);
-        row(si + 1..start[bucket([x_hi, r[1], r[2]]) + 1] as usize);
-        for dz in 0..=zmax {
-            let z = r[2] + dz;
-            if z >= dims[2] {
-                break;
-            }
-            let dy_lo = if dz == 0 { 1 } else { -reach };
-            for dy in dy_lo..=reach {
-                let y = r[1] + dy;
-                if y < 0 || y >= dims[1] {
+        let [nx, ny, nz] = dims;
+        for z in 0..nz {
+            for y in 0..ny {
+                let row = (z * ny + y) * nx;
+                let (r0, r1) = (start[row] as usize, start[row + nx] as usize);
+                if r0 == r1 {
                     continue;
                 }
-                row(start[bucket([x_lo, y, z])] as usize..start[bucket([x_hi, y, z]) + 1] as usize);
+                // Bucket of x cell 0 of each forward row, None outside the grid.
+                let bases = FORWARD_ROWS.map(|[dy, dz]| {
+                    let (yy, zz) = (y as i64 + dy, z + dz as usize);
+                    (yy >= 0 && (yy as usize) < ny && zz < nz).then(|| (zz * ny + yy as usize) * nx)
+                });
+                for si in r0..r1 {
+                    // The agent's x in x cells from the box, then the first and last x cell
+                    // within `cell` (`fine` x cells) of it. The truncating cast agrees with the
+                    // floor after clamping to 0 and saturates, NaN giving 0, so the range stays
+                    // valid for any position.
+                    let u = self.pos[si][0] * self.inv_x;
+                    let ux = u - origin_x;
+                    let w = fine as f64 + SLACK * (fine as f64 + u.abs());
+                    let lo = ((ux - w) as i64).clamp(0, nx as i64 - 1) as usize;
+                    let hi = ((ux + w) as i64).clamp(0, nx as i64 - 1) as usize;
+                    let own_end = (start[row + hi + 1] as usize).max(si + 1);
+                    let rows = bases.map(|b| match b {
+                        Some(b) => (start[b + lo] as usize, start[b + hi + 1] as usize),
+                        None => (0, 0),
+                    });
+                    f(si, own_end, &rows);
+                }
             }
         }
     }
@@ -379,23 +400,19 @@ impl CellGrid {
         match self.layout {
             Layout::Empty => {}
             Layout::Dense {
-                origin,
                 dims,
-                reach,
+                fine,
+                origin_x,
             } => {
-                // At most 1 + reach + reach (2 reach + 1) rows per slot, reach <= DENSE_REACH.
-                let mut rows = [(0usize, 0usize); MAX_ROWS];
-                for si in 0..pos.len() {
-                    let mut nrows = 0;
-                    let mut total = 0;
-                    self.dense_rows(si, origin, dims, reach, |range| {
-                        rows[nrows] = (range.start, range.end);
-                        nrows += 1;
-                        total += range.len();
-                    });
-                    batch.reserve_total(batch.len + total);
+                self.dense_walk(dims, fine, origin_x, |si, own_end, rows| {
+                    // Copies the candidate loops keep in registers (through the captures they
+                    // are reloaded per candidate).
+                    let (cut2, planar) = (cut2, planar);
+                    let row_len: usize = rows.iter().map(|r| r.1 - r.0).sum();
+                    batch.reserve_total(batch.len + row_len + own_end - si);
                     let xi = pos[si];
-                    for &(first, last) in &rows[..nrows] {
+                    batch.gather(pos, si + 1..own_end, &xi, cut2, planar);
+                    for &(first, last) in rows {
                         batch.gather(pos, first..last, &xi, cut2, planar);
                     }
                     batch.seg.push((si as u32, batch.len as u32));
@@ -404,7 +421,7 @@ impl CellGrid {
                         batch.len = 0;
                         batch.seg.clear();
                     }
-                }
+                });
             }
             Layout::Hashed { .. } => {
                 // Rare (very spread-out swarms): collect through the generic pair visitor.
@@ -464,13 +481,16 @@ impl CellGrid {
         match self.layout {
             Layout::Empty => {}
             Layout::Dense {
-                origin,
                 dims,
-                reach,
+                fine,
+                origin_x,
             } => {
-                for si in 0..pos.len() {
-                    self.dense_rows(si, origin, dims, reach, |range| visit(si, range, None));
-                }
+                self.dense_walk(dims, fine, origin_x, |si, own_end, rows| {
+                    visit(si, si + 1..own_end, None);
+                    for &(first, last) in rows {
+                        visit(si, first..last, None);
+                    }
+                });
             }
             Layout::Hashed { .. } => {
                 let stencil: &[[i64; 3]] = if planar {
@@ -481,11 +501,11 @@ impl CellGrid {
                 for si in 0..pos.len() {
                     let ki = self.key[si];
                     // Same cell: later slots of the same bucket only, so each pair appears once.
-                    let b = self.bucket(&ki).expect("own cell");
+                    let b = self.hashed_bucket(&ki);
                     visit(si, si + 1..self.start[b + 1] as usize, Some(&ki));
                     for o in stencil {
                         let kj = [ki[0] + o[0], ki[1] + o[1], ki[2] + o[2]];
-                        let b = self.bucket(&kj).expect("hashed buckets cover every key");
+                        let b = self.hashed_bucket(&kj);
                         visit(
                             si,
                             self.start[b] as usize..self.start[b + 1] as usize,
@@ -587,6 +607,62 @@ mod tests {
             let b = sorted_pairs(&pos, planar, false);
             assert!(b.len() > 500, "test must exercise many pairs: {}", b.len());
             assert_eq!(g, b);
+        }
+    }
+
+    #[test]
+    fn fine_x_windows_find_exactly_the_brute_force_pairs() {
+        // A compact swarm (fine x cells) and a wider one (cubic cells), 3D and planar.
+        for (side, planar, fine) in [
+            (25.0, false, 8),
+            (25.0, true, 8),
+            (40.0, false, 1),
+            (150.0, true, 1),
+        ] {
+            let pos = random(700, side, 11);
+            let mut g = CellGrid::new();
+            g.build(&pos, 8.4, planar);
+            assert_eq!(g.fine(), Some(fine));
+            let b = sorted_pairs(&pos, planar, false);
+            assert!(b.len() > 300, "{}", b.len());
+            assert_eq!(sorted_pairs(&pos, planar, true), b);
+        }
+        // Agents on cell boundaries and at distances of the cell itself, a hair below and above
+        // (exactly 8.4 is no pair), where a window that rounded the wrong way would miss pairs.
+        let c = 8.4f64;
+        let mut pos = Vec::new();
+        for i in -6..6 {
+            for j in -2..2 {
+                for k in -2..2 {
+                    let (x, y, z) = (i as f64 * c / 8.0, j as f64 * c, k as f64 * c);
+                    pos.push([x, y, z]);
+                    pos.push([x + c * (1.0 - 1e-15), y, z]);
+                    pos.push([x, y + c * (1.0 + 1e-15), z - c * 0.5]);
+                }
+            }
+        }
+        let mut g = CellGrid::new();
+        g.build(&pos, c, false);
+        assert_eq!(g.fine(), Some(8));
+        let b = sorted_pairs(&pos, false, false);
+        assert!(b.len() > 1000, "{}", b.len());
+        assert_eq!(sorted_pairs(&pos, false, true), b);
+    }
+
+    #[test]
+    fn non_finite_positions_pair_with_nothing_and_do_not_panic() {
+        let nan = f64::NAN;
+        for (bad, dense) in [([nan, 1.0, 2.0], true), ([f64::INFINITY, nan, 0.0], false)] {
+            let mut pos = random(300, 25.0, 12);
+            pos.extend([bad, [nan; 3], bad]);
+            for planar in [false, true] {
+                let mut g = CellGrid::new();
+                g.build(&pos, 8.4, planar);
+                assert_eq!(g.is_dense(), dense);
+                let b = sorted_pairs(&pos, planar, false);
+                assert!(b.iter().all(|&(_, j)| j < 300));
+                assert_eq!(sorted_pairs(&pos, planar, true), b);
+            }
         }
     }
 
