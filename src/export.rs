@@ -133,25 +133,42 @@ pub fn export(opts: &ExportOptions) -> CliResult<Vec<PathBuf>> {
         prepare(&field, "fmu_field", &dirs, vec![])?,
         prepare(&flock, "fmu_flock", &dirs, vec![])?,
     ];
-    match &opts.controller {
-        Some(path) => {
-            let auv = ExportConfig::<AuvFmu> {
-                model: AuvConfig {},
-                start: opts.starts.get("auv").cloned().unwrap_or_default(),
-            };
-            let controller = read_controller(path)?;
-            packages.push(prepare(
-                &auv,
-                "fmu_auv",
-                &dirs,
-                vec![(CONTROLLER_FILE.to_owned(), controller)],
-            )?);
-        }
-        None => eprintln!(
-            "shoal export: auv.fmu not written: it needs a controller file (--controller FILE)"
-        ),
-    }
+    let controller = match &opts.controller {
+        Some(path) => read_controller(path)?,
+        None => default_controllers()?,
+    };
+    let auv = ExportConfig::<AuvFmu> {
+        model: AuvConfig {},
+        start: opts.starts.get("auv").cloned().unwrap_or_default(),
+    };
+    packages.push(prepare(
+        &auv,
+        "fmu_auv",
+        &dirs,
+        vec![(CONTROLLER_FILE.to_owned(), controller)],
+    )?);
     packages.iter().map(|p| write_fmu(&opts.out, p)).collect()
+}
+
+/// shoal's own controllers, the output of `shoal synthesize --loop inner|outer|planar` with the
+/// defaults as committed in `controllers/` (tests/python/test_default_controllers.py regenerates
+/// them and compares), in the layout of the reference file.
+pub fn default_controllers() -> CliResult<Vec<u8>> {
+    let part = |name: &str, text: &str| -> CliResult<serde_json::Value> {
+        serde_json::from_str(text)
+            .map_err(|e| CliError::Failed(format!("built-in controllers/{name}.json: {e}")))
+    };
+    let doc = serde_json::json!({
+        "about": "shoal's own controllers (lpv-synth, `shoal synthesize` with the default configuration): inner = gridded LPV attitude loop over theta, p, q, r; outer = body-axes handle-point position loop (frame body); planar_unicycle = affine discrete LPV K0 + rho K1",
+        "inner": part("inner", include_str!("../controllers/inner.json"))?,
+        "outer": part("outer", include_str!("../controllers/outer.json"))?,
+        "planar_unicycle": part("planar", include_str!("../controllers/planar.json"))?,
+    });
+    let text = serde_json::to_string_pretty(&doc)
+        .map_err(|e| CliError::Failed(format!("controller JSON: {e}")))?;
+    fmu_auv::vehicle::ControllerSet::from_json_str(&text, 1e-3, 0.033)
+        .map_err(|e| CliError::Failed(format!("built-in controllers: {e}")))?;
+    Ok(text.into_bytes())
 }
 
 fn prepare<M: fmu_core::Model>(

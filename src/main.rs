@@ -60,7 +60,7 @@ enum Command {
         #[arg(long)]
         binaries: Option<PathBuf>,
         /// Gridded LPV controllers for auv.fmu (JSON in the layout of the reference file);
-        /// without it auv.fmu is not written.
+        /// without it auv.fmu ships shoal's own (controllers/, built in).
         #[arg(long)]
         controller: Option<PathBuf>,
     },

@@ -15,6 +15,21 @@
 //! DESIGN §4 the roll then stays in a bang-bang limit cycle of about +-0.14 rad instead of
 //! passing pi/2, and the thrust, ~1e-7 N, is lost to the saturated roll allocation.
 //!
+//! # Two outer frames
+//! - [`OuterFrame::World`], the paper's (and the reference file's) layout above.
+//! - [`OuterFrame::Body`], shoal's own loop (`"frame": "body"` in the controller file, with the
+//!   `"handle"` distance l): input = the body-axes error of the handle point H = x + l R e1,
+//!   `e_b = R^T (H_ref - H)` with `H_ref = q_eff + l t`, scheduling `(u)`, output
+//!   `(f, q_d, r_d)`, the thrust and the pitch and yaw rates (model: `lpv_model::body_plant_with`).
+//!   The rates are integrated at the inner rate into the attitude references,
+//!   `theta_d' = q_d`, `psi_d' = r_d / cos(theta_d)` (phi = 0), which the inner loop tracks. The
+//!   direction `t` of the handle's reference is the unit reference velocity `p_ref`, faded into
+//!   the previous direction below 0.05 m/s: once the vehicle moves along the path its axis R e1
+//!   is `t` and the centre of gravity is on `q_ref`; a vehicle holding a point keeps its last
+//!   direction instead of spinning towards a noisy one.
+//!   Anti-windup: the attitude references stay within 0.5 rad of the measured attitude and
+//!   |theta_d| <= 1.2 rad (Euler angles are singular at pi/2).
+//!
 //! Angles: the yaw error and the yaw used for scheduling are wrapped to (-pi, pi], because the
 //! plant's attitude is periodic in psi while the integrated Euler state is not (a vehicle that has
 //! turned once has psi = 2 pi and the same heading as at psi = 0).
@@ -23,8 +38,26 @@ use std::sync::Arc;
 
 use crate::AuvError;
 use crate::controller::{DiscreteLpv, LpvInstance};
-use crate::lpv_model::{INNER_SCHEDULING, OUTER_SCHEDULING};
-use crate::plant::State;
+use crate::lpv_model::{BODY_SCHEDULING, INNER_SCHEDULING, OUTER_SCHEDULING};
+use crate::plant::{State, rotation};
+
+/// The frame the outer controller works in (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum OuterFrame {
+    #[default]
+    World,
+    Body {
+        /// Handle distance l ahead of the centre of gravity [m].
+        handle: f64,
+    },
+}
+
+/// Reference speed [m/s] below which the handle direction fades into the previous one.
+const DIRECTION_FADE_SPEED: f64 = 0.05;
+/// Largest distance [rad] of an integrated attitude reference from the measured attitude.
+const ATTITUDE_LEAD_MAX: f64 = 0.5;
+/// Largest |theta_d| [rad] the body loop commands.
+const PITCH_MAX: f64 = 1.2;
 
 /// Wraps an angle to (-pi, pi].
 pub fn wrap_angle(a: f64) -> f64 {
@@ -54,34 +87,99 @@ fn check(c: &DiscreteLpv, scheduling: &[&str], role: &str) -> Result<(), AuvErro
     Ok(())
 }
 
+/// The body loop's own states beside the controllers': the integrated attitude references
+/// and the handle direction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyAux {
+    /// (theta_d, psi_d) [rad].
+    pub attitude_ref: [f64; 2],
+    /// Unit direction t of the handle reference.
+    pub direction: [f64; 3],
+}
+
+impl BodyAux {
+    /// At rest with attitude `euler`: references on the attitude, direction along the body axis.
+    pub fn at_rest(euler: [f64; 3]) -> Self {
+        let axis = rotation(euler[0], euler[1], euler[2])
+            .column(0)
+            .into_owned();
+        Self {
+            attitude_ref: [euler[1], euler[2]],
+            direction: axis.into(),
+        }
+    }
+
+    pub fn to_vec(self) -> Vec<f64> {
+        let [a, b] = self.attitude_ref;
+        let [c, d, e] = self.direction;
+        vec![a, b, c, d, e]
+    }
+
+    pub fn from_slice(v: &[f64]) -> Option<Self> {
+        match *v {
+            [a, b, c, d, e] => Some(Self {
+                attitude_ref: [a, b],
+                direction: [c, d, e],
+            }),
+            _ => None,
+        }
+    }
+}
+
 /// The two loops' controllers and their held outputs.
 #[derive(Debug, Clone)]
 pub struct Cascade {
     pub outer: LpvInstance,
     pub inner: LpvInstance,
-    /// Held outer output (f, theta_d, psi_d).
+    pub frame: OuterFrame,
+    /// Held outer output: (f, theta_d, psi_d) in the world frame, (f, q_d, r_d) in the body frame.
     pub outer_out: [f64; 3],
     /// Held inner output (tau_phi, tau_theta, tau_psi).
     pub inner_out: [f64; 3],
+    /// Body frame only (unused in the world frame).
+    pub aux: BodyAux,
 }
 
 impl Cascade {
-    pub fn new(outer: Arc<DiscreteLpv>, inner: Arc<DiscreteLpv>) -> Result<Self, AuvError> {
-        check(&outer, &OUTER_SCHEDULING, "outer")?;
+    pub fn new(
+        outer: Arc<DiscreteLpv>,
+        inner: Arc<DiscreteLpv>,
+        frame: OuterFrame,
+        euler0: [f64; 3],
+    ) -> Result<Self, AuvError> {
+        match frame {
+            OuterFrame::World => check(&outer, &OUTER_SCHEDULING, "outer")?,
+            OuterFrame::Body { .. } => check(&outer, &BODY_SCHEDULING, "outer (body frame)")?,
+        }
         check(&inner, &INNER_SCHEDULING, "inner")?;
         Ok(Self {
             outer: LpvInstance::new(outer),
             inner: LpvInstance::new(inner),
+            frame,
             outer_out: [0.0; 3],
             inner_out: [0.0; 3],
+            aux: BodyAux::at_rest(euler0),
         })
     }
 
-    /// The outer loop's error and scheduling for state `x` and position reference `q`.
+    /// The world-frame outer loop's error and scheduling for state `x` and position reference `q`.
     pub fn outer_signals(x: &State, q: &[f64; 3]) -> ([f64; 3], [f64; 5]) {
         let e = [q[0] - x[0], q[1] - x[1], q[2] - x[2]];
         let rho = [x[4], wrap_angle(x[5]), x[6], x[7], x[8]];
         (e, rho)
+    }
+
+    /// The body-frame outer loop's error `R^T (q + l t - x - l R e1)` and scheduling (u).
+    pub fn body_signals(
+        x: &State,
+        q: &[f64; 3],
+        handle: f64,
+        t: &[f64; 3],
+    ) -> ([f64; 3], [f64; 1]) {
+        let r = rotation(x[3], x[4], x[5]);
+        let axis = r.column(0);
+        let ew = nalgebra::Vector3::from_fn(|i, _| q[i] + handle * (t[i] - axis[i]) - x[i]);
+        ((r.transpose() * ew).into(), [x[6]])
     }
 
     /// The inner loop's error and scheduling for state `x` and attitude reference (theta_d, psi_d).
@@ -91,13 +189,59 @@ impl Cascade {
         (e, rho)
     }
 
-    pub fn update_outer(&mut self, x: &State, q: &[f64; 3]) {
-        let (e, rho) = Self::outer_signals(x, q);
-        self.outer.step(&rho, &e, &mut self.outer_out);
+    /// Outer update with position reference `q` and reference velocity `p` at the update time.
+    pub fn update_outer(&mut self, x: &State, q: &[f64; 3], p: &[f64; 3]) {
+        match self.frame {
+            OuterFrame::World => {
+                let (e, rho) = Self::outer_signals(x, q);
+                self.outer.step(&rho, &e, &mut self.outer_out);
+            }
+            OuterFrame::Body { handle } => {
+                self.aux.direction = faded_direction(&self.aux.direction, p);
+                let (e, rho) = Self::body_signals(x, q, handle, &self.aux.direction);
+                self.outer.step(&rho, &e, &mut self.outer_out);
+            }
+        }
     }
 
     pub fn update_inner(&mut self, x: &State) {
-        let (e, rho) = Self::inner_signals(x, self.outer_out[1], self.outer_out[2]);
+        let (theta_d, psi_d) = match self.frame {
+            OuterFrame::World => (self.outer_out[1], self.outer_out[2]),
+            OuterFrame::Body { .. } => self.advance_attitude_ref(x),
+        };
+        let (e, rho) = Self::inner_signals(x, theta_d, psi_d);
         self.inner.step(&rho, &e, &mut self.inner_out);
+    }
+
+    /// Integrates the commanded body rates over one inner period into (theta_d, psi_d).
+    fn advance_attitude_ref(&mut self, x: &State) -> (f64, f64) {
+        let dt = self.inner.model.period;
+        let [theta_d, psi_d] = self.aux.attitude_ref;
+        let (q_d, r_d) = (self.outer_out[1], self.outer_out[2]);
+        let theta = (theta_d + q_d * dt)
+            .clamp(x[4] - ATTITUDE_LEAD_MAX, x[4] + ATTITUDE_LEAD_MAX)
+            .clamp(-PITCH_MAX, PITCH_MAX);
+        // Keep psi_d next to the measured (unwrapped) yaw so the wrapped error stays small.
+        let lead = wrap_angle(psi_d + r_d * dt / theta_d.cos() - x[5]);
+        let psi = x[5] + lead.clamp(-ATTITUDE_LEAD_MAX, ATTITUDE_LEAD_MAX);
+        self.aux.attitude_ref = [theta, psi];
+        (theta, psi)
+    }
+}
+
+/// The handle direction after a reference velocity `p`: the unit of `p`, blended with the
+/// previous direction by `|p| / DIRECTION_FADE_SPEED` below that speed (continuous in `p`).
+fn faded_direction(prev: &[f64; 3], p: &[f64; 3]) -> [f64; 3] {
+    let speed = p.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if !(speed > 0.0) {
+        return *prev;
+    }
+    let w = (speed / DIRECTION_FADE_SPEED).min(1.0);
+    let blend: [f64; 3] = std::array::from_fn(|i| w * p[i] / speed + (1.0 - w) * prev[i]);
+    let norm = blend.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if norm > 1e-9 {
+        blend.map(|v| v / norm)
+    } else {
+        *prev
     }
 }

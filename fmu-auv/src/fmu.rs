@@ -45,6 +45,7 @@ struct Vars {
     f: Var<f64>,
     tau: Var<f64>,
     track_error: Var<f64>,
+    saturated_time: Var<f64>,
     model: Var<i32>,
     control: Var<i32>,
     x0: Var<f64>,
@@ -367,6 +368,12 @@ impl Model for AuvFmu {
                 .unit("m")
                 .doc("|q_ref + p_ref (t - t_c) - x| at the end of the step"),
         );
+        let saturated_time = t.add(
+            Decl::real("saturated_time")
+                .output()
+                .unit("s")
+                .doc("time so far during which at least one rotor was at its thrust limit"),
+        );
         let model = t.add(
             Decl::enumeration("model", model_type)
                 .parameter()
@@ -463,6 +470,7 @@ impl Model for AuvFmu {
                 f,
                 tau,
                 track_error,
+                saturated_time,
                 model,
                 control,
                 x0,
@@ -523,6 +531,7 @@ impl Model for AuvFmu {
         v.f.set(values, o.f);
         v.tau.of_mut(values).copy_from_slice(&o.tau);
         v.track_error.set(values, o.track_error);
+        v.saturated_time.set(values, o.saturated_time);
         Ok(())
     }
 

@@ -224,6 +224,100 @@ pub fn inner_plant_with(p: &HippoParams, rho: &[f64; 4]) -> StateSpace {
     }
 }
 
+/// Scheduling of shoal's own outer loop, [`body_plant_with`]: the surge speed u [m/s].
+pub const BODY_SCHEDULING: [&str; 1] = ["u"];
+
+/// Design constants of the body-frame outer loop (shoal's own, not the paper's G_out).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodyLoopModel {
+    /// Distance of the tracked point ahead of the centre of gravity along the body x axis [m].
+    pub handle: f64,
+    /// Speed [m/s] at which the quadratic sway and heave drag is linearised when the scheduled
+    /// speed is below it: at zero speed the quadratic drag has zero slope, which would leave an
+    /// undamped sway mode that no input reaches at u = 0 (and no stabilising controller).
+    pub drag_speed_floor: f64,
+    /// Decay rate [1/s] given to the path-relative attitude (see [`body_plant_with`]).
+    pub leak: f64,
+}
+
+impl Default for BodyLoopModel {
+    fn default() -> Self {
+        Self {
+            handle: 0.2,
+            drag_speed_floor: 0.05,
+            leak: 0.05,
+        }
+    }
+}
+
+/// shoal's outer (position) model in body axes, the plant of its own outer controller.
+///
+/// Why not G_out: the paper's G_out is written in the world frame with the heading psi as an
+/// input and a scheduling variable. A vehicle that turns (the helix turns it through 2 pi every
+/// 200 s) leaves any psi grid on which a two-term Taylor rotation and one Lyapunov pair are
+/// usable (lpv-synth BENCH_NOTES: gamma 118 over psi in [-2, 2]). Here the loop regulates the
+/// error of a *handle point* H = x + l R e1 (a distance l ahead of the centre of gravity) in
+/// body axes, e_b = R^T (H_ref - H), with the body rates as inputs, and psi leaves the
+/// scheduling. Its derivative is `e_b' = -omega x e_b + R^T H_ref' - (nu_1 + omega x l e1)`
+/// with `omega x l e1 = (0, l r, -l q)`. Linearised around e_b = 0 on a path flown at surge
+/// speed u0 along the reference velocity, `R^T H_ref' = (u0, 0, 0) - delta x (u0, 0, 0)` where
+/// delta = (0, dtheta, dpsi) is the attitude of the body relative to the path; so
+///
+/// ```text
+/// y' = (u, v + l r + u0 dpsi, w - l q - u0 dtheta)     y = -e_b (the handle relative to its ref)
+/// m11 u' = f - d_u |u0| u
+/// m22 v' = -m11 u0 r - d_v max(|v|, floor) v         (Coriolis of the turn, drag)
+/// m33 w' =  m11 u0 q - d_w max(|w|, floor) w
+/// dpsi' = r - leak dpsi,  dtheta' = q - leak dtheta
+/// ```
+///
+/// States `[y_x y_y y_z u v w dpsi dtheta]`, inputs `[f q r]` (thrust [N], body pitch and yaw
+/// rates [rad/s]), outputs `[y_x y_y y_z]`, scheduling rho = [u0] (the measured surge speed).
+/// Both ways a turn moves the handle sideways are in the model: at once through the handle
+/// (l r), and over time through the heading relative to the path (u0 dpsi), against the skid
+/// of the Coriolis sway (m11/m22 = 0.6 of it). At u0 = 0 the path-relative attitude does not
+/// reach the error (the modes dpsi, dtheta are then unobservable integrators, for which no
+/// output-feedback controller exists): the small `leak` makes them stable there, and the
+/// handle (l > 0) keeps every error direction actuated. The cross terms `m22 v r`, `m33 w q`
+/// of the surge equation are second order and dropped; the attitude loop is assumed to realise
+/// the commanded rates (its bandwidth is 100 times the outer one) with phi = 0.
+pub fn body_plant_with(p: &HippoParams, model: &BodyLoopModel, u0: f64) -> StateSpace {
+    let m = p.m_total();
+    let damp = p.damping();
+    let l = model.handle;
+    let floor = model.drag_speed_floor;
+    let mut a = DMatrix::zeros(8, 8);
+    let mut b = DMatrix::zeros(8, 3);
+    for i in 0..3 {
+        a[(i, 3 + i)] = 1.0;
+    }
+    a[(1, 6)] = u0;
+    a[(2, 7)] = -u0;
+    b[(1, 2)] = l;
+    b[(2, 1)] = -l;
+    a[(3, 3)] = -damp[0] * u0.abs() / m[0];
+    b[(3, 0)] = 1.0 / m[0];
+    a[(4, 4)] = -damp[1] * floor / m[1];
+    b[(4, 2)] = -m[0] * u0 / m[1];
+    a[(5, 5)] = -damp[2] * floor / m[2];
+    b[(5, 1)] = m[0] * u0 / m[2];
+    a[(6, 6)] = -model.leak;
+    b[(6, 2)] = 1.0;
+    a[(7, 7)] = -model.leak;
+    b[(7, 1)] = 1.0;
+    let mut c = DMatrix::zeros(3, 8);
+    for i in 0..3 {
+        c[(i, i)] = 1.0;
+    }
+    StateSpace {
+        a,
+        b,
+        c,
+        d: DMatrix::zeros(3, 3),
+    }
+}
+
 /// Both subsystems output their first three states (position, resp. Euler angles), the
 /// quantities whose errors feed the controllers.
 fn position_output() -> DMatrix<f64> {

@@ -26,7 +26,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use crate::AuvError;
-use crate::cascade::Cascade;
+use crate::cascade::{BodyAux, Cascade, OuterFrame};
 use crate::controller::{AffineLpv, DiscreteLpv, GriddedLpv};
 use crate::params::HippoParams;
 use crate::plant::{Hippocampus, State, rotation, state, substeps};
@@ -55,6 +55,9 @@ pub enum ControlMode {
 pub struct ControllerSet {
     pub inner: Option<Arc<DiscreteLpv>>,
     pub outer: Option<Arc<DiscreteLpv>>,
+    /// The outer controller's frame: `"frame": "body"` with `"handle": l` in its JSON object,
+    /// world (the reference layout) when absent.
+    pub outer_frame: OuterFrame,
     pub planar: Option<Arc<AffineLpv>>,
 }
 
@@ -80,11 +83,37 @@ impl ControllerSet {
         Ok(Self {
             inner: gridded("inner", inner_period)?,
             outer: gridded("outer", outer_period)?,
+            outer_frame: doc
+                .get("outer")
+                .map_or(Ok(OuterFrame::World), outer_frame)?,
             planar: doc
                 .get("planar_unicycle")
                 .map(|v| AffineLpv::from_json("planar_unicycle", v).map(Arc::new))
                 .transpose()?,
         })
+    }
+}
+
+/// The `frame` (and `handle`) of an outer controller object, the error naming the field.
+fn outer_frame(v: &Value) -> Result<OuterFrame, AuvError> {
+    let err = |message: String| AuvError::Json {
+        context: "outer".into(),
+        message,
+    };
+    match v.get("frame").map(|f| f.as_str()) {
+        None | Some(Some("world")) => Ok(OuterFrame::World),
+        Some(Some("body")) => match v.get("handle").and_then(Value::as_f64) {
+            Some(handle) if handle > 0.0 && handle.is_finite() => Ok(OuterFrame::Body { handle }),
+            _ => Err(err(format!(
+                "\"frame\": \"body\" needs \"handle\" = the handle distance in metres (> 0), got {}",
+                v.get("handle")
+                    .map_or("nothing".to_string(), |h| h.to_string())
+            ))),
+        },
+        Some(_) => Err(err(format!(
+            "\"frame\" must be \"world\" or \"body\", got {}",
+            v["frame"]
+        ))),
     }
 }
 
@@ -145,6 +174,8 @@ pub struct Outputs {
     pub f: f64,
     pub tau: [f64; 3],
     pub track_error: f64,
+    /// Time so far with at least one rotor at its limit [s].
+    pub saturated_time: f64,
 }
 
 /// Everything that evolves in time: what an FMU state snapshot must hold.
@@ -160,12 +191,17 @@ pub struct VehicleState {
     /// 12 entries (eta, nu) for the Hippocampus, 5 (qx, qy, phi, v, omega) for the unicycle.
     pub plant: Vec<f64>,
     pub outer_x: Vec<f64>,
+    /// The body loop's attitude references and handle direction (`BodyAux`), empty otherwise.
+    pub outer_aux: Vec<f64>,
     pub inner_x: Vec<f64>,
     pub planar_x: Vec<f64>,
     pub outer_out: [f64; 3],
     pub inner_out: [f64; 3],
     /// Applied generalised force: [f, tau_phi, tau_theta, tau_psi] (unicycle: [u1, 0, 0, u2]).
     pub applied: [f64; 4],
+    /// Whether `applied` came out of a saturated allocation, and the time spent so [s].
+    pub saturated: bool,
+    pub saturated_time: f64,
     pub k_outer: u64,
     pub k_inner: u64,
 }
@@ -228,7 +264,12 @@ impl Vehicle {
                     // Interface first (a controller on the wrong loop is the likelier mistake),
                     // then the period: the controllers were discretised for one, the loop must
                     // run at it.
-                    let built = Cascade::new(outer.clone(), inner.clone())?;
+                    let built = Cascade::new(
+                        outer.clone(),
+                        inner.clone(),
+                        ctrl.outer_frame,
+                        config.euler0,
+                    )?;
                     for (c, p, name) in [
                         (&outer, config.outer_period, "outer_period"),
                         (&inner, config.inner_period, "inner_period"),
@@ -267,11 +308,14 @@ impl Vehicle {
             current: [0.0; 3],
             plant,
             outer_x: cascade.as_ref().map_or(vec![], |c| c.outer.x.clone()),
+            outer_aux: cascade.as_ref().map_or(vec![], |c| c.aux.to_vec()),
             inner_x: cascade.as_ref().map_or(vec![], |c| c.inner.x.clone()),
             planar_x: planar.as_ref().map_or(vec![], |p| vec![0.0; p.n]),
             outer_out: [0.0; 3],
             inner_out: [0.0; 3],
             applied: [0.0; 4],
+            saturated: false,
+            saturated_time: 0.0,
             k_outer: 0,
             k_inner: 0,
         };
@@ -297,6 +341,7 @@ impl Vehicle {
         let mut s = self.s.clone();
         if let Some(c) = &self.cascade {
             s.outer_x = c.outer.x.clone();
+            s.outer_aux = c.aux.to_vec();
             s.inner_x = c.inner.x.clone();
             s.outer_out = c.outer_out;
             s.inner_out = c.inner_out;
@@ -320,6 +365,8 @@ impl Vehicle {
             if s.outer_x.len() != c.outer.x.len() || s.inner_x.len() != c.inner.x.len() {
                 return Err(bad("cascade controller state length"));
             }
+            c.aux =
+                BodyAux::from_slice(&s.outer_aux).ok_or_else(|| bad("body loop state length"))?;
             c.outer.x.copy_from_slice(&s.outer_x);
             c.inner.x.copy_from_slice(&s.inner_x);
             c.outer_out = s.outer_out;
@@ -386,6 +433,7 @@ impl Vehicle {
             ModelKind::Hippocampus => {
                 let (_, a) = self.hippo.actuate(inp.f_cmd, &inp.tau_cmd);
                 self.s.applied = a.applied.into();
+                self.s.saturated = a.saturated;
             }
             ModelKind::Unicycle => self.s.applied = [inp.f_cmd, 0.0, 0.0, inp.tau_cmd[2]],
         }
@@ -400,10 +448,11 @@ impl Vehicle {
             ModelKind::Hippocampus => {
                 let x = self.hippo_state();
                 let q = self.reference_at(t);
+                let p = self.s.p_ref;
                 let cascade = self.cascade.as_mut().expect("internal mode has a cascade");
                 let mut fired = false;
                 while self.s.t0 + self.s.k_outer as f64 * to <= t + tol {
-                    cascade.update_outer(&x, &q);
+                    cascade.update_outer(&x, &q, &p);
                     self.s.k_outer += 1;
                     fired = true;
                 }
@@ -415,6 +464,7 @@ impl Vehicle {
                 if fired {
                     let (_, a) = self.hippo.actuate(cascade.outer_out[0], &cascade.inner_out);
                     self.s.applied = a.applied.into();
+                    self.s.saturated = a.saturated;
                 }
                 let next_o = self.s.t0 + self.s.k_outer as f64 * to;
                 let next_i = self.s.t0 + self.s.k_inner as f64 * ti;
@@ -446,6 +496,9 @@ impl Vehicle {
             return;
         }
         let sub = self.config.substep;
+        if self.s.saturated {
+            self.s.saturated_time += h;
+        }
         match self.config.model {
             ModelKind::Hippocampus => {
                 let a = self.s.applied;
@@ -482,6 +535,7 @@ impl Vehicle {
                     f: a[0],
                     tau: [a[1], a[2], a[3]],
                     track_error: dist(&q, &pos),
+                    saturated_time: self.s.saturated_time,
                 }
             }
             ModelKind::Unicycle => {
@@ -498,6 +552,7 @@ impl Vehicle {
                     f: a[0],
                     tau: [0.0, 0.0, a[3]],
                     track_error: ((q[0] - pos[0]).powi(2) + (q[1] - pos[1]).powi(2)).sqrt(),
+                    saturated_time: self.s.saturated_time,
                 }
             }
         }

@@ -307,6 +307,7 @@ fn cascade_refuses_controllers_on_the_wrong_loop() {
     let swapped = ControllerSet {
         inner: set.outer.clone(),
         outer: set.inner.clone(),
+        outer_frame: Default::default(),
         planar: None,
     };
     let err = Vehicle::new(VehicleConfig::default(), &swapped, 0.0).unwrap_err();
@@ -318,4 +319,82 @@ fn cascade_refuses_controllers_on_the_wrong_loop() {
     };
     let err = Vehicle::new(cfg, &set, 0.0).unwrap_err();
     assert!(err.to_string().contains("outer_period"), "{err}");
+}
+
+/// shoal's own controllers as committed (the output of `shoal synthesize`), assembled the way
+/// `shoal export` does.
+fn shoal_controllers() -> String {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../controllers/");
+    let part = |name: &str| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(format!("{root}{name}.json")).unwrap())
+            .unwrap()
+    };
+    serde_json::json!({ "inner": part("inner"), "outer": part("outer") }).to_string()
+}
+
+#[test]
+fn body_frame_outer_loop_tracks_the_helix() {
+    // The helix, 200 s from rest at q_ref(0), through the plant's Rust API (the fmpy
+    // test drives the exported FMU the same way).
+    use std::f64::consts::PI;
+    let w = 2.0 * PI / 200.0;
+    let reference = |t: f64| {
+        (
+            [3.0 * (w * t).sin(), 3.0 * (w * t).cos(), t / 100.0],
+            [3.0 * w * (w * t).cos(), -3.0 * w * (w * t).sin(), 0.01],
+        )
+    };
+    let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
+    assert!(
+        matches!(set.outer_frame, fmu_auv::cascade::OuterFrame::Body { handle } if handle > 0.0)
+    );
+    let cfg = VehicleConfig {
+        x0: reference(0.0).0,
+        ..VehicleConfig::default()
+    };
+    let mut veh = Vehicle::new(cfg, &set, 0.0).unwrap();
+    let (h, mut t) = (0.033, 0.0);
+    let (mut sum, mut n, mut max) = (0.0, 0usize, 0.0f64);
+    while t < 200.0 - 1e-9 {
+        let (q, p) = reference(t);
+        veh.step(
+            h,
+            &Inputs {
+                q_ref: q,
+                p_ref: p,
+                ..Inputs::default()
+            },
+        );
+        t += h;
+        let (q, _) = reference(t);
+        let x = veh.outputs().x;
+        let e = (0..3).map(|i| (q[i] - x[i]).powi(2)).sum::<f64>().sqrt();
+        if t > 10.0 {
+            sum += e * e;
+            n += 1;
+            max = max.max(e);
+        }
+    }
+    let rms = (sum / n as f64).sqrt();
+    let saturated = veh.outputs().saturated_time / t;
+    eprintln!(
+        "helix: RMS after 10 s {rms:.4} m, max {max:.4} m, saturated {:.2} %",
+        100.0 * saturated
+    );
+    assert!(
+        rms <= 0.10 && max <= 0.3 && saturated <= 0.01,
+        "{rms} {max} {saturated}"
+    );
+}
+
+#[test]
+fn an_unknown_outer_frame_is_refused_naming_the_field() {
+    let mut doc: serde_json::Value = serde_json::from_str(&shoal_controllers()).unwrap();
+    doc["outer"]["frame"] = "sideways".into();
+    let err = ControllerSet::from_json_str(&doc.to_string(), 1e-3, 0.033).unwrap_err();
+    assert!(err.to_string().contains("\"frame\""), "{err}");
+    doc["outer"]["frame"] = "body".into();
+    doc["outer"]["handle"] = (-1.0).into();
+    let err = ControllerSet::from_json_str(&doc.to_string(), 1e-3, 0.033).unwrap_err();
+    assert!(err.to_string().contains("handle"), "{err}");
 }

@@ -62,6 +62,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     println!(
+        "rotors saturated {:.2} % of the time",
+        100.0 * veh.outputs().saturated_time / t
+    );
+    println!(
         "helix: RMS error after 10 s {:.4} m, max {max_err:.4} m, max |f| {fmax:.3} N",
         (sum / cnt as f64).sqrt()
     );

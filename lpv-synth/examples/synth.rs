@@ -1,4 +1,4 @@
-//! `cargo run --release -p lpv-synth --example synth -- inner|outer [config.json] [-o out.json]`
+//! `cargo run --release -p lpv-synth --example synth -- inner|outer|planar [config.json | dump] [-o out.json]`
 //! Synthesises one loop with the library entry point, prints the report, optionally writes the
 //! controller JSON. (The shoal CLI offers the same as `shoal synthesize`.)
 
@@ -11,6 +11,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let lp: Loop = args.first().map_or("inner", String::as_str).parse()?;
     let mut out = None;
     let mut config = Config::default();
+    if args.get(1).map(String::as_str) == Some("dump") {
+        println!("{}", serde_json::to_string(&config)?);
+        return Ok(());
+    }
     let mut i = 1;
     while i < args.len() {
         if args[i] == "-o" {

@@ -3,7 +3,8 @@
 //! at the paper's bandwidths.
 
 use fmu_auv::lpv_model::{
-    INNER_GRID, INNER_SCHEDULING, OUTER_GRID, OUTER_SCHEDULING, inner_plant_with, outer_plant_with,
+    BODY_SCHEDULING, BodyLoopModel, INNER_GRID, INNER_SCHEDULING, OUTER_GRID, OUTER_SCHEDULING,
+    body_plant_with, inner_plant_with, outer_plant_with,
 };
 use fmu_auv::params::HippoParams;
 
@@ -75,6 +76,80 @@ impl LpvPlant for OuterLoop {
     }
 }
 
+/// shoal's outer loop: the body-frame handle-point model of `fmu_auv::lpv_model::body_plant_with`,
+/// states [y u v w], inputs [f q r], scheduling u. This is the loop `shoal synthesize --loop
+/// outer` designs and auv.fmu ships; [`OuterLoop`] is the paper's world-frame G_out.
+#[derive(Clone, Debug, Default)]
+pub struct BodyLoop {
+    pub params: HippoParams,
+    pub model: BodyLoopModel,
+}
+
+impl LpvPlant for BodyLoop {
+    fn scheduling(&self) -> Vec<String> {
+        BODY_SCHEDULING.iter().map(|s| s.to_string()).collect()
+    }
+    fn error_names(&self) -> Vec<String> {
+        [
+            "handle error x (body)",
+            "handle error y (body)",
+            "handle error z (body)",
+        ]
+        .map(String::from)
+        .to_vec()
+    }
+    fn input_names(&self) -> Vec<String> {
+        ["f", "q_ref", "r_ref"].map(String::from).to_vec()
+    }
+    fn at(&self, rho: &[f64]) -> Result<StateSpace, SynthError> {
+        let [u] = fixed::<1>(rho)?;
+        convert(body_plant_with(&self.params, &self.model, u))
+    }
+}
+
+/// The body loop's design point: one surge speed, 0.4 m/s. One point, not a grid: with one
+/// Lyapunov pair over a range of speeds the problem is far more conservative than the frozen
+/// designs (first-order weights: gamma 1.5 at 0.25 m/s alone, 5.7 over {0.25, 0.5}, 1054 over
+/// {0.25, 1.0}; with the second-order weight clarabel stops on numerical trouble already over
+/// {0.2, 0.3}), while this frozen design keeps every frozen plant from rest to 1.5 m/s (beyond
+/// the terminal speed at full thrust, 1.44 m/s) stable: tests/auv_loops.rs checks 200 random
+/// speeds and reports the worst norm. Measured trade-off with the handle distance (frozen
+/// designs, `examples/speed_scan`, `examples/helix`): l = 0.1 m at 0.25 m/s tracks the helix
+/// with 2.6 cm RMS but loses stability above 0.85 m/s; l = 0.2 m at 0.4 m/s is stable at every
+/// speed and tracks it with about 5 cm. With psi out of the model the speed is the only thing left
+/// to schedule on, and a robust point design does not need to.
+pub fn body_grid() -> Vec<Vec<f64>> {
+    vec![vec![0.4]]
+}
+
+/// Default weights of the body loop: bandwidth 1 rad/s (paper §5.1) with the second-order
+/// sensitivity weight, since along a path the handle reference is a ramp in body axes (a first
+/// order weight leaves a steady lag: 4 cm on the helix); the rate inputs are scaled by 1 rad/s,
+/// the thrust by the rotor limits.
+pub fn default_body(p: &HippoParams) -> LoopConfig {
+    LoopConfig {
+        weights: LoopWeights {
+            sensitivity: SensitivityWeight {
+                omega_b: 1.0,
+                peak: 2.0,
+                // 3e-3, not the 1e-3 of the other loops: with 1e-3 the double pole of the
+                // second-order weight sits at 0.03 rad/s and the SDP is on a knife edge (gamma
+                // 1.73 or 73 depending on OpenBLAS's threading); at 3e-3 both give 1.78.
+                eps: 3e-3,
+                order: 2,
+            },
+            control: ControlWeight {
+                u_max: vec![4.0 * p.rotor_max, 1.0, 1.0],
+                omega_u: 10.0,
+                low: 100.0,
+                eps_u: 0.1,
+            },
+        },
+        grid: Some(body_grid()),
+        pole_shift: 0.0,
+    }
+}
+
 pub fn inner_grid() -> Vec<Vec<f64>> {
     INNER_GRID.iter().map(|a| a.to_vec()).collect()
 }
@@ -98,6 +173,7 @@ pub fn default_inner(p: &HippoParams) -> LoopConfig {
                 omega_b: 100.0,
                 peak: 2.0,
                 eps: 1e-3,
+                order: 1,
             },
             control: ControlWeight {
                 u_max: torque_limits(p).to_vec(),
@@ -137,6 +213,7 @@ pub fn default_outer(p: &HippoParams) -> LoopConfig {
                 omega_b: 1.0,
                 peak: 2.0,
                 eps: 1e-3,
+                order: 1,
             },
             control: ControlWeight {
                 u_max: vec![4.0 * p.rotor_max, 0.5, 0.5],

@@ -106,12 +106,14 @@ fn hqr(a: &mut [Vec<f64>]) -> Result<Vec<Complex<f64>>, SynthError> {
                 nn -= 2;
                 break;
             }
-            if its == 60 {
+            // LAPACK's budget (dhseqr: 30 max(10, n)); EISPACK's 30 per eigenvalue is too few
+            // for the stiff closed loops here (a 34x34 loop at u = 1.14 m/s needed more).
+            if its == 30 * n.max(10) {
                 return Err(SynthError::Numerical(format!(
                     "QR iteration for the eigenvalues of a {n}x{n} matrix did not converge"
                 )));
             }
-            if its == 10 || its == 20 || its == 40 {
+            if its > 0 && its % 10 == 0 {
                 // Exceptional shift.
                 t += x;
                 for i in 0..=nu {

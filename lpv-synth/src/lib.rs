@@ -114,6 +114,8 @@ pub struct Config {
     pub params: fmu_auv::params::HippoParams,
     pub inner: LoopConfig,
     pub outer: LoopConfig,
+    /// The outer loop's body-frame model constants (handle distance, drag linearisation floor).
+    pub outer_model: fmu_auv::lpv_model::BodyLoopModel,
     /// The planar unicycle's controller (its own plant constants, sample period, weights, grid).
     pub planar: planar::PlanarConfig,
     pub solver: SolverOptions,
@@ -125,7 +127,8 @@ impl Default for Config {
         Self {
             params,
             inner: auv::default_inner(&params),
-            outer: auv::default_outer(&params),
+            outer: auv::default_body(&params),
+            outer_model: Default::default(),
             planar: planar::PlanarConfig::default(),
             solver: SolverOptions::default(),
         }
@@ -150,11 +153,12 @@ pub fn synthesize(
                 auv::inner_grid(),
             ),
             Loop::Outer => (
-                Box::new(auv::OuterLoop {
+                Box::new(auv::BodyLoop {
                     params: config.params,
+                    model: config.outer_model,
                 }),
                 &config.outer,
-                auv::outer_grid(),
+                auv::body_grid(),
             ),
             Loop::Planar => {
                 return planar::synthesize(&config.planar, &config.solver, progress)
@@ -162,12 +166,20 @@ pub fn synthesize(
             }
         };
     let grid = Grid::new(cfg.grid.clone().unwrap_or(default_grid))?;
-    synthesize_lpv(
+    let mut report = synthesize_lpv(
         loop_kind.name(),
         plant.as_ref(),
         &grid,
         cfg,
         &config.solver,
         progress,
-    )
+    )?;
+    if loop_kind == Loop::Outer {
+        // auv.fmu's cascade reads these to run the loop in body axes on the handle point.
+        if let Some(obj) = report.controller.as_object_mut() {
+            obj.insert("frame".into(), "body".into());
+            obj.insert("handle".into(), config.outer_model.handle.into());
+        }
+    }
+    Ok(report)
 }

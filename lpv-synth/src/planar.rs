@@ -236,6 +236,7 @@ impl Default for PlanarConfig {
                         omega_b: 5.0,
                         peak: 2.0,
                         eps: 1e-3,
+                        order: 1,
                     },
                     control: ControlWeight {
                         u_max: vec![25.0, 125.0],

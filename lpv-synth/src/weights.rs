@@ -13,7 +13,10 @@ use crate::ss::StateSpace;
 
 /// Sensitivity weight per channel: `W_S(s) = (s/M + w_b) / (s + w_b eps)`.
 /// `1/|W_S|` is eps at DC (near-integral action), crosses 1 near `w_b` and tends to `M` (peak
-/// sensitivity bound) at high frequency.
+/// sensitivity bound) at high frequency. With `order = 2` the weight is the square of the same
+/// form with `M^(1/2)` and `eps^(1/2)`: the same DC and high-frequency bounds, but `1/|W_S|`
+/// falls as `s^2` below `w_b`, which asks for a double integrator in the loop, the type a loop
+/// needs to follow a ramp (a reference moving at constant speed) without a steady lag.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SensitivityWeight {
@@ -23,6 +26,13 @@ pub struct SensitivityWeight {
     pub peak: f64,
     /// Low-frequency sensitivity bound (DC gain of 1/W_S); small = near-integral action.
     pub eps: f64,
+    /// 1 (first order) or 2 (see above).
+    #[serde(default = "first_order")]
+    pub order: u32,
+}
+
+fn first_order() -> u32 {
+    1
 }
 
 /// Control weight per channel: `W_KS(s) = (1/u_max) (s + w_u/M_u) / (eps_u s + w_u)`, a
@@ -59,10 +69,25 @@ impl LoopWeights {
                 s.omega_b, s.peak, s.eps
             )));
         }
+        let root = match s.order {
+            1 => 1.0,
+            2 => 0.5,
+            k => {
+                return Err(SynthError::Config(format!(
+                    "sensitivity weight order must be 1 or 2, got {k}"
+                )));
+            }
+        };
+        let (peak, eps) = (s.peak.powf(root), s.eps.powf(root));
         // (s/M + wb)/(s + wb eps) = 1/M + (wb - wb eps/M)/(s + wb eps)
-        let p = s.omega_b * s.eps;
-        let k = s.omega_b * (1.0 - s.eps / s.peak);
-        Ok(diag_first_order(ny, -p, k, 1.0 / s.peak))
+        let p = s.omega_b * eps;
+        let k = s.omega_b * (1.0 - eps / peak);
+        let first = diag_first_order(ny, -p, k, 1.0 / peak);
+        if s.order == 1 {
+            Ok(first)
+        } else {
+            first.series(&first)
+        }
     }
 
     /// Diagonal `W_KS` for `nu` inputs.

@@ -71,6 +71,7 @@ pub fn weights(omega_b: f64, u_max: Vec<f64>) -> LoopWeights {
             omega_b,
             peak: 2.0,
             eps: 1e-3,
+            order: 1,
         },
         control: ControlWeight {
             u_max,
