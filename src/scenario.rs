@@ -180,13 +180,17 @@ pub struct InitialCfg {
     pub plane_z: f64,
 }
 
-/// Helix q(t) = centre + (R cos(w t), R sin(w t), climb t).
+/// Helix q(t) = centre + (R cos(w t + phase), R sin(w t + phase), climb t); a negative w turns
+/// the other way round.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HelixCfg {
     pub radius: f64,
     pub omega: f64,
     pub climb: f64,
+    /// [rad]
+    #[serde(default)]
+    pub phase: f64,
     #[serde(default)]
     pub centre: [f64; 3],
 }
@@ -594,6 +598,7 @@ impl Loaded {
                         kind: SignalKind::Helix {
                             radius: h.radius,
                             omega: h.omega,
+                            phase: h.phase,
                             climb: h.climb,
                             centre: h.centre,
                             axis: k - 1,
@@ -619,7 +624,7 @@ impl Loaded {
 
     /// The helix reference at t: (q, p).
     pub fn helix_at(h: &HelixCfg, t: f64) -> ([f64; 3], [f64; 3]) {
-        let (s, c) = (h.omega * t).sin_cos();
+        let (s, c) = (h.omega * t + h.phase).sin_cos();
         (
             [
                 h.centre[0] + h.radius * c,

@@ -233,7 +233,7 @@ impl Cascade {
 /// previous direction by `|p| / DIRECTION_FADE_SPEED` below that speed (continuous in `p`).
 fn faded_direction(prev: &[f64; 3], p: &[f64; 3]) -> [f64; 3] {
     let speed = p.iter().map(|v| v * v).sum::<f64>().sqrt();
-    if !(speed > 0.0) {
+    if speed.is_nan() || speed <= 0.0 {
         return *prev;
     }
     let w = (speed / DIRECTION_FADE_SPEED).min(1.0);

@@ -9,7 +9,7 @@
 //! have pure integrators (heading; N, E, D; and the velocities at zero speed). So the cross-check
 //! plants move every plant pole left by `pole_shift` = 1e-3 omega_b, identically on both sides.
 
-use lpv_synth::auv::{InnerLoop, OuterLoop};
+use lpv_synth::auv::{self, BodyLoop, InnerLoop, OuterLoop};
 use lpv_synth::synth::frozen_gamma;
 use lpv_synth::{Config, LoopConfig, LpvPlant, SolverOptions};
 use serde_json::json;
@@ -77,19 +77,30 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ],
     )?;
     all.extend(points(
-        "outer",
+        "paper-outer",
         &OuterLoop {
             params: config.params,
         },
-        &config.outer,
+        &auv::default_outer(&config.params),
         &config.solver,
         &[
-            // Points of the default outer grid (`auv::default_outer_grid`; at zero speeds the
-            // quasi-LPV G_out has no controller at all, see there).
+            // Points of the paper's G_out envelope (`auv::default_outer_grid`; at zero speeds
+            // the quasi-LPV G_out has no controller at all, see there).
             vec![0.0, 0.0, 0.6, 0.2, 0.2],
             vec![0.3, -0.5, 0.2, -0.2, 0.2],
             vec![-0.3, 0.5, 1.0, 0.2, -0.2],
         ],
+    )?);
+    all.extend(points(
+        "outer",
+        &BodyLoop {
+            params: config.params,
+            model: config.outer_model,
+        },
+        &config.outer,
+        &config.solver,
+        // The shipped loop's design point and two frozen speeds around it.
+        &[vec![0.1], vec![0.4], vec![1.0]],
     )?);
     std::fs::write(&out, serde_json::to_string_pretty(&all)?)?;
     Ok(())

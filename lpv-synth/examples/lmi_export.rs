@@ -1,17 +1,22 @@
 //! Exports the stage-1 SDP (gamma minimisation) of one loop for the cvxpy benchmark
 //! (`lpv-synth/benches/lmi_cvxpy.py`) and times the same problem here.
 //!
-//! `cargo run --release -p lpv-synth --example lmi_export -- inner|outer|planar OUT.json [config.json]`
+//! `cargo run --release -p lpv-synth --example lmi_export -- inner|outer|paper-outer|planar OUT.json [config.json]`
+//!
+//! `outer` is shoal's body-axes loop (one design point); `paper-outer` the paper's world-frame
+//! G_out over the 108-point envelope of `auv::default_outer_grid`, the larger SDP.
 
 use std::time::Instant;
 
-use lpv_synth::auv::{InnerLoop, OuterLoop};
+use lpv_synth::auv::{BodyLoop, InnerLoop, OuterLoop};
 use lpv_synth::planar::{DEFAULT_RHO, ShapedPlanar};
 use lpv_synth::{Config, Grid, Loop, LpvPlant, auv, lmi, synth};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let lp: Loop = args.first().map_or("inner", String::as_str).parse()?;
+    let name = args.first().map_or("inner", String::as_str);
+    let paper_outer = name == "paper-outer";
+    let lp: Loop = if paper_outer { "outer" } else { name }.parse()?;
     let out = args
         .get(1)
         .ok_or("usage: lmi_export LOOP OUT.json [config.json]")?;
@@ -19,7 +24,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some(f) => serde_json::from_str(&std::fs::read_to_string(f)?)?,
         None => Config::default(),
     };
+    let paper_cfg = auv::default_outer(&config.params);
     let (plant, cfg, grid): (Box<dyn LpvPlant>, _, _) = match lp {
+        Loop::Outer if paper_outer => (
+            Box::new(OuterLoop {
+                params: config.params,
+            }),
+            &paper_cfg,
+            auv::default_outer_grid(),
+        ),
         Loop::Inner => (
             Box::new(InnerLoop {
                 params: config.params,
@@ -28,11 +41,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             config.inner.grid.clone().unwrap_or_else(auv::inner_grid),
         ),
         Loop::Outer => (
-            Box::new(OuterLoop {
+            Box::new(BodyLoop {
                 params: config.params,
+                model: config.outer_model,
             }),
             &config.outer,
-            config.outer.grid.clone().unwrap_or_else(auv::outer_grid),
+            config.outer.grid.clone().unwrap_or_else(auv::body_grid),
         ),
         // The plant the planar SDP sees: the unicycle behind its PI pre-compensator.
         Loop::Planar => (

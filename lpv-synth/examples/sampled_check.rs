@@ -1,16 +1,17 @@
 //! Sampled-data sanity check of synthesised controllers as the FMU runs them: controller and
 //! plant discretised by ZOH at the loop period, closed-loop spectral radius at every grid point.
 //!
-//! `cargo run --release -p lpv-synth --example sampled_check -- inner|outer CONTROLLER.json PERIOD_S`
+//! `cargo run --release -p lpv-synth --example sampled_check -- inner|outer|paper-outer CONTROLLER.json PERIOD_S`
 
-use lpv_synth::auv::{InnerLoop, OuterLoop};
+use lpv_synth::auv::{BodyLoop, InnerLoop, OuterLoop};
 use lpv_synth::{GriddedController, LpvPlant, ss::eigenvalues};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let plant: Box<dyn LpvPlant> = match args[0].as_str() {
         "inner" => Box::new(InnerLoop::default()),
-        _ => Box::new(OuterLoop::default()),
+        "paper-outer" => Box::new(OuterLoop::default()),
+        _ => Box::new(BodyLoop::default()),
     };
     let ctrl: GriddedController = serde_json::from_str(&std::fs::read_to_string(&args[1])?)?;
     let h: f64 = args[2].parse()?;

@@ -120,11 +120,12 @@ pub struct Signal {
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum SignalKind {
-    /// Component `axis` (0..3) of the helix c + (R cos wt, R sin wt, climb t), or of its
-    /// time derivative when `velocity`.
+    /// Component `axis` (0..3) of the helix c + (R cos(wt + phase), R sin(wt + phase), climb t),
+    /// or of its time derivative when `velocity`.
     Helix {
         radius: f64,
         omega: f64,
+        phase: f64,
         climb: f64,
         centre: [f64; 3],
         axis: usize,
@@ -138,12 +139,13 @@ impl SignalKind {
             SignalKind::Helix {
                 radius,
                 omega,
+                phase,
                 climb,
                 centre,
                 axis,
                 velocity,
             } => {
-                let (s, c) = (omega * t).sin_cos();
+                let (s, c) = (omega * t + phase).sin_cos();
                 match (axis, velocity) {
                     (0, false) => centre[0] + radius * c,
                     (1, false) => centre[1] + radius * s,
@@ -1017,6 +1019,7 @@ mod tests {
         let k = |axis, velocity| SignalKind::Helix {
             radius: 3.0,
             omega: 0.5,
+            phase: 0.4,
             climb: 0.1,
             centre: [1.0, 2.0, 3.0],
             axis,

@@ -301,14 +301,29 @@ def test_helix_reference_reaches_the_vehicle(tmp_path):
           "--stop", "12", "--quiet")
     head, rows = read_csv(out / "results.csv")
     col = {n: i for i, n in enumerate(head)}
-    r, w, climb, c = 3.0, 0.1, 0.05, (-3.0, 0.0, 0.0)
+    # The issue's helix: N = 3 sin(2 pi t/200), E = 3 cos(2 pi t/200), D = t/100.
+    w = 2 * math.pi / 200
     for row in rows[:: 10]:
         t = row[0]
-        assert row[col["auv1.q_ref[1]"]] == pytest.approx(c[0] + r * math.cos(w * t), abs=1e-12)
-        assert row[col["auv1.q_ref[2]"]] == pytest.approx(c[1] + r * math.sin(w * t), abs=1e-12)
-        assert row[col["auv1.q_ref[3]"]] == pytest.approx(c[2] + climb * t, abs=1e-12)
-        assert row[col["auv1.p_ref[2]"]] == pytest.approx(r * w * math.cos(w * t), abs=1e-12)
+        assert row[col["auv1.q_ref[1]"]] == pytest.approx(3 * math.sin(w * t), abs=1e-12)
+        assert row[col["auv1.q_ref[2]"]] == pytest.approx(3 * math.cos(w * t), abs=1e-12)
+        assert row[col["auv1.q_ref[3]"]] == pytest.approx(t / 100, abs=1e-12)
+        assert row[col["auv1.p_ref[2]"]] == pytest.approx(-3 * w * math.sin(w * t), abs=1e-12)
     s = json.loads((out / "summary.json").read_text())
     errs = [row[col["auv1.track_error"]] for row in rows if row[0] >= 10.0]
     assert s["rms_tracking_error_after_10s"] == pytest.approx(math.sqrt(sum(e * e for e in errs) / len(errs)))
+    assert (out / "helix.png").stat().st_size > 10_000 and (out / "tracking_error.png").stat().st_size > 10_000
+
+
+def test_helix_scenario_with_shoals_controllers_meets_issue_4s_figure(tmp_path):
+    """Issue 6: the helix scenario with the controllers auv.fmu ships by default, 200 s; the RMS
+    tracking error after 10 s at most the figure issue 4 established through fmpy (0.0511 m,
+    tests/python/test_default_controllers.py: the same helix, FMU and communication step 33 ms;
+    here the master steps 0.1 s, so allow 10 %), and the figures of Figs. 5 and 6."""
+    out = tmp_path / "hx"
+    shoal("simulate", str(SCENARIOS / "helix.toml"), "--out", str(out), "--quiet")
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "completed"
+    print(f"helix scenario: RMS after 10 s {s['rms_tracking_error_after_10s']:.4f} m")
+    assert s["rms_tracking_error_after_10s"] <= 1.1 * 0.0511, s["rms_tracking_error_after_10s"]
     assert (out / "helix.png").stat().st_size > 10_000 and (out / "tracking_error.png").stat().st_size > 10_000
