@@ -27,8 +27,13 @@
 //!   the previous direction below 0.05 m/s: once the vehicle moves along the path its axis R e1
 //!   is `t` and the centre of gravity is on `q_ref`; a vehicle holding a point keeps its last
 //!   direction instead of spinning towards a noisy one.
-//!   Anti-windup: the attitude references stay within 0.5 rad of the measured attitude and
-//!   |theta_d| <= 1.2 rad (Euler angles are singular at pi/2).
+//!   The thrust gets a feedforward `d_u |u_r| u_r` of the surge drag at the reference speed
+//!   along the body axis, `u_r = p_ref . R e1`.
+//!   Limits: the commanded rates are clamped to 1 rad/s (the edge of the inner loop's grid), the
+//!   attitude references stay within 0.5 rad of the measured attitude and |theta_d| <= 1.2 rad
+//!   (Euler angles are singular at pi/2). There is no anti-windup of the outer controller itself
+//!   (its default design has a slow unstable pair at +0.019 rad/s; holding its state while a
+//!   command saturates was tried and made 90-degree turns worse).
 //!
 //! Angles: the yaw error and the yaw used for scheduling are wrapped to (-pi, pi], because the
 //! plant's attitude is periodic in psi while the integrated Euler state is not (a vehicle that has
@@ -58,6 +63,9 @@ const DIRECTION_FADE_SPEED: f64 = 0.05;
 const ATTITUDE_LEAD_MAX: f64 = 0.5;
 /// Largest |theta_d| [rad] the body loop commands.
 const PITCH_MAX: f64 = 1.2;
+/// Largest body rate [rad/s] the body loop commands: the edge of the inner loop's grid (its
+/// controller is scheduled over |q|, |r| <= 1 rad/s and clamps outside).
+const RATE_MAX: f64 = 1.0;
 
 /// Wraps an angle to (-pi, pi].
 pub fn wrap_angle(a: f64) -> f64 {
@@ -138,6 +146,8 @@ pub struct Cascade {
     pub inner_out: [f64; 3],
     /// Body frame only (unused in the world frame).
     pub aux: BodyAux,
+    /// Quadratic surge drag d_u [kg/m] of the body frame's thrust feedforward.
+    surge_drag: f64,
 }
 
 impl Cascade {
@@ -146,6 +156,7 @@ impl Cascade {
         inner: Arc<DiscreteLpv>,
         frame: OuterFrame,
         euler0: [f64; 3],
+        surge_drag: f64,
     ) -> Result<Self, AuvError> {
         match frame {
             OuterFrame::World => check(&outer, &OUTER_SCHEDULING, "outer")?,
@@ -159,6 +170,7 @@ impl Cascade {
             outer_out: [0.0; 3],
             inner_out: [0.0; 3],
             aux: BodyAux::at_rest(euler0),
+            surge_drag,
         })
     }
 
@@ -200,6 +212,12 @@ impl Cascade {
                 self.aux.direction = faded_direction(&self.aux.direction, p);
                 let (e, rho) = Self::body_signals(x, q, handle, &self.aux.direction);
                 self.outer.step(&rho, &e, &mut self.outer_out);
+                // Thrust feedforward: the drag at the reference speed along the body axis. The
+                // controller's low-frequency gain is finite (its weight's DC bound), so without it
+                // a steady speed costs a steady lag (0.34 m at 0.3 m/s after 600 s, still growing).
+                let axis = rotation(x[3], x[4], x[5]).column(0).into_owned();
+                let along = axis[0] * p[0] + axis[1] * p[1] + axis[2] * p[2];
+                self.outer_out[0] += self.surge_drag * along.abs() * along;
             }
         }
     }
@@ -217,7 +235,8 @@ impl Cascade {
     fn advance_attitude_ref(&mut self, x: &State) -> (f64, f64) {
         let dt = self.inner.model.period;
         let [theta_d, psi_d] = self.aux.attitude_ref;
-        let (q_d, r_d) = (self.outer_out[1], self.outer_out[2]);
+        let limit = |w: f64| w.clamp(-RATE_MAX, RATE_MAX);
+        let (q_d, r_d) = (limit(self.outer_out[1]), limit(self.outer_out[2]));
         let theta = (theta_d + q_d * dt)
             .clamp(x[4] - ATTITUDE_LEAD_MAX, x[4] + ATTITUDE_LEAD_MAX)
             .clamp(-PITCH_MAX, PITCH_MAX);

@@ -269,6 +269,7 @@ impl Vehicle {
                         inner.clone(),
                         ctrl.outer_frame,
                         config.euler0,
+                        config.params.damping()[0],
                     )?;
                     for (c, p, name) in [
                         (&outer, config.outer_period, "outer_period"),

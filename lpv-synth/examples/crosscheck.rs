@@ -102,6 +102,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         // The shipped loop's design point and two frozen speeds around it.
         &[vec![0.1], vec![0.4], vec![1.0]],
     )?);
+    // The planar loop as its SDP sees it: the unicycle behind its PI pre-compensator.
+    all.extend(points(
+        "planar",
+        &lpv_synth::planar::ShapedPlanar {
+            plant: config.planar.plant,
+            integral_corner: config.planar.integral_corner,
+        },
+        &config.planar.synthesis,
+        &config.solver,
+        // The two grid points and one between them.
+        &[vec![-0.2], vec![0.1], vec![0.2]],
+    )?);
     std::fs::write(&out, serde_json::to_string_pretty(&all)?)?;
     Ok(())
 }

@@ -147,6 +147,11 @@ pub fn default_body(p: &HippoParams) -> LoopConfig {
         },
         grid: Some(body_grid()),
         pole_shift: 0.0,
+        // Without the decomposition and with R, S <= 1e5 I the SDP ends nearer the optimum for
+        // this loop (frozen at 0.4 / 1.0 m/s with pole_shift 1e-3: gamma_opt 1.68 / 1.56
+        // against 1.78 / 1.58 with the defaults; Riccati optimum 1.65 / 1.55).
+        chordal_decomposition: Some(false),
+        lyap_bound: Some(1e5),
     }
 }
 
@@ -184,6 +189,8 @@ pub fn default_inner(p: &HippoParams) -> LoopConfig {
         },
         grid: None,
         pole_shift: 0.0,
+        chordal_decomposition: None,
+        lyap_bound: None,
     }
 }
 
@@ -224,5 +231,7 @@ pub fn default_outer(p: &HippoParams) -> LoopConfig {
         },
         grid: Some(default_outer_grid()),
         pole_shift: 0.0,
+        chordal_decomposition: None,
+        lyap_bound: None,
     }
 }

@@ -247,6 +247,10 @@ impl Default for PlanarConfig {
                 },
                 grid: Some(vec![DEFAULT_RHO.to_vec()]),
                 pole_shift: 0.0,
+                chordal_decomposition: None,
+                // With the default R, S <= 1e4 I the SDP stops 7 % above the Riccati optimum
+                // (frozen, pole_shift 5e-3: 1.041 against 0.973); 1e5 brings it within 1.1 %.
+                lyap_bound: Some(1e5),
             },
         }
     }

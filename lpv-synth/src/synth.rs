@@ -28,6 +28,25 @@ pub struct LoopConfig {
     /// (python-control's hinfsyn); the LMIs do not need it.
     #[serde(default)]
     pub pole_shift: f64,
+    /// Per-loop overrides of the solver options (`None`: the solver options' value).
+    #[serde(default)]
+    pub chordal_decomposition: Option<bool>,
+    #[serde(default)]
+    pub lyap_bound: Option<f64>,
+}
+
+impl LoopConfig {
+    /// The solver options for this loop: `opts` with this loop's overrides.
+    pub fn solver(&self, opts: &SolverOptions) -> SolverOptions {
+        let mut o = opts.clone();
+        if let Some(c) = self.chordal_decomposition {
+            o.chordal_decomposition = c;
+        }
+        if let Some(b) = self.lyap_bound {
+            o.lyap_bound = b;
+        }
+        o
+    }
 }
 
 /// The closed loop's worst grid point (largest independently computed H-infinity norm).
@@ -122,6 +141,7 @@ pub fn synthesize_lpv(
     opts: &SolverOptions,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<Report, SynthError> {
+    let opts = &cfg.solver(opts);
     let t0 = Instant::now();
     let total = grid.len();
     progress(Progress {
@@ -251,7 +271,7 @@ pub fn frozen_gamma(
     let grid = Grid::new(rho.iter().map(|&r| vec![r]).collect())?;
     let prob = grid_problem(plant, &grid, cfg)?;
     let b = Blocks::split(&prob.balanced[0], prob.part)?;
-    let (_, _, g, _) = lmi::min_gamma(&[b], prob.part, opts)?;
+    let (_, _, g, _) = lmi::min_gamma(&[b], prob.part, &cfg.solver(opts))?;
     Ok((g, prob.plants[0].clone(), prob.part))
 }
 

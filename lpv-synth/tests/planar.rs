@@ -34,11 +34,13 @@ fn planar_synthesis_guarantee_on_grid_and_between() {
             r.gamma
         );
     }
-    // Between the points (not certified by the common X, Y at two points): interpolated
-    // continuous controller, stable, worst norm reported.
+    // Between the points (not certified by the common X, Y at two points): 200 random
+    // off-grid points with the interpolated continuous controller, stable, worst norm reported.
+    use rand::{Rng, SeedableRng, rngs::StdRng};
+    let mut rng = StdRng::seed_from_u64(5);
     let mut worst: f64 = 0.0;
-    for i in 1..20 {
-        let rho = -0.2 + 0.4 * i as f64 / 20.0;
+    for _ in 0..200 {
+        let rho: f64 = rng.random_range(-0.2..=0.2);
         let p = augment(&shaped.at(&[rho]).unwrap(), w).unwrap();
         let cl = p
             .lft_lower(&rep.design.interpolate(&[rho]).unwrap())
@@ -49,7 +51,7 @@ fn planar_synthesis_guarantee_on_grid_and_between() {
         worst = worst.max(nrm);
     }
     eprintln!(
-        "planar: gamma_opt {:.4}, gamma {:.4}, worst grid norm {:.4}, worst of 19 interior points {:.4}, {} iterations, {:.2} s",
+        "planar: gamma_opt {:.4}, gamma {:.4}, worst grid norm {:.4}, worst of 200 off-grid points {:.4}, {} iterations, {:.2} s",
         r.gamma_opt, r.gamma, r.worst_point.norm, worst, r.iterations, r.wall_time_s
     );
 

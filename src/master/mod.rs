@@ -1031,7 +1031,9 @@ mod tests {
             let fd = (k(axis, false).at(t + eps) - k(axis, false).at(t - eps)) / (2.0 * eps);
             assert!((fd - k(axis, true).at(t)).abs() < 1e-8);
         }
-        assert_eq!(k(0, false).at(0.0), 4.0);
+        // At t = 0 the helix starts at the phase: centre + R (cos 0.4, sin 0.4).
+        assert!((k(0, false).at(0.0) - (1.0 + 3.0 * 0.4f64.cos())).abs() < 1e-15);
+        assert!((k(1, false).at(0.0) - (2.0 + 3.0 * 0.4f64.sin())).abs() < 1e-15);
         assert_eq!(k(2, false).at(10.0), 4.0);
     }
 

@@ -317,7 +317,7 @@ def test_helix_reference_reaches_the_vehicle(tmp_path):
 
 def test_helix_scenario_with_shoals_controllers_meets_issue_4s_figure(tmp_path):
     """Issue 6: the helix scenario with the controllers auv.fmu ships by default, 200 s; the RMS
-    tracking error after 10 s at most the figure issue 4 established through fmpy (0.0511 m,
+    tracking error after 10 s at most the figure issue 4 established through fmpy (0.0496 m,
     tests/python/test_default_controllers.py: the same helix, FMU and communication step 33 ms;
     here the master steps 0.1 s, so allow 10 %), and the figures of Figs. 5 and 6."""
     out = tmp_path / "hx"
@@ -325,5 +325,5 @@ def test_helix_scenario_with_shoals_controllers_meets_issue_4s_figure(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "completed"
     print(f"helix scenario: RMS after 10 s {s['rms_tracking_error_after_10s']:.4f} m")
-    assert s["rms_tracking_error_after_10s"] <= 1.1 * 0.0511, s["rms_tracking_error_after_10s"]
+    assert s["rms_tracking_error_after_10s"] <= 1.1 * 0.0496, s["rms_tracking_error_after_10s"]
     assert (out / "helix.png").stat().st_size > 10_000 and (out / "tracking_error.png").stat().st_size > 10_000

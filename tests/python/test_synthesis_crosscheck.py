@@ -32,11 +32,14 @@ def frozen_points(tmp_path_factory):
         if exe
         else ["cargo", "run", "--quiet", "--release", "-p", "lpv-synth", "--example", "crosscheck", "--", str(out)]
     )
-    subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True)
+    # One OpenBLAS thread, as `make` runs everything: the interior-point path of these SDPs
+    # depends on the BLAS's rounding (threaded, the outer loop's gamma at 0.4 m/s ends 8 % higher).
+    subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True,
+                   env={**os.environ, "OPENBLAS_NUM_THREADS": "1"})
     return json.loads(out.read_text())
 
 
-LOOPS = ("inner", "paper-outer", "outer")
+LOOPS = ("inner", "paper-outer", "outer", "planar")
 
 
 def test_three_points_per_loop(frozen_points):
@@ -95,20 +98,20 @@ def riccati_optimum(p, hi):
     return hi
 
 
-def test_body_outer_loop_gamma_against_the_riccati_optimum(frozen_points):
+@pytest.mark.parametrize("loop", ["outer", "planar"])
+def test_lmi_gamma_matches_the_riccati_optimum(frozen_points, loop):
     # shoal's outer loop (second-order sensitivity weight: a double pole at 0.055 rad/s beside the
-    # shifted integrators at 0.001 rad/s). hinfsyn's own gamma iteration returns closed loops that
-    # are not stable at 0.4 and 1.0 m/s, so the Riccati optimum is bisected with SB10AD's
-    # fixed-gamma mode instead. Measured (one OpenBLAS thread): 0.1 m/s LMI 1.6885 vs 1.6819
-    # (0.4 %); 0.4 m/s 1.7822 vs 1.6517 (7.9 %); 1.0 m/s 1.5794 vs 1.5465 (2.1 %; 8.5 % with
-    # threaded OpenBLAS): the LMI stage stops short of the optimum there (issue 4's 2 % is met at
-    # one of the three points). What must hold everywhere: the LMI
-    # gamma is never below what any stabilising controller achieves (soundness), and it is within
-    # 10 % of it.
-    for p in (q for q in frozen_points if q["loop"] == "outer"):
-        assert p["error"] is None, f"outer {p['rho']}: LMI failed: {p['error']}"
+    # shifted integrators at 0.001 rad/s) and the planar loop (behind its PI pre-compensator).
+    # There hinfsyn's own gamma iteration returns closed loops that are not stable at some points
+    # (outer 0.4 and 1.0 m/s, planar rho = 0), so the Riccati optimum is bisected with SB10AD's
+    # fixed-gamma mode, each candidate's closed loop checked. Measured (one OpenBLAS thread):
+    # outer LMI 1.6886 / 1.6807 / 1.5589 against 1.6819 / 1.6517 / 1.5465 at 0.1 / 0.4 / 1.0 m/s
+    # (+0.4 / +1.8 / +0.8 %); planar 0.9809 / 0.9834 / 0.9807 against 0.9725 / 0.9726 / 0.9726 at
+    # rho = -0.2 / 0.1 / 0.2 (+0.9 / +1.1 / +0.8 %). The LMI gamma is never below what a
+    # stabilising controller achieves (soundness) and within issue 4's 2 % of it.
+    for p in (q for q in frozen_points if q["loop"] == loop):
+        assert p["error"] is None, f"{loop} {p['rho']}: LMI failed: {p['error']}"
         opt = riccati_optimum(p, 1.05 * p["gamma_lmi"])
         rel = (p["gamma_lmi"] - opt) / opt
-        print(f"outer u = {p['rho'][0]} m/s: LMI {p['gamma_lmi']:.4f}, Riccati optimum {opt:.4f} "
-              f"({100 * rel:+.2f} %)")
-        assert -1e-3 <= rel <= 0.10, (p["rho"], p["gamma_lmi"], opt)
+        print(f"{loop} {p['rho']}: LMI {p['gamma_lmi']:.4f}, Riccati optimum {opt:.4f} ({100 * rel:+.2f} %)")
+        assert -1e-3 <= rel < 0.02, (loop, p["rho"], p["gamma_lmi"], opt)

@@ -87,5 +87,7 @@ pub fn loop_config(omega_b: f64, u_max: Vec<f64>) -> LoopConfig {
         weights: weights(omega_b, u_max),
         grid: None,
         pole_shift: 0.0,
+        chordal_decomposition: None,
+        lyap_bound: None,
     }
 }
