@@ -71,11 +71,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .iter()
         .map(|p| lmi::Blocks::split(p, prob.part))
         .collect::<Result<Vec<_>, _>>()?;
-    let (_, _, gamma, info) = lmi::min_gamma(&blocks, prob.part, &config.solver)?;
+    let solver = cfg.solver(&config.solver);
+    let (_, _, gamma, info) = lmi::min_gamma(&blocks, prob.part, &solver)?;
     let wall = t0.elapsed().as_secs_f64();
     let mut data = lmi::stage1_data(&blocks, prob.part)?;
-    data["margin"] = config.solver.margin.into();
-    data["lyap_bound"] = config.solver.lyap_bound.into();
+    data["margin"] = solver.margin.into();
+    // The bound of the solve that succeeded, so that cvxpy solves that same problem.
+    data["lyap_bound"] = info.lyap_bound.unwrap_or(solver.lyap_bound).into();
     data["rust"] = serde_json::json!({
         "gamma": gamma,
         "status": info.status,

@@ -128,6 +128,8 @@ pub struct SdpInfo {
     pub status: String,
     pub iterations: u32,
     pub solve_time_s: f64,
+    /// The bound R, S <= b I of the solve that succeeded (`min_gamma` retries with tighter ones).
+    pub lyap_bound: Option<f64>,
 }
 
 /// The LMI data of one grid point, precomputed once for both stages.
@@ -359,6 +361,7 @@ impl SdpBuilder {
             status: format!("{:?}", sol.status),
             iterations: sol.iterations,
             solve_time_s: sol.solve_time,
+            lyap_bound: None,
         };
         let fail = |status: SolverStatus| SynthError::Solver {
             status: format!("{status:?}"),
@@ -517,6 +520,7 @@ pub fn min_gamma(
                 // Report the whole cost, and that retries happened.
                 info.iterations += spent_it;
                 info.solve_time_s += spent_s;
+                info.lyap_bound = Some(bound);
                 if attempt > 0 {
                     info.status = format!(
                         "{} (after {attempt} retr{} with a tighter Lyapunov bound, now {bound:.0e})",
