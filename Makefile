@@ -60,7 +60,7 @@ test-python: build fmus venv
 
 lint: deps
 	$(CARGO) fmt --all -- --check
-	$(CARGO) clippy --all-targets -- -D warnings
+	$(CARGO) clippy --workspace --all-targets -- -D warnings
 
 test: test-rust test-python lint
 

@@ -126,8 +126,10 @@ fn paper_outer_loop_coarse_grid_guarantee_and_off_grid() {
     // The paper's world-frame G_out (not shipped: see lpv-synth::auv::body_grid), on a coarse
     // version of its envelope (2 points per axis) to keep test time small.
     let params = fmu_auv::params::HippoParams::default();
-    let mut config = Config::default();
-    config.outer = lpv_synth::auv::default_outer(&params);
+    let mut config = Config {
+        outer: lpv_synth::auv::default_outer(&params),
+        ..Default::default()
+    };
     config.outer.grid = Some(vec![
         vec![-0.3, 0.3],
         vec![-0.5, 0.5],
