@@ -73,6 +73,8 @@ demo: build fmus venv
 	$(PY) examples/field_demo.py out/demo/fmu/field.fmu
 	$(SHOAL) ssp examples/scenarios/source-seeking-3d.toml -o out/demo/system.ssp --fmus out/demo/fmu
 	$(SHOAL) simulate examples/scenarios/source-seeking-3d.toml --out out/demo/run --fmus out/demo/fmu
+	$(SHOAL) check out/demo/fmu/auv.fmu
+	$(SHOAL) simulate examples/scenarios/helix.toml --out out/demo/helix --fmus out/demo/fmu
 
 clean:
 	rm -rf target out $(VENV)
