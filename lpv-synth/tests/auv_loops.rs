@@ -1,8 +1,10 @@
 //! The Hippocampus loops (fmu-auv's quasi-LPV models) through the library entry point.
 
+mod common;
+
+use common::{assert_grid_certified, random_in_grid_box, worst_interpolated};
 use lpv_synth::auv::InnerLoop;
-use lpv_synth::weights::augment;
-use lpv_synth::{Config, GriddedController, Loop, LpvPlant, Progress, Stage, synthesize};
+use lpv_synth::{Config, GriddedController, Loop, Progress, Stage, synthesize};
 use rand::{Rng, SeedableRng, rngs::StdRng};
 
 #[test]
@@ -33,34 +35,12 @@ fn inner_loop_full_grid_guarantee_and_off_grid() {
     assert_eq!(ctrl.points[1].index, [0, 0, 0, 1]);
     assert_eq!(ctrl.outputs, ["tau_phi", "tau_theta", "tau_psi"]);
 
-    // Every grid point, re-checked from the JSON alone with the independent norm.
+    // Every grid point, re-checked from the JSON alone with the independent norm; 200 random
+    // off-grid points with the interpolated controller: stable, worst norm reported.
     let plant = InnerLoop::default();
-    let grid = ctrl.grid().unwrap();
-    for k in 0..grid.len() {
-        let rho = grid.point(&grid.index(k));
-        let p = augment(&plant.at(&rho).unwrap(), &config.inner.weights).unwrap();
-        let cl = p.lft_lower(&ctrl.system(k).unwrap()).unwrap();
-        let (nrm, _) = cl.hinf_norm(1e-7).unwrap();
-        assert!(
-            nrm <= rep.gamma * (1.0 + 1e-3),
-            "{rho:?}: {nrm} > {}",
-            rep.gamma
-        );
-    }
-    // 200 random off-grid points with the interpolated controller: stable; worst norm reported.
-    let mut rng = StdRng::seed_from_u64(2026);
-    let mut worst = (0.0, vec![]);
-    for _ in 0..200 {
-        let rho: Vec<f64> = (0..4).map(|_| rng.random_range(-1.0..=1.0)).collect();
-        let p = augment(&plant.at(&rho).unwrap(), &config.inner.weights).unwrap();
-        let cl = p.lft_lower(&ctrl.interpolate(&rho).unwrap()).unwrap();
-        let (nrm, _) = cl
-            .hinf_norm(1e-6)
-            .unwrap_or_else(|e| panic!("off-grid {rho:?}: {e}"));
-        if nrm > worst.0 {
-            worst = (nrm, rho);
-        }
-    }
+    let w = &config.inner.weights;
+    assert_grid_certified(&plant, w, &ctrl, rep.gamma);
+    let worst = worst_interpolated(&plant, w, &ctrl, &random_in_grid_box(&ctrl, 200, 2026));
     eprintln!(
         "inner: gamma_opt {:.4}, gamma {:.4}, worst grid {:.4} at {:?}, worst of 200 off-grid {:.4} at {:?}, {} iterations, {:.2} s",
         rep.gamma_opt,
@@ -90,34 +70,16 @@ fn body_outer_loop_guarantee_and_every_speed() {
         params: config.params,
         model: config.outer_model,
     };
-    let grid = ctrl.grid().unwrap();
-    for k in 0..grid.len() {
-        let rho = grid.point(&grid.index(k));
-        let p = augment(&plant.at(&rho).unwrap(), &config.outer.weights).unwrap();
-        let cl = p.lft_lower(&ctrl.system(k).unwrap()).unwrap();
-        let (nrm, _) = cl.hinf_norm(1e-7).unwrap();
-        assert!(
-            nrm <= rep.gamma * (1.0 + 1e-3),
-            "{rho:?}: {nrm} > {}",
-            rep.gamma
-        );
-    }
+    let w = &config.outer.weights;
+    assert_grid_certified(&plant, w, &ctrl, rep.gamma);
     let mut rng = StdRng::seed_from_u64(11);
-    let mut worst = (0.0, 0.0);
-    for _ in 0..200 {
-        let u = rng.random_range(0.0..=1.2);
-        let p = augment(&plant.at(&[u]).unwrap(), &config.outer.weights).unwrap();
-        let cl = p.lft_lower(&ctrl.interpolate(&[u]).unwrap()).unwrap();
-        let (nrm, _) = cl
-            .hinf_norm(1e-6)
-            .unwrap_or_else(|e| panic!("surge speed {u} m/s: {e}"));
-        if nrm > worst.0 {
-            worst = (nrm, u);
-        }
-    }
+    let speeds: Vec<Vec<f64>> = (0..200)
+        .map(|_| vec![rng.random_range(0.0..=1.2)])
+        .collect();
+    let worst = worst_interpolated(&plant, w, &ctrl, &speeds);
     eprintln!(
         "outer (body): gamma_opt {:.4}, gamma {:.4}, worst of 200 speeds in [0, 1.2] m/s {:.4} at u = {:.3} m/s, {:.2} s",
-        rep.gamma_opt, rep.gamma, worst.0, worst.1, rep.wall_time_s
+        rep.gamma_opt, rep.gamma, worst.0, worst.1[0], rep.wall_time_s
     );
 }
 
@@ -149,33 +111,9 @@ fn paper_outer_loop_coarse_grid_guarantee_and_off_grid() {
     let ctrl: GriddedController = serde_json::from_value(rep.controller.clone()).unwrap();
     assert_eq!(ctrl.inputs, ["N_ref - N", "E_ref - E", "D_ref - D"]);
     let plant = lpv_synth::auv::OuterLoop::default();
-    let grid = ctrl.grid().unwrap();
-    for k in 0..grid.len() {
-        let rho = grid.point(&grid.index(k));
-        let p = augment(&plant.at(&rho).unwrap(), &config.outer.weights).unwrap();
-        let cl = p.lft_lower(&ctrl.system(k).unwrap()).unwrap();
-        let (nrm, _) = cl.hinf_norm(1e-7).unwrap();
-        assert!(
-            nrm <= rep.gamma * (1.0 + 1e-3),
-            "{rho:?}: {nrm} > {}",
-            rep.gamma
-        );
-    }
-    let mut rng = StdRng::seed_from_u64(7);
-    let mut worst: f64 = 0.0;
-    for _ in 0..200 {
-        let rho: Vec<f64> = grid
-            .axes
-            .iter()
-            .map(|a| rng.random_range(a[0]..=a[a.len() - 1]))
-            .collect();
-        let p = augment(&plant.at(&rho).unwrap(), &config.outer.weights).unwrap();
-        let cl = p.lft_lower(&ctrl.interpolate(&rho).unwrap()).unwrap();
-        let (nrm, _) = cl
-            .hinf_norm(1e-6)
-            .unwrap_or_else(|e| panic!("off-grid {rho:?}: {e}"));
-        worst = worst.max(nrm);
-    }
+    let w = &config.outer.weights;
+    assert_grid_certified(&plant, w, &ctrl, rep.gamma);
+    let (worst, _) = worst_interpolated(&plant, w, &ctrl, &random_in_grid_box(&ctrl, 200, 7));
     eprintln!(
         "outer (coarse): gamma_opt {:.4}, gamma {:.4}, worst grid {:.4}, worst of 200 off-grid {worst:.4}, {:.2} s",
         rep.gamma_opt, rep.gamma, rep.worst_point.norm, rep.wall_time_s

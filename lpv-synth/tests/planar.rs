@@ -3,9 +3,11 @@
 //! the points is stable, and the shipped discrete affine law is what auv.fmu's loader reads and
 //! stabilises the sampled-data loop.
 
+mod common;
+
+use common::{assert_grid_certified, random_in_grid_box, worst_interpolated};
 use fmu_auv::controller::AffineLpv;
 use lpv_synth::planar::{PlanarConfig, ShapedPlanar, sampled_radius};
-use lpv_synth::weights::augment;
 use lpv_synth::{Config, Loop, LpvPlant, SolverOptions, planar, synthesize};
 use nalgebra::DMatrix;
 
@@ -20,36 +22,16 @@ fn planar_synthesis_guarantee_on_grid_and_between() {
         integral_corner: cfg.integral_corner,
     };
     let w = &cfg.synthesis.weights;
-    // Every grid point, re-checked from the design controller alone with the Hamiltonian norm.
-    let grid = rep.design.grid().unwrap();
-    for k in 0..grid.len() {
-        let rho = grid.point(&grid.index(k));
-        let p = augment(&shaped.at(&rho).unwrap(), w).unwrap();
-        let cl = p.lft_lower(&rep.design.system(k).unwrap()).unwrap();
-        assert!(cl.is_stable(), "rho = {rho:?}: closed loop unstable");
-        let (nrm, _) = cl.hinf_norm(1e-7).unwrap();
-        assert!(
-            nrm <= r.gamma * (1.0 + 1e-3),
-            "rho = {rho:?}: ||T|| = {nrm} > gamma = {}",
-            r.gamma
-        );
-    }
-    // Between the points (not certified by the common X, Y at two points): 200 random
-    // off-grid points with the interpolated continuous controller, stable, worst norm reported.
-    use rand::{Rng, SeedableRng, rngs::StdRng};
-    let mut rng = StdRng::seed_from_u64(5);
-    let mut worst: f64 = 0.0;
-    for _ in 0..200 {
-        let rho: f64 = rng.random_range(-0.2..=0.2);
-        let p = augment(&shaped.at(&[rho]).unwrap(), w).unwrap();
-        let cl = p
-            .lft_lower(&rep.design.interpolate(&[rho]).unwrap())
-            .unwrap();
-        let (nrm, _) = cl
-            .hinf_norm(1e-6)
-            .unwrap_or_else(|e| panic!("rho = {rho}: {e}"));
-        worst = worst.max(nrm);
-    }
+    // Every grid point, re-checked from the design controller alone with the Hamiltonian norm;
+    // between the points (not certified by the common X, Y at two points) 200 random off-grid
+    // points with the interpolated continuous controller: stable, worst norm reported.
+    assert_grid_certified(&shaped, w, &rep.design, r.gamma);
+    let (worst, _) = worst_interpolated(
+        &shaped,
+        w,
+        &rep.design,
+        &random_in_grid_box(&rep.design, 200, 5),
+    );
     eprintln!(
         "planar: gamma_opt {:.4}, gamma {:.4}, worst grid norm {:.4}, worst of 200 off-grid points {:.4}, {} iterations, {:.2} s",
         r.gamma_opt, r.gamma, r.worst_point.norm, worst, r.iterations, r.wall_time_s

@@ -4,18 +4,17 @@
 
 mod common;
 
-use common::{Integrator, TwoCarts, loop_config};
-use lpv_synth::weights::augment;
+use common::{
+    Integrator, TwoCarts, assert_grid_certified, loop_config, random_in_grid_box,
+    worst_interpolated,
+};
 use lpv_synth::{
     Grid, GriddedController, LoopConfig, LpvPlant, SolverOptions, StateSpace, SynthError,
     synthesize_lpv,
 };
 use nalgebra::DMatrix;
-use rand::{Rng, SeedableRng, rngs::StdRng};
 
-/// Re-checks a synthesised controller from its JSON alone: every grid point (norm <= gamma with
-/// the tolerance the issue demands) and `n_random` random off-grid points (stable). Returns the
-/// worst off-grid norm.
+/// Every grid point certified, and the worst norm over `n_random` random off-grid points.
 fn check_guarantee(
     plant: &dyn LpvPlant,
     cfg: &LoopConfig,
@@ -23,34 +22,9 @@ fn check_guarantee(
     gamma: f64,
     n_random: usize,
 ) -> f64 {
-    let grid = ctrl.grid().unwrap();
-    for k in 0..grid.len() {
-        let rho = grid.point(&grid.index(k));
-        let p = augment(&plant.at(&rho).unwrap(), &cfg.weights).unwrap();
-        let cl = p.lft_lower(&ctrl.system(k).unwrap()).unwrap();
-        assert!(cl.is_stable(), "grid point {rho:?}: closed loop unstable");
-        let (nrm, _) = cl.hinf_norm(1e-7).unwrap();
-        assert!(
-            nrm <= gamma * (1.0 + 1e-3),
-            "grid point {rho:?}: ||T|| = {nrm} > gamma = {gamma}"
-        );
-    }
-    let mut rng = StdRng::seed_from_u64(42);
-    let mut worst: f64 = 0.0;
-    for _ in 0..n_random {
-        let rho: Vec<f64> = grid
-            .axes
-            .iter()
-            .map(|a| rng.random_range(a[0]..=a[a.len() - 1]))
-            .collect();
-        let p = augment(&plant.at(&rho).unwrap(), &cfg.weights).unwrap();
-        let cl = p.lft_lower(&ctrl.interpolate(&rho).unwrap()).unwrap();
-        let (nrm, _) = cl
-            .hinf_norm(1e-6)
-            .unwrap_or_else(|e| panic!("off-grid point {rho:?}: {e}"));
-        worst = worst.max(nrm);
-    }
-    worst
+    assert_grid_certified(plant, &cfg.weights, ctrl, gamma);
+    let points = random_in_grid_box(ctrl, n_random, 42);
+    worst_interpolated(plant, &cfg.weights, ctrl, &points).0
 }
 
 fn run(
