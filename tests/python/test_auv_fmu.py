@@ -12,6 +12,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
+from circle import circle_rms
 from conftest import ROOT
 
 
@@ -86,25 +87,6 @@ def test_external_mode_equals_the_rust_plant_api(fmus20, tmp_path):
 
 
 def test_unicycle_tracks_the_circle_with_the_published_planar_controller(fmus20, tmp_path):
-    radius, speed = 5.0, 0.5
-    w = speed / radius
-    s, vr = slave(fmus20, tmp_path, "uni")
-    s.setInteger([vr["model"]], [2])  # unicycle, internal control
-    s.exitInitializationMode()
-    q = [vr[f"q_ref[{k}]"] for k in (1, 2, 3)] + [vr[f"p_ref[{k}]"] for k in (1, 2, 3)]
-    xy = [vr["x[1]"], vr["x[2]"]]
-    h, errors = 0.01, []
-    for k in range(6300):
-        t = k * h
-        # Circle through the origin, centre (0, R), starting tangent to the x axis.
-        s.setReal(q, [radius * math.sin(w * t), radius * (1 - math.cos(w * t)), 0.0,
-                      speed * math.cos(w * t), speed * math.sin(w * t), 0.0])
-        s.doStep(t, h)
-        te = (k + 1) * h
-        x, y = s.getReal(xy)
-        errors.append((te, math.hypot(radius * math.sin(w * te) - x, radius * (1 - math.cos(w * te)) - y)))
-    s.terminate()
-    s.freeInstance()
-    tail = np.array([e for t, e in errors if t >= 10.0])
-    rms = float(np.sqrt(np.mean(tail ** 2)))
+    fmu = str(fmus20 / "auv.fmu")
+    rms, _ = circle_rms(extract(fmu, str(tmp_path / "uni")), read_model_description(fmu), "uni")
     assert rms < 5e-3, rms

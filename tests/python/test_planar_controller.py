@@ -4,46 +4,15 @@ fmpy: the same FMU build, the same 5 m / 0.5 m/s circle, only resources/controll
 And the committed file is what `shoal synthesize --loop planar` regenerates."""
 
 import json
-import math
 
 import numpy as np
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
 
+from circle import circle_rms
 from conftest import REFERENCE_CONTROLLERS, ROOT, shoal
 
 PLANAR = ROOT / "controllers" / "planar.json"
 MATRICES = ("A", "B", "C", "D")
-
-
-def circle_rms(unzipped, md, name):
-    """Runs the circle of test_auv_fmu (centre (0, R), tangent start at rest, 63 s at a 10 ms
-    communication step); returns (RMS, max) of the distance to the circle after 10 s, in m."""
-    radius, speed = 5.0, 0.5
-    w = speed / radius
-    vr = {x.name: x.valueReference for x in md.modelVariables}
-    s = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier="auv", instanceName=name)
-    s.instantiate()
-    s.setupExperiment(startTime=0.0)
-    s.enterInitializationMode()
-    s.setInteger([vr["model"]], [2])  # unicycle, internal control
-    s.exitInitializationMode()
-    q = [vr[f"q_ref[{k}]"] for k in (1, 2, 3)] + [vr[f"p_ref[{k}]"] for k in (1, 2, 3)]
-    xy = [vr["x[1]"], vr["x[2]"]]
-    h, tail = 0.01, []
-    for k in range(6300):
-        t = k * h
-        s.setReal(q, [radius * math.sin(w * t), radius * (1 - math.cos(w * t)), 0.0,
-                      speed * math.cos(w * t), speed * math.sin(w * t), 0.0])
-        s.doStep(t, h)
-        te = (k + 1) * h
-        x, y = s.getReal(xy)
-        if te >= 10.0:
-            tail.append(math.hypot(radius * math.sin(w * te) - x, radius * (1 - math.cos(w * te)) - y))
-    s.terminate()
-    s.freeInstance()
-    tail = np.array(tail)
-    return float(np.sqrt(np.mean(tail ** 2))), float(tail.max())
 
 
 def unzip_with_planar(fmu, where, planar):
