@@ -41,15 +41,31 @@ LEGAL = {
 FMUS = ["field", "flock", "auv"]
 
 
+@pytest.fixture(scope="session")
+def unpacked(fmus20, tmp_path_factory):
+    """Each FMU of the 20-agent export unpacked and loaded once for the whole session. Every
+    test makes its own instances, and the binaries keep no globals, so sharing the library is
+    what a host does too; unpacking per test would load one more copy per test (the binaries
+    are never unloaded, `-z nodelete`) and write hundreds of megabytes."""
+    loaded = {}
+
+    def get(name):
+        if name not in loaded:
+            loaded[name] = RawFmu(fmus20 / f"{name}.fmu", tmp_path_factory.mktemp(f"unpacked-{name}"))
+        return loaded[name]
+
+    return get
+
+
 @pytest.fixture(params=FMUS)
-def any_fmu(request, fmus20, tmp_path):
-    return RawFmu(fmus20 / f"{request.param}.fmu", tmp_path / "unpacked")
+def any_fmu(request, unpacked):
+    return unpacked(request.param)
 
 
 @pytest.fixture()
-def fmu(fmus20, tmp_path):
+def fmu(unpacked):
     """field.fmu, which has a debug parameter that panics (for the fatal state)."""
-    return RawFmu(fmus20 / "field.fmu", tmp_path / "unpacked")
+    return unpacked("field")
 
 
 def pick(f, causality, types=("Real",), variability=None):
