@@ -29,9 +29,15 @@
 //!   direction instead of spinning towards a noisy one.
 //!   The thrust gets a feedforward `d_u |u_r| u_r` of the surge drag at the reference speed
 //!   along the body axis, `u_r = p_ref . R e1`.
+//!   Guidance around the linear loop (`shaped_error`): small errors reach it unchanged; a large
+//!   one is capped at 1 m and, when it points behind, turned onto a cone around the body axis,
+//!   so the vehicle turns round in yaw instead of backing up (the handle dynamics are unstable
+//!   in reverse); the thrust feedforward acts forwards only.
 //!   Limits: the commanded rates are clamped to 1 rad/s (the edge of the inner loop's grid), the
-//!   attitude references stay within 0.5 rad of the measured attitude and |theta_d| <= 1.2 rad
-//!   (Euler angles are singular at pi/2). There is no anti-windup of the outer controller itself
+//!   attitude references stay within 0.5 rad of the measured attitude, and |theta_d| stays
+//!   below the pitch the vehicle can hold against its restoring moment with 65 % of its pitch
+//!   torque (0.43 rad for the Hippocampus, `BodyLimits`; beyond it every rotor saturates and
+//!   nothing is left for thrust). There is no anti-windup of the outer controller itself
 //!   (its default design has a slow unstable pair at +0.019 rad/s; holding its state while a
 //!   command saturates was tried and made 90-degree turns worse).
 //!
@@ -44,6 +50,7 @@ use std::sync::Arc;
 use crate::AuvError;
 use crate::controller::{DiscreteLpv, LpvInstance};
 use crate::lpv_model::{BODY_SCHEDULING, INNER_SCHEDULING, OUTER_SCHEDULING};
+use crate::params::HippoParams;
 use crate::plant::{State, rotation};
 
 /// The frame the outer controller works in (see the module docs).
@@ -61,11 +68,24 @@ pub enum OuterFrame {
 const DIRECTION_FADE_SPEED: f64 = 0.05;
 /// Largest distance [rad] of an integrated attitude reference from the measured attitude.
 const ATTITUDE_LEAD_MAX: f64 = 0.5;
-/// Largest |theta_d| [rad] the body loop commands.
+/// Largest |theta_d| [rad] the body loop commands whatever the vehicle (Euler angles are
+/// singular at pi/2); the vehicle's own bound is usually lower (`BodyLimits::of`).
 const PITCH_MAX: f64 = 1.2;
 /// Largest body rate [rad/s] the body loop commands: the edge of the inner loop's grid (its
 /// controller is scheduled over |q|, |r| <= 1 rad/s and clamps outside).
 const RATE_MAX: f64 = 1.0;
+/// Share of the rotors' pitch torque that may go into holding a steady pitch against the
+/// restoring moment; the rest is left for thrust and for pitching itself. (0.5 left too little
+/// climb for a 20-degree path at 0.3 m/s; measured with `examples/direction_scan`.)
+const PITCH_TORQUE_SHARE: f64 = 0.65;
+/// Half-angle [rad] of the cone around the body axis that a large error is turned into.
+const ERROR_CONE: f64 = 80.0 * std::f64::consts::PI / 180.0;
+/// Largest error [m] the body loop sees: beyond it the loop would only saturate the rotors.
+const ERROR_MAX: f64 = 1.0;
+/// Error [m] up to which the linear loop sees the error as it is; the cone fades in up to twice
+/// this. (0.15 m let a reference dead astern drag the vehicle backwards into the unstable
+/// reversed handle dynamics; 0.4 m let it back up for too long before turning.)
+const ERROR_LINEAR: f64 = 0.3;
 
 /// Wraps an angle to (-pi, pi].
 pub fn wrap_angle(a: f64) -> f64 {
@@ -146,8 +166,31 @@ pub struct Cascade {
     pub inner_out: [f64; 3],
     /// Body frame only (unused in the world frame).
     pub aux: BodyAux,
-    /// Quadratic surge drag d_u [kg/m] of the body frame's thrust feedforward.
-    surge_drag: f64,
+    /// What the body frame knows of the vehicle.
+    limits: BodyLimits,
+}
+
+/// The vehicle figures the body loop's guidance uses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyLimits {
+    /// Quadratic surge drag d_u [kg/m] of the thrust feedforward.
+    pub surge_drag: f64,
+    /// Largest |theta_d| [rad].
+    pub pitch_max: f64,
+}
+
+impl BodyLimits {
+    pub fn of(p: &HippoParams) -> Self {
+        // All four rotors at their limit give h (-w1 - w2 + w3 + w4) = 4 h w_max; the restoring
+        // moment z_g W sin(theta) must leave most of it for thrust and manoeuvre, or the vehicle
+        // pitches into a state where every rotor is saturated and nothing is left to move with.
+        let pitch_torque = 4.0 * p.arm * p.rotor_max;
+        let sin_max = (PITCH_TORQUE_SHARE * pitch_torque / p.z_g_weight()).min(1.0);
+        Self {
+            surge_drag: p.damping()[0],
+            pitch_max: sin_max.asin().min(PITCH_MAX),
+        }
+    }
 }
 
 impl Cascade {
@@ -156,7 +199,7 @@ impl Cascade {
         inner: Arc<DiscreteLpv>,
         frame: OuterFrame,
         euler0: [f64; 3],
-        surge_drag: f64,
+        limits: BodyLimits,
     ) -> Result<Self, AuvError> {
         match frame {
             OuterFrame::World => check(&outer, &OUTER_SCHEDULING, "outer")?,
@@ -170,7 +213,7 @@ impl Cascade {
             outer_out: [0.0; 3],
             inner_out: [0.0; 3],
             aux: BodyAux::at_rest(euler0),
-            surge_drag,
+            limits,
         })
     }
 
@@ -211,13 +254,16 @@ impl Cascade {
             OuterFrame::Body { handle } => {
                 self.aux.direction = faded_direction(&self.aux.direction, p);
                 let (e, rho) = Self::body_signals(x, q, handle, &self.aux.direction);
-                self.outer.step(&rho, &e, &mut self.outer_out);
+                self.outer.step(&rho, &shaped_error(e), &mut self.outer_out);
                 // Thrust feedforward: the drag at the reference speed along the body axis. The
                 // controller's low-frequency gain is finite (its weight's DC bound), so without it
                 // a steady speed costs a steady lag (0.34 m at 0.3 m/s after 600 s, still growing).
                 let axis = rotation(x[3], x[4], x[5]).column(0).into_owned();
                 let along = axis[0] * p[0] + axis[1] * p[1] + axis[2] * p[2];
-                self.outer_out[0] += self.surge_drag * along.abs() * along;
+                // Forward only: a reference moving backwards along the axis is to be turned to,
+                // not backed after (see `shaped_error`).
+                let along = along.max(0.0);
+                self.outer_out[0] += self.limits.surge_drag * along * along;
             }
         }
     }
@@ -239,12 +285,46 @@ impl Cascade {
         let (q_d, r_d) = (limit(self.outer_out[1]), limit(self.outer_out[2]));
         let theta = (theta_d + q_d * dt)
             .clamp(x[4] - ATTITUDE_LEAD_MAX, x[4] + ATTITUDE_LEAD_MAX)
-            .clamp(-PITCH_MAX, PITCH_MAX);
+            .clamp(-self.limits.pitch_max, self.limits.pitch_max);
         // Keep psi_d next to the measured (unwrapped) yaw so the wrapped error stays small.
         let lead = wrap_angle(psi_d + r_d * dt / theta_d.cos() - x[5]);
         let psi = x[5] + lead.clamp(-ATTITUDE_LEAD_MAX, ATTITUDE_LEAD_MAX);
         self.aux.attitude_ref = [theta, psi];
         (theta, psi)
+    }
+}
+
+/// The body-axes error as the body loop sees it (guidance around the linear loop):
+/// - up to `ERROR_LINEAR` it is untouched: the LPV loop's own region;
+/// - beyond, its horizontal part (body x, y) is turned onto the edge of a cone of half-angle
+///   `ERROR_CONE` around the body axis when it points outside (fading in up to twice
+///   `ERROR_LINEAR`). A reference far behind would otherwise make the vehicle back up, where
+///   the handle point's dynamics are unstable; on the cone's edge the same error turns it round
+///   in yaw (to starboard when dead astern) while it keeps moving on. The vertical part stays:
+///   the vehicle turns in yaw, not by looping in pitch, which its restoring moment forbids;
+/// - the result is at most `ERROR_MAX` long.
+fn shaped_error(e: [f64; 3]) -> [f64; 3] {
+    let r0 = ERROR_LINEAR;
+    let norm = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+    if !norm.is_finite() || norm == 0.0 {
+        return e;
+    }
+    let cone = ERROR_CONE;
+    let n = e[0].hypot(e[1]);
+    let coned = if e[1].abs().atan2(e[0]) <= cone {
+        e
+    } else {
+        let side = if e[1] < 0.0 { -1.0 } else { 1.0 };
+        [n * cone.cos(), side * n * cone.sin(), e[2]]
+    };
+    let w = ((norm - r0) / r0).clamp(0.0, 1.0);
+    let w = w * w * (3.0 - 2.0 * w);
+    let mixed: [f64; 3] = std::array::from_fn(|i| (1.0 - w) * e[i] + w * coned[i]);
+    let len = (mixed[0] * mixed[0] + mixed[1] * mixed[1] + mixed[2] * mixed[2]).sqrt();
+    if len > ERROR_MAX {
+        mixed.map(|c| c * ERROR_MAX / len)
+    } else {
+        mixed
     }
 }
 
@@ -262,5 +342,61 @@ fn faded_direction(prev: &[f64; 3], p: &[f64; 3]) -> [f64; 3] {
         blend.map(|v| v / norm)
     } else {
         *prev
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn norm(e: [f64; 3]) -> f64 {
+        (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt()
+    }
+
+    #[test]
+    fn small_errors_are_the_linear_loops_own() {
+        for e in [[0.1, -0.2, 0.05], [-0.25, 0.0, 0.1], [0.0, 0.0, -0.3]] {
+            assert_eq!(shaped_error(e), e);
+        }
+    }
+
+    #[test]
+    fn a_far_error_astern_turns_to_starboard_on_the_cone_and_is_capped() {
+        let s = shaped_error([-5.0, 0.0, 0.0]);
+        assert!((norm(s) - ERROR_MAX).abs() < 1e-12, "{s:?}");
+        assert!((s[1].atan2(s[0]) - ERROR_CONE).abs() < 1e-12, "{s:?}");
+        let port = shaped_error([-5.0, -1e-3, 0.0]);
+        assert!(port[1] < 0.0 && port[0] > 0.0, "{port:?}");
+    }
+
+    #[test]
+    fn the_vertical_part_is_kept_and_errors_inside_the_cone_only_capped() {
+        let s = shaped_error([-2.0, 1.0, -0.8]);
+        let a = [
+            ERROR_CONE.cos() * 5f64.sqrt(),
+            ERROR_CONE.sin() * 5f64.sqrt(),
+            -0.8,
+        ];
+        let k = ERROR_MAX / norm(a);
+        for i in 0..3 {
+            assert!((s[i] - k * a[i]).abs() < 1e-12, "{s:?}");
+        }
+        let ahead = shaped_error([3.0, 1.0, 0.5]);
+        let k = ERROR_MAX / norm([3.0, 1.0, 0.5]);
+        assert_eq!(ahead, [3.0 * k, 1.0 * k, 0.5 * k]);
+    }
+
+    #[test]
+    fn the_pitch_limit_spends_a_fixed_share_of_the_pitch_torque_on_the_restoring_moment() {
+        let p = HippoParams::default();
+        let limits = BodyLimits::of(&p);
+        let restoring = p.z_g_weight() * limits.pitch_max.sin();
+        let capacity = 4.0 * p.arm * p.rotor_max;
+        assert!((restoring / capacity - PITCH_TORQUE_SHARE).abs() < 1e-12);
+        assert!(
+            limits.pitch_max > 0.4 && limits.pitch_max < 0.45,
+            "{}",
+            limits.pitch_max
+        );
     }
 }

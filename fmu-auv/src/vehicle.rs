@@ -26,7 +26,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use crate::AuvError;
-use crate::cascade::{BodyAux, Cascade, OuterFrame};
+use crate::cascade::{BodyAux, BodyLimits, Cascade, OuterFrame};
 use crate::controller::{AffineLpv, DiscreteLpv, GriddedLpv};
 use crate::params::HippoParams;
 use crate::plant::{Hippocampus, State, rotation, state, substeps};
@@ -269,7 +269,7 @@ impl Vehicle {
                         inner.clone(),
                         ctrl.outer_frame,
                         config.euler0,
-                        config.params.damping()[0],
+                        BodyLimits::of(&config.params),
                     )?;
                     for (c, p, name) in [
                         (&outer, config.outer_period, "outer_period"),

@@ -398,3 +398,58 @@ fn an_unknown_outer_frame_is_refused_naming_the_field() {
     let err = ControllerSet::from_json_str(&doc.to_string(), 1e-3, 0.033).unwrap_err();
     assert!(err.to_string().contains("handle"), "{err}");
 }
+
+/// A reference that starts on the vehicle at rest (heading north) and accelerates at
+/// 0.1 m/s^2 to 0.3 m/s along `d`: the start of every agent of a flock.
+fn ramp(d: [f64; 3], t: f64) -> ([f64; 3], [f64; 3]) {
+    let (speed, accel) = (0.3, 0.1);
+    let tr = speed / accel;
+    let (s, dist) = if t < tr {
+        (accel * t, 0.5 * accel * t * t)
+    } else {
+        (speed, 0.5 * accel * tr * tr + speed * (t - tr))
+    };
+    (d.map(|c| c * dist), d.map(|c| c * s))
+}
+
+#[test]
+fn body_frame_guidance_follows_a_reference_leaving_in_any_direction() {
+    // Seven azimuths (dead astern included) times five elevations up to 20 degrees (the
+    // Hippocampus climbs only by pitching against its restoring moment): without the guidance
+    // of `cascade::shaped_error` a reference astern drags the vehicle backwards and one above
+    // pitches it until every rotor is saturated (measured without it: 33.6 m off after 120 s,
+    // 20 degrees up, dead astern).
+    let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
+    let mut worst = (0.0f64, 0.0, 0.0);
+    for el in [-20.0f64, -10.0, 0.0, 10.0, 20.0] {
+        for az in [0.0f64, 45.0, 90.0, 135.0, 180.0, -135.0, -90.0] {
+            let (e, a) = (el.to_radians(), az.to_radians());
+            let d = [e.cos() * a.cos(), e.cos() * a.sin(), -e.sin()];
+            let mut veh = Vehicle::new(VehicleConfig::default(), &set, 0.0).unwrap();
+            let (h, mut t) = (0.1, 0.0);
+            while t < 120.0 - 1e-9 {
+                let (q, p) = ramp(d, t);
+                veh.step(
+                    h,
+                    &Inputs {
+                        q_ref: q,
+                        p_ref: p,
+                        ..Inputs::default()
+                    },
+                );
+                t += h;
+            }
+            let (q, _) = ramp(d, t);
+            let x = veh.outputs().x;
+            let err = (0..3).map(|i| (q[i] - x[i]).powi(2)).sum::<f64>().sqrt();
+            if err.is_nan() || err > worst.0 {
+                worst = (err, el, az);
+            }
+        }
+    }
+    eprintln!(
+        "worst error after 120 s: {:.3} m (elevation {} deg, azimuth {} deg)",
+        worst.0, worst.1, worst.2
+    );
+    assert!(worst.0 <= 0.1, "{worst:?}");
+}
