@@ -138,6 +138,10 @@ pub struct FlockCfg {
     pub c: Option<f64>,
     pub k1: Option<f64>,
     pub k2: Option<f64>,
+    /// Reference speed limits [m/s] for vehicles slower than the paper's filter (flock.fmu's
+    /// `v_max`, `vz_max`; absent = no limit).
+    pub v_max: Option<f64>,
+    pub vz_max: Option<f64>,
     /// Tracking performance of the vehicles, for the Theorem 2 margin (paper: 4.06).
     pub gamma_out: Option<f64>,
     #[serde(default)]
@@ -478,6 +482,8 @@ impl Loaded {
                 ("c", flock.c),
                 ("k1", flock.k1),
                 ("k2", flock.k2),
+                ("v_max", flock.v_max),
+                ("vz_max", flock.vz_max),
                 ("theorem2.gamma_out", flock.gamma_out),
                 ("theorem2.c_F", Some(field.c_f)),
             ] {

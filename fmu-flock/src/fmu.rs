@@ -95,6 +95,8 @@ struct Vars {
     c: Var<f64>,
     k1: Var<f64>,
     k2: Var<f64>,
+    v_max: Var<f64>,
+    vz_max: Var<f64>,
     q0: Var<f64>,
     p0: Var<f64>,
     c_f: Var<f64>,
@@ -160,6 +162,8 @@ impl FlockFmu {
             c: v.c.get(values),
             k1: v.k1.get(values),
             k2: v.k2.get(values),
+            v_max: v.v_max.get(values),
+            vz_max: v.vz_max.get(values),
             substep: Params::default().substep,
             dim: self.config.dim,
             obstacles,
@@ -319,6 +323,20 @@ impl Model for FlockFmu {
             dp.k2,
             "gradient gain of the gamma-agent (0.1 for the paper's 3D field; about 30 for its planar field)",
         );
+        let v_max = real_param(
+            t,
+            "v_max",
+            "m/s",
+            dp.v_max,
+            "speed limit of the reference |p_ref|, for vehicles that cannot follow the paper's filter; 0 = none (the paper)",
+        );
+        let vz_max = real_param(
+            t,
+            "vz_max",
+            "m/s",
+            dp.vz_max,
+            "limit of the vertical reference speed |p_ref[3]| (3D), for vehicles that climb slowly; 0 = none (the paper)",
+        );
         let q0 = t.add(
             Decl::real("agent[{}].q0[{}]")
                 .shape(&[n, 3])
@@ -435,6 +453,8 @@ impl Model for FlockFmu {
                 c,
                 k1,
                 k2,
+                v_max,
+                vz_max,
                 q0,
                 p0,
                 c_f,

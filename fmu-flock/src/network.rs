@@ -25,6 +25,14 @@
 //!   The library's scenario tests use it; it is also the reference a co-simulation with small
 //!   communication steps converges to (tested).
 //!
+//! Speed limits (`v_max`, `vz_max`, both off by default, i.e. the paper's filter): a vehicle
+//! has a top speed and, for the Hippocampus, a far smaller climb rate (it climbs only by
+//! pitching against its restoring moment). Eq. (9) damps `p` only through the *measured* `v`,
+//! so a reference the vehicles cannot follow is never slowed down and runs away from them. With
+//! a limit, `p` is projected after every step onto `|p| <= v_max` and `|p_z| <= vz_max` (vertical
+//! first, then the norm), and `q` advances by the trapezoid of the old and the new `p` (exact
+//! whenever no limit acted: it is then `h p + h^2 a / 2`).
+//!
 //! Planar mode (`dim = 2`): distances, forces and the field terms use x and y only; the z
 //! components of `q` and `p` keep their start values.
 
@@ -103,6 +111,10 @@ pub struct Params {
     pub k2: f64,
     /// Largest RK4 sub-step of the closed-loop integration (s).
     pub substep: f64,
+    /// Speed limit of the reference |p| (m/s); 0 = none (the paper's filter).
+    pub v_max: f64,
+    /// Limit of the vertical reference speed |p_z| (m/s), 3D only; 0 = none.
+    pub vz_max: f64,
     /// 2 (planar) or 3.
     pub dim: usize,
     /// Beta-agent obstacles; none by default.
@@ -124,6 +136,8 @@ impl Default for Params {
             k1: 0.0,
             k2: 0.1,
             substep: 0.01,
+            v_max: 0.0,
+            vz_max: 0.0,
             dim: 3,
             obstacles: Vec::new(),
             beta: BetaParams::default(),
@@ -144,6 +158,25 @@ fn check(name: &'static str, value: f64, ok: bool, reason: &'static str) -> Resu
 }
 
 impl Params {
+    /// Projects a reference velocity onto the speed limits; true when a limit acted.
+    pub fn limit_speed(&self, p: &mut [f64; 3]) -> bool {
+        let mut acted = false;
+        if self.vz_max > 0.0 && !self.planar() && p[2].abs() > self.vz_max {
+            p[2] = self.vz_max.copysign(p[2]);
+            acted = true;
+        }
+        if self.v_max > 0.0 {
+            let dims = if self.planar() { 2 } else { 3 };
+            let speed = p[..dims].iter().map(|c| c * c).sum::<f64>().sqrt();
+            if speed > self.v_max {
+                let scale = self.v_max / speed;
+                p[..dims].iter_mut().for_each(|c| *c *= scale);
+                acted = true;
+            }
+        }
+        acted
+    }
+
     /// Check every range; normalises plane normals.
     pub fn validate(&mut self) -> Result<(), FlockError> {
         check("d", self.d, self.d > 0.0, "must be > 0")?;
@@ -171,6 +204,18 @@ impl Params {
         check("k1", self.k1, self.k1 >= 0.0, "must be >= 0")?;
         check("k2", self.k2, self.k2 >= 0.0, "must be >= 0")?;
         check("substep", self.substep, self.substep > 0.0, "must be > 0")?;
+        check(
+            "v_max",
+            self.v_max,
+            self.v_max >= 0.0,
+            "must be >= 0 (0 = no limit)",
+        )?;
+        check(
+            "vz_max",
+            self.vz_max,
+            self.vz_max >= 0.0,
+            "must be >= 0 (0 = no limit)",
+        )?;
         check(
             "dim",
             self.dim as f64,
@@ -579,11 +624,19 @@ impl Network {
             .accelerations(&mut self.grid, m.x, m.v, m.grad, m.hess, &mut self.acc);
         let planar = self.dynamics.params.planar();
         let dims = if planar { 2 } else { 3 };
+        let params = &self.dynamics.params;
         for ((q, p), a) in self.q.iter_mut().zip(self.p.iter_mut()).zip(&self.acc) {
-            for k in 0..dims {
-                q[k] += h * p[k] + 0.5 * h * h * a[k];
-                p[k] += h * a[k];
+            let mut next: [f64; 3] = std::array::from_fn(|k| p[k] + h * a[k]);
+            if params.limit_speed(&mut next) {
+                for k in 0..dims {
+                    q[k] += 0.5 * h * (p[k] + next[k]);
+                }
+            } else {
+                for k in 0..dims {
+                    q[k] += h * p[k] + 0.5 * h * h * a[k];
+                }
             }
+            p[..dims].copy_from_slice(&next[..dims]);
         }
         self.time += h;
         Ok(())
@@ -658,6 +711,7 @@ impl Network {
                 self.p[i][k] += dt / 6.0
                     * (s.kp[0][i][k] + 2.0 * s.kp[1][i][k] + 2.0 * s.kp[2][i][k] + s.kp[3][i][k]);
             }
+            self.dynamics.params.limit_speed(&mut self.p[i]);
         }
     }
 }

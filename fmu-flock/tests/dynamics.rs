@@ -366,6 +366,14 @@ fn invalid_parameters_are_rejected() {
             ..Params::default()
         },
         Params {
+            v_max: -0.1,
+            ..Params::default()
+        },
+        Params {
+            vz_max: f64::INFINITY,
+            ..Params::default()
+        },
+        Params {
             obstacles: vec![Obstacle::Plane {
                 point: [0.0; 3],
                 normal: [0.0; 3],
@@ -376,4 +384,64 @@ fn invalid_parameters_are_rejected() {
         assert!(Network::new(p, vec![[0.0; 3]], vec![[0.0; 3]]).is_err());
     }
     assert!(Network::new(Params::default(), vec![[0.0; 3]; 2], vec![[0.0; 3]]).is_err());
+}
+
+#[test]
+fn speed_limits_bound_the_reference_and_keep_the_energy_non_increasing() {
+    let params = Params {
+        v_max: 0.5,
+        vz_max: 0.1,
+        ..Params::default()
+    };
+    let mut rng = common::rng(7);
+    let q0 = common::uniform_box(&mut rng, 20, [5.0, 10.0, 0.0], [35.0, 40.0, 30.0]);
+    let mut net = Network::new(params.clone(), q0, vec![[0.0; 3]; 20]).unwrap();
+    let mut grid = CellGrid::new();
+    let e = |net: &Network, grid: &mut CellGrid| {
+        let f = field_values(net.q(), quadratic_3d);
+        let kernel = &net.dynamics().kernel;
+        energy(kernel, grid, net.q(), net.p(), Some(&f), params.k2, false).total
+    };
+    let e0 = e(&net, &mut grid);
+    let (mut prev, mut worst_rise, mut top, mut top_z) = (e0, f64::NEG_INFINITY, 0.0f64, 0.0f64);
+    for _ in 0..60_000 {
+        net.step_closed_loop(0.01, &mut quadratic_3d);
+        for p in net.p() {
+            top = top.max((p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt());
+            top_z = top_z.max(p[2].abs());
+        }
+        let now = e(&net, &mut grid);
+        worst_rise = worst_rise.max(now - prev);
+        prev = now;
+    }
+    let centroid = common::centroid(net.q());
+    let off = common::dist(&centroid, &[1.0, 8.0, 5.0], false);
+    eprintln!(
+        "limits 0.5 / 0.1 m/s: top speed {top:.6}, top |p_z| {top_z:.6}, largest energy rise \
+         {worst_rise:.2e} (E0 {e0:.1}), centroid {off:.3} m from the source after 600 s"
+    );
+    assert!(top <= 0.5 * (1.0 + 1e-12) && top > 0.49, "{top}");
+    assert!(top_z <= 0.1 * (1.0 + 1e-12) && top_z > 0.09, "{top_z}");
+    assert!(worst_rise <= 1e-9 * e0, "energy rose by {worst_rise}");
+    assert!(off < 0.5, "the limited flock still finds the source: {off}");
+
+    // The held-input step: a huge acceleration gives |p| = v_max and q by the trapezoid rule.
+    let one = Params {
+        v_max: 0.5,
+        ..Params::default()
+    };
+    let mut net = Network::new(one, vec![[0.0; 3]], vec![[0.3, 0.0, 0.0]]).unwrap();
+    let m = Measured {
+        x: &[[0.0; 3]],
+        v: &[[0.0; 3]],
+        grad: &[[-100.0, 0.0, 0.0]],
+        hess: &[[0.0; 6]],
+    };
+    net.step_measured(0.5, &m).unwrap();
+    assert!((net.p()[0][0] - 0.5).abs() < 1e-15, "{:?}", net.p());
+    assert!(
+        (net.q()[0][0] - 0.5 * 0.5 * (0.3 + 0.5)).abs() < 1e-15,
+        "{:?}",
+        net.q()
+    );
 }
