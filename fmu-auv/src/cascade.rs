@@ -177,6 +177,9 @@ pub struct BodyLimits {
     pub surge_drag: f64,
     /// Largest |theta_d| [rad].
     pub pitch_max: f64,
+    /// Largest |f| [N] the body loop commands: half of what the rotors give together, the
+    /// other half left for the torques of the inner loop.
+    pub thrust_max: f64,
 }
 
 impl BodyLimits {
@@ -189,6 +192,7 @@ impl BodyLimits {
         Self {
             surge_drag: p.damping()[0],
             pitch_max: sin_max.asin().min(PITCH_MAX),
+            thrust_max: 0.5 * 4.0 * p.rotor_max,
         }
     }
 }
@@ -254,16 +258,29 @@ impl Cascade {
             OuterFrame::Body { handle } => {
                 self.aux.direction = faded_direction(&self.aux.direction, p);
                 let (e, rho) = Self::body_signals(x, q, handle, &self.aux.direction);
-                self.outer.step(&rho, &shaped_error(e), &mut self.outer_out);
+                let mut y = [0.0; 3];
+                self.outer.step(&rho, &shaped_error(e), &mut y);
                 // Thrust feedforward: the drag at the reference speed along the body axis. The
                 // controller's low-frequency gain is finite (its weight's DC bound), so without it
                 // a steady speed costs a steady lag (0.34 m at 0.3 m/s after 600 s, still growing).
-                let axis = rotation(x[3], x[4], x[5]).column(0).into_owned();
-                let along = axis[0] * p[0] + axis[1] * p[1] + axis[2] * p[2];
                 // Forward only: a reference moving backwards along the axis is to be turned to,
                 // not backed after (see `shaped_error`).
-                let along = along.max(0.0);
-                self.outer_out[0] += self.limits.surge_drag * along * along;
+                let axis = rotation(x[3], x[4], x[5]).column(0).into_owned();
+                let along = (axis[0] * p[0] + axis[1] * p[1] + axis[2] * p[2]).max(0.0);
+                let feedforward = self.limits.surge_drag * along * along;
+                let f_max = self.limits.thrust_max;
+                self.outer_out = [
+                    (y[0] + feedforward).clamp(-f_max, f_max),
+                    y[1].clamp(-RATE_MAX, RATE_MAX),
+                    y[2].clamp(-RATE_MAX, RATE_MAX),
+                ];
+                let applied = [
+                    self.outer_out[0] - feedforward,
+                    self.outer_out[1],
+                    self.outer_out[2],
+                ];
+                let dy: [f64; 3] = std::array::from_fn(|i| applied[i] - y[i]);
+                self.outer.correct(&dy);
             }
         }
     }
@@ -281,8 +298,7 @@ impl Cascade {
     fn advance_attitude_ref(&mut self, x: &State) -> (f64, f64) {
         let dt = self.inner.model.period;
         let [theta_d, psi_d] = self.aux.attitude_ref;
-        let limit = |w: f64| w.clamp(-RATE_MAX, RATE_MAX);
-        let (q_d, r_d) = (limit(self.outer_out[1]), limit(self.outer_out[2]));
+        let (q_d, r_d) = (self.outer_out[1], self.outer_out[2]);
         let theta = (theta_d + q_d * dt)
             .clamp(x[4] - ATTITUDE_LEAD_MAX, x[4] + ATTITUDE_LEAD_MAX)
             .clamp(-self.limits.pitch_max, self.limits.pitch_max);

@@ -454,6 +454,7 @@ impl GriddedLpv {
             p,
             period,
             packed,
+            anti_windup: Vec::new(),
             radius_points: 0.0,
             radius_centres: 0.0,
         };
@@ -493,6 +494,8 @@ pub struct DiscreteLpv {
     pub period: f64,
     /// Per point, column-major `(n+p) x (n+m)`: `[Ad Bd; C D]`.
     packed: Vec<f64>,
+    /// Per point, column-major `n x p`: the anti-windup gain L (empty: none).
+    anti_windup: Vec<f64>,
     radius_points: f64,
     radius_centres: f64,
 }
@@ -509,6 +512,37 @@ pub struct Scratch {
 impl DiscreteLpv {
     fn block(&self) -> usize {
         (self.n + self.p) * (self.n + self.m)
+    }
+
+    /// `[Ad, C]` of grid point `pt`.
+    fn point_matrices(&self, pt: usize) -> (DMatrix<f64>, DMatrix<f64>) {
+        let (n, p) = (self.n, self.p);
+        let base = pt * self.block();
+        let at = |i: usize, j: usize| self.packed[base + j * (n + p) + i];
+        (
+            DMatrix::from_fn(n, n, at),
+            DMatrix::from_fn(p, n, |i, j| at(n + i, j)),
+        )
+    }
+
+    /// Adds the observer-form anti-windup gain of [`crate::anti_windup`] at every grid point.
+    pub fn with_anti_windup(mut self) -> Result<Self, AuvError> {
+        let mut gains = Vec::with_capacity(self.n * self.p * self.grid.len());
+        for pt in 0..self.grid.len() {
+            let (ad, c) = self.point_matrices(pt);
+            let l =
+                crate::anti_windup::observer_gain(&ad, &c).map_err(|message| AuvError::Grid {
+                    controller: self.name.clone(),
+                    message: format!("anti-windup at {}: {message}", self.grid.label(pt)),
+                })?;
+            gains.extend(l.iter());
+        }
+        self.anti_windup = gains;
+        Ok(self)
+    }
+
+    pub fn has_anti_windup(&self) -> bool {
+        !self.anti_windup.is_empty()
     }
 
     /// Largest spectral radius of Ad over the grid points.
@@ -664,6 +698,24 @@ impl LpvInstance {
 
     pub fn step(&mut self, rho: &[f64], e: &[f64], y: &mut [f64]) {
         self.model.step(&mut self.x, rho, e, y, &mut self.scratch);
+    }
+
+    /// After a [`step`](Self::step) whose output `y` was applied as `y + dy` (saturated): adds
+    /// `L dy` to the new state, L blended with the step's grid weights. No-op without gains.
+    pub fn correct(&mut self, dy: &[f64]) {
+        let m = &self.model;
+        if !m.has_anti_windup() {
+            return;
+        }
+        let size = m.n * m.p;
+        for &(pt, w) in &self.scratch.weights {
+            let l = &m.anti_windup[pt * size..(pt + 1) * size];
+            for (col, &d) in l.chunks_exact(m.n).zip(dy) {
+                for (x, g) in self.x.iter_mut().zip(col) {
+                    *x += w * d * g;
+                }
+            }
+        }
     }
 }
 

@@ -15,6 +15,7 @@
 //! - [`fmu`]: auv.fmu on fmu-core (DESIGN §3 interface, `resources/controller.json`).
 #![forbid(unsafe_code)]
 
+pub mod anti_windup;
 pub mod cascade;
 pub mod controller;
 pub mod fmu;

@@ -80,12 +80,21 @@ impl ControllerSet {
                 })
                 .transpose()
         };
+        let outer_frame = doc
+            .get("outer")
+            .map_or(Ok(OuterFrame::World), outer_frame)?;
+        let mut outer = gridded("outer", outer_period)?;
+        // shoal's body loop saturates its rates and thrust by design (cascade::shaped_error):
+        // it runs with anti-windup. A world-frame file runs exactly as given.
+        if let OuterFrame::Body { .. } = outer_frame {
+            outer = outer
+                .map(|c| Arc::unwrap_or_clone(c).with_anti_windup().map(Arc::new))
+                .transpose()?;
+        }
         Ok(Self {
             inner: gridded("inner", inner_period)?,
-            outer: gridded("outer", outer_period)?,
-            outer_frame: doc
-                .get("outer")
-                .map_or(Ok(OuterFrame::World), outer_frame)?,
+            outer,
+            outer_frame,
             planar: doc
                 .get("planar_unicycle")
                 .map(|v| AffineLpv::from_json("planar_unicycle", v).map(Arc::new))

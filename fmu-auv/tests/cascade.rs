@@ -453,3 +453,39 @@ fn body_frame_guidance_follows_a_reference_leaving_in_any_direction() {
     );
     assert!(worst.0 <= 0.1, "{worst:?}");
 }
+
+#[test]
+fn anti_windup_keeps_a_vehicle_on_a_reference_that_keeps_reversing() {
+    // What a flock asks of its vehicles: a slow reference that turns back every 10 s. Each turn
+    // holds the yaw rate at its limit for seconds; without anti-windup (controller::LpvInstance
+    // ::correct) the outer controller's unstable modes wind up until the vehicle spins and backs
+    // away (measured without it: 36.5 m off; with it 1.57 m).
+    let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
+    let mut veh = Vehicle::new(VehicleConfig::default(), &set, 0.0).unwrap();
+    let p_at = |t: f64| {
+        let s = if (t / 10.0).floor() as i64 % 2 == 0 {
+            0.2
+        } else {
+            -0.2
+        };
+        [s, 0.05, 0.0]
+    };
+    let (h, mut t, mut q, mut worst) = (0.1, 0.0, [0.0f64; 3], 0.0f64);
+    while t < 300.0 - 1e-9 {
+        let p = p_at(t);
+        veh.step(
+            h,
+            &Inputs {
+                q_ref: q,
+                p_ref: p,
+                ..Inputs::default()
+            },
+        );
+        q = std::array::from_fn(|i| q[i] + h * p[i]);
+        t += h;
+        let x = veh.outputs().x;
+        worst = worst.max((0..3).map(|i| (q[i] - x[i]).powi(2)).sum::<f64>().sqrt());
+    }
+    eprintln!("reversing reference: largest error over 300 s {worst:.3} m");
+    assert!(worst < 2.0, "{worst}");
+}

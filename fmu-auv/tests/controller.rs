@@ -334,3 +334,52 @@ fn reference_controllers_load_with_their_layout() {
     assert!(fastest < -1000.0 && fastest > -2000.0);
     assert!(di.spectral_radius_at_points() <= 1.0 + 1e-9);
 }
+
+#[test]
+fn anti_windup_gain_solves_the_filter_riccati_equation_and_stabilises_the_observer() {
+    // Independent check of the doubling algorithm: the returned L must come from a P that
+    // satisfies the Riccati equation (residual, computed here), and Ad - L C must be stable
+    // although Ad itself is not (shoal's outer controller has slow unstable pairs).
+    use fmu_auv::anti_windup::observer_gain;
+    use fmu_auv::controller::{GriddedLpv, spectral_radius, zoh};
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../controllers/outer.json"
+    ))
+    .unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let c = GriddedLpv::from_json("outer", &v).unwrap();
+    let pt = &c.points[0];
+    let (ad, _) = zoh(&pt.a, &pt.b, 0.033);
+    assert!(
+        spectral_radius(&ad) > 1.0,
+        "the test needs an unstable controller"
+    );
+    let l = observer_gain(&ad, &pt.c).unwrap();
+    let closed = &ad - &l * &pt.c;
+    let radius = spectral_radius(&closed);
+    assert!(radius < 1.0, "{radius}");
+    // The steady error covariance of the observer with this gain, from the Lyapunov equation
+    // P = (Ad - L C) P (Ad - L C)' + I + L L' (Smith's doubling, not the Riccati code): for the
+    // Kalman gain, and only for it, L = Ad P C' (C P C' + I)^-1 again.
+    let n = ad.nrows();
+    let (mut p, mut a) = (
+        nalgebra::DMatrix::<f64>::identity(n, n) + &l * l.transpose(),
+        closed.clone(),
+    );
+    for _ in 0..64 {
+        p = &p + &a * &p * a.transpose();
+        a = &a * &a;
+    }
+    // The Kalman gain is the one for which this P reproduces L.
+    let s = &pt.c * &p * pt.c.transpose() + nalgebra::DMatrix::identity(pt.c.nrows(), pt.c.nrows());
+    let l_again = &ad * &p * pt.c.transpose() * s.try_inverse().unwrap();
+    let rel = (&l_again - &l).abs().max() / l.abs().max();
+    eprintln!(
+        "anti-windup: spectral radius {:.6} -> {radius:.6}, gain residual {rel:.1e}, |L| {:.6}",
+        spectral_radius(&ad),
+        l.norm()
+    );
+    // (The mode unobservable from y, at |z| = 0.9999, makes P ill-conditioned: about 1e4.)
+    assert!(rel < 1e-4, "{rel}");
+}
