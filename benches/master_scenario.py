@@ -3,10 +3,11 @@ libcosimpy, side by side on the same FMUs and SSP; and shoal's scaling with the 
 vehicles.
 
     python benches/master_scenario.py [--shoal target/release/shoal] [--stop 20]
-        [--controller FILE] [--scaling 20,100,1000]
+        [--perfect | --controller FILE] [--scaling 20,100,1000]
 
-With --controller, the vehicles are auv.fmu instances running that controller file; without
-it the scenario runs with perfect tracking (field.fmu + flock.fmu only).
+The vehicles are auv.fmu instances with shoal's own controllers (the scenario's default); with
+--controller they run that controller file instead, with --perfect the scenario runs with
+perfect tracking (field.fmu + flock.fmu only).
 """
 
 import argparse
@@ -22,11 +23,13 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "examples" / "scenarios" / "source-seeking-3d.toml"
 
 
-def scenario(d: pathlib.Path, agents: int, controller) -> pathlib.Path:
+def scenario(d: pathlib.Path, agents: int, controller, perfect) -> pathlib.Path:
     text = SCENARIO.read_text()
     text = re.sub(r"^agents = \d+", f"agents = {agents}", text, flags=re.M)
-    if controller:
-        text = text.replace('model = "perfect"', f'model = "hippocampus"\ncontroller = "{controller}"')
+    if perfect:
+        text = text.replace('model = "hippocampus"', 'model = "perfect"')
+    elif controller:
+        text = text.replace('model = "hippocampus"', f'model = "hippocampus"\ncontroller = "{controller}"')
     # Room for many agents: the box grows with the cube root of N.
     scale = (agents / 20) ** (1 / 3)
     text = text.replace("min = [-20.0, -20.0, -10.0]", f"min = [{-20 * scale}, {-20 * scale}, {-10 * scale}]")
@@ -76,17 +79,19 @@ def main():
     ap.add_argument("--shoal", default=os.environ.get("SHOAL_BIN", str(ROOT / "target" / "release" / "shoal")))
     ap.add_argument("--stop", type=float, default=20.0)
     ap.add_argument("--controller")
+    ap.add_argument("--perfect", action="store_true")
     ap.add_argument("--scaling", default="20,100,1000")
     ap.add_argument("--scaling-stop", type=float, default=5.0)
     a = ap.parse_args()
     print(f"load average before: {os.getloadavg()}, {os.cpu_count()} cores")
-    vehicles = "auv.fmu (controller " + a.controller + ")" if a.controller else "perfect tracking"
+    vehicles = ("perfect tracking" if a.perfect else
+                "auv.fmu (controller " + a.controller + ")" if a.controller else "auv.fmu (shoal's controllers)")
     with tempfile.TemporaryDirectory() as tmp:
         d = pathlib.Path(tmp)
         fmus = d / "fmu"
-        extra = ["--controller", a.controller] if a.controller else []
+        extra = ["--controller", a.controller] if a.controller and not a.perfect else []
         subprocess.run([a.shoal, "export", "--out", str(fmus), "--agents", "20", *extra], check=True, capture_output=True)
-        sc = scenario(d, 20, a.controller)
+        sc = scenario(d, 20, a.controller, a.perfect)
         ssp = d / "s.ssp"
         subprocess.run([a.shoal, "ssp", str(sc), "-o", str(ssp), "--fmus", str(fmus)], check=True, capture_output=True)
         w1, s1 = run_shoal(a.shoal, sc, fmus, d / "o1", a.stop, 1)
@@ -105,7 +110,7 @@ def main():
         for n in [int(x) for x in a.scaling.split(",")]:
             f = d / f"fmu{n}"
             subprocess.run([a.shoal, "export", "--out", str(f), "--agents", str(n), *extra], check=True, capture_output=True)
-            s = scenario(d, n, a.controller)
+            s = scenario(d, n, a.controller, a.perfect)
             for threads in (1, 2):
                 w, st = run_shoal(a.shoal, s, f, d / f"so{n}", a.scaling_stop, threads)
                 print(f"  N = {n:5d}, {threads} thread(s): {st / a.scaling_stop * 1e3:9.1f} ms stepping per simulated second"

@@ -191,25 +191,46 @@ def scenario_copy(dir: pathlib.Path, name: str, replace: dict) -> pathlib.Path:
     return p
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
-def test_source_seeking_3d_perfect_tracking(tmp_path, seed):
-    """The paper's 3D outcome with perfect tracking: centroid within 0.5 m of (1, 8, 5), no
-    pair ever closer than 1 m, the final graph connected."""
-    sc = scenario_copy(tmp_path, "source-seeking-3d.toml", {"seed = 1": f"seed = {seed}"})
-    out = tmp_path / "run"
-    shoal("simulate", str(sc), "--out", str(out), "--quiet", "--no-plots")
-    s = json.loads((out / "summary.json").read_text())
-    assert s["status"] == "completed" and s["vehicles"] == "perfect"
+def check_3d_outcome(s):
+    """The paper's 3D outcome (issue 6): the centroid within 0.5 m of (1, 8, 5), no two agents
+    ever closer than 1 m, the final proximity graph connected."""
+    assert s["status"] == "completed"
     assert s["agents"] == 20 and len(s["final_positions"]) == 20
     assert s["centroid_distance_to_source"][0] < 0.5, s["centroid_distance_to_source"]
-    assert s["min_pairwise_distance"] > 1.0
+    assert s["min_pairwise_distance"] > 1.0, s["min_pairwise_distance"]
     assert s["lambda2_final"] > 0.0
-    assert s["simulated_time_s"] == 150.0 and s["real_time_factor"] > 1.0
+    assert s["simulated_time_s"] == 600.0 and s["real_time_factor"] > 1.0
     assert s["theorem2_margin"] < 0  # the paper's condition cannot hold for gamma_out >= 1
 
 
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
+def test_source_seeking_3d_with_hippocampus_vehicles(tmp_path, seed):
+    """20 auv.fmu instances with shoal's own controllers in the loop (the scenario as shipped)."""
+    sc = scenario_copy(tmp_path, "source-seeking-3d.toml", {"seed = 1": f"seed = {seed}"})
+    out = tmp_path / "run"
+    shoal("simulate", str(sc), "--out", str(out), "--quiet", "--no-plots", "--threads", "2")
+    s = json.loads((out / "summary.json").read_text())
+    assert s["vehicles"] == "hippocampus"
+    print(f"seed {seed}: centroid {s['centroid_distance_to_source'][0]:.3f} m, closest pair "
+          f"{s['min_pairwise_distance']:.2f} m, lambda2 {s['lambda2_final']:.3f}, "
+          f"{s['real_time_factor']:.0f}x real time")
+    check_3d_outcome(s)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
+def test_source_seeking_3d_perfect_tracking(tmp_path, seed):
+    """The same gains with perfect tracking (x = q_ref, v = p_ref)."""
+    sc = scenario_copy(tmp_path, "source-seeking-3d.toml",
+                       {"seed = 1": f"seed = {seed}", 'model = "hippocampus"': 'model = "perfect"'})
+    out = tmp_path / "run"
+    shoal("simulate", str(sc), "--out", str(out), "--quiet", "--no-plots")
+    s = json.loads((out / "summary.json").read_text())
+    assert s["vehicles"] == "perfect"
+    check_3d_outcome(s)
+
+
 def test_scenario_unknown_key_names_file_line_and_key(tmp_path):
-    sc = scenario_copy(tmp_path, "source-seeking-3d.toml", {"k2 = 0.1": "k2 = 0.1\nkk2 = 3"})
+    sc = scenario_copy(tmp_path, "source-seeking-3d.toml", {"k2 = 0.05": "k2 = 0.05\nkk2 = 3"})
     r = shoal("simulate", str(sc), "--out", str(tmp_path / "o"), "--quiet", check=False)
     assert r.returncode == 2
     assert str(sc) in r.stderr and "line" in r.stderr and "kk2" in r.stderr, r.stderr
@@ -222,16 +243,10 @@ def test_scenario_bad_value_names_key(tmp_path):
     assert "coupling" in r.stderr and "jakobi" in r.stderr and "line" in r.stderr, r.stderr
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
-def test_planar_two_sources_perfect_tracking(tmp_path, seed):
-    """The flock-filter issue's planar criteria on the master (perfect tracking, 600 s): two
-    groups of at least 8, each source inside its group's hull with an agent within 0.6 d, no
-    pair closer than 0.75 d after 20 s."""
-    sc = scenario_copy(tmp_path, "planar-two-sources.toml",
-                       {'model = "unicycle"': 'model = "perfect"', "seed = 7": f"seed = {seed}"})
-    out = tmp_path / "run"
-    shoal("simulate", str(sc), "--out", str(out), "--quiet", "--no-plots")
-    s = json.loads((out / "summary.json").read_text())
+def check_planar_outcome(s):
+    """The flock-filter issue's planar criteria (600 s): two groups of at least 8, each source
+    inside its group's hull with an agent within 0.6 d, no pair closer than 0.75 d after 20 s,
+    every group and the whole graph connected."""
     d = 7.0
     assert s["status"] == "completed" and s["agents"] == 27
     assert len(s["groups"]) == 2
@@ -239,11 +254,34 @@ def test_planar_two_sources_perfect_tracking(tmp_path, seed):
         assert g["size"] >= 8, s["groups"]
         assert g["source_hull_margin"] > 0.0, s["groups"]
         assert g["nearest_agent_distance"] <= 0.6 * d, s["groups"]
+        assert g["connected"], s["groups"]
     assert s["min_pairwise_distance_after_20s"] >= 0.75 * d
-    # Group connectivity (the flock issue's last criterion) holds for seeds 1, 2, 4, 5; with
-    # seed 3 one agent of the second group hangs off the first group's lattice.
-    if seed != 3:
-        assert all(g["connected"] for g in s["groups"]), s["groups"]
+    assert s["lambda2_final"] > 0.0
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
+def test_planar_two_sources_with_unicycles(tmp_path, seed):
+    """27 dynamic unicycles with shoal's own planar controller (the scenario as shipped)."""
+    sc = scenario_copy(tmp_path, "planar-two-sources.toml", {"seed = 7": f"seed = {seed}"})
+    out = tmp_path / "run"
+    shoal("simulate", str(sc), "--out", str(out), "--quiet", "--no-plots")
+    s = json.loads((out / "summary.json").read_text())
+    assert s["vehicles"] == "unicycle"
+    print(f"seed {seed}: groups {s['group_sizes']}, closest pair after 20 s "
+          f"{s['min_pairwise_distance_after_20s']:.2f} m, lambda2 {s['lambda2_final']:.3f}")
+    check_planar_outcome(s)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
+def test_planar_two_sources_perfect_tracking(tmp_path, seed):
+    """The same gains with perfect tracking."""
+    sc = scenario_copy(tmp_path, "planar-two-sources.toml",
+                       {'model = "unicycle"': 'model = "perfect"', "seed = 7": f"seed = {seed}"})
+    out = tmp_path / "run"
+    shoal("simulate", str(sc), "--out", str(out), "--quiet", "--no-plots")
+    s = json.loads((out / "summary.json").read_text())
+    assert s["vehicles"] == "perfect"
+    check_planar_outcome(s)
 
 
 def test_time_varying_source_is_followed(tmp_path):
@@ -270,14 +308,11 @@ def test_helix_is_refused_by_ssp(tmp_path):
 
 
 def test_vehicle_threads_bit_identical(tmp_path):
-    """20 auv.fmu instances stepped on 1, 2 and 8 threads give byte-identical results. (The
-    authors' published 6-DOF controller barely moves the vehicles, DESIGN §5; it is used here
-    as a deterministic controller file, not for the outcome.)"""
-    ref = ROOT.parent / "shared" / "reference" / "hippocampus-lpvtools-controllers.json"
-    sc = scenario_copy(tmp_path, "source-seeking-3d.toml",
-                       {'model = "perfect"': f'model = "hippocampus"\ncontroller = "{ref}"'})
+    """20 auv.fmu instances (shoal's controllers) stepped on 1, 2 and 8 threads give
+    byte-identical results."""
+    sc = SCENARIOS / "source-seeking-3d.toml"
     fmus = tmp_path / "fmu"
-    shoal("export", "--out", str(fmus), "--agents", "20", "--controller", str(ref))
+    shoal("export", "--out", str(fmus), "--agents", "20")
     csvs = []
     for threads in (1, 2, 8):
         out = tmp_path / f"t{threads}"

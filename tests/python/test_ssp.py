@@ -30,23 +30,17 @@ def read_csv(path):
     return {n: data[:, i] for i, n in enumerate(head)}
 
 
-REFERENCE_CONTROLLERS = ROOT.parent / "shared" / "reference" / "hippocampus-lpvtools-controllers.json"
-
-
 @pytest.fixture(scope="module", params=["perfect", "auv"])
 def setup(request, tmp_path_factory):
-    """The scenario with perfect tracking, and with 20 auv.fmu instances in the loop (running
-    the authors' published controller file: deterministic, though it barely moves the vehicles,
-    DESIGN §5; the comparison is about the co-simulation, not the outcome)."""
+    """The scenario with 20 auv.fmu instances in the loop (shoal's own controllers, the
+    scenario's default), and with perfect tracking."""
     d = tmp_path_factory.mktemp("ssp")
     fmus = d / "fmu"
     scenario = SCENARIO
-    extra = []
-    if request.param == "auv":
-        extra = ["--controller", str(REFERENCE_CONTROLLERS)]
+    if request.param == "perfect":
         scenario = d / "s.toml"
-        scenario.write_text(SCENARIO.read_text().replace('model = "perfect"', 'model = "hippocampus"'))
-    shoal("export", "--out", str(fmus), "--agents", "20", *extra)
+        scenario.write_text(SCENARIO.read_text().replace('model = "hippocampus"', 'model = "perfect"'))
+    shoal("export", "--out", str(fmus), "--agents", "20")
     ssp = d / "system.ssp"
     shoal("ssp", str(scenario), "-o", str(ssp), "--fmus", str(fmus))
     runs = {}
@@ -72,7 +66,7 @@ def test_ssp_archive_structure(setup):
         assert names == (expect | {"resources/auv.fmu"} if auv else expect)
         ssd = z.read("SystemStructure.ssd").decode()
     assert '<osp:FixedStepAlgorithm baseStepSize="0.1"/>' in ssd
-    assert '<ssd:DefaultExperiment startTime="0" stopTime="150">' in ssd
+    assert '<ssd:DefaultExperiment startTime="0" stopTime="600">' in ssd
     # Per agent: field -> flock (grad 3, hess 6, F 1), x to field and flock and v to flock
     # (9), and with vehicles flock -> vehicle (q_ref 3, p_ref 3).
     assert ssd.count("<ssd:Connection ") == 20 * (10 + 9 + (6 if auv else 0))
