@@ -64,16 +64,16 @@ lint: deps
 
 test: test-rust test-python lint
 
-# The paper's 3D scenario: 20 agents seeking the source of F = (x-1)^2 + 2(y-8)^2 + 0.5(z-5)^2.
-# (Its vehicles track perfectly until shoal's own 6-DOF controllers pass the helix bars; see
-# examples/scenarios/source-seeking-3d.toml.)
+# The paper's 3D scenario: 20 Hippocampus AUVs (auv.fmu with shoal's own controllers) seeking the
+# source of F = (x-1)^2 + 2(y-8)^2 + 0.5(z-5)^2 (examples/scenarios/source-seeking-3d.toml), then
+# the helix.
 demo: build fmus venv
 	$(SHOAL) export --out out/demo/fmu --agents 20
 	$(SHOAL) check out/demo/fmu/field.fmu
 	$(PY) examples/field_demo.py out/demo/fmu/field.fmu
 	$(SHOAL) ssp examples/scenarios/source-seeking-3d.toml -o out/demo/system.ssp --fmus out/demo/fmu
-	$(SHOAL) simulate examples/scenarios/source-seeking-3d.toml --out out/demo/run --fmus out/demo/fmu
 	$(SHOAL) check out/demo/fmu/auv.fmu
+	$(SHOAL) simulate examples/scenarios/source-seeking-3d.toml --out out/demo/run --fmus out/demo/fmu --threads 2
 	$(SHOAL) simulate examples/scenarios/helix.toml --out out/demo/helix --fmus out/demo/fmu
 
 clean:

@@ -33,9 +33,14 @@
 //! `k1` (the Newton term) adds damping `k1 H` along the field's curvature, which slows that
 //! slowest overdamped mode (pole -0.034 at `k1 = 1`); it is therefore 0 by default. `c = 2`
 //! damps the lattice oscillations (natural frequencies of a few rad/s) without making the
-//! approach sluggish. These are the 3D scenario's gains. The flat planar two-Gaussian field
-//! (gradients 0.02–0.2) needs `k2 ≈ 30`; above about 50 the lattice compresses and at 100
-//! agents coincide. Gains are parameters per scenario; the tests use both sets.
+//! approach sluggish. These are the gains for perfect tracking (this crate's scenario tests).
+//! The flat planar two-Gaussian field (gradients 0.02–0.2) needs `k2 ≈ 30`; above about 50 the
+//! lattice compresses and at 100 agents coincide. Gains are parameters per scenario.
+//!
+//! Real vehicles need other gains: eq. (9) damps the reference only through the *measured*
+//! velocity, which lags it, and with `c = 2` the references of Hippocampus vehicles reach
+//! several m/s within a second. shoal's scenarios (`examples/scenarios`) use a weaker lattice,
+//! less friction and the optional reference speed limits `v_max`, `vz_max` ([`network`]).
 //!
 //! Everything here is safe Rust; the FMI ABI lives in `fmu-core`.
 
