@@ -7,9 +7,9 @@
 //! While the output is not saturated the correction is zero and the controller is exactly the
 //! synthesised one. While it is, the state runs as an observer of the *applied* output with the
 //! error dynamics `Ad - L C`, which `L` makes stable, instead of as the open-loop controller:
-//! shoal's outer controllers are not themselves stable (two slow unstable pairs, +0.017 and
-//! +0.019 rad/s, of the weights' near-integrators), so without it a turn at the rate limit
-//! winds them up until they drive the vehicle backwards.
+//! shoal's outer controller is not itself stable (three slow unstable pairs at +0.017 to
+//! +0.019 rad/s, from the weights' near-integrators), so without it a turn at the rate limit
+//! winds it up until it drives the vehicle backwards.
 //!
 //! `L` is the steady Kalman gain of `(Ad, C)` with unit covariances, from the filter Riccati
 //! equation `P = Ad P Ad' - Ad P C' (C P C' + I)^-1 C P Ad' + I`, solved by the structured

@@ -26,7 +26,10 @@
 //!   direction `t` of the handle's reference is the unit reference velocity `p_ref`, faded into
 //!   the previous direction below 0.05 m/s: once the vehicle moves along the path its axis R e1
 //!   is `t` and the centre of gravity is on `q_ref`; a vehicle holding a point keeps its last
-//!   direction instead of spinning towards a noisy one.
+//!   direction: its handle point, which its thrust and rates actuate fully, settles on the
+//!   reference's (a centre-of-gravity error cannot be regulated at rest without sway thrust:
+//!   fading `t` into the vehicle's own axis instead was tried, and the vehicle orbited the
+//!   point). When it has turned round meanwhile, the centre of gravity rests up to 2 l off.
 //!   The thrust gets a feedforward `d_u |u_r| u_r` of the surge drag at the reference speed
 //!   along the body axis, `u_r = p_ref . R e1`.
 //!   Guidance around the linear loop (`shaped_error`): small errors reach it unchanged; a large
@@ -37,9 +40,11 @@
 //!   attitude references stay within 0.5 rad of the measured attitude, and |theta_d| stays
 //!   below the pitch the vehicle can hold against its restoring moment with 65 % of its pitch
 //!   torque (0.43 rad for the Hippocampus, `BodyLimits`; beyond it every rotor saturates and
-//!   nothing is left for thrust). There is no anti-windup of the outer controller itself
-//!   (its default design has a slow unstable pair at +0.019 rad/s; holding its state while a
-//!   command saturates was tried and made 90-degree turns worse).
+//!   nothing is left for thrust), |f| <= 4.7 N. While the rates or the thrust saturate, the
+//!   outer controller runs with observer-form anti-windup ([`crate::anti_windup`]): its default
+//!   design is not itself stable, and simply holding its state was tried first and made
+//!   90-degree turns worse. (Feeding the attitude limits' cuts back as well was tried and lost
+//!   references leaving astern and 20 degrees up: 0.28 m instead of 0.04 m.)
 //!
 //! Angles: the yaw error and the yaw used for scheduling are wrapped to (-pi, pi], because the
 //! plant's attitude is periodic in psi while the integrated Euler state is not (a vehicle that has
