@@ -332,6 +332,35 @@ fn shoal_controllers() -> String {
     serde_json::json!({ "inner": part("inner"), "outer": part("outer") }).to_string()
 }
 
+/// Flies `veh` for `duration` seconds at communication step `h` along `reference(t) = (q, p)`
+/// (held over each step), calls `each(t, distance from q_ref(t))` after every step and returns
+/// the final time.
+fn fly(
+    veh: &mut Vehicle,
+    h: f64,
+    duration: f64,
+    reference: impl Fn(f64) -> ([f64; 3], [f64; 3]),
+    mut each: impl FnMut(f64, f64),
+) -> f64 {
+    let mut t = 0.0;
+    while t < duration - 1e-9 {
+        let (q, p) = reference(t);
+        veh.step(
+            h,
+            &Inputs {
+                q_ref: q,
+                p_ref: p,
+                ..Inputs::default()
+            },
+        );
+        t += h;
+        let (q, _) = reference(t);
+        let x = veh.outputs().x;
+        each(t, (0..3).map(|i| (q[i] - x[i]).powi(2)).sum::<f64>().sqrt());
+    }
+    t
+}
+
 #[test]
 fn body_frame_outer_loop_tracks_the_helix() {
     // The helix, 200 s from rest at q_ref(0), through the plant's Rust API (the fmpy
@@ -353,28 +382,14 @@ fn body_frame_outer_loop_tracks_the_helix() {
         ..VehicleConfig::default()
     };
     let mut veh = Vehicle::new(cfg, &set, 0.0).unwrap();
-    let (h, mut t) = (0.033, 0.0);
     let (mut sum, mut n, mut max) = (0.0, 0usize, 0.0f64);
-    while t < 200.0 - 1e-9 {
-        let (q, p) = reference(t);
-        veh.step(
-            h,
-            &Inputs {
-                q_ref: q,
-                p_ref: p,
-                ..Inputs::default()
-            },
-        );
-        t += h;
-        let (q, _) = reference(t);
-        let x = veh.outputs().x;
-        let e = (0..3).map(|i| (q[i] - x[i]).powi(2)).sum::<f64>().sqrt();
+    let t = fly(&mut veh, 0.033, 200.0, reference, |t, e| {
         if t > 10.0 {
             sum += e * e;
             n += 1;
             max = max.max(e);
         }
-    }
+    });
     let rms = (sum / n as f64).sqrt();
     let saturated = veh.outputs().saturated_time / t;
     eprintln!(
@@ -426,22 +441,8 @@ fn body_frame_guidance_follows_a_reference_leaving_in_any_direction() {
             let (e, a) = (el.to_radians(), az.to_radians());
             let d = [e.cos() * a.cos(), e.cos() * a.sin(), -e.sin()];
             let mut veh = Vehicle::new(VehicleConfig::default(), &set, 0.0).unwrap();
-            let (h, mut t) = (0.1, 0.0);
-            while t < 120.0 - 1e-9 {
-                let (q, p) = ramp(d, t);
-                veh.step(
-                    h,
-                    &Inputs {
-                        q_ref: q,
-                        p_ref: p,
-                        ..Inputs::default()
-                    },
-                );
-                t += h;
-            }
-            let (q, _) = ramp(d, t);
-            let x = veh.outputs().x;
-            let err = (0..3).map(|i| (q[i] - x[i]).powi(2)).sum::<f64>().sqrt();
+            let mut err = 0.0;
+            fly(&mut veh, 0.1, 120.0, |t| ramp(d, t), |_, e| err = e);
             if err.is_nan() || err > worst.0 {
                 worst = (err, el, az);
             }

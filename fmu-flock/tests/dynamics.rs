@@ -126,6 +126,21 @@ fn frictionless_free_flocking_aligns_to_the_conserved_mean_velocity() {
     }
 }
 
+/// 20 agents at rest, uniform in a 30 m cube beside the 3D field's source (1, 8, 5).
+fn convex_field_start(params: &Params) -> Network {
+    let mut rng = common::rng(7);
+    let q0 = common::uniform_box(&mut rng, 20, [5.0, 10.0, 0.0], [35.0, 40.0, 30.0]);
+    Network::new(params.clone(), q0, vec![[0.0; 3]; 20]).unwrap()
+}
+
+/// The flock's energy E = V + k2 sum F + p'p/2 in the 3D quadratic field.
+fn convex_field_energy(net: &Network, grid: &mut CellGrid) -> fmu_flock::energy::Energy {
+    let f = field_values(net.q(), quadratic_3d);
+    let kernel = &net.dynamics().kernel;
+    let k2 = net.dynamics().params.k2;
+    energy(kernel, grid, net.q(), net.p(), Some(&f), k2, false)
+}
+
 #[test]
 fn energy_never_increases_with_perfect_tracking_in_the_convex_field() {
     for k1 in [0.0, 1.0] {
@@ -133,22 +148,9 @@ fn energy_never_increases_with_perfect_tracking_in_the_convex_field() {
             k1,
             ..Params::default()
         };
-        let mut rng = common::rng(7);
-        let q0 = common::uniform_box(&mut rng, 20, [5.0, 10.0, 0.0], [35.0, 40.0, 30.0]);
-        let mut net = Network::new(params.clone(), q0, vec![[0.0; 3]; 20]).unwrap();
+        let mut net = convex_field_start(&params);
         let mut grid = CellGrid::new();
-        let e = |net: &Network, grid: &mut CellGrid| {
-            let f = field_values(net.q(), quadratic_3d);
-            energy(
-                &net.dynamics().kernel,
-                grid,
-                net.q(),
-                net.p(),
-                Some(&f),
-                params.k2,
-                false,
-            )
-        };
+        let e = convex_field_energy;
         let e0 = e(&net, &mut grid);
         let mut prev = e0.total;
         let mut worst_rise = f64::NEG_INFINITY;
@@ -393,15 +395,9 @@ fn speed_limits_bound_the_reference_and_keep_the_energy_non_increasing() {
         vz_max: 0.1,
         ..Params::default()
     };
-    let mut rng = common::rng(7);
-    let q0 = common::uniform_box(&mut rng, 20, [5.0, 10.0, 0.0], [35.0, 40.0, 30.0]);
-    let mut net = Network::new(params.clone(), q0, vec![[0.0; 3]; 20]).unwrap();
+    let mut net = convex_field_start(&params);
     let mut grid = CellGrid::new();
-    let e = |net: &Network, grid: &mut CellGrid| {
-        let f = field_values(net.q(), quadratic_3d);
-        let kernel = &net.dynamics().kernel;
-        energy(kernel, grid, net.q(), net.p(), Some(&f), params.k2, false).total
-    };
+    let e = |net: &Network, grid: &mut CellGrid| convex_field_energy(net, grid).total;
     let e0 = e(&net, &mut grid);
     let (mut prev, mut worst_rise, mut top, mut top_z) = (e0, f64::NEG_INFINITY, 0.0f64, 0.0f64);
     for _ in 0..60_000 {
