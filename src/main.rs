@@ -1,6 +1,15 @@
 //! `shoal`: exports the swarm's FMUs, checks FMUs, and (as later parts land) synthesises
 //! controllers and runs co-simulations.
 
+/// `println!` that gives up quietly when stdout is gone (`shoal synthesize | head`): the work is
+/// done and written by then, and `println!` would panic on the broken pipe.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 mod check;
 mod error;
 mod export;
@@ -165,7 +174,7 @@ fn run(cli: Cli) -> CliResult<()> {
                 controller,
             })?;
             for path in written {
-                println!("wrote {}", path.display());
+                say!("wrote {}", path.display());
             }
             Ok(())
         }
@@ -177,10 +186,10 @@ fn run(cli: Cli) -> CliResult<()> {
         Command::Check { fmu } => {
             let report = check::check(&fmu)?;
             for n in &report.notes {
-                println!("{}: {n}", fmu.display());
+                say!("{}: {n}", fmu.display());
             }
             if report.problems.is_empty() {
-                println!("{}: no problems found", fmu.display());
+                say!("{}: no problems found", fmu.display());
                 Ok(())
             } else {
                 for p in &report.problems {
@@ -239,7 +248,7 @@ fn run(cli: Cli) -> CliResult<()> {
                 progress: !quiet,
                 plots: !no_plots,
             })?;
-            println!(
+            say!(
                 "{}: {} agents, {} s simulated in {:.2} s ({:.1}x real time)",
                 summary.scenario,
                 summary.agents,
@@ -253,7 +262,7 @@ fn run(cli: Cli) -> CliResult<()> {
                 .zip(&summary.centroid_distance_to_source)
                 .enumerate()
             {
-                println!(
+                say!(
                     "  source {} at ({:.2}, {:.2}, {:.2}): centroid of its {} agents {:.3} m away",
                     j + 1,
                     src[0],
@@ -264,16 +273,16 @@ fn run(cli: Cli) -> CliResult<()> {
                 );
             }
             if let Some(l) = summary.lambda2_final {
-                println!(
+                say!(
                     "  lambda2 = {l:.4} at the end (minimum {:.4}); closest pair over the run {:.3} m",
                     summary.lambda2_min.unwrap_or(f64::NAN),
                     summary.min_pairwise_distance
                 );
             }
             if let Some(e) = summary.rms_tracking_error_after_10s {
-                println!("  RMS tracking error after 10 s: {e:.4} m");
+                say!("  RMS tracking error after 10 s: {e:.4} m");
             }
-            println!("  wrote {}", out.display());
+            say!("  wrote {}", out.display());
             Ok(())
         }
         Command::Ssp {
@@ -283,7 +292,7 @@ fn run(cli: Cli) -> CliResult<()> {
             binaries,
         } => {
             ssp::write_ssp(&scenario, &out, fmus.as_deref(), binaries.as_deref())?;
-            println!("wrote {}", out.display());
+            say!("wrote {}", out.display());
             Ok(())
         }
     }

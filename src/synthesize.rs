@@ -50,7 +50,7 @@ pub fn synthesize(loop_name: &str, config: Option<&Path>, out: &Path) -> CliResu
     let json = serde_json::to_string_pretty(&report.controller)
         .map_err(|e| CliError::Failed(format!("controller JSON: {e}")))?;
     crate::package::write_atomic(out, json.as_bytes())?;
-    println!(
+    say!(
         "{} loop: gamma {:.4} (minimised {:.4}, backed off for a well-conditioned coupling, min eig {:.2e}); solver {}, {} iterations, solve {:.2} s, wall {:.2} s",
         report.loop_name,
         report.gamma,
@@ -61,7 +61,7 @@ pub fn synthesize(loop_name: &str, config: Option<&Path>, out: &Path) -> CliResu
         report.solve_time_s,
         report.wall_time_s
     );
-    println!(
+    say!(
         "{} grid points, controller order {}; worst grid point {:?} (rho = {:?}): closed-loop H-infinity norm {:.4}",
         report.grid_points,
         report.controller_order,
@@ -70,7 +70,7 @@ pub fn synthesize(loop_name: &str, config: Option<&Path>, out: &Path) -> CliResu
         report.worst_point.norm
     );
     if let Some(worst) = sampled.iter().max_by(|a, b| a.radius.total_cmp(&b.radius)) {
-        println!(
+        say!(
             "discrete K0 + rho K1 at Ts = {} s (ZOH endpoints, affine between): sampled-data loop stable at {} values of rho, largest spectral radius {:.6} (rho = {})",
             config.planar.ts,
             sampled.len(),
@@ -78,6 +78,6 @@ pub fn synthesize(loop_name: &str, config: Option<&Path>, out: &Path) -> CliResu
             worst.rho
         );
     }
-    println!("wrote {}", out.display());
+    say!("wrote {}", out.display());
     Ok(())
 }

@@ -2,6 +2,7 @@
 writes, and `shoal check` catching broken FMUs that the tests build: an invalid
 modelDescription.xml, a GUID mismatch, and a binary with a missing symbol."""
 
+import os
 import pathlib
 import re
 import shutil
@@ -10,7 +11,7 @@ import zipfile
 
 import pytest
 
-from conftest import export, shoal
+from conftest import export, shoal, shoal_binary
 from fmi2_raw import SIGNATURES
 
 
@@ -134,3 +135,17 @@ def test_check_of_a_file_that_is_not_an_fmu(tmp_path):
     assert r.returncode == 1 and "not a zip archive" in r.stderr
     r = shoal("check", str(tmp_path / "missing.fmu"), check=False)
     assert r.returncode == 2 and "cannot open" in r.stderr
+
+
+def test_output_into_a_closed_pipe_is_not_a_crash(tmp_path):
+    """`shoal synthesize ... | head -0`: stdout is gone before the first line; the controller is
+    still written and the exit code is 0 (it used to panic on the broken pipe, exit 101)."""
+    out = tmp_path / "planar.json"
+    p = subprocess.Popen([str(shoal_binary()), "synthesize", "--loop", "planar", "-o", str(out)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         env={**os.environ, "OPENBLAS_NUM_THREADS": "1"})
+    p.stdout.close()
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=120) == 0, err
+    assert "panicked" not in err, err
+    assert out.stat().st_size > 1000
