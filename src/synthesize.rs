@@ -37,16 +37,9 @@ pub fn synthesize(loop_name: &str, config: Option<&Path>, out: &Path) -> CliResu
         bar.set_length(p.total as u64);
         bar.set_position(p.done as u64);
     };
-    // The planar loop also reports the sampled-data checks of its discrete affine law.
-    let result = if lp == Loop::Planar {
-        lpv_synth::planar::synthesize(&config.planar, &config.solver, &mut progress)
-            .map(|r| (r.report, r.sampled))
-    } else {
-        lpv_synth::synthesize(lp, &config, &mut progress).map(|r| (r, vec![]))
-    };
+    let result = lpv_synth::synthesize(lp, &config, &mut progress);
     bar.finish_and_clear();
-    let (report, sampled) =
-        result.map_err(|e| CliError::Failed(format!("{loop_name} loop: {e}")))?;
+    let report = result.map_err(|e| CliError::Failed(format!("{loop_name} loop: {e}")))?;
     let json = serde_json::to_string_pretty(&report.controller)
         .map_err(|e| CliError::Failed(format!("controller JSON: {e}")))?;
     crate::package::write_atomic(out, json.as_bytes())?;
@@ -69,11 +62,16 @@ pub fn synthesize(loop_name: &str, config: Option<&Path>, out: &Path) -> CliResu
         report.worst_point.rho,
         report.worst_point.norm
     );
-    if let Some(worst) = sampled.iter().max_by(|a, b| a.radius.total_cmp(&b.radius)) {
+    // The planar loop also reports the sampled-data checks of its discrete affine law.
+    if let Some(worst) = report
+        .sampled
+        .iter()
+        .max_by(|a, b| a.radius.total_cmp(&b.radius))
+    {
         say!(
             "discrete K0 + rho K1 at Ts = {} s (ZOH endpoints, affine between): sampled-data loop stable at {} values of rho, largest spectral radius {:.6} (rho = {})",
             config.planar.ts,
-            sampled.len(),
+            report.sampled.len(),
             worst.radius,
             worst.rho
         );

@@ -78,7 +78,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         r.worst_point.rho,
         r.worst_point.norm
     );
-    for c in &rep.sampled {
+    for c in &r.sampled {
         println!(
             "  sampled-data loop at rho = {:+.3}: spectral radius {:.6}",
             c.rho, c.radius

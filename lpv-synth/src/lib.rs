@@ -136,8 +136,8 @@ impl Default for Config {
 }
 
 /// Entry point for the CLI: synthesise one loop of the Hippocampus cascade, or the planar
-/// controller (whose report's `controller` is the `planar_unicycle` object; the sampled-data
-/// checks are in [`planar::synthesize`]'s report).
+/// controller (whose report's `controller` is the `planar_unicycle` object and `sampled` the
+/// sampled-data checks of it).
 pub fn synthesize(
     loop_kind: Loop,
     config: &Config,

@@ -263,15 +263,14 @@ pub struct SampledCheck {
     pub radius: f64,
 }
 
-/// The planar synthesis: the gridded report (its `controller` is the `planar_unicycle` object),
-/// the continuous design controllers, and the sampled-data checks of the shipped affine law.
+/// The planar synthesis: the gridded report (its `controller` is the `planar_unicycle` object,
+/// its `sampled` the sampled-data checks of that affine law) and the continuous design
+/// controllers.
 #[derive(Clone, Debug)]
 pub struct PlanarReport {
     pub report: Report,
     /// K at the two grid points, for the shaped plant (what the LMIs certified).
     pub design: GriddedController,
-    /// Sampled-data closed loops with `K0 + rho K1`: endpoints, quarter points and midpoint.
-    pub sampled: Vec<SampledCheck>,
 }
 
 /// Discrete controller `(A, B, C, D)`.
@@ -404,9 +403,7 @@ pub fn synthesize(
     report.controller = obj;
     // The shipped order (design K plus the pre-compensator's integrators).
     report.controller_order = ka[0].nrows();
-    Ok(PlanarReport {
-        report,
-        design,
-        sampled,
-    })
+    // Sampled-data closed loops with `K0 + rho K1`: endpoints, quarter points and midpoint.
+    report.sampled = sampled;
+    Ok(PlanarReport { report, design })
 }

@@ -79,6 +79,10 @@ pub struct Report {
     pub worst_point: WorstPoint,
     /// The controller in the shared JSON layout.
     pub controller: serde_json::Value,
+    /// Sampled-data checks of a discrete law built from the grid-point designs (the planar
+    /// loop's `K0 + rho K1`); empty for the gridded loops, which auv.fmu discretises itself.
+    #[serde(default)]
+    pub sampled: Vec<crate::planar::SampledCheck>,
 }
 
 /// Generalised plants at every grid point, in one common balanced state basis.
@@ -257,6 +261,7 @@ pub fn synthesize_lpv(
         grid_norms: norms,
         worst_point: worst,
         controller: serde_json::to_value(&ctrl)?,
+        sampled: Vec::new(),
     })
 }
 
