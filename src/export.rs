@@ -40,8 +40,7 @@ fn read_controller(path: &Path) -> CliResult<Vec<u8>> {
         .map_err(|e| CliError::Usage(format!("--controller {}: {e}", path.display())))?;
     let text = std::str::from_utf8(&bytes)
         .map_err(|_| CliError::Usage(format!("--controller {}: not UTF-8 text", path.display())))?;
-    // The default loop periods of auv.fmu: inner 1 ms, outer 33 ms.
-    fmu_auv::vehicle::ControllerSet::from_json_str(text, 1e-3, 0.033)
+    fmu_auv::vehicle::ControllerSet::at_default_periods(text)
         .map_err(|e| CliError::Usage(format!("--controller {}: {e}", path.display())))?;
     Ok(bytes)
 }
@@ -166,7 +165,7 @@ pub fn default_controllers() -> CliResult<Vec<u8>> {
     });
     let text = serde_json::to_string_pretty(&doc)
         .map_err(|e| CliError::Failed(format!("controller JSON: {e}")))?;
-    fmu_auv::vehicle::ControllerSet::from_json_str(&text, 1e-3, 0.033)
+    fmu_auv::vehicle::ControllerSet::at_default_periods(&text)
         .map_err(|e| CliError::Failed(format!("built-in controllers: {e}")))?;
     Ok(text.into_bytes())
 }

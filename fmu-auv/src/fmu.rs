@@ -501,7 +501,8 @@ impl Model for AuvFmu {
         self.resource_dir = resources.dir().map(PathBuf::from);
         // Validate the controller file now, at the default periods, so that a malformed
         // controller fails fmi2Instantiate (naming matrix and point), not a later step.
-        self.controllers(1e-3, 0.033)?;
+        let d = VehicleConfig::default();
+        self.controllers(d.inner_period, d.outer_period)?;
         Ok(())
     }
 

@@ -62,6 +62,13 @@ pub struct ControllerSet {
 }
 
 impl ControllerSet {
+    /// Parses a controller file and discretises it at auv.fmu's default loop periods
+    /// ([`VehicleConfig::default`]): what an export or an instantiation checks before any step.
+    pub fn at_default_periods(text: &str) -> Result<Self, AuvError> {
+        let d = VehicleConfig::default();
+        Self::from_json_str(text, d.inner_period, d.outer_period)
+    }
+
     pub fn from_json_str(
         text: &str,
         inner_period: f64,
