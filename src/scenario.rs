@@ -142,6 +142,10 @@ pub struct FlockCfg {
     /// `v_max`, `vz_max`; absent = no limit).
     pub v_max: Option<f64>,
     pub vz_max: Option<f64>,
+    /// Tethers [1/s] of the references to the measured positions and velocities (flock.fmu's
+    /// `tether_q`, `tether_p`; absent = none, the paper's filter).
+    pub tether_q: Option<f64>,
+    pub tether_p: Option<f64>,
     /// Tracking performance of the vehicles, for the Theorem 2 margin (paper: 4.06).
     pub gamma_out: Option<f64>,
     #[serde(default)]
@@ -484,6 +488,8 @@ impl Loaded {
                 ("k2", flock.k2),
                 ("v_max", flock.v_max),
                 ("vz_max", flock.vz_max),
+                ("tether_q", flock.tether_q),
+                ("tether_p", flock.tether_p),
                 ("theorem2.gamma_out", flock.gamma_out),
                 ("theorem2.c_F", Some(field.c_f)),
             ] {

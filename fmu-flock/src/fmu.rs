@@ -97,6 +97,8 @@ struct Vars {
     k2: Var<f64>,
     v_max: Var<f64>,
     vz_max: Var<f64>,
+    tether_q: Var<f64>,
+    tether_p: Var<f64>,
     q0: Var<f64>,
     p0: Var<f64>,
     c_f: Var<f64>,
@@ -164,6 +166,8 @@ impl FlockFmu {
             k2: v.k2.get(values),
             v_max: v.v_max.get(values),
             vz_max: v.vz_max.get(values),
+            tether_q: v.tether_q.get(values),
+            tether_p: v.tether_p.get(values),
             substep: Params::default().substep,
             dim: self.config.dim,
             obstacles,
@@ -337,6 +341,20 @@ impl Model for FlockFmu {
             dp.vz_max,
             "limit of the vertical reference speed |p_ref[3]| (3D), for vehicles that climb slowly; 0 = none (the paper)",
         );
+        let tether_q = real_param(
+            t,
+            "tether_q",
+            "1/s",
+            dp.tether_q,
+            "tether of q_ref to the measured x: q_ref' = p_ref - tether_q (q_ref - x); zero under perfect tracking; 0 = none (the paper)",
+        );
+        let tether_p = real_param(
+            t,
+            "tether_p",
+            "1/s",
+            dp.tether_p,
+            "tether of p_ref to the measured v: p_ref' = ... - tether_p (p_ref - v); zero under perfect tracking; 0 = none (the paper)",
+        );
         let q0 = t.add(
             Decl::real("agent[{}].q0[{}]")
                 .shape(&[n, 3])
@@ -455,6 +473,8 @@ impl Model for FlockFmu {
                 k2,
                 v_max,
                 vz_max,
+                tether_q,
+                tether_p,
                 q0,
                 p0,
                 c_f,

@@ -40,7 +40,9 @@
 //! Real vehicles need other gains: eq. (9) damps the reference only through the *measured*
 //! velocity, which lags it, and with `c = 2` the references of Hippocampus vehicles reach
 //! several m/s within a second. shoal's scenarios (`examples/scenarios`) use a weaker lattice,
-//! less friction and the optional reference speed limits `v_max`, `vz_max` ([`network`]).
+//! less friction, the optional reference speed limits `v_max`, `vz_max` and, for the drifting
+//! source, the tethers `tether_q`, `tether_p` that keep a reference within reach of a vehicle
+//! turning round ([`network`]).
 //!
 //! Everything here is safe Rust; the FMI ABI lives in `fmu-core`.
 

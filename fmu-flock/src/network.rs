@@ -33,13 +33,76 @@
 //! first, then the norm), and `q` advances by the trapezoid of the old and the new `p` (exact
 //! whenever no limit acted: it is then `h p + h^2 a / 2`).
 //!
+//! Tethers (`tether_q`, `tether_p` [1/s], both off by default, i.e. the paper's filter): with
+//! them the held step integrates
+//!
+//! ```text
+//! q' = p - tether_q (q - x),    p' = a - tether_p (p - v)
+//! ```
+//!
+//! exactly ([`HeldStep`]). The extra terms vanish whenever the vehicle is where its reference is
+//! (perfect tracking: `x = q`, `v = p`), so the ideal flock is unchanged; they hold a reference
+//! within reach of a vehicle that lags (a nonholonomic vehicle turning round). Without them
+//! eq. (9) integrates the references open loop while a vehicle lags: a vehicle that does not
+//! move at all under a constant force `a` sees `p = a t`; with them its reference settles at
+//! `p = a / tether_p`, `q = x + a / (tether_q tether_p)` (tested).
+//!
 //! Planar mode (`dim = 2`): distances, forces and the field terms use x and y only; the z
 //! components of `q` and `p` keep their start values.
 
 use crate::error::FlockError;
 use crate::neighbors::{CellGrid, diff};
 use crate::sigma::{AlphaKernel, rho_h, sigma_norm, sigma_norm_sq, sigma1};
+use nalgebra::{Matrix2, Matrix4};
 use serde::{Deserialize, Serialize};
+
+/// The exact discretisation of one axis of the held step,
+/// `q' = p - tq (q - x)`, `p' = a - tp (p - v)` with `x`, `v`, `a` constant over `h`:
+/// `[q; p] <- phi [q; p] + gamma [tq x; a + tp v]`, `phi = e^{A h}`, `gamma = int_0^h e^{A s} ds`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeldStep {
+    tq: f64,
+    tp: f64,
+    phi: Matrix2<f64>,
+    gamma: Matrix2<f64>,
+}
+
+impl HeldStep {
+    /// The step of length `h` with tethers `tq`, `tp` [1/s].
+    pub fn new(h: f64, tq: f64, tp: f64) -> Self {
+        let (phi, gamma) = if tq == 0.0 && tp == 0.0 {
+            // The paper's double integrator, in closed form.
+            (
+                Matrix2::new(1.0, h, 0.0, 1.0),
+                Matrix2::new(h, 0.5 * h * h, 0.0, h),
+            )
+        } else {
+            // exp([[A, I], [0, 0]] h) = [[e^{A h}, int_0^h e^{A s} ds], [0, I]].
+            let mut m = Matrix4::zeros();
+            m[(0, 0)] = -tq * h;
+            m[(0, 1)] = h;
+            m[(1, 1)] = -tp * h;
+            m[(0, 2)] = h;
+            m[(1, 3)] = h;
+            let e = m.exp();
+            (
+                e.fixed_view::<2, 2>(0, 0).into_owned(),
+                e.fixed_view::<2, 2>(0, 2).into_owned(),
+            )
+        };
+        Self { tq, tp, phi, gamma }
+    }
+
+    /// `(q, p)` after the step from `(q, p)` with measured `(x, v)` and acceleration `a`.
+    pub fn advance(&self, q: f64, p: f64, x: f64, v: f64, a: f64) -> (f64, f64) {
+        let (uq, up) = (self.tq * x, a + self.tp * v);
+        let (f, g) = (&self.phi, &self.gamma);
+        (
+            f[(0, 0)] * q + f[(0, 1)] * p + g[(0, 0)] * uq + g[(0, 1)] * up,
+            f[(1, 1)] * p + g[(1, 1)] * up,
+        )
+    }
+}
 
 /// An obstacle represented by beta-agents (Olfati-Saber 2006, §VII).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -115,6 +178,12 @@ pub struct Params {
     pub v_max: f64,
     /// Limit of the vertical reference speed |p_z| (m/s), 3D only; 0 = none.
     pub vz_max: f64,
+    /// Tether of the reference position to the measured one (1/s); 0 = none (the paper).
+    #[serde(default)]
+    pub tether_q: f64,
+    /// Tether of the reference velocity to the measured one (1/s); 0 = none (the paper).
+    #[serde(default)]
+    pub tether_p: f64,
     /// 2 (planar) or 3.
     pub dim: usize,
     /// Beta-agent obstacles; none by default.
@@ -138,6 +207,8 @@ impl Default for Params {
             substep: 0.01,
             v_max: 0.0,
             vz_max: 0.0,
+            tether_q: 0.0,
+            tether_p: 0.0,
             dim: 3,
             obstacles: Vec::new(),
             beta: BetaParams::default(),
@@ -216,6 +287,9 @@ impl Params {
             self.vz_max >= 0.0,
             "must be >= 0 (0 = no limit)",
         )?;
+        for (name, value) in [("tether_q", self.tether_q), ("tether_p", self.tether_p)] {
+            check(name, value, value >= 0.0, "must be >= 0 (0 = no tether)")?;
+        }
         check(
             "dim",
             self.dim as f64,
@@ -615,7 +689,8 @@ impl Network {
     }
 
     /// One communication step of length `h` with the inputs zero-order held (see module docs):
-    /// exact double-integrator update under the constant acceleration of eq. (9).
+    /// exact update under the constant acceleration of eq. (9) (and the tethers), then the speed
+    /// limits.
     pub fn step_measured(&mut self, h: f64, m: &Measured) -> Result<(), FlockError> {
         self.check_inputs(m)?;
         // The buffer is scratch, not state: empty after deserialisation.
@@ -625,15 +700,19 @@ impl Network {
         let planar = self.dynamics.params.planar();
         let dims = if planar { 2 } else { 3 };
         let params = &self.dynamics.params;
-        for ((q, p), a) in self.q.iter_mut().zip(self.p.iter_mut()).zip(&self.acc) {
-            let mut next: [f64; 3] = std::array::from_fn(|k| p[k] + h * a[k]);
+        let held = HeldStep::new(h, params.tether_q, params.tether_p);
+        let agents = self.q.iter_mut().zip(self.p.iter_mut()).zip(&self.acc);
+        for (((q, p), a), (x, v)) in agents.zip(m.x.iter().zip(m.v)) {
+            let mut next = [0.0; 3];
+            for k in 0..dims {
+                (q[k], next[k]) = held.advance(q[k], p[k], x[k], v[k], a[k]);
+            }
+            let free = next;
             if params.limit_speed(&mut next) {
+                // The cut velocity enters q by the trapezoid rule: with no tether, q advances
+                // by h (p + next) / 2.
                 for k in 0..dims {
-                    q[k] += 0.5 * h * (p[k] + next[k]);
-                }
-            } else {
-                for k in 0..dims {
-                    q[k] += h * p[k] + 0.5 * h * h * a[k];
+                    q[k] += 0.5 * h * (next[k] - free[k]);
                 }
             }
             p[..dims].copy_from_slice(&next[..dims]);

@@ -6,6 +6,7 @@ use common::{edge_lengths, minmax, quadratic_3d};
 use fmu_flock::energy::energy;
 use fmu_flock::graph::Graph;
 use fmu_flock::neighbors::CellGrid;
+use fmu_flock::network::HeldStep;
 use fmu_flock::{FieldSample, Measured, Network, Obstacle, Params};
 use rand::Rng;
 
@@ -376,6 +377,14 @@ fn invalid_parameters_are_rejected() {
             ..Params::default()
         },
         Params {
+            tether_q: -0.2,
+            ..Params::default()
+        },
+        Params {
+            tether_p: f64::NAN,
+            ..Params::default()
+        },
+        Params {
             obstacles: vec![Obstacle::Plane {
                 point: [0.0; 3],
                 normal: [0.0; 3],
@@ -440,4 +449,93 @@ fn speed_limits_bound_the_reference_and_keep_the_energy_non_increasing() {
         "{:?}",
         net.q()
     );
+}
+
+/// RK4 with 10 000 sub-steps of the held tethered axis: the independent truth for `HeldStep`.
+fn tethered_rk4(
+    h: f64,
+    (tq, tp): (f64, f64),
+    (q, p): (f64, f64),
+    (x, v, a): (f64, f64, f64),
+) -> (f64, f64) {
+    let f = |q: f64, p: f64| (p - tq * (q - x), a - tp * (p - v));
+    let (mut q, mut p, n) = (q, p, 10_000);
+    let dt = h / n as f64;
+    for _ in 0..n {
+        let k1 = f(q, p);
+        let k2 = f(q + 0.5 * dt * k1.0, p + 0.5 * dt * k1.1);
+        let k3 = f(q + 0.5 * dt * k2.0, p + 0.5 * dt * k2.1);
+        let k4 = f(q + dt * k3.0, p + dt * k3.1);
+        q += dt / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
+        p += dt / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
+    }
+    (q, p)
+}
+
+#[test]
+fn the_tethered_held_step_is_exact() {
+    // Equal gains and a single zero gain are the closed forms' degenerate cases.
+    let mut worst = 0.0f64;
+    for gains in [
+        (0.0, 0.0),
+        (0.2, 2.0),
+        (1.5, 1.5),
+        (0.0, 2.0),
+        (3.0, 0.0),
+        (40.0, 0.01),
+    ] {
+        for h in [0.01, 0.1, 0.7] {
+            let (start, held) = ((0.3, -0.4), (1.1, 0.2, -0.7));
+            let exact = HeldStep::new(h, gains.0, gains.1)
+                .advance(start.0, start.1, held.0, held.1, held.2);
+            let truth = tethered_rk4(h, gains, start, held);
+            worst = worst
+                .max((exact.0 - truth.0).abs())
+                .max((exact.1 - truth.1).abs());
+        }
+    }
+    eprintln!("HeldStep against RK4 with 10 000 sub-steps: worst difference {worst:.1e}");
+    assert!(worst < 1e-12, "{worst}");
+}
+
+#[test]
+fn the_tethers_hold_the_reference_of_a_vehicle_that_does_not_move() {
+    // A vehicle stuck at the origin under the constant pull k2 grad F = (-0.5, 0, 0) m/s^2.
+    // Without tethers its reference runs away (p = a t); with them it settles at
+    // p = a / tether_p, q = x + a / (tether_q tether_p), and never leaves the vehicle's reach.
+    let m = Measured {
+        x: &[[0.0; 3]],
+        v: &[[0.0; 3]],
+        grad: &[[-0.5, 0.0, 0.0]],
+        hess: &[[0.0; 6]],
+    };
+    let run = |tether_q: f64, tether_p: f64| {
+        let params = Params {
+            k2: 1.0,
+            c: 0.0,
+            tether_q,
+            tether_p,
+            ..Params::default()
+        };
+        let mut net = Network::new(params, vec![[0.0; 3]], vec![[0.0; 3]]).unwrap();
+        for _ in 0..1000 {
+            net.step_measured(0.1, &m).unwrap();
+        }
+        (net.q()[0], net.p()[0])
+    };
+    let (q, p) = run(0.0, 0.0);
+    assert!(
+        (p[0] - 50.0).abs() < 1e-9 && (q[0] - 2500.0).abs() < 1e-6,
+        "{q:?} {p:?}"
+    );
+    let (q, p) = run(0.2, 2.0);
+    eprintln!(
+        "stuck vehicle, tethers 0.2 / 2 1/s: q_ref {:.9} m, p_ref {:.9} m/s after 100 s",
+        q[0], p[0]
+    );
+    assert!(
+        (p[0] - 0.25).abs() < 1e-9 && (q[0] - 1.25).abs() < 1e-6,
+        "{q:?} {p:?}"
+    );
+    assert!(q[1..].iter().chain(&p[1..]).all(|c| *c == 0.0));
 }

@@ -284,8 +284,9 @@ def test_planar_two_sources_perfect_tracking(tmp_path, seed):
     check_planar_outcome(s)
 
 
-def time_varying(tmp_path, model):
-    sc = scenario_copy(tmp_path, "time-varying.toml", {'model = "hippocampus"': f'model = "{model}"'})
+def time_varying(tmp_path, model, seed=1):
+    sc = scenario_copy(tmp_path, "time-varying.toml",
+                       {'model = "hippocampus"': f'model = "{model}"', "seed = 1": f"seed = {seed}"})
     out = tmp_path / "run"
     shoal("simulate", str(sc), "--out", str(out), "--quiet", "--threads", "2")
     s = json.loads((out / "summary.json").read_text())
@@ -303,10 +304,11 @@ def test_time_varying_source_is_followed_with_perfect_tracking(tmp_path):
     assert time_varying(tmp_path, "perfect") < 2.0
 
 
-def test_time_varying_source_is_followed_by_the_hippocampus_flock(tmp_path):
-    # Issue 6 asks for 2 m; measured 2.18 m (the flock trails the source). This guards the
-    # measured figure, it does not claim the bar.
-    assert time_varying(tmp_path, "hippocampus") < 2.5
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
+def test_time_varying_source_is_followed_by_the_hippocampus_flock(tmp_path, seed):
+    # Issue 6: within 2 m after catching up. Measured 1.34-1.80 m over these seeds; without the
+    # tethers (tether_q = tether_p = 0) 2.16-2.78 m.
+    assert time_varying(tmp_path, "hippocampus", seed) < 2.0
 
 
 def test_helix_is_refused_by_ssp(tmp_path):
