@@ -352,20 +352,24 @@ impl<M: Model> Instance<M> {
         for (&vr, value) in vrs.iter().zip(values) {
             let (b, j) = self.variable(func, vr, storage)?;
             let block = &self.table.blocks[b];
-            let name = block.name(j);
+            // Named only on failure: formatting a name costs more than setting the value (a
+            // flock.fmu of 20 agents has 320 inputs to set every step).
+            let name = || block.name(j);
             let settable = match (block.causality, block.variability) {
                 (Causality::Input, _) => Ok(()),
                 (Causality::Parameter, Variability::Tunable) => Ok(()),
                 (Causality::Parameter, _) if state != Lifecycle::StepComplete => Ok(()),
                 (Causality::Parameter, _) => Err(format!(
-                    "\"{name}\" is a fixed parameter: it cannot change after initialization"
+                    "\"{}\" is a fixed parameter: it cannot change after initialization",
+                    name()
                 )),
                 (c, _) => Err(format!(
-                    "\"{name}\" has causality {c}: only parameters and inputs can be set"
+                    "\"{}\" has causality {c}: only parameters and inputs can be set",
+                    name()
                 )),
             };
             let checked = settable.and_then(|()| {
-                check(block, &self.table, value).map_err(|e| format!("\"{name}\": {e}"))
+                check(block, &self.table, value).map_err(|e| format!("\"{}\": {e}", name()))
             });
             if let Err(e) = checked {
                 return Err(self.fail(func, e));
@@ -518,15 +522,18 @@ pub fn check_real(block: &Block, _: &Table, value: &f64) -> Result<(), String> {
         return Err(format!("{value} is not a finite number"));
     }
     if let Kind::Real { min, max, unit, .. } = &block.kind {
-        let u = unit.map(|u| format!(" {u}")).unwrap_or_default();
+        // Formatted only on failure: this runs for every value set (hundreds per step).
+        let u = || unit.map(|u| format!(" {u}")).unwrap_or_default();
         if let Some(lo) = min
             && value < lo
         {
+            let u = u();
             return Err(format!("{value}{u} is below the minimum {lo}{u}"));
         }
         if let Some(hi) = max
             && value > hi
         {
+            let u = u();
             return Err(format!("{value}{u} is above the maximum {hi}{u}"));
         }
     }

@@ -288,6 +288,8 @@ pub struct Table {
     pub enumerations: Vec<Enumeration>,
     counts: [usize; 4],
     next_vr: u32,
+    /// The block of every value reference: a get or set of many values looks each up.
+    block_of: Vec<u32>,
 }
 
 /// A block being declared: `table.add(Decl::real("d").parameter().unit("m").start(7.0).doc("..."))`.
@@ -561,6 +563,8 @@ impl Table {
         self.counts[s] += len;
         self.next_vr += u32::try_from(len).expect("fewer than 2^32 variables");
         let slot = block.slot;
+        let index = u32::try_from(self.blocks.len()).expect("fewer than 2^32 blocks");
+        self.block_of.extend(std::iter::repeat_n(index, len));
         self.blocks.push(block);
         Var {
             block: self.blocks.len() - 1,
@@ -577,13 +581,8 @@ impl Table {
 
     /// The index of the block holding value reference `vr`, and the element index inside it.
     pub fn lookup(&self, vr: u32) -> Option<(usize, usize)> {
-        let i = self
-            .blocks
-            .partition_point(|b| b.first_vr <= vr)
-            .checked_sub(1)?;
-        let b = &self.blocks[i];
-        let j = (vr - b.first_vr) as usize;
-        (j < b.len()).then_some((i, j))
+        let i = *self.block_of.get(usize::try_from(vr).ok()?)? as usize;
+        Some((i, (vr - self.blocks[i].first_vr) as usize))
     }
 
     /// Every value at its start (0, false, "" or the first item where no start is declared).

@@ -451,3 +451,28 @@ fn the_generated_description_is_valid_and_matches_the_table() {
     bad.start.insert("k".into(), serde_json::json!(99.0));
     assert!(bad.declare().err().unwrap().contains("outside"));
 }
+
+#[test]
+fn every_value_reference_finds_its_block_and_element() {
+    // Blocks of several shapes; each vr must land on the element whose name the XML gives it.
+    let mut t = Table::default();
+    t.add(Decl::real("s").output());
+    t.add(Decl::real("a[{}]").shape(&[3]).input().start(0.0));
+    t.add(Decl::real("m[{}].x[{}]").shape(&[2, 3]).output());
+    t.add(Decl::integer("i").output());
+    let n = t.variable_count();
+    assert_eq!(n, 1 + 3 + 6 + 1);
+    let mut names = Vec::new();
+    for vr in 0..n {
+        let (b, j) = t.lookup(vr).expect("declared");
+        assert_eq!(t.blocks[b].first_vr + j as u32, vr);
+        names.push(t.blocks[b].name(j));
+    }
+    assert_eq!(names[0], "s");
+    assert_eq!(names[3], "a[3]");
+    assert_eq!(names[4], "m[1].x[1]");
+    assert_eq!(names[9], "m[2].x[3]");
+    assert_eq!(names[10], "i");
+    assert_eq!(t.lookup(n), None);
+    assert_eq!(t.lookup(u32::MAX), None);
+}
