@@ -415,9 +415,8 @@ impl GriddedLpv {
             });
         }
         let (n, m, p) = (self.n, self.m, self.p);
-        let cols = n + m;
-        let block = (n + p) * cols;
-        let mut packed = Vec::with_capacity(block * self.points.len());
+        let stride = padded_rows(n + p);
+        let mut packed = Vec::with_capacity(stride * (n + m) * self.points.len());
         for (flat, s) in self.points.iter().enumerate() {
             let (ad, bd) = zoh(&s.a, &s.b, period);
             let check_finite = |mat: &DMatrix<f64>, which: &'static str| -> Result<(), AuvError> {
@@ -437,13 +436,16 @@ impl GriddedLpv {
             check_finite(&bd, "Bd")?;
             // Column-major [Ad Bd; C D]: column j of the block is contiguous, so the update is
             // a sequence of axpys `out += z_j * column_j` that vectorise without reassociation.
+            let pad = stride - (n + p);
             for j in 0..n {
                 packed.extend((0..n).map(|i| ad[(i, j)]));
                 packed.extend((0..p).map(|i| s.c[(i, j)]));
+                packed.extend(std::iter::repeat_n(0.0, pad));
             }
             for j in 0..m {
                 packed.extend((0..n).map(|i| bd[(i, j)]));
                 packed.extend((0..p).map(|i| s.d[(i, j)]));
+                packed.extend(std::iter::repeat_n(0.0, pad));
             }
         }
         let mut d = DiscreteLpv {
@@ -453,6 +455,7 @@ impl GriddedLpv {
             m,
             p,
             period,
+            stride,
             packed,
             anti_windup: Vec::new(),
             radius_points: 0.0,
@@ -492,7 +495,10 @@ pub struct DiscreteLpv {
     pub m: usize,
     pub p: usize,
     pub period: f64,
-    /// Per point, column-major `(n+p) x (n+m)`: `[Ad Bd; C D]`.
+    /// Rows of a packed column: `n + p` padded with zeros to whole SIMD vectors
+    /// ([`padded_rows`]).
+    stride: usize,
+    /// Per point, column-major `stride x (n+m)`: `[Ad Bd; C D]` and the padding.
     packed: Vec<f64>,
     /// Per point, column-major `n x p`: the anti-windup gain L (empty: none).
     anti_windup: Vec<f64>,
@@ -511,14 +517,14 @@ pub struct Scratch {
 
 impl DiscreteLpv {
     fn block(&self) -> usize {
-        (self.n + self.p) * (self.n + self.m)
+        self.stride * (self.n + self.m)
     }
 
     /// `[Ad, C]` of grid point `pt`.
     fn point_matrices(&self, pt: usize) -> (DMatrix<f64>, DMatrix<f64>) {
         let (n, p) = (self.n, self.p);
         let base = pt * self.block();
-        let at = |i: usize, j: usize| self.packed[base + j * (n + p) + i];
+        let at = |i: usize, j: usize| self.packed[base + j * self.stride + i];
         (
             DMatrix::from_fn(n, n, at),
             DMatrix::from_fn(p, n, |i, j| at(n + i, j)),
@@ -566,7 +572,7 @@ impl DiscreteLpv {
             let base = pt * self.block();
             for i in 0..n {
                 for j in 0..n {
-                    ad[(i, j)] += w * self.packed[base + j * (n + self.p) + i];
+                    ad[(i, j)] += w * self.packed[base + j * self.stride + i];
                 }
             }
         }
@@ -607,39 +613,50 @@ impl DiscreteLpv {
         s.z.clear();
         s.z.extend_from_slice(x);
         s.z.extend_from_slice(e);
-        let rows = n + p;
-        s.blend.clear();
-        s.blend.resize(rows, 0.0);
-        if rows == 15 {
-            // The Hippocampus loops (12 states, 3 in, 3 out): a fixed-size accumulator that lives
-            // in registers, about twice as fast as the general path.
-            let mut acc = [0.0; 15];
-            for &(pt, w) in &s.weights {
-                let mat = &self.packed[pt * block..(pt + 1) * block];
-                for (col, &zj) in mat.chunks_exact(15).zip(&s.z) {
-                    let wz = w * zj;
-                    for (a, c) in acc.iter_mut().zip(col) {
-                        *a += wz * c;
-                    }
-                }
-            }
-            s.blend.copy_from_slice(&acc);
-        } else {
-            for &(pt, w) in &s.weights {
-                let mat = &self.packed[pt * block..(pt + 1) * block];
-                for (col, &zj) in mat.chunks_exact(rows.max(1)).zip(&s.z) {
-                    let wz = w * zj;
-                    for (a, c) in s.blend.iter_mut().zip(col) {
-                        *a += wz * c;
+        // sum_i w_i M_i z with M_i z accumulated column by column; a single corner has w = 1
+        // exactly, so at a grid point this is that point's update to rounding of the products.
+        // Small strides get an accumulator that lives in registers (the Hippocampus loops,
+        // 12 states, 3 in, 3 out: stride 16, about twice as fast as the general path).
+        let (weights, z, blend) = (&s.weights, &s.z, &mut s.blend);
+        match self.stride {
+            4 => self.blend_fixed::<4>(weights, z, blend),
+            8 => self.blend_fixed::<8>(weights, z, blend),
+            12 => self.blend_fixed::<12>(weights, z, blend),
+            16 => self.blend_fixed::<16>(weights, z, blend),
+            stride => {
+                blend.clear();
+                blend.resize(stride, 0.0);
+                for &(pt, w) in weights {
+                    let mat = &self.packed[pt * block..(pt + 1) * block];
+                    for (col, &zj) in mat.chunks_exact(stride.max(1)).zip(z) {
+                        let wz = w * zj;
+                        for (a, c) in blend.iter_mut().zip(col) {
+                            *a += wz * c;
+                        }
                     }
                 }
             }
         }
-        // sum_i w_i M_i z with M_i z accumulated column by column; a single corner has w = 1
-        // exactly, so at a grid point this is that point's update to rounding of the products.
-        x.copy_from_slice(&s.blend[..n]);
-        y.copy_from_slice(&s.blend[n..]);
+        x.copy_from_slice(&blend[..n]);
+        y.copy_from_slice(&blend[n..n + p]);
     }
+
+    /// `blend = sum_i w_i M_i z` for a stride of `R` rows.
+    fn blend_fixed<const R: usize>(
+        &self,
+        weights: &[(usize, f64)],
+        z: &[f64],
+        blend: &mut Vec<f64>,
+    ) {
+        let acc = fmu_core::simd::blend_columns::<R>(&self.packed, self.block(), weights, z);
+        blend.clear();
+        blend.extend_from_slice(&acc);
+    }
+}
+
+/// `rows` rounded up to a multiple of 4: columns of whole 256-bit (or two 128-bit) vectors.
+fn padded_rows(rows: usize) -> usize {
+    rows.div_ceil(4) * 4
 }
 
 /// Spectral radius of a square matrix. Uses the real Schur form when its QR iteration converges

@@ -18,6 +18,7 @@ pub mod instance;
 pub mod log;
 pub mod model;
 pub mod resources;
+pub mod simd;
 mod state_format;
 pub mod status;
 pub mod table;
