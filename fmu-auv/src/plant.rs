@@ -31,29 +31,74 @@ pub fn skew(a: &Vector3<f64>) -> Matrix3<f64> {
 
 /// Body-to-NED rotation R(phi, theta, psi) = Rz(psi) Ry(theta) Rx(phi) (Fossen eq. 2.18).
 pub fn rotation(phi: f64, theta: f64, psi: f64) -> Matrix3<f64> {
-    let (sf, cf) = phi.sin_cos();
-    let (st, ct) = theta.sin_cos();
-    let (sp, cp) = psi.sin_cos();
-    Matrix3::new(
-        cp * ct,
-        -sp * cf + cp * st * sf,
-        sp * sf + cp * cf * st,
-        sp * ct,
-        cp * cf + sf * st * sp,
-        -cp * sf + st * sp * cf,
-        -st,
-        ct * sf,
-        ct * cf,
-    )
+    Trig::of(phi, theta, psi).rotation()
+}
+
+/// Sines and cosines of the Euler angles, taken once for everything that needs them (the
+/// plant's right-hand side would otherwise take eight of them four times per RK4 step).
+#[derive(Debug, Clone, Copy)]
+struct Trig {
+    sf: f64,
+    cf: f64,
+    st: f64,
+    ct: f64,
+    sp: f64,
+    cp: f64,
+}
+
+impl Trig {
+    fn of(phi: f64, theta: f64, psi: f64) -> Self {
+        let (sf, cf) = phi.sin_cos();
+        let (st, ct) = theta.sin_cos();
+        let (sp, cp) = psi.sin_cos();
+        Self {
+            sf,
+            cf,
+            st,
+            ct,
+            sp,
+            cp,
+        }
+    }
+
+    fn rotation(&self) -> Matrix3<f64> {
+        let Self {
+            sf,
+            cf,
+            st,
+            ct,
+            sp,
+            cp,
+        } = *self;
+        Matrix3::new(
+            cp * ct,
+            -sp * cf + cp * st * sf,
+            sp * sf + cp * cf * st,
+            sp * ct,
+            cp * cf + sf * st * sp,
+            -cp * sf + st * sp * cf,
+            -st,
+            ct * sf,
+            ct * cf,
+        )
+    }
+
+    fn euler_rate(&self) -> Matrix3<f64> {
+        let Self { sf, cf, st, ct, .. } = *self;
+        let tt = st / ct;
+        Matrix3::new(1.0, sf * tt, cf * tt, 0.0, cf, -sf, 0.0, sf / ct, cf / ct)
+    }
+
+    fn restoring(&self, p: &HippoParams) -> Vector6<f64> {
+        let k = p.z_g_weight();
+        Vector6::new(0.0, 0.0, 0.0, k * self.ct * self.sf, k * self.st, 0.0)
+    }
 }
 
 /// Euler-rate transformation T(phi, theta): [phi' theta' psi'] = T omega (Fossen eq. 2.28).
 /// Singular at theta = +-pi/2, as any ZYX parametrisation.
 pub fn euler_rate_matrix(phi: f64, theta: f64) -> Matrix3<f64> {
-    let (sf, cf) = phi.sin_cos();
-    let (st, ct) = theta.sin_cos();
-    let tt = st / ct;
-    Matrix3::new(1.0, sf * tt, cf * tt, 0.0, cf, -sf, 0.0, sf / ct, cf / ct)
+    Trig::of(phi, theta, 0.0).euler_rate()
 }
 
 /// The Coriolis-centripetal matrix of DESIGN §4 for a diagonal inertia `m`. Skew-symmetric for
@@ -86,15 +131,7 @@ pub fn coriolis_times(m: &[f64; 6], nu: &Vector6<f64>) -> Vector6<f64> {
 /// Restoring forces and moments g(eta) of DESIGN §4 (W = B, buoyancy z_g above the CG).
 #[inline]
 pub fn restoring(p: &HippoParams, phi: f64, theta: f64) -> Vector6<f64> {
-    let k = p.z_g_weight();
-    Vector6::new(
-        0.0,
-        0.0,
-        0.0,
-        k * theta.cos() * phi.sin(),
-        k * theta.sin(),
-        0.0,
-    )
+    Trig::of(phi, theta, 0.0).restoring(p)
 }
 
 /// Potential of g: V = z_g W (1 - cos(theta) cos(phi)). One checks g_2 = T^T dV/d(eta_2), so that
@@ -198,9 +235,9 @@ impl Hippocampus {
     /// State derivative for generalised force `tau` = [X Y Z K M N] (body) and NED current `v_c`.
     #[inline]
     pub fn derivative(&self, x: &State, tau: &Vector6<f64>, v_c: &Vector3<f64>) -> State {
-        let (phi, theta, psi) = (x[3], x[4], x[5]);
-        let r = rotation(phi, theta, psi);
-        let t = euler_rate_matrix(phi, theta);
+        let trig = Trig::of(x[3], x[4], x[5]);
+        let r = trig.rotation();
+        let t = trig.euler_rate();
         let nu = Vector6::new(x[6], x[7], x[8], x[9], x[10], x[11]);
         let v = Vector3::new(x[6], x[7], x[8]);
         let w = Vector3::new(x[9], x[10], x[11]);
@@ -219,7 +256,7 @@ impl Hippocampus {
 
         let c_rb = coriolis_times(&self.m_rb, &nu);
         let c_a = coriolis_times(&self.m_a, &nu_r);
-        let g = restoring(&self.params, phi, theta);
+        let g = trig.restoring(&self.params);
 
         let mut x_dot = State::zeros();
         let pos_dot = r * v;
