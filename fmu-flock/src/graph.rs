@@ -174,8 +174,11 @@ impl Graph {
         if self.n < 2 {
             return 0.0;
         }
-        let mut ev: Vec<f64> = SymmetricEigen::new(self.laplacian_dense())
-            .eigenvalues
+        // Eigenvalues only: accumulating the unused eigenvectors as well made this about 75 %
+        // dearer (callgrind, 20 agents), and flock.fmu refreshes lambda2 after every step.
+        let mut ev: Vec<f64> = self
+            .laplacian_dense()
+            .symmetric_eigenvalues()
             .iter()
             .copied()
             .collect();
