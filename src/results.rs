@@ -82,12 +82,16 @@ impl Observer for Recorder {
                 }
                 writeln!(w)?;
             }
-            // Rust's shortest round-trip formatting: the CSV holds the exact doubles.
-            write!(w, "{time:?}")?;
-            for v in values {
-                write!(w, ",{v:?}")?;
+            // Shortest round-trip formatting: the CSV holds the exact doubles. (zmij, about
+            // three times faster than std's; with std's, writing the rows cost a quarter of a
+            // perfect-tracking run.)
+            let mut buf = zmij::Buffer::new();
+            w.write_all(buf.format(time).as_bytes())?;
+            for &v in values {
+                w.write_all(b",")?;
+                w.write_all(buf.format(v).as_bytes())?;
             }
-            writeln!(w)?;
+            w.write_all(b"\n")?;
         }
         self.times.push(time);
         self.rows.push(values.to_vec());
