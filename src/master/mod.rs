@@ -11,7 +11,8 @@
 //!   inputs and returns its outputs through channels. (So rayon's work stealing, which moves
 //!   tasks between threads, is not used.)
 //! * **Jacobi**: all components step from t with inputs from the outputs at t, then all outputs
-//!   are exchanged. **Gauss-Seidel**: stage by stage, each stage reads the freshest outputs.
+//!   are exchanged. Every worker gets its step first, so the workers (the vehicles) step while
+//!   the calling thread steps its own components (field, flock). **Gauss-Seidel**: stage by stage, each stage reads the freshest outputs.
 //! * **Initial inputs**: [`InitialInputs::Outputs`] exchanges outputs during initialisation
 //!   (iterated once per stage, so feed-through chains settle, as OSP libcosim does);
 //!   [`InitialInputs::Zero`] feeds 0.0 to every connected input in the first step, as fmpy's
@@ -593,7 +594,8 @@ struct Worker {
     tx: mpsc::Sender<Cmd>,
     rx: mpsc::Receiver<Reply>,
     name: String,
-    bufs: Option<(Vec<f64>, Vec<f64>)>,
+    /// Input and output buffers between commands (one pair per command in flight).
+    bufs: Vec<(Vec<f64>, Vec<f64>)>,
 }
 
 /// Where a stage's units live: for each lane (0 = the calling thread, 1.. = workers), the
@@ -720,7 +722,7 @@ pub fn run(
                 tx,
                 rx,
                 name,
-                bufs: Some((Vec::new(), Vec::new())),
+                bufs: Vec::new(),
             });
         }
         let mut main_lane = make_lane(&lane_units[0]);
@@ -753,15 +755,18 @@ impl Exec<'_, '_, '_> {
     /// Runs `op` on every lane of `stage`; outputs go to the bus now (`defer` = false) or to
     /// `pending`.
     fn stage(&mut self, op: Op, stage: usize, defer: bool) -> Result<(), Failure> {
-        let routes = self.routes;
-        let route = &routes[stage];
-        // Workers first, so they run while the calling thread does its own share.
-        for (lane, ins, _) in &route.lanes {
+        self.send(op, stage)?;
+        self.collect(op, stage, defer)
+    }
+
+    /// Hands `stage`'s worker lanes their inputs from the bus: they run `op` from now on.
+    fn send(&mut self, op: Op, stage: usize) -> Result<(), Failure> {
+        for (lane, ins, _) in &self.routes[stage].lanes {
             if *lane == 0 {
                 continue;
             }
             let w = &mut self.workers[lane - 1];
-            let (mut inputs, out) = w.bufs.take().unwrap_or_default();
+            let (mut inputs, out) = w.bufs.pop().unwrap_or_default();
             inputs.clear();
             inputs.extend(ins.iter().map(|&s| self.bus[s]));
             if w.tx
@@ -776,6 +781,14 @@ impl Exec<'_, '_, '_> {
                 return Err(lost(&w.name));
             }
         }
+        Ok(())
+    }
+
+    /// Runs `stage`'s own lane on the calling thread and takes the workers' replies, after
+    /// [`send`](Self::send); outputs go to the bus now (`defer` = false) or to `pending`.
+    fn collect(&mut self, op: Op, stage: usize, defer: bool) -> Result<(), Failure> {
+        let routes = self.routes;
+        let route = &routes[stage];
         let mut first_err = None;
         for (lane, ins, outs) in &route.lanes {
             let out = if *lane == 0 {
@@ -793,7 +806,7 @@ impl Exec<'_, '_, '_> {
                 let w = &mut self.workers[lane - 1];
                 match w.rx.recv() {
                     Ok(Ok(bufs)) => {
-                        w.bufs = Some(bufs);
+                        w.bufs.push(bufs);
                     }
                     Ok(Err(f)) => {
                         first_err.get_or_insert(f);
@@ -804,7 +817,7 @@ impl Exec<'_, '_, '_> {
                         continue;
                     }
                 }
-                &w.bufs.as_ref().expect("just stored").1
+                &w.bufs.last().expect("just stored").1
             };
             if matches!(op, Op::Get | Op::SetGet | Op::Step(..)) {
                 if defer {
@@ -926,13 +939,31 @@ impl Exec<'_, '_, '_> {
                 } else {
                     h
                 };
-                let defer = opts.coupling == Coupling::Jacobi;
                 self.drive(plan, t);
                 self.pending.clear();
-                for s in 0..self.routes.len() {
-                    if let Err(f) = self.stage(Op::Step(t, h), s, defer) {
-                        return Status::Failed(f);
+                let step = Op::Step(t, h);
+                let stepped = match opts.coupling {
+                    // Every stage reads the bus as it was at t: the workers' stages (the
+                    // vehicles) run while this thread steps its own (field, flock).
+                    Coupling::Jacobi => (0..self.routes.len())
+                        .try_for_each(|s| self.send(step, s))
+                        .and_then(|()| {
+                            // Every stage is collected even after a failure, so that no reply
+                            // is left in a channel for a later command to take.
+                            let mut first = None;
+                            for s in 0..self.routes.len() {
+                                if let Err(f) = self.collect(step, s, true) {
+                                    first.get_or_insert(f);
+                                }
+                            }
+                            first.map_or(Ok(()), Err)
+                        }),
+                    Coupling::GaussSeidel => {
+                        (0..self.routes.len()).try_for_each(|s| self.stage(step, s, false))
                     }
+                };
+                if let Err(f) = stepped {
+                    return Status::Failed(f);
                 }
                 for &(s, v) in &self.pending {
                     self.bus[s] = v;

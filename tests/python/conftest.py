@@ -23,13 +23,15 @@ def fmu_binaries() -> pathlib.Path:
     return pathlib.Path(os.environ.get("SHOAL_FMU_BINARIES", ROOT / "target" / "fmu" / "release"))
 
 
-def shoal(*args: str, check: bool = True) -> subprocess.CompletedProcess:
-    """Runs the shoal CLI; returns the completed process (stdout/stderr as text)."""
+def shoal(*args: str, check: bool = True, timeout: float | None = None) -> subprocess.CompletedProcess:
+    """Runs the shoal CLI; returns the completed process (stdout/stderr as text). A `timeout`
+    (s) turns a hang into a failure."""
     return subprocess.run(
         [str(shoal_binary()), *args],
         capture_output=True,
         text=True,
         check=check,
+        timeout=timeout,
         env={**os.environ, "SHOAL_FMU_BINARIES": str(fmu_binaries())},
     )
 

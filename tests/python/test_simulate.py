@@ -11,6 +11,7 @@ import json
 import math
 import os
 import pathlib
+import re
 import signal
 import subprocess
 import sys
@@ -157,6 +158,25 @@ def test_threads_do_not_change_results(tmp_path, counter):
     assert outs[0] == outs[1] == outs[2]
     head, rows = read_csv(tmp_path / "t1" / "results.csv")
     assert len(rows) == 201 and "src.y" in head
+
+
+@pytest.mark.parametrize("threads", [1, 2, 8])
+def test_a_failing_vehicle_stage_stops_the_run_on_any_thread_count(tmp_path, counter, threads):
+    # The copies form a parallel stage; in Jacobi coupling the workers step it while the
+    # calling thread steps "src". Every copy fails at the step from t = 0.4.
+    system = many_counters(tmp_path, counter, 8, 1.0, 0.1)
+    text = system.read_text().replace("rate = 0.25, gain = 1.0", "rate = 0.25, gain = 1.0, fail_time = 0.35")
+    system.write_text(text)
+    out = tmp_path / "fail"
+    r = shoal("simulate", str(system), "--out", str(out), "--quiet", "--threads", str(threads),
+              check=False, timeout=60)
+    assert r.returncode == 1, r.stderr
+    assert re.search(r"c\d failed in fmi2DoStep at t = 0.4", r.stderr), r.stderr
+    assert "fail_time 0.35 reached at t = 0.4" in r.stderr, r.stderr
+    t, _ = column(out / "results.csv", "src.y")
+    assert len(t) == 5 and t[-1] == pytest.approx(0.4)  # every completed step was flushed
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["threads"] == threads
 
 
 def test_ctrl_c_flushes_results_and_summary(tmp_path, counter):
