@@ -35,41 +35,27 @@ pub fn rotation(phi: f64, theta: f64, psi: f64) -> Matrix3<f64> {
 }
 
 /// Sines and cosines of the Euler angles, taken once for everything that needs them (the
-/// plant's right-hand side would otherwise take eight of them four times per RK4 step).
+/// rotation, the Euler-rate matrix and the restoring forces took eight trigonometric calls per
+/// right-hand side, four right-hand sides per RK4 step).
 #[derive(Debug, Clone, Copy)]
 struct Trig {
-    sf: f64,
-    cf: f64,
-    st: f64,
-    ct: f64,
-    sp: f64,
-    cp: f64,
+    /// sin of (phi, theta, psi).
+    s: [f64; 3],
+    /// cos of (phi, theta, psi).
+    c: [f64; 3],
 }
 
 impl Trig {
     fn of(phi: f64, theta: f64, psi: f64) -> Self {
-        let (sf, cf) = phi.sin_cos();
-        let (st, ct) = theta.sin_cos();
-        let (sp, cp) = psi.sin_cos();
+        let [(sf, cf), (st, ct), (sp, cp)] = [phi, theta, psi].map(f64::sin_cos);
         Self {
-            sf,
-            cf,
-            st,
-            ct,
-            sp,
-            cp,
+            s: [sf, st, sp],
+            c: [cf, ct, cp],
         }
     }
 
     fn rotation(&self) -> Matrix3<f64> {
-        let Self {
-            sf,
-            cf,
-            st,
-            ct,
-            sp,
-            cp,
-        } = *self;
+        let ([sf, st, sp], [cf, ct, cp]) = (self.s, self.c);
         Matrix3::new(
             cp * ct,
             -sp * cf + cp * st * sf,
@@ -84,14 +70,15 @@ impl Trig {
     }
 
     fn euler_rate(&self) -> Matrix3<f64> {
-        let Self { sf, cf, st, ct, .. } = *self;
+        let ([sf, st, _], [cf, ct, _]) = (self.s, self.c);
         let tt = st / ct;
         Matrix3::new(1.0, sf * tt, cf * tt, 0.0, cf, -sf, 0.0, sf / ct, cf / ct)
     }
 
     fn restoring(&self, p: &HippoParams) -> Vector6<f64> {
         let k = p.z_g_weight();
-        Vector6::new(0.0, 0.0, 0.0, k * self.ct * self.sf, k * self.st, 0.0)
+        let ([sf, st, _], [_, ct, _]) = (self.s, self.c);
+        Vector6::new(0.0, 0.0, 0.0, k * ct * sf, k * st, 0.0)
     }
 }
 
