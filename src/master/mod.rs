@@ -12,7 +12,8 @@
 //!   tasks between threads, is not used.)
 //! * **Jacobi**: all components step from t with inputs from the outputs at t, then all outputs
 //!   are exchanged. Every worker gets its step first, so the workers (the vehicles) step while
-//!   the calling thread steps its own components (field, flock). **Gauss-Seidel**: stage by stage, each stage reads the freshest outputs.
+//!   the calling thread steps its own components (field, flock). **Gauss-Seidel**: stage by
+//!   stage, each stage reads the freshest outputs.
 //! * **Initial inputs**: [`InitialInputs::Outputs`] exchanges outputs during initialisation
 //!   (iterated once per stage, so feed-through chains settle, as OSP libcosim does);
 //!   [`InitialInputs::Zero`] feeds 0.0 to every connected input in the first step, as fmpy's
@@ -756,7 +757,7 @@ impl Exec<'_, '_, '_> {
     /// `pending`.
     fn stage(&mut self, op: Op, stage: usize, defer: bool) -> Result<(), Failure> {
         self.send(op, stage)?;
-        self.collect(op, stage, defer)
+        self.collect(op, stage, defer, true)
     }
 
     /// Hands `stage`'s worker lanes their inputs from the bus: they run `op` from now on.
@@ -784,13 +785,17 @@ impl Exec<'_, '_, '_> {
         Ok(())
     }
 
-    /// Runs `stage`'s own lane on the calling thread and takes the workers' replies, after
-    /// [`send`](Self::send); outputs go to the bus now (`defer` = false) or to `pending`.
-    fn collect(&mut self, op: Op, stage: usize, defer: bool) -> Result<(), Failure> {
+    /// Runs `stage`'s own lane on the calling thread (unless `own` is false) and takes the
+    /// workers' replies, after [`send`](Self::send); outputs go to the bus now (`defer` = false)
+    /// or to `pending`.
+    fn collect(&mut self, op: Op, stage: usize, defer: bool, own: bool) -> Result<(), Failure> {
         let routes = self.routes;
         let route = &routes[stage];
         let mut first_err = None;
         for (lane, ins, outs) in &route.lanes {
+            if *lane == 0 && !own {
+                continue;
+            }
             let out = if *lane == 0 {
                 self.scratch_in.clear();
                 self.scratch_in.extend(ins.iter().map(|&s| self.bus[s]));
@@ -948,11 +953,13 @@ impl Exec<'_, '_, '_> {
                     Coupling::Jacobi => (0..self.routes.len())
                         .try_for_each(|s| self.send(step, s))
                         .and_then(|()| {
-                            // Every stage is collected even after a failure, so that no reply
-                            // is left in a channel for a later command to take.
+                            // After a failure the calling thread steps nothing more, but every
+                            // worker's reply is still taken, so that none is left in a channel
+                            // for a later command to take.
                             let mut first = None;
                             for s in 0..self.routes.len() {
-                                if let Err(f) = self.collect(step, s, true) {
+                                let own = first.is_none();
+                                if let Err(f) = self.collect(step, s, true, own) {
                                     first.get_or_insert(f);
                                 }
                             }

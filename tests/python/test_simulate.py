@@ -160,18 +160,24 @@ def test_threads_do_not_change_results(tmp_path, counter):
     assert len(rows) == 201 and "src.y" in head
 
 
+@pytest.mark.parametrize("who", ["copies", "src"])
 @pytest.mark.parametrize("threads", [1, 2, 8])
-def test_a_failing_vehicle_stage_stops_the_run_on_any_thread_count(tmp_path, counter, threads):
+def test_a_failure_beside_a_parallel_stage_stops_the_run_on_any_thread_count(tmp_path, counter, threads, who):
     # The copies form a parallel stage; in Jacobi coupling the workers step it while the
-    # calling thread steps "src". Every copy fails at the step from t = 0.4.
+    # calling thread steps "src". Either every copy or "src" fails at the step from t = 0.4.
     system = many_counters(tmp_path, counter, 8, 1.0, 0.1)
-    text = system.read_text().replace("rate = 0.25, gain = 1.0", "rate = 0.25, gain = 1.0, fail_time = 0.35")
+    text = system.read_text()
+    if who == "copies":
+        text = text.replace("rate = 0.25, gain = 1.0", "rate = 0.25, gain = 1.0, fail_time = 0.35")
+    else:
+        text = text.replace("rate = 0.5", "rate = 0.5, fail_time = 0.35")
     system.write_text(text)
     out = tmp_path / "fail"
     r = shoal("simulate", str(system), "--out", str(out), "--quiet", "--threads", str(threads),
               check=False, timeout=60)
     assert r.returncode == 1, r.stderr
-    assert re.search(r"c\d failed in fmi2DoStep at t = 0.4", r.stderr), r.stderr
+    name = r"c\d" if who == "copies" else "src"
+    assert re.search(name + r" failed in fmi2DoStep at t = 0.4", r.stderr), r.stderr
     assert "fail_time 0.35 reached at t = 0.4" in r.stderr, r.stderr
     t, _ = column(out / "results.csv", "src.y")
     assert len(t) == 5 and t[-1] == pytest.approx(0.4)  # every completed step was flushed
