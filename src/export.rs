@@ -1,4 +1,4 @@
-//! `shoal export`: writes the FMUs of DESIGN §3 into a folder.
+//! `shoal export`: writes the FMUs of docs/design.md §3 into a folder.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -409,7 +409,7 @@ impl Loaded {
         (0..n).map(|i| vehicle_name(i, n)).collect()
     }
 
-    /// The components, connections and experiment of the scenario (DESIGN §3 names).
+    /// The components, connections and experiment of the scenario (docs/design.md §3 names).
     pub fn system(&self, fmus: &FmuPaths) -> Result<System, String> {
         let s = &self.scenario;
         let n = s.agents;

@@ -7,7 +7,7 @@ use std::hint::black_box;
 
 const REF: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
-    "/../../shared/reference/hippocampus-lpvtools-controllers.json"
+    "/../controllers/reference/hippocampus-lpvtools-controllers.json"
 );
 
 fn one_second(v: &mut Vehicle, inp: &Inputs) {

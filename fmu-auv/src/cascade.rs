@@ -9,10 +9,10 @@
 //!
 //! Sign: `tau = K_in (att_ref - att)` and `(f, ...) = K_out (q_ref - pos)`, the documented
 //! convention of the reference file (with which the published 6-DOF pair is *not* stabilising,
-//! DESIGN §5: this runtime runs a controller as given, it does not repair one). Measured with
+//! docs/design.md §5: this runtime runs a controller as given, it does not repair one). Measured with
 //! this runtime on the helix: the roll error grows by ~10x every 0.25 s from t ~ 1.5 s until the
 //! roll torque saturates at 4 Cd rotor_max = 0.0226 N m (t ~ 3.5 s); with the rotor saturation of
-//! DESIGN §4 the roll then stays in a bang-bang limit cycle of about +-0.14 rad instead of
+//! docs/design.md §4 the roll then stays in a bang-bang limit cycle of about +-0.14 rad instead of
 //! passing pi/2, and the thrust, ~1e-7 N, is lost to the saturated roll allocation.
 //!
 //! # Two outer frames

@@ -1,4 +1,4 @@
-//! auv.fmu: one vehicle with the interface of DESIGN §3.
+//! auv.fmu: one vehicle with the interface of docs/design.md §3.
 //!
 //! Resources: `resources/controller.json` holds the controllers (keys `inner`, `outer`,
 //! `planar_unicycle`, layout in [`crate::controller`]). It is validated at instantiation, so a
@@ -50,7 +50,7 @@ struct Vars {
     control: Var<i32>,
     x0: Var<f64>,
     euler0: Var<f64>,
-    /// Table 1 and DESIGN §4 parameters, in the order of [`PARAMS`].
+    /// Table 1 and docs/design.md §4 parameters, in the order of [`PARAMS`].
     params: Vec<Var<f64>>,
     uni: [Var<f64>; 3],
     substep: Var<f64>,

@@ -3,7 +3,7 @@
 //! loops of Fig. 2, and the planar dynamic unicycle of §5.3.
 //!
 //! Layers, from the bottom up:
-//! - [`params`]: Table 1 plus the facts of DESIGN §4 (positive inertias, z_g, rotor geometry).
+//! - [`params`]: Table 1 plus the facts of docs/design.md §4 (positive inertias, z_g, rotor geometry).
 //! - [`plant`]: the nonlinear 6-DOF model with ocean current, rotor allocation and RK4.
 //! - [`lpv_model`]: the quasi-LPV models G_out and G_in that the synthesis crate consumes.
 //! - [`controller`]: gridded continuous-time LPV controllers (JSON), exact ZOH discretisation,
@@ -12,7 +12,7 @@
 //! - [`unicycle`]: the planar dynamic unicycle and its loop.
 //! - [`vehicle`]: one vehicle = model + control mode + loops, stepped over communication steps
 //!   with sub-steps that end exactly on the communication point. This is what the FMU wraps.
-//! - [`fmu`]: auv.fmu on fmu-core (DESIGN §3 interface, `resources/controller.json`).
+//! - [`fmu`]: auv.fmu on fmu-core (docs/design.md §3 interface, `resources/controller.json`).
 #![forbid(unsafe_code)]
 
 pub mod anti_windup;

@@ -1,8 +1,8 @@
-//! Physical parameters of the Hippocampus (paper Table 1, DESIGN §4).
+//! Physical parameters of the Hippocampus (paper Table 1, docs/design.md §4).
 //!
 //! Hydrodynamic derivatives keep Fossen's (and Table 1's) sign convention: added-mass and damping
 //! derivatives are negative, M_A = -diag(X_udot, ...) and D(nu) = -diag(X_|u| |u|, ...). The rigid
-//! body inertias are positive: the minus signs of Table 1 are a typo (DESIGN §4).
+//! body inertias are positive: the minus signs of Table 1 are a typo (docs/design.md §4).
 
 use serde::{Deserialize, Serialize};
 

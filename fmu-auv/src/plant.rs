@@ -13,7 +13,7 @@
 //! R' = R S(omega)); that term appears as `+ M_A nu_c'` on the right-hand side. The state keeps the
 //! absolute `nu` so that `eta' = J nu` carries the vehicle with the water.
 //!
-//! Coriolis uses the diagonal-M form of Fossen Thm 3.2 (DESIGN §4),
+//! Coriolis uses the diagonal-M form of Fossen Thm 3.2 (docs/design.md §4),
 //! `C(nu) = [[0, -S(M11 nu1)], [-S(M11 nu1), -S(M22 nu2)]]`, applied separately to M_RB with nu
 //! and to M_A with nu_r.
 
@@ -88,7 +88,7 @@ pub fn euler_rate_matrix(phi: f64, theta: f64) -> Matrix3<f64> {
     Trig::of(phi, theta, 0.0).euler_rate()
 }
 
-/// The Coriolis-centripetal matrix of DESIGN §4 for a diagonal inertia `m`. Skew-symmetric for
+/// The Coriolis-centripetal matrix of docs/design.md §4 for a diagonal inertia `m`. Skew-symmetric for
 /// every nu, which is what makes the unforced vehicle dissipative.
 pub fn coriolis_matrix(m: &[f64; 6], nu: &Vector6<f64>) -> Matrix6<f64> {
     let m1nu1 = Vector3::new(m[0] * nu[0], m[1] * nu[1], m[2] * nu[2]);
@@ -115,7 +115,7 @@ pub fn coriolis_times(m: &[f64; 6], nu: &Vector6<f64>) -> Vector6<f64> {
     Vector6::new(top.x, top.y, top.z, bottom.x, bottom.y, bottom.z)
 }
 
-/// Restoring forces and moments g(eta) of DESIGN §4 (W = B, buoyancy z_g above the CG).
+/// Restoring forces and moments g(eta) of docs/design.md §4 (W = B, buoyancy z_g above the CG).
 #[inline]
 pub fn restoring(p: &HippoParams, phi: f64, theta: f64) -> Vector6<f64> {
     Trig::of(phi, theta, 0.0).restoring(p)

@@ -1,5 +1,5 @@
 //! The cascaded loops with the reference controllers, the external mode, and the reference
-//! combination. DESIGN §5: the published 6-DOF controllers do not stabilise the plant, so these
+//! combination. docs/design.md §5: the published 6-DOF controllers do not stabilise the plant, so these
 //! tests check that the runtime runs them *exactly as specified*, never that they track.
 
 use fmu_auv::cascade::wrap_angle;
@@ -11,7 +11,7 @@ use serde_json::Value;
 
 const REF: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
-    "/../../shared/reference/hippocampus-lpvtools-controllers.json"
+    "/../controllers/reference/hippocampus-lpvtools-controllers.json"
 );
 
 /// An independent implementation of the gridded controller: own JSON walk, own matrix

@@ -292,7 +292,7 @@ fn malformed_controllers_are_refused_naming_matrix_and_point() {
 fn reference_controllers_load_with_their_layout() {
     let text = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/reference/hippocampus-lpvtools-controllers.json"
+        "/../controllers/reference/hippocampus-lpvtools-controllers.json"
     ))
     .unwrap();
     let inner = GriddedLpv::from_json_str(&text, Some("inner")).unwrap();

@@ -13,7 +13,7 @@ use serde_json::json;
 
 const REF: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
-    "/../../shared/reference/hippocampus-lpvtools-controllers.json"
+    "/../controllers/reference/hippocampus-lpvtools-controllers.json"
 );
 
 /// A resources directory with config.json and the given controller file.
@@ -290,7 +290,7 @@ fn model_description_has_the_design_interface_and_is_valid() {
         .iter()
         .map(|v| v.name.as_str())
         .collect();
-    // DESIGN §3: the contract other tools connect by.
+    // docs/design.md §3: the contract other tools connect by.
     let mut wanted: Vec<String> = Vec::new();
     for (base, n) in [
         ("q_ref", 3),

@@ -183,7 +183,7 @@ fn inner_model_matches_the_jacobian_at_the_origin() {
 fn grids_are_those_of_the_reference_file() {
     let text = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/reference/hippocampus-lpvtools-controllers.json"
+        "/../controllers/reference/hippocampus-lpvtools-controllers.json"
     ))
     .unwrap();
     let doc: serde_json::Value = serde_json::from_str(&text).unwrap();

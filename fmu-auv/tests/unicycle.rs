@@ -5,7 +5,7 @@ use plotters::prelude::*;
 
 const REF: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
-    "/../../shared/reference/hippocampus-lpvtools-controllers.json"
+    "/../controllers/reference/hippocampus-lpvtools-controllers.json"
 );
 
 const RADIUS: f64 = 5.0;

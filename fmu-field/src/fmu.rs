@@ -1,4 +1,4 @@
-//! field.fmu: the field evaluated at N query points (one per agent), as DESIGN §3 fixes it.
+//! field.fmu: the field evaluated at N query points (one per agent), as docs/design.md §3 fixes it.
 
 use fmu_core::{Context, Decl, Model, ModelInfo, Table, Values, Var};
 use serde::{Deserialize, Serialize};

@@ -10,7 +10,7 @@
 //! `psi_alpha` is normalised to vanish beyond the range (see [`crate::sigma`]), so V is a sum over
 //! the links only and `E` differs from Olfati-Saber's normalisation by a constant.
 //!
-//! The flock FMU does not receive F itself (DESIGN §3 inputs are x, v, grad, hess), so the field
+//! The flock FMU does not receive F itself (docs/design.md §3 inputs are x, v, grad, hess), so the field
 //! values are an argument here: the caller passes `F` at the agents (the FMU's optional input
 //! `agent[i].F`, which field.fmu provides) or `None`, which leaves the field term out and says so.
 //! In planar mode only the x, y components of p count (z is frozen).

@@ -1,4 +1,4 @@
-//! flock.fmu: the filter network of N agents with the DESIGN §3 interface.
+//! flock.fmu: the filter network of N agents with the docs/design.md §3 interface.
 //!
 //! * Inputs (held over a communication step): `agent[i].x[1..3]`, `agent[i].v[1..3]` (measured
 //!   vehicle states), `agent[i].grad[1..3]`, `agent[i].hess[1..6]` (field at x; xx, xy, xz, yy,
@@ -240,7 +240,7 @@ impl Model for FlockFmu {
                 .input()
                 .unit("1")
                 .start(0.0)
-                .doc("F at x_i; used only for the energy output (extension of DESIGN §3; 0 when unconnected)"),
+                .doc("F at x_i; used only for the energy output (extension of docs/design.md §3; 0 when unconnected)"),
         );
         let q_ref = t.add(
             Decl::real("agent[{}].q_ref[{}]")

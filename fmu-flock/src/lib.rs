@@ -15,7 +15,7 @@
 //! * [`graph`] — proximity graph, `links`, `lambda2` (dense / Lanczos).
 //! * [`energy`] — `E = V(q) + k2 sum F(q_i) + p'p/2`.
 //! * [`theorem2`] — the margin of Theorem 2, reported also when it fails.
-//! * [`fmu`] — flock.fmu on fmu-core's `Model` (DESIGN §3 interface).
+//! * [`fmu`] — flock.fmu on fmu-core's `Model` (docs/design.md §3 interface).
 //!
 //! ## Gains: why the defaults are `c = 2`, `k1 = 0`, `k2 = 0.1`
 //!

@@ -1,6 +1,6 @@
 //! The flocking-filter network: parameters, state `(q, p)` and its integration.
 //!
-//! Per agent `i` (paper eqs. 2, 8, 9; DESIGN §4):
+//! Per agent `i` (paper eqs. 2, 8, 9; docs/design.md §4):
 //!
 //! ```text
 //! q_i' = p_i
@@ -361,7 +361,7 @@ pub struct FieldSample {
     pub f: f64,
     /// `grad F(x)`.
     pub grad: [f64; 3],
-    /// `hess F(x)` in the DESIGN §3 order xx, xy, xz, yy, yz, zz.
+    /// `hess F(x)` in the docs/design.md §3 order xx, xy, xz, yy, yz, zz.
     pub hess: [f64; 6],
 }
 

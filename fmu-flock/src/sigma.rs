@@ -1,7 +1,7 @@
 //! The scalar kernels of Olfati-Saber (2006), "Flocking for multi-agent dynamic systems:
 //! algorithms and theory", IEEE TAC 51(3), §II–§IV, as used by the paper's flocking filter.
 //!
-//! Convention (DESIGN §4 asks us to state it): the lattice distance and the interaction range
+//! Convention (docs/design.md §4 asks us to state it): the lattice distance and the interaction range
 //! enter through their **sigma-norms**, exactly as Olfati-Saber does:
 //! `d_alpha = ||d||_sigma`, `r_alpha = ||r||_sigma`. With the paper's `d = 7`, `r = 1.2 d`,
 //! `eps = 0.1` this gives `d_alpha = 14.290`, `r_alpha = 18.383` (to 3 decimals). The raw distances `d` and `r`

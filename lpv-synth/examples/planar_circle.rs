@@ -10,7 +10,7 @@ use lpv_synth::Config;
 
 const REF: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
-    "/../../shared/reference/hippocampus-lpvtools-controllers.json"
+    "/../controllers/reference/hippocampus-lpvtools-controllers.json"
 );
 
 /// RMS distance to the circle after 10 s and the largest one, 63 s at a 10 ms step.

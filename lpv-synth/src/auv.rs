@@ -163,7 +163,7 @@ pub fn outer_grid() -> Vec<Vec<f64>> {
     OUTER_GRID.iter().map(|a| a.to_vec()).collect()
 }
 
-/// Actuator scales from the rotor limits (DESIGN §4): |tau_phi| <= 4 Cd f_max,
+/// Actuator scales from the rotor limits (docs/design.md §4): |tau_phi| <= 4 Cd f_max,
 /// |tau_theta|, |tau_psi| <= 4 h f_max, |f| <= 4 f_max.
 fn torque_limits(p: &HippoParams) -> [f64; 3] {
     let f4 = 4.0 * p.rotor_max;

@@ -7,9 +7,9 @@ import subprocess
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
-# The paper authors' published controllers (DESIGN §5): they do not stabilise the 6-DOF plant,
+# The paper authors' published controllers (docs/design.md §5): they do not stabilise the 6-DOF plant,
 # but they are a controller file of the right layout for the runtime's tests.
-REFERENCE_CONTROLLERS = ROOT.parent / "shared" / "reference" / "hippocampus-lpvtools-controllers.json"
+REFERENCE_CONTROLLERS = ROOT / "controllers" / "reference" / "hippocampus-lpvtools-controllers.json"
 
 
 def shoal_binary() -> pathlib.Path:

@@ -1,4 +1,4 @@
-"""auv.fmu exported by `shoal export --controller`, in fmpy: valid, the DESIGN §3 interface,
+"""auv.fmu exported by `shoal export --controller`, in fmpy: valid, the docs/design.md §3 interface,
 external mode identical to the plant's Rust API over 30 s at a 1 ms communication step, and
 the planar unicycle tracking a 5 m circle at 0.5 m/s with the published planar controller."""
 

@@ -1,5 +1,5 @@
 """The FMU binaries link nothing beyond the C runtime and stay mapped after dlclose
-(-z nodelete), as DESIGN §2 requires of every FMU."""
+(-z nodelete), as docs/design.md §2 requires of every FMU."""
 
 import re
 import subprocess

@@ -1,4 +1,4 @@
-"""flock.fmu exported by `shoal export`, in fmpy: valid, the DESIGN §3 interface, and the paper's
+"""flock.fmu exported by `shoal export`, in fmpy: valid, the docs/design.md §3 interface, and the paper's
 3D source seeking with perfect tracking (x = q_ref, v = p_ref fed back, the field computed here
 from its formulas) converging on the source as a connected lattice."""
 

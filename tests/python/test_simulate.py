@@ -339,7 +339,7 @@ def test_time_varying_source_is_followed_by_the_hippocampus_flock(tmp_path, seed
 
 def test_helix_is_refused_by_ssp(tmp_path):
     """The helix reference is a master signal, which SSP 1.0 cannot express."""
-    ref = ROOT.parent / "shared" / "reference" / "hippocampus-lpvtools-controllers.json"
+    ref = ROOT / "controllers" / "reference" / "hippocampus-lpvtools-controllers.json"
     sc = scenario_copy(tmp_path, "helix.toml",
                        {'# controller = "path/to/controller.json"': f'controller = "{ref}"'})
     r = shoal("ssp", str(sc), "-o", str(tmp_path / "h.ssp"), check=False)
@@ -370,8 +370,8 @@ def test_vehicle_threads_bit_identical(tmp_path):
 def test_helix_reference_reaches_the_vehicle(tmp_path):
     """The master drives auv1's q_ref/p_ref with the helix (held over each step); the CSV shows
     them at each row's time, and the summary carries the RMS tracking error after 10 s. (The
-    published controller does not move the vehicle, DESIGN §5: no outcome is asserted.)"""
-    ref = ROOT.parent / "shared" / "reference" / "hippocampus-lpvtools-controllers.json"
+    published controller does not move the vehicle, docs/design.md §5: no outcome is asserted.)"""
+    ref = ROOT / "controllers" / "reference" / "hippocampus-lpvtools-controllers.json"
     out = tmp_path / "hx"
     shoal("simulate", str(SCENARIOS / "helix.toml"), "--out", str(out), "--controller", str(ref),
           "--stop", "12", "--quiet")
