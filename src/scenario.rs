@@ -146,6 +146,10 @@ pub struct FlockCfg {
     /// `tether_q`, `tether_p`; absent = none, the paper's filter).
     pub tether_q: Option<f64>,
     pub tether_p: Option<f64>,
+    /// flock.fmu's `coupling` item, `"measured"` (eq. 9) or `"reference"`, and the dead-zone
+    /// radius `delta` [m] of the reference coupling's tethers (absent: the FMU's defaults).
+    pub coupling: Option<String>,
+    pub delta: Option<f64>,
     /// Tracking performance of the vehicles, for the Theorem 2 margin (paper: 4.06).
     pub gamma_out: Option<f64>,
     #[serde(default)]
@@ -395,6 +399,24 @@ impl Loaded {
         }
     }
 
+    /// Start values an export for this scenario fixes: the flock's coupling, so that tools
+    /// that ignore Enumeration parameters in an SSP (libcosim) still run the scenario's.
+    pub fn export_starts(&self) -> BTreeMap<String, BTreeMap<String, serde_json::Value>> {
+        let mut starts = BTreeMap::new();
+        if let Some(c) = self
+            .scenario
+            .flock
+            .as_ref()
+            .and_then(|f| f.coupling.as_ref())
+        {
+            starts.insert(
+                "flock".to_string(),
+                BTreeMap::from([("coupling".to_string(), serde_json::Value::String(c.clone()))]),
+            );
+        }
+        starts
+    }
+
     /// Number of Gaussian sources field.fmu must be exported with.
     pub fn field_sources(&self) -> usize {
         self.scenario
@@ -490,12 +512,17 @@ impl Loaded {
                 ("vz_max", flock.vz_max),
                 ("tether_q", flock.tether_q),
                 ("tether_p", flock.tether_p),
+                ("delta", flock.delta),
                 ("theorem2.gamma_out", flock.gamma_out),
                 ("theorem2.c_F", Some(field.c_f)),
             ] {
                 if let Some(v) = v {
                     qp.push((name.to_string(), ParamValue::Real(v)));
                 }
+            }
+            if let Some(c) = &flock.coupling {
+                // The FMU checks the item name (and the error names the variable and value).
+                qp.push(("coupling".into(), ParamValue::String(c.clone())));
             }
             for (i, p) in self.positions.iter().enumerate() {
                 for (k, x) in p.iter().enumerate() {

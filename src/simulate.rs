@@ -1,7 +1,6 @@
 //! `shoal simulate SCENARIO --out DIR`: exports the scenario's FMUs (unless given), runs the
 //! master, and writes `results.csv`, `summary.json` and the plots into DIR.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::error::{CliError, CliResult};
@@ -39,7 +38,7 @@ pub fn export_for(loaded: &Loaded, dir: &Path, binaries: Option<&Path>) -> CliRe
         field_kind: kind,
         sources: loaded.field_sources(),
         dim: s.dim,
-        starts: BTreeMap::new(),
+        starts: loaded.export_starts(),
         binaries: binaries.map(Path::to_owned),
         // Perfect tracking has no vehicles: no controller to validate and pack.
         controller: if s.vehicles.model == VehicleModel::Perfect {

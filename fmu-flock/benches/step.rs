@@ -9,7 +9,7 @@
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use fmu_flock::graph::Graph;
 use fmu_flock::neighbors::CellGrid;
-use fmu_flock::{FieldSample, Measured, Network, Params};
+use fmu_flock::{Coupling, FieldSample, Measured, Network, Params};
 use rand::{Rng, SeedableRng, rngs::StdRng};
 use std::hint::black_box;
 
@@ -66,7 +66,11 @@ fn bench(c: &mut Criterion) {
             .map(|q| [2.0 * (q[0] - 1.0), 4.0 * (q[1] - 8.0), q[2] - 5.0])
             .collect();
         let hess = vec![[2.0, 0.0, 0.0, 4.0, 0.0, 1.0]; n];
-        let params = Params::default();
+        // Eq. (9), the coupling the benchmark history measured.
+        let params = Params {
+            coupling: Coupling::Measured,
+            ..Params::default()
+        };
         eprintln!("N = {n}: mean neighbours {:.2}", mean_neighbours(&x));
         let mut net = Network::new(params, x.clone(), v.clone()).unwrap();
         group.throughput(Throughput::Elements(n as u64));

@@ -6,10 +6,13 @@
 //!   output; field.fmu provides it; when left unconnected at 0 the energy lacks its field term).
 //! * Outputs: `agent[i].q_ref[1..3]`, `agent[i].p_ref[1..3]` (the filter state), `lambda2`
 //!   (algebraic connectivity of the *weighted* proximity graph, a_ij = rho_h(||.||_sigma /
-//!   r_alpha)), `links`, `energy` (`E = V(q) + k2 sum F + p'p/2`), `min_distance`. The graph
-//!   figures are those of the reference formation q — the flock's own state, which the vehicles
-//!   track — so every output depends on the state only (`dependencies=""`), none on the inputs
-//!   directly.
+//!   r_alpha)), `links`, `energy` (`E = V + k2 sum F + |p|^2/2`), `min_distance`. The graph
+//!   and energy figures are those of the states the coupling flocks with
+//!   ([`Network::flocking_states`]): the measured x, v held over the last step (`measured`), or
+//!   the filter's own q, p (`reference`); both are FMU state, so the graph outputs depend on the
+//!   state only (`dependencies=""`). The energy's field term reads `agent[i].F` (carried to q
+//!   with the gradient and Hessian in `reference`).
+//! * `coupling` (Enumeration, [`Coupling::ITEMS`]) and `delta`: see [`crate::network`].
 //! * `fmi2DoStep` integrates exactly under the held inputs (see [`crate::network`]), so any
 //!   communication step works and no sub-step parameter is needed: a `substep` variable would
 //!   change nothing and is therefore not declared.
@@ -24,7 +27,7 @@ use serde::{Deserialize, Serialize};
 use crate::energy::energy;
 use crate::graph::Graph;
 use crate::neighbors::{CellGrid, min_distance};
-use crate::network::{BetaParams, Measured, Network, Obstacle, Params};
+use crate::network::{BetaParams, Coupling, Measured, Network, Obstacle, Params};
 use crate::theorem2::theorem2;
 
 /// What an export fixes.
@@ -99,6 +102,8 @@ struct Vars {
     vz_max: Var<f64>,
     tether_q: Var<f64>,
     tether_p: Var<f64>,
+    coupling: Var<i32>,
+    delta: Var<f64>,
     q0: Var<f64>,
     p0: Var<f64>,
     c_f: Var<f64>,
@@ -168,6 +173,9 @@ impl FlockFmu {
             vz_max: v.vz_max.get(values),
             tether_q: v.tether_q.get(values),
             tether_p: v.tether_p.get(values),
+            // fmi2SetInteger admits only the enumeration's items.
+            coupling: Coupling::from_item(v.coupling.get(values)).unwrap_or_default(),
+            delta: v.delta.get(values),
             substep: Params::default().substep,
             dim: self.config.dim,
             obstacles,
@@ -193,7 +201,7 @@ impl Model for FlockFmu {
     const INFO: ModelInfo = ModelInfo {
         name: "shoal.flock",
         identifier: "flock",
-        description: "Flocking-filter network of N agents (Olfati-Saber alpha-lattice + Newton-type gamma-agent, evaluated at the vehicles' measured states): reference positions and velocities for the vehicles to track, with lambda2, links, energy and minimum distance",
+        description: "Flocking-filter network of N agents (Olfati-Saber alpha-lattice + Newton-type gamma-agent, on its own reference states (coupling = reference, the default) or at the vehicles' measured states (measured, the paper's eq. 9)): reference positions and velocities for the vehicles to track, with lambda2, links, energy and minimum distance",
         default_experiment: (0.0, 200.0, 0.1),
     };
 
@@ -260,24 +268,24 @@ impl Model for FlockFmu {
             Decl::real("lambda2")
                 .output()
                 .unit("1")
-                .doc("algebraic connectivity of the weighted proximity graph of q (a_ij = rho_h(||q_j - q_i||_sigma / r_alpha)); 0 when disconnected; exact up to 300 agents, Lanczos beyond"),
+                .doc("algebraic connectivity of the weighted proximity graph of the flocking states (measured: the held x; reference: q) (a_ij = rho_h(||q_j - q_i||_sigma / r_alpha)); 0 when disconnected; exact up to 300 agents, Lanczos beyond"),
         );
         let links = t.add(
             Decl::integer("links")
                 .output()
-                .doc("number of pairs of q closer than r"),
+                .doc("number of pairs of the flocking states (measured: the held x; reference: q) closer than r"),
         );
         let energy = t.add(
             Decl::real("energy")
                 .output()
                 .unit("m2/s2")
-                .doc("E = V(q) + k2 sum_i F_i + p'p/2 with psi_alpha normalised to 0 beyond r (non-increasing under perfect tracking in a convex field)"),
+                .doc("E = V + k2 sum_i F_i + |p|^2/2 of the flocking states (measured: the held x, v; reference: q, p, F carried to q) with psi_alpha normalised to 0 beyond r (non-increasing under perfect tracking in a convex field)"),
         );
         let min_distance = t.add(
             Decl::real("min_distance")
                 .output()
                 .unit("m")
-                .doc("smallest pairwise distance of q now (x, y only in planar mode); +inf for a single agent"),
+                .doc("smallest pairwise distance of the flocking states (measured: the held x; reference: q) (x, y only in planar mode); +inf for a single agent"),
         );
         let real_param = |t: &mut Table, name: &str, unit: &'static str, start: f64, doc: &str| {
             t.add(
@@ -354,6 +362,24 @@ impl Model for FlockFmu {
             "1/s",
             dp.tether_p,
             "tether of p_ref to the measured v: p_ref' = ... - tether_p (p_ref - v); zero under perfect tracking; 0 = none (the paper)",
+        );
+        let coupling_type = t.enumeration(
+            "FlockCoupling",
+            "What the filter's forces are evaluated on",
+            &Coupling::ITEMS,
+        );
+        let coupling = t.add(
+            Decl::enumeration("coupling", coupling_type)
+                .parameter()
+                .start(dp.coupling.item())
+                .doc("reference (the default: the filter on its own q, p; stable with vehicles slower than the filter) or measured (the paper's eq. 9); both identical under perfect tracking; see the crate docs"),
+        );
+        let delta = real_param(
+            t,
+            "delta",
+            "m",
+            dp.delta,
+            "reference coupling: dead-zone radius of the tethers, which act on q_ref - x (m) and p_ref - v (m/s) only beyond it; unused by measured",
         );
         let q0 = t.add(
             Decl::real("agent[{}].q0[{}]")
@@ -475,6 +501,8 @@ impl Model for FlockFmu {
                 vz_max,
                 tether_q,
                 tether_p,
+                coupling,
+                delta,
                 q0,
                 p0,
                 c_f,
@@ -530,19 +558,31 @@ impl Model for FlockFmu {
         }
         let dy = net.dynamics();
         let planar = dy.params.planar();
-        let g = Graph::proximity(&dy.kernel, &mut self.grid, q, planar, true);
+        let (fq, fp) = net.flocking_states();
+        let g = Graph::proximity(&dy.kernel, &mut self.grid, fq, planar, true);
         self.v
             .links
             .set(values, i32::try_from(g.links()).unwrap_or(i32::MAX));
         self.v.lambda2.set(values, g.lambda2().value);
-        let md = min_distance(&mut self.grid, q, dy.params.r, planar).unwrap_or(f64::INFINITY);
+        let md = min_distance(&mut self.grid, fq, dy.params.r, planar).unwrap_or(f64::INFINITY);
         self.v.min_distance.set(values, md);
-        let f = self.v.f.of(values).to_vec();
+        let (x, grad, hess) = (
+            rows3(self.v.x.of(values)),
+            rows3(self.v.grad.of(values)),
+            rows6(self.v.hess.of(values)),
+        );
+        let m = Measured {
+            x: &x,
+            v: &[],
+            grad: &grad,
+            hess: &hess,
+        };
+        let f = net.flocking_field_values(&m, self.v.f.of(values));
         let e = energy(
             &dy.kernel,
             &mut self.grid,
-            q,
-            p,
+            fq,
+            fp,
             Some(&f),
             dy.params.k2,
             planar,

@@ -1,7 +1,8 @@
 //! # fmu-flock — the flocking-filter network of the paper (§2 eq. 2, §4 eqs. 8–10, Theorem 2)
 //!
-//! Olfati-Saber's (2006) alpha-lattice flocking with the paper's Newton-type gamma-agent,
-//! evaluated at the vehicles' measured states, for N agents in 2 or 3 dimensions:
+//! Olfati-Saber's (2006) alpha-lattice flocking with the paper's Newton-type gamma-agent, for N
+//! agents in 2 or 3 dimensions; as the paper writes it (eq. 9, `coupling = measured`),
+//! evaluated at the vehicles' measured states:
 //!
 //! ```text
 //! q' = p,   p' = -grad V(x) - (L(x) + cI) v - k1 hess F(x) v - k2 grad F(x)   [+ beta-agents]
@@ -37,12 +38,24 @@
 //! The flat planar two-Gaussian field (gradients 0.02–0.2) needs `k2 ≈ 30`; above about 50 the
 //! lattice compresses and at 100 agents coincide. Gains are parameters per scenario.
 //!
-//! Real vehicles need other gains: eq. (9) damps the reference only through the *measured*
-//! velocity, which lags it, and with `c = 2` the references of Hippocampus vehicles reach
-//! several m/s within a second. shoal's scenarios (`examples/scenarios`) use a weaker lattice,
-//! less friction, the optional reference speed limits `v_max`, `vz_max` and, for the drifting
-//! source, the tethers `tether_q`, `tether_p` that keep a reference within reach of a vehicle
-//! turning round ([`network`]).
+//! ## Coupling: why the default is `reference`
+//!
+//! The paper's eq. (9) evaluates every force at the vehicles' *measured* `x`, `v` (`coupling =
+//! measured`). Closed through a vehicle that answers its reference at the paper's 1 rad/s outer
+//! bandwidth and sampled at the 0.1 s communication step, that loop is unstable with the
+//! lattice stiffness of these gains (issue 11: stable only from about 2 rad/s); with 20
+//! Hippocampus AUVs their references sat at the 0.3 m/s speed limit 63-85 % of the last 300 s,
+//! and no gain setting inside eq. (9) cured it. `coupling = reference` runs the same filter on
+//! its own `(q, p)` and takes from the vehicles only the gradient, carried to `q` with the
+//! Hessian, and a tether gated by a dead zone ([`network`]). Measured:
+//! * under perfect tracking both couplings give the same bits (tests/dynamics.rs), so the
+//!   default changes nothing for whoever reproduces the paper's ideal flock;
+//! * with 20 Hippocampus AUVs, the paper's filter gains and no speed limit, the references of
+//!   `reference` settle (median RMS |p_ref| over t >= 300 s about 0.001 m/s, README), where
+//!   those of `measured` boil.
+//!
+//! So `reference` is the default; `measured` stays one parameter away for the paper's exact
+//! eq. (9). shoal's own scenarios (`examples/scenarios`) state their coupling.
 //!
 //! Everything here is safe Rust; the FMI ABI lives in `fmu-core`.
 
@@ -60,7 +73,9 @@ pub mod theorem2;
 
 pub use error::FlockError;
 pub use fmu::{FlockConfig, FlockFmu};
-pub use network::{BetaParams, Dynamics, FieldSample, Measured, Network, Obstacle, Params};
+pub use network::{
+    BetaParams, Coupling, Dynamics, FieldSample, Measured, Network, Obstacle, Params,
+};
 
 #[cfg(feature = "export")]
 fmu_core::export_fmu!(crate::fmu::FlockFmu);

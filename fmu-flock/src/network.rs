@@ -47,6 +47,35 @@
 //! move at all under a constant force `a` sees `p = a t`; with them its reference settles at
 //! `p = a / tether_p`, `q = x + a / (tether_q tether_p)` (tested).
 //!
+//! Coupling (`coupling`, [`Coupling`]): what the forces are evaluated on.
+//!
+//! * `measured` — eq. (9) as above, every force at the measured `x`, `v`.
+//! * `reference` — the filter runs on its own state; the vehicles' measurements enter only
+//!   through the gradient, carried from where it was measured to the reference with the
+//!   Hessian the paper already assumes, and through a gated tether:
+//!
+//!   ```text
+//!   g_i  = grad F(x_i) + hess F(x_i) (q_i - x_i)            (exact for a quadratic field)
+//!   q_i' = p_i - tether_q dz(q_i - x_i)
+//!   p_i' = -grad V(q) - (L(q) + cI) p - k1 hess F(x_i) p_i - k2 g_i - tether_p dz(p_i - v_i)
+//!   ```
+//!
+//!   with the dead zone `dz(e) = 0` for `|e| <= delta`, `e - delta e/|e|` beyond ([`dead_zone`]):
+//!   the tether does nothing while tracking is good and keeps a stalled or current-pushed
+//!   vehicle's reference within reach. Obstacles (beta-agents) act on `q`, `p` too.
+//!
+//! Why `reference` exists: closing eq. (9) through a vehicle of bandwidth `wb` at the
+//! communication step `h = 0.1 s` is unstable for `wb <= 1 rad/s` with the lattice stiffness of
+//! the 3D gains (issue 11; the `stability` module predicts it), and the paper designs the outer
+//! loop at 1 rad/s. On its own state the filter is the ideal flock, which the vehicles only
+//! have to follow. Under perfect tracking (`x = q`, `v = p` at the communication points) both
+//! couplings give the same bits (tested).
+//!
+//! Both are held-input steps: the accelerations (and in `reference` the tether terms) are
+//! evaluated once, at the step start, from the held inputs and the filter's state there, and
+//! integrated exactly over `h` ([`HeldStep`]); in `reference` the filter's own terms are thus
+//! sampled at the communication step, as `measured` samples the vehicles.
+//!
 //! Planar mode (`dim = 2`): distances, forces and the field terms use x and y only; the z
 //! components of `q` and `p` keep their start values.
 
@@ -95,13 +124,86 @@ impl HeldStep {
 
     /// `(q, p)` after the step from `(q, p)` with measured `(x, v)` and acceleration `a`.
     pub fn advance(&self, q: f64, p: f64, x: f64, v: f64, a: f64) -> (f64, f64) {
-        let (uq, up) = (self.tq * x, a + self.tp * v);
+        self.advance_inputs(q, p, self.tq * x, a + self.tp * v)
+    }
+
+    /// `(q, p)` after the step from `(q, p)` under the constant inputs `q' = ... + uq`,
+    /// `p' = ... + up` (the `reference` coupling's gated tether enters here as `uq`, `up`, on a
+    /// step built with both tethers 0: the double integrator).
+    pub fn advance_inputs(&self, q: f64, p: f64, uq: f64, up: f64) -> (f64, f64) {
         let (f, g) = (&self.phi, &self.gamma);
         (
             f[(0, 0)] * q + f[(0, 1)] * p + g[(0, 0)] * uq + g[(0, 1)] * up,
             f[(1, 1)] * p + g[(1, 1)] * up,
         )
     }
+}
+
+/// What the filter's forces are evaluated on (flock.fmu's `coupling` enumeration).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Coupling {
+    /// The paper's eq. (9): every force at the vehicles' measured `x`, `v`.
+    Measured,
+    /// The filter on its own `(q, p)`; the gradient carried from `x` to `q` with the Hessian
+    /// (module docs). The default: the same bits as `measured` under perfect tracking, and
+    /// stable with vehicles slower than the filter, where `measured` is not (crate docs).
+    #[default]
+    Reference,
+}
+
+impl Coupling {
+    /// The enumeration items (name, description), numbered from 1 in this order: the one place
+    /// their names are spelled.
+    pub const ITEMS: [(&'static str, &'static str); 2] = [
+        (
+            "measured",
+            "the paper's eq. (9): lattice, consensus, friction and field terms at the vehicles' measured x, v",
+        ),
+        (
+            "reference",
+            "the filter on its own q, p, the gradient carried to q with the Hessian: grad F(x) + hess F(x) (q - x); x, v serve only that and the gated tether",
+        ),
+    ];
+
+    /// The coupling of an FMU enumeration value (1-based), if it is one.
+    pub fn from_item(value: i32) -> Option<Self> {
+        match value {
+            1 => Some(Coupling::Measured),
+            2 => Some(Coupling::Reference),
+            _ => None,
+        }
+    }
+
+    /// The FMU enumeration value (1-based).
+    pub fn item(self) -> i32 {
+        match self {
+            Coupling::Measured => 1,
+            Coupling::Reference => 2,
+        }
+    }
+
+    /// The item name.
+    pub fn name(self) -> &'static str {
+        Self::ITEMS[self.item() as usize - 1].0
+    }
+}
+
+/// The dead zone of the `reference` coupling's tether: 0 inside the ball `|e| <= delta`,
+/// `e - delta e / |e|` outside (continuous, and the identity for `delta = 0`). Only the
+/// x, y components count in planar mode.
+pub fn dead_zone(e: [f64; 3], delta: f64, planar: bool) -> [f64; 3] {
+    let dims = if planar { 2 } else { 3 };
+    let norm = e[..dims].iter().map(|c| c * c).sum::<f64>().sqrt();
+    if norm <= delta {
+        return [0.0; 3];
+    }
+    let keep = 1.0 - delta / norm;
+    let mut out = [0.0; 3];
+    for k in 0..dims {
+        out[k] = e[k] * keep;
+    }
+    out
 }
 
 /// An obstacle represented by beta-agents (Olfati-Saber 2006, §VII).
@@ -184,6 +286,13 @@ pub struct Params {
     /// Tether of the reference velocity to the measured one (1/s); 0 = none (the paper).
     #[serde(default)]
     pub tether_p: f64,
+    /// What the forces are evaluated on (module docs).
+    #[serde(default)]
+    pub coupling: Coupling,
+    /// Radius (m) of the dead zone of the `reference` coupling's tethers: they act only on the
+    /// part of `q - x` (`p - v`, in m/s) beyond it. Unused by `measured`.
+    #[serde(default)]
+    pub delta: f64,
     /// 2 (planar) or 3.
     pub dim: usize,
     /// Beta-agent obstacles; none by default.
@@ -209,6 +318,8 @@ impl Default for Params {
             vz_max: 0.0,
             tether_q: 0.0,
             tether_p: 0.0,
+            coupling: Coupling::default(),
+            delta: 0.0,
             dim: 3,
             obstacles: Vec::new(),
             beta: BetaParams::default(),
@@ -290,6 +401,12 @@ impl Params {
         for (name, value) in [("tether_q", self.tether_q), ("tether_p", self.tether_p)] {
             check(name, value, value >= 0.0, "must be >= 0 (0 = no tether)")?;
         }
+        check(
+            "delta",
+            self.delta,
+            self.delta >= 0.0,
+            "must be >= 0 m (0 = the tethers act on every offset)",
+        )?;
         check(
             "dim",
             self.dim as f64,
@@ -386,6 +503,40 @@ pub fn hess_mul(hs: &[f64; 6], v: &[f64; 3]) -> [f64; 3] {
         hs[1] * v[0] + hs[3] * v[1] + hs[4] * v[2],
         hs[2] * v[0] + hs[4] * v[1] + hs[5] * v[2],
     ]
+}
+
+/// The gradient measured at `x` carried to the reference `q = x + e` with the Hessian at `x`:
+/// `grad F(x) + hess F(x) e`, exact for a quadratic field. A zero offset gives the measured
+/// gradient bit for bit, so that under perfect tracking `reference` is eq. (9) exactly.
+#[inline]
+pub fn carried_gradient(grad: &[f64; 3], hess: &[f64; 6], e: &[f64; 3]) -> [f64; 3] {
+    if *e == [0.0; 3] {
+        return *grad;
+    }
+    let he = hess_mul(hess, e);
+    [grad[0] + he[0], grad[1] + he[1], grad[2] + he[2]]
+}
+
+/// `F` measured at `x` carried to `q = x + e` to second order, `F + grad' e + e' H e / 2`
+/// (exact for a quadratic field; the energy output's field term in the `reference` coupling).
+#[inline]
+pub fn carried_value(f: f64, grad: &[f64; 3], hess: &[f64; 6], e: &[f64; 3]) -> f64 {
+    let he = hess_mul(hess, e);
+    (0..3).fold(f, |acc, k| acc + e[k] * (grad[k] + 0.5 * he[k]))
+}
+
+/// The end of an agent's held step: `q` is advanced already, `next` is the new `p` before the
+/// speed limits; a cut velocity enters `q` by the trapezoid rule (with no tether, q advances by
+/// h (p + next) / 2).
+fn finish_agent(params: &Params, h: f64, q: &mut [f64; 3], p: &mut [f64; 3], mut next: [f64; 3]) {
+    let dims = if params.planar() { 2 } else { 3 };
+    let free = next;
+    if params.limit_speed(&mut next) {
+        for k in 0..dims {
+            q[k] += 0.5 * h * (next[k] - free[k]);
+        }
+    }
+    p[..dims].copy_from_slice(&next[..dims]);
 }
 
 /// The pure right-hand side: kernels plus gains, no state. Shared by both integrators and by
@@ -577,6 +728,11 @@ pub struct Network {
     q: Vec<[f64; 3]>,
     p: Vec<[f64; 3]>,
     time: f64,
+    /// The held `x`, `v` of the last `measured` step ([`Network::flocking_states`]).
+    #[serde(default)]
+    flocked_x: Vec<[f64; 3]>,
+    #[serde(default)]
+    flocked_v: Vec<[f64; 3]>,
     #[serde(skip)]
     grid: CellGrid,
     #[serde(skip)]
@@ -601,6 +757,8 @@ impl Network {
             q: q0,
             p: p0,
             time: 0.0,
+            flocked_x: Vec::new(),
+            flocked_v: Vec::new(),
             grid: CellGrid::new(),
             acc: vec![[0.0; 3]; n],
             scratch: Rk4Scratch::default(),
@@ -651,6 +809,9 @@ impl Network {
         self.q = q;
         self.p = p;
         self.time = time;
+        // The held measurements belonged to the replaced state.
+        self.flocked_x.clear();
+        self.flocked_v.clear();
         Ok(())
     }
 
@@ -689,36 +850,99 @@ impl Network {
     }
 
     /// One communication step of length `h` with the inputs zero-order held (see module docs):
-    /// exact update under the constant acceleration of eq. (9) (and the tethers), then the speed
-    /// limits.
+    /// the accelerations of the coupling mode at the step start, integrated exactly (with the
+    /// tethers), then the speed limits.
     pub fn step_measured(&mut self, h: f64, m: &Measured) -> Result<(), FlockError> {
         self.check_inputs(m)?;
-        // The buffer is scratch, not state: empty after deserialisation.
+        // The buffers are scratch, not state: empty after deserialisation.
         self.acc.resize(self.q.len(), [0.0; 3]);
-        self.dynamics
-            .accelerations(&mut self.grid, m.x, m.v, m.grad, m.hess, &mut self.acc);
-        let planar = self.dynamics.params.planar();
-        let dims = if planar { 2 } else { 3 };
         let params = &self.dynamics.params;
-        let held = HeldStep::new(h, params.tether_q, params.tether_p);
-        let agents = self.q.iter_mut().zip(self.p.iter_mut()).zip(&self.acc);
-        for (((q, p), a), (x, v)) in agents.zip(m.x.iter().zip(m.v)) {
-            let mut next = [0.0; 3];
-            for k in 0..dims {
-                (q[k], next[k]) = held.advance(q[k], p[k], x[k], v[k], a[k]);
-            }
-            let free = next;
-            if params.limit_speed(&mut next) {
-                // The cut velocity enters q by the trapezoid rule: with no tether, q advances
-                // by h (p + next) / 2.
-                for k in 0..dims {
-                    q[k] += 0.5 * h * (next[k] - free[k]);
+        let planar = params.planar();
+        let dims = if planar { 2 } else { 3 };
+        match params.coupling {
+            Coupling::Measured => {
+                self.dynamics.accelerations(
+                    &mut self.grid,
+                    m.x,
+                    m.v,
+                    m.grad,
+                    m.hess,
+                    &mut self.acc,
+                );
+                self.flocked_x.clear();
+                self.flocked_x.extend_from_slice(m.x);
+                self.flocked_v.clear();
+                self.flocked_v.extend_from_slice(m.v);
+                let held = HeldStep::new(h, params.tether_q, params.tether_p);
+                let agents = self.q.iter_mut().zip(self.p.iter_mut()).zip(&self.acc);
+                for (((q, p), a), (x, v)) in agents.zip(m.x.iter().zip(m.v)) {
+                    let mut next = [0.0; 3];
+                    for k in 0..dims {
+                        (q[k], next[k]) = held.advance(q[k], p[k], x[k], v[k], a[k]);
+                    }
+                    finish_agent(params, h, q, p, next);
                 }
             }
-            p[..dims].copy_from_slice(&next[..dims]);
+            Coupling::Reference => {
+                let carried = &mut self.scratch.grad;
+                carried.clear();
+                carried.extend(
+                    (m.grad.iter().zip(m.hess))
+                        .zip(self.q.iter().zip(m.x))
+                        .map(|((g, hs), (q, x))| carried_gradient(g, hs, &diff(x, q, planar))),
+                );
+                self.dynamics.accelerations(
+                    &mut self.grid,
+                    &self.q,
+                    &self.p,
+                    carried,
+                    m.hess,
+                    &mut self.acc,
+                );
+                // The tether terms are held too (evaluated at the step start), so the step is
+                // the double integrator's under constant inputs.
+                let held = HeldStep::new(h, 0.0, 0.0);
+                let (tq, tp, delta) = (params.tether_q, params.tether_p, params.delta);
+                let agents = self.q.iter_mut().zip(self.p.iter_mut()).zip(&self.acc);
+                for (((q, p), a), (x, v)) in agents.zip(m.x.iter().zip(m.v)) {
+                    let eq = dead_zone(diff(x, q, planar), delta, planar);
+                    let ep = dead_zone(diff(v, p, planar), delta, planar);
+                    let mut next = [0.0; 3];
+                    for k in 0..dims {
+                        (q[k], next[k]) =
+                            held.advance_inputs(q[k], p[k], -tq * eq[k], a[k] - tp * ep[k]);
+                    }
+                    finish_agent(params, h, q, p, next);
+                }
+            }
         }
         self.time += h;
         Ok(())
+    }
+
+    /// The field values `f` measured at `m.x`, at the positions the filter flocks with: as
+    /// measured in the `measured` coupling, carried to `q` ([`carried_value`]) in `reference`.
+    pub fn flocking_field_values(&self, m: &Measured, f: &[f64]) -> Vec<f64> {
+        let planar = self.dynamics.params.planar();
+        match self.dynamics.params.coupling {
+            Coupling::Measured => f.to_vec(),
+            Coupling::Reference => (f.iter().zip(m.grad).zip(m.hess))
+                .zip(self.q.iter().zip(m.x))
+                .map(|(((f, g), hs), (q, x))| carried_value(*f, g, hs, &diff(x, q, planar)))
+                .collect(),
+        }
+    }
+
+    /// The positions and velocities the filter flocked with over the last step: the held
+    /// measurements `x`, `v` in the `measured` coupling, `(q, p)` in `reference` (and before
+    /// the first step). The FMU's graph and energy outputs are computed on them.
+    pub fn flocking_states(&self) -> (&[[f64; 3]], &[[f64; 3]]) {
+        match self.dynamics.params.coupling {
+            Coupling::Measured if self.flocked_x.len() == self.len() => {
+                (&self.flocked_x, &self.flocked_v)
+            }
+            _ => (&self.q, &self.p),
+        }
     }
 
     /// Advance the ideal closed loop (perfect tracking, `x = q`, `v = p`) by `h` with RK4

@@ -2,11 +2,14 @@
 
 mod common;
 
-use common::{edge_lengths, minmax, quadratic_3d};
+use common::{edge_lengths, minmax, quadratic_3d, two_gaussians};
 use fmu_flock::energy::energy;
 use fmu_flock::graph::Graph;
 use fmu_flock::neighbors::CellGrid;
-use fmu_flock::network::HeldStep;
+use fmu_flock::neighbors::diff;
+use fmu_flock::network::{
+    Coupling, Dynamics, HeldStep, carried_gradient, carried_value, dead_zone,
+};
 use fmu_flock::{FieldSample, Measured, Network, Obstacle, Params};
 use rand::Rng;
 
@@ -175,7 +178,11 @@ fn energy_never_increases_with_perfect_tracking_in_the_convex_field() {
 
 #[test]
 fn zero_order_hold_step_is_exact_and_converges_to_the_closed_loop() {
-    let params = Params::default();
+    // Eq. (9): with every force at the held inputs, one step of h equals ten of h/10.
+    let params = Params {
+        coupling: Coupling::Measured,
+        ..Params::default()
+    };
     let mut rng = common::rng(11);
     let q0 = common::uniform_box(&mut rng, 20, [0.0; 3], [20.0; 3]);
     let p0 = common::uniform_box(&mut rng, 20, [-1.0; 3], [1.0; 3]);
@@ -433,6 +440,7 @@ fn speed_limits_bound_the_reference_and_keep_the_energy_non_increasing() {
     // The held-input step: a huge acceleration gives |p| = v_max and q by the trapezoid rule.
     let one = Params {
         v_max: 0.5,
+        coupling: Coupling::Measured,
         ..Params::default()
     };
     let mut net = Network::new(one, vec![[0.0; 3]], vec![[0.3, 0.0, 0.0]]).unwrap();
@@ -515,6 +523,7 @@ fn the_tethers_hold_the_reference_of_a_vehicle_that_does_not_move() {
             c: 0.0,
             tether_q,
             tether_p,
+            coupling: Coupling::Measured,
             ..Params::default()
         };
         let mut net = Network::new(params, vec![[0.0; 3]], vec![[0.0; 3]]).unwrap();
@@ -538,4 +547,386 @@ fn the_tethers_hold_the_reference_of_a_vehicle_that_does_not_move() {
         "{q:?} {p:?}"
     );
     assert!(q[1..].iter().chain(&p[1..]).all(|c| *c == 0.0));
+}
+
+// ---- The `reference` coupling (issue 11 item 1) ----
+
+/// The field samples at the given points.
+fn samples(x: &[[f64; 3]], f: fn(&[f64; 3]) -> FieldSample) -> (Vec<[f64; 3]>, Vec<[f64; 6]>) {
+    x.iter().map(|x| (f(x).grad, f(x).hess)).unzip()
+}
+
+fn norm(e: &[f64; 3]) -> f64 {
+    (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt()
+}
+
+/// The dead zone written out independently of the crate's.
+fn dz_truth(e: [f64; 3], delta: f64) -> [f64; 3] {
+    let n = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+    if n <= delta {
+        [0.0; 3]
+    } else {
+        [
+            e[0] * (n - delta) / n,
+            e[1] * (n - delta) / n,
+            e[2] * (n - delta) / n,
+        ]
+    }
+}
+
+#[test]
+fn the_dead_zone_is_zero_inside_the_ball_and_shifts_by_delta_outside() {
+    let delta = 0.3;
+    // Inside and on the sphere: exactly zero.
+    for e in [
+        [0.0; 3],
+        [0.1, -0.1, 0.2],
+        [0.3, 0.0, 0.0],
+        [0.0, -0.18, 0.24],
+    ] {
+        assert_eq!(dead_zone(e, delta, false), [0.0; 3], "{e:?}");
+    }
+    // Outside: same direction, |e| - delta long.
+    for e in [[0.31, 0.0, 0.0], [1.0, -2.0, 0.5], [-0.2, 0.25, -0.1]] {
+        let out = dead_zone(e, delta, false);
+        let (n, m) = (norm(&e), norm(&out));
+        assert!((m - (n - delta)).abs() < 1e-15, "{e:?}: {out:?}");
+        let cos = (0..3).map(|k| e[k] * out[k]).sum::<f64>() / (n * m);
+        assert!((cos - 1.0).abs() < 1e-14, "{e:?}: {out:?}");
+    }
+    // Continuous across the sphere, the identity for delta = 0, x, y only in the plane.
+    let u = [0.6, -0.8, 0.0];
+    let just = dead_zone([u[0] * 0.300001, u[1] * 0.300001, 0.0], delta, false);
+    assert!(norm(&just) < 2e-6, "{just:?}");
+    assert_eq!(dead_zone([1.0, -2.0, 0.5], 0.0, false), [1.0, -2.0, 0.5]);
+    assert_eq!(dead_zone([0.1, 0.2, 5.0], delta, true), [0.0; 3]);
+    let planar = dead_zone([0.6, 0.8, 5.0], 0.5, true);
+    assert!((planar[0] - 0.3).abs() < 1e-15 && (planar[1] - 0.4).abs() < 1e-15);
+    assert_eq!(planar[2], 0.0);
+}
+
+#[test]
+fn the_carried_gradient_is_the_gradient_at_the_reference_in_a_quadratic_field() {
+    // A quadratic field with couplings, so that the Hessian's off-diagonal entries count; the
+    // truth is a central difference of F at q (exact for a quadratic, up to rounding).
+    let (s, pm) = (
+        [1.0, 8.0, 5.0],
+        [[1.0, 0.3, -0.2], [0.3, 2.0, 0.4], [-0.2, 0.4, 0.5]],
+    );
+    let f = |x: &[f64; 3]| {
+        let d = [x[0] - s[0], x[1] - s[1], x[2] - s[2]];
+        (0..3)
+            .map(|r| (0..3).map(|c| d[r] * pm[r][c] * d[c]).sum::<f64>())
+            .sum::<f64>()
+    };
+    let grad = |x: &[f64; 3]| -> [f64; 3] {
+        std::array::from_fn(|r| 2.0 * (0..3).map(|c| pm[r][c] * (x[c] - s[c])).sum::<f64>())
+    };
+    let hess = [
+        2.0 * pm[0][0],
+        2.0 * pm[0][1],
+        2.0 * pm[0][2],
+        2.0 * pm[1][1],
+        2.0 * pm[1][2],
+        2.0 * pm[2][2],
+    ];
+    let mut rng = common::rng(5);
+    let xs = common::uniform_box(&mut rng, 50, [-10.0; 3], [10.0; 3]);
+    let es = common::uniform_box(&mut rng, 50, [-2.0; 3], [2.0; 3]);
+    let mut worst = (0.0f64, 0.0f64);
+    for (x, e) in xs.iter().zip(&es) {
+        let q = [x[0] + e[0], x[1] + e[1], x[2] + e[2]];
+        let carried = carried_gradient(&grad(x), &hess, e);
+        let step = 1e-3;
+        for k in 0..3 {
+            let (mut a, mut b) = (q, q);
+            a[k] += step;
+            b[k] -= step;
+            let fd = (f(&a) - f(&b)) / (2.0 * step);
+            worst.0 = worst.0.max((carried[k] - fd).abs());
+        }
+        worst.1 = worst
+            .1
+            .max((carried_value(f(x), &grad(x), &hess, e) - f(&q)).abs());
+    }
+    eprintln!(
+        "carried gradient vs central differences at q: {:.1e}; carried F vs F(q): {:.1e}",
+        worst.0, worst.1
+    );
+    assert!(worst.0 < 1e-8 && worst.1 < 1e-10, "{worst:?}");
+    // A zero offset returns the measured gradient bit for bit.
+    let g = [-0.0, 1.5, -2.25];
+    assert_eq!(
+        carried_gradient(&g, &hess, &[0.0; 3]).map(f64::to_bits),
+        g.map(f64::to_bits)
+    );
+}
+
+/// RK4 with 10 000 sub-steps of one agent's held `reference` system: constant acceleration
+/// `a`, constant tether terms `cq`, `cp` (evaluated at the step start).
+fn held_reference_rk4(h: f64, q: f64, p: f64, a: f64, cq: f64, cp: f64) -> (f64, f64) {
+    let f = |_q: f64, p: f64| (p + cq, a + cp);
+    let (mut q, mut p, n) = (q, p, 10_000);
+    let dt = h / n as f64;
+    for _ in 0..n {
+        let k1 = f(q, p);
+        let k2 = f(q + 0.5 * dt * k1.0, p + 0.5 * dt * k1.1);
+        let k3 = f(q + 0.5 * dt * k2.0, p + 0.5 * dt * k2.1);
+        let k4 = f(q + dt * k3.0, p + dt * k3.1);
+        q += dt / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
+        p += dt / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
+    }
+    (q, p)
+}
+
+#[test]
+fn the_reference_held_step_is_exact_and_flocks_on_its_own_state() {
+    let params = Params {
+        coupling: Coupling::Reference,
+        tether_q: 0.2,
+        tether_p: 2.0,
+        delta: 0.3,
+        ..Params::default()
+    };
+    let mut rng = common::rng(17);
+    let q0 = common::uniform_box(&mut rng, 20, [0.0; 3], [20.0; 3]);
+    let p0 = common::uniform_box(&mut rng, 20, [-1.0; 3], [1.0; 3]);
+    // Vehicles near their references (some inside the dead zone, some outside).
+    let offsets = common::uniform_box(&mut rng, 20, [-0.5; 3], [0.5; 3]);
+    let x: Vec<[f64; 3]> = q0
+        .iter()
+        .zip(&offsets)
+        .map(|(q, e)| [q[0] + e[0], q[1] + e[1], q[2] + e[2]])
+        .collect();
+    let v = common::uniform_box(&mut rng, 20, [-1.0; 3], [1.0; 3]);
+    let (grad, hess) = samples(&x, quadratic_3d);
+    // The truth for the accelerations: eq. (8) on (q, p) with the gradient *at q* (the carried
+    // gradient is exact in this quadratic field).
+    let dynamics = Dynamics::new(params.clone()).unwrap();
+    let (grad_q, hess_q) = samples(&q0, quadratic_3d);
+    let mut a = vec![[0.0; 3]; 20];
+    dynamics.accelerations(&mut CellGrid::new(), &q0, &p0, &grad_q, &hess_q, &mut a);
+    let mut net = Network::new(params, q0.clone(), p0.clone()).unwrap();
+    let h = 0.7;
+    net.step_measured(
+        h,
+        &Measured {
+            x: &x,
+            v: &v,
+            grad: &grad,
+            hess: &hess,
+        },
+    )
+    .unwrap();
+    let (mut worst_a, mut worst) = (0.0f64, 0.0f64);
+    let (mut inside, mut outside) = (0, 0);
+    for i in 0..20 {
+        let eq = dz_truth(diff(&x[i], &q0[i], false), 0.3);
+        let ep = dz_truth(diff(&v[i], &p0[i], false), 0.3);
+        if eq == [0.0; 3] {
+            inside += 1;
+        } else {
+            outside += 1;
+        }
+        for k in 0..3 {
+            worst_a = worst_a.max((net.last_accelerations()[i][k] - a[i][k]).abs());
+            let (q, p) =
+                held_reference_rk4(h, q0[i][k], p0[i][k], a[i][k], -0.2 * eq[k], -2.0 * ep[k]);
+            worst = worst
+                .max((net.q()[i][k] - q).abs())
+                .max((net.p()[i][k] - p).abs());
+        }
+    }
+    eprintln!(
+        "reference step: accelerations vs eq. (8) at q {worst_a:.1e}, state vs RK4 (10 000 \
+         sub-steps) {worst:.1e}; {inside} offsets inside the dead zone, {outside} outside"
+    );
+    assert!(inside > 0 && outside > 0, "both sides of the dead zone");
+    assert!(worst_a < 1e-12, "{worst_a}");
+    // 10 000 RK4 sub-steps accumulate a few 1e-12 of rounding.
+    assert!(worst < 1e-10, "{worst}");
+    // The measurements of x and v do not enter the lattice: moving the vehicles (inside the
+    // dead zone, in this quadratic field) changes nothing.
+    let mut other = Network::new(
+        Params {
+            coupling: Coupling::Reference,
+            delta: 10.0,
+            ..Params::default()
+        },
+        q0.clone(),
+        p0.clone(),
+    )
+    .unwrap();
+    let mut twin = other.clone();
+    let x2: Vec<[f64; 3]> = x.iter().map(|x| [x[0] - 0.4, x[1], x[2] + 0.2]).collect();
+    let (grad2, hess2) = samples(&x2, quadratic_3d);
+    for (net, x, g, hs) in [
+        (&mut other, &x, &grad, &hess),
+        (&mut twin, &x2, &grad2, &hess2),
+    ] {
+        net.step_measured(
+            0.1,
+            &Measured {
+                x,
+                v: &v,
+                grad: g,
+                hess: hs,
+            },
+        )
+        .unwrap();
+    }
+    let gap = other
+        .q()
+        .iter()
+        .zip(twin.q())
+        .map(|(a, b)| common::dist(a, b, false))
+        .fold(0.0, f64::max);
+    assert!(gap < 1e-12, "{gap}");
+}
+
+/// Runs both couplings under perfect tracking (x = q, v = p, the field sampled at q at every
+/// communication point) and asserts identical bits at every step.
+fn assert_identical_under_perfect_tracking(
+    measured: Params,
+    reference: Params,
+    q0: Vec<[f64; 3]>,
+    p0: Vec<[f64; 3]>,
+    field: fn(&[f64; 3]) -> FieldSample,
+    steps: usize,
+) {
+    let mut a = Network::new(measured, q0.clone(), p0.clone()).unwrap();
+    let mut b = Network::new(reference, q0, p0).unwrap();
+    for step in 0..steps {
+        for net in [&mut a, &mut b] {
+            let (x, v) = (net.q().to_vec(), net.p().to_vec());
+            let (grad, hess) = samples(&x, field);
+            net.step_measured(
+                0.1,
+                &Measured {
+                    x: &x,
+                    v: &v,
+                    grad: &grad,
+                    hess: &hess,
+                },
+            )
+            .unwrap();
+        }
+        let bits = |n: &Network| -> Vec<u64> {
+            n.q()
+                .iter()
+                .chain(n.p())
+                .flatten()
+                .map(|c| c.to_bits())
+                .collect()
+        };
+        assert_eq!(bits(&a), bits(&b), "step {step}");
+    }
+}
+
+#[test]
+fn both_couplings_give_identical_bits_under_perfect_tracking() {
+    let mut rng = common::rng(23);
+    let q0 = common::uniform_box(&mut rng, 20, [-20.0, -20.0, -10.0], [20.0, 20.0, 10.0]);
+    let p0 = common::uniform_box(&mut rng, 20, [-0.5; 3], [0.5; 3]);
+    // The paper's filter, and the scenario-style one with speed limits; the reference side
+    // with tethers and a dead zone, which vanish when tracking is perfect.
+    for (limits, (v_max, vz_max)) in [(false, (0.0, 0.0)), (true, (0.3, 0.1))] {
+        let measured = Params {
+            v_max,
+            vz_max,
+            coupling: Coupling::Measured,
+            ..Params::default()
+        };
+        let reference = Params {
+            coupling: Coupling::Reference,
+            tether_q: 0.2,
+            tether_p: 2.0,
+            delta: 0.1,
+            ..measured.clone()
+        };
+        assert_identical_under_perfect_tracking(
+            measured,
+            reference,
+            q0.clone(),
+            p0.clone(),
+            quadratic_3d,
+            3000,
+        );
+        eprintln!("3D, speed limits {limits}: 3000 steps of 0.1 s bit-identical");
+    }
+    // Planar, in the two-Gaussian field.
+    let q0 = common::uniform_box(&mut rng, 27, [-10.0, 0.0, 0.0], [20.0, 20.0, 0.0]);
+    let p0 = vec![[0.0; 3]; 27];
+    let measured = Params {
+        dim: 2,
+        k2: 30.0,
+        coupling: Coupling::Measured,
+        ..Params::default()
+    };
+    let reference = Params {
+        coupling: Coupling::Reference,
+        ..measured.clone()
+    };
+    assert_identical_under_perfect_tracking(measured, reference, q0, p0, two_gaussians, 3000);
+}
+
+#[test]
+fn the_measured_coupling_reports_the_graph_of_the_held_measurements() {
+    let q0 = vec![[0.0; 3], [7.0, 0.0, 0.0]];
+    let measured = Params {
+        coupling: Coupling::Measured,
+        ..Params::default()
+    };
+    let mut net = Network::new(measured, q0.clone(), vec![[0.0; 3]; 2]).unwrap();
+    assert_eq!(net.flocking_states().0, &q0[..], "before the first step: q");
+    let x = vec![[0.5, 0.0, 0.0], [6.0, 1.0, 0.0]];
+    let v = vec![[0.1, 0.0, 0.0], [0.0, 0.2, 0.0]];
+    let (grad, hess) = samples(&x, quadratic_3d);
+    let m = Measured {
+        x: &x,
+        v: &v,
+        grad: &grad,
+        hess: &hess,
+    };
+    net.step_measured(0.1, &m).unwrap();
+    assert_eq!(net.flocking_states(), (&x[..], &v[..]));
+    let mut reference = Network::new(
+        Params {
+            coupling: Coupling::Reference,
+            ..Params::default()
+        },
+        q0,
+        vec![[0.0; 3]; 2],
+    )
+    .unwrap();
+    reference.step_measured(0.1, &m).unwrap();
+    let (q, p) = reference.flocking_states();
+    assert_eq!((q, p), (reference.q(), reference.p()));
+}
+
+#[test]
+fn bad_coupling_parameters_are_refused_with_their_name() {
+    for (delta, needle) in [(-0.1, "-0.1"), (f64::NAN, "NaN"), (f64::INFINITY, "inf")] {
+        let err = Network::new(
+            Params {
+                coupling: Coupling::Reference,
+                delta,
+                ..Params::default()
+            },
+            vec![[0.0; 3]],
+            vec![[0.0; 3]],
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("`delta`") && err.contains(needle) && err.contains(" m"),
+            "{err}"
+        );
+    }
+    assert_eq!(Coupling::from_item(3), None);
+    assert_eq!(Coupling::from_item(0), None);
+    for c in [Coupling::Measured, Coupling::Reference] {
+        assert_eq!(Coupling::from_item(c.item()), Some(c));
+        assert_eq!(Coupling::ITEMS[c.item() as usize - 1].0, c.name());
+    }
 }

@@ -218,3 +218,44 @@ fn bad_parameters_fail_initialisation_with_the_name() {
         "{log:?}"
     );
 }
+
+#[test]
+fn coupling_is_an_enumeration_that_refuses_other_items_and_delta_is_checked() {
+    let (md, table) = model_description::<FlockFmu>(&ExportConfig::default()).unwrap();
+    let xml = format!("{md:?}");
+    for needle in ["\"coupling\"", "\"measured\"", "\"reference\"", "\"delta\""] {
+        assert!(xml.contains(needle), "missing {needle}");
+    }
+    let e = table
+        .enumerations
+        .iter()
+        .find(|e| e.name == "FlockCoupling")
+        .expect("the coupling type");
+    assert_eq!(e.value_of("reference"), Some(2));
+    let mut i = new();
+    i.enter_initialization_mode().unwrap();
+    let vr = vrs(&table, "coupling");
+    let set_int = |i: &mut Instance<FlockFmu>, v: i32| {
+        i.set(
+            Func::SetInteger,
+            Storage::Integer,
+            &vr,
+            &[v],
+            fmu_core::instance::check_integer,
+        )
+    };
+    for bad in [3, 0] {
+        let mut fresh = new();
+        fresh.enter_initialization_mode().unwrap();
+        assert!(set_int(&mut fresh, bad).is_err(), "coupling {bad} accepted");
+    }
+    set_int(&mut i, 2).unwrap();
+    set(&mut i, &vrs(&table, "delta"), &[-0.5]);
+    assert!(i.exit_initialization_mode().is_err());
+    let log = i.drain_log();
+    assert!(
+        log.iter()
+            .any(|(l, m)| *l == Level::Error && m.contains("`delta` = -0.5")),
+        "{log:?}"
+    );
+}

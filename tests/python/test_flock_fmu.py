@@ -35,12 +35,12 @@ def test_interface_is_the_design_contract(fmus20):
         assert v[name].causality == "parameter" and v[name].description
 
 
-def test_perfect_tracking_finds_the_source(fmus20, tmp_path):
-    fmu = str(fmus20 / "flock.fmu")
+def perfect_tracking(fmu, unzipped, coupling=None, steps=2000):
+    """flock.fmu alone with x = q_ref, v = p_ref fed back and the field computed here; returns
+    the q_ref of every step, the last lambda2, min_distance and d."""
     md = read_model_description(fmu)
     vr = {x.name: x.valueReference for x in md.modelVariables}
-    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu, str(tmp_path / "x")),
-                  modelIdentifier="flock", instanceName="flock")
+    s = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier="flock", instanceName="flock")
     s.instantiate()
     s.setupExperiment(startTime=0.0)
     s.enterInitializationMode()
@@ -49,23 +49,49 @@ def test_perfect_tracking_finds_the_source(fmus20, tmp_path):
     centre = PAPER_3D["centre"] + 25.0 * np.array([1.0, 1.0, 1.0]) / np.sqrt(3.0)
     q0 = centre + rng.uniform(-20, 20, size=(N, 3))
     s.setReal([vr[f"agent[{i}].q0[{k}]"] for i in range(1, N + 1) for k in range(1, 4)], list(q0.ravel()))
+    if coupling is not None:
+        s.setInteger([vr["coupling"]], [coupling])
     s.exitInitializationMode()
     idx = lambda name, n: [vr[f"agent[{i}].{name}[{k}]"] for i in range(1, N + 1) for k in range(1, n + 1)]
     q_ref, p_ref = idx("q_ref", 3), idx("p_ref", 3)
     x_in, v_in, g_in, h_in = idx("x", 3), idx("v", 3), idx("grad", 3), idx("hess", 6)
-    h, t = 0.1, 0.0
-    for _ in range(2000):
+    h, t, qs = 0.1, 0.0, []
+    for _ in range(steps):
         q = np.array(s.getReal(q_ref)).reshape(N, 3)
         p = np.array(s.getReal(p_ref))
+        qs.append(q)
         g, H = zip(*[quadratic(qi, **PAPER_3D)[1:] for qi in q])
         s.setReal(x_in + v_in + g_in + h_in, list(q.ravel()) + list(p) + list(np.ravel(g)) + list(np.ravel(H)))
         s.doStep(t, h)
         t += h
-    q = np.array(s.getReal(q_ref)).reshape(N, 3)
-    lambda2, dmin = s.getReal([vr["lambda2"], vr["min_distance"]])
-    d = s.getReal([vr["d"]])[0]
-    assert np.linalg.norm(q.mean(axis=0) - PAPER_3D["centre"]) < 0.5
-    assert lambda2 > 0
-    assert dmin > 0.7 * d
+    qs.append(np.array(s.getReal(q_ref)).reshape(N, 3))
+    lambda2, dmin, d = s.getReal([vr["lambda2"], vr["min_distance"], vr["d"]])
     s.terminate()
     s.freeInstance()
+    return np.array(qs), lambda2, dmin, d
+
+
+def test_perfect_tracking_finds_the_source(fmus20, tmp_path):
+    fmu = str(fmus20 / "flock.fmu")
+    qs, lambda2, dmin, d = perfect_tracking(fmu, extract(fmu, str(tmp_path / "x")))
+    assert np.linalg.norm(qs[-1].mean(axis=0) - PAPER_3D["centre"]) < 0.5
+    assert lambda2 > 0
+    assert dmin > 0.7 * d
+
+
+def test_coupling_is_an_enumeration_and_both_agree_under_perfect_tracking(fmus20, tmp_path):
+    """coupling: measured (1, the paper's eq. 9) or reference (2, the default); fed x = q_ref,
+    v = p_ref they give the same bits, through fmpy as in the crate's tests."""
+    fmu = str(fmus20 / "flock.fmu")
+    md = read_model_description(fmu)
+    v = {x.name: x for x in md.modelVariables}
+    assert v["coupling"].type == "Enumeration" and v["coupling"].causality == "parameter"
+    items = {t.name: [i.name for i in t.items] for t in md.typeDefinitions}
+    assert items[v["coupling"].declaredType.name] == ["measured", "reference"]
+    assert v["coupling"].start == "2"
+    assert v["delta"].unit == "m" and v["delta"].description
+    unzipped = extract(fmu, str(tmp_path / "x"))
+    measured, *_ = perfect_tracking(fmu, unzipped, coupling=1, steps=500)
+    reference, *_ = perfect_tracking(fmu, unzipped, coupling=2, steps=500)
+    assert np.array_equal(measured, reference)
+    assert np.abs(measured[-1] - measured[0]).max() > 1.0  # they did move
