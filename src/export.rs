@@ -9,7 +9,7 @@ use fmu_field::{FieldConfig, FieldFmu};
 use fmu_flock::{FlockConfig, FlockFmu};
 
 use crate::error::{CliError, CliResult};
-use crate::package::{binary_dirs, find_binary, fmu_files, write_fmu};
+use crate::package::{binary_dirs, check_interrupt, find_binary, fmu_files, write_fmu};
 
 /// The FMUs an export writes, by model identifier.
 pub const FMUS: [&str; 3] = ["field", "flock", "auv"];
@@ -177,6 +177,7 @@ fn prepare<M: fmu_core::Model>(
     resources: Vec<(String, Vec<u8>)>,
 ) -> CliResult<crate::package::FmuFiles> {
     let id = M::INFO.identifier;
+    check_interrupt()?;
     config
         .declare()
         .map_err(|e| CliError::Usage(format!("{id}.fmu: {e}")))?;

@@ -11,6 +11,7 @@ macro_rules! say {
 }
 
 mod check;
+mod digest;
 mod error;
 mod export;
 mod master;
@@ -299,10 +300,21 @@ fn run(cli: Cli) -> CliResult<()> {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    let cli = Cli::parse();
+    // Ctrl-C is honoured from here on by the commands that write results or FMUs: they stop
+    // at their next safe point and clean up (a second Ctrl-C gives up on a hung FMU call).
+    // The others keep the default: Ctrl-C ends them at once.
+    if matches!(
+        cli.command,
+        Command::Export { .. } | Command::Simulate { .. } | Command::Ssp { .. }
+    ) {
+        master::interrupt::install();
+    }
+    match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("shoal: {e}");
+            // Not `eprintln!`: a full or closed stderr must not turn the error into a panic.
+            master::interrupt::say_err(&format!("shoal: {e}"));
             ExitCode::from(e.exit_code())
         }
     }

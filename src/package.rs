@@ -121,6 +121,16 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> CliResult<()> {
     Ok(())
 }
 
+/// Err after a Ctrl-C: an export stops before its next step, leaving no partial file.
+pub fn check_interrupt() -> CliResult<()> {
+    if crate::master::interrupt::stop_requested() {
+        return Err(CliError::Failed(
+            "interrupted (Ctrl-C) during the export; no partial FMU is left".into(),
+        ));
+    }
+    Ok(())
+}
+
 /// Writes the archive to `dir/<identifier>.fmu` atomically: an error leaves no partial file.
 pub fn write_fmu(dir: &Path, fmu: &FmuFiles) -> CliResult<PathBuf> {
     let target = dir.join(format!("{}.fmu", fmu.identifier));
@@ -136,6 +146,8 @@ pub fn write_fmu(dir: &Path, fmu: &FmuFiles) -> CliResult<PathBuf> {
         .compression_method(zip::CompressionMethod::Deflated)
         .unix_permissions(0o644);
     for (name, bytes) in &fmu.files {
+        // Ctrl-C: returning drops `tmp`, which removes the partial file.
+        check_interrupt()?;
         let opts = if name.starts_with("binaries/") {
             options.unix_permissions(0o755)
         } else {

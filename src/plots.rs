@@ -7,9 +7,10 @@ use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
 
-use crate::results::{Recorder, dist};
+use crate::digest::Digest;
+use crate::results::dist;
 use crate::scenario::{FieldKind, Loaded};
-use crate::simulate::{positions, sources_at};
+use crate::simulate::sources_at;
 
 type PlotResult<T> = Result<T, Box<dyn std::error::Error>>;
 
@@ -45,33 +46,56 @@ fn link_range(loaded: &Loaded) -> f64 {
     crate::simulate::flock_range(loaded)
 }
 
+/// The plotted rows (the digest's history): times, positions, and the series by name.
+struct Rows {
+    times: Vec<f64>,
+    pos: Vec<Vec<[f64; 3]>>,
+    lambda2: Option<Vec<f64>>,
+    track_error: Option<Vec<f64>>,
+}
+
+impl Rows {
+    fn of(d: &Digest) -> Self {
+        let s = || d.history.samples();
+        Rows {
+            times: s().map(|s| s.t).collect(),
+            pos: s().map(|s| s.positions.clone()).collect(),
+            lambda2: d.has_lambda2().then(|| s().map(|s| s.lambda2).collect()),
+            track_error: d
+                .has_track_error()
+                .then(|| s().map(|s| s.track_error).collect()),
+        }
+    }
+}
+
 /// Writes every plot that applies to the scenario; returns the files.
-pub fn write_all(dir: &Path, loaded: &Loaded, rec: &Recorder) -> PlotResult<Vec<PathBuf>> {
+pub fn write_all(dir: &Path, loaded: &Loaded, digest: &Digest) -> PlotResult<Vec<PathBuf>> {
     let mut out = Vec::new();
-    let pos = positions(loaded, rec);
-    let t_end = rec.times.last().copied().unwrap_or(0.0);
+    let rows = Rows::of(digest);
+    let pos = &rows.pos;
+    let t_end = rows.times.last().copied().unwrap_or(0.0);
     if loaded.scenario.helix.is_some() {
-        out.push(helix(dir, loaded, rec, &pos)?);
-        if let Some(p) = tracking_error(dir, loaded, rec)? {
+        out.push(helix(dir, loaded, &rows.times, pos)?);
+        if let Some(p) = tracking_error(dir, &rows)? {
             out.push(p);
         }
         return Ok(out);
     }
     if loaded.scenario.dim == 3 {
-        out.push(trajectories_3d(dir, loaded, &pos, t_end)?);
+        out.push(trajectories_3d(dir, loaded, pos, t_end)?);
     } else {
-        out.push(trajectories_planar(dir, loaded, &pos, t_end)?);
+        out.push(trajectories_planar(dir, loaded, pos, t_end)?);
     }
-    if let Some(l) = rec.series("flock.lambda2") {
+    if let Some(l) = &rows.lambda2 {
         out.push(series_plot(
             &dir.join("lambda2.png"),
             "Algebraic connectivity lambda2 of the proximity graph",
             "lambda2",
-            &rec.times,
-            &[("lambda2".into(), l)],
+            &rows.times,
+            &[("lambda2".into(), l.clone())],
         )?);
     }
-    out.push(distance_plot(dir, loaded, rec, &pos)?);
+    out.push(distance_plot(dir, loaded, &rows.times, pos)?);
     Ok(out)
 }
 
@@ -366,7 +390,7 @@ fn series_plot(
 fn distance_plot(
     dir: &Path,
     loaded: &Loaded,
-    rec: &Recorder,
+    times: &[f64],
     pos: &[Vec<[f64; 3]>],
 ) -> PlotResult<PathBuf> {
     let dim = loaded.scenario.dim;
@@ -381,7 +405,7 @@ fn distance_plot(
         })
         .collect();
     let mut nearest = vec![Vec::new(); pos.first().map_or(0, Vec::len)];
-    for (t, p) in rec.times.iter().zip(pos) {
+    for (t, p) in times.iter().zip(pos) {
         let src = sources_at(loaded, *t);
         let (_, centroid, near) = crate::results::groups(p, &src, dim);
         for (j, c) in centroid.into_iter().enumerate() {
@@ -401,26 +425,17 @@ fn distance_plot(
         &dir.join("distance_to_source.png"),
         "Distance to the nearest source: agents (thin), group centroids (thick)",
         "distance [m]",
-        &rec.times,
+        times,
         &series,
     )
 }
 
-fn helix(
-    dir: &Path,
-    loaded: &Loaded,
-    rec: &Recorder,
-    pos: &[Vec<[f64; 3]>],
-) -> PlotResult<PathBuf> {
+fn helix(dir: &Path, loaded: &Loaded, times: &[f64], pos: &[Vec<[f64; 3]>]) -> PlotResult<PathBuf> {
     let path = dir.join("helix.png");
     let Some(h) = &loaded.scenario.helix else {
         return Err("not a helix scenario".into());
     };
-    let reference: Vec<[f64; 3]> = rec
-        .times
-        .iter()
-        .map(|&t| Loaded::helix_at(h, t).0)
-        .collect();
+    let reference: Vec<[f64; 3]> = times.iter().map(|&t| Loaded::helix_at(h, t).0).collect();
     let root = BitMapBackend::new(&path, SIZE).into_drawing_area();
     root.fill(&WHITE)?;
     let all = || pos.iter().flatten().chain(reference.iter());
@@ -453,16 +468,16 @@ fn helix(
     Ok(path.clone())
 }
 
-fn tracking_error(dir: &Path, loaded: &Loaded, rec: &Recorder) -> PlotResult<Option<PathBuf>> {
-    let Some(e) = rec.series(&format!("{}.track_error", loaded.vehicle_names()[0])) else {
+fn tracking_error(dir: &Path, rows: &Rows) -> PlotResult<Option<PathBuf>> {
+    let Some(e) = &rows.track_error else {
         return Ok(None);
     };
     series_plot(
         &dir.join("tracking_error.png"),
         "Tracking error ||q_ref - x||",
         "error [m]",
-        &rec.times,
-        &[("track_error".into(), e)],
+        &rows.times,
+        &[("track_error".into(), e.clone())],
     )
     .map(Some)
 }

@@ -1,33 +1,120 @@
-//! Results of a run: `results.csv` (streamed, flushed at the end whatever the outcome), the
-//! rows kept in memory for the summary and the plots, the progress bar, and `summary.json`.
+//! Results of a run: `results.csv` (streamed in whole rows, flushed at least once a simulated
+//! second and on every way out that runs code), the progress bar, what the summary and the
+//! plots need (gathered row by row, see [`crate::digest`]), and `summary.json` (written
+//! atomically into space reserved when the run starts).
 
 use std::fs::File;
-use std::io::{BufWriter, Write};
-use std::path::Path;
+use std::io::{Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
 
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
+use crate::digest::Digest;
 use crate::master::Observer;
 
+/// Rows are handed to the file at least this often in simulated time (s): a component that
+/// crashes the process loses at most this much of the run.
+pub const FLUSH_EVERY_S: f64 = 1.0;
+
+/// ... or when this many bytes of whole rows are waiting.
+const CHUNK: usize = 1 << 18;
+
+/// `results.csv`, written in whole rows only: the file always ends at the end of a row.
+struct CsvFile {
+    path: PathBuf,
+    file: File,
+    /// Whole rows not yet on disk.
+    buf: Vec<u8>,
+    /// Bytes on disk (whole rows).
+    written: u64,
+    /// Time of the last row on disk, and of the last row in `buf`.
+    disk_t: Option<f64>,
+    buf_t: Option<f64>,
+    /// The first write error (later rows are not written after it).
+    failed: Option<String>,
+}
+
+impl CsvFile {
+    fn create(path: &Path) -> std::io::Result<Self> {
+        Ok(CsvFile {
+            path: path.to_owned(),
+            file: File::create(path)?,
+            buf: Vec::with_capacity(CHUNK + 4096),
+            written: 0,
+            disk_t: None,
+            buf_t: None,
+            failed: None,
+        })
+    }
+
+    /// Writes the buffered rows. On an error (a full disk) the file is cut back to its last
+    /// whole row, and the error names the file and the rows that are in it.
+    fn flush(&mut self) -> Result<(), String> {
+        if let Some(e) = &self.failed {
+            return Err(e.clone());
+        }
+        if self.buf.is_empty() {
+            return Ok(());
+        }
+        match self.file.write_all(&self.buf) {
+            Ok(()) => {
+                self.written += self.buf.len() as u64;
+                self.buf.clear();
+                self.disk_t = self.buf_t;
+                Ok(())
+            }
+            Err(e) => {
+                // Truncating needs no space: the rows already on disk stay whole.
+                let cut = self
+                    .file
+                    .set_len(self.written)
+                    .and_then(|()| self.file.seek(SeekFrom::Start(self.written)).map(drop));
+                let held = match self.disk_t {
+                    Some(t) => format!("it holds the rows up to t = {t} s"),
+                    None => "it holds no row".to_owned(),
+                };
+                let mut msg = format!("{}: cannot write: {e}; {held}", self.path.display());
+                if let Err(c) = cut {
+                    msg.push_str(&format!(" (and cutting off the partial row failed: {c})"));
+                }
+                self.buf.clear();
+                self.failed = Some(msg.clone());
+                Err(msg)
+            }
+        }
+    }
+}
+
+impl Drop for CsvFile {
+    fn drop(&mut self) {
+        // A panic unwinding through the run still leaves the rows it completed.
+        let _ = self.flush();
+    }
+}
+
 /// Writes every row to CSV (time first, then the columns, fmpy-style `component.variable`
-/// names) and keeps them for the summary.
+/// names) and hands it to the digest, if any; keeps no rows itself.
 pub struct Recorder {
-    csv: Option<BufWriter<File>>,
+    csv: Option<CsvFile>,
     pub columns: Vec<String>,
-    pub times: Vec<f64>,
-    pub rows: Vec<Vec<f64>>,
+    digest: Option<Digest>,
     bar: Option<ProgressBar>,
     stop: f64,
+    rows: u64,
+    last_time: Option<f64>,
 }
 
 impl Recorder {
-    /// `csv`: where to write (None: memory only); `progress`: show a bar up to `stop`.
-    pub fn new(csv: Option<&Path>, progress: bool, stop: f64) -> std::io::Result<Self> {
-        let csv = match csv {
-            Some(p) => Some(BufWriter::new(File::create(p)?)),
-            None => None,
-        };
+    /// `csv`: where to write (None: nowhere); `progress`: show a bar up to `stop`; `digest`:
+    /// what the summary and plots gather.
+    pub fn new(
+        csv: Option<&Path>,
+        progress: bool,
+        stop: f64,
+        digest: Option<Digest>,
+    ) -> std::io::Result<Self> {
+        let csv = csv.map(CsvFile::create).transpose()?;
         let bar = progress.then(|| {
             let b = ProgressBar::new(1000);
             b.set_style(
@@ -38,63 +125,80 @@ impl Recorder {
         Ok(Recorder {
             csv,
             columns: Vec::new(),
-            times: Vec::new(),
-            rows: Vec::new(),
+            digest,
             bar,
             stop,
+            rows: 0,
+            last_time: None,
         })
     }
 
-    pub fn column(&self, name: &str) -> Option<usize> {
-        self.columns.iter().position(|c| c == name)
+    pub fn digest(&self) -> Option<&Digest> {
+        self.digest.as_ref()
     }
 
-    /// The series of one column.
-    pub fn series(&self, name: &str) -> Option<Vec<f64>> {
-        let c = self.column(name)?;
-        Some(self.rows.iter().map(|r| r[c]).collect())
+    /// Rows taken (the initial one included).
+    pub fn rows(&self) -> u64 {
+        self.rows
     }
 
-    /// Flushes the CSV and closes the bar.
-    pub fn finish(&mut self) -> std::io::Result<()> {
+    /// Time of the last row taken.
+    pub fn last_time(&self) -> Option<f64> {
+        self.last_time
+    }
+
+    /// Writes the rows still buffered and closes the bar; the error names results.csv.
+    pub fn finish(&mut self) -> Result<(), String> {
         if let Some(b) = self.bar.take() {
             // Cleared: the summary printed next says where the run ended.
             b.finish_and_clear();
         }
-        if let Some(w) = self.csv.as_mut() {
-            w.flush()?;
-        }
-        Ok(())
+        self.csv.as_mut().map_or(Ok(()), CsvFile::flush)
     }
 }
 
 impl Observer for Recorder {
     fn columns(&mut self, names: &[String]) {
         self.columns = names.to_vec();
+        if let Some(w) = self.csv.as_mut() {
+            w.buf.extend_from_slice(b"time");
+            for c in names {
+                w.buf.push(b',');
+                w.buf.extend_from_slice(c.as_bytes());
+            }
+            w.buf.push(b'\n');
+        }
+        if let Some(d) = self.digest.as_mut() {
+            d.columns(names);
+        }
     }
 
     fn sample(&mut self, time: f64, values: &[f64]) -> std::io::Result<()> {
         if let Some(w) = self.csv.as_mut() {
-            if self.times.is_empty() {
-                write!(w, "time")?;
-                for c in &self.columns {
-                    write!(w, ",{c}")?;
-                }
-                writeln!(w)?;
-            }
             // Shortest round-trip formatting: the CSV holds the exact doubles. (zmij, about
             // three times faster than std's; with std's, writing the rows cost a quarter of a
             // perfect-tracking run.)
-            let mut buf = zmij::Buffer::new();
-            w.write_all(buf.format(time).as_bytes())?;
+            let mut num = zmij::Buffer::new();
+            w.buf.extend_from_slice(num.format(time).as_bytes());
             for &v in values {
-                w.write_all(b",")?;
-                w.write_all(buf.format(v).as_bytes())?;
+                w.buf.push(b',');
+                w.buf.extend_from_slice(num.format(v).as_bytes());
             }
-            w.write_all(b"\n")?;
+            w.buf.push(b'\n');
+            w.buf_t = Some(time);
+            let due = match w.disk_t {
+                None => true,
+                Some(t) => time - t >= FLUSH_EVERY_S * (1.0 - 1e-9) || w.buf.len() >= CHUNK,
+            };
+            if due {
+                w.flush().map_err(std::io::Error::other)?;
+            }
         }
-        self.times.push(time);
-        self.rows.push(values.to_vec());
+        if let Some(d) = self.digest.as_mut() {
+            d.row(time, values);
+        }
+        self.rows += 1;
+        self.last_time = Some(time);
         Ok(())
     }
 
@@ -111,6 +215,94 @@ impl Observer for Recorder {
     }
 }
 
+/// `summary.json`, written atomically: the JSON goes into a temporary file beside it that is
+/// then renamed over it, so the file is never empty or cut. The temporary file is made, and
+/// filled to `reserve` bytes, when the run starts: a disk that fills up during the run still
+/// takes the summary. (A crash of the process leaves the reserve as `.summary.json.partial`;
+/// the next run reuses it.)
+pub struct SummaryFile {
+    path: PathBuf,
+    reserved: Option<(PathBuf, File, u64)>,
+}
+
+impl SummaryFile {
+    pub fn reserve(dir: &Path, reserve: u64) -> Self {
+        let tmp = dir.join(".summary.json.partial");
+        let reserved = File::create(&tmp)
+            .and_then(|mut f| {
+                let block = vec![b' '; 1 << 16];
+                let mut left = reserve;
+                while left > 0 {
+                    let n = left.min(block.len() as u64) as usize;
+                    f.write_all(&block[..n])?;
+                    left -= n as u64;
+                }
+                Ok(f)
+            })
+            .map(|f| (tmp.clone(), f, reserve));
+        if reserved.is_err() {
+            // No reserve (the disk is full already): the summary is written without one.
+            let _ = std::fs::remove_file(&tmp);
+        }
+        SummaryFile {
+            path: dir.join("summary.json"),
+            reserved: reserved.ok(),
+        }
+    }
+
+    /// Writes `summary` (JSON); the error names the file.
+    pub fn write<T: Serialize>(&mut self, summary: &T) -> Result<(), String> {
+        let mut json = serde_json::to_vec_pretty(summary)
+            .map_err(|e| format!("{}: cannot serialise: {e}", self.path.display()))?;
+        json.push(b'\n');
+        let fail = |e: std::io::Error| format!("{}: cannot write: {e}", self.path.display());
+        let (tmp, mut file) = match self.reserved.take() {
+            Some((tmp, mut file, size)) if json.len() as u64 <= size => {
+                // Over the reserved bytes: no new space is needed.
+                let r = file
+                    .seek(SeekFrom::Start(0))
+                    .and_then(|_| file.write_all(&json))
+                    .and_then(|()| file.set_len(json.len() as u64));
+                if let Err(e) = r {
+                    let _ = std::fs::remove_file(&tmp);
+                    return Err(fail(e));
+                }
+                (tmp, file)
+            }
+            other => {
+                if let Some((tmp, ..)) = other {
+                    let _ = std::fs::remove_file(tmp);
+                }
+                let tmp = self.path.with_file_name(".summary.json.partial");
+                let r = File::create(&tmp).and_then(|mut f| f.write_all(&json).map(|()| f));
+                match r {
+                    Ok(f) => (tmp, f),
+                    Err(e) => {
+                        let _ = std::fs::remove_file(&tmp);
+                        return Err(fail(e));
+                    }
+                }
+            }
+        };
+        let r = file
+            .flush()
+            .and_then(|()| std::fs::rename(&tmp, &self.path));
+        if let Err(e) = r {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(fail(e));
+        }
+        Ok(())
+    }
+}
+
+impl Drop for SummaryFile {
+    fn drop(&mut self) {
+        if let Some((tmp, ..)) = self.reserved.take() {
+            let _ = std::fs::remove_file(tmp);
+        }
+    }
+}
+
 /// `summary.json`.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
@@ -118,9 +310,13 @@ pub struct Summary {
     pub description: String,
     pub agents: usize,
     pub status: String,
-    /// Set when the run failed: instance, function, time and the FMU's last log lines.
+    /// The first error (also the first of `errors`): the run's (instance, function, time
+    /// and the FMU's last log lines), else results.csv's, else the plots'.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub failure: Option<String>,
+    /// Every error of the run and of writing its results, first first.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub errors: Vec<String>,
     pub coupling: String,
     pub initial_inputs: String,
     pub threads: usize,
@@ -130,8 +326,9 @@ pub struct Summary {
     pub distance_to_nearest_source: Vec<f64>,
     /// Per source: the distance from the centroid of the agents nearest to it.
     pub centroid_distance_to_source: Vec<f64>,
-    /// Per source: the largest centroid distance over the second half of the run (the moving
-    /// source of the time-varying scenario: after the flock has caught up).
+    /// Per source: the largest centroid distance over the second half of the scheduled run,
+    /// from (start + stop) / 2 on (the moving source of the time-varying scenario: after the
+    /// flock has caught up); 0 when the run ended before it.
     pub centroid_distance_max_second_half: Vec<f64>,
     /// Agents per source group (nearest source).
     pub group_sizes: Vec<usize>,

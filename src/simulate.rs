@@ -3,10 +3,13 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::Instant;
 
+use crate::digest::Digest;
 use crate::error::{CliError, CliResult};
-use crate::master::{self, Coupling, InitialInputs, Options, Status};
-use crate::results::{Recorder, Summary, groups, min_pairwise};
+use crate::master::{self, Coupling, InitialInputs, Observer, Options, Outcome, Status, interrupt};
+use crate::results::{Recorder, Summary, SummaryFile, groups};
 use crate::scenario::{self, FieldKind, FmuPaths, Loaded, VehicleModel};
 
 /// What `shoal simulate` was asked.
@@ -90,25 +93,6 @@ pub fn position_columns(loaded: &Loaded) -> Vec<[String; 3]> {
         .collect()
 }
 
-/// Positions of every agent at every row.
-pub fn positions(loaded: &Loaded, rec: &Recorder) -> Vec<Vec<[f64; 3]>> {
-    let cols: Vec<[Option<usize>; 3]> = position_columns(loaded)
-        .iter()
-        .map(|c| [rec.column(&c[0]), rec.column(&c[1]), rec.column(&c[2])])
-        .collect();
-    rec.rows
-        .iter()
-        .map(|r| {
-            cols.iter()
-                .map(|c| {
-                    let g = |k: usize| c[k].map_or(f64::NAN, |i| r[i]);
-                    [g(0), g(1), g(2)]
-                })
-                .collect()
-        })
-        .collect()
-}
-
 fn theorem2(loaded: &Loaded) -> Option<fmu_flock::theorem2::Theorem2> {
     let (Some(field), Some(f)) = (&loaded.scenario.field, &loaded.scenario.flock) else {
         return None;
@@ -143,126 +127,262 @@ pub fn flock_range(loaded: &Loaded) -> f64 {
         .unwrap_or(fmu_flock::Params::default().r)
 }
 
-/// The summary of a finished (or stopped) run.
-pub fn summarize(
-    loaded: &Loaded,
-    rec: &Recorder,
-    outcome: &master::Outcome,
-    opts: &Options,
-) -> Summary {
-    let s = &loaded.scenario;
-    let dim = s.dim;
-    let pos = positions(loaded, rec);
-    let last = pos.last().cloned().unwrap_or_default();
-    let sources = sources_at(loaded, outcome.time);
-    let (sizes, centroid, nearest) = groups(&last, &sources, dim);
-    let group_reports = crate::results::group_reports(&last, &sources, flock_range(loaded), dim);
-    let min_pair = pos
-        .iter()
-        .map(|p| min_pairwise(p, dim))
-        .fold(f64::INFINITY, f64::min);
-    let lambda2 = rec.series("flock.lambda2");
-    let t2 = theorem2(loaded);
-    let rms = s.helix.as_ref().and_then(|_| {
-        let e = rec.series(&format!("{}.track_error", loaded.vehicle_names()[0]))?;
-        let tail: Vec<f64> = rec
-            .times
-            .iter()
-            .zip(&e)
-            .filter(|(t, _)| **t >= 10.0)
-            .map(|(_, e)| *e)
-            .collect();
-        (!tail.is_empty())
-            .then(|| (tail.iter().map(|e| e * e).sum::<f64>() / tail.len() as f64).sqrt())
-    });
-    let (failure, status) = outcome_words(outcome);
-    Summary {
-        scenario: s.name.clone(),
-        description: s.description.clone(),
-        agents: s.agents,
-        status: status.into(),
-        failure,
-        coupling: coupling_word(opts.coupling).into(),
-        initial_inputs: initial_word(opts.initial).into(),
-        threads: opts.threads,
-        vehicles: format!("{:?}", s.vehicles.model).to_lowercase(),
-        final_positions: last,
-        sources: sources.clone(),
-        distance_to_nearest_source: nearest,
-        centroid_distance_to_source: centroid,
-        centroid_distance_max_second_half: {
-            let t_half = (s.experiment.start + outcome.time) / 2.0;
-            let mut worst = vec![0.0f64; sources.len()];
-            for (t, p) in rec.times.iter().zip(&pos) {
-                if *t >= t_half {
-                    let (_, c, _) = groups(p, &sources_at(loaded, *t), dim);
-                    for (w, c) in worst.iter_mut().zip(c) {
-                        *w = w.max(c);
-                    }
-                }
+/// What a run is, for its summary.
+enum What {
+    Scenario(Box<Loaded>),
+    /// A generic system file: its name and number of components.
+    System {
+        name: String,
+        components: usize,
+    },
+}
+
+/// The end of a run: results.csv, the plots and summary.json. Shared with the action of a
+/// second Ctrl-C, which ends a run whose FMU call hangs the same way.
+struct RunEnd {
+    out: PathBuf,
+    rec: Mutex<Recorder>,
+    summary: Mutex<SummaryFile>,
+    what: What,
+    opts: Options,
+    start: f64,
+    wall: Instant,
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Summary bytes reserved per agent (final positions and distances, pretty-printed) on top
+/// of a fixed 64 KiB.
+const SUMMARY_BYTES_PER_AGENT: u64 = 256;
+
+impl RunEnd {
+    fn new(
+        args: &SimulateArgs,
+        what: What,
+        opts: Options,
+        experiment: master::Experiment,
+        digest: Option<Digest>,
+    ) -> CliResult<Arc<Self>> {
+        let agents = match &what {
+            What::Scenario(l) => l.scenario.agents,
+            What::System { components, .. } => *components,
+        };
+        let rec = Recorder::new(
+            Some(&args.out.join("results.csv")),
+            args.progress,
+            experiment.stop,
+            digest,
+        )
+        .map_err(|e| CliError::Usage(format!("{}: {e}", args.out.display())))?;
+        let reserve = (1 << 16) + SUMMARY_BYTES_PER_AGENT * agents as u64;
+        Ok(Arc::new(RunEnd {
+            out: args.out.clone(),
+            rec: Mutex::new(rec),
+            summary: Mutex::new(SummaryFile::reserve(&args.out, reserve)),
+            what,
+            opts,
+            start: experiment.start,
+            wall: Instant::now(),
+        }))
+    }
+
+    /// From now until [`finish`](Self::finish), a second Ctrl-C ends the run here: results
+    /// flushed, summary written ("interrupted", naming the call that hung), unpacked FMUs
+    /// removed, exit status 1.
+    fn arm(self: &Arc<Self>) {
+        let end = self.clone();
+        interrupt::on_give_up(move |why| {
+            let outcome = end.outcome_now(Status::GaveUp(why.clone()));
+            let msg = match end.write(&outcome, false) {
+                Err(e) => e.to_string(),
+                Ok(_) => why,
+            };
+            master::fmu::remove_unpacked();
+            interrupt::say_err(&format!("shoal: {msg}"));
+            std::process::exit(1);
+        });
+    }
+
+    /// An outcome from what was recorded (for an end the master did not report).
+    fn outcome_now(&self, status: Status) -> Outcome {
+        let rec = lock(&self.rec);
+        Outcome {
+            status,
+            time: rec.last_time().unwrap_or(self.start),
+            steps: rec.rows().saturating_sub(1),
+            wall_s: self.wall.elapsed().as_secs_f64(),
+            setup_s: f64::NAN,
+        }
+    }
+
+    /// Ends the run the master reported.
+    fn finish(&self, outcome: &Outcome, plots: bool) -> CliResult<Summary> {
+        interrupt::disarm();
+        self.write(outcome, plots)
+    }
+
+    /// Flushes results.csv, writes summary.json, then the plots (and the summary again if
+    /// they failed): every error is in the summary, the first one first, and in the result.
+    fn write(&self, outcome: &Outcome, plots: bool) -> CliResult<Summary> {
+        let mut errors: Vec<String> = run_error(outcome).into_iter().collect();
+        let mut rec = lock(&self.rec);
+        if let Err(e) = rec.finish()
+            && !errors.iter().any(|x| x.contains(&e))
+        {
+            errors.push(e);
+        }
+        let mut summary = self.summary(&rec, outcome, &errors);
+        let mut file = lock(&self.summary);
+        let mut written = file.write(&summary);
+        if let (true, What::Scenario(loaded), Some(d)) = (plots, &self.what, rec.digest())
+            && !d.history.is_empty()
+            && let Err(e) = crate::plots::write_all(&self.out, loaded, d)
+        {
+            errors.push(format!("plots: {e}"));
+            summary = self.summary(&rec, outcome, &errors);
+            written = file.write(&summary);
+        }
+        let mut msg = match &outcome.status {
+            Status::Interrupted => Some(format!(
+                "interrupted at t = {} s; results up to then are in {}",
+                outcome.time,
+                self.out.display()
+            )),
+            Status::Failed(_) | Status::GaveUp(_) => Some(format!(
+                "{}\nresults up to t = {} s are in {}",
+                errors[0],
+                outcome.time,
+                self.out.display()
+            )),
+            Status::ObserverFailed(_) | Status::Completed => errors.first().cloned(),
+        };
+        for e in errors.iter().skip(1) {
+            let m = msg.get_or_insert_with(String::new);
+            m.push_str(&format!("\nalso: {e}"));
+        }
+        if let Err(e) = written {
+            match &mut msg {
+                Some(m) => m.push_str(&format!("\nand no summary: {e}")),
+                None => msg = Some(e),
             }
-            worst
-        },
-        group_sizes: sizes,
-        min_pairwise_distance: min_pair,
-        min_pairwise_distance_after_20s: pos
-            .iter()
-            .zip(&rec.times)
-            .filter(|(_, t)| **t >= s.experiment.start + 20.0)
-            .map(|(p, _)| min_pairwise(p, dim))
-            .fold(f64::INFINITY, f64::min),
-        groups: group_reports,
-        lambda2_final: lambda2.as_ref().and_then(|l| l.last().copied()),
-        lambda2_min: lambda2
-            .as_ref()
-            .map(|l| l.iter().copied().fold(f64::INFINITY, f64::min)),
-        links_final: rec.series("flock.links").and_then(|l| l.last().copied()),
-        theorem2_margin: t2.map(|t| t.margin_gains),
-        theorem2: t2.and_then(|t| serde_json::to_value(t).ok()),
-        rms_tracking_error_after_10s: rms,
-        steps: outcome.steps,
-        simulated_time_s: outcome.time - s.experiment.start,
-        wall_time_s: outcome.wall_s,
-        setup_time_s: outcome.setup_s,
-        real_time_factor: if outcome.wall_s > 0.0 {
-            (outcome.time - s.experiment.start) / outcome.wall_s
-        } else {
-            0.0
-        },
+        }
+        match msg {
+            None => Ok(summary),
+            Some(m) => Err(CliError::Failed(m)),
+        }
+    }
+
+    /// The summary of the run so far, with `errors`.
+    fn summary(&self, rec: &Recorder, outcome: &Outcome, errors: &[String]) -> Summary {
+        let simulated = outcome.time - self.start;
+        let status = match (&outcome.status, errors.is_empty()) {
+            (Status::Completed, false) => "failed",
+            (s, _) => s.word(),
+        };
+        let (name, description, agents) = match &self.what {
+            What::Scenario(l) => (
+                l.scenario.name.clone(),
+                l.scenario.description.clone(),
+                l.scenario.agents,
+            ),
+            What::System { name, components } => (name.clone(), String::new(), *components),
+        };
+        let mut s = Summary {
+            scenario: name,
+            description,
+            agents,
+            status: status.into(),
+            failure: errors.first().cloned(),
+            errors: errors.to_vec(),
+            coupling: coupling_word(self.opts.coupling).into(),
+            initial_inputs: initial_word(self.opts.initial).into(),
+            threads: self.opts.threads,
+            vehicles: String::new(),
+            final_positions: Vec::new(),
+            sources: Vec::new(),
+            distance_to_nearest_source: Vec::new(),
+            centroid_distance_to_source: Vec::new(),
+            centroid_distance_max_second_half: Vec::new(),
+            group_sizes: Vec::new(),
+            min_pairwise_distance: f64::NAN,
+            min_pairwise_distance_after_20s: f64::NAN,
+            groups: Vec::new(),
+            lambda2_final: None,
+            lambda2_min: None,
+            links_final: None,
+            theorem2_margin: None,
+            theorem2: None,
+            rms_tracking_error_after_10s: None,
+            steps: outcome.steps,
+            simulated_time_s: simulated,
+            wall_time_s: outcome.wall_s,
+            setup_time_s: outcome.setup_s,
+            real_time_factor: if outcome.wall_s > 0.0 {
+                simulated / outcome.wall_s
+            } else {
+                0.0
+            },
+        };
+        if let (What::Scenario(loaded), Some(d)) = (&self.what, rec.digest()) {
+            scenario_summary(&mut s, loaded, d, outcome.time);
+        }
+        s
     }
 }
 
-fn outcome_words(outcome: &master::Outcome) -> (Option<String>, &'static str) {
-    match &outcome.status {
-        Status::Failed(f) => (Some(f.to_string()), "failed"),
-        Status::ObserverFailed(m) => (Some(format!("writing results failed: {m}")), "failed"),
-        other => (None, other.word()),
+/// The master's side of the recorder shared with the give-up action.
+struct Shared<'a>(&'a Mutex<Recorder>);
+
+impl Observer for Shared<'_> {
+    fn columns(&mut self, names: &[String]) {
+        lock(self.0).columns(names);
+    }
+
+    fn sample(&mut self, time: f64, values: &[f64]) -> std::io::Result<()> {
+        lock(self.0).sample(time, values)
+    }
+
+    fn progress(&mut self, time: f64, wall_s: f64) {
+        lock(self.0).progress(time, wall_s);
     }
 }
 
-fn finish_run(
-    args: &SimulateArgs,
-    summary: Summary,
-    outcome: &master::Outcome,
-    flushed: std::io::Result<()>,
-) -> CliResult<Summary> {
-    let json = serde_json::to_string_pretty(&summary).expect("the summary serialises");
-    std::fs::write(args.out.join("summary.json"), json + "\n")
-        .map_err(|e| CliError::Failed(format!("cannot write summary.json: {e}")))?;
-    flushed.map_err(|e| CliError::Failed(format!("cannot write results.csv: {e}")))?;
+/// The scenario's part of the summary: where the agents ended, the groups, the flock's
+/// connectivity and the tracking error, from the digest of the rows.
+fn scenario_summary(s: &mut Summary, loaded: &Loaded, d: &Digest, end: f64) {
+    let sc = &loaded.scenario;
+    let dim = sc.dim;
+    let last = d.last.clone();
+    let sources = sources_at(loaded, end);
+    let (sizes, centroid, nearest) = groups(&last, &sources, dim);
+    let t2 = theorem2(loaded);
+    s.vehicles = format!("{:?}", sc.vehicles.model).to_lowercase();
+    s.groups = crate::results::group_reports(&last, &sources, flock_range(loaded), dim);
+    s.final_positions = last;
+    s.sources = sources;
+    s.distance_to_nearest_source = nearest;
+    s.centroid_distance_to_source = centroid;
+    s.centroid_distance_max_second_half = d.worst_second_half.clone();
+    s.group_sizes = sizes;
+    s.min_pairwise_distance = d.min_pair;
+    s.min_pairwise_distance_after_20s = d.min_pair_after_20s;
+    s.lambda2_final = d.lambda2_last;
+    s.lambda2_min = d.lambda2_min;
+    s.links_final = d.links_last;
+    s.theorem2_margin = t2.map(|t| t.margin_gains);
+    s.theorem2 = t2.and_then(|t| serde_json::to_value(t).ok());
+    s.rms_tracking_error_after_10s = d.rms_tracking_error_after_10s();
+}
+
+/// The run's own error, if it failed (the first error of its summary).
+fn run_error(outcome: &Outcome) -> Option<String> {
     match &outcome.status {
-        Status::Completed => Ok(summary),
-        Status::Interrupted => Err(CliError::Failed(format!(
-            "interrupted at t = {} s; results up to then are in {}",
-            outcome.time,
-            args.out.display()
-        ))),
-        Status::Failed(f) => Err(CliError::Failed(format!(
-            "{f}\nresults up to t = {} s are in {}",
-            outcome.time,
-            args.out.display()
-        ))),
-        Status::ObserverFailed(m) => Err(CliError::Failed(format!("writing results: {m}"))),
+        Status::Failed(f) => Some(f.to_string()),
+        Status::ObserverFailed(m) => Some(format!("writing results failed: {m}")),
+        Status::GaveUp(why) => Some(why.clone()),
+        Status::Completed | Status::Interrupted => None,
     }
 }
 
@@ -279,55 +399,29 @@ fn simulate_system(args: &SimulateArgs) -> CliResult<Summary> {
         initial: args.initial.unwrap_or(ls.initial),
         threads: args.threads,
     };
-    master::logs::install(true);
-    master::install_ctrlc();
-    let mut rec = Recorder::new(
-        Some(&args.out.join("results.csv")),
-        args.progress,
-        ls.system.experiment.stop,
-    )
-    .map_err(|e| CliError::Usage(format!("{}: {e}", args.out.display())))?;
-    let outcome = master::run(&ls.system, &opts, &mut rec)
-        .map_err(|e| CliError::Usage(format!("{}: {e}", args.scenario.display())))?;
-    let flushed = rec.finish();
-    let (failure, status) = outcome_words(&outcome);
-    let simulated = outcome.time - ls.system.experiment.start;
-    let summary = Summary {
-        scenario: ls.name.clone(),
-        description: String::new(),
-        agents: ls.system.components.len(),
-        status: status.into(),
-        failure,
-        coupling: coupling_word(opts.coupling).into(),
-        initial_inputs: initial_word(opts.initial).into(),
-        threads: opts.threads,
-        vehicles: String::new(),
-        final_positions: Vec::new(),
-        sources: Vec::new(),
-        distance_to_nearest_source: Vec::new(),
-        centroid_distance_to_source: Vec::new(),
-        centroid_distance_max_second_half: Vec::new(),
-        group_sizes: Vec::new(),
-        min_pairwise_distance: f64::NAN,
-        min_pairwise_distance_after_20s: f64::NAN,
-        groups: Vec::new(),
-        lambda2_final: None,
-        lambda2_min: None,
-        links_final: None,
-        theorem2_margin: None,
-        theorem2: None,
-        rms_tracking_error_after_10s: None,
-        steps: outcome.steps,
-        simulated_time_s: simulated,
-        wall_time_s: outcome.wall_s,
-        setup_time_s: outcome.setup_s,
-        real_time_factor: if outcome.wall_s > 0.0 {
-            simulated / outcome.wall_s
-        } else {
-            0.0
-        },
+    let what = What::System {
+        name: ls.name.clone(),
+        components: ls.system.components.len(),
     };
-    finish_run(args, summary, &outcome, flushed)
+    run_to_end(args, &ls.system, what, opts, None)
+}
+
+/// Runs `system` with the master and ends it (results, summary, plots).
+fn run_to_end(
+    args: &SimulateArgs,
+    system: &master::System,
+    what: What,
+    opts: Options,
+    digest: Option<Digest>,
+) -> CliResult<Summary> {
+    master::logs::install(true);
+    let end = RunEnd::new(args, what, opts, system.experiment, digest)?;
+    end.arm();
+    let outcome = master::run(system, &opts, &mut Shared(&end.rec)).map_err(|e| {
+        interrupt::disarm();
+        CliError::Usage(format!("{}: {e}", args.scenario.display()))
+    })?;
+    end.finish(&outcome, args.plots)
 }
 
 fn coupling_word(c: Coupling) -> &'static str {
@@ -361,11 +455,36 @@ pub fn simulate(args: &SimulateArgs) -> CliResult<Summary> {
     }
     std::fs::create_dir_all(&args.out)
         .map_err(|e| CliError::Usage(format!("cannot create {}: {e}", args.out.display())))?;
+    let opts = Options {
+        coupling: args.coupling.unwrap_or(loaded.coupling()),
+        initial: args.initial.unwrap_or(loaded.initial_inputs()),
+        threads: args.threads,
+    };
     let fmu_dir = match &args.fmus {
         Some(d) => d.clone(),
         None => {
             let d = args.out.join("fmu");
-            export_for(&loaded, &d, args.binaries.as_deref())?;
+            if let Err(e) = export_for(&loaded, &d, args.binaries.as_deref()) {
+                if !interrupt::stop_requested() {
+                    return Err(e);
+                }
+                // Ctrl-C during the export (which removed its partial file): the summary
+                // says so.
+                let x = &loaded.scenario.experiment;
+                let experiment = master::Experiment {
+                    start: x.start,
+                    stop: x.stop,
+                    step: x.step,
+                };
+                let end = RunEnd::new(
+                    args,
+                    What::Scenario(Box::new(loaded)),
+                    opts,
+                    experiment,
+                    None,
+                )?;
+                return end.finish(&end.outcome_now(Status::Interrupted), false);
+            }
             d
         }
     };
@@ -379,26 +498,12 @@ pub fn simulate(args: &SimulateArgs) -> CliResult<Summary> {
         )));
     }
     let system = loaded.system(&paths).map_err(CliError::Usage)?;
-    let opts = Options {
-        coupling: args.coupling.unwrap_or(loaded.coupling()),
-        initial: args.initial.unwrap_or(loaded.initial_inputs()),
-        threads: args.threads,
-    };
-    master::logs::install(true);
-    master::install_ctrlc();
-    let mut rec = Recorder::new(
-        Some(&args.out.join("results.csv")),
-        args.progress,
-        system.experiment.stop,
+    let digest = Digest::new(&loaded, system.experiment.start, system.experiment.stop);
+    run_to_end(
+        args,
+        &system,
+        What::Scenario(Box::new(loaded)),
+        opts,
+        Some(digest),
     )
-    .map_err(|e| CliError::Usage(format!("{}: {e}", args.out.display())))?;
-    let outcome = master::run(&system, &opts, &mut rec)
-        .map_err(|e| CliError::Usage(format!("{}: {e}", args.scenario.display())))?;
-    let flushed = rec.finish();
-    let summary = summarize(&loaded, &rec, &outcome, &opts);
-    if args.plots && !rec.rows.is_empty() {
-        crate::plots::write_all(&args.out, &loaded, &rec)
-            .map_err(|e| CliError::Failed(format!("plots: {e}")))?;
-    }
-    finish_run(args, summary, &outcome, flushed)
 }

@@ -6,6 +6,7 @@ use std::collections::HashMap;
 use std::ffi::CString;
 use std::io::Read;
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
 
 use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
@@ -14,7 +15,24 @@ use model_description::{
     Causality, ModelDescription, ScalarVariable, SimpleTypeKind, VariableKind,
 };
 
+use super::interrupt::Busy;
 use super::{Failure, ParamValue, SetupError, logs};
+
+/// The folders rust-fmi unpacked FMUs into (`$TMPDIR/fmi-rs*`) that are still in use: each is
+/// removed when its [`FmuFile`] drops, and by [`remove_unpacked`] when a second Ctrl-C ends
+/// the process without dropping anything.
+static UNPACKED: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+fn unpacked() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    UNPACKED.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Removes every unpacked FMU folder still listed (for an exit that skips the destructors).
+pub fn remove_unpacked() {
+    for dir in unpacked().drain(..) {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
 
 /// An FMU file, unpacked once and shared by all its instances (on any thread).
 pub struct FmuFile {
@@ -22,6 +40,14 @@ pub struct FmuFile {
     import: Fmi2Import,
     pub md: ModelDescription,
     by_name: HashMap<String, usize>,
+}
+
+impl Drop for FmuFile {
+    fn drop(&mut self) {
+        // The folder itself goes with `import` (tempfile): only the listing is ours.
+        let dir = fmi::traits::FmiImport::archive_path(&self.import);
+        unpacked().retain(|d| d != dir);
+    }
 }
 
 /// A parameter value compiled against the variable's type.
@@ -61,6 +87,7 @@ impl FmuFile {
         }
         let import: Fmi2Import =
             fmi::import::from_path(path).map_err(|e| bad(format!("cannot import: {e}")))?;
+        unpacked().push(fmi::traits::FmiImport::archive_path(&import).to_owned());
         let by_name = md
             .model_variables
             .variables
@@ -223,6 +250,14 @@ pub struct Unit {
     int_buf: Vec<i32>,
     /// Time the instance is at, for failure reports.
     pub time: f64,
+    /// The call in progress, for the message of a second Ctrl-C when one hangs.
+    busy: Arc<Busy>,
+}
+
+impl Drop for Unit {
+    fn drop(&mut self) {
+        Busy::release(&self.busy);
+    }
 }
 
 /// What the master tells a unit to exchange.
@@ -262,6 +297,17 @@ impl Unit {
         })
     }
 
+    /// Makes the FMI call `func` (marked busy while it runs) and checks its status.
+    fn call(
+        &mut self,
+        func: &'static str,
+        f: impl FnOnce(&mut InstanceCS) -> Result<Fmi2Res, Fmi2Error>,
+    ) -> Result<(), Failure> {
+        let inst = &mut self.inst;
+        let r = self.busy.during(func, self.time, || f(inst));
+        self.check(func, r)
+    }
+
     /// fmi2Instantiate, fmi2SetupExperiment, the parameters, fmi2EnterInitializationMode.
     pub fn start(
         plan: &UnitPlan,
@@ -270,15 +316,20 @@ impl Unit {
         stop: Option<f64>,
     ) -> Result<Unit, Failure> {
         logs::clear(&plan.name);
-        let inst = file
-            .import
-            .instantiate_cs(&plan.name, false, true)
-            .map_err(|e| Failure {
-                instance: plan.name.clone(),
-                function: "fmi2Instantiate".into(),
-                time: start,
-                status: e.to_string(),
-                log: logs::last_lines(&plan.name),
+        let busy = Busy::register(&plan.name);
+        let inst = busy
+            .during("fmi2Instantiate", start, || {
+                file.import.instantiate_cs(&plan.name, false, true)
+            })
+            .map_err(|e| {
+                Busy::release(&busy);
+                Failure {
+                    instance: plan.name.clone(),
+                    function: "fmi2Instantiate".into(),
+                    time: start,
+                    status: e.to_string(),
+                    log: logs::last_lines(&plan.name),
+                }
             })?;
         let mut unit = Unit {
             name: plan.name.clone(),
@@ -288,31 +339,30 @@ impl Unit {
             out_int: plan.out_int.clone(),
             int_buf: vec![0; plan.out_int.len()],
             time: start,
+            busy,
         };
-        let r = Common::setup_experiment(&mut unit.inst, None, start, stop);
-        unit.check("fmi2SetupExperiment", r)?;
+        unit.call("fmi2SetupExperiment", |i| {
+            Common::setup_experiment(i, None, start, stop)
+        })?;
         for op in &plan.params {
-            let r = match op {
-                SetOp::Real(vr, x) => Common::set_real(&mut unit.inst, &[*vr], &[*x]),
-                SetOp::Integer(vr, i) => Common::set_integer(&mut unit.inst, &[*vr], &[*i]),
-                SetOp::Boolean(vr, b) => {
-                    Common::set_boolean(&mut unit.inst, &[*vr], &[i32::from(*b)])
+            match op {
+                SetOp::Real(vr, x) => {
+                    unit.call("fmi2SetReal", |i| Common::set_real(i, &[*vr], &[*x]))
                 }
-                SetOp::String(vr, s) => {
-                    Common::set_string(&mut unit.inst, &[*vr], std::slice::from_ref(s))
-                        .map(|()| Fmi2Res::OK)
+                SetOp::Integer(vr, n) => {
+                    unit.call("fmi2SetInteger", |i| Common::set_integer(i, &[*vr], &[*n]))
                 }
-            };
-            let func = match op {
-                SetOp::Real(..) => "fmi2SetReal",
-                SetOp::Integer(..) => "fmi2SetInteger",
-                SetOp::Boolean(..) => "fmi2SetBoolean",
-                SetOp::String(..) => "fmi2SetString",
-            };
-            unit.check(func, r)?;
+                SetOp::Boolean(vr, b) => unit.call("fmi2SetBoolean", |i| {
+                    Common::set_boolean(i, &[*vr], &[i32::from(*b)])
+                }),
+                SetOp::String(vr, s) => unit.call("fmi2SetString", |i| {
+                    Common::set_string(i, &[*vr], std::slice::from_ref(s)).map(|()| Fmi2Res::OK)
+                }),
+            }?;
         }
-        let r = Common::enter_initialization_mode(&mut unit.inst);
-        unit.check("fmi2EnterInitializationMode", r)?;
+        unit.call("fmi2EnterInitializationMode", |i| {
+            Common::enter_initialization_mode(i)
+        })?;
         Ok(unit)
     }
 
@@ -320,8 +370,10 @@ impl Unit {
         if self.in_vrs.is_empty() {
             return Ok(());
         }
-        let r = Common::set_real(&mut self.inst, &self.in_vrs, values);
-        self.check("fmi2SetReal", r)
+        let vrs = std::mem::take(&mut self.in_vrs);
+        let r = self.call("fmi2SetReal", |i| Common::set_real(i, &vrs, values));
+        self.in_vrs = vrs;
+        r
     }
 
     /// Appends the outputs (Reals, then Integers as f64) to `out`.
@@ -329,32 +381,38 @@ impl Unit {
         if !self.out_real.is_empty() {
             let at = out.len();
             out.resize(at + self.out_real.len(), 0.0);
-            let r = Common::get_real(&mut self.inst, &self.out_real, &mut out[at..]);
-            self.check("fmi2GetReal", r)?;
+            let vrs = std::mem::take(&mut self.out_real);
+            let r = self.call("fmi2GetReal", |i| Common::get_real(i, &vrs, &mut out[at..]));
+            self.out_real = vrs;
+            r?;
         }
         if !self.out_int.is_empty() {
-            let r = Common::get_integer(&mut self.inst, &self.out_int, &mut self.int_buf);
-            self.check("fmi2GetInteger", r)?;
-            out.extend(self.int_buf.iter().map(|&i| f64::from(i)));
+            let (vrs, mut buf) = (
+                std::mem::take(&mut self.out_int),
+                std::mem::take(&mut self.int_buf),
+            );
+            let r = self.call("fmi2GetInteger", |i| Common::get_integer(i, &vrs, &mut buf));
+            out.extend(buf.iter().map(|&i| f64::from(i)));
+            (self.out_int, self.int_buf) = (vrs, buf);
+            r?;
         }
         Ok(())
     }
 
     pub fn exit_init(&mut self) -> Result<(), Failure> {
-        let r = Common::exit_initialization_mode(&mut self.inst);
-        self.check("fmi2ExitInitializationMode", r)
+        self.call("fmi2ExitInitializationMode", |i| {
+            Common::exit_initialization_mode(i)
+        })
     }
 
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<(), Failure> {
         self.time = t;
-        let r = CoSimulation::do_step(&self.inst, t, h, true);
-        self.check("fmi2DoStep", r)?;
+        self.call("fmi2DoStep", |i| CoSimulation::do_step(i, t, h, true))?;
         self.time = t + h;
         Ok(())
     }
 
     pub fn terminate(&mut self) -> Result<(), Failure> {
-        let r = Common::terminate(&mut self.inst);
-        self.check("fmi2Terminate", r)
+        self.call("fmi2Terminate", Common::terminate)
     }
 }

@@ -29,7 +29,9 @@ impl log::Log for Capture {
         if record.level() <= log::Level::Warn
             && self.echo.load(std::sync::atomic::Ordering::Relaxed)
         {
-            eprintln!("{}: {line}", record.target());
+            // Never `eprintln!`: this runs inside the FMU's logger callback, where a panic
+            // (stderr full or a closed pipe) aborts the process and loses the results.
+            super::interrupt::say_err(&format!("{}: {line}", record.target()));
         }
         let mut map = self.lines.lock().unwrap_or_else(|p| p.into_inner());
         let q = map.entry(record.target().to_owned()).or_default();

@@ -23,12 +23,12 @@
 //!   time and the FMU's last log lines. The observer has been given every completed step.
 
 pub mod fmu;
+pub mod interrupt;
 pub mod logs;
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::fmt;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
 use std::time::Instant;
 
@@ -241,10 +241,12 @@ impl fmt::Display for Failure {
 pub enum Status {
     Completed,
     Failed(Failure),
-    /// Stopped by Ctrl-C (or [`request_stop`]).
+    /// Stopped by Ctrl-C (or [`interrupt::request_stop`]).
     Interrupted,
     /// The observer could not take a sample (e.g. the disk is full).
     ObserverFailed(String),
+    /// A second Ctrl-C gave up waiting for an FMU call that did not return (the reason).
+    GaveUp(String),
 }
 
 impl Status {
@@ -254,6 +256,7 @@ impl Status {
             Status::Failed(_) => "failed",
             Status::Interrupted => "interrupted",
             Status::ObserverFailed(_) => "failed",
+            Status::GaveUp(_) => "interrupted",
         }
     }
 }
@@ -277,23 +280,6 @@ pub trait Observer {
     fn sample(&mut self, time: f64, values: &[f64]) -> std::io::Result<()>;
     /// Called after every macro step (for a progress bar).
     fn progress(&mut self, _time: f64, _wall_s: f64) {}
-}
-
-static STOP: AtomicBool = AtomicBool::new(false);
-
-/// Asks a running master to stop at the next communication point (Ctrl-C does this).
-pub fn request_stop() {
-    STOP.store(true, Ordering::SeqCst);
-}
-
-/// Installs the Ctrl-C handler once per process.
-pub fn install_ctrlc() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        // A failure to install (another handler exists) only means Ctrl-C kills the process as
-        // usual; results written so far are on disk up to the last buffered row.
-        let _ = ctrlc::set_handler(request_stop);
-    });
 }
 
 /// The plan: which unit exchanges which bus slots.
@@ -623,8 +609,9 @@ pub fn run(
     }
     let (files, file_of) = open_files(system)?;
     let plan = plan(system, &files, &file_of)?;
+    // A stop asked for before this point (Ctrl-C while the FMUs were being opened) stands:
+    // the loop below sees it before the first step.
     observer.columns(&plan.columns);
-    STOP.store(false, Ordering::SeqCst);
     let wall = Instant::now();
 
     // Distribute each multi-member stage over the workers in contiguous slices.
@@ -935,7 +922,7 @@ impl Exec<'_, '_, '_> {
                 if !more {
                     return Status::Completed;
                 }
-                if STOP.load(Ordering::SeqCst) {
+                if interrupt::stop_requested() {
                     return Status::Interrupted;
                 }
                 let h = if opts.initial == InitialInputs::Outputs && steps + 1 == n {

@@ -1,0 +1,233 @@
+//! What the summary and the plots of a scenario need from its rows, gathered row by row while
+//! the master steps, in memory that does not grow with the length of the run: running minima,
+//! maxima and sums for the summary, and a thinned history (every k-th row, k doubling as the
+//! run grows) for the plots.
+
+use crate::results::{groups, min_pairwise};
+use crate::scenario::Loaded;
+use crate::simulate::{position_columns, sources_at};
+
+/// Values (f64) the plot history may hold: 16 MiB. The 20-agent scenarios keep every row of
+/// a 600 s run at 0.1 s (6001 rows of 62 values); 100,000 agents keep a few rows.
+const HISTORY_VALUES: usize = 1 << 21;
+
+/// One row as the plots see it.
+#[derive(Debug, Clone)]
+pub struct Sample {
+    pub t: f64,
+    pub positions: Vec<[f64; 3]>,
+    /// flock.lambda2 (NaN without the column).
+    pub lambda2: f64,
+    /// The first vehicle's track_error (NaN without the column).
+    pub track_error: f64,
+}
+
+/// Every k-th row (k a power of two) and the last row, at most `cap` rows kept.
+#[derive(Debug, Clone)]
+pub struct History {
+    kept: Vec<Sample>,
+    /// The last row, when it is not the last kept one.
+    last: Option<Sample>,
+    stride: u64,
+    seen: u64,
+    cap: usize,
+}
+
+impl History {
+    pub fn new(cap: usize) -> Self {
+        History {
+            kept: Vec::new(),
+            last: None,
+            stride: 1,
+            seen: 0,
+            cap: cap.max(2),
+        }
+    }
+
+    pub fn push(&mut self, s: Sample) {
+        if self.seen.is_multiple_of(self.stride) && self.kept.len() == self.cap {
+            // Keep rows 0, 2k, 4k, ...: the same spacing throughout.
+            let mut i = 0;
+            self.kept.retain(|_| {
+                i += 1;
+                i % 2 == 1
+            });
+            self.stride *= 2;
+        }
+        if self.seen.is_multiple_of(self.stride) {
+            self.kept.push(s);
+            self.last = None;
+        } else {
+            self.last = Some(s);
+        }
+        self.seen += 1;
+    }
+
+    /// The rows kept, in time order, ending with the last row taken.
+    pub fn samples(&self) -> impl Iterator<Item = &Sample> + Clone {
+        self.kept.iter().chain(self.last.as_ref())
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.kept.is_empty()
+    }
+}
+
+/// The summary's quantities of a scenario run so far.
+#[derive(Debug, Clone)]
+pub struct Digest {
+    loaded: Loaded,
+    /// From this time on the second-half maxima are taken (s).
+    t_half: f64,
+    pos_cols: Vec<[Option<usize>; 3]>,
+    lambda2_col: Option<usize>,
+    links_col: Option<usize>,
+    track_col: Option<usize>,
+    /// Positions at the last row.
+    pub last: Vec<[f64; 3]>,
+    pub min_pair: f64,
+    pub min_pair_after_20s: f64,
+    pub lambda2_last: Option<f64>,
+    pub lambda2_min: Option<f64>,
+    pub links_last: Option<f64>,
+    track_sq: f64,
+    track_n: u64,
+    /// Per source: the largest centroid distance from `t_half` on.
+    pub worst_second_half: Vec<f64>,
+    pub history: History,
+}
+
+impl Digest {
+    /// For a run of `loaded` from `start` to `stop` (s).
+    pub fn new(loaded: &Loaded, start: f64, stop: f64) -> Self {
+        let per_row = 3 * loaded.scenario.agents + 2;
+        Digest {
+            loaded: loaded.clone(),
+            t_half: (start + stop) / 2.0,
+            pos_cols: Vec::new(),
+            lambda2_col: None,
+            links_col: None,
+            track_col: None,
+            last: Vec::new(),
+            min_pair: f64::INFINITY,
+            min_pair_after_20s: f64::INFINITY,
+            lambda2_last: None,
+            lambda2_min: None,
+            links_last: None,
+            track_sq: 0.0,
+            track_n: 0,
+            worst_second_half: vec![0.0; sources_at(loaded, start).len()],
+            history: History::new(HISTORY_VALUES / per_row),
+        }
+    }
+
+    pub fn columns(&mut self, names: &[String]) {
+        let col = |n: &str| names.iter().position(|c| c == n);
+        self.pos_cols = position_columns(&self.loaded)
+            .iter()
+            .map(|c| [col(&c[0]), col(&c[1]), col(&c[2])])
+            .collect();
+        self.lambda2_col = col("flock.lambda2");
+        self.links_col = col("flock.links");
+        self.track_col = self.loaded.scenario.helix.as_ref().and_then(|_| {
+            col(&format!(
+                "{}.track_error",
+                self.loaded.vehicle_names().first()?
+            ))
+        });
+    }
+
+    pub fn row(&mut self, t: f64, values: &[f64]) {
+        let pos: Vec<[f64; 3]> = self
+            .pos_cols
+            .iter()
+            .map(|c| {
+                let g = |k: usize| c[k].map_or(f64::NAN, |i| values[i]);
+                [g(0), g(1), g(2)]
+            })
+            .collect();
+        let s = &self.loaded.scenario;
+        let dim = s.dim;
+        let pair = min_pairwise(&pos, dim);
+        self.min_pair = self.min_pair.min(pair);
+        if t >= s.experiment.start + 20.0 {
+            self.min_pair_after_20s = self.min_pair_after_20s.min(pair);
+        }
+        let lambda2 = self.lambda2_col.map(|i| values[i]);
+        if let Some(l) = lambda2 {
+            self.lambda2_last = Some(l);
+            self.lambda2_min = Some(self.lambda2_min.map_or(l, |m| m.min(l)));
+        }
+        if let Some(i) = self.links_col {
+            self.links_last = Some(values[i]);
+        }
+        let track = self.track_col.map(|i| values[i]);
+        if let Some(e) = track
+            && t >= 10.0
+        {
+            self.track_sq += e * e;
+            self.track_n += 1;
+        }
+        if t >= self.t_half {
+            let (_, c, _) = groups(&pos, &sources_at(&self.loaded, t), dim);
+            for (w, c) in self.worst_second_half.iter_mut().zip(c) {
+                *w = w.max(c);
+            }
+        }
+        self.history.push(Sample {
+            t,
+            positions: pos.clone(),
+            lambda2: lambda2.unwrap_or(f64::NAN),
+            track_error: track.unwrap_or(f64::NAN),
+        });
+        self.last = pos;
+    }
+
+    /// Whether the rows have flock.lambda2 / the first vehicle's track_error (helix).
+    pub fn has_lambda2(&self) -> bool {
+        self.lambda2_col.is_some()
+    }
+
+    pub fn has_track_error(&self) -> bool {
+        self.track_col.is_some()
+    }
+
+    /// RMS of the first vehicle's tracking error from t = 10 s on (helix scenarios).
+    pub fn rms_tracking_error_after_10s(&self) -> Option<f64> {
+        (self.track_n > 0).then(|| (self.track_sq / self.track_n as f64).sqrt())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(t: f64) -> Sample {
+        Sample {
+            t,
+            positions: Vec::new(),
+            lambda2: f64::NAN,
+            track_error: f64::NAN,
+        }
+    }
+
+    #[test]
+    fn history_stays_within_its_cap_evenly_spaced_and_ends_at_the_last_row() {
+        for n in [1u64, 2, 7, 8, 9, 100, 1000, 12345] {
+            let mut h = History::new(8);
+            for i in 0..n {
+                h.push(sample(i as f64));
+            }
+            let t: Vec<f64> = h.samples().map(|s| s.t).collect();
+            assert!(t.len() <= 9, "n = {n}: {} rows kept", t.len());
+            assert_eq!(t[0], 0.0);
+            assert_eq!(*t.last().unwrap(), (n - 1) as f64, "n = {n}");
+            // The kept rows (all but a separate last one) are equally spaced.
+            let kept = &t[..h.kept.len()];
+            let gaps: Vec<f64> = kept.windows(2).map(|w| w[1] - w[0]).collect();
+            assert!(gaps.iter().all(|g| *g == gaps[0]), "n = {n}: {kept:?}");
+            // No more thinned than needed: at least half the cap is in use.
+            assert!(n < 8 || h.kept.len() >= 4, "n = {n}: {kept:?}");
+        }
+    }
+}

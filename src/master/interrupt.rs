@@ -1,0 +1,132 @@
+//! Ctrl-C (SIGINT) for the whole command, from its first line on.
+//!
+//! * The first SIGINT asks the work to stop at its next safe point: the master at the next
+//!   communication point, an export before its next file. Nothing ever clears the request, so
+//!   a SIGINT while the FMUs are still being opened is not lost.
+//! * A second SIGINT gives up on what does not return (an FMU call that hangs): it runs the
+//!   give-up action the run registered (flush the results, write the summary, remove the
+//!   unpacked FMUs), prints why and exits with status 1. Without a registered action it exits
+//!   at once (an export cleans up at its next check after the first SIGINT).
+//! * [`Busy`] records which FMU call each instance is in, so the give-up message can name the
+//!   call that hung.
+
+use std::io::Write as _;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+
+static STOP: AtomicBool = AtomicBool::new(false);
+static SIGNALS: AtomicUsize = AtomicUsize::new(0);
+
+/// The action of a second SIGINT; it must not return (it ends the process).
+type GiveUp = Box<dyn FnOnce(String) + Send>;
+
+static GIVE_UP: Mutex<Option<GiveUp>> = Mutex::new(None);
+static BUSY: Mutex<Vec<Arc<Busy>>> = Mutex::new(Vec::new());
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Writes a line to stderr; a stderr that is full or closed is not a reason to stop.
+pub fn say_err(line: &str) {
+    let _ = writeln!(std::io::stderr(), "{line}");
+}
+
+/// Installs the SIGINT handler (once per process); call it first thing.
+pub fn install() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // Without the handler (another one exists) Ctrl-C kills the process as usual; the
+        // results are on disk up to the last flush (at least once a simulated second).
+        let _ = ctrlc::set_handler(on_sigint);
+    });
+}
+
+fn on_sigint() {
+    if SIGNALS.fetch_add(1, Ordering::SeqCst) == 0 {
+        request_stop();
+        say_err(
+            "shoal: interrupted; stopping at the next safe point (Ctrl-C again to give up waiting)",
+        );
+        return;
+    }
+    let hung = hung_calls();
+    let why = if hung.is_empty() {
+        "gave up after a second Ctrl-C".to_owned()
+    } else {
+        format!(
+            "gave up after a second Ctrl-C: no return from {}",
+            hung.join(", ")
+        )
+    };
+    // Held while the action runs, so that the run's own ending (which takes the action away
+    // first, see [`disarm`]) waits for the exit instead of writing the same files at once.
+    let mut slot = lock(&GIVE_UP);
+    if let Some(action) = slot.take() {
+        action(why.clone());
+    }
+    say_err(&format!("shoal: {why}"));
+    std::process::exit(1);
+}
+
+/// Asks the running work to stop at its next safe point (what the first Ctrl-C does).
+pub fn request_stop() {
+    STOP.store(true, Ordering::SeqCst);
+}
+
+/// Whether a stop was asked for.
+pub fn stop_requested() -> bool {
+    STOP.load(Ordering::SeqCst)
+}
+
+/// Registers what a second SIGINT does before the process exits (replacing any earlier one).
+/// The action gets the reason and must not return.
+pub fn on_give_up(action: impl FnOnce(String) + Send + 'static) {
+    *lock(&GIVE_UP) = Some(Box::new(action));
+}
+
+/// Takes the give-up action away: the run ends by itself from here on. If a second SIGINT is
+/// already running it, this waits for the process to exit.
+pub fn disarm() {
+    lock(&GIVE_UP).take();
+}
+
+/// The FMU call an instance is in, if any.
+pub struct Busy {
+    instance: String,
+    call: Mutex<Option<(&'static str, f64)>>,
+}
+
+impl Busy {
+    /// A registered record for `instance`, listed until [`Busy::release`].
+    pub fn register(instance: &str) -> Arc<Busy> {
+        let b = Arc::new(Busy {
+            instance: instance.to_owned(),
+            call: Mutex::new(None),
+        });
+        lock(&BUSY).push(b.clone());
+        b
+    }
+
+    /// Runs `f` as the call `function` at time `t` (s).
+    pub fn during<T>(&self, function: &'static str, t: f64, f: impl FnOnce() -> T) -> T {
+        *lock(&self.call) = Some((function, t));
+        let r = f();
+        *lock(&self.call) = None;
+        r
+    }
+
+    pub fn release(this: &Arc<Busy>) {
+        lock(&BUSY).retain(|b| !Arc::ptr_eq(b, this));
+    }
+}
+
+/// "instance in function (from t = ... s)" for every call in progress.
+pub fn hung_calls() -> Vec<String> {
+    lock(&BUSY)
+        .iter()
+        .filter_map(|b| {
+            lock(&b.call).map(|(f, t)| format!("{} in {f} (from t = {t} s)", b.instance))
+        })
+        .collect()
+}
