@@ -518,6 +518,38 @@ mod tests {
     use super::*;
 
     #[test]
+    fn summary_file_writes_whole_json_with_or_without_its_reserve_and_leaves_no_temp() {
+        let dir = tempfile::tempdir().unwrap();
+        let files = || {
+            let mut v: Vec<String> = std::fs::read_dir(dir.path())
+                .unwrap()
+                .map(|e| e.unwrap().file_name().into_string().unwrap())
+                .collect();
+            v.sort();
+            v
+        };
+        let big: Vec<u32> = (0..1000).collect();
+        for (reserve, value) in [(1u64 << 20, vec![1u32, 2]), (16, big)] {
+            let mut f = SummaryFile::reserve(dir.path(), reserve);
+            assert_eq!(files()[0], ".summary.json.partial");
+            let len = std::fs::metadata(dir.path().join(".summary.json.partial"))
+                .unwrap()
+                .len();
+            assert_eq!(len, reserve);
+            f.write(&value).unwrap();
+            let text = std::fs::read_to_string(dir.path().join("summary.json")).unwrap();
+            let back: Vec<u32> = serde_json::from_str(&text).unwrap();
+            assert_eq!(back, value);
+            // Rewritten (the plots failed): no reserve left, a fresh temporary file.
+            f.write(&value).unwrap();
+            assert_eq!(files(), ["summary.json"]);
+        }
+        // Never written (a setup error): the reserve goes with it.
+        drop(SummaryFile::reserve(dir.path(), 100));
+        assert_eq!(files(), ["summary.json"]);
+    }
+
+    #[test]
     fn hull_margin_inside_and_outside() {
         let h = hull(&[[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0], [2.0, 2.0]]);
         assert_eq!(h.len(), 4);

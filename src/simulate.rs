@@ -192,8 +192,14 @@ impl RunEnd {
     /// flushed, summary written ("interrupted", naming the call that hung), unpacked FMUs
     /// removed, exit status 1.
     fn arm(self: &Arc<Self>) {
-        let end = self.clone();
+        // Weak: a run that unwinds (a panic) drops the last strong reference, and the
+        // recorder's Drop flushes the CSV.
+        let end = Arc::downgrade(self);
         interrupt::on_give_up(move |why| {
+            let Some(end) = end.upgrade() else {
+                interrupt::say_err(&format!("shoal: {why}"));
+                std::process::exit(1);
+            };
             let outcome = end.outcome_now(Status::GaveUp(why.clone()));
             let msg = match end.write(&outcome, false) {
                 Err(e) => e.to_string(),

@@ -15,6 +15,7 @@ import signal
 import subprocess
 import sys
 import time
+import zipfile
 
 import pytest
 
@@ -85,8 +86,12 @@ def check_counter_rows(head, rows, step):
 
 
 def sigint_is_caught(pid: int) -> bool:
-    """Whether the process has a SIGINT handler installed (Linux: SigCgt in /proc/PID/status)."""
+    """Whether shoal has its SIGINT handler installed (Linux: SigCgt in /proc/PID/status). The
+    process must run shoal already: before the exec it is a copy of Python, which catches
+    SIGINT too."""
     try:
+        if pathlib.Path(os.readlink(f"/proc/{pid}/exe")) != shoal_binary().resolve():
+            return False
         status = pathlib.Path(f"/proc/{pid}/status").read_text()
     except OSError:
         return False
@@ -206,19 +211,28 @@ def start_and_interrupt(args, env, out_dir: pathlib.Path, partial_glob: str):
 
 def test_ctrl_c_from_the_first_moment_stops_the_run(tmp_path, counter):
     """F7: a SIGINT while the FMUs are still being opened used to be forgotten (the stop flag
-    was cleared after opening them). b hangs in its very first step, so a forgotten SIGINT
-    never ends the run; an honoured one ends it before that step."""
-    sys_file = system(tmp_path, counter, 5.0, 0.1, b_params=", hang_time = 0.0")
+    was cleared after opening them) and the run went on to "completed". Here b's FMU carries
+    64 MiB of resources, so unpacking it takes a while, and each step sleeps 20 ms (2 s for the
+    whole run): a SIGINT sent as soon as shoal catches it must end the run early."""
+    slow = tmp_path / "slow.fmu"
+    with zipfile.ZipFile(counter) as zin, zipfile.ZipFile(slow, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            zout.writestr(item, zin.read(item.filename))
+        zout.writestr("resources/padding.bin", bytes(64 << 20))
+    sys_file = system(tmp_path, counter, 10.0, 0.1, b_params=", step_sleep = 0.02")
+    sys_file.write_text(sys_file.read_text().replace(f'fmu = "{counter}"\nparams = {{ rate = 0.0',
+                                                     f'fmu = "{slow}"\nparams = {{ rate = 0.0'))
+    assert str(slow) in sys_file.read_text()
     out = tmp_path / "out"
     tmp = tmp_path / "tmp"
     rc, err = start_and_interrupt(["simulate", str(sys_file), "--out", str(out), "--quiet"],
                                   env_with_tmp(tmp), out, "nothing")
     assert rc == 1, err
-    assert "interrupted at t = 0 s" in err, err
+    assert "interrupted at t =" in err, err
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["status"] == "interrupted" and summary["steps"] == 0
+    assert summary["status"] == "interrupted" and summary["steps"] < 100
     head, rows = read_rows(out / "results.csv")
-    assert len(rows) <= 1 and head[0] == "time"
+    assert len(rows) == summary["steps"] + 1
     assert list(tmp.iterdir()) == []
 
 
