@@ -15,7 +15,7 @@ use model_description::{
     Causality, ModelDescription, ScalarVariable, SimpleTypeKind, VariableKind,
 };
 
-use super::interrupt::Busy;
+use super::interrupt::{Busy, Call};
 use super::{Failure, ParamValue, SetupError, logs};
 
 /// The folders rust-fmi unpacked FMUs into (`$TMPDIR/fmi-rs*`) that are still in use: each is
@@ -300,12 +300,12 @@ impl Unit {
     /// Makes the FMI call `func` (marked busy while it runs) and checks its status.
     fn call(
         &mut self,
-        func: &'static str,
+        call: Call,
         f: impl FnOnce(&mut InstanceCS) -> Result<Fmi2Res, Fmi2Error>,
     ) -> Result<(), Failure> {
         let inst = &mut self.inst;
-        let r = self.busy.during(func, self.time, || f(inst));
-        self.check(func, r)
+        let r = self.busy.during(call, self.time, || f(inst));
+        self.check(call.name(), r)
     }
 
     /// fmi2Instantiate, fmi2SetupExperiment, the parameters, fmi2EnterInitializationMode.
@@ -318,7 +318,7 @@ impl Unit {
         logs::clear(&plan.name);
         let busy = Busy::register(&plan.name);
         let inst = busy
-            .during("fmi2Instantiate", start, || {
+            .during(Call::Instantiate, start, || {
                 file.import.instantiate_cs(&plan.name, false, true)
             })
             .map_err(|e| {
@@ -341,26 +341,26 @@ impl Unit {
             time: start,
             busy,
         };
-        unit.call("fmi2SetupExperiment", |i| {
+        unit.call(Call::SetupExperiment, |i| {
             Common::setup_experiment(i, None, start, stop)
         })?;
         for op in &plan.params {
             match op {
                 SetOp::Real(vr, x) => {
-                    unit.call("fmi2SetReal", |i| Common::set_real(i, &[*vr], &[*x]))
+                    unit.call(Call::SetReal, |i| Common::set_real(i, &[*vr], &[*x]))
                 }
                 SetOp::Integer(vr, n) => {
-                    unit.call("fmi2SetInteger", |i| Common::set_integer(i, &[*vr], &[*n]))
+                    unit.call(Call::SetInteger, |i| Common::set_integer(i, &[*vr], &[*n]))
                 }
-                SetOp::Boolean(vr, b) => unit.call("fmi2SetBoolean", |i| {
+                SetOp::Boolean(vr, b) => unit.call(Call::SetBoolean, |i| {
                     Common::set_boolean(i, &[*vr], &[i32::from(*b)])
                 }),
-                SetOp::String(vr, s) => unit.call("fmi2SetString", |i| {
+                SetOp::String(vr, s) => unit.call(Call::SetString, |i| {
                     Common::set_string(i, &[*vr], std::slice::from_ref(s)).map(|()| Fmi2Res::OK)
                 }),
             }?;
         }
-        unit.call("fmi2EnterInitializationMode", |i| {
+        unit.call(Call::EnterInitializationMode, |i| {
             Common::enter_initialization_mode(i)
         })?;
         Ok(unit)
@@ -371,7 +371,7 @@ impl Unit {
             return Ok(());
         }
         let vrs = std::mem::take(&mut self.in_vrs);
-        let r = self.call("fmi2SetReal", |i| Common::set_real(i, &vrs, values));
+        let r = self.call(Call::SetReal, |i| Common::set_real(i, &vrs, values));
         self.in_vrs = vrs;
         r
     }
@@ -382,7 +382,7 @@ impl Unit {
             let at = out.len();
             out.resize(at + self.out_real.len(), 0.0);
             let vrs = std::mem::take(&mut self.out_real);
-            let r = self.call("fmi2GetReal", |i| Common::get_real(i, &vrs, &mut out[at..]));
+            let r = self.call(Call::GetReal, |i| Common::get_real(i, &vrs, &mut out[at..]));
             self.out_real = vrs;
             r?;
         }
@@ -391,7 +391,7 @@ impl Unit {
                 std::mem::take(&mut self.out_int),
                 std::mem::take(&mut self.int_buf),
             );
-            let r = self.call("fmi2GetInteger", |i| Common::get_integer(i, &vrs, &mut buf));
+            let r = self.call(Call::GetInteger, |i| Common::get_integer(i, &vrs, &mut buf));
             out.extend(buf.iter().map(|&i| f64::from(i)));
             (self.out_int, self.int_buf) = (vrs, buf);
             r?;
@@ -400,19 +400,19 @@ impl Unit {
     }
 
     pub fn exit_init(&mut self) -> Result<(), Failure> {
-        self.call("fmi2ExitInitializationMode", |i| {
+        self.call(Call::ExitInitializationMode, |i| {
             Common::exit_initialization_mode(i)
         })
     }
 
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<(), Failure> {
         self.time = t;
-        self.call("fmi2DoStep", |i| CoSimulation::do_step(i, t, h, true))?;
+        self.call(Call::DoStep, |i| CoSimulation::do_step(i, t, h, true))?;
         self.time = t + h;
         Ok(())
     }
 
     pub fn terminate(&mut self) -> Result<(), Failure> {
-        self.call("fmi2Terminate", Common::terminate)
+        self.call(Call::Terminate, Common::terminate)
     }
 }

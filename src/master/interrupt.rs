@@ -11,7 +11,7 @@
 //!   call that hung.
 
 use std::io::Write as _;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -91,10 +91,66 @@ pub fn disarm() {
     lock(&GIVE_UP).take();
 }
 
-/// The FMU call an instance is in, if any.
+/// The FMI functions whose calls [`Busy`] records.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Call {
+    Instantiate,
+    SetupExperiment,
+    SetReal,
+    SetInteger,
+    SetBoolean,
+    SetString,
+    EnterInitializationMode,
+    GetReal,
+    GetInteger,
+    ExitInitializationMode,
+    DoStep,
+    Terminate,
+}
+
+impl Call {
+    const ALL: [Call; 12] = [
+        Call::Instantiate,
+        Call::SetupExperiment,
+        Call::SetReal,
+        Call::SetInteger,
+        Call::SetBoolean,
+        Call::SetString,
+        Call::EnterInitializationMode,
+        Call::GetReal,
+        Call::GetInteger,
+        Call::ExitInitializationMode,
+        Call::DoStep,
+        Call::Terminate,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Call::Instantiate => "fmi2Instantiate",
+            Call::SetupExperiment => "fmi2SetupExperiment",
+            Call::SetReal => "fmi2SetReal",
+            Call::SetInteger => "fmi2SetInteger",
+            Call::SetBoolean => "fmi2SetBoolean",
+            Call::SetString => "fmi2SetString",
+            Call::EnterInitializationMode => "fmi2EnterInitializationMode",
+            Call::GetReal => "fmi2GetReal",
+            Call::GetInteger => "fmi2GetInteger",
+            Call::ExitInitializationMode => "fmi2ExitInitializationMode",
+            Call::DoStep => "fmi2DoStep",
+            Call::Terminate => "fmi2Terminate",
+        }
+    }
+}
+
+/// The FMU call an instance is in, if any. Atomics, not a lock: it is written around every
+/// FMI call, several per vehicle and step.
 pub struct Busy {
     instance: String,
-    call: Mutex<Option<(&'static str, f64)>>,
+    /// 0: no call; else 1 + the [`Call`].
+    call: AtomicU8,
+    /// The instance's time when the call started (f64 bits).
+    time: AtomicU64,
 }
 
 impl Busy {
@@ -102,17 +158,19 @@ impl Busy {
     pub fn register(instance: &str) -> Arc<Busy> {
         let b = Arc::new(Busy {
             instance: instance.to_owned(),
-            call: Mutex::new(None),
+            call: AtomicU8::new(0),
+            time: AtomicU64::new(0),
         });
         lock(&BUSY).push(b.clone());
         b
     }
 
-    /// Runs `f` as the call `function` at time `t` (s).
-    pub fn during<T>(&self, function: &'static str, t: f64, f: impl FnOnce() -> T) -> T {
-        *lock(&self.call) = Some((function, t));
+    /// Runs `f` as the call `call` at time `t` (s).
+    pub fn during<T>(&self, call: Call, t: f64, f: impl FnOnce() -> T) -> T {
+        self.time.store(t.to_bits(), Ordering::Relaxed);
+        self.call.store(call as u8 + 1, Ordering::Release);
         let r = f();
-        *lock(&self.call) = None;
+        self.call.store(0, Ordering::Release);
         r
     }
 
@@ -126,7 +184,10 @@ pub fn hung_calls() -> Vec<String> {
     lock(&BUSY)
         .iter()
         .filter_map(|b| {
-            lock(&b.call).map(|(f, t)| format!("{} in {f} (from t = {t} s)", b.instance))
+            let c = b.call.load(Ordering::Acquire).checked_sub(1)?;
+            let t = f64::from_bits(b.time.load(Ordering::Relaxed));
+            let f = Call::ALL.get(usize::from(c))?.name();
+            Some(format!("{} in {f} (from t = {t} s)", b.instance))
         })
         .collect()
 }
