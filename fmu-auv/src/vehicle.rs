@@ -30,7 +30,7 @@ use crate::cascade::{BodyAux, BodyLimits, Cascade, OuterFrame};
 use crate::controller::{AffineLpv, DiscreteLpv, GriddedLpv};
 use crate::params::HippoParams;
 use crate::plant::{Hippocampus, State, rotation, state, substeps};
-use crate::unicycle::{UniState, Unicycle};
+use crate::unicycle::{UniState, Unicycle, guide_towards};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 pub enum ModelKind {
@@ -211,6 +211,8 @@ pub struct VehicleState {
     pub outer_aux: Vec<f64>,
     pub inner_x: Vec<f64>,
     pub planar_x: Vec<f64>,
+    /// The planar loop's guide point (`unicycle::guide_towards`), empty for the Hippocampus.
+    pub planar_guide: Vec<f64>,
     pub outer_out: [f64; 3],
     pub inner_out: [f64; 3],
     /// Applied generalised force: [f, tau_phi, tau_theta, tau_psi] (unicycle: [u1, 0, 0, u2]).
@@ -328,6 +330,9 @@ impl Vehicle {
             outer_aux: cascade.as_ref().map_or(vec![], |c| c.aux.to_vec()),
             inner_x: cascade.as_ref().map_or(vec![], |c| c.inner.x.clone()),
             planar_x: planar.as_ref().map_or(vec![], |p| vec![0.0; p.n]),
+            planar_guide: planar
+                .as_ref()
+                .map_or(vec![], |_| vec![config.x0[0], config.x0[1]]),
             outer_out: [0.0; 3],
             inner_out: [0.0; 3],
             applied: [0.0; 4],
@@ -375,7 +380,9 @@ impl Vehicle {
         if s.plant.len() != self.s.plant.len() {
             return Err(bad("plant state length"));
         }
-        if s.planar_x.len() != self.s.planar_x.len() {
+        if s.planar_x.len() != self.s.planar_x.len()
+            || s.planar_guide.len() != self.s.planar_guide.len()
+        {
             return Err(bad("planar controller state length"));
         }
         if let Some(c) = &mut self.cascade {
@@ -497,7 +504,11 @@ impl Vehicle {
                 while self.s.t0 + self.s.k_inner as f64 * ts <= t + tol {
                     let x = self.uni_state();
                     let q = self.reference_at(t);
-                    let e = Unicycle::body_error(&x, &[q[0], q[1]]);
+                    let prev = [self.s.planar_guide[0], self.s.planar_guide[1]];
+                    let p = [self.s.p_ref[0], self.s.p_ref[1]];
+                    let g = guide_towards(&prev, &[q[0], q[1]], &p, ts);
+                    self.s.planar_guide.copy_from_slice(&g);
+                    let e = Unicycle::body_error(&x, &g);
                     let rho = self.config.unicycle.scheduling(&x);
                     let y = planar.step(&mut self.s.planar_x, rho, &e);
                     self.s.applied = [y[0], 0.0, 0.0, y[1]];

@@ -193,3 +193,77 @@ fn plot(samples: &[(f64, f64, f64, f64)]) -> Result<(), Box<dyn std::error::Erro
     root.present()?;
     Ok(())
 }
+
+/// shoal's own planar controller (controllers/planar.json, auv.fmu's default), as the scenarios
+/// fly it.
+fn shoal_vehicle() -> Vehicle {
+    let planar = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../controllers/planar.json"
+    ))
+    .unwrap();
+    let doc = format!("{{\"planar_unicycle\": {planar}}}");
+    let set = ControllerSet::from_json_str(&doc, 1e-3, 0.033).unwrap();
+    let cfg = VehicleConfig {
+        model: ModelKind::Unicycle,
+        ..Default::default()
+    };
+    Vehicle::new(cfg, &set, 0.0).unwrap()
+}
+
+#[test]
+fn a_far_reference_is_followed_without_the_state_going_non_finite() {
+    // Issue 15 F4: a reference 5 m or more away drove the state non-finite within 0.2-0.8 s.
+    // Held still at 5, 50 and 500 m ahead, abeam, astern and between, from a unicycle at rest
+    // heading along x: with either controller the vehicle stays finite and closes the distance
+    // (5 m: reached; 50 and 500 m: the distance falls at a steady speed).
+    for (name, make) in [
+        ("published", vehicle as fn() -> Vehicle),
+        ("shoal", shoal_vehicle),
+    ] {
+        for dist in [5.0, 50.0, 500.0] {
+            for az in [0.0f64, 60.0, 90.0, 150.0, 180.0, -120.0] {
+                let a = az.to_radians();
+                let q = [dist * a.cos(), dist * a.sin(), 0.0];
+                let mut v = make();
+                let (h, t_end) = (0.1, 60.0);
+                let mut speed_max = 0.0f64;
+                for k in 0..(t_end / h) as usize {
+                    v.step(
+                        h,
+                        &Inputs {
+                            q_ref: q,
+                            ..Default::default()
+                        },
+                    );
+                    let o = v.outputs();
+                    let finite =
+                        o.x.iter()
+                            .chain(&o.nu)
+                            .chain(&o.euler)
+                            .all(|c| c.is_finite());
+                    assert!(
+                        finite && o.track_error.is_finite(),
+                        "{name}: {dist} m at {az} deg: non-finite at t = {:.1} s: {o:?}",
+                        (k + 1) as f64 * h
+                    );
+                    speed_max = speed_max.max(o.v[0].hypot(o.v[1]));
+                }
+                let e = v.outputs().track_error;
+                eprintln!(
+                    "{name}: {dist} m at {az:>4} deg: {e:.4} m left after {t_end} s, top speed \
+                     {speed_max:.2} m/s"
+                );
+                if dist == 5.0 {
+                    assert!(e < 0.05, "{name}: {dist} m at {az} deg: {e} m left");
+                } else {
+                    // At least 0.45 m/s on average towards the reference (the guide closes at 0.5 m/s).
+                    assert!(
+                        e < dist - 0.45 * t_end,
+                        "{name}: {dist} m at {az} deg: {e} m left"
+                    );
+                }
+            }
+        }
+    }
+}

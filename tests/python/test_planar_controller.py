@@ -87,3 +87,28 @@ def test_committed_planar_controller_is_what_synthesize_regenerates(fmus20, tmp_
     r_fresh, _ = circle_rms(unzip_with_planar(fmu, tmp_path / "fresh", fresh), md, "fresh")
     r_comm, _ = circle_rms(unzip_with_planar(fmu, tmp_path / "committed", committed), md, "committed")
     assert abs(r_fresh - r_comm) <= 0.01 * r_comm, (r_fresh, r_comm)
+
+
+def test_planar_scenario_runs_from_zero_initial_inputs(tmp_path):
+    """Issue 15 F4: with `--initial-inputs zero` every unicycle's first reference is the origin,
+    up to 25 m away; the planar controller drove the state non-finite at t = 0.1-0.8 s. Now the
+    vehicles close on it driving (unicycle::guide_towards) and the run completes."""
+    out = tmp_path / "zero"
+    run = shoal("simulate", str(ROOT / "examples" / "scenarios" / "planar-two-sources.toml"),
+                "--initial-inputs", "zero", "--stop", "20", "--out", str(out), "--quiet",
+                "--no-plots", check=False, timeout=600)
+    assert run.returncode == 0, run.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "completed", summary.get("failure")
+    with open(out / "results.csv") as f:
+        head = f.readline().strip().split(",")
+    data = np.loadtxt(out / "results.csv", delimiter=",", skiprows=1)
+    assert data.shape[0] >= 200 and np.isfinite(data).all()
+    col = {n: i for i, n in enumerate(head)}
+    speeds = [np.hypot(data[:, col[f"auv{k:02d}.v[1]"]], data[:, col[f"auv{k:02d}.v[2]"]])
+              for k in range(1, 28)]
+    errors = [data[:, col[f"auv{k:02d}.track_error"]] for k in range(1, 28)]
+    print(f"planar, zero initial inputs, 20 s: top speed {max(s.max() for s in speeds):.2f} m/s, "
+          f"largest final tracking error {max(e[-1] for e in errors):.3f} m")
+    # Driving, not spinning: no vehicle faster than twice the guide's 0.5 m/s.
+    assert max(s.max() for s in speeds) < 1.0
