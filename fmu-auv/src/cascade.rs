@@ -22,16 +22,26 @@
 //!   `e_b = R^T (H_ref - H)` with `H_ref = q_eff + l t`, scheduling `(u)`, output
 //!   `(f, q_d, r_d)`, the thrust and the pitch and yaw rates (model: `lpv_model::body_plant_with`).
 //!   The rates are integrated at the inner rate into the attitude references,
-//!   `theta_d' = q_d`, `psi_d' = r_d / cos(theta_d)` (phi = 0), which the inner loop tracks. The
-//!   direction `t` of the handle's reference is the unit reference velocity `p_ref`, faded into
-//!   the previous direction below 0.05 m/s: once the vehicle moves along the path its axis R e1
-//!   is `t` and the centre of gravity is on `q_ref`; a vehicle holding a point keeps its last
-//!   direction: its handle point, which its thrust and rates actuate fully, settles on the
-//!   reference's (a centre-of-gravity error cannot be regulated at rest without sway thrust:
-//!   fading `t` into the vehicle's own axis instead was tried, and the vehicle orbited the
-//!   point). When it has turned round meanwhile, the centre of gravity rests up to 2 l off.
-//!   The thrust gets a feedforward `d_u |u_r| u_r` of the surge drag at the reference speed
-//!   along the body axis, `u_r = p_ref . R e1`.
+//!   `theta_d' = q_d`, `psi_d' = r_d / cos(theta_d)` (phi = 0), which the inner loop tracks.
+//!   The loop tracks a *guide* point (`crate::guide`): the reference itself while it is within
+//!   reach, otherwise a point closing on it at 0.2 m/s, so a reference metres away is reached
+//!   driving instead of at full thrust (which overshot it and circled it for good).
+//!   The direction `t` of the handle's reference is a trailer pulled by the guide's velocity
+//!   through the water `w` (the guide's less the current's, `trailer_direction`):
+//!   `t' = (I - t t^T) w / l_t`, l_t = 0.4 m >= l. It turns no faster than `|w| / l_t`, so a
+//!   slow reference cannot swing the handle reference round (the direction used to be faded onto
+//!   the unit reference velocity at every update, so 0.02 m/s snapped it round within 0.1 s and
+//!   the vehicle orbited slow references), and it settles on the direction the vehicle travels
+//!   through the water: after a straight approach, or facing a current, the axis R e1 is `t`
+//!   and the centre of gravity on the reference. A vehicle at rest keeps its direction.
+//!   Integral action on the centre of gravity's error (the error `track_error` measures), in
+//!   body axes, is added to the handle error the loop sees: the LPV loop's gain is finite at low
+//!   frequency, which left the helix a steady 5 cm off. It runs only while the guide is on the
+//!   reference, the loop in its linear region, nothing saturated, the pitch away from its limit,
+//!   the axis within 26 degrees of `t` and the vehicle moving through the water at 0.07 m/s or
+//!   more, and is bounded at 0.2 m.
+//!   The thrust gets a feedforward `d_u |u_r| u_r` of the surge drag at the guide's speed
+//!   through the water along the body axis, `u_r = w . R e1`.
 //!   Guidance around the linear loop (`shaped_error`): small errors reach it unchanged; a large
 //!   one is capped at 1 m and, when it points behind, turned onto a cone around the body axis,
 //!   so the vehicle turns round in yaw instead of backing up (the handle dynamics are unstable
@@ -69,8 +79,29 @@ pub enum OuterFrame {
     },
 }
 
-/// Reference speed [m/s] below which the handle direction fades into the previous one.
-const DIRECTION_FADE_SPEED: f64 = 0.05;
+/// Speed [m/s] at which the guide closes on a reference out of the loop's reach (beyond what
+/// the reference moves at): below the 0.3 m/s the loop follows from rest in any direction.
+const GUIDE_SPEED: f64 = 0.2;
+/// Bar length l_t [m] of the handle direction's trailer (`trailer_direction`), at least the
+/// handle distance l.
+const TRAILER_LENGTH: f64 = 0.4;
+/// Rate [1/s] of the integral action on the centre of gravity's error (measured on the helix:
+/// 0.3 leaves 4 mm RMS after 100 s, 1 oscillates).
+const INTEGRAL_RATE: f64 = 0.5;
+/// Largest integral action [m] (the helix needs about 0.1).
+const INTEGRAL_MAX: f64 = 0.2;
+/// Speed through the water [m/s] below which the integral action holds: slower, the loop
+/// turns the vehicle's path too slowly for it (measured: 0.05 m/s currents held within 0.07 m
+/// with it, 0.01 m without; the 0.1 m circle at 0.05 m/s 0.52 m off instead of 0.31 m).
+const INTEGRAL_MIN_SPEED: f64 = 0.07;
+/// Smallest cosine between the body axis and the handle direction at which the integral action
+/// runs: further apart the vehicle is turning, and the body-axes error is the turn's transient,
+/// not a steady offset (integrating it turned a 0.3 m/s reference leaving astern into a 4 m
+/// miss). On the helix they are 18-25 degrees apart.
+const INTEGRAL_ALIGNMENT: f64 = 0.9;
+/// Share of `BodyLimits::pitch_max` beyond which the integral action holds: the attitude
+/// references' limits are not in the anti-windup's view.
+const INTEGRAL_PITCH_SHARE: f64 = 0.8;
 /// Largest distance [rad] of an integrated attitude reference from the measured attitude.
 const ATTITUDE_LEAD_MAX: f64 = 0.5;
 /// Largest |theta_d| [rad] the body loop commands whatever the vehicle (Euler angles are
@@ -120,39 +151,51 @@ fn check(c: &DiscreteLpv, scheduling: &[&str], role: &str) -> Result<(), AuvErro
     Ok(())
 }
 
-/// The body loop's own states beside the controllers': the integrated attitude references
-/// and the handle direction.
+/// The body loop's own states beside the controllers': the integrated attitude references, the
+/// handle direction, the guide point and the integral of the centre of gravity's error.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BodyAux {
     /// (theta_d, psi_d) [rad].
     pub attitude_ref: [f64; 2],
     /// Unit direction t of the handle reference.
     pub direction: [f64; 3],
+    /// The guide point [m] (NED) the loop tracks (`crate::guide`).
+    pub guide: [f64; 3],
+    /// Integral action [m], body axes: added to the handle error the loop sees.
+    pub integral: [f64; 3],
 }
 
 impl BodyAux {
-    /// At rest with attitude `euler`: references on the attitude, direction along the body axis.
-    pub fn at_rest(euler: [f64; 3]) -> Self {
+    /// At rest at `position` with attitude `euler`: references on the attitude, direction along
+    /// the body axis, the guide on the vehicle, no integral action yet.
+    pub fn at_rest(position: [f64; 3], euler: [f64; 3]) -> Self {
         let axis = rotation(euler[0], euler[1], euler[2])
             .column(0)
             .into_owned();
         Self {
             attitude_ref: [euler[1], euler[2]],
             direction: axis.into(),
+            guide: position,
+            integral: [0.0; 3],
         }
     }
 
     pub fn to_vec(self) -> Vec<f64> {
-        let [a, b] = self.attitude_ref;
-        let [c, d, e] = self.direction;
-        vec![a, b, c, d, e]
+        let mut v = Vec::with_capacity(11);
+        v.extend_from_slice(&self.attitude_ref);
+        v.extend_from_slice(&self.direction);
+        v.extend_from_slice(&self.guide);
+        v.extend_from_slice(&self.integral);
+        v
     }
 
     pub fn from_slice(v: &[f64]) -> Option<Self> {
         match *v {
-            [a, b, c, d, e] => Some(Self {
+            [a, b, c, d, e, g1, g2, g3, i1, i2, i3] => Some(Self {
                 attitude_ref: [a, b],
                 direction: [c, d, e],
+                guide: [g1, g2, g3],
+                integral: [i1, i2, i3],
             }),
             _ => None,
         }
@@ -207,6 +250,7 @@ impl Cascade {
         outer: Arc<DiscreteLpv>,
         inner: Arc<DiscreteLpv>,
         frame: OuterFrame,
+        x0: [f64; 3],
         euler0: [f64; 3],
         limits: BodyLimits,
     ) -> Result<Self, AuvError> {
@@ -221,7 +265,7 @@ impl Cascade {
             frame,
             outer_out: [0.0; 3],
             inner_out: [0.0; 3],
-            aux: BodyAux::at_rest(euler0),
+            aux: BodyAux::at_rest(x0, euler0),
             limits,
         })
     }
@@ -253,25 +297,39 @@ impl Cascade {
         (e, rho)
     }
 
-    /// Outer update with position reference `q` and reference velocity `p` at the update time.
-    pub fn update_outer(&mut self, x: &State, q: &[f64; 3], p: &[f64; 3]) {
+    /// Outer update with position reference `q`, reference velocity `p` and ocean current `c`
+    /// [m/s] at the update time.
+    pub fn update_outer(&mut self, x: &State, q: &[f64; 3], p: &[f64; 3], c: &[f64; 3]) {
         match self.frame {
             OuterFrame::World => {
                 let (e, rho) = Self::outer_signals(x, q);
                 self.outer.step(&rho, &e, &mut self.outer_out);
             }
             OuterFrame::Body { handle } => {
-                self.aux.direction = faded_direction(&self.aux.direction, p);
-                let (e, rho) = Self::body_signals(x, q, handle, &self.aux.direction);
+                let dt = self.outer.model.period;
+                let (g, pg, on) = guide_step(&self.aux.guide, q, p, dt);
+                self.aux.guide = g;
+                // What the vehicle must do through the water: the guide's velocity less the
+                // current's, which carries the vehicle along.
+                let w: [f64; 3] = std::array::from_fn(|i| pg[i] - c[i]);
+                self.aux.direction =
+                    trailer_direction(&self.aux.direction, &w, dt, self.limits.pitch_max);
+                let (e, rho) = Self::body_signals(x, &g, handle, &self.aux.direction);
+                let z = self.aux.integral;
                 let mut y = [0.0; 3];
-                self.outer.step(&rho, &shaped_error(e), &mut y);
+                self.outer.step(
+                    &rho,
+                    &shaped_error(std::array::from_fn(|i| e[i] + z[i])),
+                    &mut y,
+                );
                 // Thrust feedforward: the drag at the reference speed along the body axis. The
                 // controller's low-frequency gain is finite (its weight's DC bound), so without it
                 // a steady speed costs a steady lag (0.34 m at 0.3 m/s after 600 s, still growing).
                 // Forward only: a reference moving backwards along the axis is to be turned to,
                 // not backed after (see `shaped_error`).
-                let axis = rotation(x[3], x[4], x[5]).column(0).into_owned();
-                let along = (axis[0] * p[0] + axis[1] * p[1] + axis[2] * p[2]).max(0.0);
+                let r = rotation(x[3], x[4], x[5]);
+                let axis = r.column(0).into_owned();
+                let along = (axis[0] * w[0] + axis[1] * w[1] + axis[2] * w[2]).max(0.0);
                 let feedforward = self.limits.surge_drag * along * along;
                 let f_max = self.limits.thrust_max;
                 self.outer_out = [
@@ -286,6 +344,29 @@ impl Cascade {
                 ];
                 let dy: [f64; 3] = std::array::from_fn(|i| applied[i] - y[i]);
                 self.outer.correct(&dy);
+                // Integral action on the centre of gravity's error (what `track_error`
+                // measures), in body axes, where a steady offset along a path is constant.
+                // Anti-windup: it integrates only while the guide is on the reference, the loop
+                // is in its linear region (no cap, no cone) and nothing saturated, and it is
+                // bounded.
+                let linear = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt() <= ERROR_LINEAR;
+                let water_speed = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+                let moving = water_speed >= INTEGRAL_MIN_SPEED;
+                let pitch_free =
+                    self.aux.attitude_ref[0].abs() < INTEGRAL_PITCH_SHARE * self.limits.pitch_max;
+                let t = self.aux.direction;
+                let aligned = axis[0] * t[0] + axis[1] * t[1] + axis[2] * t[2] > INTEGRAL_ALIGNMENT;
+                if on && linear && moving && pitch_free && aligned && dy.iter().all(|d| *d == 0.0) {
+                    let ew = nalgebra::Vector3::from_fn(|i, _| g[i] - x[i]);
+                    let eb = r.transpose() * ew;
+                    let next: [f64; 3] = std::array::from_fn(|i| z[i] + dt * INTEGRAL_RATE * eb[i]);
+                    let len = (next[0] * next[0] + next[1] * next[1] + next[2] * next[2]).sqrt();
+                    self.aux.integral = if len > INTEGRAL_MAX {
+                        next.map(|c| c * INTEGRAL_MAX / len)
+                    } else {
+                        next
+                    };
+                }
             }
         }
     }
@@ -349,21 +430,60 @@ fn shaped_error(e: [f64; 3]) -> [f64; 3] {
     }
 }
 
-/// The handle direction after a reference velocity `p`: the unit of `p`, blended with the
-/// previous direction by `|p| / DIRECTION_FADE_SPEED` below that speed (continuous in `p`).
-fn faded_direction(prev: &[f64; 3], p: &[f64; 3]) -> [f64; 3] {
-    let speed = p.iter().map(|v| v * v).sum::<f64>().sqrt();
-    if speed.is_nan() || speed <= 0.0 {
-        return *prev;
+/// One guide update (`crate::guide`) over the outer period `dt` towards the position reference
+/// `q` moving at `p`: the new guide, its velocity (`p` on the reference, `p` plus
+/// `GUIDE_SPEED` towards it otherwise) and whether it is on the reference.
+fn guide_step(prev: &[f64; 3], q: &[f64; 3], p: &[f64; 3], dt: f64) -> ([f64; 3], [f64; 3], bool) {
+    let speed = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+    let (g, on) = crate::guide::approach(prev, q, (GUIDE_SPEED + speed) * dt);
+    if on {
+        return (g, *p, true);
     }
-    let w = (speed / DIRECTION_FADE_SPEED).min(1.0);
-    let blend: [f64; 3] = std::array::from_fn(|i| w * p[i] / speed + (1.0 - w) * prev[i]);
-    let norm = blend.iter().map(|v| v * v).sum::<f64>().sqrt();
-    if norm > 1e-9 {
-        blend.map(|v| v / norm)
+    let d: [f64; 3] = std::array::from_fn(|i| q[i] - prev[i]);
+    let dist = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    (
+        g,
+        std::array::from_fn(|i| p[i] + GUIDE_SPEED * d[i] / dist),
+        false,
+    )
+}
+
+/// The handle direction after one outer period `dt` of the guide moving at `w`: a trailer of
+/// bar length `TRAILER_LENGTH` pulled by the guide, `t' = (I - t t^T) w / l_t`. It turns no
+/// faster than `|w| / l_t`, so the handle reference `q + l t` moves no faster than
+/// `|w| (1 + l / l_t)` and a slow reference cannot swing it round; it settles on the direction
+/// the guide travels, so a vehicle that reached its reference driving has its axis on `t` and
+/// its centre of gravity on the reference. Pulled backwards (`t . w < 0`), where the trailer's
+/// equilibrium is unstable, it also turns to starboard at `-t . w / l_t` (the way
+/// `shaped_error` turns the vehicle). Its elevation stays within the pitch the vehicle holds,
+/// `pitch_max` [rad]: a steeper `t` would put the handle reference where the vehicle's axis
+/// cannot point.
+fn trailer_direction(t: &[f64; 3], w: &[f64; 3], dt: f64, pitch_max: f64) -> [f64; 3] {
+    let along = t[0] * w[0] + t[1] * w[1] + t[2] * w[2];
+    if !along.is_finite() {
+        return *t;
+    }
+    let horizontal = t[0].hypot(t[1]);
+    let starboard = if horizontal > 0.0 {
+        [-t[1] / horizontal, t[0] / horizontal, 0.0]
     } else {
-        *prev
+        [0.0; 3]
+    };
+    let back = (-along).max(0.0);
+    let k = dt / TRAILER_LENGTH;
+    let moved: [f64; 3] =
+        std::array::from_fn(|i| t[i] + k * (w[i] - along * t[i] + back * starboard[i]));
+    let norm = (moved[0] * moved[0] + moved[1] * moved[1] + moved[2] * moved[2]).sqrt();
+    if norm.is_nan() || norm <= 1e-9 {
+        return *t;
     }
+    let u = moved.map(|c| c / norm);
+    let (sin_max, h) = (pitch_max.sin(), u[0].hypot(u[1]));
+    if u[2].abs() <= sin_max || h == 0.0 {
+        return u;
+    }
+    let scale = pitch_max.cos() / h;
+    [u[0] * scale, u[1] * scale, sin_max.copysign(u[2])]
 }
 
 #[cfg(test)]
@@ -419,5 +539,35 @@ mod tests {
             "{}",
             limits.pitch_max
         );
+    }
+
+    #[test]
+    fn the_trailer_turns_no_faster_than_the_guide_pulls_it_and_settles_on_its_velocity() {
+        let dt = 0.033;
+        let mut t = [1.0, 0.0, 0.0];
+        let w = [0.0, 0.02, 0.0];
+        for _ in 0..100_000 {
+            let next = trailer_direction(&t, &w, dt, 0.43);
+            let turn = (next[0] * t[0] + next[1] * t[1] + next[2] * t[2])
+                .min(1.0)
+                .acos();
+            assert!(turn <= 0.02 * dt / TRAILER_LENGTH * (1.0 + 1e-9), "{turn}");
+            t = next;
+        }
+        assert!((t[1] - 1.0).abs() < 1e-9, "{t:?}");
+        // Still: it keeps its direction.
+        assert_eq!(trailer_direction(&t, &[0.0; 3], dt, 0.43), t);
+    }
+
+    #[test]
+    fn pulled_dead_astern_the_trailer_turns_to_starboard_and_keeps_within_the_pitch_limit() {
+        let t = trailer_direction(&[1.0, 0.0, 0.0], &[-0.2, 0.0, 0.0], 0.033, 0.43);
+        assert!(t[1] > 0.0, "{t:?}");
+        // Pulled straight down it pitches down to the limit, no further.
+        let mut t = [1.0, 0.0, 0.0];
+        for _ in 0..10_000 {
+            t = trailer_direction(&t, &[0.0, 0.0, 0.2], 0.033, 0.43);
+        }
+        assert!((t[2] - 0.43f64.sin()).abs() < 1e-12 && t[0] > 0.0, "{t:?}");
     }
 }

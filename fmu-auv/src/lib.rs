@@ -19,6 +19,7 @@ pub mod anti_windup;
 pub mod cascade;
 pub mod controller;
 pub mod fmu;
+pub mod guide;
 pub mod lpv_model;
 pub mod params;
 pub mod plant;

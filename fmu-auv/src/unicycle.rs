@@ -18,8 +18,8 @@
 //! far outside the two grid points the affine law `K0 + rho K1` interpolates, where it is not
 //! stabilising: the state went non-finite within a second (issue 15, F4). So the controller
 //! tracks a *guide* point ([`guide_towards`]) that follows the reference exactly while it is
-//! within reach and otherwise moves towards it at [`GUIDE_SPEED`] plus the reference's own speed:
-//! the loop only ever sees a reference it was designed for, and a far one is reached driving.
+//! within reach and otherwise moves towards it at [`GUIDE_SPEED`] plus the reference's own speed
+//! (`crate::guide`).
 
 use nalgebra::SVector;
 
@@ -29,18 +29,11 @@ pub type UniState = SVector<f64, 5>;
 /// track well (the 5 m circle at 0.5 m/s, a few mm), beyond the flocks' speed limits.
 pub const GUIDE_SPEED: f64 = 0.5;
 
-/// The guide point after one controller period `ts` [s]: the reference `target` itself when it is
-/// within `(GUIDE_SPEED + |p_ref|) ts` of the previous guide `prev` (always so while tracking:
-/// the guide is then exactly the reference), otherwise `prev` moved that far towards it.
+/// The guide point (`crate::guide`) after one controller period `ts` [s]: it closes on the
+/// reference `target` at `GUIDE_SPEED` plus the reference's own speed `|p_ref|`.
 pub fn guide_towards(prev: &[f64; 2], target: &[f64; 2], p_ref: &[f64; 2], ts: f64) -> [f64; 2] {
     let reach = (GUIDE_SPEED + p_ref[0].hypot(p_ref[1])) * ts;
-    let (dx, dy) = (target[0] - prev[0], target[1] - prev[1]);
-    let dist = dx.hypot(dy);
-    if dist <= reach || !dist.is_finite() {
-        *target
-    } else {
-        [prev[0] + dx * reach / dist, prev[1] + dy * reach / dist]
-    }
+    crate::guide::approach(prev, target, reach).0
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]

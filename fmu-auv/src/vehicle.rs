@@ -286,6 +286,7 @@ impl Vehicle {
                         outer.clone(),
                         inner.clone(),
                         ctrl.outer_frame,
+                        config.x0,
                         config.euler0,
                         BodyLimits::of(&config.params),
                     )?;
@@ -473,10 +474,11 @@ impl Vehicle {
                 let x = self.hippo_state();
                 let q = self.reference_at(t);
                 let p = self.s.p_ref;
+                let c = self.s.current;
                 let cascade = self.cascade.as_mut().expect("internal mode has a cascade");
                 let mut fired = false;
                 while self.s.t0 + self.s.k_outer as f64 * to <= t + tol {
-                    cascade.update_outer(&x, &q, &p);
+                    cascade.update_outer(&x, &q, &p, &c);
                     self.s.k_outer += 1;
                     fired = true;
                 }

@@ -383,22 +383,31 @@ fn body_frame_outer_loop_tracks_the_helix() {
     };
     let mut veh = Vehicle::new(cfg, &set, 0.0).unwrap();
     let (mut sum, mut n, mut max) = (0.0, 0usize, 0.0f64);
+    let (mut sum100, mut n100) = (0.0, 0usize);
     let t = fly(&mut veh, 0.033, 200.0, reference, |t, e| {
         if t > 10.0 {
             sum += e * e;
             n += 1;
             max = max.max(e);
         }
+        if t > 100.0 {
+            sum100 += e * e;
+            n100 += 1;
+        }
     });
     let rms = (sum / n as f64).sqrt();
+    let rms100 = (sum100 / n100 as f64).sqrt();
     let saturated = veh.outputs().saturated_time / t;
     eprintln!(
-        "helix: RMS after 10 s {rms:.4} m, max {max:.4} m, saturated {:.2} %",
+        "helix: RMS after 10 s {rms:.4} m, after 100 s {rms100:.4} m, max {max:.4} m, saturated \
+         {:.2} %",
         100.0 * saturated
     );
+    // Issue 11 item 3: without integral action the error settled on a steady 5.07 cm offset
+    // (RMS after 10 s 0.0495 m).
     assert!(
-        rms <= 0.10 && max <= 0.3 && saturated <= 0.01,
-        "{rms} {max} {saturated}"
+        rms <= 0.02 && rms100 <= 0.005 && max <= 0.3 && saturated <= 0.01,
+        "{rms} {rms100} {max} {saturated}"
     );
 }
 
@@ -489,4 +498,120 @@ fn anti_windup_keeps_a_vehicle_on_a_reference_that_keeps_reversing() {
     }
     eprintln!("reversing reference: largest error over 300 s {worst:.3} m");
     assert!(worst < 2.0, "{worst}");
+}
+
+/// Flies a vehicle at rest at the origin (heading north) for `duration` s at a 0.1 s
+/// communication step, the reference `reference(t)` and the current `current` held over each
+/// step; calls `each(t, outputs, CG error to q_ref(t))` after every step.
+fn fly_in(
+    set: &ControllerSet,
+    duration: f64,
+    current: [f64; 3],
+    reference: impl Fn(f64) -> ([f64; 3], [f64; 3]),
+    mut each: impl FnMut(f64, &fmu_auv::vehicle::Outputs, f64),
+) {
+    let mut veh = Vehicle::new(VehicleConfig::default(), set, 0.0).unwrap();
+    let h = 0.1;
+    for k in 0..(duration / h).round() as usize {
+        let t = k as f64 * h;
+        let (q, p) = reference(t);
+        veh.step(
+            h,
+            &Inputs {
+                q_ref: q,
+                p_ref: p,
+                current,
+                ..Inputs::default()
+            },
+        );
+        let (q, _) = reference(t + h);
+        let o = veh.outputs();
+        let e = (0..3).map(|i| (q[i] - o.x[i]).powi(2)).sum::<f64>().sqrt();
+        each(t + h, &o, e);
+    }
+}
+
+#[test]
+fn a_still_reference_5m_away_in_the_horizontal_plane_is_reached_without_circling() {
+    // Issue 11 item 2, the part that holds: the eight horizontal directions of the cube's edges
+    // and faces (astern included), 5 m away, p_ref = 0. Measured before the guide point and the
+    // trailer direction: the vehicle raced at 1 m/s, overshot and circled the point for good
+    // (yaw travel 49-60 rad in 90 s, the rotors saturated for 8-10 s after 30 s, 0.42-0.75 m
+    // off). Now it drives there behind the guide and stops: yaw travel under 3 pi, nothing
+    // saturated after 30 s. Not yet the issue's bars: at rest the heading creeps (about
+    // 0.01 rad/s, the loop's slow modes at u = 0) while the handle point holds, so the centre
+    // of gravity slides off by up to 0.38 m after 90 s (bound here: 2 l = 0.4 m, the handle's
+    // reach); and the 18 directions with a vertical part, steeper than the 0.43 rad the vehicle
+    // can climb at, are still circled.
+    use std::f64::consts::PI;
+    let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
+    let mut failures = vec![];
+    for (dx, dy) in [
+        (1, 0),
+        (1, 1),
+        (0, 1),
+        (-1, 1),
+        (-1, 0),
+        (-1, -1),
+        (0, -1),
+        (1, -1),
+    ] {
+        let d = [dx as f64, dy as f64, 0.0];
+        let n = (d[0] * d[0] + d[1] * d[1]).sqrt();
+        let q = d.map(|c| 5.0 * c / n);
+        let (mut err, mut yaw_travel, mut psi_prev) = (0.0, 0.0, 0.0);
+        let (mut saturated_at_30, mut saturated_end) = (0.0, 0.0);
+        fly_in(
+            &set,
+            90.0,
+            [0.0; 3],
+            |_| (q, [0.0; 3]),
+            |t, o, e| {
+                yaw_travel += (o.euler[2] - psi_prev).abs();
+                psi_prev = o.euler[2];
+                if (t - 30.0).abs() < 1e-6 {
+                    saturated_at_30 = o.saturated_time;
+                }
+                saturated_end = o.saturated_time;
+                err = e;
+            },
+        );
+        let late_saturation = saturated_end - saturated_at_30;
+        eprintln!(
+            "still reference at {d:?}: CG {err:.4} m off after 90 s, yaw travel \
+             {yaw_travel:.2} rad, saturated {late_saturation:.2} s after 30 s"
+        );
+        if !(err <= 0.4 && yaw_travel < 3.0 * PI && late_saturation == 0.0) {
+            failures.push((d, err, yaw_travel, late_saturation));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:?}");
+}
+
+#[test]
+fn a_vehicle_holds_station_in_a_slow_current() {
+    // Issue 11 item 2: 0.05 m/s of current from ahead, abeam (both sides) and astern, reference
+    // held on the start point: after 60 s the CG stays within 0.1 m of it. Measured before the
+    // trailer direction on the water-relative guide velocity: 0.30 m off abeam (the handle
+    // direction stayed north while the vehicle faced the current). A vertical current is not
+    // held: the vehicle swims up or down only pitched (at most 0.43 rad) and moving forwards,
+    // so holding against one means circling.
+    let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
+    let c = 0.05;
+    for current in [[-c, 0.0, 0.0], [0.0, c, 0.0], [0.0, -c, 0.0], [c, 0.0, 0.0]] {
+        let mut worst = 0.0f64;
+        fly_in(
+            &set,
+            180.0,
+            current,
+            |_| ([0.0; 3], [0.0; 3]),
+            |t, _, e| {
+                if t > 60.0 {
+                    worst = worst.max(e);
+                }
+            },
+        );
+        eprintln!("current {current:?} m/s: CG within {worst:.4} m of the station after 60 s");
+        assert!(worst <= 0.1, "current {current:?}: {worst} m");
+    }
 }

@@ -59,10 +59,14 @@ def test_default_export_ships_shoals_controllers_and_tracks_the_helix(tmp_path):
     s.freeInstance()
     tail = np.array([e for t, e in err if t > 10.0])
     rms, worst = float(np.sqrt(np.mean(tail ** 2))), float(tail.max())
-    print(f"helix through auv.fmu: RMS after 10 s {rms:.4f} m, max {worst:.4f} m, "
-          f"rotors saturated {100 * saturated:.2f} % of the time")
-    # Issue 4's bars (goal 0.03 m RMS: not reached, see lpv-synth::auv::body_grid).
-    assert rms <= 0.10 and worst <= 0.3 and saturated <= 0.01, (rms, worst, saturated)
+    late = np.array([e for t, e in err if t > 100.0])
+    rms100 = float(np.sqrt(np.mean(late ** 2)))
+    print(f"helix through auv.fmu: RMS after 10 s {rms:.4f} m, after 100 s {rms100:.4f} m, "
+          f"max {worst:.4f} m, rotors saturated {100 * saturated:.2f} % of the time")
+    # Issue 11 item 3's bars: the integral action on the centre of gravity's error removes the
+    # steady 5.07 cm offset the loop had (RMS after 10 s 0.0495 m before).
+    assert rms <= 0.02 and rms100 <= 0.005, (rms, rms100)
+    assert worst <= 0.3 and saturated <= 0.01, (worst, saturated)
 
 
 def close(fresh, committed, rel=1e-6):
