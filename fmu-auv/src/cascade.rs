@@ -85,19 +85,21 @@ const GUIDE_SPEED: f64 = 0.2;
 /// Bar length l_t [m] of the handle direction's trailer (`trailer_direction`), at least the
 /// handle distance l.
 const TRAILER_LENGTH: f64 = 0.4;
-/// Rate [1/s] of the integral action on the centre of gravity's error (measured on the helix:
-/// 0.3 leaves 4 mm RMS after 100 s, 1 oscillates).
-const INTEGRAL_RATE: f64 = 0.5;
+/// Rate [1/s] of the integral action on the centre of gravity's error (measured on the helix,
+/// RMS after 10 s / after 100 s: 0.05: 15 / 0.2 mm, 0.1: 12 / 0.1 mm, 0.2: 14 / 3.5 mm; and the
+/// 0.3 m/s references leaving in 35 directions: 17, 24, 36 mm after 120 s).
+const INTEGRAL_RATE: f64 = 0.1;
 /// Largest integral action [m] (the helix needs about 0.1).
 const INTEGRAL_MAX: f64 = 0.2;
-/// Speed through the water [m/s] below which the integral action holds: slower, the loop
-/// turns the vehicle's path too slowly for it (measured: 0.05 m/s currents held within 0.07 m
-/// with it, 0.01 m without; the 0.1 m circle at 0.05 m/s 0.52 m off instead of 0.31 m).
+/// Speed through the water [m/s] below which the integral action holds. At rest the centre of
+/// gravity cannot be moved sideways (no sway thrust): integrating its error there winds the
+/// integral up while the vehicle yaws in place (measured: it spun). 0.05 m/s currents are held
+/// within 1 cm without it.
 const INTEGRAL_MIN_SPEED: f64 = 0.07;
 /// Smallest cosine between the body axis and the handle direction at which the integral action
 /// runs: further apart the vehicle is turning, and the body-axes error is the turn's transient,
-/// not a steady offset (integrating it turned a 0.3 m/s reference leaving astern into a 4 m
-/// miss). On the helix they are 18-25 degrees apart.
+/// not a steady offset (integrating it too, the 0.3 m/s reference leaving at -135 degrees
+/// azimuth was 0.11 m off after 120 s instead of 0.02 m).
 const INTEGRAL_ALIGNMENT: f64 = 0.9;
 /// Share of `BodyLimits::pitch_max` beyond which the integral action holds: the attitude
 /// references' limits are not in the anti-windup's view.
@@ -344,6 +346,10 @@ impl Cascade {
                 ];
                 let dy: [f64; 3] = std::array::from_fn(|i| applied[i] - y[i]);
                 self.outer.correct(&dy);
+                // (Not `dy != 0`: `(y + feedforward) - feedforward` rounds.)
+                let saturated = (y[0] + feedforward).abs() > f_max
+                    || y[1].abs() > RATE_MAX
+                    || y[2].abs() > RATE_MAX;
                 // Integral action on the centre of gravity's error (what `track_error`
                 // measures), in body axes, where a steady offset along a path is constant.
                 // Anti-windup: it integrates only while the guide is on the reference, the loop
@@ -356,7 +362,7 @@ impl Cascade {
                     self.aux.attitude_ref[0].abs() < INTEGRAL_PITCH_SHARE * self.limits.pitch_max;
                 let t = self.aux.direction;
                 let aligned = axis[0] * t[0] + axis[1] * t[1] + axis[2] * t[2] > INTEGRAL_ALIGNMENT;
-                if on && linear && moving && pitch_free && aligned && dy.iter().all(|d| *d == 0.0) {
+                if on && linear && moving && pitch_free && aligned && !saturated {
                     let ew = nalgebra::Vector3::from_fn(|i, _| g[i] - x[i]);
                     let eb = r.transpose() * ew;
                     let next: [f64; 3] = std::array::from_fn(|i| z[i] + dt * INTEGRAL_RATE * eb[i]);
