@@ -28,7 +28,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let cfg = VehicleConfig::default();
     let set = ControllerSet::from_json_str(&doc.to_string(), cfg.inner_period, cfg.outer_period)?;
     let mut veh = Vehicle::new(cfg, &set, 0.0)?;
-    println!("t,N,E,D,theta,psi,u,f,cg_error,saturated_time");
+    println!("t,N,E,D,theta,psi,u,v,r,f,cg_error,saturated_time");
     let h = 0.1;
     for k in 1..=(duration / h).round() as usize {
         veh.step(
@@ -42,7 +42,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if k % 10 == 0 {
             let o = veh.outputs();
             println!(
-                "{:.1},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.4},{:.2}",
+                "{:.1},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.4},{:.4},{:.3},{:.4},{:.2}",
                 k as f64 * h,
                 o.x[0],
                 o.x[1],
@@ -50,6 +50,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 o.euler[1],
                 o.euler[2],
                 o.nu[0],
+                o.nu[1],
+                o.nu[5],
                 o.f,
                 o.track_error,
                 o.saturated_time

@@ -538,11 +538,12 @@ fn a_still_reference_5m_away_in_the_horizontal_plane_is_reached_without_circling
     // trailer direction: the vehicle raced at 1 m/s, overshot and circled the point for good
     // (yaw travel 49-60 rad in 90 s, the rotors saturated for 8-10 s after 30 s, 0.42-0.75 m
     // off). Now it drives there behind the guide and stops: yaw travel under 3 pi, nothing
-    // saturated after 30 s. Not yet the bars: at rest the heading creeps (about
-    // 0.01 rad/s, the loop's slow modes at u = 0) while the handle point holds, so the centre
-    // of gravity slides off by up to 0.38 m after 90 s (bound here: 2 l = 0.4 m, the handle's
-    // reach); and the 18 directions with a vertical part, steeper than the 0.43 rad the vehicle
-    // can climb at, are still circled.
+    // saturated after 30 s. Not yet the bars: stopped, the vehicle keeps a few mm/s of
+    // sway from its turn, which the purely quadratic damping removes only like 1/t; the loop
+    // holds the handle point by yawing (r = -v / l), so the centre of gravity slides round it,
+    // 0.19-0.38 m off after 90 s (bound here: 2 l = 0.4 m, the handle's reach); and the 18
+    // directions with a vertical part, steeper than the 0.43 rad the vehicle can climb at, are
+    // still circled (`examples/still_reference` flies one case and prints u, v and r).
     use std::f64::consts::PI;
     let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
     let mut failures = vec![];
