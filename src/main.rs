@@ -20,6 +20,7 @@ mod results;
 mod scenario;
 mod simulate;
 mod ssp;
+mod stability;
 mod synthesize;
 
 use std::collections::BTreeMap;

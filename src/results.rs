@@ -145,6 +145,9 @@ pub struct Summary {
     pub links_final: Option<f64>,
     pub theorem2_margin: Option<f64>,
     pub theorem2: Option<serde_json::Value>,
+    /// The sampled closed loop's spectral radius for both couplings (crate::stability).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sampled_loop: Option<serde_json::Value>,
     /// Helix: RMS tracking error after the first 10 s.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub rms_tracking_error_after_10s: Option<f64>,

@@ -16,6 +16,7 @@
 //! * [`graph`] — proximity graph, `links`, `lambda2` (dense / Lanczos).
 //! * [`energy`] — `E = V(q) + k2 sum F(q_i) + p'p/2`.
 //! * [`theorem2`] — the margin of Theorem 2, reported also when it fails.
+//! * [`stability`] — the sampled closed loop of flock and vehicles, linearised: its spectral radius.
 //! * [`fmu`] — flock.fmu on fmu-core's `Model` (docs/design.md §3 interface).
 //!
 //! ## Gains: why the defaults are `c = 2`, `k1 = 0`, `k2 = 0.1`
@@ -50,9 +51,12 @@
 //! Hessian, and a tether gated by a dead zone ([`network`]). Measured:
 //! * under perfect tracking both couplings give the same bits (tests/dynamics.rs), so the
 //!   default changes nothing for whoever reproduces the paper's ideal flock;
-//! * with 20 Hippocampus AUVs, the paper's filter gains and no speed limit, the references of
-//!   `reference` settle (median RMS |p_ref| over t >= 300 s about 0.001 m/s, README), where
-//!   those of `measured` boil.
+//! * with 20 Hippocampus AUVs and the paper's filter gains (examples/scenarios/
+//!   source-seeking-3d.toml, seeds 1-5), the references of `reference` settle: median RMS
+//!   |p_ref| over t >= 300 s 0.002-0.012 m/s, vehicle speed 0.003-0.021 m/s; with `measured`
+//!   (seed 1) the references run at 2.7 m/s RMS and the centroid never stays within 0.5 m;
+//! * the sampled-loop check ([`stability`]) agrees: spectral radius 1.11 for `measured` and
+//!   0.9993 for `reference` at the paper's 1 rad/s outer loop.
 //!
 //! So `reference` is the default; `measured` stays one parameter away for the paper's exact
 //! eq. (9). shoal's own scenarios (`examples/scenarios`) state their coupling.
@@ -69,6 +73,7 @@ pub mod graph;
 pub mod neighbors;
 pub mod network;
 pub mod sigma;
+pub mod stability;
 pub mod theorem2;
 
 pub use error::FlockError;

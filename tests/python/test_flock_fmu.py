@@ -2,11 +2,14 @@
 3D source seeking with perfect tracking (x = q_ref, v = p_ref fed back, the field computed here
 from its formulas) converging on the source as a connected lattice."""
 
+import zipfile
+
 import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
+from conftest import ROOT, shoal
 from field_formulas import PAPER_3D, quadratic
 
 N = 20
@@ -95,3 +98,23 @@ def test_coupling_is_an_enumeration_and_both_agree_under_perfect_tracking(fmus20
     reference, *_ = perfect_tracking(fmu, unzipped, coupling=2, steps=500)
     assert np.array_equal(measured, reference)
     assert np.abs(measured[-1] - measured[0]).max() > 1.0  # they did move
+
+
+def test_scenario_coupling_and_delta_reach_the_fmu_and_the_ssp(fmus20, tmp_path):
+    """`[flock] coupling` and `delta` of a scenario: shoal ssp writes them as flock's parameters
+    (the enumeration as its item value) when they differ from the export's start values; a
+    wrong item is refused with the variable and the value named."""
+    text = (ROOT / "examples" / "scenarios" / "source-seeking-3d.toml").read_text()
+    assert 'coupling = "reference"' in text and "delta = 1.0" in text
+    sc = tmp_path / "s.toml"
+    sc.write_text(text.replace('coupling = "reference"', 'coupling = "measured"')
+                  .replace('model = "hippocampus"', 'model = "perfect"'))
+    shoal("ssp", str(sc), "-o", str(tmp_path / "s.ssp"), "--fmus", str(fmus20))
+    ssd = zipfile.ZipFile(tmp_path / "s.ssp").read("SystemStructure.ssd").decode()
+    flock = ssd[ssd.index('<ssd:Component name="flock"'):]
+    flock = flock[:flock.index("</ssd:Component>")]
+    assert '<ssv:Parameter name="coupling">' in flock and '<ssv:Integer value="1"/>' in flock.split('name="coupling"')[1][:80]
+    assert '<ssv:Parameter name="delta">' in flock
+    sc.write_text(text.replace('coupling = "reference"', 'coupling = "mesured"'))
+    r = shoal("simulate", str(sc), "--out", str(tmp_path / "o"), "--quiet", "--stop", "1", check=False)
+    assert r.returncode != 0 and "coupling" in r.stderr and "mesured" in r.stderr, r.stderr

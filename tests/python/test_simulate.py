@@ -2,8 +2,8 @@
 
 On a C FMU that shoal's runtime did not build (tests/fixtures/c-fmu, compiled here with cc):
 Jacobi and Gauss-Seidel coupling against their closed forms, failure reports, Ctrl-C, thread
-independence. On the exported FMUs: the paper's 3D scenario (perfect tracking) for 5 seeds,
-and the scenario file's error messages.
+independence. On the exported FMUs: the paper's 3D scenario and the time-varying one for 5
+seeds (the calm lattice of issue 11), and the scenario file's error messages.
 """
 
 import csv
@@ -217,6 +217,82 @@ def scenario_copy(dir: pathlib.Path, name: str, replace: dict) -> pathlib.Path:
     return p
 
 
+def run_parallel(jobs: dict, workers: int = 2) -> dict:
+    """Runs `shoal simulate` for every job (key -> (scenario file, output folder, extra
+    arguments)), `workers` at a time on one thread each; returns key -> (summary, folder)."""
+    env = {**os.environ, "SHOAL_FMU_BINARIES": str(fmu_binaries())}
+    pending, running, done = list(jobs.items()), {}, {}
+    while pending or running:
+        while pending and len(running) < workers:
+            key, (sc, out, extra) = pending.pop(0)
+            cmd = [str(shoal_binary()), "simulate", str(sc), "--out", str(out), "--quiet",
+                   "--threads", "1", *extra]
+            running[key] = (subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                             text=True, env=env), out)
+        for key, (proc, out) in list(running.items()):
+            if proc.poll() is None:
+                continue
+            _, err = proc.communicate()
+            assert proc.returncode == 0, f"{key}: {err}"
+            done[key] = (json.loads((out / "summary.json").read_text()), out)
+            del running[key]
+        time.sleep(0.2)
+    return done
+
+
+def read_columns(run: pathlib.Path):
+    """The run's results.csv as (time, {column: values}) with numpy arrays."""
+    import numpy as np
+
+    with open(run / "results.csv") as f:
+        head = f.readline().strip().split(",")
+    data = np.loadtxt(run / "results.csv", delimiter=",", skiprows=1, ndmin=2)
+    return data[:, 0], {name: data[:, i] for i, name in enumerate(head)}
+
+
+def agent_arrays(run: pathlib.Path, n: int):
+    """Time, p_ref, vehicle positions and velocities as (steps, n, 3) arrays (the references
+    themselves under perfect tracking)."""
+    import numpy as np
+
+    t, c = read_columns(run)
+    stack = lambda names: np.stack([np.stack([c[f"{m}[{k}]"] for k in (1, 2, 3)], 1) for m in names], 1)
+    p = stack([f"flock.agent[{i}].p_ref" for i in range(1, n + 1)])
+    vehicles = sorted({k.split(".")[0] for k in c if re.fullmatch(r"auv\d+\.x\[1\]", k)})
+    if vehicles:
+        x, v = stack([f"{a}.x" for a in vehicles]), stack([f"{a}.v" for a in vehicles])
+    else:
+        x, v = stack([f"flock.agent[{i}].q_ref" for i in range(1, n + 1)]), p
+    return t, p, x, v
+
+
+def calm_figures(run: pathlib.Path, n: int, source, r: float, v_max: float = 0.0) -> dict:
+    """The calm-lattice figures of issue 11: over t >= 300 s the median (over agents) RMS
+    |p_ref| and vehicle speed, the share of samples with |p_ref| at the speed limit; the final
+    centroid distance to the source and the time from which it stays within 0.5 m; the 5th and
+    95th percentiles of the final edge lengths (vehicle pairs closer than r)."""
+    import numpy as np
+
+    t, p, x, v = agent_arrays(run, n)
+    late = t >= 300.0
+    speed_p, speed_v = np.linalg.norm(p[late], axis=2), np.linalg.norm(v[late], axis=2)
+    centroid = np.linalg.norm(x.mean(axis=1) - np.asarray(source), axis=1)
+    outside = np.nonzero(centroid > 0.5)[0]
+    within_from = t[0] if len(outside) == 0 else (t[outside[-1] + 1] if outside[-1] + 1 < len(t) else math.inf)
+    final = x[-1]
+    pairs = np.linalg.norm(final[:, None] - final[None], axis=2)[np.triu_indices(n, 1)]
+    edges = pairs[pairs < r]
+    return {
+        "rms_p_ref": float(np.median(np.sqrt((speed_p ** 2).mean(axis=0)))),
+        "rms_speed": float(np.median(np.sqrt((speed_v ** 2).mean(axis=0)))),
+        "at_limit": float((speed_p >= v_max * (1 - 1e-9)).mean()) if v_max > 0 else 0.0,
+        "centroid_final": float(centroid[-1]),
+        "within_0_5_from": float(within_from),
+        "edge_p5": float(np.percentile(edges, 5)),
+        "edge_p95": float(np.percentile(edges, 95)),
+    }
+
+
 def check_3d_outcome(s):
     """The paper's 3D outcome (issue 6): the centroid within 0.5 m of (1, 8, 5), no two agents
     ever closer than 1 m, the final proximity graph connected."""
@@ -229,41 +305,103 @@ def check_3d_outcome(s):
     assert s["theorem2_margin"] < 0  # the paper's condition cannot hold for gamma_out >= 1
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
-def test_source_seeking_3d_with_hippocampus_vehicles(tmp_path, seed):
+SEEDS = [1, 2, 3, 4, 5]
+D_3D, R_3D, SOURCE_3D = 7.0, 8.4, (1.0, 8.0, 5.0)
+
+
+@pytest.fixture(scope="module")
+def runs_3d(tmp_path_factory):
+    """The shipped 3D scenario (20 Hippocampus AUVs) and its perfect-tracking twin, seeds 1-5,
+    run once for all the 3D tests, two at a time; (model, seed) -> (summary, folder, figures)."""
+    jobs = {}
+    for seed in SEEDS:
+        for model in ("hippocampus", "perfect"):
+            d = tmp_path_factory.mktemp(f"3d-{model}-{seed}")
+            sc = scenario_copy(d, "source-seeking-3d.toml",
+                               {"seed = 1": f"seed = {seed}", 'model = "hippocampus"': f'model = "{model}"'})
+            jobs[(model, seed)] = (sc, d / "run", ["--no-plots"])
+    runs = run_parallel(jobs)
+    out = {}
+    for key, (s, folder) in runs.items():
+        f = calm_figures(folder, 20, SOURCE_3D, R_3D)
+        print(f"3D {key[0]} seed {key[1]}: " + ", ".join(f"{k} {v:.4g}" for k, v in f.items())
+              + f", closest pair after 20 s {s['min_pairwise_distance_after_20s']:.3f} m, "
+              f"{s['real_time_factor']:.0f}x real time")
+        out[key] = (s, folder, f)
+    return out
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_source_seeking_3d_with_hippocampus_vehicles(runs_3d, seed):
     """20 auv.fmu instances with shoal's own controllers in the loop (the scenario as shipped)."""
-    sc = scenario_copy(tmp_path, "source-seeking-3d.toml", {"seed = 1": f"seed = {seed}"})
-    out = tmp_path / "run"
-    shoal("simulate", str(sc), "--out", str(out), "--quiet", "--no-plots", "--threads", "2")
-    s = json.loads((out / "summary.json").read_text())
+    s = runs_3d[("hippocampus", seed)][0]
     assert s["vehicles"] == "hippocampus"
-    print(f"seed {seed}: centroid {s['centroid_distance_to_source'][0]:.3f} m, closest pair "
-          f"{s['min_pairwise_distance']:.2f} m, lambda2 {s['lambda2_final']:.3f}, "
-          f"{s['real_time_factor']:.0f}x real time")
     check_3d_outcome(s)
+    # The sampled loop at the paper's 1 rad/s: eq. (9) unstable, the shipped coupling stable.
+    loop = s["sampled_loop"]
+    assert loop["ordering"] == "gauss-seidel" and loop["vehicle"]["wb"] == 1.0
+    assert loop["measured"]["margin"] < 0 < loop["reference"]["margin"], loop
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
-def test_source_seeking_3d_perfect_tracking(tmp_path, seed):
+@pytest.mark.parametrize("seed", SEEDS)
+def test_source_seeking_3d_perfect_tracking(runs_3d, seed):
     """The same gains with perfect tracking (x = q_ref, v = p_ref)."""
-    sc = scenario_copy(tmp_path, "source-seeking-3d.toml",
-                       {"seed = 1": f"seed = {seed}", 'model = "hippocampus"': 'model = "perfect"'})
-    out = tmp_path / "run"
-    shoal("simulate", str(sc), "--out", str(out), "--quiet", "--no-plots")
-    s = json.loads((out / "summary.json").read_text())
+    s = runs_3d[("perfect", seed)][0]
     assert s["vehicles"] == "perfect"
     check_3d_outcome(s)
 
 
+@pytest.mark.parametrize("seed", SEEDS)
+def test_source_seeking_3d_lattice_is_calm(runs_3d, seed):
+    """Issue 11: over t >= 300 s median RMS |p_ref| <= 0.03 m/s and vehicle speed <= 0.05 m/s
+    (the scenario keeps no speed limit, so none is hit); eq. (9)'s coupling gave 0.28 m/s and
+    0.33 m/s with 76 % of the time at the limit."""
+    f = runs_3d[("hippocampus", seed)][2]
+    assert f["rms_p_ref"] <= 0.03, f
+    assert f["rms_speed"] <= 0.05, f
+    assert f["at_limit"] <= 0.05, f
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_source_seeking_3d_centroid_settles_on_the_source(runs_3d, seed):
+    """The vehicles' centroid ends within 0.25 m of (1, 8, 5) and stays within 0.5 m from 120 s
+    on at the latest."""
+    f = runs_3d[("hippocampus", seed)][2]
+    assert f["centroid_final"] <= 0.25, f
+    assert f["within_0_5_from"] <= 120.0, f
+
+
+LAGGING = pytest.mark.xfail(strict=True, reason="today's auv.fmu: vehicles starting from rest lag "
+                            "their references by metres over the first minute (issue 11 item 2)")
+STALLED = pytest.mark.xfail(strict=True, reason="today's auv.fmu: a vehicle stalls 0.3-0.6 m off a still "
+                            "reference (its handle point, not its CG, converges; issue 11 item 2)")
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, pytest.param(4, marks=LAGGING), pytest.param(5, marks=LAGGING)])
+def test_source_seeking_3d_keeps_pairs_apart(runs_3d, seed):
+    s = runs_3d[("hippocampus", seed)][0]
+    assert s["min_pairwise_distance_after_20s"] >= 0.6 * D_3D, s["min_pairwise_distance_after_20s"]
+
+
+@pytest.mark.parametrize("seed", [pytest.param(1, marks=STALLED), pytest.param(2, marks=STALLED),
+                                  pytest.param(3, marks=STALLED), 4, 5])
+def test_source_seeking_3d_final_edges_match_perfect_tracking(runs_3d, seed):
+    """The final edge lengths' 5th and 95th percentiles within 0.05 d of the perfect-tracking
+    run's."""
+    f, ideal = runs_3d[("hippocampus", seed)][2], runs_3d[("perfect", seed)][2]
+    for k in ("edge_p5", "edge_p95"):
+        assert abs(f[k] - ideal[k]) <= 0.05 * D_3D, (k, f[k], ideal[k])
+
+
 def test_scenario_unknown_key_names_file_line_and_key(tmp_path):
-    sc = scenario_copy(tmp_path, "source-seeking-3d.toml", {"k2 = 0.05": "k2 = 0.05\nkk2 = 3"})
+    sc = scenario_copy(tmp_path, "source-seeking-3d.toml", {"gamma_out = 4.06": "gamma_out = 4.06\nkk2 = 3"})
     r = shoal("simulate", str(sc), "--out", str(tmp_path / "o"), "--quiet", check=False)
     assert r.returncode == 2
     assert str(sc) in r.stderr and "line" in r.stderr and "kk2" in r.stderr, r.stderr
 
 
 def test_scenario_bad_value_names_key(tmp_path):
-    sc = scenario_copy(tmp_path, "source-seeking-3d.toml", {'coupling = "jacobi"': 'coupling = "jakobi"'})
+    sc = scenario_copy(tmp_path, "source-seeking-3d.toml", {'coupling = "gauss-seidel"': 'coupling = "jakobi"'})
     r = shoal("simulate", str(sc), "--out", str(tmp_path / "o"), "--quiet", check=False)
     assert r.returncode == 2
     assert "coupling" in r.stderr and "jakobi" in r.stderr and "line" in r.stderr, r.stderr
@@ -310,31 +448,39 @@ def test_planar_two_sources_perfect_tracking(tmp_path, seed):
     check_planar_outcome(s)
 
 
-def time_varying(tmp_path, model, seed=1):
-    sc = scenario_copy(tmp_path, "time-varying.toml",
-                       {'model = "hippocampus"': f'model = "{model}"', "seed = 1": f"seed = {seed}"})
-    out = tmp_path / "run"
-    shoal("simulate", str(sc), "--out", str(out), "--quiet", "--threads", "2")
-    s = json.loads((out / "summary.json").read_text())
-    assert s["status"] == "completed" and s["vehicles"] == model
-    assert s["sources"][0] == pytest.approx([31.0, 8.0, 5.0])  # drifted 0.1 m/s for 300 s
-    assert s["min_pairwise_distance"] > 1.0 and s["lambda2_final"] > 0.0
-    for png in ("trajectories.png", "lambda2.png", "distance_to_source.png"):
-        assert (out / png).stat().st_size > 10_000
-    print(f"{model}: centroid at most {s['centroid_distance_max_second_half'][0]:.2f} m from the "
-          f"moving source in the second half")
-    return s["centroid_distance_max_second_half"][0]
+@pytest.fixture(scope="module")
+def runs_time_varying(tmp_path_factory):
+    """The shipped time-varying scenario, seeds 1-5, and its perfect-tracking twin (seed 1), run
+    once, two at a time; (model, seed) -> summary."""
+    jobs = {}
+    for model, seeds in (("hippocampus", SEEDS), ("perfect", [1])):
+        for seed in seeds:
+            d = tmp_path_factory.mktemp(f"tv-{model}-{seed}")
+            sc = scenario_copy(d, "time-varying.toml",
+                               {'model = "hippocampus"': f'model = "{model}"', "seed = 1": f"seed = {seed}"})
+            jobs[(model, seed)] = (sc, d / "run", [])
+    out = {}
+    for key, (s, folder) in run_parallel(jobs).items():
+        assert s["status"] == "completed" and s["vehicles"] == key[0]
+        assert s["sources"][0] == pytest.approx([31.0, 8.0, 5.0])  # drifted 0.1 m/s for 300 s
+        assert s["min_pairwise_distance"] > 1.0 and s["lambda2_final"] > 0.0
+        for png in ("trajectories.png", "lambda2.png", "distance_to_source.png"):
+            assert (folder / png).stat().st_size > 10_000
+        print(f"time-varying {key[0]} seed {key[1]}: centroid at most "
+              f"{s['centroid_distance_max_second_half'][0]:.3f} m from the moving source in the second half")
+        out[key] = s
+    return out
 
 
-def test_time_varying_source_is_followed_with_perfect_tracking(tmp_path):
-    assert time_varying(tmp_path, "perfect") < 2.0
+def test_time_varying_source_is_followed_with_perfect_tracking(runs_time_varying):
+    assert runs_time_varying[("perfect", 1)]["centroid_distance_max_second_half"][0] < 0.5
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
-def test_time_varying_source_is_followed_by_the_hippocampus_flock(tmp_path, seed):
-    # Issue 6: within 2 m after catching up. Measured 1.34-1.80 m over these seeds; without the
-    # tethers (tether_q = tether_p = 0) 2.16-2.78 m.
-    assert time_varying(tmp_path, "hippocampus", seed) < 2.0
+@pytest.mark.parametrize("seed", SEEDS)
+def test_time_varying_source_is_followed_by_the_hippocampus_flock(runs_time_varying, seed):
+    # Issue 11: within 0.5 m in the second half (eq. 9's coupling with tethers: 1.34-1.80 m).
+    s = runs_time_varying[("hippocampus", seed)]
+    assert s["centroid_distance_max_second_half"][0] <= 0.5
 
 
 def test_helix_is_refused_by_ssp(tmp_path):

@@ -46,8 +46,10 @@ def setup(request, tmp_path_factory):
     runs = {}
     for mode in ("zero", "outputs"):
         out = d / mode
+        # fmpy and libcosim step all components from the same instant (Jacobi); the scenario's
+        # Gauss-Seidel is shoal's own.
         shoal("simulate", str(scenario), "--out", str(out), "--fmus", str(fmus), "--stop", str(STOP),
-              "--initial-inputs", mode, "--quiet", "--no-plots")
+              "--initial-inputs", mode, "--coupling", "jacobi", "--quiet", "--no-plots")
         runs[mode] = read_csv(out / "results.csv")
     runs["vehicles"] = request.param
     return ssp, runs
@@ -70,7 +72,7 @@ def test_ssp_archive_structure(setup):
     # Per agent: field -> flock (grad 3, hess 6, F 1), x to field and flock and v to flock
     # (9), and with vehicles flock -> vehicle (q_ref 3, p_ref 3).
     assert ssd.count("<ssd:Connection ") == 20 * (10 + 9 + (6 if auv else 0))
-    assert '<ssv:Parameter name="k2">' in ssd and '<ssv:Parameter name="agent[20].q0[3]">' in ssd
+    assert '<ssv:Parameter name="delta">' in ssd and '<ssv:Parameter name="agent[20].q0[3]">' in ssd
     if auv:
         assert ssd.count('<ssd:Component name="auv') == 20
         assert '<ssv:Parameter name="x0[3]">' in ssd

@@ -1,0 +1,99 @@
+//! summary.json's `sampled_loop`: fmu-flock's check of the sampled closed loop
+//! ([`fmu_flock::stability`]) for the scenario's flock, field, start and communication step,
+//! with both couplings: the stability verdict Theorem 2 cannot give.
+
+use fmu_field::{Field, Quadratic, Source};
+use fmu_flock::stability::{VehicleLoop, sampled_loop};
+use fmu_flock::{FieldSample, Params};
+
+use crate::master::Coupling;
+use crate::scenario::{FieldKind, Loaded};
+
+/// The vehicle model of the check: the paper's outer-loop design bandwidth, 1 rad/s, as a
+/// second-order loop with damping 0.7 (fmu_flock::stability says why this model).
+pub const VEHICLE: VehicleLoop = VehicleLoop { wb: 1.0, zeta: 0.7 };
+
+/// The scenario's flock parameters (flock.fmu's defaults where the scenario is silent).
+fn flock_params(loaded: &Loaded) -> Option<Params> {
+    let f = loaded.scenario.flock.as_ref()?;
+    let d = Params::default();
+    Some(Params {
+        d: f.d.unwrap_or(d.d),
+        r: f.r.unwrap_or(d.r),
+        epsilon: f.epsilon.unwrap_or(d.epsilon),
+        a: f.a.unwrap_or(d.a),
+        b: f.b.unwrap_or(d.b),
+        h: f.h.unwrap_or(d.h),
+        c: f.c.unwrap_or(d.c),
+        k1: f.k1.unwrap_or(d.k1),
+        k2: f.k2.unwrap_or(d.k2),
+        v_max: f.v_max.unwrap_or(d.v_max),
+        vz_max: f.vz_max.unwrap_or(d.vz_max),
+        tether_q: f.tether_q.unwrap_or(d.tether_q),
+        tether_p: f.tether_p.unwrap_or(d.tether_p),
+        delta: f.delta.unwrap_or(d.delta),
+        dim: loaded.scenario.dim,
+        ..d
+    })
+}
+
+/// The scenario's field at t = 0.
+fn field(loaded: &Loaded) -> Option<Field> {
+    let f = loaded.scenario.field.as_ref()?;
+    let paper = Field::paper_3d();
+    Some(Field {
+        kind: match f.kind {
+            FieldKind::Quadratic => fmu_field::FieldKind::Quadratic,
+            FieldKind::Gaussian => fmu_field::FieldKind::Gaussian,
+            FieldKind::TimeVarying => fmu_field::FieldKind::TimeVarying,
+        },
+        quadratic: Quadratic::new(
+            f.centre.unwrap_or(paper.quadratic.centre),
+            f.weight.unwrap_or([
+                paper.quadratic.p[0][0],
+                paper.quadratic.p[1][1],
+                paper.quadratic.p[2][2],
+            ]),
+            [0.0; 3],
+        ),
+        sources: f
+            .sources
+            .iter()
+            .map(|s| Source {
+                amplitude: s.amplitude,
+                centre: s.centre,
+                width: s.width,
+                velocity: s.velocity,
+                amplitude_rate: 0.0,
+            })
+            .collect(),
+    })
+}
+
+/// The check as a JSON value, or the reason it could not be made; None without a flock.
+pub fn report(loaded: &Loaded, coupling: Coupling) -> Option<serde_json::Value> {
+    let (params, field) = (flock_params(loaded)?, field(loaded)?);
+    let sample = |x: &[f64; 3]| {
+        let e = field.eval(*x, 0.0);
+        FieldSample {
+            f: e.f,
+            grad: e.grad,
+            hess: e.hess,
+        }
+    };
+    let h = loaded.scenario.experiment.step;
+    let gauss_seidel = coupling == Coupling::GaussSeidel;
+    Some(
+        match sampled_loop(
+            &params,
+            &loaded.positions,
+            &sample,
+            h,
+            VEHICLE,
+            gauss_seidel,
+        ) {
+            Ok(s) => serde_json::to_value(s).unwrap_or_default(),
+            Err(e) => serde_json::json!({ "error": e }),
+        },
+    )
+}
