@@ -20,6 +20,10 @@
 //!
 //! Since `K2 > c`, the condition can never hold for `gamma_out >= 1`; the report also gives the
 //! largest `gamma_out` for which it would hold, `c / (K1 + K2)`.
+//!
+//! And `gamma_out >= 1` for every physical vehicle: for a strictly proper loop the sensitivity
+//! `S` tends to 1 at high frequency, so `sup |S| >= 1`. The theorem is therefore vacuous here;
+//! [`crate::stability`] checks the sampled closed loop itself.
 
 use crate::sigma::AlphaKernel;
 use serde::Serialize;
