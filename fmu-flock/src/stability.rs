@@ -22,7 +22,10 @@
 //!   exactly that parameter. (Its handle-point geometry and nonholonomy are left out.)
 //! * **Ordering**: Jacobi (every component from the values at `t_k`, the vehicles get `q_k`)
 //!   or Gauss-Seidel in the scenarios' order field, flock, vehicles (the vehicles get the
-//!   references of `t_{k+1}`, the flock the vehicles' `x_k`).
+//!   references of `t_{k+1}`, the flock the vehicles' `x_k`). The field's gradient is taken at
+//!   `x_k` in both: the extra step of lag Jacobi gives field.fmu's outputs (`grad F(x_{k-1})`
+//!   beside `x_k`, which makes the `reference` coupling's correction err by `hess F v h`) is not
+//!   modelled; the scenarios run Gauss-Seidel for that reason.
 //!
 //! The loop is `z_{k+1} = M z_k` with `z = (q, p, x, v)`; it is stable iff the spectral radius
 //! `rho(M) < 1`, reported with the margin `1 - rho`.
