@@ -319,6 +319,7 @@ impl RunEnd {
             links_final: None,
             theorem2_margin: None,
             theorem2: None,
+            sampled_loop: None,
             rms_tracking_error_after_10s: None,
             steps: outcome.steps,
             simulated_time_s: simulated,
@@ -331,7 +332,7 @@ impl RunEnd {
             },
         };
         if let (What::Scenario(loaded), Some(d)) = (&self.what, rec.digest()) {
-            scenario_summary(&mut s, loaded, d, outcome.time);
+            scenario_summary(&mut s, loaded, d, outcome.time, self.opts.coupling);
         }
         s
     }
@@ -356,7 +357,7 @@ impl Observer for Shared<'_> {
 
 /// The scenario's part of the summary: where the agents ended, the groups, the flock's
 /// connectivity and the tracking error, from the digest of the rows.
-fn scenario_summary(s: &mut Summary, loaded: &Loaded, d: &Digest, end: f64) {
+fn scenario_summary(s: &mut Summary, loaded: &Loaded, d: &Digest, end: f64, coupling: Coupling) {
     let sc = &loaded.scenario;
     let dim = sc.dim;
     let last = d.last.clone();
@@ -378,6 +379,7 @@ fn scenario_summary(s: &mut Summary, loaded: &Loaded, d: &Digest, end: f64) {
     s.links_final = d.links_last;
     s.theorem2_margin = t2.map(|t| t.margin_gains);
     s.theorem2 = t2.and_then(|t| serde_json::to_value(t).ok());
+    s.sampled_loop = crate::stability::report(loaded, coupling);
     s.rms_tracking_error_after_10s = d.rms_tracking_error_after_10s();
 }
 
