@@ -1,0 +1,179 @@
+"""`python -m shoal_study STUDY.toml --out DIR [--scheduler tcp://HOST:PORT] [--workers N]`."""
+
+import argparse
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from . import engine, report, runner
+from .errors import StudyError
+from .study import load
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def parse_args(argv):
+    p = argparse.ArgumentParser(prog="python -m shoal_study", description=__doc__)
+    p.add_argument("study", type=Path, help="the study file (TOML)")
+    p.add_argument("--out", type=Path, required=True, help="output folder (created; rerun to resume)")
+    p.add_argument("--scheduler", help="address of a running Dask scheduler, tcp://HOST:PORT "
+                   "(default: a LocalCluster on this machine)")
+    p.add_argument("--workers", type=int, help="LocalCluster worker processes (default: one per core)")
+    p.add_argument("--sequential", action="store_true", help="no Dask: the runs one after another here")
+    p.add_argument("--fmus", type=Path, help="folder with field.fmu, flock.fmu, auv.fmu for every run "
+                   "(default: exported once per distinct export configuration into OUT/fmu/)")
+    p.add_argument("--shoal", type=Path, help="the shoal binary (default: $SHOAL_BIN, else target/release/shoal)")
+    p.add_argument("--retry-failed", action="store_true", help="run the failed runs of an earlier attempt again")
+    p.add_argument("--no-plots", action="store_true", help="no PNGs")
+    a = p.parse_args(argv)
+    if a.workers is not None and a.workers < 1:
+        p.error(f"--workers {a.workers}: at least 1")
+    if a.scheduler is not None and (a.sequential or a.workers is not None):
+        p.error("--scheduler runs on that cluster's workers: --sequential and --workers do not apply")
+    return a
+
+
+def shoal_binary(arg: Path | None) -> Path:
+    exe = arg or Path(os.environ.get("SHOAL_BIN", ROOT / "target" / "release" / "shoal"))
+    exe = exe.resolve()
+    if not exe.is_file():
+        raise StudyError(f"shoal binary {exe} not found: build it (make build), or give --shoal / SHOAL_BIN")
+    return exe
+
+
+def export_config(scenario: dict) -> dict | None:
+    """What `shoal export` fixes for a scenario (src/simulate.rs `export_for`); None for a
+    system file, whose FMUs are its own."""
+    if "component" in scenario:
+        return None
+    field = scenario.get("field")
+    vehicles = scenario.get("vehicles") or {}
+    return {
+        "agents": scenario.get("agents"), "dim": scenario.get("dim", 3),
+        "field": field.get("kind") if field else None,
+        "sources": max(len(field.get("sources", [])), 1) if field else 1,
+        "controller": None if vehicles.get("model") == "perfect" else vehicles.get("controller"),
+    }
+
+
+def export(shoal: Path, fmu_root: Path, config: dict) -> Path:
+    """The FMUs of one export configuration, exported once into fmu_root/<hash>/."""
+    h = hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:12]
+    final = fmu_root / h
+    if (final / "config.json").is_file():
+        return final
+    tmp = fmu_root / f".{h}.partial"
+    shutil.rmtree(tmp, ignore_errors=True)
+    cmd = [str(shoal), "export", "--out", str(tmp), "--agents", str(config["agents"]),
+           "--dim", str(config["dim"]), "--sources", str(config["sources"])]
+    if config["field"]:
+        cmd += ["--field", config["field"]]
+    if config["controller"]:
+        cmd += ["--controller", config["controller"]]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise StudyError(f"shoal export for {config} failed ({r.returncode}): {r.stderr.strip()}")
+    (tmp / "config.json").write_text(json.dumps(config, indent=1) + "\n")
+    shutil.rmtree(final, ignore_errors=True)
+    os.rename(tmp, final)
+    return final
+
+
+def clean_partials(runs: Path, older_than_s: float) -> None:
+    """Partial folders of attempts long dead (a killed worker's orphaned shoal)."""
+    now = time.time()
+    for p in (runs / ".partial").glob("*"):
+        try:
+            if now - p.stat().st_mtime > older_than_s:
+                shutil.rmtree(p, ignore_errors=True)
+        except OSError:
+            pass
+
+
+def on_disk(study, runs: Path) -> dict:
+    """The outcomes of the study's runs completed so far (their run folders)."""
+    found = {}
+    for run in study.runs:
+        o = runner.read_outcome(runs / run.run_id)
+        if o is not None:
+            found[run.run_id] = o
+    return found
+
+
+def main(argv=None) -> int:
+    a = parse_args(argv)
+    try:
+        study = load(a.study)
+        shoal = shoal_binary(a.shoal)
+        if a.fmus is not None and not (a.fmus / "flock.fmu").is_file():
+            raise StudyError(f"--fmus {a.fmus}: no flock.fmu in that folder")
+        out = a.out.resolve()
+        runs = out / "runs"
+        runs.mkdir(parents=True, exist_ok=True)
+    except StudyError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    clean_partials(runs, study.timeout + 60.0)
+
+    if a.retry_failed:
+        for run_id, o in on_disk(study, runs).items():
+            if o.get("status") != "completed":
+                shutil.rmtree(runs / run_id)
+    done = on_disk(study, runs)
+    pending = [r for r in study.runs if r.run_id not in done]
+    print(f"{study.name}: {len(study.runs)} runs, {len(done)} already done, {len(pending)} to run",
+          file=sys.stderr, flush=True)
+
+    tasks = []
+    try:
+        fmus_by_config = {}
+        for run in pending:
+            fmus = a.fmus.resolve() if a.fmus else None
+            cfg = export_config(run.scenario)
+            if fmus is None and cfg is not None:
+                key = json.dumps(cfg, sort_keys=True)
+                if key not in fmus_by_config:
+                    fmus_by_config[key] = export(shoal, out / "fmu", cfg)
+                fmus = fmus_by_config[key]
+            tasks.append({
+                "run_id": run.run_id, "runs_dir": str(runs), "scenario": run.scenario,
+                "shoal": str(shoal), "fmus": str(fmus) if fmus else None, "threads": study.threads,
+                "timeout": study.timeout, "keep_csv": study.keep_csv,
+                "attempts_log": str(out / "attempts.log"),
+            })
+    except StudyError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+    progress = engine.Progress(len(study.runs), len(done),
+                               sum(o.get("status") != "completed" for o in done.values()))
+
+    def on_done(task, row):
+        done[task["run_id"]] = row
+        progress.add(row)
+
+    interrupted = False
+    try:
+        if a.sequential:
+            engine.run_sequential(tasks, on_done)
+        elif tasks:
+            with tempfile.TemporaryDirectory() as tmp:
+                engine.run_dask(tasks, on_done, a.scheduler, a.workers, Path(tmp))
+    except (KeyboardInterrupt, runner.RunInterrupted):
+        interrupted = True
+    # Runs that completed on a worker but whose result had not reached us yet count too.
+    done.update(on_disk(study, runs))
+    summary = report.write_all(out, study, done, len(study.runs), plots=not a.no_plots)
+    if interrupted:
+        print(f"\ninterrupted: {summary['runs_done']} of {len(study.runs)} runs done, written to "
+              f"{out / 'study.csv'}; run the same command again to resume", file=sys.stderr)
+        return 130
+    print(f"{summary['runs_done']} runs ({summary['runs_failed']} failed): {out / 'study.csv'}, "
+          f"{out / 'summary.json'}", file=sys.stderr)
+    return 0

@@ -1,0 +1,110 @@
+"""One run of a study, where a worker executes it: `shoal simulate` of the derived scenario
+into a private partial folder, the outcomes, then one rename into `runs/<id>/`.
+
+The rename makes a run complete at once: a worker killed mid-run (its `shoal` child may run
+on as an orphan) leaves only a partial folder, and a retry elsewhere writes its own. A run
+folder holds `scenario.toml`, `summary.json`, `outcome.json` (and `results.csv` when kept).
+"""
+
+import json
+import os
+import shutil
+import socket
+import subprocess
+import time
+import uuid
+from pathlib import Path
+
+import tomli_w
+
+from . import outcomes
+
+OUTCOME = "outcome.json"
+# Lines of shoal's stderr kept as a failed run's reason.
+REASON_LINES = 6
+
+
+class RunInterrupted(Exception):
+    """shoal was interrupted (Ctrl-C reached it): the run is no result and stays to do."""
+
+
+def write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def read_outcome(run_dir: Path) -> dict | None:
+    try:
+        return json.loads((run_dir / OUTCOME).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def execute(task: dict) -> dict:
+    """Runs one task (a plain dict, so it pickles to any worker); returns its outcome row.
+    A run that was completed meanwhile (by an earlier attempt) is returned as it is."""
+    runs = Path(task["runs_dir"])
+    final = runs / task["run_id"]
+    done = read_outcome(final)
+    if done is not None:
+        return done
+    partial = runs / ".partial" / f"{task['run_id']}-{uuid.uuid4().hex[:8]}"
+    partial.mkdir(parents=True)
+    with open(task["attempts_log"], "a") as log:
+        log.write(f"{time.time():.6f} {task['run_id']} {socket.gethostname()} {os.getpid()}\n")
+    scenario_path = partial / "scenario.toml"
+    scenario_path.write_text(tomli_w.dumps(task["scenario"]))
+    cmd = [task["shoal"], "simulate", str(scenario_path), "--out", str(partial), "--threads",
+           str(task["threads"]), "--quiet", "--no-plots"]
+    if task.get("fmus"):
+        cmd += ["--fmus", task["fmus"]]
+    row = {"run_id": task["run_id"], "status": "failed", "reason": ""}
+    t0 = time.perf_counter()
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=task["timeout"])
+        stderr, code = proc.stderr, proc.returncode
+    except subprocess.TimeoutExpired as e:
+        stderr, code = (e.stderr or b"").decode(errors="replace") if isinstance(e.stderr, bytes) else (e.stderr or ""), None
+        row["reason"] = f"timed out after {task['timeout']} s of wall time"
+    except OSError as e:
+        stderr, code = "", None
+        row["reason"] = f"cannot run {task['shoal']}: {e}"
+    row["wall_time_s"] = time.perf_counter() - t0
+    if stderr.strip():
+        (partial / "stderr.txt").write_text(stderr)
+    summary = None
+    try:
+        summary = json.loads((partial / "summary.json").read_text())
+    except (OSError, ValueError):
+        pass
+    if summary is not None and summary.get("status") == "interrupted":
+        # Ctrl-C reached shoal too: not a result, the run is left for the resume.
+        shutil.rmtree(partial, ignore_errors=True)
+        raise RunInterrupted(f"run {task['run_id']} interrupted")
+    if summary is not None:
+        row["status"] = summary.get("status", "failed")
+        row.update(outcomes.from_summary(summary))
+        csv = partial / "results.csv"
+        if csv.is_file():
+            try:
+                header, data = outcomes.read_csv(csv)
+                row.update(outcomes.from_series(task["scenario"], header, data))
+            except ValueError as e:
+                row["status"] = "failed"
+                row["reason"] = f"{csv}: cannot read: {e}"
+            if not task["keep_csv"]:
+                csv.unlink()
+        if summary.get("failure"):
+            row["reason"] = summary["failure"].replace("\n", " | ")
+    if row["status"] != "completed" and not row["reason"]:
+        tail = " | ".join(stderr.strip().splitlines()[-REASON_LINES:])
+        row["reason"] = f"shoal simulate exited with {code}: {tail}" if code is not None else tail
+    write_atomic(partial / OUTCOME, json.dumps(row, indent=1) + "\n")
+    try:
+        os.rename(partial, final)
+    except OSError:
+        # Another attempt completed first: its folder stands.
+        shutil.rmtree(partial, ignore_errors=True)
+        return read_outcome(final) or row
+    return row

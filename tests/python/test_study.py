@@ -1,0 +1,255 @@
+"""Studies on Dask distributed (python/shoal_study): the real `dask scheduler` and `dask worker`
+processes on localhost, a worker killed mid-study, Ctrl-C and resume, the LocalCluster default,
+the errors, and the outcomes against independent truth."""
+
+import csv
+import json
+import math
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, fmu_binaries, shoal_binary
+
+sys.path.insert(0, str(ROOT / "python"))
+from shoal_study import outcomes, report  # noqa: E402
+from shoal_study.errors import StudyError  # noqa: E402
+from shoal_study.study import load  # noqa: E402
+
+SCENARIO_3D = ROOT / "examples" / "scenarios" / "source-seeking-3d.toml"
+VENV_BIN = pathlib.Path(sys.executable).parent
+# The shortest 3D runs that still move the flock: 20 s (about 1 s of one core each).
+SHORT = 20.0
+
+
+def env():
+    return {**os.environ, "PYTHONPATH": str(ROOT / "python"), "SHOAL_BIN": str(shoal_binary()),
+            "SHOAL_FMU_BINARIES": str(fmu_binaries())}
+
+
+def write_study(dir: pathlib.Path, body: str, name="s.toml") -> pathlib.Path:
+    p = dir / name
+    p.write_text(f'scenario = "{SCENARIO_3D}"\nstop = {SHORT}\n' + body)
+    return p
+
+
+def study_cmd(study, out, *args):
+    return [sys.executable, "-m", "shoal_study", str(study), "--out", str(out), "--no-plots", *args]
+
+
+def run_study(study, out, *args, check=True):
+    r = subprocess.run(study_cmd(study, out, *args), capture_output=True, text=True, env=env(), timeout=600)
+    if check:
+        assert r.returncode == 0, r.stderr
+    return r
+
+
+def table(out) -> list[dict]:
+    with open(out / "study.csv") as f:
+        return list(csv.DictReader(f))
+
+
+def without_wall_time(rows):
+    return [{k: v for k, v in r.items() if k != "wall_time_s"} for r in rows]
+
+
+def outcome_mtimes(out) -> dict:
+    return {p.parent.name: p.stat().st_mtime_ns for p in (out / "runs").glob("*/outcome.json")}
+
+
+def attempts(out) -> list[str]:
+    return [line.split()[1] for line in (out / "attempts.log").read_text().splitlines()]
+
+
+TWELVE = "[seeds]\nfrom = 1\nto = 6\n[[axis]]\nkey = \"flock.k2\"\nvalues = [0.05, 0.1]\n"
+
+
+def test_real_scheduler_two_workers_one_killed_equals_the_sequential_study(tmp_path):
+    study = write_study(tmp_path, TWELVE)
+    sched_file = tmp_path / "scheduler.json"
+    procs = []
+    # The workers get no PYTHONPATH: the driver ships the package (Client.upload_file).
+    bare = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    try:
+        procs.append(subprocess.Popen(
+            [str(VENV_BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0",
+             "--no-dashboard", "--scheduler-file", str(sched_file)],
+            env=bare, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        for _ in range(600):
+            if sched_file.is_file() and sched_file.stat().st_size > 0:
+                break
+            time.sleep(0.1)
+        address = json.loads(sched_file.read_text())["address"]
+        assert address.startswith("tcp://127.0.0.1:"), address
+        workers = [subprocess.Popen(
+            [str(VENV_BIN / "dask"), "worker", address, "--host", "127.0.0.1", "--nthreads", "1",
+             "--no-nanny", "--no-dashboard"],
+            env=bare, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for _ in range(2)]
+        procs += workers
+        out = tmp_path / "dist"
+        driver = subprocess.Popen(study_cmd(study, out, "--scheduler", address), env=env(),
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        # Kill one worker once two runs are done, while both are running one.
+        deadline = time.monotonic() + 300
+        while len(outcome_mtimes(out) if (out / "runs").is_dir() else {}) < 2:
+            assert driver.poll() is None and time.monotonic() < deadline, driver.communicate()
+            time.sleep(0.05)
+        workers[0].kill()
+        _, err = driver.communicate(timeout=300)
+        assert driver.returncode == 0, err
+        assert "2 workers" in err, err
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
+    dist = table(out)
+    assert len(dist) == 12 and all(r["status"] == "completed" for r in dist), dist
+    # The killed worker's run was cut off and run again elsewhere.
+    assert len(attempts(out)) > 12, attempts(out)
+    assert sorted(set(attempts(out))) == sorted(r["run_id"] for r in dist)
+    seq = tmp_path / "seq"
+    run_study(study, seq, "--sequential")
+    assert without_wall_time(table(seq)) == without_wall_time(dist)
+
+
+def test_interrupt_and_resume_on_the_local_cluster_default(tmp_path):
+    study = write_study(tmp_path, "[seeds]\nfrom = 1\nto = 10\n")
+    out = tmp_path / "out"
+    driver = subprocess.Popen(study_cmd(study, out), env=env(), stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 300
+    while len(outcome_mtimes(out) if (out / "runs").is_dir() else {}) < 3:
+        assert driver.poll() is None and time.monotonic() < deadline, driver.communicate()
+        time.sleep(0.05)
+    driver.send_signal(signal.SIGINT)
+    _, err = driver.communicate(timeout=120)
+    assert driver.returncode == 130, err
+    # The default: a LocalCluster of one worker per core.
+    assert f"{os.cpu_count()} workers" in err, err
+    assert "interrupted" in err and "resume" in err, err
+    before = outcome_mtimes(out)
+    written = table(out)
+    assert 3 <= len(written) < 10, written
+    assert {r["run_id"] for r in written} <= set(before)
+    n_attempts = len(attempts(out))
+    r = run_study(study, out)
+    assert f"{len(before)} already done" in r.stderr, r.stderr
+    final = table(out)
+    assert len(final) == 10 and all(r["status"] == "completed" for r in final)
+    # No run completed before the interrupt ran again.
+    assert {k: v for k, v in outcome_mtimes(out).items() if k in before} == before
+    assert not set(attempts(out)[n_attempts:]) & set(before)
+    # The resumed table equals one study run in one go.
+    seq = tmp_path / "seq"
+    run_study(study, seq, "--sequential")
+    assert without_wall_time(table(seq)) == without_wall_time(final)
+
+
+def test_failed_and_timed_out_runs_are_recorded_and_the_study_goes_on(tmp_path):
+    study = write_study(tmp_path, '[[axis]]\nkey = "flock.k2"\nvalues = [0.05, "high"]\n')
+    out = tmp_path / "out"
+    run_study(study, out, "--sequential")
+    rows = {r["flock.k2"]: r for r in table(out)}
+    assert rows["0.05"]["status"] == "completed"
+    bad = rows["high"]
+    assert bad["status"] == "failed" and bad["success"] == "0"
+    assert "k2" in bad["reason"] and "high" in bad["reason"], bad["reason"]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["runs_failed"] == 1 and [c["failed"] for c in s["cells"]] == [0, 1]
+    # A rerun skips both (recorded), --retry-failed runs the failed one again.
+    assert "2 already done" in run_study(study, out, "--sequential").stderr
+    assert "1 to run" in run_study(study, out, "--sequential", "--retry-failed").stderr
+
+    slow = write_study(tmp_path, "timeout = 0.01\n", name="slow.toml")
+    run_study(slow, tmp_path / "slow", "--sequential")
+    (row,) = table(tmp_path / "slow")
+    assert row["status"] == "failed" and "timed out after 0.01 s" in row["reason"], row
+
+
+@pytest.mark.parametrize("body, line, key", [
+    ("[seeds]\nfrom = 1\nto = 2\nstep = 1\n", 6, "seeds.step"),
+    ('[[axis]]\nkey = "flock.k2"\nvalues = [1.0]\n[[axis]]\nkey = "flock.c"\nvalue = [1.0]\n', 8, "axis.value"),
+    ('[[axis]]\nkey = "flock.kk2"\nvalues = [1.0]\n', 4, "axis.key"),
+    ('[[axis]]\nkey = "field.sources[1].velocity"\nvalues = [1.0]\n', 4, "axis.key"),
+    ('[sample]\ncount = 2\nbox = { "flock.k2" = [0.2, 0.1] }\n', None, "sample.box.flock.k2"),
+    ("stopp = 3\n", 3, "stopp"),
+])
+def test_study_errors_name_file_line_and_key(tmp_path, body, line, key):
+    study = write_study(tmp_path, body)
+    with pytest.raises(StudyError) as e:
+        load(study)
+    msg = str(e.value)
+    assert str(study) in msg and f"key {key}" in msg, msg
+    if line is not None:
+        assert f"line {line}" in msg, msg
+    r = run_study(study, tmp_path / "o", check=False)
+    assert r.returncode == 2 and msg in r.stderr, r.stderr
+
+
+def test_derived_scenarios_ids_and_set_tables(tmp_path):
+    study = write_study(tmp_path, TWELVE + '[sample]\ncount = 2\nseed = 3\nbox = { "vehicles.set.new_param" = [0.0, 1.0] }\n')
+    s = load(study)
+    assert len(s.runs) == 24 and len({r.run_id for r in s.runs}) == 24
+    r = s.runs[6]  # seeds outermost, then the axes, the sample points innermost
+    assert r.scenario["initial"]["seed"] == 2 and r.scenario["flock"]["k2"] == 0.1
+    assert r.scenario["experiment"]["stop"] == SHORT
+    assert 0.0 <= r.scenario["vehicles"]["set"]["new_param"] <= 1.0
+    # The same study file derives the same runs (ids are hashes of the derived scenario).
+    assert [x.run_id for x in load(study).runs] == [x.run_id for x in s.runs]
+
+
+def test_wilson_interval_solves_its_defining_equation():
+    # The Wilson bounds are the p with (k/n - p)^2 = z^2 p (1 - p) / n.
+    z = report.Z95
+    for k, n in [(0, 10), (3, 10), (10, 10), (7, 20), (1, 1)]:
+        for p in report.wilson(k, n):
+            assert (k / n - p) ** 2 == pytest.approx(z * z * p * (1 - p) / n, abs=1e-12)
+    lo, hi = report.wilson(0, 10)
+    assert lo == 0.0 and hi == pytest.approx(0.27753279986, abs=1e-9)
+
+
+def test_outcomes_of_a_synthetic_series_match_the_analytic_values():
+    """Two agents closing on the source at 0.1 m/s with their references at v_max half the time."""
+    sc = {"dim": 3, "field": {"kind": "quadratic", "centre": [0.0, 0.0, 0.0]},
+          "flock": {"v_max": 0.3, "vz_max": 0.1}, "vehicles": {"model": "hippocampus"}}
+    t = np.arange(0.0, 30.0 + 1e-9, 1.0)
+    header = ["time"]
+    cols = []
+    for i, sign in [(1, 1.0), (2, -1.0)]:
+        header += [f"flock.agent[{i}].p_ref[{k}]" for k in (1, 2, 3)]
+        header += [f"auv0{i}.x[{k}]" for k in (1, 2, 3)]
+        header += [f"auv0{i}.v[{k}]" for k in (1, 2, 3)]
+        # Centroid at (2 - 0.1 t, 0, 0), within 0.5 m from t = 15 on.
+        x = np.stack([2.0 - 0.1 * t, sign * np.ones_like(t), np.zeros_like(t)], 1)
+        v = np.tile([-0.1, 0.0, 0.0], (len(t), 1))
+        p = np.tile([0.3, 0.0, 0.0] if i == 1 else [0.0, 0.1, 0.05], (len(t), 1))
+        cols += [p, x, v]
+    data = np.concatenate([t[:, None]] + cols, axis=1)
+    o = outcomes.from_series(sc, header, data)
+    assert o["time_to_0_5m_s"] == 15.0
+    assert o["speed_limit_fraction"] == 0.5  # agent 1 at v_max, agent 2 below both limits
+    assert o["rms_p_ref_second_half_m_s"] == pytest.approx(math.sqrt((0.09 + 0.0125) / 2), rel=1e-12)
+    assert o["rms_speed_second_half_m_s"] == pytest.approx(0.1, rel=1e-12)
+    # Never within 0.5 m at the end: no time.
+    data[-1, 4] = 9.0
+    assert math.isnan(outcomes.from_series(sc, header, data)["time_to_0_5m_s"])
+
+
+def test_study_rows_carry_each_runs_summary(tmp_path):
+    study = write_study(tmp_path, "[seeds]\nvalues = [4]\nkey = \"initial.seed\"\n",)
+    out = tmp_path / "out"
+    run_study(study, out, "--sequential")
+    (row,) = table(out)
+    s = json.loads((out / "runs" / row["run_id"] / "summary.json").read_text())
+    assert float(row["closest_pair_after_20s_m"]) == s["min_pairwise_distance_after_20s"]
+    assert float(row["centroid_distance_m_1"]) == s["centroid_distance_to_source"][0]
+    assert float(row["lambda2_min"]) == s["lambda2_min"]
+    assert not (out / "runs" / row["run_id"] / "results.csv").exists()
+    derived = (out / "runs" / row["run_id"] / "scenario.toml").read_text()
+    assert "seed = 4" in derived and f"stop = {SHORT}" in derived
