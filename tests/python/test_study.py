@@ -253,3 +253,24 @@ def test_study_rows_carry_each_runs_summary(tmp_path):
     assert not (out / "runs" / row["run_id"] / "results.csv").exists()
     derived = (out / "runs" / row["run_id"] / "scenario.toml").read_text()
     assert "seed = 4" in derived and f"stop = {SHORT}" in derived
+
+
+def test_shipped_studies_load_and_the_table_prints(tmp_path):
+    k2 = load(ROOT / "examples" / "studies" / "k2-3d.toml")
+    assert len(k2.runs) == 30 and [a.key for a in k2.axes] == ["flock.k2"]
+    assert k2.success == outcomes.default_success(k2.base)
+    # coupling-3d needs flock.coupling in the base scenario (the calm-swarm issue's key): until
+    # the scenario has it, the study says so by file, line and key.
+    coupling = ROOT / "examples" / "studies" / "coupling-3d.toml"
+    if "coupling" in k2.base["flock"]:
+        s = load(coupling)
+        assert len(s.runs) == 40 and s.axes[0].values == ["measured", "reference"]
+    else:
+        with pytest.raises(StudyError, match=r"coupling-3d.toml, line 20, key axis.key: key 'flock.coupling'"):
+            load(coupling)
+    from shoal_study import markdown
+    summary = {"cells": [{"cell": {"flock.k2": 0.05}, "runs": 4, "successes": 3, "success_rate": 0.75,
+                          "wilson95": list(report.wilson(3, 4)),
+                          "outcomes": {"centroid_distance_m_1": {"median": 0.2, "q10": 0.1, "q90": 0.3, "n": 4}}}]}
+    text = markdown.table(summary)
+    assert "| flock.k2 = 0.05 | 4 | 3/4 [0.30, 0.95] | 0.2 (0.1-0.3) |" in text, text
