@@ -16,6 +16,8 @@ from .errors import StudyError
 from .study import load
 
 ROOT = Path(__file__).resolve().parents[2]
+# Written last into an export folder: the export configuration, and that the export is whole.
+EXPORTED = "export.json"
 
 
 def parse_args(argv):
@@ -66,7 +68,7 @@ def export(shoal: Path, fmu_root: Path, config: dict) -> Path:
     """The FMUs of one export configuration, exported once into fmu_root/<hash>/."""
     h = hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:12]
     final = fmu_root / h
-    if (final / "config.json").is_file():
+    if (final / EXPORTED).is_file():
         return final
     tmp = fmu_root / f".{h}.partial"
     shutil.rmtree(tmp, ignore_errors=True)
@@ -79,7 +81,7 @@ def export(shoal: Path, fmu_root: Path, config: dict) -> Path:
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0:
         raise StudyError(f"shoal export for {config} failed ({r.returncode}): {r.stderr.strip()}")
-    (tmp / "config.json").write_text(json.dumps(config, indent=1) + "\n")
+    (tmp / EXPORTED).write_text(json.dumps(config, indent=1) + "\n")
     shutil.rmtree(final, ignore_errors=True)
     os.rename(tmp, final)
     return final

@@ -65,7 +65,9 @@ def execute(task: dict) -> dict:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=task["timeout"])
         stderr, code = proc.stderr, proc.returncode
     except subprocess.TimeoutExpired as e:
-        stderr, code = (e.stderr or b"").decode(errors="replace") if isinstance(e.stderr, bytes) else (e.stderr or ""), None
+        # The captured output of a timed-out child is bytes whatever `text` says.
+        raw = e.stderr or b""
+        stderr, code = raw.decode(errors="replace") if isinstance(raw, bytes) else raw, None
         row["reason"] = f"timed out after {task['timeout']} s of wall time"
     except OSError as e:
         stderr, code = "", None

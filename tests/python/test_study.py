@@ -39,12 +39,14 @@ def write_study(dir: pathlib.Path, body: str, name="s.toml") -> pathlib.Path:
     return p
 
 
-def study_cmd(study, out, *args):
-    return [sys.executable, "-m", "shoal_study", str(study), "--out", str(out), "--no-plots", *args]
+def study_cmd(study, out, *args, plots=False):
+    return [sys.executable, "-m", "shoal_study", str(study), "--out", str(out),
+            *([] if plots else ["--no-plots"]), *args]
 
 
-def run_study(study, out, *args, check=True):
-    r = subprocess.run(study_cmd(study, out, *args), capture_output=True, text=True, env=env(), timeout=600)
+def run_study(study, out, *args, check=True, plots=False):
+    r = subprocess.run(study_cmd(study, out, *args, plots=plots), capture_output=True, text=True, env=env(),
+                       timeout=600)
     if check:
         assert r.returncode == 0, r.stderr
     return r
@@ -154,7 +156,9 @@ def test_interrupt_and_resume_on_the_local_cluster_default(tmp_path):
 def test_failed_and_timed_out_runs_are_recorded_and_the_study_goes_on(tmp_path):
     study = write_study(tmp_path, '[[axis]]\nkey = "flock.k2"\nvalues = [0.05, "high"]\n')
     out = tmp_path / "out"
-    run_study(study, out, "--sequential")
+    run_study(study, out, "--sequential", plots=True)
+    for png in ("success_rate.png", "outcomes.png"):
+        assert (out / png).stat().st_size > 10_000, png
     rows = {r["flock.k2"]: r for r in table(out)}
     assert rows["0.05"]["status"] == "completed"
     bad = rows["high"]
@@ -274,3 +278,26 @@ def test_shipped_studies_load_and_the_table_prints(tmp_path):
                           "outcomes": {"centroid_distance_m_1": {"median": 0.2, "q10": 0.1, "q90": 0.3, "n": 4}}}]}
     text = markdown.table(summary)
     assert "| flock.k2 = 0.05 | 4 | 3/4 [0.30, 0.95] | 0.2 (0.1-0.3) |" in text, text
+
+
+def test_success_rate_heatmap_over_two_axes(tmp_path):
+    """summary.json cells and the heatmap of a 2 x 2 grid with 3 seeds, from outcome rows."""
+    study = load(write_study(tmp_path, TWELVE.replace("to = 6", "to = 3")
+                             + '[[axis]]\nkey = "flock.c"\nvalues = [0.3, 0.6]\n'))
+    assert len(study.runs) == 12
+    done = {}
+    for r in study.runs:
+        # Success when the seed is odd and k2 = 0.1: cells (0.1, *) 2 of 3.
+        near = r.params["initial.seed"] % 2 == 1 and r.params["flock.k2"] == 0.1
+        done[r.run_id] = {"run_id": r.run_id, "status": "completed", "reason": "", "wall_time_s": 1.0,
+                          "centroid_distance_m_1": 0.1 if near else 3.0, "closest_pair_m": 2.0,
+                          "lambda2_final": 0.5}
+    s = report.write_all(tmp_path, study, done, len(study.runs))
+    rates = {(c["cell"]["flock.k2"], c["cell"]["flock.c"]): (c["successes"], c["runs"]) for c in s["cells"]}
+    assert rates == {(0.05, 0.3): (0, 3), (0.05, 0.6): (0, 3), (0.1, 0.3): (2, 3), (0.1, 0.6): (2, 3)}
+    cell = next(c for c in s["cells"] if c["cell"] == {"flock.k2": 0.1, "flock.c": 0.3})
+    assert cell["wilson95"] == list(report.wilson(2, 3))
+    assert cell["outcomes"]["centroid_distance_m_1"]["median"] == 0.1
+    assert cell["outcomes"]["centroid_distance_m_1"]["q90"] == pytest.approx(0.1 + 0.8 * 2.9)
+    assert json.loads((tmp_path / "summary.json").read_text())["runs_done"] == 12
+    assert (tmp_path / "success_rate.png").stat().st_size > 10_000
