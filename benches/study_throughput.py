@@ -94,9 +94,13 @@ def main():
         print(f"   one after another:        {t_seq:.1f} s ({a.runs / t_seq * 60:.1f} runs/min); {load()}")
         same = without_wall(d / "dask" / "study.csv") == without_wall(d / "seq" / "study.csv")
         print(f"   speed-up {t_seq / t_dask:.2f}x; study.csv equal (all but wall time): {same}")
-        with open(d / "seq" / "study.csv") as f:
-            walls = [float(r["wall_time_s"]) for r in csv.DictReader(f)]
-        print(f"   per run (sequential): mean {sum(walls) / len(walls):.2f} s")
+        # Per-run wall times tell whether the workers had a core each: on an idle machine a
+        # run takes as long on a worker as alone; on a loaded one it stretches.
+        for tag, total, n in (("dask", t_dask, a.workers), ("seq", t_seq, 1)):
+            with open(d / tag / "study.csv") as f:
+                walls = [float(r["wall_time_s"]) for r in csv.DictReader(f)]
+            print(f"   {tag}: a run takes {sum(walls) / len(walls):.2f} s on average; the runs fill "
+                  f"{sum(walls) / (n * total) * 100:.0f} % of {n} worker(s) x the study's wall time")
 
         base = tomllib.loads(SCENARIO.read_text())
         base["vehicles"]["model"] = "perfect"

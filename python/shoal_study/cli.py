@@ -169,6 +169,9 @@ def main(argv=None) -> int:
                 engine.run_dask(tasks, on_done, a.scheduler, a.workers, Path(tmp))
     except (KeyboardInterrupt, runner.RunInterrupted):
         interrupted = True
+    except StudyError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     # Runs that completed on a worker but whose result had not reached us yet count too.
     done.update(on_disk(study, runs))
     summary = report.write_all(out, study, done, len(study.runs), plots=not a.no_plots)

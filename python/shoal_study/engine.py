@@ -15,8 +15,11 @@ import zipfile
 from pathlib import Path
 
 from . import runner
+from .errors import StudyError
 
 RETRIES = 2
+# [s] to reach a --scheduler before giving up.
+CONNECT_TIMEOUT_S = 10
 # Seconds between progress lines when stderr is not a terminal.
 QUIET_PROGRESS_S = 5.0
 
@@ -77,7 +80,11 @@ def run_dask(tasks: list[dict], on_done, scheduler: str | None, workers: int | N
                                dashboard_address="127.0.0.1:0")
         client = Client(cluster)
     else:
-        client = Client(scheduler, timeout="30s")
+        try:
+            client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
+        except (OSError, TimeoutError) as e:
+            raise StudyError(f"--scheduler {scheduler}: cannot reach the Dask scheduler within "
+                             f"{CONNECT_TIMEOUT_S} s: {e}") from None
         client.upload_file(str(_package_zip(tmp_dir)))
     try:
         link = client.dashboard_link if client.scheduler_info().get("services", {}).get("dashboard") else None

@@ -176,6 +176,12 @@ def test_failed_and_timed_out_runs_are_recorded_and_the_study_goes_on(tmp_path):
     assert row["status"] == "failed" and "timed out after 0.01 s" in row["reason"], row
 
 
+def test_an_unreachable_scheduler_is_an_error_naming_it(tmp_path):
+    study = write_study(tmp_path, "")
+    r = run_study(study, tmp_path / "o", "--scheduler", "tcp://127.0.0.1:9", check=False)
+    assert r.returncode == 2 and "--scheduler tcp://127.0.0.1:9: cannot reach" in r.stderr, r.stderr
+
+
 @pytest.mark.parametrize("body, line, key", [
     ("[seeds]\nfrom = 1\nto = 2\nstep = 1\n", 6, "seeds.step"),
     ('[[axis]]\nkey = "flock.k2"\nvalues = [1.0]\n[[axis]]\nkey = "flock.c"\nvalue = [1.0]\n', 8, "axis.value"),
