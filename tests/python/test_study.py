@@ -94,6 +94,10 @@ def test_real_scheduler_two_workers_one_killed_equals_the_sequential_study(tmp_p
              "--no-nanny", "--no-dashboard"],
             env=bare, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for _ in range(2)]
         procs += workers
+        # Both workers up before the study starts (they take seconds to import on a loaded machine).
+        from distributed import Client
+        with Client(address, timeout="60s") as c:
+            c.wait_for_workers(2, timeout=120)
         out = tmp_path / "dist"
         driver = subprocess.Popen(study_cmd(study, out, "--scheduler", address), env=env(),
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -113,7 +117,7 @@ def test_real_scheduler_two_workers_one_killed_equals_the_sequential_study(tmp_p
     dist = table(out)
     assert len(dist) == 12 and all(r["status"] == "completed" for r in dist), dist
     # The killed worker's run was cut off and run again elsewhere.
-    assert len(attempts(out)) > 12, attempts(out)
+    assert len(attempts(out)) > 12, (attempts(out), err)
     assert sorted(set(attempts(out))) == sorted(r["run_id"] for r in dist)
     seq = tmp_path / "seq"
     run_study(study, seq, "--sequential")
@@ -235,8 +239,8 @@ def test_outcomes_of_a_synthetic_series_match_the_analytic_values():
         header += [f"flock.agent[{i}].p_ref[{k}]" for k in (1, 2, 3)]
         header += [f"auv0{i}.x[{k}]" for k in (1, 2, 3)]
         header += [f"auv0{i}.v[{k}]" for k in (1, 2, 3)]
-        # Centroid at (2 - 0.1 t, 0, 0), within 0.5 m from t = 15 on.
-        x = np.stack([2.0 - 0.1 * t, sign * np.ones_like(t), np.zeros_like(t)], 1)
+        # Centroid at (max(2 - 0.1 t, 0.2), 0, 0): within 0.5 m from t = 15 on.
+        x = np.stack([np.maximum(2.0 - 0.1 * t, 0.2), sign * np.ones_like(t), np.zeros_like(t)], 1)
         v = np.tile([-0.1, 0.0, 0.0], (len(t), 1))
         p = np.tile([0.3, 0.0, 0.0] if i == 1 else [0.0, 0.1, 0.05], (len(t), 1))
         cols += [p, x, v]
