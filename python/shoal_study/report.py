@@ -118,7 +118,7 @@ def write_all(out: Path, study, done: dict, planned: int, plots: bool = True) ->
     table = rows(study, done)
     write_csv(out / "study.csv", study, table)
     summary = {
-        "study": study.name, "file": str(study.path), "scenario": str(study.base_path),
+        "study": study.name, "description": study.description, "file": str(study.path), "scenario": str(study.base_path),
         "runs_planned": planned, "runs_done": len(table),
         "runs_failed": sum(r["status"] != "completed" for r in table),
         "success_criteria": study.success, "axes": [a.key for a in study.axes],

@@ -102,6 +102,8 @@ def execute(task: dict) -> dict:
     if row["status"] != "completed" and not row["reason"]:
         tail = " | ".join(stderr.strip().splitlines()[-REASON_LINES:])
         row["reason"] = f"shoal simulate exited with {code}: {tail}" if code is not None else tail
+    # The reason names the run folder as it ends up, not the attempt's (the same in every attempt).
+    row["reason"] = row["reason"].replace(str(partial), str(final))
     write_atomic(partial / OUTCOME, json.dumps(row, indent=1) + "\n")
     try:
         os.rename(partial, final)

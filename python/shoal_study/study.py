@@ -72,6 +72,7 @@ class Run:
 class Study:
     path: Path
     name: str
+    description: str
     base_path: Path
     base: dict
     stop: float | None
@@ -243,7 +244,10 @@ def load(path: str | Path) -> Study:
             raise StudyError(f"{where(path, text, table, 'connected')}: expected true or false, got {connected!r}")
         success["connected"] = connected
 
-    study = Study(path, doc.get("name", path.stem), base_path, base, stop, timeout, threads,
+    description = doc.get("description", "")
+    if not isinstance(description, str):
+        raise StudyError(f"{where(path, text, (), 'description')}: expected a string, got {description!r}")
+    study = Study(path, doc.get("name", path.stem), description, base_path, base, stop, timeout, threads,
                   keep_csv, seeds, axes, sample, success)
     study.runs = derive(study)
     return study

@@ -168,6 +168,7 @@ def test_failed_and_timed_out_runs_are_recorded_and_the_study_goes_on(tmp_path):
     bad = rows["high"]
     assert bad["status"] == "failed" and bad["success"] == "0"
     assert "k2" in bad["reason"] and "high" in bad["reason"], bad["reason"]
+    assert f"runs/{bad['run_id']}/scenario.toml" in bad["reason"], bad["reason"]
     s = json.loads((out / "summary.json").read_text())
     assert s["runs_failed"] == 1 and [c["failed"] for c in s["cells"]] == [0, 1]
     # A rerun skips both (recorded), --retry-failed runs the failed one again.
