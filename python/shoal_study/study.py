@@ -223,6 +223,8 @@ def load(path: str | Path) -> Study:
             if (not isinstance(lh, list) or len(lh) != 2 or not all(isinstance(v, (int, float)) for v in lh)
                     or not lh[0] <= lh[1]):
                 raise StudyError(f"{where(path, text, ('sample', 'box'), key)}: expected [low, high] with low <= high, got {lh!r}")
+        # The points are part of each run's derived scenario, hence of its id: should another
+        # numpy draw other numbers from the same seed, those are new runs, never mislabelled old ones.
         rng = np.random.default_rng(seed)
         keys = list(box)
         draws = rng.uniform(0.0, 1.0, size=(count, len(keys)))
