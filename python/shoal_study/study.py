@@ -2,7 +2,7 @@
 
 ```toml
 scenario = "../scenarios/source-seeking-3d.toml"   # relative to the study file
-name = "coupling-3d"                                # default: the file's stem
+name = "k2-sweep"                                   # default: the file's stem
 stop = 600.0          # [s] overrides experiment.stop of every run (optional)
 timeout = 900.0       # [s] of wall time per run; a run past it is recorded as failed
 threads = 1           # shoal simulate --threads per run

@@ -312,3 +312,17 @@ def test_success_rate_heatmap_over_two_axes(tmp_path):
     assert cell["outcomes"]["centroid_distance_m_1"]["q90"] == pytest.approx(0.1 + 0.8 * 2.9)
     assert json.loads((tmp_path / "summary.json").read_text())["runs_done"] == 12
     assert (tmp_path / "success_rate.png").stat().st_size > 10_000
+
+
+def test_the_documented_study_file_loads(tmp_path):
+    """The example of every table in python/shoal_study/study.py's docstring is a valid study."""
+    from shoal_study import study as study_module
+    doc = study_module.__doc__.split("```toml\n", 1)[1].split("```", 1)[0]
+    doc = doc.replace('scenario = "../scenarios/source-seeking-3d.toml"', f'scenario = "{SCENARIO_3D}"')
+    p = tmp_path / "documented.toml"
+    p.write_text(doc)
+    s = load(p)
+    assert len(s.runs) == 20 * 2 * 10 and s.name == "k2-sweep"
+    assert s.success == {"below": {"centroid_distance_m": 0.5},
+                         "above": {"closest_pair_m": 1.0, "lambda2_final": 0.0}, "connected": False}
+    assert all(0.1 <= r.params["flock.c"] <= 0.5 for r in s.runs)
