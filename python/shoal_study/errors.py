@@ -40,7 +40,8 @@ def where(path, text: str, table: tuple, key: str | None) -> str:
     """`FILE, line N, key K` for an error message."""
     n = line_of(text, table, key)
     if n is None and key is not None:
-        n = line_of(text, table, None)
+        # A key given as a table of its own ([key], [[key]]), else the enclosing table's header.
+        n = line_of(text, (*table, key), None) or line_of(text, (*table, key, 0), None) or line_of(text, table, None)
     name = ".".join(str(t) for t in table if not isinstance(t, int))
     full = f"{name}.{key}" if name and key else (key or name or "(top level)")
     return f"{path}, line {n if n is not None else '?'}, key {full}"

@@ -182,6 +182,8 @@ def load(path: str | Path) -> Study:
         raise StudyError(f"{where(path, text, (), 'axis')}: expected [[axis]] tables")
     for i, a in enumerate(raw_axes):
         table = ("axis", i)
+        if not isinstance(a, dict):
+            raise StudyError(f"{where(path, text, (), 'axis')}: expected [[axis]] tables")
         _unknown(path, text, table, a, AXIS_KEYS)
         if "key" not in a:
             raise StudyError(f"{where(path, text, table, None)}: [[axis]] number {i + 1} has no key")
@@ -207,6 +209,8 @@ def load(path: str | Path) -> Study:
     if "sample" in doc:
         s = doc["sample"]
         table = ("sample",)
+        if not isinstance(s, dict):
+            raise StudyError(f"{where(path, text, (), 'sample')}: expected a table")
         _unknown(path, text, table, s, SAMPLE_KEYS)
         count = _number(path, text, table, "count", s.get("count"), kind=int, minimum=1)
         seed = _number(path, text, table, "seed", s.get("seed", 0), kind=int, minimum=0)
@@ -234,9 +238,13 @@ def load(path: str | Path) -> Study:
     if "success" in doc:
         s = doc["success"]
         table = ("success",)
+        if not isinstance(s, dict):
+            raise StudyError(f"{where(path, text, (), 'success')}: expected a table")
         _unknown(path, text, table, s, SUCCESS_KEYS)
         success = {"below": {}, "above": {}, "connected": False}
         for side in ("below", "above"):
+            if not isinstance(s.get(side, {}), dict):
+                raise StudyError(f"{where(path, text, table, side)}: expected a table OUTCOME = BOUND, got {s[side]!r}")
             for name, bound in s.get(side, {}).items():
                 if name not in outcomes.CRITERIA:
                     raise StudyError(f"{where(path, text, table, side)}: unknown outcome {name!r} (one of {', '.join(outcomes.CRITERIA)})")

@@ -194,6 +194,9 @@ def test_an_unreachable_scheduler_is_an_error_naming_it(tmp_path):
     ('[[axis]]\nkey = "field.sources[1].velocity"\nvalues = [1.0]\n', 4, "axis.key"),
     ('[sample]\ncount = 2\nbox = { "flock.k2" = [0.2, 0.1] }\n', None, "sample.box.flock.k2"),
     ("stopp = 3\n", 3, "stopp"),
+    ("[success]\nbelow = { centroid_distance = 0.5 }\n", 4, "success.below"),
+    ("[success]\nabove = 3\n", 4, "success.above"),
+    ("[axis]\nkey = \"flock.k2\"\n", 3, "axis"),
 ])
 def test_study_errors_name_file_line_and_key(tmp_path, body, line, key):
     study = write_study(tmp_path, body)
