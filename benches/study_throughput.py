@@ -20,6 +20,7 @@ import csv
 import json
 import os
 import pathlib
+import resource
 import subprocess
 import sys
 import tempfile
@@ -46,12 +47,17 @@ def study_file(d: pathlib.Path, runs: int, stop: float) -> pathlib.Path:
     return p
 
 
-def invoke(study, out, fmus, *args) -> float:
+def invoke(study, out, fmus, *args) -> tuple[float, float]:
+    """Wall time and CPU time [s] of one study invocation, with every process under it (the
+    workers and their shoal runs are reaped in turn, so their times reach us)."""
     env = {**os.environ, "PYTHONPATH": str(ROOT / "python")}
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "shoal_study", str(study), "--out", str(out), "--fmus",
                     str(fmus), "--no-plots", *args], check=True, env=env, stderr=subprocess.DEVNULL)
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def without_wall(path):
@@ -88,10 +94,13 @@ def main():
                        stdout=subprocess.DEVNULL)
         study = study_file(d, a.runs, a.stop)
         print(f"1. {a.runs} runs of {a.stop:g} s, 20 AUVs: {load()}")
-        t_dask = invoke(study, d / "dask", fmus, "--workers", str(a.workers))
-        print(f"   LocalCluster, {a.workers} workers: {t_dask:.1f} s ({a.runs / t_dask * 60:.1f} runs/min); {load()}")
-        t_seq = invoke(study, d / "seq", fmus, "--sequential")
-        print(f"   one after another:        {t_seq:.1f} s ({a.runs / t_seq * 60:.1f} runs/min); {load()}")
+        # Cores used = CPU time / wall time: what the machine gave the study.
+        t_dask, cpu_dask = invoke(study, d / "dask", fmus, "--workers", str(a.workers))
+        print(f"   LocalCluster, {a.workers} workers: {t_dask:.1f} s ({a.runs / t_dask * 60:.1f} runs/min), "
+              f"{cpu_dask:.1f} s of CPU = {cpu_dask / t_dask:.2f} cores; {load()}")
+        t_seq, cpu_seq = invoke(study, d / "seq", fmus, "--sequential")
+        print(f"   one after another:        {t_seq:.1f} s ({a.runs / t_seq * 60:.1f} runs/min), "
+              f"{cpu_seq:.1f} s of CPU = {cpu_seq / t_seq:.2f} cores; {load()}")
         same = without_wall(d / "dask" / "study.csv") == without_wall(d / "seq" / "study.csv")
         print(f"   speed-up {t_seq / t_dask:.2f}x; study.csv equal (all but wall time): {same}")
         # Per-run wall times tell whether the workers had a core each: on an idle machine a

@@ -7,6 +7,7 @@ completes by one rename (runner.py), so a task run twice by Dask after a lost wo
 yields one run folder.
 """
 
+import hashlib
 import json
 import os
 import sys
@@ -89,8 +90,10 @@ def run_dask(tasks: list[dict], on_done, scheduler: str | None, workers: int | N
     try:
         link = client.dashboard_link if client.scheduler_info().get("services", {}).get("dashboard") else None
         print(f"dask: {client.scheduler.address}, {len(client.scheduler_info()['workers'])} workers, "
-              f"dashboard {link or 'off (needs bokeh)'}", file=sys.stderr, flush=True)
-        futures = {client.submit(runner.execute, t, key=f"shoal-run-{t['run_id']}", pure=False,
+              f"dashboard {link or 'off'}", file=sys.stderr, flush=True)
+        # Keys name the study folder too: two studies on one scheduler may share run ids.
+        where = hashlib.sha256(tasks[0]["runs_dir"].encode()).hexdigest()[:8] if tasks else ""
+        futures = {client.submit(runner.execute, t, key=f"shoal-run-{where}-{t['run_id']}", pure=False,
                                  retries=RETRIES): t for t in tasks}
         try:
             for fut in as_completed(futures):
