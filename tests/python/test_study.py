@@ -284,7 +284,7 @@ def test_shipped_studies_load_and_the_table_prints(tmp_path):
         s = load(coupling)
         assert len(s.runs) == 40 and s.axes[0].values == ["measured", "reference"]
     else:
-        with pytest.raises(StudyError, match=r"coupling-3d.toml, line 20, key axis.key: key 'flock.coupling'"):
+        with pytest.raises(StudyError, match=r"coupling-3d.toml, line 21, key axis.key: key 'flock.coupling'"):
             load(coupling)
     from shoal_study import markdown
     summary = {"cells": [{"cell": {"flock.k2": 0.05}, "runs": 4, "successes": 3, "success_rate": 0.75,
