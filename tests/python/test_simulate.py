@@ -407,45 +407,84 @@ def test_scenario_bad_value_names_key(tmp_path):
     assert "coupling" in r.stderr and "jakobi" in r.stderr and "line" in r.stderr, r.stderr
 
 
-def check_planar_outcome(s):
-    """The flock-filter issue's planar criteria (600 s): two groups of at least 8, each source
-    inside its group's hull with an agent within 0.6 d, no pair closer than 0.75 d after 20 s,
-    every group and the whole graph connected."""
-    d = 7.0
-    assert s["status"] == "completed" and s["agents"] == 27
+D_PLANAR, R_PLANAR = 4.0, 4.4
+SOURCES_PLANAR = ((-3.0, 12.0, 0.0), (17.0, 5.0, 0.0))
+
+
+@pytest.fixture(scope="module")
+def runs_planar(tmp_path_factory):
+    """The shipped planar scenario (27 unicycles) and its perfect-tracking twin, seeds 1-5, and
+    one perfect-tracking run of 3000 s at the scenario's step (0.1 s), run once for all the
+    planar tests; (model, seed) -> (summary, folder, figures)."""
+    jobs = {}
+    for seed in SEEDS:
+        for model in ("unicycle", "perfect"):
+            d = tmp_path_factory.mktemp(f"planar-{model}-{seed}")
+            sc = scenario_copy(d, "planar-two-sources.toml",
+                               {"seed = 7": f"seed = {seed}", 'model = "unicycle"': f'model = "{model}"'})
+            jobs[(model, seed)] = (sc, d / "run", ["--no-plots"])
+    d = tmp_path_factory.mktemp("planar-perfect-long")
+    sc = scenario_copy(d, "planar-two-sources.toml", {"seed = 7": "seed = 1", 'model = "unicycle"': 'model = "perfect"'})
+    jobs[("perfect-3000s", 1)] = (sc, d / "run", ["--no-plots", "--stop", "3000"])
+    out = {}
+    for key, (s, folder) in run_parallel(jobs).items():
+        f = calm_figures(folder, 27, SOURCES_PLANAR[0], R_PLANAR, v_max=0.3)
+        print(f"planar {key[0]} seed {key[1]}: groups {s['group_sizes']}, centroids "
+              f"{[round(c, 3) for c in s['centroid_distance_to_source']]} m, closest pair after 20 s "
+              f"{s['min_pairwise_distance_after_20s']:.3f} m, rms |p_ref| {f['rms_p_ref']:.4g} m/s, "
+              f"rms speed {f['rms_speed']:.4g} m/s, at the limit {f['at_limit']:.3f}")
+        out[key] = (s, folder, f)
+    return out
+
+
+def links_between_groups(s, r: float) -> int:
+    """Links (pairs closer than r) at the end between agents of different source groups (each
+    agent belongs to the group of its nearest source)."""
+    import numpy as np
+
+    p, src = np.asarray(s["final_positions"])[:, :2], np.asarray(s["sources"])[:, :2]
+    group = np.argmin(np.linalg.norm(p[:, None] - src[None], axis=2), axis=1)
+    near = np.linalg.norm(p[:, None] - p[None], axis=2) < r
+    return int((near & (group[:, None] != group[None])).sum() // 2)
+
+
+@pytest.mark.parametrize("model", ["unicycle", "perfect"])
+@pytest.mark.parametrize("seed", SEEDS)
+def test_planar_two_sources_form_two_separate_lattices(runs_planar, model, seed):
+    """Fig. 9 (issue 11): two lattices with no link between them, each connected, each source
+    inside its lattice, each group centroid within 1.0 m of its source, no pair closer than
+    0.6 d after 20 s. With d = 7 (the scenario before issue 11) one lattice spans both sources."""
+    s = runs_planar[(model, seed)][0]
+    assert s["status"] == "completed" and s["agents"] == 27 and s["vehicles"] == model
     assert len(s["groups"]) == 2
-    for g in s["groups"]:
-        assert g["size"] >= 8, s["groups"]
-        assert g["source_hull_margin"] > 0.0, s["groups"]
-        assert g["nearest_agent_distance"] <= 0.6 * d, s["groups"]
-        assert g["connected"], s["groups"]
-    assert s["min_pairwise_distance_after_20s"] >= 0.75 * d
-    assert s["lambda2_final"] > 0.0
+    assert links_between_groups(s, R_PLANAR) == 0, s["final_positions"]
+    for g, c in zip(s["groups"], s["centroid_distance_to_source"]):
+        assert g["connected"] and g["source_hull_margin"] > 0.0, s["groups"]
+        assert c <= 1.0, s["centroid_distance_to_source"]
+    assert s["min_pairwise_distance_after_20s"] >= 0.6 * D_PLANAR, s["min_pairwise_distance_after_20s"]
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
-def test_planar_two_sources_with_unicycles(tmp_path, seed):
-    """27 dynamic unicycles with shoal's own planar controller (the scenario as shipped)."""
-    sc = scenario_copy(tmp_path, "planar-two-sources.toml", {"seed = 7": f"seed = {seed}"})
-    out = tmp_path / "run"
-    shoal("simulate", str(sc), "--out", str(out), "--quiet", "--no-plots")
-    s = json.loads((out / "summary.json").read_text())
-    assert s["vehicles"] == "unicycle"
-    print(f"seed {seed}: groups {s['group_sizes']}, closest pair after 20 s "
-          f"{s['min_pairwise_distance_after_20s']:.2f} m, lambda2 {s['lambda2_final']:.3f}")
-    check_planar_outcome(s)
+@pytest.mark.parametrize("seed", SEEDS)
+def test_planar_lattice_is_calm(runs_planar, seed):
+    """Over t >= 300 s: median RMS |p_ref| <= 0.03 m/s, median RMS vehicle speed <= 0.05 m/s,
+    |p_ref| at the 0.3 m/s limit in at most 5 % of the samples. Eq. (9)'s coupling sits at the
+    limit (RMS |p_ref| 0.30 m/s)."""
+    f = runs_planar[("unicycle", seed)][2]
+    assert f["rms_p_ref"] <= 0.03, f
+    assert f["rms_speed"] <= 0.05, f
+    assert f["at_limit"] <= 0.05, f
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
-def test_planar_two_sources_perfect_tracking(tmp_path, seed):
-    """The same gains with perfect tracking."""
-    sc = scenario_copy(tmp_path, "planar-two-sources.toml",
-                       {'model = "unicycle"': 'model = "perfect"', "seed = 7": f"seed = {seed}"})
-    out = tmp_path / "run"
-    shoal("simulate", str(sc), "--out", str(out), "--quiet", "--no-plots")
-    s = json.loads((out / "summary.json").read_text())
-    assert s["vehicles"] == "perfect"
-    check_planar_outcome(s)
+def test_planar_perfect_tracking_settles_at_the_scenario_step(runs_planar):
+    """Perfect tracking at h = 0.1 s has no limit cycle: over the last 500 s of 3000 s the RMS
+    |p_ref| is below 1e-6 m/s (measured 2e-14 m/s). (Issue 11 measured a 6.28 rad/s limit
+    cycle at this step with the scenario's former d = 7.)"""
+    import numpy as np
+
+    t, p, _, _ = agent_arrays(runs_planar[("perfect-3000s", 1)][1], 27)
+    late = t >= 2500.0
+    rms = np.sqrt((np.linalg.norm(p[late], axis=2) ** 2).mean(axis=0))
+    assert rms.max() < 1e-6, rms.max()
 
 
 @pytest.fixture(scope="module")
