@@ -1,7 +1,6 @@
 //! `shoal check`: our own validation of any FMI 2.0 CS FMU: the archive, the XML against our
 //! rules, the binary's symbols, and a short run through the importer.
 
-use std::io::Read;
 use std::path::Path;
 
 use model_description::{Causality, ModelDescription, VariableKind};
@@ -19,36 +18,22 @@ pub struct Report {
 /// where a later check needs an earlier one (no XML: no run).
 pub fn check(fmu: &Path) -> CliResult<Report> {
     let mut r = Report::default();
-    let file = std::fs::File::open(fmu)
-        .map_err(|e| CliError::Usage(format!("cannot open {}: {e}", fmu.display())))?;
-    let mut zip = zip::ZipArchive::new(file)
-        .map_err(|e| CliError::Failed(format!("{} is not a zip archive: {e}", fmu.display())))?;
-    let dir =
-        tempfile::tempdir().map_err(|e| CliError::Failed(format!("temporary folder: {e}")))?;
-    zip.extract(dir.path())
-        .map_err(|e| CliError::Failed(format!("cannot unpack {}: {e}", fmu.display())))?;
-    let names: Vec<String> = zip
-        .file_names()
-        .filter_map(|n| n.ok())
-        .map(|n| n.into_owned())
-        .collect();
-    for name in names.iter().filter(|n| n.contains('\\')) {
-        r.problems
-            .push(format!("archive path {name:?} contains a backslash"));
+    if !fmu.is_file() {
+        return Err(CliError::Usage(format!(
+            "cannot open {}: no such file",
+            fmu.display()
+        )));
     }
-
-    let mut xml = String::new();
-    match zip.by_name("modelDescription.xml") {
-        Ok(mut f) => {
-            f.read_to_string(&mut xml)
-                .map_err(|e| CliError::Failed(format!("modelDescription.xml: {e}")))?;
-        }
-        Err(_) => {
-            r.problems.push("modelDescription.xml is missing".into());
+    // The same reader and rules as `simulate`: an archive one refuses, the other refuses too.
+    let unpacked = match crate::archive::Archive::open(fmu).and_then(|mut a| a.unpack()) {
+        Ok(u) => u,
+        Err(e) => {
+            r.problems.push(e);
             return Ok(r);
         }
-    }
-    let md = match ModelDescription::from_xml(&xml) {
+    };
+    let (dir, xml) = (&unpacked.dir, &unpacked.xml);
+    let md = match ModelDescription::from_xml(xml) {
         Ok(md) => md,
         Err(e) => {
             r.problems.push(format!("modelDescription.xml: {e}"));

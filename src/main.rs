@@ -10,6 +10,7 @@ macro_rules! say {
     }};
 }
 
+mod archive;
 mod check;
 mod error;
 mod export;

@@ -395,7 +395,10 @@ pub struct Tool {
     pub name: String,
 }
 
+/// Only `<ScalarVariable>` children: the FMI 2.0 schema allows nothing else here, and rust-fmi
+/// (the master's importer) refuses anything else, so `check` must too.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ModelVariables {
     #[serde(rename = "ScalarVariable", default)]
     pub variables: Vec<ScalarVariable>,

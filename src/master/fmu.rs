@@ -4,7 +4,6 @@
 
 use std::collections::HashMap;
 use std::ffi::CString;
-use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use fmi::fmi2::import::Fmi2Import;
@@ -47,8 +46,10 @@ impl FmuFile {
     /// Unpacks `path` (rust-fmi extracts it to a temporary folder) and reads its description.
     pub fn open(path: &Path) -> Result<Self, SetupError> {
         let bad = |what: String| SetupError(format!("{}: {what}", path.display()));
-        let xml = read_model_description(path).map_err(bad)?;
-        let md = ModelDescription::from_xml(&xml)
+        // The same reader and rules as `shoal check` (crate::archive), not rust-fmi's own.
+        let unpacked = crate::archive::Archive::open(path).and_then(|mut a| a.unpack());
+        let unpacked = unpacked.map_err(SetupError)?;
+        let md = ModelDescription::from_xml(&unpacked.xml)
             .map_err(|e| bad(format!("modelDescription.xml: {e}")))?;
         if md.fmi_version != "2.0" {
             return Err(bad(format!(
@@ -59,8 +60,8 @@ impl FmuFile {
         if md.co_simulation.is_none() {
             return Err(bad("not a Co-Simulation FMU (no <CoSimulation>)".into()));
         }
-        let import: Fmi2Import =
-            fmi::import::from_path(path).map_err(|e| bad(format!("cannot import: {e}")))?;
+        let import = <Fmi2Import as fmi::traits::FmiImport>::new(unpacked.dir, &unpacked.xml)
+            .map_err(|e| bad(format!("cannot import: {e}")))?;
         let by_name = md
             .model_variables
             .variables
@@ -196,19 +197,6 @@ pub fn kind_of(var: &ScalarVariable) -> Kind {
         VariableKind::String(_) => Kind::String,
         VariableKind::Enumeration(_) => Kind::Enumeration,
     }
-}
-
-fn read_model_description(path: &Path) -> Result<String, String> {
-    let file = std::fs::File::open(path).map_err(|e| format!("cannot open: {e}"))?;
-    let mut zip = zip::ZipArchive::new(file).map_err(|e| format!("not an FMU archive: {e}"))?;
-    let mut entry = zip
-        .by_name("modelDescription.xml")
-        .map_err(|_| "the archive has no modelDescription.xml".to_string())?;
-    let mut xml = String::new();
-    entry
-        .read_to_string(&mut xml)
-        .map_err(|e| format!("cannot read modelDescription.xml: {e}"))?;
-    Ok(xml)
 }
 
 /// One instance, with the value references it exchanges.

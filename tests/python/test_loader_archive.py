@@ -1,0 +1,171 @@
+"""Issue 15 F13/F14: `shoal check` and `shoal simulate` read FMU archives through one reader and
+judge them the same way; zip bombs are refused while streaming, with bounded memory and disk."""
+
+import os
+import pathlib
+import resource
+import struct
+import subprocess
+import zipfile
+import zlib
+
+import pytest
+
+from conftest import export, fmu_binaries, shoal_binary
+
+MiB = 1 << 20
+GiB = 1 << 30
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory) -> pathlib.Path:
+    return export(tmp_path_factory.mktemp("fmu"), "--agents", "2", "--sources", "1")
+
+
+def run(*args: str, tmp: pathlib.Path, mem: int = 0, fsize: int = 0,
+        timeout: float = 120) -> subprocess.CompletedProcess:
+    """shoal with its own TMPDIR, and optionally an address-space and a file-size limit (the
+    process is refused memory, or killed by SIGXFSZ, instead of filling the machine)."""
+    def limits():
+        if mem:
+            resource.setrlimit(resource.RLIMIT_AS, (mem, mem))
+        if fsize:
+            resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
+    tmpdir = tmp / "tmpdir"
+    tmpdir.mkdir(exist_ok=True)
+    env = {**os.environ, "SHOAL_FMU_BINARIES": str(fmu_binaries()), "TMPDIR": str(tmpdir)}
+    return subprocess.run([str(shoal_binary()), *args], capture_output=True, text=True,
+                          timeout=timeout, env=env, preexec_fn=limits)
+
+
+def system_file(tmp: pathlib.Path, fmu: pathlib.Path) -> pathlib.Path:
+    """A generic system file holding one field component: simulate opens the FMU like any."""
+    p = tmp / "system.toml"
+    p.write_text(f'name = "one"\n[experiment]\nstop = 0.2\nstep = 0.1\n'
+                 f'[[component]]\nname = "f"\nfmu = "{fmu}"\n')
+    return p
+
+
+def judged(fmu: pathlib.Path, tmp: pathlib.Path, **limits):
+    """(check's result, simulate's result) for one FMU."""
+    c = run("check", str(fmu), tmp=tmp, **limits)
+    s = run("simulate", str(system_file(tmp, fmu)), "--out", str(tmp / "run"), "--quiet",
+            tmp=tmp, **limits)
+    return c, s
+
+
+def copy_with(src: pathlib.Path, dst: pathlib.Path, extra=(), xml_edit=None) -> pathlib.Path:
+    """Copies an FMU, editing modelDescription.xml and adding entries (ZipInfo, bytes)."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml" and xml_edit:
+                data = xml_edit(data.decode()).encode()
+            zout.writestr(item, data)
+        for info, data in extra:
+            zout.writestr(info, data)
+    return dst
+
+
+def test_annotation_inside_model_variables_is_judged_alike(fmus, tmp_path):
+    fmu = copy_with(fmus / "field.fmu", tmp_path / "field.fmu", xml_edit=lambda x: x.replace(
+        "<ModelVariables>", "<ModelVariables>\n<Annotation>stray</Annotation>", 1))
+    c, s = judged(fmu, tmp_path)
+    assert c.returncode == 1 and "Annotation" in c.stderr, c.stdout + c.stderr
+    assert s.returncode != 0 and "Annotation" in s.stderr, s.stderr
+
+
+def test_absolute_path_entry_is_refused_by_both(fmus, tmp_path):
+    target = tmp_path / "escaped.txt"
+    info = zipfile.ZipInfo(str(target))
+    fmu = copy_with(fmus / "field.fmu", tmp_path / "field.fmu", extra=[(info, b"x")])
+    c, s = judged(fmu, tmp_path)
+    for r in (c, s):
+        assert r.returncode != 0 and "absolute path" in r.stderr, r.stdout + r.stderr
+    assert not target.exists()
+
+
+def test_absolute_symlink_is_refused_by_both(fmus, tmp_path):
+    info = zipfile.ZipInfo("resources/passwd")
+    info.create_system = 3
+    info.external_attr = 0o120777 << 16
+    fmu = copy_with(fmus / "field.fmu", tmp_path / "field.fmu", extra=[(info, b"/etc/passwd")])
+    c, s = judged(fmu, tmp_path)
+    for r in (c, s):
+        assert r.returncode != 0 and "symbolic link" in r.stderr, r.stdout + r.stderr
+
+
+def deflated_zeros(size: int) -> bytes:
+    """A raw deflate stream of `size` zero bytes, built from one repeated fully flushed block
+    (it refers to nothing before it), so that a multi-GiB bomb costs milliseconds to build."""
+    chunk = 16 * MiB
+    assert size % chunk == 0
+    c = zlib.compressobj(9, zlib.DEFLATED, -15)
+    first = c.compress(bytes(chunk)) + c.flush(zlib.Z_FULL_FLUSH)
+    block = c.compress(bytes(chunk)) + c.flush(zlib.Z_FULL_FLUSH)
+    end = c.flush()
+    assert zlib.decompress(first + block + end, -15) == bytes(2 * chunk)
+    return first + block * (size // chunk - 1) + end
+
+
+def bomb(src: pathlib.Path, dst: pathlib.Path, name: str, size: int, declared: int) -> pathlib.Path:
+    """Copies `src`, replacing or adding entry `name` with `size` deflated zeros whose headers
+    declare `declared` bytes (zip64 when that is 4 GiB or more)."""
+    data = deflated_zeros(size)
+    crc = 0  # never reached: the reader must stop long before the end of the entry
+    entries = []
+    with zipfile.ZipFile(src) as z:
+        for i in z.infolist():
+            if i.filename != name:
+                body = zlib.compressobj(6, zlib.DEFLATED, -15)
+                raw = body.compress(z.read(i.filename)) + body.flush()
+                entries.append((i.filename, raw, zlib.crc32(z.read(i.filename)), i.file_size))
+    entries.insert(0, (name, data, crc, declared))
+    out = bytearray()
+    central = bytearray()
+    for fname, raw, crc, usize in entries:
+        fn = fname.encode()
+        z64 = usize >= 0xFFFFFFFF or len(raw) >= 0xFFFFFFFF
+        extra = struct.pack("<HHQQ", 1, 16, usize, len(raw)) if z64 else b""
+        csize32, usize32 = (0xFFFFFFFF, 0xFFFFFFFF) if z64 else (len(raw), usize)
+        offset = len(out)
+        out += struct.pack("<IHHHHHIIIHH", 0x04034B50, 45, 0, 8, 0, 0x21, crc, csize32, usize32,
+                           len(fn), len(extra)) + fn + extra + raw
+        cextra = (struct.pack("<HHQQQ", 1, 24, usize, len(raw), offset) if z64 else b"")
+        central += struct.pack("<IHHHHHHIIIHHHHHII", 0x02014B50, 0x031E, 45, 0, 8, 0, 0x21, crc,
+                               csize32, usize32, len(fn), len(cextra), 0, 0, 0, 0o100644 << 16,
+                               0xFFFFFFFF if z64 else offset) + fn + cextra
+    cd_offset = len(out)
+    out += central
+    out += struct.pack("<IHHHHIIH", 0x06054B50, 0, 0, len(entries), len(entries), len(central),
+                       cd_offset, 0)
+    dst.write_bytes(out)
+    return dst
+
+
+def assert_refused_small(results, tmp, what):
+    for r in results:
+        assert r.returncode != 0, r.stdout + r.stderr
+        assert r.returncode > 0, f"killed by signal {-r.returncode}: {r.stderr[-500:]}"
+        assert what in r.stderr, r.stderr
+    left = sum(f.stat().st_size for f in (tmp / "tmpdir").rglob("*") if f.is_file())
+    assert left == 0, f"{left} bytes left in TMPDIR"
+
+
+@pytest.mark.parametrize("declared", [1000, 2 * GiB])
+def test_a_2_gib_model_description_is_refused_with_bounded_memory(fmus, tmp_path, declared):
+    fmu = bomb(fmus / "field.fmu", tmp_path / "field.fmu", "modelDescription.xml", 2 * GiB,
+               declared)
+    assert fmu.stat().st_size < 10 * MiB
+    # 1 GiB of address space: enough for shoal, not for the XML held in memory; 64 MiB of file.
+    results = judged(fmu, tmp_path, mem=GiB, fsize=64 * MiB)
+    assert_refused_small(results, tmp_path, "modelDescription.xml")
+
+
+@pytest.mark.parametrize("declared", [1000, 4 * GiB])
+def test_a_4_gib_resource_is_refused_while_streaming(fmus, tmp_path, declared):
+    fmu = bomb(fmus / "field.fmu", tmp_path / "field.fmu", "resources/zeros.bin", 4 * GiB,
+               declared)
+    assert fmu.stat().st_size < 20 * MiB
+    results = judged(fmu, tmp_path, mem=GiB, fsize=64 * MiB)
+    assert_refused_small(results, tmp_path, "resources/zeros.bin")
