@@ -127,11 +127,14 @@ pub fn export(opts: &ExportOptions) -> CliResult<Vec<PathBuf>> {
         start: opts.starts.get("flock").cloned().unwrap_or_default(),
     };
     // Every FMU is prepared (start values checked, binaries found) before any is written, so a
-    // bad argument leaves the folder as it was.
-    let mut packages = vec![
-        prepare(&field, "fmu_field", &dirs, vec![])?,
-        prepare(&flock, "fmu_flock", &dirs, vec![])?,
-    ];
+    // bad argument leaves the folder as it was. field.fmu and flock.fmu grow with the agents
+    // (about 1 GB of XML and documentation each at 100,000): they are built side by side.
+    let (field_files, flock_files) = std::thread::scope(|s| {
+        let field = s.spawn(|| prepare(&field, "fmu_field", &dirs, vec![]));
+        let flock = prepare(&flock, "fmu_flock", &dirs, vec![]);
+        (joined(field), flock)
+    });
+    let mut packages = vec![field_files?, flock_files?];
     let controller = match &opts.controller {
         Some(path) => read_controller(path)?,
         None => default_controllers()?,
@@ -146,7 +149,20 @@ pub fn export(opts: &ExportOptions) -> CliResult<Vec<PathBuf>> {
         &dirs,
         vec![(CONTROLLER_FILE.to_owned(), controller)],
     )?);
-    packages.iter().map(|p| write_fmu(&opts.out, p)).collect()
+    std::thread::scope(|s| {
+        let writers: Vec<_> = packages
+            .iter()
+            .map(|p| s.spawn(|| write_fmu(&opts.out, p)))
+            .collect();
+        writers.into_iter().map(joined).collect()
+    })
+}
+
+/// The result of a scoped thread; a panic in it is re-raised here, as if it ran inline.
+fn joined<T>(handle: std::thread::ScopedJoinHandle<'_, T>) -> T {
+    handle
+        .join()
+        .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
 }
 
 /// shoal's own controllers, the output of `shoal synthesize --loop inner|outer|planar` with the

@@ -121,6 +121,9 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> CliResult<()> {
     Ok(())
 }
 
+/// Entries larger than this [bytes] are deflated at the fastest level.
+const FAST_DEFLATE_ABOVE: usize = 8 << 20;
+
 /// Writes the archive to `dir/<identifier>.fmu` atomically: an error leaves no partial file.
 pub fn write_fmu(dir: &Path, fmu: &FmuFiles) -> CliResult<PathBuf> {
     let target = dir.join(format!("{}.fmu", fmu.identifier));
@@ -140,6 +143,13 @@ pub fn write_fmu(dir: &Path, fmu: &FmuFiles) -> CliResult<PathBuf> {
             options.unix_permissions(0o755)
         } else {
             options
+        };
+        // The XML and documentation of a large swarm run to hundreds of MB of repetitive text:
+        // the fastest level deflates them about three times faster, for a few per cent of size.
+        let opts = if bytes.len() > FAST_DEFLATE_ABOVE {
+            opts.compression_level(Some(1))
+        } else {
+            opts
         };
         zip.start_file(name.as_str(), opts)
             .map_err(|e| unwritable(&e))?;

@@ -101,8 +101,8 @@ pub fn describe<M: Model>(
                             .iter()
                             .flat_map(|&b| {
                                 let input = &table.blocks[b];
-                                (0..input.len())
-                                    .filter(move |&k| input.row(k) == row)
+                                input
+                                    .row_elements(row)
                                     .map(move |k| input.first_vr + k as u32 + 1)
                             })
                             .collect();

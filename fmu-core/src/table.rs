@@ -227,6 +227,15 @@ impl Block {
         if self.shape.is_empty() { 0 } else { j / inner }
     }
 
+    /// The elements whose first-axis index is `row` (the scalar's one element for row 0): in
+    /// row-major order they are contiguous, so dependencies are listed without scanning the
+    /// whole block for every output (which made an export quadratic in the number of agents).
+    pub fn row_elements(&self, row: usize) -> std::ops::Range<usize> {
+        let inner: usize = self.shape.iter().skip(1).product();
+        let len = self.len();
+        (row * inner).min(len)..((row + 1) * inner).min(len)
+    }
+
     /// A short human-readable text of the element's start value, for docs and logs.
     pub fn start_text(&self, j: usize, table: &Table) -> Option<String> {
         fn pick<T: Clone>(v: &Option<Vec<T>>, j: usize) -> Option<T> {
@@ -712,5 +721,37 @@ impl Table {
             s.push_str(&format!("{}:{:?};", e.name, e.items));
         }
         s
+    }
+}
+
+#[cfg(test)]
+mod row_tests {
+    use super::*;
+
+    fn block(shape: Vec<usize>) -> Block {
+        Block {
+            pattern: String::new(),
+            shape,
+            causality: Causality::Input,
+            variability: Variability::Continuous,
+            initial: None,
+            description: String::new(),
+            kind: Kind::Boolean { start: None },
+            dependencies: Dependencies::None,
+            first_vr: 0,
+            slot: 0,
+        }
+    }
+
+    #[test]
+    fn row_elements_are_the_elements_of_that_row() {
+        for shape in [vec![], vec![5], vec![4, 3], vec![2, 3, 2], vec![3, 0]] {
+            let b = block(shape.clone());
+            for row in 0..6 {
+                let scanned: Vec<usize> = (0..b.len()).filter(|&k| b.row(k) == row).collect();
+                let ranged: Vec<usize> = b.row_elements(row).collect();
+                assert_eq!(ranged, scanned, "shape {shape:?}, row {row}");
+            }
+        }
     }
 }

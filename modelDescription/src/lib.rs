@@ -27,11 +27,14 @@ const XML_DECLARATION: &str = "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n";
 impl ModelDescription {
     /// The XML text, indented, with the XML declaration.
     pub fn to_xml(&self) -> Result<String, Error> {
-        let mut body = String::new();
-        let mut ser = quick_xml::se::Serializer::new(&mut body);
+        // Written after the declaration in place: a 100,000-agent description is ~0.7 GB, too
+        // much to copy once more.
+        let mut xml = String::from(XML_DECLARATION);
+        let mut ser = quick_xml::se::Serializer::new(&mut xml);
         ser.indent(' ', 2);
         serde::Serialize::serialize(self, ser)?;
-        Ok(format!("{XML_DECLARATION}{body}\n"))
+        xml.push('\n');
+        Ok(xml)
     }
 
     /// Parses the XML text of a model description.

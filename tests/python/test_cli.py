@@ -11,7 +11,7 @@ import zipfile
 
 import pytest
 
-from conftest import export, shoal, shoal_binary
+from conftest import export, fmu_binaries, shoal, shoal_binary
 from fmi2_raw import SIGNATURES
 
 
@@ -149,3 +149,22 @@ def test_output_into_a_closed_pipe_is_not_a_crash(tmp_path):
     assert p.wait(timeout=120) == 0, err
     assert "panicked" not in err, err
     assert out.stat().st_size > 1000
+
+
+def test_export_cost_grows_linearly_with_the_agents(tmp_path):
+    """Issue 15 F16: an export of 20,000 agents within 15 s of CPU time (a resource limit, not
+    a stopwatch: the process is killed by SIGXCPU beyond it). Linear cost needs about 4 s; the
+    quadratic dependency listing needed 32 s (and 120 s for 40,000 agents)."""
+    import resource
+
+    def cpu_limit():
+        resource.setrlimit(resource.RLIMIT_CPU, (15, 15))
+
+    out = tmp_path / "big"
+    r = subprocess.run([str(shoal_binary()), "export", "--out", str(out), "--agents", "20000"],
+                       capture_output=True, text=True, preexec_fn=cpu_limit,
+                       env={**os.environ, "SHOAL_FMU_BINARIES": str(fmu_binaries())})
+    assert r.returncode == 0, f"rc {r.returncode}: {r.stderr[-500:]}"
+    with zipfile.ZipFile(out / "flock.fmu") as z:
+        xml = z.read("modelDescription.xml").decode()
+    assert 'name="agent[20000].q_ref[3]"' in xml
