@@ -22,6 +22,7 @@ mod scenario;
 mod simulate;
 mod ssp;
 mod synthesize;
+mod toml_lines;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -123,6 +124,9 @@ enum Command {
         /// Stop time instead of the scenario's.
         #[arg(long)]
         stop: Option<f64>,
+        /// Most communication steps the run may take (a bound against `stop = 1e12`).
+        #[arg(long, default_value_t = scenario::MAX_STEPS)]
+        max_steps: u64,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
@@ -213,6 +217,7 @@ fn run(cli: Cli) -> CliResult<()> {
             coupling,
             initial_inputs,
             stop,
+            max_steps,
             quiet,
             no_plots,
         } => {
@@ -246,6 +251,7 @@ fn run(cli: Cli) -> CliResult<()> {
                 coupling,
                 initial,
                 stop,
+                max_steps,
                 progress: !quiet,
                 plots: !no_plots,
             })?;

@@ -15,6 +15,7 @@ use crate::master::{
     ComponentSpec, Connection, Coupling, Experiment, InitialInputs, ParamValue, Signal, SignalKind,
     System, VarRef,
 };
+use crate::toml_lines::TomlLines;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -212,28 +213,181 @@ pub struct Loaded {
     pub positions: Vec<[f64; 3]>,
 }
 
+/// Most steps a run may take unless `--max-steps` says otherwise: 1e7 steps of 20 agents
+/// already write about 40 GB of CSV.
+pub const MAX_STEPS: u64 = 10_000_000;
+
+/// What the command line changes in, or allows beyond, a file's experiment.
+#[derive(Debug, Clone, Copy)]
+pub struct RunLimits {
+    /// `--stop` [s], instead of the file's.
+    pub stop: Option<f64>,
+    /// `--max-steps`.
+    pub max_steps: u64,
+}
+
+impl Default for RunLimits {
+    fn default() -> Self {
+        RunLimits {
+            stop: None,
+            max_steps: MAX_STEPS,
+        }
+    }
+}
+
+/// The one validation of an experiment, for scenarios and system files alike: finite start,
+/// stop > start, step > 0 and at least 1e-6 of the span, at most `max_steps` steps. Applies
+/// `--stop`. Errors name the file, the line and the key.
+fn check_experiment(
+    file: &Path,
+    lines: &TomlLines,
+    e: &mut ExperimentCfg,
+    limits: &RunLimits,
+) -> Result<(), String> {
+    let stop_key = match limits.stop {
+        Some(stop) => {
+            e.stop = stop;
+            "experiment.stop (--stop)".to_string()
+        }
+        None => lines.at("experiment.stop"),
+    };
+    let bad = |key: String, why: String| Err(format!("{}: {key}: {why}", file.display()));
+    if !e.start.is_finite() || e.start.abs() > 1e15 {
+        return bad(
+            lines.at("experiment.start"),
+            format!("{} s must be finite and within 1e15 s", e.start),
+        );
+    }
+    if !(e.stop.is_finite() && e.stop > e.start) {
+        return bad(
+            stop_key,
+            format!(
+                "{} s must be finite and after start = {} s",
+                e.stop, e.start
+            ),
+        );
+    }
+    let span = e.stop - e.start;
+    // A step below 1e-6 of the span is a typo (1e-300), unless --max-steps was raised to ask
+    // for that many steps.
+    let min_ratio = if limits.max_steps > MAX_STEPS {
+        1.0 / limits.max_steps as f64
+    } else {
+        1e-6
+    };
+    if !(e.step.is_finite() && e.step > 0.0 && e.step >= min_ratio * span) {
+        return bad(
+            lines.at("experiment.step"),
+            format!(
+                "step = {} s must be > 0 and at least {min_ratio:e} of stop - start = {span} s \
+                 (more steps need --max-steps)",
+                e.step
+            ),
+        );
+    }
+    let steps = (span / e.step).ceil();
+    if steps > limits.max_steps as f64 {
+        return bad(
+            lines.at("experiment.step"),
+            format!(
+                "{span} s in steps of {} s is {steps} steps, more than --max-steps {}",
+                e.step, limits.max_steps
+            ),
+        );
+    }
+    Ok(())
+}
+
+/// Refuses NaN and infinities anywhere in the file, naming the line and the key.
+fn check_finite(file: &Path, lines: &TomlLines) -> Result<(), String> {
+    match lines.first_non_finite() {
+        Some((at, text)) => Err(format!(
+            "{}: {at} = {text}: must be a finite number",
+            file.display()
+        )),
+        None => Ok(()),
+    }
+}
+
+/// The flock's gains as flock.fmu will check them (its own `Params::validate`, so the rules
+/// are written once), but here, before any FMU runs, naming the line and the key.
+fn check_flock(file: &Path, lines: &TomlLines, dim: usize, f: &FlockCfg) -> Result<(), String> {
+    let mut p = fmu_flock::Params {
+        dim,
+        ..Default::default()
+    };
+    let fields: [(&str, Option<f64>, &mut f64); 13] = [
+        ("d", f.d, &mut p.d),
+        ("r", f.r, &mut p.r),
+        ("epsilon", f.epsilon, &mut p.epsilon),
+        ("a", f.a, &mut p.a),
+        ("b", f.b, &mut p.b),
+        ("h", f.h, &mut p.h),
+        ("c", f.c, &mut p.c),
+        ("k1", f.k1, &mut p.k1),
+        ("k2", f.k2, &mut p.k2),
+        ("v_max", f.v_max, &mut p.v_max),
+        ("vz_max", f.vz_max, &mut p.vz_max),
+        ("tether_q", f.tether_q, &mut p.tether_q),
+        ("tether_p", f.tether_p, &mut p.tether_p),
+    ];
+    for (name, value, slot) in fields {
+        // `[flock.set]` reaches the same parameter, after the named keys.
+        let set = f.set.get(name).and_then(|v| match v {
+            toml::Value::Float(x) => Some(*x),
+            toml::Value::Integer(i) => Some(*i as f64),
+            _ => None,
+        });
+        if let Some(v) = set.or(value) {
+            *slot = v;
+        }
+    }
+    match p.validate() {
+        Err(fmu_flock::FlockError::InvalidParameter {
+            name,
+            value,
+            reason,
+        }) => {
+            let key = if f.set.contains_key(name) {
+                format!("flock.set.{name}")
+            } else {
+                format!("flock.{name}")
+            };
+            let origin = if lines.line(&key).is_some() {
+                ""
+            } else {
+                " (flock.fmu's default)"
+            };
+            Err(format!(
+                "{}: {}: {value}{origin} {reason}",
+                file.display(),
+                lines.at(&key)
+            ))
+        }
+        Err(e) => Err(format!("{}: [flock]: {e}", file.display())),
+        Ok(()) => Ok(()),
+    }
+}
+
 pub fn load(path: &Path) -> Result<Loaded, String> {
+    load_with(path, &RunLimits::default())
+}
+
+pub fn load_with(path: &Path, limits: &RunLimits) -> Result<Loaded, String> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-    let scenario: Scenario =
+    let mut scenario: Scenario =
         toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-    let bad = |key: &str, why: String| format!("{}: {key}: {why}", path.display());
+    let lines = TomlLines::new(&text);
+    check_finite(path, &lines)?;
+    check_experiment(path, &lines, &mut scenario.experiment, limits)?;
+    let bad = |key: &str, why: String| format!("{}: {}: {why}", path.display(), lines.at(key));
     let s = &scenario;
     if s.agents == 0 || s.agents > 10_000 {
         return Err(bad("agents", format!("{} must be 1..=10000", s.agents)));
     }
     if s.dim != 2 && s.dim != 3 {
         return Err(bad("dim", format!("{} must be 2 or 3", s.dim)));
-    }
-    let e = &s.experiment;
-    if !(e.step > 0.0 && e.stop > e.start && e.step.is_finite() && e.stop.is_finite()) {
-        return Err(bad(
-            "experiment",
-            format!(
-                "start = {}, stop = {}, step = {}: need step > 0 and stop > start",
-                e.start, e.stop, e.step
-            ),
-        ));
     }
     match (&s.helix, &s.field, &s.flock) {
         (Some(_), None, None) => {
@@ -244,7 +398,19 @@ pub fn load(path: &Path) -> Result<Loaded, String> {
                 ));
             }
         }
-        (None, Some(f), Some(_)) => {
+        (None, Some(f), Some(flock)) => {
+            check_flock(path, &lines, s.dim, flock)?;
+            if !(f.c_f >= 0.0) {
+                return Err(bad("field.c_f", format!("{} must be >= 0", f.c_f)));
+            }
+            for (j, src) in f.sources.iter().enumerate() {
+                if src.width.iter().any(|w| !(*w > 0.0)) {
+                    return Err(bad(
+                        "field.sources",
+                        format!("source {}: width {:?} must be > 0", j + 1, src.width),
+                    ));
+                }
+            }
             if f.kind != FieldKind::Quadratic && f.sources.is_empty() {
                 return Err(bad(
                     "field.sources",
@@ -265,8 +431,13 @@ pub fn load(path: &Path) -> Result<Loaded, String> {
             ));
         }
     }
+    if !(s.initial.min_separation >= 0.0) {
+        return Err(bad(
+            "initial.min_separation",
+            format!("{} m must be >= 0", s.initial.min_separation),
+        ));
+    }
     let positions = initial_positions(s).map_err(|why| bad("initial", why))?;
-    let mut scenario = scenario;
     if let Some(c) = &scenario.vehicles.controller {
         scenario.vehicles.controller = Some(path.parent().unwrap_or(Path::new(".")).join(c));
     }
@@ -709,9 +880,17 @@ pub struct LoadedSystem {
 }
 
 pub fn load_system(path: &Path) -> Result<LoadedSystem, String> {
+    load_system_with(path, &RunLimits::default())
+}
+
+pub fn load_system_with(path: &Path, limits: &RunLimits) -> Result<LoadedSystem, String> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-    let f: SystemFile = toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut f: SystemFile =
+        toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let lines = TomlLines::new(&text);
+    check_finite(path, &lines)?;
+    check_experiment(path, &lines, &mut f.experiment, limits)?;
     let base = path.parent().unwrap_or(Path::new("."));
     let mut components = Vec::new();
     for c in &f.component {

@@ -24,8 +24,19 @@ pub struct SimulateArgs {
     pub initial: Option<InitialInputs>,
     /// Overrides the scenario's stop time.
     pub stop: Option<f64>,
+    /// Most steps the run may take (`--max-steps`).
+    pub max_steps: u64,
     pub progress: bool,
     pub plots: bool,
+}
+
+impl SimulateArgs {
+    fn limits(&self) -> scenario::RunLimits {
+        scenario::RunLimits {
+            stop: self.stop,
+            max_steps: self.max_steps,
+        }
+    }
 }
 
 /// Exports the FMUs a scenario needs into `dir` (field and flock; auv.fmu as the export
@@ -268,10 +279,7 @@ fn finish_run(
 
 /// Runs a generic system file (`[[component]]`, `[[connection]]`): CSV and summary only.
 fn simulate_system(args: &SimulateArgs) -> CliResult<Summary> {
-    let mut ls = scenario::load_system(&args.scenario).map_err(CliError::Usage)?;
-    if let Some(stop) = args.stop {
-        ls.system.experiment.stop = stop;
-    }
+    let ls = scenario::load_system_with(&args.scenario, &args.limits()).map_err(CliError::Usage)?;
     std::fs::create_dir_all(&args.out)
         .map_err(|e| CliError::Usage(format!("cannot create {}: {e}", args.out.display())))?;
     let opts = Options {
@@ -352,10 +360,8 @@ pub fn simulate(args: &SimulateArgs) -> CliResult<Summary> {
     if scenario::is_system_file(&text) {
         return simulate_system(args);
     }
-    let mut loaded = scenario::load(&args.scenario).map_err(CliError::Usage)?;
-    if let Some(stop) = args.stop {
-        loaded.scenario.experiment.stop = stop;
-    }
+    let mut loaded =
+        scenario::load_with(&args.scenario, &args.limits()).map_err(CliError::Usage)?;
     if let Some(c) = &args.controller {
         loaded.scenario.vehicles.controller = Some(c.clone());
     }

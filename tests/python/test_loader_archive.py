@@ -169,3 +169,81 @@ def test_a_4_gib_resource_is_refused_while_streaming(fmus, tmp_path, declared):
     assert fmu.stat().st_size < 20 * MiB
     results = judged(fmu, tmp_path, mem=GiB, fsize=64 * MiB)
     assert_refused_small(results, tmp_path, "resources/zeros.bin")
+
+
+# --- Issue 15 F6 and F15: the loaders' one experiment validation and their number checks. ---
+
+SCENARIO = """name = "t"
+agents = 2
+[experiment]
+stop = 1.0
+step = 0.1
+[field]
+kind = "quadratic"
+c_f = 4.0
+[flock]
+k2 = 0.1
+[vehicles]
+model = "perfect"
+[initial]
+positions = [[0.0, 0.0, 0.0], [7.0, 0.0, 0.0]]
+"""
+
+
+def refused(text: str, tmp: pathlib.Path, fmus: pathlib.Path, *args: str, system=False) -> str:
+    """Runs `simulate` on a scenario (or system) text; returns stderr of the refusal, after
+    checking that nothing was left behind (no summary, no results)."""
+    path = tmp / ("system.toml" if system else "scenario.toml")
+    path.write_text(text)
+    out = tmp / "out"
+    r = run("simulate", str(path), "--out", str(out), "--fmus", str(fmus), "--quiet", *args,
+            tmp=tmp)
+    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
+    assert str(path) in r.stderr, r.stderr
+    assert not (out / "summary.json").exists() and not (out / "results.csv").exists()
+    return r.stderr
+
+
+@pytest.mark.parametrize("edit, where", [
+    (("stop = 1.0", "stop = inf"), "line 4: experiment.stop = inf"),
+    (("stop = 1.0", "stop = 1e300"), "line 5: experiment.step"),
+    (("step = 0.1", "step = 1e-300"), "line 5: experiment.step"),
+    (("step = 0.1", "step = 0.0"), "line 5: experiment.step"),
+    (("stop = 1.0", "stop = 1.0\nstart = -1e300"), "line 5: experiment.start"),
+    (("stop = 1.0", "stop = 1.0\nstart = 2.0"), "line 4: experiment.stop"),
+])
+def test_scenario_and_system_share_the_experiment_validation(fmus, tmp_path, edit, where):
+    err = refused(SCENARIO.replace(*edit), tmp_path, fmus)
+    assert where in err, err
+    system = (SCENARIO.split("[field]")[0].replace("agents = 2\n", "")
+              + f'[[component]]\nname = "f"\nfmu = "{fmus / "field.fmu"}"\n')
+    err = refused(system.replace(*edit), tmp_path, fmus, system=True)
+    assert where.replace("line 4", "line 3").replace("line 5", "line 4") in err, err
+
+
+def test_the_number_of_steps_is_bounded_with_an_override(fmus, tmp_path):
+    err = refused(SCENARIO.replace("stop = 1.0", "stop = 2e6"), tmp_path, fmus)
+    assert "line 5: experiment.step" in err and "--max-steps" in err, err
+    err = refused(SCENARIO, tmp_path, fmus, "--max-steps", "5")
+    assert "10 steps, more than --max-steps 5" in err, err
+    err = refused(SCENARIO, tmp_path, fmus, "--stop", "nan")
+    assert "experiment.stop (--stop)" in err, err
+    path = tmp_path / "ok.toml"
+    path.write_text(SCENARIO)
+    r = run("simulate", str(path), "--out", str(tmp_path / "ok"), "--fmus", str(fmus), "--quiet",
+            "--no-plots", "--max-steps", "10", tmp=tmp_path)
+    assert r.returncode == 0, r.stderr
+
+
+@pytest.mark.parametrize("edit, where", [
+    (("[7.0, 0.0, 0.0]", "[7.0, nan, 0.0]"), "line 14: initial.positions[2][2] = nan"),
+    (("[0.0, 0.0, 0.0]", "[-inf, 0.0, 0.0]"), "line 14: initial.positions[1][1] = -inf"),
+    (("k2 = 0.1", "k2 = 0.1\n[flock.set]\nd = nan"), "line 12: flock.set.d = nan"),
+    (("k2 = 0.1", "k2 = 0.1\nd = -1.0"), "line 11: flock.d: -1 must be > 0"),
+    (("k2 = 0.1", "k2 = 0.1\n[flock.set]\nh = 1.5"), "line 12: flock.set.h: 1.5 must lie in (0, 1)"),
+    (("k2 = 0.1", "k2 = 0.1\nd = 9.0"), "flock.r: 8.4 (flock.fmu's default) must exceed d"),
+    (("c_f = 4.0", "c_f = -4.0"), "line 8: field.c_f: -4 must be >= 0"),
+])
+def test_bad_numbers_are_caught_by_the_loader(fmus, tmp_path, edit, where):
+    err = refused(SCENARIO.replace(*edit), tmp_path, fmus)
+    assert where in err, err
