@@ -106,26 +106,8 @@ pub fn export(opts: &ExportOptions) -> CliResult<Vec<PathBuf>> {
     check_out_dir(&opts.out)?;
     let dirs = binary_dirs(opts.binaries.as_deref());
 
-    let mut field = ExportConfig::<FieldFmu> {
-        model: FieldConfig {
-            agents: opts.agents,
-            sources: opts.sources,
-        },
-        start: opts.starts.get("field").cloned().unwrap_or_default(),
-    };
-    if let Some(kind) = &opts.field_kind {
-        field
-            .start
-            .insert("kind".into(), serde_json::Value::String(kind.clone()));
-    }
-    let flock = ExportConfig::<FlockFmu> {
-        model: FlockConfig {
-            agents: opts.agents,
-            dim: opts.dim,
-            ..FlockConfig::default()
-        },
-        start: opts.starts.get("flock").cloned().unwrap_or_default(),
-    };
+    let field = field_config(opts);
+    let flock = flock_config(opts);
     // Every FMU is prepared (start values checked, binaries found) before any is written, so a
     // bad argument leaves the folder as it was. field.fmu and flock.fmu grow with the agents
     // (about 1 GB of XML and documentation each at 100,000): they are built side by side.
@@ -139,10 +121,7 @@ pub fn export(opts: &ExportOptions) -> CliResult<Vec<PathBuf>> {
         Some(path) => read_controller(path)?,
         None => default_controllers()?,
     };
-    let auv = ExportConfig::<AuvFmu> {
-        model: AuvConfig {},
-        start: opts.starts.get("auv").cloned().unwrap_or_default(),
-    };
+    let auv = auv_config(opts);
     packages.push(prepare(
         &auv,
         "fmu_auv",
@@ -163,6 +142,43 @@ fn joined<T>(handle: std::thread::ScopedJoinHandle<'_, T>) -> T {
     handle
         .join()
         .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+}
+
+/// What field.fmu's `resources/config.json` holds for `opts`.
+pub fn field_config(opts: &ExportOptions) -> ExportConfig<FieldFmu> {
+    let mut field = ExportConfig::<FieldFmu> {
+        model: FieldConfig {
+            agents: opts.agents,
+            sources: opts.sources,
+        },
+        start: opts.starts.get("field").cloned().unwrap_or_default(),
+    };
+    if let Some(kind) = &opts.field_kind {
+        field
+            .start
+            .insert("kind".into(), serde_json::Value::String(kind.clone()));
+    }
+    field
+}
+
+/// What flock.fmu's `resources/config.json` holds for `opts`.
+pub fn flock_config(opts: &ExportOptions) -> ExportConfig<FlockFmu> {
+    ExportConfig::<FlockFmu> {
+        model: FlockConfig {
+            agents: opts.agents,
+            dim: opts.dim,
+            ..FlockConfig::default()
+        },
+        start: opts.starts.get("flock").cloned().unwrap_or_default(),
+    }
+}
+
+/// What auv.fmu's `resources/config.json` holds for `opts`.
+pub fn auv_config(opts: &ExportOptions) -> ExportConfig<AuvFmu> {
+    ExportConfig::<AuvFmu> {
+        model: AuvConfig {},
+        start: opts.starts.get("auv").cloned().unwrap_or_default(),
+    }
 }
 
 /// shoal's own controllers, the output of `shoal synthesize --loop inner|outer|planar` with the

@@ -14,6 +14,7 @@ mod archive;
 mod check;
 mod error;
 mod export;
+mod fit;
 mod master;
 mod package;
 mod plots;

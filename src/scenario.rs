@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use crate::export::ExportOptions;
 use crate::master::{
     ComponentSpec, Connection, Coupling, Experiment, InitialInputs, ParamValue, Signal, SignalKind,
     System, VarRef,
@@ -404,10 +405,15 @@ pub fn load_with(path: &Path, limits: &RunLimits) -> Result<Loaded, String> {
                 return Err(bad("field.c_f", format!("{} must be >= 0", f.c_f)));
             }
             for (j, src) in f.sources.iter().enumerate() {
-                if src.width.iter().any(|w| !(*w > 0.0)) {
+                // 0 is a flat axis (the planar field); a negative width grows without bound.
+                if src.width.iter().any(|w| !(*w >= 0.0)) {
                     return Err(bad(
                         "field.sources",
-                        format!("source {}: width {:?} must be > 0", j + 1, src.width),
+                        format!(
+                            "source {}: width {:?} [1/m^2] must be >= 0",
+                            j + 1,
+                            src.width
+                        ),
                     ));
                 }
             }
@@ -552,6 +558,27 @@ impl FmuPaths {
 }
 
 impl Loaded {
+    /// The export this scenario needs (what `shoal simulate` writes into OUT/fmu, and what
+    /// `--fmus DIR` must match).
+    pub fn export_options(&self, out: &Path, binaries: Option<&Path>) -> ExportOptions {
+        let s = &self.scenario;
+        ExportOptions {
+            out: out.to_owned(),
+            agents: s.agents,
+            field_kind: s.field.as_ref().map(|f| f.kind.item().to_string()),
+            sources: self.field_sources(),
+            dim: s.dim,
+            starts: BTreeMap::new(),
+            binaries: binaries.map(Path::to_owned),
+            // Perfect tracking has no vehicles: no controller to validate and pack.
+            controller: if s.vehicles.model == VehicleModel::Perfect {
+                None
+            } else {
+                s.vehicles.controller.clone()
+            },
+        }
+    }
+
     pub fn coupling(&self) -> Coupling {
         match self.scenario.experiment.coupling {
             CouplingCfg::Jacobi => Coupling::Jacobi,

@@ -1,7 +1,6 @@
 //! `shoal simulate SCENARIO --out DIR`: exports the scenario's FMUs (unless given), runs the
 //! master, and writes `results.csv`, `summary.json` and the plots into DIR.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::error::{CliError, CliResult};
@@ -42,23 +41,7 @@ impl SimulateArgs {
 /// Exports the FMUs a scenario needs into `dir` (field and flock; auv.fmu as the export
 /// writes it).
 pub fn export_for(loaded: &Loaded, dir: &Path, binaries: Option<&Path>) -> CliResult<()> {
-    let s = &loaded.scenario;
-    let kind = s.field.as_ref().map(|f| f.kind.item().to_string());
-    crate::export::export(&crate::export::ExportOptions {
-        out: dir.to_owned(),
-        agents: s.agents,
-        field_kind: kind,
-        sources: loaded.field_sources(),
-        dim: s.dim,
-        starts: BTreeMap::new(),
-        binaries: binaries.map(Path::to_owned),
-        // Perfect tracking has no vehicles: no controller to validate and pack.
-        controller: if s.vehicles.model == VehicleModel::Perfect {
-            None
-        } else {
-            s.vehicles.controller.clone()
-        },
-    })?;
+    crate::export::export(&loaded.export_options(dir, binaries))?;
     Ok(())
 }
 
@@ -385,6 +368,9 @@ pub fn simulate(args: &SimulateArgs) -> CliResult<Summary> {
         )));
     }
     let system = loaded.system(&paths).map_err(CliError::Usage)?;
+    if args.fmus.is_some() {
+        crate::fit::check(&loaded, &system, &paths)?;
+    }
     let opts = Options {
         coupling: args.coupling.unwrap_or(loaded.coupling()),
         initial: args.initial.unwrap_or(loaded.initial_inputs()),

@@ -247,3 +247,51 @@ def test_the_number_of_steps_is_bounded_with_an_override(fmus, tmp_path):
 def test_bad_numbers_are_caught_by_the_loader(fmus, tmp_path, edit, where):
     err = refused(SCENARIO.replace(*edit), tmp_path, fmus)
     assert where in err, err
+
+
+# --- Issue 11 item 6: `simulate --fmus DIR` refuses FMUs exported for another scenario. ---
+
+SCENARIOS = pathlib.Path(__file__).resolve().parents[2] / "examples" / "scenarios"
+
+
+@pytest.fixture(scope="module")
+def demo_fmus(tmp_path_factory) -> pathlib.Path:
+    """FMUs exported as `make demo` does."""
+    return export(tmp_path_factory.mktemp("demo"), "--agents", "20")
+
+
+def test_fmus_that_do_not_fit_the_scenario_are_refused(demo_fmus, tmp_path):
+    out = tmp_path / "tv"
+    r = run("simulate", str(SCENARIOS / "time-varying.toml"), "--out", str(out), "--fmus",
+            str(demo_fmus), "--stop", "0.2", "--quiet", "--no-plots", tmp=tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert (f"{demo_fmus / 'field.fmu'}: resources/config.json: model.sources = 2, "
+            "but the scenario needs 1") in r.stderr, r.stderr
+    assert not (out / "summary.json").exists()
+    r = run("simulate", str(SCENARIOS / "planar-two-sources.toml"), "--out", str(tmp_path / "p"),
+            "--fmus", str(demo_fmus), "--stop", "0.2", "--quiet", "--no-plots", tmp=tmp_path)
+    assert r.returncode == 2 and "model.agents = 20, but the scenario needs 27" in r.stderr, r.stderr
+    # A start value fixed by an export and not set by the scenario is a mismatch too.
+    odd = export(tmp_path / "odd", "--agents", "20", "--sources", "1", "--set",
+                 "field:source[1].amplitude=3.0")
+    r = run("simulate", str(SCENARIOS / "time-varying.toml"), "--out", str(tmp_path / "o"),
+            "--fmus", str(odd), "--stop", "0.2", "--quiet", "--no-plots", tmp=tmp_path)
+    assert r.returncode == 0, r.stderr  # the scenario sets source[1].amplitude itself
+    odd2 = export(tmp_path / "odd2", "--agents", "20", "--sources", "1", "--set",
+                  "flock:epsilon=0.2")
+    r = run("simulate", str(SCENARIOS / "time-varying.toml"), "--out", str(tmp_path / "o2"),
+            "--fmus", str(odd2), "--stop", "0.2", "--quiet", "--no-plots", tmp=tmp_path)
+    assert r.returncode == 2 and ("start.epsilon = 0.2, but the scenario needs "
+                                  '"(absent: the model\'s default)"') in r.stderr, r.stderr
+
+
+def test_fmus_that_fit_are_accepted(demo_fmus, tmp_path):
+    # The demo's FMUs run the 3D scenario (a quadratic field ignores the Gaussian sources) ...
+    r = run("simulate", str(SCENARIOS / "source-seeking-3d.toml"), "--out", str(tmp_path / "a"),
+            "--fmus", str(demo_fmus), "--stop", "0.2", "--quiet", "--no-plots", tmp=tmp_path)
+    assert r.returncode == 0, r.stderr
+    # ... and FMUs exported for the time-varying scenario run it.
+    fit = export(tmp_path / "fit", "--agents", "20", "--sources", "1", "--field", "time_varying")
+    r = run("simulate", str(SCENARIOS / "time-varying.toml"), "--out", str(tmp_path / "b"),
+            "--fmus", str(fit), "--stop", "0.2", "--quiet", "--no-plots", tmp=tmp_path)
+    assert r.returncode == 0, r.stderr
