@@ -2,6 +2,8 @@
 //! rules, the binary's symbols, and a short run through the importer.
 
 use std::path::Path;
+use std::sync::{Arc, Mutex, mpsc};
+use std::time::Duration;
 
 use model_description::{Causality, ModelDescription, VariableKind};
 
@@ -16,7 +18,11 @@ pub struct Report {
 
 /// Checks `fmu`; every problem is listed, none stops the others from being looked for, except
 /// where a later check needs an earlier one (no XML: no run).
-pub fn check(fmu: &Path) -> CliResult<Report> {
+///
+/// The FMU's own code runs on a worker thread: if its calls have not returned after `timeout`
+/// (a step that never ends), the check reports that and gives up on the thread, which ends
+/// with the process.
+pub fn check(fmu: &Path, timeout: Duration) -> CliResult<Report> {
     let mut r = Report::default();
     if !fmu.is_file() {
         return Err(CliError::Usage(format!(
@@ -59,11 +65,48 @@ pub fn check(fmu: &Path) -> CliResult<Report> {
         ));
         return Ok(r);
     }
-    let lib = match fmu_core::import::Library::open(&so) {
+    let call = Arc::new(Mutex::new(String::from("dlopen")));
+    let (tx, rx) = mpsc::channel();
+    let resources = dir.path().join("resources");
+    let (md, at) = (md.clone(), Arc::clone(&call));
+    std::thread::spawn(move || {
+        let mut r = Report::default();
+        call_fmu(&so, &md, &resources, &at, &mut r);
+        let _ = tx.send(r);
+    });
+    match rx.recv_timeout(timeout) {
+        Ok(fmu_report) => {
+            r.notes.extend(fmu_report.notes);
+            r.problems.extend(fmu_report.problems);
+        }
+        Err(_) => {
+            let call = call.lock().map(|c| c.clone()).unwrap_or_default();
+            r.problems.push(format!(
+                "{call} did not return within {} s (--timeout): the check gave up on the FMU",
+                timeout.as_secs_f64()
+            ));
+            // The worker is still inside the binary: its folder is removed on the way out all
+            // the same (the mapped code stays valid after unlinking on Linux), and the worker
+            // ends with the process.
+        }
+    }
+    Ok(r)
+}
+
+/// Everything that runs the FMU's code: loading the binary, its symbols, version and a short
+/// run; `call` names the function under way, for the timeout report.
+fn call_fmu(
+    so: &Path,
+    md: &ModelDescription,
+    resources: &Path,
+    call: &Mutex<String>,
+    r: &mut Report,
+) {
+    let lib = match fmu_core::import::Library::open(so) {
         Ok(l) => l,
         Err(e) => {
             r.problems.push(e);
-            return Ok(r);
+            return;
         }
     };
     let missing = lib.missing_symbols();
@@ -73,7 +116,7 @@ pub fn check(fmu: &Path) -> CliResult<Report> {
             missing.len(),
             missing.join(", ")
         ));
-        return Ok(r);
+        return;
     }
     match lib.version_and_platform() {
         Ok((v, p)) => {
@@ -89,12 +132,23 @@ pub fn check(fmu: &Path) -> CliResult<Report> {
         }
         Err(e) => r.problems.push(e),
     }
-    run(&lib, &md, &dir.path().join("resources"), &mut r);
-    Ok(r)
+    run(&lib, md, resources, call, r);
 }
 
 /// Instantiate, set up, initialise, 10 steps, terminate, free; outputs must be finite.
-fn run(lib: &fmu_core::import::Library, md: &ModelDescription, resources: &Path, r: &mut Report) {
+fn run(
+    lib: &fmu_core::import::Library,
+    md: &ModelDescription,
+    resources: &Path,
+    call: &Mutex<String>,
+    r: &mut Report,
+) {
+    let enter = |name: String| {
+        if let Ok(mut c) = call.lock() {
+            *c = name;
+        }
+    };
+    enter("fmi2Instantiate".into());
     let uri = format!("file://{}", resources.display());
     let slave = match lib.instantiate("check", &md.guid, Some(&uri)) {
         Ok(s) => s,
@@ -117,6 +171,7 @@ fn run(lib: &fmu_core::import::Library, md: &ModelDescription, resources: &Path,
         .filter(|v| v.causality() == Causality::Output && matches!(v.kind, VariableKind::Real(_)))
         .map(|v| v.value_reference)
         .collect();
+    enter("fmi2SetupExperiment / fmi2EnterInitializationMode / fmi2ExitInitializationMode".into());
     let mut t = start;
     let mut steps = Vec::new();
     steps.push(("fmi2SetupExperiment", slave.setup_experiment(start, None)));
@@ -128,10 +183,15 @@ fn run(lib: &fmu_core::import::Library, md: &ModelDescription, resources: &Path,
         "fmi2ExitInitializationMode",
         slave.exit_initialization_mode(),
     ));
-    for _ in 0..10 {
+    for i in 0..10 {
+        enter(format!(
+            "fmi2DoStep (step {} of 10, t = {t} s, h = {h} s)",
+            i + 1
+        ));
         steps.push(("fmi2DoStep", slave.do_step(t, h)));
         t += h;
     }
+    enter("fmi2GetReal / fmi2Terminate / fmi2FreeInstance".into());
     let (get_status, values) = match slave.get_real(&outputs) {
         Ok((s, v)) => (Ok(s), v),
         Err(e) => (Err(e), vec![]),

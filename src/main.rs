@@ -95,6 +95,10 @@ enum Command {
     Check {
         /// The .fmu file.
         fmu: PathBuf,
+        /// Seconds the FMU's calls (loading, instantiating, 10 steps) may take in all before
+        /// the check reports them as hung.
+        #[arg(long, default_value_t = 60.0)]
+        timeout: f64,
     },
     /// Run a scenario (examples/scenarios/*.toml) with shoal's co-simulation master; writes
     /// results.csv, summary.json and PNG plots into --out.
@@ -189,8 +193,11 @@ fn run(cli: Cli) -> CliResult<()> {
             config,
             out,
         } => synthesize::synthesize(&loop_name, config.as_deref(), &out),
-        Command::Check { fmu } => {
-            let report = check::check(&fmu)?;
+        Command::Check { fmu, timeout } => {
+            let timeout = std::time::Duration::try_from_secs_f64(timeout).map_err(|_| {
+                CliError::Usage(format!("--timeout {timeout}: seconds, a number > 0"))
+            })?;
+            let report = check::check(&fmu, timeout)?;
             for n in &report.notes {
                 say!("{}: {n}", fmu.display());
             }

@@ -168,3 +168,47 @@ def test_export_cost_grows_linearly_with_the_agents(tmp_path):
     with zipfile.ZipFile(out / "flock.fmu") as z:
         xml = z.read("modelDescription.xml").decode()
     assert 'name="agent[20000].q_ref[3]"' in xml
+
+
+def hanging_fmu(out: pathlib.Path) -> pathlib.Path:
+    """tests/fixtures/c-fmu's counter with fmi2DoStep replaced by one that never returns: the
+    object's own fmi2DoStep is renamed (objcopy) and a spinning one linked in its place."""
+    import sys
+    fixture = pathlib.Path(__file__).resolve().parents[1] / "fixtures" / "c-fmu"
+    sys.path.insert(0, str(fixture))
+    import build as cfmu
+    cc = shutil.which("cc") or shutil.which("gcc")
+    objcopy = shutil.which("objcopy")
+    if cc is None or objcopy is None:
+        pytest.fail("cc and objcopy (Debian gcc, binutils: `make deps`) are needed")
+    inc = str(cfmu.fmi_headers())
+    obj = out / "counter.o"
+    subprocess.run([cc, "-O2", "-fPIC", "-c", "-I", inc, "-o", str(obj),
+                    str(fixture / "counter.c")], check=True)
+    subprocess.run([objcopy, "--redefine-sym", "fmi2DoStep=counter_do_step", str(obj)], check=True)
+    hang = out / "hang.c"
+    hang.write_text('#include "fmi2Functions.h"\n'
+                    "static volatile int spin = 1;\n"
+                    "fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean n) {\n"
+                    "    (void)c; (void)t; (void)h; (void)n;\n"
+                    "    while (spin) {}\n"
+                    "    return fmi2OK;\n}\n")
+    so = out / "counter.so"
+    subprocess.run([cc, "-O2", "-shared", "-fPIC", "-I", inc, "-o", str(so), str(obj), str(hang)],
+                   check=True)
+    fmu = out / "counter.fmu"
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
+        z.write(fixture / "modelDescription.xml", "modelDescription.xml")
+        z.write(so, "binaries/linux64/counter.so")
+    return fmu
+
+
+def test_check_gives_up_on_a_step_that_never_returns(tmp_path):
+    """Issue 15 F5 (check side): a hung fmi2DoStep is reported as a problem, exit 1."""
+    fmu = hanging_fmu(tmp_path)
+    try:
+        r = shoal("check", str(fmu), "--timeout", "2", check=False, timeout=60)
+    except subprocess.TimeoutExpired:
+        pytest.fail("shoal check hung on an FMU whose fmi2DoStep never returns")
+    assert r.returncode == 1, (r.returncode, r.stdout, r.stderr)
+    assert "fmi2DoStep (step 1 of 10" in r.stderr and "did not return within 2 s" in r.stderr, r.stderr
