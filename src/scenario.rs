@@ -401,12 +401,13 @@ pub fn load_with(path: &Path, limits: &RunLimits) -> Result<Loaded, String> {
         }
         (None, Some(f), Some(flock)) => {
             check_flock(path, &lines, s.dim, flock)?;
-            if !(f.c_f >= 0.0) {
+            // NaN and infinities were refused above (check_finite): plain comparisons suffice.
+            if f.c_f < 0.0 {
                 return Err(bad("field.c_f", format!("{} must be >= 0", f.c_f)));
             }
             for (j, src) in f.sources.iter().enumerate() {
                 // 0 is a flat axis (the planar field); a negative width grows without bound.
-                if src.width.iter().any(|w| !(*w >= 0.0)) {
+                if src.width.iter().any(|w| *w < 0.0) {
                     return Err(bad(
                         "field.sources",
                         format!(
@@ -437,7 +438,7 @@ pub fn load_with(path: &Path, limits: &RunLimits) -> Result<Loaded, String> {
             ));
         }
     }
-    if !(s.initial.min_separation >= 0.0) {
+    if s.initial.min_separation < 0.0 {
         return Err(bad(
             "initial.min_separation",
             format!("{} m must be >= 0", s.initial.min_separation),

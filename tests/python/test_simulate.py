@@ -189,7 +189,9 @@ def test_ctrl_c_flushes_results_and_summary(tmp_path, counter):
     system = many_counters(tmp_path, counter, 2, 1e9, 0.001)
     out = tmp_path / "int"
     p = subprocess.Popen(
-        [str(shoal_binary()), "simulate", str(system), "--out", str(out), "--quiet"],
+        # 1e12 steps: far beyond the default bound, so it is raised (the run is interrupted).
+        [str(shoal_binary()), "simulate", str(system), "--out", str(out), "--quiet",
+         "--max-steps", "10000000000000"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
     csv_path = out / "results.csv"
