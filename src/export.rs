@@ -106,6 +106,46 @@ pub fn export(opts: &ExportOptions) -> CliResult<Vec<PathBuf>> {
     check_out_dir(&opts.out)?;
     let dirs = binary_dirs(opts.binaries.as_deref());
 
+    let field = field_config(opts);
+    let flock = flock_config(opts);
+    // Every FMU is prepared (start values checked, binaries found) before any is written, so a
+    // bad argument leaves the folder as it was. field.fmu and flock.fmu grow with the agents
+    // (about 1 GB of XML and documentation each at 100,000): they are built side by side.
+    let (field_files, flock_files) = std::thread::scope(|s| {
+        let field = s.spawn(|| prepare(&field, "fmu_field", &dirs, vec![]));
+        let flock = prepare(&flock, "fmu_flock", &dirs, vec![]);
+        (joined(field), flock)
+    });
+    let mut packages = vec![field_files?, flock_files?];
+    let controller = match &opts.controller {
+        Some(path) => read_controller(path)?,
+        None => default_controllers()?,
+    };
+    let auv = auv_config(opts);
+    packages.push(prepare(
+        &auv,
+        "fmu_auv",
+        &dirs,
+        vec![(CONTROLLER_FILE.to_owned(), controller)],
+    )?);
+    std::thread::scope(|s| {
+        let writers: Vec<_> = packages
+            .iter()
+            .map(|p| s.spawn(|| write_fmu(&opts.out, p)))
+            .collect();
+        writers.into_iter().map(joined).collect()
+    })
+}
+
+/// The result of a scoped thread; a panic in it is re-raised here, as if it ran inline.
+fn joined<T>(handle: std::thread::ScopedJoinHandle<'_, T>) -> T {
+    handle
+        .join()
+        .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+}
+
+/// What field.fmu's `resources/config.json` holds for `opts`.
+pub fn field_config(opts: &ExportOptions) -> ExportConfig<FieldFmu> {
     let mut field = ExportConfig::<FieldFmu> {
         model: FieldConfig {
             agents: opts.agents,
@@ -118,35 +158,27 @@ pub fn export(opts: &ExportOptions) -> CliResult<Vec<PathBuf>> {
             .start
             .insert("kind".into(), serde_json::Value::String(kind.clone()));
     }
-    let flock = ExportConfig::<FlockFmu> {
+    field
+}
+
+/// What flock.fmu's `resources/config.json` holds for `opts`.
+pub fn flock_config(opts: &ExportOptions) -> ExportConfig<FlockFmu> {
+    ExportConfig::<FlockFmu> {
         model: FlockConfig {
             agents: opts.agents,
             dim: opts.dim,
             ..FlockConfig::default()
         },
         start: opts.starts.get("flock").cloned().unwrap_or_default(),
-    };
-    // Every FMU is prepared (start values checked, binaries found) before any is written, so a
-    // bad argument leaves the folder as it was.
-    let mut packages = vec![
-        prepare(&field, "fmu_field", &dirs, vec![])?,
-        prepare(&flock, "fmu_flock", &dirs, vec![])?,
-    ];
-    let controller = match &opts.controller {
-        Some(path) => read_controller(path)?,
-        None => default_controllers()?,
-    };
-    let auv = ExportConfig::<AuvFmu> {
+    }
+}
+
+/// What auv.fmu's `resources/config.json` holds for `opts`.
+pub fn auv_config(opts: &ExportOptions) -> ExportConfig<AuvFmu> {
+    ExportConfig::<AuvFmu> {
         model: AuvConfig {},
         start: opts.starts.get("auv").cloned().unwrap_or_default(),
-    };
-    packages.push(prepare(
-        &auv,
-        "fmu_auv",
-        &dirs,
-        vec![(CONTROLLER_FILE.to_owned(), controller)],
-    )?);
-    packages.iter().map(|p| write_fmu(&opts.out, p)).collect()
+    }
 }
 
 /// shoal's own controllers, the output of `shoal synthesize --loop inner|outer|planar` with the

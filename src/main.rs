@@ -10,10 +10,12 @@ macro_rules! say {
     }};
 }
 
+mod archive;
 mod check;
 mod digest;
 mod error;
 mod export;
+mod fit;
 mod master;
 mod package;
 mod plots;
@@ -23,6 +25,7 @@ mod simulate;
 mod ssp;
 mod stability;
 mod synthesize;
+mod toml_lines;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -94,6 +97,10 @@ enum Command {
     Check {
         /// The .fmu file.
         fmu: PathBuf,
+        /// Seconds the FMU's calls (loading, instantiating, 10 steps) may take in all before
+        /// the check reports them as hung.
+        #[arg(long, default_value_t = 60.0)]
+        timeout: f64,
     },
     /// Run a scenario (examples/scenarios/*.toml) with shoal's co-simulation master; writes
     /// results.csv, summary.json and PNG plots into --out.
@@ -124,6 +131,9 @@ enum Command {
         /// Stop time instead of the scenario's.
         #[arg(long)]
         stop: Option<f64>,
+        /// Most communication steps the run may take (a bound against `stop = 1e12`).
+        #[arg(long, default_value_t = scenario::MAX_STEPS)]
+        max_steps: u64,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
@@ -185,8 +195,11 @@ fn run(cli: Cli) -> CliResult<()> {
             config,
             out,
         } => synthesize::synthesize(&loop_name, config.as_deref(), &out),
-        Command::Check { fmu } => {
-            let report = check::check(&fmu)?;
+        Command::Check { fmu, timeout } => {
+            let timeout = std::time::Duration::try_from_secs_f64(timeout).map_err(|_| {
+                CliError::Usage(format!("--timeout {timeout}: seconds, a number > 0"))
+            })?;
+            let report = check::check(&fmu, timeout)?;
             for n in &report.notes {
                 say!("{}: {n}", fmu.display());
             }
@@ -214,6 +227,7 @@ fn run(cli: Cli) -> CliResult<()> {
             coupling,
             initial_inputs,
             stop,
+            max_steps,
             quiet,
             no_plots,
         } => {
@@ -247,6 +261,7 @@ fn run(cli: Cli) -> CliResult<()> {
                 coupling,
                 initial,
                 stop,
+                max_steps,
                 progress: !quiet,
                 plots: !no_plots,
             })?;

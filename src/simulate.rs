@@ -26,30 +26,25 @@ pub struct SimulateArgs {
     pub initial: Option<InitialInputs>,
     /// Overrides the scenario's stop time.
     pub stop: Option<f64>,
+    /// Most steps the run may take (`--max-steps`).
+    pub max_steps: u64,
     pub progress: bool,
     pub plots: bool,
+}
+
+impl SimulateArgs {
+    fn limits(&self) -> scenario::RunLimits {
+        scenario::RunLimits {
+            stop: self.stop,
+            max_steps: self.max_steps,
+        }
+    }
 }
 
 /// Exports the FMUs a scenario needs into `dir` (field and flock; auv.fmu as the export
 /// writes it).
 pub fn export_for(loaded: &Loaded, dir: &Path, binaries: Option<&Path>) -> CliResult<()> {
-    let s = &loaded.scenario;
-    let kind = s.field.as_ref().map(|f| f.kind.item().to_string());
-    crate::export::export(&crate::export::ExportOptions {
-        out: dir.to_owned(),
-        agents: s.agents,
-        field_kind: kind,
-        sources: loaded.field_sources(),
-        dim: s.dim,
-        starts: loaded.export_starts(),
-        binaries: binaries.map(Path::to_owned),
-        // Perfect tracking has no vehicles: no controller to validate and pack.
-        controller: if s.vehicles.model == VehicleModel::Perfect {
-            None
-        } else {
-            s.vehicles.controller.clone()
-        },
-    })?;
+    crate::export::export(&loaded.export_options(dir, binaries))?;
     Ok(())
 }
 
@@ -395,10 +390,7 @@ fn run_error(outcome: &Outcome) -> Option<String> {
 
 /// Runs a generic system file (`[[component]]`, `[[connection]]`): CSV and summary only.
 fn simulate_system(args: &SimulateArgs) -> CliResult<Summary> {
-    let mut ls = scenario::load_system(&args.scenario).map_err(CliError::Usage)?;
-    if let Some(stop) = args.stop {
-        ls.system.experiment.stop = stop;
-    }
+    let ls = scenario::load_system_with(&args.scenario, &args.limits()).map_err(CliError::Usage)?;
     std::fs::create_dir_all(&args.out)
         .map_err(|e| CliError::Usage(format!("cannot create {}: {e}", args.out.display())))?;
     let opts = Options {
@@ -453,10 +445,8 @@ pub fn simulate(args: &SimulateArgs) -> CliResult<Summary> {
     if scenario::is_system_file(&text) {
         return simulate_system(args);
     }
-    let mut loaded = scenario::load(&args.scenario).map_err(CliError::Usage)?;
-    if let Some(stop) = args.stop {
-        loaded.scenario.experiment.stop = stop;
-    }
+    let mut loaded =
+        scenario::load_with(&args.scenario, &args.limits()).map_err(CliError::Usage)?;
     if let Some(c) = &args.controller {
         loaded.scenario.vehicles.controller = Some(c.clone());
     }
@@ -505,6 +495,9 @@ pub fn simulate(args: &SimulateArgs) -> CliResult<Summary> {
         )));
     }
     let system = loaded.system(&paths).map_err(CliError::Usage)?;
+    if args.fmus.is_some() {
+        crate::fit::check(&loaded, &system, &paths)?;
+    }
     let digest = Digest::new(&loaded, system.experiment.start, system.experiment.stop);
     run_to_end(
         args,
