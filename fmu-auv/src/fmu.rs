@@ -16,7 +16,7 @@ use std::sync::Arc;
 use fmu_core::{Context, Decl, Model, ModelInfo, Resources, Table, Values, Var};
 use serde::{Deserialize, Serialize};
 
-use crate::params::HippoParams;
+use crate::params::{HippoParams, MAX_SUBSTEP, MIN_PERIOD};
 use crate::unicycle::Unicycle;
 use crate::vehicle::{
     ControlMode, ControllerSet, Inputs, ModelKind, Vehicle, VehicleConfig, VehicleState,
@@ -230,10 +230,14 @@ impl AuvFmu {
         Ok(set)
     }
 
-    fn build(&mut self, values: &Values, t0: f64) -> Result<Vehicle, String> {
+    /// A vehicle at rest at its initial pose. Its clock starts at 0 whatever the experiment's
+    /// start time: the dynamics do not depend on absolute time, and the controller instants
+    /// t0 + k T computed near t = 1e9 s would round to 1e-7 s, so a start at 1e9 s would compute
+    /// something else than a start at 0.
+    fn build(&mut self, values: &Values) -> Result<Vehicle, String> {
         let cfg = self.config(values);
         let set = self.controllers(cfg.inner_period, cfg.outer_period)?;
-        Vehicle::new(cfg, &set, t0).map_err(|e| {
+        Vehicle::new(cfg, &set, 0.0).map_err(|e| {
             if self.resource_dir.is_none() && cfg.control == ControlMode::Internal {
                 format!("{e} (no resources location was given, so there is no {CONTROLLER_FILE})")
             } else {
@@ -244,15 +248,43 @@ impl AuvFmu {
 
     /// The live vehicle; rebuilt from the parameters and the serialised state after
     /// `fmi2DeSerializeFMUstate`.
-    fn vehicle(&mut self, values: &Values, t: f64) -> Result<&mut Vehicle, String> {
+    fn vehicle(&mut self, values: &Values) -> Result<&mut Vehicle, String> {
         if self.vehicle.is_none() {
-            let mut veh = self.build(values, t)?;
+            let mut veh = self.build(values)?;
             if let Some(s) = &self.state {
                 veh.restore(s).map_err(|e| e.to_string())?;
             }
             self.vehicle = Some(veh);
         }
         Ok(self.vehicle.as_mut().expect("built above"))
+    }
+}
+
+impl AuvFmu {
+    /// The shortest interval a step is cut into (RK4 sub-step or controller period), and the
+    /// variable that sets it.
+    fn finest_period(&self, cfg: &VehicleConfig) -> (f64, &'static str) {
+        let mut finest = (cfg.substep, "substep");
+        if cfg.control == ControlMode::Internal {
+            let periods = match cfg.model {
+                ModelKind::Hippocampus => vec![
+                    (cfg.inner_period, "inner_period"),
+                    (cfg.outer_period, "outer_period"),
+                ],
+                ModelKind::Unicycle => self
+                    .ctrl
+                    .as_ref()
+                    .and_then(|c| c.2.planar.as_ref())
+                    .map(|p| vec![(p.ts, "the planar_unicycle controller's ts")])
+                    .unwrap_or_default(),
+            };
+            for p in periods {
+                if p.0 < finest.0 {
+                    finest = p;
+                }
+            }
+        }
+        finest
     }
 }
 
@@ -439,14 +471,21 @@ impl Model for AuvFmu {
                     .doc("unicycle yaw inertia"),
             ),
         ];
-        let substep = t.add(Decl::real("substep").parameter().unit("s").start(1e-3).doc(
-            "largest RK4 sub-step, at most 1 ms; sub-steps end exactly on communication points",
-        ));
+        let substep = t.add(
+            Decl::real("substep")
+                .parameter()
+                .unit("s")
+                .start(1e-3)
+                .min(MIN_PERIOD)
+                .max(MAX_SUBSTEP)
+                .doc("largest RK4 sub-step, at most 1 ms; sub-steps end exactly on communication points"),
+        );
         let inner_period = t.add(
             Decl::real("inner_period")
                 .parameter()
                 .unit("s")
                 .start(1e-3)
+                .min(MIN_PERIOD)
                 .doc("attitude controller update period (exact ZOH discretisation at this period)"),
         );
         let outer_period = t.add(
@@ -454,6 +493,7 @@ impl Model for AuvFmu {
                 .parameter()
                 .unit("s")
                 .start(0.033)
+                .min(MIN_PERIOD)
                 .doc("position controller update period"),
         );
         AuvFmu {
@@ -489,7 +529,68 @@ impl Model for AuvFmu {
         }
     }
 
+    fn check_state(&self, values: &Values) -> Result<(), String> {
+        let Some(s) = &self.state else {
+            return Ok(());
+        };
+        let scalars = [s.t0, s.t, s.t_ref, s.saturated_time];
+        let absurd = scalars
+            .iter()
+            .chain(&s.q_ref)
+            .chain(&s.p_ref)
+            .chain(&s.current)
+            .chain(&s.plant)
+            .chain(&s.outer_x)
+            .chain(&s.outer_aux)
+            .chain(&s.inner_x)
+            .chain(&s.planar_x)
+            .chain(&s.outer_out)
+            .chain(&s.inner_out)
+            .chain(&s.applied)
+            .find(|x| !x.is_finite());
+        if let Some(x) = absurd {
+            return Err(format!(
+                "the FMU state's vehicle state holds {x:?}, not a finite number"
+            ));
+        }
+        if !(s.t0 <= s.t_ref && s.t_ref <= s.t) {
+            return Err(format!(
+                "the FMU state's vehicle times are out of order: start {} s, reference {} s, now {} s",
+                s.t0, s.t_ref, s.t
+            ));
+        }
+        // The next step fires every update due since the last one: a counter far behind its
+        // clock would fire (t - t0) / T updates in one step.
+        let cfg = self.config(values);
+        let mut loops = Vec::new();
+        if cfg.control == ControlMode::Internal {
+            match cfg.model {
+                ModelKind::Hippocampus => {
+                    loops.push(("outer_period", s.k_outer, cfg.outer_period));
+                    loops.push(("inner_period", s.k_inner, cfg.inner_period));
+                }
+                ModelKind::Unicycle => {
+                    if let Some(p) = self.ctrl.as_ref().and_then(|c| c.2.planar.as_ref()) {
+                        loops.push(("planar_unicycle ts", s.k_inner, p.ts));
+                    }
+                }
+            }
+        }
+        for (name, k, period) in loops {
+            let due = (s.t - s.t0) / period;
+            if (k as f64 - due).abs() > 2.0 {
+                return Err(format!(
+                    "the FMU state's update counter of {name} = {period} s is {k}, but {due:.0} updates are due by t = {} s",
+                    s.t
+                ));
+            }
+        }
+        Ok(())
+    }
+
     fn rebind(&mut self, live: &Self) {
+        // The variable handles are fixed by this instance's configuration, not by the state.
+        self.v.clone_from(&live.v);
         // The controller comes from this instance's resources, not from where the state was
         // taken (possibly another process, whose unpacked FMU is gone).
         self.resource_dir.clone_from(&live.resource_dir);
@@ -507,7 +608,7 @@ impl Model for AuvFmu {
     }
 
     fn initialize(&mut self, values: &mut Values, ctx: &mut Context) -> Result<(), String> {
-        let veh = self.build(values, ctx.time)?;
+        let veh = self.build(values)?;
         if let Some(c) = &self.ctrl
             && let Some(inner) = &c.2.inner
             && inner.spectral_radius_at_cell_centres() > 1.0 + 1e-6
@@ -522,8 +623,8 @@ impl Model for AuvFmu {
         Ok(())
     }
 
-    fn outputs(&mut self, values: &mut Values, ctx: &mut Context) -> Result<(), String> {
-        let o = self.vehicle(values, ctx.time)?.outputs();
+    fn outputs(&mut self, values: &mut Values, _ctx: &mut Context) -> Result<(), String> {
+        let o = self.vehicle(values)?.outputs();
         let v = self.v.clone();
         v.x.of_mut(values).copy_from_slice(&o.x);
         v.v.of_mut(values).copy_from_slice(&o.v);
@@ -560,7 +661,10 @@ impl Model for AuvFmu {
                 "input {i} (q_ref, p_ref, current, tau_cmd, f_cmd order) is {x}"
             ));
         }
-        let veh = self.vehicle(values, ctx.time)?;
+        let cfg = self.config(values);
+        let (finest, what) = self.finest_period(&cfg);
+        fmu_core::check_step_work(h, finest, what)?;
+        let veh = self.vehicle(values)?;
         veh.step(h, &inp);
         let out = veh.outputs();
         self.state = Some(veh.snapshot());

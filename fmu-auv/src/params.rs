@@ -8,6 +8,14 @@ use serde::{Deserialize, Serialize};
 
 use crate::AuvError;
 
+/// The shortest sub-step and controller period auv.fmu accepts [s]: shorter ones are refused
+/// (in the XML's `min`, by `fmi2SetReal`, in a deserialised state and by `shoal export --set`),
+/// because a step's cost grows as 1/period and 1e-300 s would never finish.
+pub const MIN_PERIOD: f64 = 1e-6;
+
+/// The longest RK4 sub-step [s]: the plant's fastest modes need 1 ms or less.
+pub const MAX_SUBSTEP: f64 = 1e-3;
+
 /// Table 1 plus restoring and actuator geometry. Field names follow Fossen's notation.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct HippoParams {

@@ -6,11 +6,12 @@
 //! generic over the model; [`crate::export_fmu!`] instantiates them under the C names.
 
 use std::ffi::{CStr, CString, c_char, c_int, c_uint, c_void};
-use std::panic::{AssertUnwindSafe, catch_unwind};
 
-use crate::instance::{self, CallResult, Instance, SNAPSHOT_MAGIC, Snapshot};
+use crate::instance::{self, CallResult, Instance};
 use crate::log::Level;
 use crate::model::Model;
+use crate::quiet_panic;
+use crate::states::Handle;
 use crate::status::{Func, Status};
 use crate::table::Storage;
 
@@ -85,14 +86,6 @@ unsafe fn emit(callbacks: &CallbackFunctions, name: &CStr, level: Level, message
     }
 }
 
-fn panic_text(payload: &(dyn std::any::Any + Send)) -> String {
-    payload
-        .downcast_ref::<&str>()
-        .map(|s| (*s).to_owned())
-        .or_else(|| payload.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "unknown panic payload".to_owned())
-}
-
 /// The slave behind a component pointer, if it is one of ours.
 ///
 /// # Safety
@@ -121,9 +114,9 @@ unsafe fn call<M: Model>(
         // No instance, so no logger to tell: the status is all an importer gets.
         return Status::Error as Fmi2Status;
     };
-    let status = match catch_unwind(AssertUnwindSafe(|| f(&mut s.instance))) {
+    let status = match quiet_panic::catch(|| f(&mut s.instance)) {
         Ok(Ok(status) | Err(status)) => status,
-        Err(payload) => s.instance.fatal(func, &panic_text(payload.as_ref())),
+        Err(message) => s.instance.fatal(func, &message),
     };
     for (level, message) in s.instance.drain_log() {
         // SAFETY: callbacks were checked at instantiation.
@@ -158,6 +151,28 @@ unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
         // SAFETY: per contract.
         Some(unsafe { std::slice::from_raw_parts_mut(p, n) })
     }
+}
+
+/// The value references of a getter or setter, after the checks that come before anything is
+/// allocated or a value read: the state, `nvr`, NULL arrays, then every reference and its type.
+///
+/// # Safety
+/// A non-NULL `vr` must point at `nvr` valid elements.
+unsafe fn checked_references<'a, M: Model, T>(
+    i: &mut Instance<M>,
+    func: Func,
+    storage: Storage,
+    vr: *const Fmi2ValueReference,
+    nvr: usize,
+    value: *const T,
+) -> CallResult<&'a [Fmi2ValueReference]> {
+    i.check_count(func, nvr)?;
+    // SAFETY: per contract; nvr is bounded now, so the slice fits the address space.
+    let (Some(vrs), false) = (unsafe { slice(vr, nvr) }, nvr > 0 && value.is_null()) else {
+        return Err(null_argument(i, func, "vr or value (with nvr > 0)"));
+    };
+    i.check_references(func, storage, vrs)?;
+    Ok(vrs)
 }
 
 fn null_argument<M: Model>(i: &mut Instance<M>, func: Func, what: &str) -> Status {
@@ -236,7 +251,7 @@ pub unsafe fn instantiate<M: Model>(
         Some(Err(_)) => return fail(&cname, "fmuResourceLocation is not UTF-8".into()),
         None => None,
     };
-    let built = catch_unwind(|| {
+    let built = quiet_panic::catch(|| {
         Instance::<M>::new(&instance_name, &guid, location.as_deref(), logging_on != 0)
     });
     match built {
@@ -247,10 +262,7 @@ pub unsafe fn instantiate<M: Model>(
         }))
         .cast(),
         Ok(Err(message)) => fail(&cname, message),
-        Err(payload) => fail(
-            &cname,
-            format!("the model panicked: {}", panic_text(payload.as_ref())),
-        ),
+        Err(message) => fail(&cname, format!("the model panicked: {message}")),
     }
 }
 
@@ -264,7 +276,7 @@ pub unsafe fn free_instance<M: Model>(c: Fmi2Component) {
         s.magic = 0;
         // SAFETY: `c` came from Box::into_raw in `instantiate` and is freed once (magic cleared).
         let boxed = unsafe { Box::from_raw(c.cast::<Slave<M>>()) };
-        let _ = catch_unwind(AssertUnwindSafe(move || drop(boxed)));
+        let _ = quiet_panic::catch(move || drop(boxed));
     }
 }
 
@@ -372,9 +384,12 @@ pub unsafe fn get_real<M: Model>(
     let f = Func::GetReal;
     // SAFETY: per contract.
     unsafe {
-        call::<M>(c, f, |i| match (slice(vr, nvr), slice_mut(value, nvr)) {
-            (Some(vrs), Some(out)) => i.get(f, Storage::Real, vrs, out),
-            _ => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
+        call::<M>(c, f, |i| {
+            let vrs = checked_references(i, f, Storage::Real, vr, nvr, value)?;
+            match slice_mut(value, nvr) {
+                Some(out) => i.get(f, Storage::Real, vrs, out),
+                None => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
+            }
         })
     }
 }
@@ -392,9 +407,12 @@ pub unsafe fn get_integer<M: Model>(
     let f = Func::GetInteger;
     // SAFETY: per contract.
     unsafe {
-        call::<M>(c, f, |i| match (slice(vr, nvr), slice_mut(value, nvr)) {
-            (Some(vrs), Some(out)) => i.get(f, Storage::Integer, vrs, out),
-            _ => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
+        call::<M>(c, f, |i| {
+            let vrs = checked_references(i, f, Storage::Integer, vr, nvr, value)?;
+            match slice_mut(value, nvr) {
+                Some(out) => i.get(f, Storage::Integer, vrs, out),
+                None => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
+            }
         })
     }
 }
@@ -412,16 +430,19 @@ pub unsafe fn get_boolean<M: Model>(
     let f = Func::GetBoolean;
     // SAFETY: per contract.
     unsafe {
-        call::<M>(c, f, |i| match (slice(vr, nvr), slice_mut(value, nvr)) {
-            (Some(vrs), Some(out)) => {
-                let mut tmp = vec![false; nvr];
-                let status = i.get(f, Storage::Boolean, vrs, &mut tmp)?;
-                for (o, b) in out.iter_mut().zip(tmp) {
-                    *o = Fmi2Boolean::from(b);
+        call::<M>(c, f, |i| {
+            let vrs = checked_references(i, f, Storage::Boolean, vr, nvr, value)?;
+            match slice_mut(value, nvr) {
+                Some(out) => {
+                    let mut tmp = vec![false; nvr];
+                    let status = i.get(f, Storage::Boolean, vrs, &mut tmp)?;
+                    for (o, b) in out.iter_mut().zip(tmp) {
+                        *o = Fmi2Boolean::from(b);
+                    }
+                    Ok(status)
                 }
-                Ok(status)
+                None => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
             }
-            _ => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
         })
     }
 }
@@ -439,17 +460,20 @@ pub unsafe fn get_string<M: Model>(
     let f = Func::GetString;
     // SAFETY: per contract.
     unsafe {
-        call::<M>(c, f, |i| match (slice(vr, nvr), slice_mut(value, nvr)) {
-            (Some(vrs), Some(out)) => {
-                let mut tmp = vec![String::new(); nvr];
-                let status = i.get(f, Storage::String, vrs, &mut tmp)?;
-                i.string_cache = tmp.iter().map(|s| c_text(s)).collect();
-                for (o, s) in out.iter_mut().zip(&i.string_cache) {
-                    *o = s.as_ptr();
+        call::<M>(c, f, |i| {
+            let vrs = checked_references(i, f, Storage::String, vr, nvr, value)?;
+            match slice_mut(value, nvr) {
+                Some(out) => {
+                    let mut tmp = vec![String::new(); nvr];
+                    let status = i.get(f, Storage::String, vrs, &mut tmp)?;
+                    i.string_cache = tmp.iter().map(|s| c_text(s)).collect();
+                    for (o, s) in out.iter_mut().zip(&i.string_cache) {
+                        *o = s.as_ptr();
+                    }
+                    Ok(status)
                 }
-                Ok(status)
+                None => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
             }
-            _ => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
         })
     }
 }
@@ -467,9 +491,12 @@ pub unsafe fn set_real<M: Model>(
     let f = Func::SetReal;
     // SAFETY: per contract.
     unsafe {
-        call::<M>(c, f, |i| match (slice(vr, nvr), slice(value, nvr)) {
-            (Some(vrs), Some(vals)) => i.set(f, Storage::Real, vrs, vals, instance::check_real),
-            _ => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
+        call::<M>(c, f, |i| {
+            let vrs = checked_references(i, f, Storage::Real, vr, nvr, value)?;
+            match slice(value, nvr) {
+                Some(vals) => i.set(f, Storage::Real, vrs, vals, instance::check_real),
+                None => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
+            }
         })
     }
 }
@@ -487,11 +514,12 @@ pub unsafe fn set_integer<M: Model>(
     let f = Func::SetInteger;
     // SAFETY: per contract.
     unsafe {
-        call::<M>(c, f, |i| match (slice(vr, nvr), slice(value, nvr)) {
-            (Some(vrs), Some(vals)) => {
-                i.set(f, Storage::Integer, vrs, vals, instance::check_integer)
+        call::<M>(c, f, |i| {
+            let vrs = checked_references(i, f, Storage::Integer, vr, nvr, value)?;
+            match slice(value, nvr) {
+                Some(vals) => i.set(f, Storage::Integer, vrs, vals, instance::check_integer),
+                None => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
             }
-            _ => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
         })
     }
 }
@@ -507,12 +535,15 @@ pub unsafe fn set_boolean<M: Model>(
     let f = Func::SetBoolean;
     // SAFETY: per contract.
     unsafe {
-        call::<M>(c, f, |i| match (slice(vr, nvr), slice(value, nvr)) {
-            (Some(vrs), Some(vals)) => {
-                let vals: Vec<bool> = vals.iter().map(|&b| b != 0).collect();
-                i.set(f, Storage::Boolean, vrs, &vals, instance::check_nothing)
+        call::<M>(c, f, |i| {
+            let vrs = checked_references(i, f, Storage::Boolean, vr, nvr, value)?;
+            match slice(value, nvr) {
+                Some(vals) => {
+                    let vals: Vec<bool> = vals.iter().map(|&b| b != 0).collect();
+                    i.set(f, Storage::Boolean, vrs, &vals, instance::check_nothing)
+                }
+                None => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
             }
-            _ => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
         })
     }
 }
@@ -528,40 +559,35 @@ pub unsafe fn set_string<M: Model>(
     let f = Func::SetString;
     // SAFETY: per contract.
     unsafe {
-        call::<M>(c, f, |i| match (slice(vr, nvr), slice(value, nvr)) {
-            (Some(vrs), Some(ptrs)) => {
-                let mut vals = Vec::with_capacity(nvr);
-                for &p in ptrs {
-                    match text(p) {
-                        Some(Ok(s)) => vals.push(s.to_owned()),
-                        Some(Err(_)) => return Err(i.fail(f, "a value is not UTF-8")),
-                        None => return Err(null_argument(i, f, "a string value")),
+        call::<M>(c, f, |i| {
+            let vrs = checked_references(i, f, Storage::String, vr, nvr, value)?;
+            match slice(value, nvr) {
+                Some(ptrs) => {
+                    let mut vals = Vec::with_capacity(nvr);
+                    for &p in ptrs {
+                        match text(p) {
+                            Some(Ok(s)) => vals.push(s.to_owned()),
+                            Some(Err(_)) => return Err(i.fail(f, "a value is not UTF-8")),
+                            None => return Err(null_argument(i, f, "a string value")),
+                        }
                     }
+                    i.set(f, Storage::String, vrs, &vals, instance::check_nothing)
                 }
-                i.set(f, Storage::String, vrs, &vals, instance::check_nothing)
+                None => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
             }
-            _ => Err(null_argument(i, f, "vr or value (with nvr > 0)")),
         })
     }
 }
 
-/// A snapshot behind an `fmi2FMUstate`, if it is one of ours.
-///
-/// # Safety
-/// `p` must be NULL or a state returned by this FMU's GetFMUstate/DeSerializeFMUstate.
-unsafe fn snapshot<'a, M: Model>(p: Fmi2FmuState) -> Option<&'a mut Snapshot<M>> {
-    if p.is_null() {
-        return None;
-    }
-    // SAFETY: per contract; the magic is read first.
-    let s = unsafe { &mut *p.cast::<Snapshot<M>>() };
-    (s.magic == SNAPSHOT_MAGIC).then_some(s)
+/// The handle of a state pointer (its address: looked up, never dereferenced).
+fn handle(p: Fmi2FmuState) -> Handle {
+    p as Handle
 }
 
 /// `fmi2GetFMUstate`: a new state, or the given one overwritten.
 ///
 /// # Safety
-/// `state` NULL or a valid pointer; `*state` NULL or one of this FMU's states.
+/// `state` NULL or a valid pointer.
 pub unsafe fn get_fmu_state<M: Model>(c: Fmi2Component, state: *mut Fmi2FmuState) -> Fmi2Status {
     let f = Func::GetFMUstate;
     // SAFETY: per contract.
@@ -570,38 +596,31 @@ pub unsafe fn get_fmu_state<M: Model>(c: Fmi2Component, state: *mut Fmi2FmuState
             if state.is_null() {
                 return Err(null_argument(i, f, "FMUstate"));
             }
-            if (*state).is_null() {
-                let snap = i.snapshot(f)?;
-                *state = Box::into_raw(Box::new(snap)).cast();
-                Ok(Status::Ok)
-            } else {
-                match snapshot::<M>(*state) {
-                    Some(existing) => i.snapshot_into(existing),
-                    None => {
-                        Err(i.fail(f, "*FMUstate is neither NULL nor an FMU state of this FMU"))
-                    }
-                }
-            }
+            let into = (!(*state).is_null()).then(|| handle(*state));
+            let h = i.get_state(into)?;
+            *state = h as Fmi2FmuState;
+            Ok(Status::Ok)
         })
     }
 }
 
 /// # Safety
-/// `state` NULL or one of this FMU's states.
+/// As for [`slave`]; `state` is any value (only looked up).
 pub unsafe fn set_fmu_state<M: Model>(c: Fmi2Component, state: Fmi2FmuState) -> Fmi2Status {
     let f = Func::SetFMUstate;
     // SAFETY: per contract.
     unsafe {
-        call::<M>(c, f, |i| match snapshot::<M>(state) {
-            Some(s) => i.restore(s),
-            None if state.is_null() => Err(null_argument(i, f, "FMUstate")),
-            None => Err(i.fail(f, "FMUstate is not an FMU state of this FMU")),
+        call::<M>(c, f, |i| {
+            if state.is_null() {
+                return Err(null_argument(i, f, "FMUstate"));
+            }
+            i.set_state(handle(state))
         })
     }
 }
 
 /// # Safety
-/// `state` NULL or a valid pointer; `*state` NULL or one of this FMU's states.
+/// `state` NULL or a valid pointer; `*state` is any value (only looked up).
 pub unsafe fn free_fmu_state<M: Model>(c: Fmi2Component, state: *mut Fmi2FmuState) -> Fmi2Status {
     let f = Func::FreeFMUstate;
     // SAFETY: per contract.
@@ -614,21 +633,15 @@ pub unsafe fn free_fmu_state<M: Model>(c: Fmi2Component, state: *mut Fmi2FmuStat
             if (*state).is_null() {
                 return Ok(Status::Ok);
             }
-            match snapshot::<M>(*state) {
-                Some(s) => {
-                    s.magic = 0;
-                    drop(Box::from_raw((*state).cast::<Snapshot<M>>()));
-                    *state = std::ptr::null_mut();
-                    Ok(Status::Ok)
-                }
-                None => Err(i.fail(f, "*FMUstate is not an FMU state of this FMU")),
-            }
+            let status = i.free_state(handle(*state))?;
+            *state = std::ptr::null_mut();
+            Ok(status)
         })
     }
 }
 
 /// # Safety
-/// `state` NULL or one of this FMU's states; `size` NULL or writable.
+/// `state` is any value (only looked up); `size` NULL or writable.
 pub unsafe fn serialized_fmu_state_size<M: Model>(
     c: Fmi2Component,
     state: Fmi2FmuState,
@@ -639,13 +652,10 @@ pub unsafe fn serialized_fmu_state_size<M: Model>(
     unsafe {
         call::<M>(c, f, |i| {
             i.enter(f)?;
-            let (Some(s), false) = (snapshot::<M>(state), size.is_null()) else {
-                return Err(i.fail(
-                    f,
-                    "FMUstate or size is NULL or not an FMU state of this FMU",
-                ));
-            };
-            let bytes = i.serialize(f, s)?;
+            if state.is_null() || size.is_null() {
+                return Err(null_argument(i, f, "FMUstate or size"));
+            }
+            let bytes = i.serialize_state(f, handle(state))?;
             *size = bytes.len();
             Ok(Status::Ok)
         })
@@ -653,7 +663,7 @@ pub unsafe fn serialized_fmu_state_size<M: Model>(
 }
 
 /// # Safety
-/// `state` NULL or one of this FMU's states; `out` NULL or `size` writable bytes.
+/// `state` is any value (only looked up); `out` NULL or `size` writable bytes.
 pub unsafe fn serialize_fmu_state<M: Model>(
     c: Fmi2Component,
     state: Fmi2FmuState,
@@ -665,10 +675,10 @@ pub unsafe fn serialize_fmu_state<M: Model>(
     unsafe {
         call::<M>(c, f, |i| {
             i.enter(f)?;
-            let Some(s) = snapshot::<M>(state) else {
-                return Err(i.fail(f, "FMUstate is NULL or not an FMU state of this FMU"));
-            };
-            let bytes = i.serialize(f, s)?;
+            if state.is_null() {
+                return Err(null_argument(i, f, "FMUstate"));
+            }
+            let bytes = i.serialize_state(f, handle(state))?;
             if bytes.len() > size {
                 return Err(i.fail(
                     f,
@@ -688,7 +698,8 @@ pub unsafe fn serialize_fmu_state<M: Model>(
 }
 
 /// # Safety
-/// `bytes` NULL or `size` readable bytes; `state` NULL or writable, `*state` NULL or ours.
+/// `bytes` NULL or `size` readable bytes; `state` NULL or writable (`*state` is any value: it
+/// is output only, unless it is one of this instance's states, which is then overwritten).
 pub unsafe fn deserialize_fmu_state<M: Model>(
     c: Fmi2Component,
     bytes: *const c_char,
@@ -702,11 +713,8 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
             let (Some(buf), false) = (slice(bytes.cast::<u8>(), size), state.is_null()) else {
                 return Err(null_argument(i, f, "serializedState or FMUstate"));
             };
-            let snap = i.deserialize(buf)?;
-            match snapshot::<M>(*state) {
-                Some(existing) => *existing = snap,
-                None => *state = Box::into_raw(Box::new(snap)).cast(),
-            }
+            let h = i.deserialize_state(buf, handle(*state))?;
+            *state = h as Fmi2FmuState;
             Ok(Status::Ok)
         })
     }

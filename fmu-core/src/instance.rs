@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::ExportConfig;
 use crate::log::{Filter, Level};
 use crate::model::{Context, Model, Resources};
+use crate::states::{Handle, Registry};
 use crate::status::{Func, Lifecycle, Status};
 use crate::table::{Block, Kind, Scalar, Storage, Table, Values};
 
@@ -26,18 +27,17 @@ pub struct Core<M: Model> {
     pub model: M,
 }
 
-/// A stored FMU state (`fmi2FMUstate` points at one of these).
+/// A stored FMU state (`fmi2FMUstate` is the handle of one of these, see [`crate::states`]).
 #[derive(Debug, Clone)]
-#[repr(C)]
 pub struct Snapshot<M: Model> {
-    /// [`SNAPSHOT_MAGIC`]: lets the ABI layer refuse a pointer that is not a snapshot of ours.
+    /// [`crate::states::magic`] of the model it belongs to.
     pub magic: u64,
     /// The GUID of the instance it came from: a snapshot only fits the same interface.
     pub guid: String,
+    /// The instance that handed it out ([`Instance::id`]).
+    pub instance: u64,
     pub core: Core<M>,
 }
-
-pub const SNAPSHOT_MAGIC: u64 = 0x5348_4f41_4c53_4e50; // "SHOALSNP"
 
 /// Results of a call: `Err` carries the status to return (the log line is already queued).
 pub type CallResult<T> = Result<T, Status>;
@@ -55,7 +55,15 @@ pub struct Instance<M: Model> {
     pending: Vec<(Level, String)>,
     /// Keeps the strings `fmi2GetString` returned alive until the next call.
     pub string_cache: Vec<CString>,
+    /// Unique in the process: the owner recorded in this instance's states.
+    id: u64,
+    /// The FMU states handed out and not yet freed.
+    states: Registry<M>,
 }
+
+/// A getter or setter may name a variable more than once, but a call with more values than this
+/// many per variable of the FMU is a corrupted `nvr`.
+const MAX_VALUES_PER_VARIABLE: usize = 16;
 
 /// Relative tolerance when comparing a master's communication point with the instance's time.
 const TIME_TOLERANCE: f64 = 1e-9;
@@ -117,6 +125,8 @@ impl<M: Model> Instance<M> {
             filter: Filter::new(logging_on),
             pending: Vec::new(),
             string_cache: Vec::new(),
+            id: crate::states::next_instance_id(),
+            states: Registry::default(),
         })
     }
 
@@ -226,8 +236,33 @@ impl<M: Model> Instance<M> {
             }
             m.outputs(v, ctx)
         })?;
+        if let Some(e) = self.non_finite_output() {
+            return Err(self.fail(func, e));
+        }
         self.core.dirty = false;
         Ok(status)
+    }
+
+    /// The first Real output that overflowed (NaN or infinite where the model did not declare
+    /// infinity meaningful), named: the importer gets fmi2Error instead of an inf with fmi2OK.
+    fn non_finite_output(&self) -> Option<String> {
+        let real = &self.core.values.real;
+        self.table
+            .blocks
+            .iter()
+            .filter(|b| b.causality == Causality::Output && b.kind.storage() == Storage::Real)
+            .find_map(|b| {
+                let values = &real[b.slot..b.slot + b.len()];
+                let j = values
+                    .iter()
+                    .position(|x| !(x.is_finite() || b.may_be_infinite && x.is_infinite()))?;
+                Some(format!(
+                    "output \"{}\" is {} at t = {} s: an overflow (inputs or parameters too large?)",
+                    b.name(j),
+                    values[j],
+                    self.core.time
+                ))
+            })
     }
 
     pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> CallResult<Status> {
@@ -321,6 +356,37 @@ impl<M: Model> Instance<M> {
         Ok((index, j))
     }
 
+    /// The first argument check of every getter and setter, before a value reference is read or
+    /// anything allocated: the state, and a sane number of values. A garbage `nvr` (say 2^40) is
+    /// an fmi2Error with a log line, never an allocation failure or a slice past the address space.
+    pub fn check_count(&mut self, func: Func, nvr: usize) -> CallResult<()> {
+        self.enter(func)?;
+        let variables = self.table.variable_count() as usize;
+        if nvr > MAX_VALUES_PER_VARIABLE.saturating_mul(variables.max(1)) {
+            return Err(self.fail(
+                func,
+                format!(
+                    "nvr = {nvr}, but this FMU has {variables} variables: more than {MAX_VALUES_PER_VARIABLE} values per variable in one call is refused as a corrupted nvr"
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The second check: every value reference exists and has the function's type (so the
+    /// buffers allocated afterwards are for a call that can succeed).
+    pub fn check_references(
+        &mut self,
+        func: Func,
+        storage: Storage,
+        vrs: &[u32],
+    ) -> CallResult<()> {
+        for &vr in vrs {
+            self.variable(func, vr, storage)?;
+        }
+        Ok(())
+    }
+
     /// `fmi2GetReal` and friends.
     pub fn get<T: Scalar>(
         &mut self,
@@ -397,6 +463,19 @@ impl<M: Model> Instance<M> {
                 format!("currentCommunicationPoint {t} does not match the instance's time {now}"),
             ));
         }
+        // Far from 0 a double cannot hold t + h: at t = 1e20 s, t + 0.01 is t. The models keep
+        // their own time relative to the start (so a start at 1e9 s computes what a start at 0
+        // does), but the communication points must still advance by about h.
+        let advanced = (t + h) - t;
+        if (advanced - h).abs() > 0.5 * h {
+            let spacing = f64::from_bits(t.abs().to_bits() + 1) - t.abs();
+            return Err(self.fail(
+                f,
+                format!(
+                    "communicationStepSize {h} s cannot be resolved at t = {t} s (doubles there are {spacing} s apart, the step would advance the time by {advanced} s): start the experiment nearer t = 0 s or take longer steps"
+                ),
+            ));
+        }
         if let Some(stop) = self.core.stop_time
             && t + h - stop > TIME_TOLERANCE * (1.0 + stop.abs())
         {
@@ -420,24 +499,17 @@ impl<M: Model> Instance<M> {
     pub fn snapshot(&mut self, func: Func) -> CallResult<Snapshot<M>> {
         self.enter(func)?;
         Ok(Snapshot {
-            magic: SNAPSHOT_MAGIC,
+            magic: crate::states::magic::<M>(),
             guid: self.guid.clone(),
+            instance: self.id,
             core: self.core.clone(),
         })
-    }
-
-    /// Overwrites an existing snapshot in place (`fmi2GetFMUstate` with a non-NULL state).
-    pub fn snapshot_into(&mut self, dst: &mut Snapshot<M>) -> CallResult<Status> {
-        self.enter(Func::GetFMUstate)?;
-        dst.guid.clone_from(&self.guid);
-        dst.core.clone_from(&self.core);
-        Ok(Status::Ok)
     }
 
     pub fn restore(&mut self, snapshot: &Snapshot<M>) -> CallResult<Status> {
         let f = Func::SetFMUstate;
         self.enter(f)?;
-        if snapshot.magic != SNAPSHOT_MAGIC || snapshot.guid != self.guid {
+        if snapshot.magic != crate::states::magic::<M>() || snapshot.guid != self.guid {
             return Err(self.fail(
                 f,
                 "the FMU state was not taken from an instance of this FMU",
@@ -451,7 +523,7 @@ impl<M: Model> Instance<M> {
 
     pub fn serialize(&mut self, func: Func, snapshot: &Snapshot<M>) -> CallResult<Vec<u8>> {
         self.enter(func)?;
-        if snapshot.magic != SNAPSHOT_MAGIC {
+        if snapshot.magic != crate::states::magic::<M>() {
             return Err(self.fail(
                 func,
                 "the FMU state pointer is not an FMU state of this FMU",
@@ -463,17 +535,133 @@ impl<M: Model> Instance<M> {
         }
     }
 
+    /// Decodes a serialised state and checks it as parameters and inputs are checked when set,
+    /// so that a crafted state (say, with its checksum recomputed) cannot carry what `fmi2SetReal`
+    /// refuses, such as a period of 1e-300 s that would make the next step run for ever.
     pub fn deserialize(&mut self, bytes: &[u8]) -> CallResult<Snapshot<M>> {
         let f = Func::DeSerializeFMUstate;
         self.enter(f)?;
-        match crate::state_format::decode::<M>(&self.guid, bytes) {
+        let admitted =
+            crate::state_format::decode::<M>(&self.guid, bytes).and_then(|core| self.admit(core));
+        match admitted {
             Ok(core) => Ok(Snapshot {
-                magic: SNAPSHOT_MAGIC,
+                magic: crate::states::magic::<M>(),
                 guid: self.guid.clone(),
+                instance: self.id,
                 core,
             }),
             Err(e) => Err(self.fail(f, e)),
         }
+    }
+
+    /// A decoded state's core, with this instance's handles, if everything in it is in range.
+    fn admit(&self, mut core: Core<M>) -> Result<Core<M>, String> {
+        core.model.rebind(&self.core.model);
+        let (have, want) = (&core.values, &self.initial.values);
+        let lengths = |v: &Values| {
+            [
+                v.real.len(),
+                v.integer.len(),
+                v.boolean.len(),
+                v.string.len(),
+            ]
+        };
+        if lengths(have) != lengths(want) {
+            return Err(format!(
+                "the FMU state holds {:?} (Real, Integer, Boolean, String) values, this FMU has {:?}",
+                lengths(have),
+                lengths(want)
+            ));
+        }
+        if !core.time.is_finite() || core.stop_time.is_some_and(|t| !t.is_finite()) {
+            return Err(format!(
+                "the FMU state's time {} s or stop time {:?} s is not finite",
+                core.time, core.stop_time
+            ));
+        }
+        for block in &self.table.blocks {
+            if !matches!(block.causality, Causality::Parameter | Causality::Input) {
+                continue;
+            }
+            for j in 0..block.len() {
+                let slot = block.slot + j;
+                let checked = match block.kind.storage() {
+                    Storage::Real => check_real(block, &self.table, &have.real[slot]),
+                    Storage::Integer => check_integer(block, &self.table, &have.integer[slot]),
+                    Storage::Boolean | Storage::String => Ok(()),
+                };
+                checked.map_err(|e| format!("the FMU state's \"{}\": {e}", block.name(j)))?;
+            }
+        }
+        core.model.check_state(&core.values)?;
+        Ok(core)
+    }
+
+    /// Refuses a state handle this instance did not hand out (never dereferencing it).
+    fn state_mut(&mut self, func: Func, handle: Handle) -> CallResult<&mut Snapshot<M>> {
+        if let Err(why) = self.states.check(handle, &self.guid, self.id) {
+            return Err(self.fail(func, why.message(handle)));
+        }
+        Ok(self
+            .states
+            .get_mut(handle, &self.guid, self.id)
+            .expect("checked just above"))
+    }
+
+    /// `fmi2GetFMUstate`: a new state (`into` = None), or `into` overwritten.
+    pub fn get_state(&mut self, into: Option<Handle>) -> CallResult<Handle> {
+        let f = Func::GetFMUstate;
+        self.enter(f)?;
+        let Some(handle) = into else {
+            let snap = self.snapshot(f)?;
+            return Ok(self.states.hand_out(snap));
+        };
+        let core = self.core.clone();
+        self.state_mut(f, handle)?.core = core;
+        Ok(handle)
+    }
+
+    /// `fmi2SetFMUstate`.
+    pub fn set_state(&mut self, handle: Handle) -> CallResult<Status> {
+        let f = Func::SetFMUstate;
+        self.enter(f)?;
+        let snap = self.state_mut(f, handle)?.clone();
+        self.restore(&snap)
+    }
+
+    /// `fmi2FreeFMUstate`.
+    pub fn free_state(&mut self, handle: Handle) -> CallResult<Status> {
+        let f = Func::FreeFMUstate;
+        self.enter(f)?;
+        match self.states.free(handle, &self.guid, self.id) {
+            Ok(()) => Ok(Status::Ok),
+            Err(why) => Err(self.fail(f, why.message(handle))),
+        }
+    }
+
+    /// `fmi2SerializedFMUstateSize` and `fmi2SerializeFMUstate`: the bytes of a state.
+    pub fn serialize_state(&mut self, func: Func, handle: Handle) -> CallResult<Vec<u8>> {
+        self.enter(func)?;
+        let snap = self.state_mut(func, handle)?.clone();
+        self.serialize(func, &snap)
+    }
+
+    /// `fmi2DeSerializeFMUstate`: overwrites `into` when it is one of this instance's states,
+    /// otherwise hands out a new one (the argument is output only: whatever else it holds, as an
+    /// uninitialised C variable would, is ignored, never dereferenced).
+    pub fn deserialize_state(&mut self, bytes: &[u8], into: Handle) -> CallResult<Handle> {
+        let snap = self.deserialize(bytes)?;
+        if self.states.contains(into) {
+            self.state_mut(Func::DeSerializeFMUstate, into)?.core = snap.core;
+            Ok(into)
+        } else {
+            Ok(self.states.hand_out(snap))
+        }
+    }
+
+    /// How many FMU states this instance holds (handed out, not freed).
+    pub fn state_count(&self) -> usize {
+        self.states.len()
     }
 
     /// `fmi2GetRealStatus(fmi2LastSuccessfulTime)`.
@@ -521,21 +709,34 @@ pub fn check_real(block: &Block, _: &Table, value: &f64) -> Result<(), String> {
     if !value.is_finite() {
         return Err(format!("{value} is not a finite number"));
     }
-    if let Kind::Real { min, max, unit, .. } = &block.kind {
-        // Formatted only on failure: this runs for every value set (hundreds per step).
-        let u = || unit.map(|u| format!(" {u}")).unwrap_or_default();
-        if let Some(lo) = min
-            && value < lo
-        {
-            let u = u();
-            return Err(format!("{value}{u} is below the minimum {lo}{u}"));
-        }
-        if let Some(hi) = max
-            && value > hi
-        {
-            let u = u();
-            return Err(format!("{value}{u} is above the maximum {hi}{u}"));
-        }
+    match &block.kind {
+        Kind::Real { min, max, unit, .. } => check_range(*value, *min, *max, *unit),
+        _ => Ok(()),
+    }
+}
+
+/// A Real value against its declared min and max, the message in its unit: the one check of
+/// `fmi2SetReal`, deserialised states and the start values an export sets.
+pub fn check_range(
+    value: f64,
+    min: Option<f64>,
+    max: Option<f64>,
+    unit: Option<&str>,
+) -> Result<(), String> {
+    // Formatted only on failure: this runs for every value set (hundreds per step). Debug
+    // formatting writes 1e-12 rather than 0.000000000001.
+    let u = || unit.map(|u| format!(" {u}")).unwrap_or_default();
+    if let Some(lo) = min
+        && value < lo
+    {
+        let u = u();
+        return Err(format!("{value:?}{u} is below the minimum {lo:?}{u}"));
+    }
+    if let Some(hi) = max
+        && value > hi
+    {
+        let u = u();
+        return Err(format!("{value:?}{u} is above the maximum {hi:?}{u}"));
     }
     Ok(())
 }

@@ -6,6 +6,23 @@ use serde::{Serialize, de::DeserializeOwned};
 
 use crate::table::{Table, Values};
 
+/// The most internal sub-steps (integration steps, controller updates) one `fmi2DoStep` may take:
+/// beyond, the step is refused as unbounded work (at 1 ms sub-steps, a step of 10^4 s).
+pub const MAX_SUBSTEPS_PER_STEP: f64 = 1e7;
+
+/// Refuses a step of `h` seconds that would take more than [`MAX_SUBSTEPS_PER_STEP`] sub-steps of
+/// `finest` seconds (`what` names the variable that sets `finest`).
+pub fn check_step_work(h: f64, finest: f64, what: &str) -> Result<(), String> {
+    let n = h / finest;
+    if n.is_finite() && n <= MAX_SUBSTEPS_PER_STEP {
+        Ok(())
+    } else {
+        Err(format!(
+            "a step of {h} s would take {n:.3e} sub-steps of {finest} s ({what}), more than the bound {MAX_SUBSTEPS_PER_STEP:e}: take shorter communication steps"
+        ))
+    }
+}
+
 /// Static facts about a model, written into its modelDescription.xml.
 #[derive(Debug, Clone, Copy)]
 pub struct ModelInfo {
@@ -101,6 +118,15 @@ pub trait Model: Sized + Send + Clone + Serialize + DeserializeOwned + 'static {
     /// from another process, whose resource folder is gone. Default: nothing to take back.
     fn rebind(&mut self, live: &Self) {
         let _ = live;
+    }
+
+    /// Refuses a stored state (from `fmi2DeSerializeFMUstate`, after [`Model::rebind`]) that the
+    /// next call could not handle: non-finite or inconsistent internal state, or one that would
+    /// make the next step's work unbounded. `values` are the state's, already checked against
+    /// the table (types, min/max, finiteness). Default: nothing beyond that check.
+    fn check_state(&self, values: &Values) -> Result<(), String> {
+        let _ = values;
+        Ok(())
     }
 
     /// Sets the internal state from the parameters; must be idempotent. Called before values are

@@ -191,6 +191,9 @@ pub struct Block {
     pub first_vr: u32,
     /// Slot of the first element in its storage vector.
     pub slot: usize,
+    /// A Real output that may legitimately be +-infinite (a minimum over no pairs): the runtime
+    /// refuses every other non-finite output as an overflow.
+    pub may_be_infinite: bool,
 }
 
 impl Block {
@@ -314,6 +317,7 @@ impl<T> Decl<T> {
                 dependencies: Dependencies::None,
                 first_vr: 0,
                 slot: 0,
+                may_be_infinite: false,
             },
             _type: PhantomData,
         }
@@ -391,6 +395,12 @@ impl Decl<f64> {
                 start: None,
             },
         )
+    }
+
+    /// An output whose infinite value means something (e.g. "no pair"), not an overflow.
+    pub fn may_be_infinite(mut self) -> Self {
+        self.block.may_be_infinite = true;
+        self
     }
 
     /// The SI unit (see [`crate::units`]).
@@ -651,15 +661,18 @@ impl Table {
         let bad = |what: &str| format!("{name}: {value} is not {what}");
         match &mut block.kind {
             Kind::Real {
-                start, min, max, ..
+                start,
+                min,
+                max,
+                unit,
+                ..
             } => {
                 let v = value
                     .as_f64()
                     .filter(|v| v.is_finite())
                     .ok_or_else(|| bad("a finite number"))?;
-                if min.is_some_and(|lo| v < lo) || max.is_some_and(|hi| v > hi) {
-                    return Err(format!("{name}: {v} is outside [{min:?}, {max:?}]"));
-                }
+                crate::instance::check_range(v, *min, *max, *unit)
+                    .map_err(|e| format!("{name}: {e}"))?;
                 put(start, len, j, v);
             }
             Kind::Integer { start, .. } => {

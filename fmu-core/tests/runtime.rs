@@ -449,7 +449,12 @@ fn the_generated_description_is_valid_and_matches_the_table() {
     assert!(bad.declare().err().unwrap().contains("causality output"));
     bad.start.clear();
     bad.start.insert("k".into(), serde_json::json!(99.0));
-    assert!(bad.declare().err().unwrap().contains("outside"));
+    assert!(
+        bad.declare()
+            .err()
+            .unwrap()
+            .contains("k: 99.0 1 is above the maximum 10.0 1")
+    );
 }
 
 #[test]

@@ -235,6 +235,13 @@ impl Model for FieldFmu {
         }
     }
 
+    fn rebind(&mut self, live: &Self) {
+        // The number of query points and the variable handles are this instance's
+        // configuration, not the stored state's.
+        self.agents = live.agents;
+        self.v.clone_from(&live.v);
+    }
+
     fn initialize(&mut self, values: &mut Values, ctx: &mut Context) -> Result<(), String> {
         let field = self.field(values);
         if field.kind == FieldKind::Quadratic && !field.quadratic.is_positive_definite() {

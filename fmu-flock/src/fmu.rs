@@ -273,12 +273,16 @@ impl Model for FlockFmu {
                 .unit("m2/s2")
                 .doc("E = V(q) + k2 sum_i F_i + p'p/2 with psi_alpha normalised to 0 beyond r (non-increasing under perfect tracking in a convex field)"),
         );
-        let min_distance = t.add(
-            Decl::real("min_distance")
-                .output()
-                .unit("m")
-                .doc("smallest pairwise distance of q now (x, y only in planar mode); +inf for a single agent"),
-        );
+        let min_distance = Decl::real("min_distance")
+            .output()
+            .unit("m")
+            .doc("smallest pairwise distance of q now (x, y only in planar mode); +inf for a single agent");
+        // With one agent there is no pair, and +inf says so; with more it is an overflow.
+        let min_distance = t.add(if n == 1 {
+            min_distance.may_be_infinite()
+        } else {
+            min_distance
+        });
         let real_param = |t: &mut Table, name: &str, unit: &'static str, start: f64, doc: &str| {
             t.add(
                 Decl::real(name)
@@ -494,6 +498,35 @@ impl Model for FlockFmu {
         }
     }
 
+    fn rebind(&mut self, live: &Self) {
+        // The configuration and the variable handles are this instance's, not the state's.
+        self.config.clone_from(&live.config);
+        self.v.clone_from(&live.v);
+    }
+
+    fn check_state(&self, _values: &Values) -> Result<(), String> {
+        let Some(net) = &self.net else {
+            return Ok(());
+        };
+        if net.len() != self.config.agents {
+            return Err(format!(
+                "the FMU state's network has {} agents, this FMU {}",
+                net.len(),
+                self.config.agents
+            ));
+        }
+        if !net
+            .q()
+            .iter()
+            .chain(net.p())
+            .flatten()
+            .all(|x| x.is_finite())
+        {
+            return Err("the FMU state's reference positions or velocities are not finite".into());
+        }
+        Ok(())
+    }
+
     fn initialize(&mut self, values: &mut Values, ctx: &mut Context) -> Result<(), String> {
         let params = self.params(values);
         let q0 = rows3(self.v.q0.of(values));
@@ -553,6 +586,7 @@ impl Model for FlockFmu {
 
     fn step(&mut self, values: &mut Values, h: f64, _ctx: &mut Context) -> Result<(), String> {
         let net = self.net.as_mut().ok_or("doStep before initialisation")?;
+        fmu_core::check_step_work(h, net.dynamics().params.substep, "the filter's sub-step")?;
         let (x, v) = (rows3(self.v.x.of(values)), rows3(self.v.v.of(values)));
         let (grad, hess) = (rows3(self.v.grad.of(values)), rows6(self.v.hess.of(values)));
         net.step_measured(
