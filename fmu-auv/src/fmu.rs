@@ -22,6 +22,11 @@ use crate::vehicle::{
     ControlMode, ControllerSet, Inputs, ModelKind, Vehicle, VehicleConfig, VehicleState,
 };
 
+/// The largest magnitude a stored vehicle state may hold (positions in m, angles in rad, rates,
+/// times in s): far beyond anything a vehicle reaches, and far enough below overflow that one
+/// step from it cannot turn into inf - inf = NaN inside the controllers.
+const STATE_BOUND: f64 = 1e12;
+
 /// The controller resource's file name inside `resources/`.
 pub const CONTROLLER_FILE: &str = "controller.json";
 
@@ -547,10 +552,10 @@ impl Model for AuvFmu {
             .chain(&s.outer_out)
             .chain(&s.inner_out)
             .chain(&s.applied)
-            .find(|x| !x.is_finite());
+            .find(|x| !x.is_finite() || x.abs() > STATE_BOUND);
         if let Some(x) = absurd {
             return Err(format!(
-                "the FMU state's vehicle state holds {x:?}, not a finite number"
+                "the FMU state's vehicle state holds {x:?}, beyond the {STATE_BOUND:e} (in m, rad, s and their rates) any vehicle reaches"
             ));
         }
         if !(s.t0 <= s.t_ref && s.t_ref <= s.t) {
@@ -665,7 +670,18 @@ impl Model for AuvFmu {
         let (finest, what) = self.finest_period(&cfg);
         fmu_core::check_step_work(h, finest, what)?;
         let veh = self.vehicle(values)?;
-        veh.step(h, &inp);
+        // A plant that overflows within the step (parameters or inputs far outside the vehicle's
+        // envelope, e.g. a current of 1e300 m/s) hands NaN to the controllers, whose f64::clamp
+        // then panics. That is a failed step, not an unusable instance: the vehicle is rebuilt
+        // from the state of the communication point on the next call.
+        if let Err(panic) = fmu_core::catch_panic(|| veh.step(h, &inp)) {
+            self.vehicle = None;
+            return Err(format!(
+                "the vehicle state stopped being finite within the step at t = {} s ({panic}); the state of t = {} s is kept",
+                ctx.time, ctx.time
+            ));
+        }
+        let veh = self.vehicle(values)?;
         let out = veh.outputs();
         self.state = Some(veh.snapshot());
         if !out.x.iter().chain(&out.euler).all(|x| x.is_finite()) {

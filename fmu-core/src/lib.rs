@@ -13,6 +13,8 @@ pub mod config;
 pub mod describe;
 pub mod docs;
 mod export;
+#[cfg(feature = "fuzz")]
+pub mod fuzz;
 pub mod guid;
 mod hash;
 pub mod import;
