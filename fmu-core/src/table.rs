@@ -751,6 +751,7 @@ mod row_tests {
             description: String::new(),
             kind: Kind::Boolean { start: None },
             dependencies: Dependencies::None,
+            may_be_infinite: false,
             first_vr: 0,
             slot: 0,
         }
