@@ -39,7 +39,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 ..Inputs::default()
             },
         );
-        if k % 10 == 0 {
+        if k % std::env::var("EVERY").map_or(10, |v| v.parse().unwrap_or(10)) == 0 {
             let o = veh.outputs();
             println!(
                 "{:.1},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.4},{:.4},{:.3},{:.4},{:.2}",

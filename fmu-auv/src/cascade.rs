@@ -67,6 +67,7 @@ use crate::controller::{DiscreteLpv, LpvInstance};
 use crate::lpv_model::{BODY_SCHEDULING, INNER_SCHEDULING, OUTER_SCHEDULING};
 use crate::params::HippoParams;
 use crate::plant::{State, rotation};
+use crate::station::Station;
 
 /// The frame the outer controller works in (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -104,6 +105,12 @@ const INTEGRAL_ALIGNMENT: f64 = 0.9;
 /// Share of `BodyLimits::pitch_max` beyond which the integral action holds: the attitude
 /// references' limits are not in the anti-windup's view.
 const INTEGRAL_PITCH_SHARE: f64 = 0.8;
+/// Reference speeds [m/s] below which the body loop keeps station (`crate::station`) and above
+/// which it returns to the linear loop.
+const STATION_ENTER: f64 = 0.02;
+const STATION_LEAVE: f64 = 0.04;
+/// Largest change [rad/s^2] of the rates station keeping commands.
+const STATION_RATE_SLEW: f64 = 0.5;
 /// Largest distance [rad] of an integrated attitude reference from the measured attitude.
 const ATTITUDE_LEAD_MAX: f64 = 0.5;
 /// Largest |theta_d| [rad] the body loop commands whatever the vehicle (Euler angles are
@@ -165,6 +172,8 @@ pub struct BodyAux {
     pub guide: [f64; 3],
     /// Integral action [m], body axes: added to the handle error the loop sees.
     pub integral: [f64; 3],
+    /// Station keeping (`crate::station`), the mode for still and slow references.
+    pub station: Station,
 }
 
 impl BodyAux {
@@ -179,25 +188,28 @@ impl BodyAux {
             direction: axis.into(),
             guide: position,
             integral: [0.0; 3],
+            station: Station::default(),
         }
     }
 
     pub fn to_vec(self) -> Vec<f64> {
-        let mut v = Vec::with_capacity(11);
+        let mut v = Vec::with_capacity(16);
         v.extend_from_slice(&self.attitude_ref);
         v.extend_from_slice(&self.direction);
         v.extend_from_slice(&self.guide);
         v.extend_from_slice(&self.integral);
+        v.extend_from_slice(&self.station.to_array());
         v
     }
 
     pub fn from_slice(v: &[f64]) -> Option<Self> {
         match *v {
-            [a, b, c, d, e, g1, g2, g3, i1, i2, i3] => Some(Self {
+            [a, b, c, d, e, g1, g2, g3, i1, i2, i3, s1, s2, s3, s4, s5] => Some(Self {
                 attitude_ref: [a, b],
                 direction: [c, d, e],
                 guide: [g1, g2, g3],
                 integral: [i1, i2, i3],
+                station: Station::from_array([s1, s2, s3, s4, s5]),
             }),
             _ => None,
         }
@@ -225,6 +237,8 @@ pub struct Cascade {
 pub struct BodyLimits {
     /// Quadratic surge drag d_u [kg/m] of the thrust feedforward.
     pub surge_drag: f64,
+    /// Surge inertia m11 = m - X_udot [kg] (station keeping's speed loop).
+    pub surge_mass: f64,
     /// Largest |theta_d| [rad].
     pub pitch_max: f64,
     /// Largest |f| [N] the body loop commands: half of what the rotors give together, the
@@ -241,6 +255,7 @@ impl BodyLimits {
         let sin_max = (PITCH_TORQUE_SHARE * pitch_torque / p.z_g_weight()).min(1.0);
         Self {
             surge_drag: p.damping()[0],
+            surge_mass: p.m_total()[0],
             pitch_max: sin_max.asin().min(PITCH_MAX),
             thrust_max: 0.5 * 4.0 * p.rotor_max,
         }
@@ -308,6 +323,22 @@ impl Cascade {
                 self.outer.step(&rho, &e, &mut self.outer_out);
             }
             OuterFrame::Body { handle } => {
+                if self.station_keeps(x, p) {
+                    let y =
+                        self.aux
+                            .station
+                            .command(x, q, p, c, self.aux.attitude_ref, &self.limits);
+                    // The rates change by at most `STATION_RATE_SLEW`: a yaw rate reversed at
+                    // once saturated the rotors for a moment (measured: 0.05 s after 30 s).
+                    let slew = STATION_RATE_SLEW * self.outer.model.period;
+                    let prev = self.outer_out;
+                    self.outer_out = [
+                        y[0],
+                        y[1].clamp(prev[1] - slew, prev[1] + slew),
+                        y[2].clamp(prev[2] - slew, prev[2] + slew),
+                    ];
+                    return;
+                }
                 let dt = self.outer.model.period;
                 let (g, pg, on) = guide_step(&self.aux.guide, q, p, dt);
                 self.aux.guide = g;
@@ -375,6 +406,27 @@ impl Cascade {
                 }
             }
         }
+    }
+
+    /// Switches the body loop between station keeping and the linear loop on the reference's
+    /// speed |p| [m/s] (hysteresis between `STATION_ENTER` and `STATION_LEAVE`) and says
+    /// whether it keeps station. Leaving, the linear loop starts as from rest where the vehicle
+    /// is: guide on the centre of gravity, direction on the axis, no integral action,
+    /// controller state zero.
+    fn station_keeps(&mut self, x: &State, p: &[f64; 3]) -> bool {
+        let speed = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+        let station = &mut self.aux.station;
+        if !station.engaged && speed < STATION_ENTER {
+            station.engage();
+        } else if station.engaged && speed > STATION_LEAVE {
+            let [theta_d, psi_d] = self.aux.attitude_ref;
+            self.aux = BodyAux {
+                attitude_ref: [theta_d, psi_d],
+                ..BodyAux::at_rest([x[0], x[1], x[2]], [x[3], x[4], x[5]])
+            };
+            self.outer.reset();
+        }
+        self.aux.station.engaged
     }
 
     pub fn update_inner(&mut self, x: &State) {

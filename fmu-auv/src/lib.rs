@@ -23,6 +23,7 @@ pub mod guide;
 pub mod lpv_model;
 pub mod params;
 pub mod plant;
+pub mod station;
 pub mod unicycle;
 pub mod vehicle;
 

@@ -532,61 +532,58 @@ fn fly_in(
 }
 
 #[test]
-fn a_still_reference_5m_away_in_the_horizontal_plane_is_reached_without_circling() {
-    // Issue 11 item 2, the part that holds: the eight horizontal directions of the cube's edges
-    // and faces (astern included), 5 m away, p_ref = 0. Measured before the guide point and the
-    // trailer direction: the vehicle raced at 1 m/s, overshot and circled the point for good
-    // (yaw travel 49-60 rad in 90 s, the rotors saturated for 8-10 s after 30 s, 0.42-0.75 m
-    // off). Now it drives there behind the guide and stops: yaw travel under 3 pi, nothing
-    // saturated after 30 s. Not yet the issue's bars: stopped, the vehicle keeps a few mm/s of
-    // sway from its turn, which the purely quadratic damping removes only like 1/t; the loop
-    // holds the handle point by yawing (r = -v / l), so the centre of gravity slides round it,
-    // 0.19-0.38 m off after 90 s (bound here: 2 l = 0.4 m, the handle's reach); and the 18
-    // directions with a vertical part, steeper than the 0.43 rad the vehicle can climb at, are
-    // still circled (`examples/still_reference` flies one case and prints u, v and r).
+fn a_still_reference_5m_away_is_reached_by_the_centre_of_gravity_without_circling() {
+    // Issue 11 item 2: a reference held still 5 m away from a vehicle at rest, in each of the
+    // 26 directions of the cube (faces, edges, corners; astern included): CG within 0.05 m
+    // after 90 s, total yaw travel under 3 pi, no rotor saturated after 30 s. Measured before
+    // station keeping (`fmu_auv::station`): the 8 horizontal ones 0.19-0.38 m off (the CG slid
+    // round the handle point), the 18 with a vertical part circled (yaw travel 6-60 rad,
+    // 0.20-0.84 m off). `examples/still_reference` flies one case and prints its history.
     use std::f64::consts::PI;
     let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
     let mut failures = vec![];
-    for (dx, dy) in [
-        (1, 0),
-        (1, 1),
-        (0, 1),
-        (-1, 1),
-        (-1, 0),
-        (-1, -1),
-        (0, -1),
-        (1, -1),
-    ] {
-        let d = [dx as f64, dy as f64, 0.0];
-        let n = (d[0] * d[0] + d[1] * d[1]).sqrt();
-        let q = d.map(|c| 5.0 * c / n);
-        let (mut err, mut yaw_travel, mut psi_prev) = (0.0, 0.0, 0.0);
-        let (mut saturated_at_30, mut saturated_end) = (0.0, 0.0);
-        fly_in(
-            &set,
-            90.0,
-            [0.0; 3],
-            |_| (q, [0.0; 3]),
-            |t, o, e| {
-                yaw_travel += (o.euler[2] - psi_prev).abs();
-                psi_prev = o.euler[2];
-                if (t - 30.0).abs() < 1e-6 {
-                    saturated_at_30 = o.saturated_time;
+    for dx in -1i32..=1 {
+        for dy in -1i32..=1 {
+            for dz in -1i32..=1 {
+                if (dx, dy, dz) == (0, 0, 0) {
+                    continue;
                 }
-                saturated_end = o.saturated_time;
-                err = e;
-            },
-        );
-        let late_saturation = saturated_end - saturated_at_30;
-        eprintln!(
-            "still reference at {d:?}: CG {err:.4} m off after 90 s, yaw travel \
-             {yaw_travel:.2} rad, saturated {late_saturation:.2} s after 30 s"
-        );
-        if !(err <= 0.4 && yaw_travel < 3.0 * PI && late_saturation == 0.0) {
-            failures.push((d, err, yaw_travel, late_saturation));
+                let d = [dx as f64, dy as f64, dz as f64];
+                let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                let q = d.map(|c| 5.0 * c / n);
+                let (mut err, mut yaw_travel, mut psi_prev) = (0.0, 0.0, 0.0);
+                let (mut saturated_at_30, mut saturated_end) = (0.0, 0.0);
+                fly_in(
+                    &set,
+                    90.0,
+                    [0.0; 3],
+                    |_| (q, [0.0; 3]),
+                    |t, o, e| {
+                        yaw_travel += (o.euler[2] - psi_prev).abs();
+                        psi_prev = o.euler[2];
+                        if (t - 30.0).abs() < 1e-6 {
+                            saturated_at_30 = o.saturated_time;
+                        }
+                        saturated_end = o.saturated_time;
+                        err = e;
+                    },
+                );
+                let late_saturation = saturated_end - saturated_at_30;
+                eprintln!(
+                    "still reference at {d:?}: CG {err:.4} m off after 90 s, yaw travel \
+                     {yaw_travel:.2} rad, saturated {late_saturation:.2} s after 30 s"
+                );
+                if !(err <= 0.05 && yaw_travel < 3.0 * PI && late_saturation == 0.0) {
+                    failures.push((d, err, yaw_travel, late_saturation));
+                }
+            }
         }
     }
-    assert!(failures.is_empty(), "{failures:?}");
+    assert!(
+        failures.is_empty(),
+        "{} of 26: {failures:?}",
+        failures.len()
+    );
 }
 
 #[test]
