@@ -3,6 +3,8 @@
 //! `a_still_reference_5m_away_is_reached_by_the_centre_of_gravity_without_circling`.
 //!
 //! `cargo run --release -p fmu-auv --example still_reference -- N E D [SECONDS [CURRENT_N CURRENT_E CURRENT_D]]`
+//!
+//! `EVERY=k` prints every k-th 0.1 s step instead of every 10th.
 
 use fmu_auv::vehicle::{ControllerSet, Inputs, Vehicle, VehicleConfig};
 

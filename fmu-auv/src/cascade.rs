@@ -40,6 +40,9 @@
 //!   reference, the loop in its linear region, nothing saturated, the pitch away from its limit,
 //!   the axis within 26 degrees of `t` and the vehicle moving through the water at 0.07 m/s or
 //!   more, and is bounded at 0.2 m.
+//!   Below `STATION_ENTER` of reference speed (until above `STATION_LEAVE`) the loop keeps
+//!   station instead ([`crate::station`]): outputs from the centre of gravity's error directly,
+//!   driving both ways, which the handle point cannot do at rest.
 //!   The thrust gets a feedforward `d_u |u_r| u_r` of the surge drag at the guide's speed
 //!   through the water along the body axis, `u_r = w . R e1`.
 //!   Guidance around the linear loop (`shaped_error`): small errors reach it unchanged; a large

@@ -613,3 +613,43 @@ fn a_vehicle_holds_station_in_a_slow_current() {
         assert!(worst <= 0.1, "current {current:?}: {worst} m");
     }
 }
+
+#[test]
+#[ignore = "issue 11 item 2 (b), not reached yet: 2.54 x the speed, 0.48 m off (the linear loop); \
+            station keeping on it (thresholds raised above 0.05 m/s) 1.13 x, 0.35 m"]
+fn a_slow_small_circle_is_followed_without_orbiting() {
+    // Issue 11 item 2: a 0.1 m circle at 0.05 m/s, starting on the vehicle at rest along its
+    // axis: after the first 30 s the vehicle moves at most 1.5 times the reference's speed and
+    // its CG stays within 0.1 m of the reference. Measured with the linear loop on it (the
+    // handle point 0.2 m ahead runs a 0.22 m circle): 2.54 times the speed, 0.48 m off.
+    let (radius, speed) = (0.1, 0.05);
+    let w = speed / radius;
+    let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
+    let (mut worst_speed, mut worst_err) = (0.0f64, 0.0f64);
+    fly_in(
+        &set,
+        150.0,
+        [0.0; 3],
+        |t| {
+            (
+                [radius * (w * t).sin(), radius * (1.0 - (w * t).cos()), 0.0],
+                [speed * (w * t).cos(), speed * (w * t).sin(), 0.0],
+            )
+        },
+        |t, o, e| {
+            if t > 30.0 {
+                worst_speed = worst_speed.max(o.v.iter().map(|c| c * c).sum::<f64>().sqrt());
+                worst_err = worst_err.max(e);
+            }
+        },
+    );
+    eprintln!(
+        "0.1 m circle at 0.05 m/s after 30 s: vehicle speed up to {:.2} x the reference's, CG \
+         within {worst_err:.4} m",
+        worst_speed / speed
+    );
+    assert!(
+        worst_speed <= 1.5 * speed && worst_err <= 0.1,
+        "{worst_speed} m/s, {worst_err} m"
+    );
+}
