@@ -3,6 +3,8 @@
 //! `a_still_reference_5m_away_is_reached_by_the_centre_of_gravity_without_circling`.
 //!
 //! `cargo run --release -p fmu-auv --example still_reference -- N E D [SECONDS [CURRENT_N CURRENT_E CURRENT_D]]`
+//!
+//! `EVERY=k` prints every k-th 0.1 s step instead of every 10th.
 
 use fmu_auv::vehicle::{ControllerSet, Inputs, Vehicle, VehicleConfig};
 
@@ -39,7 +41,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 ..Inputs::default()
             },
         );
-        if k % 10 == 0 {
+        if k % std::env::var("EVERY").map_or(10, |v| v.parse().unwrap_or(10)) == 0 {
             let o = veh.outputs();
             println!(
                 "{:.1},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.4},{:.4},{:.3},{:.4},{:.2}",
