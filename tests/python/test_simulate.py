@@ -373,20 +373,20 @@ def test_source_seeking_3d_centroid_settles_on_the_source(runs_3d, seed):
     assert f["within_0_5_from"] <= 120.0, f
 
 
-LAGGING = pytest.mark.xfail(strict=True, reason="today's auv.fmu: vehicles starting from rest lag "
-                            "their references by metres over the first minute (issue 11 item 2)")
-STALLED = pytest.mark.xfail(strict=True, reason="today's auv.fmu: a vehicle stalls 0.3-0.6 m off a still "
-                            "reference (its handle point, not its CG, converges; issue 11 item 2)")
+CROSSING = pytest.mark.xfail(strict=True, reason="seed 3: two vehicles catching up with their references "
+                             "(up to 5.9 m behind at 20 s) pass 3.94 m apart at t = 56.5 s while their "
+                             "references are 6.79 m apart; the reference coupling has no repulsion on the "
+                             "vehicles' own positions (issue 11 stays open on this)")
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3, pytest.param(4, marks=LAGGING), pytest.param(5, marks=LAGGING)])
+@pytest.mark.parametrize("seed", [1, 2, pytest.param(3, marks=CROSSING), 4, 5])
 def test_source_seeking_3d_keeps_pairs_apart(runs_3d, seed):
+    """No two vehicles closer than 0.6 d after 20 s."""
     s = runs_3d[("hippocampus", seed)][0]
     assert s["min_pairwise_distance_after_20s"] >= 0.6 * D_3D, s["min_pairwise_distance_after_20s"]
 
 
-@pytest.mark.parametrize("seed", [pytest.param(1, marks=STALLED), pytest.param(2, marks=STALLED),
-                                  pytest.param(3, marks=STALLED), 4, 5])
+@pytest.mark.parametrize("seed", SEEDS)
 def test_source_seeking_3d_final_edges_match_perfect_tracking(runs_3d, seed):
     """The final edge lengths' 5th and 95th percentiles within 0.05 d of the perfect-tracking
     run's."""
