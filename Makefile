@@ -74,6 +74,14 @@ demo: build fmus venv
 	$(SHOAL) ssp examples/scenarios/source-seeking-3d.toml -o out/demo/system.ssp --fmus out/demo/fmu
 	$(SHOAL) check out/demo/fmu/auv.fmu
 	$(SHOAL) simulate examples/scenarios/source-seeking-3d.toml --out out/demo/run --fmus out/demo/fmu --threads 2
+	@# The calm lattice in one figure: the same scenario with the paper's eq. (9) coupling and with
+	@# perfect tracking beside it (out/demo/calm-lattice.png).
+	sed 's/^coupling = "reference"/coupling = "measured"/' examples/scenarios/source-seeking-3d.toml > out/demo/measured.toml
+	sed 's/^model = "hippocampus"/model = "perfect"/' examples/scenarios/source-seeking-3d.toml > out/demo/perfect.toml
+	$(SHOAL) simulate out/demo/measured.toml --out out/demo/measured --fmus out/demo/fmu --threads 2 --quiet --no-plots
+	$(SHOAL) simulate out/demo/perfect.toml --out out/demo/perfect --fmus out/demo/fmu --quiet --no-plots
+	$(PY) examples/calm_lattice.py out/demo/calm-lattice.png measured=out/demo/measured \
+	  reference=out/demo/run perfect=out/demo/perfect
 	$(SHOAL) simulate examples/scenarios/helix.toml --out out/demo/helix --fmus out/demo/fmu
 
 clean:
