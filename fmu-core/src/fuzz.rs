@@ -146,10 +146,32 @@ fn drive<M: Model>(i: &mut Instance<M>) {
     }
 }
 
+/// The value references of `switches`: Boolean variables that make the model panic on purpose
+/// (field.fmu's `debug.panic_on_step`, which tests the fmi2Fatal path), kept false.
+fn switch_references<M: Model>(i: &Instance<M>, switches: &[&str]) -> Vec<u32> {
+    i.table()
+        .blocks
+        .iter()
+        .filter(|b| b.kind.storage() == Storage::Boolean)
+        .flat_map(|b| (0..b.len()).map(move |j| (b, j)))
+        .filter(|(b, j)| switches.contains(&b.name(*j).as_str()))
+        .map(|(b, j)| b.first_vr + j as u32)
+        .collect()
+}
+
 /// Deserialises a damaged state into `i`; when it is accepted, restores it and steps on.
-pub fn exercise_state<M: Model>(i: &mut Instance<M>, bytes: &[u8]) {
+pub fn exercise_state<M: Model>(i: &mut Instance<M>, bytes: &[u8], switches: &[u32]) {
     if let Ok(snapshot) = i.deserialize(bytes) {
         if i.restore(&snapshot).is_ok() {
+            for &vr in switches {
+                let _ = i.set(
+                    Func::SetBoolean,
+                    Storage::Boolean,
+                    &[vr],
+                    &[false],
+                    check_nothing,
+                );
+            }
             drive(i);
         }
     } else {
@@ -187,10 +209,12 @@ fn op(variables: u32) -> impl Strategy<Value = Op> {
     ]
 }
 
-/// Applies a random sequence of setter calls, initialisation, steps and resets.
-pub fn exercise_setters<M: Model>(i: &mut Instance<M>, ops: &[Op]) {
+/// Applies a random sequence of setter calls, initialisation, steps and resets (leaving the
+/// `switches` alone).
+pub fn exercise_setters<M: Model>(i: &mut Instance<M>, ops: &[Op], switches: &[u32]) {
     for op in ops {
         let _ = match op {
+            Op::Boolean(v, _) if switches.contains(v) => continue,
             Op::Real(v, x) => i.set(Func::SetReal, Storage::Real, &[*v], &[*x], check_real),
             Op::Integer(v, x) => i.set(
                 Func::SetInteger,
@@ -232,8 +256,10 @@ fn cases() -> u32 {
 
 /// Fuzzes the states of `make()`'s instances: the base state is taken after initialisation
 /// and `steps` steps of 0.01 s; each case deserialises a damaged copy into a fresh instance.
-pub fn fuzz_states<M: Model>(make: impl Fn() -> Instance<M>, steps: usize) {
+/// `switches` name the Boolean variables that panic on purpose (kept false).
+pub fn fuzz_states<M: Model>(make: impl Fn() -> Instance<M>, steps: usize, switches: &[&str]) {
     let mut i = make();
+    let switches = switch_references(&i, switches);
     i.enter_initialization_mode().expect("initialisation");
     i.exit_initialization_mode().expect("initialisation");
     for _ in 0..steps {
@@ -252,15 +278,18 @@ pub fn fuzz_states<M: Model>(make: impl Fn() -> Instance<M>, steps: usize) {
         .run(&mutation(), |m| {
             let bytes = apply(&base, &m);
             let mut j = make();
-            exercise_state(&mut j, &bytes);
+            exercise_state(&mut j, &bytes, &switches);
             Ok(())
         })
         .unwrap();
 }
 
-/// Fuzzes the value setters of `make()`'s instances with random call sequences.
-pub fn fuzz_setters<M: Model>(make: impl Fn() -> Instance<M>) {
-    let variables = make().table().variable_count();
+/// Fuzzes the value setters of `make()`'s instances with random call sequences (`switches` as
+/// for [`fuzz_states`]).
+pub fn fuzz_setters<M: Model>(make: impl Fn() -> Instance<M>, switches: &[&str]) {
+    let first = make();
+    let variables = first.table().variable_count();
+    let switches = switch_references(&first, switches);
     let mut runner = TestRunner::new(Config {
         cases: cases(),
         failure_persistence: None,
@@ -269,7 +298,7 @@ pub fn fuzz_setters<M: Model>(make: impl Fn() -> Instance<M>) {
     runner
         .run(&prop::collection::vec(op(variables), 1..40), |ops| {
             let mut i = make();
-            exercise_setters(&mut i, &ops);
+            exercise_setters(&mut i, &ops, &switches);
             Ok(())
         })
         .unwrap();
