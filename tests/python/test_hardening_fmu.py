@@ -350,8 +350,10 @@ def test_f8_outputs_that_overflow_from_finite_inputs_are_errors(unpacked):
         "field": ({"agent[1].x[1]": 1e300}, False, "agent[1].F"),
         # |q_ref - x| with every component 1e300 (external control: the plant stays at rest).
         "auv": ({"q_ref[1]": 1e300, "q_ref[2]": 1e300, "q_ref[3]": 1e300}, True, "track_error"),
-        # E = V(q) + k2 sum F + p'p/2 after a step with a measured velocity of 1e300 m/s.
-        "flock": ({"agent[1].v[1]": 1e300}, True, "energy"),
+        # E = V(q) + k2 sum F + p'p/2 after a step with a gradient of 1e300 (p' = -k2 grad in
+        # either coupling; the measured velocity enters the default `reference` coupling only
+        # through its tether, which is off by default).
+        "flock": ({"agent[1].grad[1]": 1e300}, True, "energy"),
     }
     for name, (inputs, step, output) in cases.items():
         f = unpacked(name)

@@ -312,8 +312,9 @@ def test_a_full_disk_with_plots_still_writes_the_summary(tmp_path, small_disk):
                   .replace('model = "hippocampus"', 'model = "perfect"'))
     fmus = tmp_path / "fmu"
     env = env_with_tmp(tmp_path / "tmp")
-    subprocess.run([str(shoal_binary()), "export", "--out", str(fmus)], check=True, env=env,
-                   capture_output=True)
+    # FMUs that fit the scenario (simulate --fmus refuses others): 20 agents, one drifting source.
+    subprocess.run([str(shoal_binary()), "export", "--out", str(fmus), "--agents", "20",
+                    "--field", "time_varying", "--sources", "1"], check=True, env=env, capture_output=True)
     out = small_disk / "out"
     r = subprocess.run([str(shoal_binary()), "simulate", str(sc), "--out", str(out), "--fmus", str(fmus),
                         "--quiet"], capture_output=True, text=True, env=env, timeout=300)
