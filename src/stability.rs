@@ -70,9 +70,22 @@ fn field(loaded: &Loaded) -> Option<Field> {
     })
 }
 
+/// Flocks larger than this skip the check: it linearises the whole loop densely and takes its
+/// eigenvalues, O(N^3) in the agents (measured: 0.3 s at 20 agents, 2 s at 60, 83 s at 200,
+/// far longer than the run it reports on).
+pub const MAX_AGENTS: usize = 64;
+
 /// The check as a JSON value, or the reason it could not be made; None without a flock.
 pub fn report(loaded: &Loaded, coupling: Coupling) -> Option<serde_json::Value> {
     let (params, field) = (flock_params(loaded)?, field(loaded)?);
+    let n = loaded.positions.len();
+    if n > MAX_AGENTS {
+        return Some(serde_json::json!({
+            "skipped": format!(
+                "{n} agents: the sampled-loop check is dense, O(N^3), and runs for at most {MAX_AGENTS} agents"
+            )
+        }));
+    }
     let sample = |x: &[f64; 3]| {
         let e = field.eval(*x, 0.0);
         FieldSample {
@@ -96,4 +109,24 @@ pub fn report(loaded: &Loaded, coupling: Coupling) -> Option<serde_json::Value> 
             Err(e) => serde_json::json!({ "error": e }),
         },
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn small_flocks_get_the_check_and_large_ones_say_why_not() {
+        let text = include_str!("../examples/scenarios/source-seeking-3d.toml")
+            .replace("model = \"hippocampus\"", "model = \"perfect\"");
+        let dir = tempfile::tempdir().unwrap();
+        for (n, skipped) in [(20, false), (MAX_AGENTS + 1, true)] {
+            let path = dir.path().join(format!("s{n}.toml"));
+            std::fs::write(&path, text.replace("agents = 20", &format!("agents = {n}"))).unwrap();
+            let loaded = crate::scenario::load(&path).unwrap();
+            let r = report(&loaded, Coupling::GaussSeidel).unwrap();
+            assert_eq!(r.get("skipped").is_some(), skipped, "{n} agents: {r}");
+            assert_eq!(r.get("measured").is_some(), !skipped, "{n} agents: {r}");
+        }
+    }
 }
