@@ -57,6 +57,19 @@ impl VehicleLoop {
     }
 }
 
+/// The field's gradients and Hessians at the positions `x`.
+fn sample_at(
+    field: &dyn Fn(&[f64; 3]) -> FieldSample,
+    x: &[[f64; 3]],
+) -> (Vec<[f64; 3]>, Vec<[f64; 6]>) {
+    x.iter()
+        .map(|x| {
+            let s = field(x);
+            (s.grad, s.hess)
+        })
+        .unzip()
+}
+
 /// The Jacobians of the accelerations at `(x, v = 0)`, with the field sampled at the
 /// positions: `(d a / d x, d a / d v)`, `n dims` square, by central differences.
 pub fn jacobians(
@@ -69,13 +82,7 @@ pub fn jacobians(
     let m = n * dims;
     let mut grid = CellGrid::new();
     let mut eval = |x: &[[f64; 3]], v: &[[f64; 3]]| {
-        let (grad, hess): (Vec<_>, Vec<_>) = x
-            .iter()
-            .map(|x| {
-                let s = field(x);
-                (s.grad, s.hess)
-            })
-            .unzip();
+        let (grad, hess) = sample_at(field, x);
         let mut out = vec![[0.0; 3]; n];
         dynamics.accelerations(&mut grid, x, v, &grad, &hess, &mut out);
         out
@@ -242,13 +249,7 @@ pub fn equilibrium(
     let mut net = Network::new(measured, q0.to_vec(), vec![[0.0; 3]; q0.len()])?;
     for _ in 0..(settle / h).ceil() as usize {
         let (x, v) = (net.q().to_vec(), net.p().to_vec());
-        let (grad, hess): (Vec<_>, Vec<_>) = x
-            .iter()
-            .map(|x| {
-                let s = field(x);
-                (s.grad, s.hess)
-            })
-            .unzip();
+        let (grad, hess) = sample_at(field, &x);
         net.step_measured(
             h,
             &crate::Measured {
