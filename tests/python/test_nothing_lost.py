@@ -35,30 +35,7 @@ def counter(tmp_path_factory) -> pathlib.Path:
 def system(dir: pathlib.Path, fmu: pathlib.Path, stop: float, step: float, b_params: str = "",
            a_params: str = "") -> pathlib.Path:
     """a: y = 1 + 2 t (Euler is exact); b: y' = a.y, b.steps counts b's steps."""
-    p = dir / "system.toml"
-    p.write_text(f"""
-name = "two-counters"
-record = ["b.y", "b.steps"]
-
-[experiment]
-stop = {stop}
-step = {step}
-
-[[component]]
-name = "a"
-fmu = "{fmu}"
-params = {{ rate = 2.0, x0 = 1.0 {a_params} }}
-
-[[component]]
-name = "b"
-fmu = "{fmu}"
-params = {{ rate = 0.0, gain = 1.0 {b_params} }}
-
-[[connection]]
-from = "a.y"
-to = "b.u"
-""")
-    return p
+    return cfmu.two_counters(dir / "system.toml", fmu, stop, step, a_params=a_params, b_params=b_params)
 
 
 def env_with_tmp(tmp: pathlib.Path) -> dict:

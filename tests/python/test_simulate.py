@@ -47,31 +47,7 @@ def column(path, name):
 
 def two_counters(dir: pathlib.Path, fmu: pathlib.Path, coupling: str, extra_b: str = "") -> pathlib.Path:
     """a: y = 1 + 2 t; b: y' = u with u = a.y."""
-    p = dir / f"two-{coupling}.toml"
-    p.write_text(f"""
-name = "two-counters"
-record = ["b.y", "b.steps"]
-
-[experiment]
-stop = 1.0
-step = 0.1
-coupling = "{coupling}"
-
-[[component]]
-name = "a"
-fmu = "{fmu}"
-params = {{ rate = 2.0, x0 = 1.0 }}
-
-[[component]]
-name = "b"
-fmu = "{fmu}"
-params = {{ rate = 0.0, gain = 1.0 {extra_b} }}
-
-[[connection]]
-from = "a.y"
-to = "b.u"
-""")
-    return p
+    return cfmu.two_counters(dir / f"two-{coupling}.toml", fmu, coupling=coupling, b_params=extra_b)
 
 
 @pytest.mark.parametrize("coupling", ["jacobi", "gauss-seidel"])
