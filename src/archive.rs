@@ -114,6 +114,17 @@ impl Archive {
         Ok(Unpacked { dir, xml })
     }
 
+    /// The entry names as the archive lists them, leaving out names that do not decode (not
+    /// yet checked against the rules: [`read`] checks the one it reads).
+    ///
+    /// [`read`]: Self::read
+    pub fn names(&self) -> Vec<String> {
+        self.zip
+            .file_names()
+            .filter_map(|n| n.ok().map(|n| n.into_owned()))
+            .collect()
+    }
+
     /// Reads one entry (at most `limit` bytes), without unpacking the rest; `None` when the
     /// archive has no entry of that name.
     pub fn read(&mut self, name: &str, limit: u64) -> Result<Option<Vec<u8>>, String> {

@@ -317,6 +317,20 @@ fn run(cli: Cli) -> CliResult<()> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Before anything else runs (no thread, no unpacked FMU): a pythonfmu FMU needs libpython
+    // loaded, which shoal gets by running itself again with LD_PRELOAD (python_host).
+    let python_fmus = match &cli.command {
+        Command::Simulate { scenario, .. } => master::python_host::system_file_fmus(scenario),
+        Command::Check { fmu, .. } => vec![fmu.clone()],
+        _ => Vec::new(),
+    };
+    if let Err(e) = master::python_host::ensure_libpython(&python_fmus) {
+        master::interrupt::say_err(&format!("shoal: {e}"));
+        // `check` goes on and reports the loader's own message; a run cannot.
+        if !matches!(cli.command, Command::Check { .. }) {
+            return ExitCode::from(CliError::Failed(e).exit_code());
+        }
+    }
     // Ctrl-C is honoured from here on by the commands that write results or FMUs: they stop
     // at their next safe point and clean up (a second Ctrl-C gives up on a hung FMU call).
     // The others keep the default: Ctrl-C ends them at once.

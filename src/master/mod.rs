@@ -25,6 +25,7 @@
 pub mod fmu;
 pub mod interrupt;
 pub mod logs;
+pub mod python_host;
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::fmt;

@@ -1,0 +1,412 @@
+//! pythonfmu FMUs in a process that is not Python.
+//!
+//! pythonfmu's binary calls libpython (`Py_Initialize`, `_Py_NoneStruct`, ...) but does not
+//! link it (pythonfmu issues #202 and #206): inside a Python process (fmpy) the symbols are
+//! there, anywhere else `dlopen` fails with "undefined symbol: _Py_NoneStruct". Loading
+//! libpython with `RTLD_GLOBAL` first would be `unsafe` in this crate, and all `unsafe` lives
+//! in fmu-core, which holds the FMUs' runtime only. So, before anything else runs (no thread,
+//! no unpacked FMU yet), shoal reads the FMUs' binaries without loading them (their ELF
+//! dynamic symbols and `DT_NEEDED`, with `object`); when one needs libpython that it does not
+//! link and the process has not loaded, shoal runs itself again, once, with `LD_PRELOAD` of
+//! the libpython that the user's Python uses (`$VIRTUAL_ENV/bin/python3`, else `python3` on
+//! `PATH`): the Python that built the FMU and that fmpy would run it in. [`GUARD`] marks the
+//! second process, so that it never runs a third. Where no shared libpython is found, the
+//! error says why and gives the `LD_PRELOAD=... shoal ...` command to use instead.
+
+use std::collections::BTreeSet;
+use std::ffi::OsString;
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Set (to the preloaded library) in the environment of the process shoal runs again as.
+pub const GUARD: &str = "SHOAL_LIBPYTHON_PRELOADED";
+
+/// What asks the user's Python where its library is: one `key=value` line each.
+const QUERY: &str = r#"
+import site, sys, sysconfig
+v = sysconfig.get_config_var
+print("executable=" + sys.executable)
+print("version=" + sys.version.split()[0])
+for k in ("LIBDIR", "MULTIARCH", "LIBPL", "INSTSONAME", "LDLIBRARY", "Py_ENABLE_SHARED"):
+    print(k + "=" + str(v(k) or ""))
+# A venv's packages are not on the path of an interpreter embedded in another program.
+if sys.prefix != sys.base_prefix:
+    print("site=" + ":".join(site.getsitepackages()))
+"#;
+
+/// An FMU binary that needs libpython.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Need {
+    pub fmu: PathBuf,
+    /// The archive entry, e.g. `binaries/linux64/TidalCurrent.so`.
+    pub binary: String,
+    /// Undefined (non-weak) `Py*` / `_Py*` symbols.
+    pub symbols: usize,
+    /// One of them (`_Py_NoneStruct` when present: the one the loader names).
+    pub example: String,
+}
+
+/// The FMU files a generic system file names: none for a scenario (its FMUs are shoal's own)
+/// or for a file that does not parse (`simulate` reports that itself, with the line).
+pub fn system_file_fmus(path: &Path) -> Vec<PathBuf> {
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Vec::new();
+    };
+    if !crate::scenario::is_system_file(&text) {
+        return Vec::new();
+    }
+    let Ok(file) = toml::from_str::<crate::scenario::SystemFile>(&text) else {
+        return Vec::new();
+    };
+    let base = path.parent().unwrap_or(Path::new("."));
+    let unique: BTreeSet<PathBuf> = file.component.iter().map(|c| base.join(&c.fmu)).collect();
+    unique.into_iter().collect()
+}
+
+/// Makes sure libpython is loaded when one of `fmus` needs it: returns at once when none does
+/// or the process has it, else runs shoal again with `LD_PRELOAD` (and does not return), or
+/// says why it cannot.
+pub fn ensure_libpython(fmus: &[PathBuf]) -> Result<(), String> {
+    let Some(need) = fmus.iter().find_map(|f| needs_libpython(f)) else {
+        return Ok(());
+    };
+    let loaded = libpython_loaded();
+    if loaded == Some(true) {
+        return Ok(());
+    }
+    let what = format!(
+        "{}: {} needs libpython ({} undefined Py symbols such as {}; pythonfmu does not link it)",
+        need.fmu.display(),
+        need.binary,
+        need.symbols,
+        need.example
+    );
+    if let Some(lib) = std::env::var_os(GUARD) {
+        if loaded.is_none() {
+            // No /proc to look in: trust the preload made for this very purpose.
+            return Ok(());
+        }
+        return Err(format!(
+            "{what}, and it is still not loaded after running again with LD_PRELOAD={}: \
+             the dynamic loader did not take it (it says why above); run with LD_PRELOAD set \
+             to a shared libpython that loads: {}",
+            Path::new(&lib).display(),
+            workaround()
+        ));
+    }
+    let python = python();
+    let cfg = PyConfig::query(&python).map_err(|why| format!("{what}: {why}; {}", workaround()))?;
+    let lib = cfg
+        .libpython()
+        .map_err(|why| format!("{what}: {why}; {}", workaround()))?;
+    super::interrupt::say_err(&format!(
+        "shoal: {what}: running again with LD_PRELOAD={} (the library of {}, Python {})",
+        lib.display(),
+        cfg.executable,
+        cfg.version
+    ));
+    let mut preload = OsString::from(&lib);
+    if let Some(old) = std::env::var_os("LD_PRELOAD").filter(|o| !o.is_empty()) {
+        preload.push(":");
+        preload.push(old);
+    }
+    let exe = std::env::current_exe()
+        .map_err(|e| format!("{what}: cannot find shoal's own executable to run it again: {e}"))?;
+    let mut args = std::env::args_os();
+    let mut cmd = Command::new(&exe);
+    if let Some(arg0) = args.next() {
+        cmd.arg0(arg0);
+    }
+    cmd.args(args).env("LD_PRELOAD", preload).env(GUARD, &lib);
+    if let Some(site) = &cfg.site {
+        let mut path = OsString::from(site);
+        if let Some(old) = std::env::var_os("PYTHONPATH").filter(|o| !o.is_empty()) {
+            path.push(":");
+            path.push(old);
+        }
+        cmd.env("PYTHONPATH", path);
+    }
+    // `exec` returns only when it failed.
+    let e = cmd.exec();
+    Err(format!(
+        "{what}: cannot run {} again with LD_PRELOAD={}: {e}",
+        exe.display(),
+        lib.display()
+    ))
+}
+
+/// The libpython need of an FMU's Linux binaries; `None` also for a file that cannot be read
+/// (loading it reports that, with the archive rules' own words).
+pub fn needs_libpython(fmu: &Path) -> Option<Need> {
+    let mut archive = crate::archive::Archive::open(fmu).ok()?;
+    let binaries = archive
+        .names()
+        .into_iter()
+        .filter(|n| n.starts_with("binaries/linux64/") && n.ends_with(".so"));
+    for binary in binaries.collect::<Vec<_>>() {
+        let Ok(Some(bytes)) = archive.read(&binary, crate::archive::MAX_ENTRY_BYTES) else {
+            continue;
+        };
+        if let Ok(Some((symbols, example))) = unlinked_python_symbols(&bytes) {
+            return Some(Need {
+                fmu: fmu.to_owned(),
+                binary,
+                symbols,
+                example,
+            });
+        }
+    }
+    None
+}
+
+/// The number of undefined, non-weak `Py*` / `_Py*` dynamic symbols of an ELF shared library
+/// and one of them, or `None` when it has none or links libpython itself (`DT_NEEDED`).
+pub fn unlinked_python_symbols(elf: &[u8]) -> Result<Option<(usize, String)>, object::Error> {
+    use object::Object;
+    use object::read::NameOrOrdinal;
+    let file = object::File::parse(elf)?;
+    for lib in file.import_libraries()? {
+        if is_libpython(lib?.name()) {
+            return Ok(None);
+        }
+    }
+    let mut names = Vec::new();
+    for import in file.imports()? {
+        let import = import?;
+        if let (false, NameOrOrdinal::Name(name)) = (import.is_weak(), import.name())
+            && (name.starts_with(b"Py") || name.starts_with(b"_Py"))
+        {
+            names.push(String::from_utf8_lossy(name).into_owned());
+        }
+    }
+    let example = names
+        .iter()
+        .find(|n| *n == "_Py_NoneStruct")
+        .or(names.first())
+        .cloned();
+    Ok(example.map(|e| (names.len(), e)))
+}
+
+/// A file name (or path) that is a libpython shared library.
+fn is_libpython(name: &[u8]) -> bool {
+    let file = name.rsplit(|&b| b == b'/').next().unwrap_or(name);
+    file.starts_with(b"libpython") && file.windows(3).any(|w| w == b".so")
+}
+
+/// Whether this process has libpython mapped (`None`: no /proc/self/maps to tell).
+fn libpython_loaded() -> Option<bool> {
+    let maps = std::fs::read("/proc/self/maps").ok()?;
+    Some(maps.split(|&b| b == b'\n').any(|line| {
+        line.rsplit(|&b| b == b' ')
+            .next()
+            .is_some_and(|path| path.starts_with(b"/") && is_libpython(path))
+    }))
+}
+
+/// The user's Python: the active venv's, else `python3` on `PATH`.
+fn python() -> PathBuf {
+    if let Some(venv) = std::env::var_os("VIRTUAL_ENV") {
+        let p = Path::new(&venv).join("bin").join("python3");
+        if p.is_file() {
+            return p;
+        }
+    }
+    PathBuf::from("python3")
+}
+
+/// The command line to run instead: this one with `LD_PRELOAD` in front.
+fn workaround() -> String {
+    let args: Vec<String> = std::env::args_os()
+        .map(|a| a.to_string_lossy().into_owned())
+        .collect();
+    format!(
+        "to run it by hand: LD_PRELOAD=/path/to/libpython3.X.so.1.0 {}",
+        args.join(" ")
+    )
+}
+
+/// What the user's Python says about its library (sysconfig).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct PyConfig {
+    pub executable: String,
+    pub version: String,
+    pub libdir: String,
+    pub multiarch: String,
+    pub libpl: String,
+    pub instsoname: String,
+    pub ldlibrary: String,
+    pub shared: bool,
+    /// A venv's site-packages (`:`-separated), for the embedded interpreter's `PYTHONPATH`.
+    pub site: Option<String>,
+}
+
+impl PyConfig {
+    fn query(python: &Path) -> Result<Self, String> {
+        let out = Command::new(python)
+            .args(["-I", "-c", QUERY])
+            .output()
+            .map_err(|e| {
+                format!(
+                    "cannot run {} to find its libpython: {e} (activate the venv the FMU was \
+                     built in, or put a python3 on PATH)",
+                    python.display()
+                )
+            })?;
+        if !out.status.success() {
+            return Err(format!(
+                "{} -c (sysconfig query) failed with {}: {}",
+                python.display(),
+                out.status,
+                String::from_utf8_lossy(&out.stderr).trim()
+            ));
+        }
+        Ok(Self::parse(&String::from_utf8_lossy(&out.stdout)))
+    }
+
+    fn parse(text: &str) -> Self {
+        let mut c = PyConfig::default();
+        for (k, v) in text.lines().filter_map(|l| l.split_once('=')) {
+            let v = v.to_owned();
+            match k {
+                "executable" => c.executable = v,
+                "version" => c.version = v,
+                "LIBDIR" => c.libdir = v,
+                "MULTIARCH" => c.multiarch = v,
+                "LIBPL" => c.libpl = v,
+                "INSTSONAME" => c.instsoname = v,
+                "LDLIBRARY" => c.ldlibrary = v,
+                "Py_ENABLE_SHARED" => c.shared = v == "1",
+                "site" => c.site = Some(v).filter(|s| !s.is_empty()),
+                _ => {}
+            }
+        }
+        c
+    }
+
+    /// The shared libpython file: `INSTSONAME` (the name the loader wants), else `LDLIBRARY`,
+    /// in `LIBDIR`, `LIBDIR/MULTIARCH` (Debian) or `LIBPL`.
+    pub fn libpython(&self) -> Result<PathBuf, String> {
+        let who = format!("{} (Python {})", self.executable, self.version);
+        let names: Vec<&str> = [&self.instsoname, &self.ldlibrary]
+            .into_iter()
+            .map(String::as_str)
+            .filter(|n| is_libpython(n.as_bytes()))
+            .collect();
+        if names.is_empty() {
+            return Err(format!(
+                "{who} has no shared libpython (Py_ENABLE_SHARED = {}, LDLIBRARY = {:?}): it was \
+                 built static-only, and a pythonfmu FMU needs the shared library (a Python built \
+                 with --enable-shared, e.g. Debian's libpython3.X package or pyenv with \
+                 PYTHON_CONFIGURE_OPTS=--enable-shared)",
+                u8::from(self.shared),
+                self.ldlibrary
+            ));
+        }
+        let dirs: Vec<PathBuf> = [
+            PathBuf::from(&self.libdir),
+            Path::new(&self.libdir).join(&self.multiarch),
+            PathBuf::from(&self.libpl),
+        ]
+        .into_iter()
+        .filter(|d| d.is_absolute())
+        .collect();
+        let tried: Vec<PathBuf> = names
+            .iter()
+            .flat_map(|n| dirs.iter().map(move |d| d.join(n)))
+            .collect();
+        tried.iter().find(|p| p.is_file()).cloned().ok_or_else(|| {
+            format!(
+                "{who} names its shared libpython {:?}, but it is in none of {}",
+                names[0],
+                tried
+                    .iter()
+                    .map(|p| p.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config(dir: &Path, instsoname: &str, ldlibrary: &str) -> PyConfig {
+        PyConfig {
+            executable: "/opt/py/bin/python3".into(),
+            version: "3.11.7".into(),
+            libdir: dir.join("lib").display().to_string(),
+            multiarch: "x86_64-linux-gnu".into(),
+            libpl: dir.join("lib/python3.11/config").display().to_string(),
+            instsoname: instsoname.into(),
+            ldlibrary: ldlibrary.into(),
+            shared: ldlibrary.ends_with(".so"),
+            site: None,
+        }
+    }
+
+    #[test]
+    fn finds_the_soname_in_libdir_or_the_multiarch_folder() {
+        let tmp = tempfile::tempdir().unwrap();
+        let c = config(tmp.path(), "libpython3.11.so.1.0", "libpython3.11.so");
+        let e = c.libpython().unwrap_err();
+        assert!(
+            e.contains("in none of") && e.contains("x86_64-linux-gnu"),
+            "{e}"
+        );
+        // Debian: LIBDIR = /usr/lib, the library in /usr/lib/x86_64-linux-gnu.
+        let multi = tmp.path().join("lib/x86_64-linux-gnu");
+        std::fs::create_dir_all(&multi).unwrap();
+        std::fs::write(multi.join("libpython3.11.so.1.0"), b"").unwrap();
+        assert_eq!(c.libpython().unwrap(), multi.join("libpython3.11.so.1.0"));
+        // pyenv: in LIBDIR itself, which is tried first.
+        std::fs::write(tmp.path().join("lib/libpython3.11.so.1.0"), b"").unwrap();
+        assert_eq!(
+            c.libpython().unwrap(),
+            tmp.path().join("lib/libpython3.11.so.1.0")
+        );
+    }
+
+    #[test]
+    fn a_static_only_python_is_named_with_the_cause() {
+        let tmp = tempfile::tempdir().unwrap();
+        let c = config(tmp.path(), "libpython3.11.a", "libpython3.11.a");
+        let e = c.libpython().unwrap_err();
+        assert!(
+            e.contains("/opt/py/bin/python3 (Python 3.11.7) has no shared libpython")
+                && e.contains("Py_ENABLE_SHARED = 0")
+                && e.contains("--enable-shared"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn the_query_output_is_parsed() {
+        let c = PyConfig::parse(
+            "executable=/v/bin/python3\nversion=3.11.7\nLIBDIR=/usr/lib\nMULTIARCH=x86_64-linux-gnu\n\
+             LIBPL=/usr/lib/python3.11/config\nINSTSONAME=libpython3.11.so.1.0\n\
+             LDLIBRARY=libpython3.11.so\nPy_ENABLE_SHARED=1\nsite=/v/lib/python3.11/site-packages\n",
+        );
+        assert_eq!(c.libdir, "/usr/lib");
+        assert_eq!(c.instsoname, "libpython3.11.so.1.0");
+        assert!(c.shared);
+        assert_eq!(c.site.as_deref(), Some("/v/lib/python3.11/site-packages"));
+    }
+
+    #[test]
+    fn libpython_names() {
+        assert!(is_libpython(b"libpython3.11.so.1.0"));
+        assert!(is_libpython(b"/usr/lib/x86_64-linux-gnu/libpython3.so"));
+        assert!(!is_libpython(b"libpython3.11.a"));
+        assert!(!is_libpython(b"libpthread.so.0"));
+    }
+
+    #[test]
+    fn shoals_own_binary_needs_no_libpython() {
+        let me = std::fs::read(std::env::current_exe().unwrap()).unwrap();
+        assert_eq!(unlinked_python_symbols(&me).unwrap(), None);
+        assert!(unlinked_python_symbols(b"not an ELF file").is_err());
+    }
+}
