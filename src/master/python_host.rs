@@ -6,12 +6,18 @@
 //! libpython with `RTLD_GLOBAL` first would be `unsafe` in this crate, and all `unsafe` lives
 //! in fmu-core, which holds the FMUs' runtime only. So, before anything else runs (no thread,
 //! no unpacked FMU yet), shoal reads the FMUs' binaries without loading them (their ELF
-//! dynamic symbols and `DT_NEEDED`, with `object`); when one needs libpython that it does not
-//! link and the process has not loaded, shoal runs itself again, once, with `LD_PRELOAD` of
-//! the libpython that the user's Python uses (`$VIRTUAL_ENV/bin/python3`, else `python3` on
-//! `PATH`): the Python that built the FMU and that fmpy would run it in. [`GUARD`] marks the
-//! second process, so that it never runs a third. Where no shared libpython is found, the
-//! error says why and gives the `LD_PRELOAD=... shoal ...` command to use instead.
+//! dynamic symbols and `DT_NEEDED`, with `object`); when one needs libpython and the process
+//! has not loaded it, shoal runs itself again, once, with `LD_PRELOAD` of the libpython that
+//! the user's Python uses (`$VIRTUAL_ENV/bin/python3`, else `python3` on `PATH`): the Python
+//! that built the FMU and that fmpy would run it in. [`GUARD`] marks the second process, so
+//! that it never runs a third. Where no shared libpython is found, the error says why and
+//! gives the `LD_PRELOAD=... shoal ...` command to use instead.
+//!
+//! A binary that lists libpython in `DT_NEEDED` needs the preload too: `dlopen` loads its
+//! libpython into the FMU's local scope, and the extension modules the interpreter loads later
+//! (`math`, numpy) look their `Py*` symbols up in the global scope, fail to import, and pythonfmu
+//! takes the failure into a crash (measured: a patchelf'ed pythonfmu binary). Then the preload
+//! must be the library it names, not another version.
 
 use std::collections::BTreeSet;
 use std::ffi::OsString;
@@ -45,6 +51,8 @@ pub struct Need {
     pub symbols: usize,
     /// One of them (`_Py_NoneStruct` when present: the one the loader names).
     pub example: String,
+    /// The libpython its `DT_NEEDED` names, if any (e.g. `libpython3.11.so.1.0`).
+    pub linked: Option<String>,
 }
 
 /// The FMU files a generic system file names: none for a scenario (its FMUs are shoal's own)
@@ -76,11 +84,15 @@ pub fn ensure_libpython(fmus: &[PathBuf]) -> Result<(), String> {
         return Ok(());
     }
     let what = format!(
-        "{}: {} needs libpython ({} undefined Py symbols such as {}; pythonfmu does not link it)",
+        "{}: {} needs libpython ({} undefined Py symbols such as {}; {})",
         need.fmu.display(),
         need.binary,
         need.symbols,
-        need.example
+        need.example,
+        match &need.linked {
+            None => "pythonfmu does not link it".to_owned(),
+            Some(l) => format!("it links {l}, which dlopen keeps from the modules Python loads"),
+        }
     );
     if let Some(lib) = std::env::var_os(GUARD) {
         if loaded.is_none() {
@@ -100,6 +112,20 @@ pub fn ensure_libpython(fmus: &[PathBuf]) -> Result<(), String> {
     let lib = cfg
         .libpython()
         .map_err(|why| format!("{what}: {why}; {}", workaround()))?;
+    if let Some(linked) = &need.linked
+        && lib
+            .file_name()
+            .is_none_or(|f| f.to_string_lossy() != *linked)
+    {
+        return Err(format!(
+            "{what}, but {} (Python {}) has {}: preloading another libpython than the one the \
+             FMU links would put two interpreters in one process; {}",
+            cfg.executable,
+            cfg.version,
+            lib.display(),
+            workaround()
+        ));
+    }
     super::interrupt::say_err(&format!(
         "shoal: {what}: running again with LD_PRELOAD={} (the library of {}, Python {})",
         lib.display(),
@@ -148,27 +174,29 @@ pub fn needs_libpython(fmu: &Path) -> Option<Need> {
         let Ok(Some(bytes)) = archive.read(&binary, crate::archive::MAX_ENTRY_BYTES) else {
             continue;
         };
-        if let Ok(Some((symbols, example))) = unlinked_python_symbols(&bytes) {
+        if let Ok(Some(need)) = python_symbols(&bytes) {
             return Some(Need {
                 fmu: fmu.to_owned(),
                 binary,
-                symbols,
-                example,
+                ..need
             });
         }
     }
     None
 }
 
-/// The number of undefined, non-weak `Py*` / `_Py*` dynamic symbols of an ELF shared library
-/// and one of them, or `None` when it has none or links libpython itself (`DT_NEEDED`).
-pub fn unlinked_python_symbols(elf: &[u8]) -> Result<Option<(usize, String)>, object::Error> {
+/// The undefined, non-weak `Py*` / `_Py*` dynamic symbols of an ELF shared library, and the
+/// libpython its `DT_NEEDED` names (`fmu` and `binary` left empty), or `None` when it has no
+/// such symbol.
+pub fn python_symbols(elf: &[u8]) -> Result<Option<Need>, object::Error> {
     use object::Object;
     use object::read::NameOrOrdinal;
     let file = object::File::parse(elf)?;
+    let mut linked = None;
     for lib in file.import_libraries()? {
-        if is_libpython(lib?.name()) {
-            return Ok(None);
+        let name = lib?.name();
+        if is_libpython(name) {
+            linked = Some(String::from_utf8_lossy(name).into_owned());
         }
     }
     let mut names = Vec::new();
@@ -185,7 +213,13 @@ pub fn unlinked_python_symbols(elf: &[u8]) -> Result<Option<(usize, String)>, ob
         .find(|n| *n == "_Py_NoneStruct")
         .or(names.first())
         .cloned();
-    Ok(example.map(|e| (names.len(), e)))
+    Ok(example.map(|example| Need {
+        fmu: PathBuf::new(),
+        binary: String::new(),
+        symbols: names.len(),
+        example,
+        linked,
+    }))
 }
 
 /// A file name (or path) that is a libpython shared library.
@@ -406,7 +440,7 @@ mod tests {
     #[test]
     fn shoals_own_binary_needs_no_libpython() {
         let me = std::fs::read(std::env::current_exe().unwrap()).unwrap();
-        assert_eq!(unlinked_python_symbols(&me).unwrap(), None);
-        assert!(unlinked_python_symbols(b"not an ELF file").is_err());
+        assert_eq!(python_symbols(&me).unwrap(), None);
+        assert!(python_symbols(b"not an ELF file").is_err());
     }
 }

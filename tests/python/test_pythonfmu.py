@@ -16,6 +16,7 @@ import subprocess
 import sys
 import sysconfig
 import tomllib
+import zipfile
 
 import numpy as np
 import pytest
@@ -317,3 +318,42 @@ def test_shoal_check_loads_a_pythonfmu_fmu(example):
     for model in MODELS:
         found = validate_fmu(str(example / "fmu" / f"{model}.fmu"))
         assert len(found) == 1 and "InitialUnknowns does not contain" in found[0], found
+
+
+def relinked(fmu: pathlib.Path, needed: str, out: pathlib.Path) -> pathlib.Path:
+    """`fmu` with its binary listing `needed` in DT_NEEDED (and this Python's LIBDIR as RUNPATH),
+    made with patchelf: a pythonfmu that links libpython."""
+    patchelf = pathlib.Path(sys.executable).parent / "patchelf"
+    so = out.with_suffix(".so")
+    with zipfile.ZipFile(fmu) as z, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as w:
+        for item in z.infolist():
+            data = z.read(item)
+            if item.filename.startswith("binaries/linux64/"):
+                so.write_bytes(data)
+                subprocess.run([str(patchelf), "--add-needed", needed, "--set-rpath",
+                                sysconfig.get_config_var("LIBDIR"), str(so)], check=True)
+                data = so.read_bytes()
+            w.writestr(item, data)
+    return out
+
+
+@pytest.mark.parametrize("version", ["same", "other"])
+def test_a_binary_that_links_libpython_is_preloaded_with_that_library(example, tmp_path, version):
+    """Linking libpython is not enough: dlopen keeps it in the FMU's local scope, where the
+    extension modules Python loads (math) do not see it. shoal preloads it all the same when it
+    is the user's libpython, and refuses to mix in another version."""
+    needed = libpython().name if version == "same" else "libpython3.99.so.1.0"
+    fmu = relinked(example / "fmu" / "TidalCurrent.fmu", needed, tmp_path / "Linked.fmu")
+    system = tmp_path / "linked.toml"
+    system.write_text('name = "linked"\nrecord = ["tide.current[1]"]\n[experiment]\nstop = 1.0\nstep = 0.1\n'
+                      f'[[component]]\nname = "tide"\nfmu = "{fmu}"\n')
+    r = run_shoal("simulate", str(system), "--out", str(tmp_path / "o"), "--quiet", "--no-plots", env=user_env())
+    assert f"it links {needed}" in r.stderr, r.stderr
+    if version == "same":
+        assert r.returncode == 0, r.stderr
+        assert "running again with LD_PRELOAD" in r.stderr
+        assert read_csv(tmp_path / "o" / "results.csv")["tide.current[1]"][0] == 0.05
+    else:
+        assert r.returncode == 1
+        assert f"has {libpython()}: preloading another libpython than the one the FMU links" in r.stderr, r.stderr
+        assert "to run it by hand: LD_PRELOAD=" in r.stderr
