@@ -28,6 +28,10 @@ use std::process::Command;
 /// Set (to the preloaded library) in the environment of the process shoal runs again as.
 pub const GUARD: &str = "SHOAL_LIBPYTHON_PRELOADED";
 
+/// Largest binary read [bytes] (pythonfmu's is 0.3 MB, shoal's about 1 MB): a larger or
+/// unreadable one is left to the loading itself, and a zip bomb costs no more than this.
+const MAX_BINARY_BYTES: u64 = 256 << 20;
+
 /// What asks the user's Python where its library is: one `key=value` line each.
 const QUERY: &str = r#"
 import site, sys, sysconfig
@@ -171,7 +175,7 @@ pub fn needs_libpython(fmu: &Path) -> Option<Need> {
         .into_iter()
         .filter(|n| n.starts_with("binaries/linux64/") && n.ends_with(".so"));
     for binary in binaries.collect::<Vec<_>>() {
-        let Ok(Some(bytes)) = archive.read(&binary, crate::archive::MAX_ENTRY_BYTES) else {
+        let Ok(Some(bytes)) = archive.read(&binary, MAX_BINARY_BYTES) else {
             continue;
         };
         if let Ok(Some(need)) = python_symbols(&bytes) {
