@@ -10,6 +10,7 @@ macro_rules! say {
     }};
 }
 
+mod animate;
 mod archive;
 mod check;
 mod digest;
@@ -140,6 +141,13 @@ enum Command {
         /// No PNG plots.
         #[arg(long)]
         no_plots: bool,
+        /// Also write flock.gif: the run as 150 frames at 10 fps (15 s, whatever the run's
+        /// length: the rows sampled at evenly spaced times, positions linear between rows),
+        /// showing the agents, their links (pairs closer than the flock's r), the sources and
+        /// the simulated time; planar runs over the field's shading and contours (900x680 px),
+        /// 3D runs as a top and a side view (1160x600 px).
+        #[arg(long)]
+        animate: bool,
     },
     /// Write a scenario as an SSP 1.0 archive (SystemStructure.ssd + resources/*.fmu) for
     /// fmpy, OSP libcosim or OMSimulator.
@@ -230,6 +238,7 @@ fn run(cli: Cli) -> CliResult<()> {
             max_steps,
             quiet,
             no_plots,
+            animate,
         } => {
             let coupling = match coupling.as_deref() {
                 None => None,
@@ -264,6 +273,7 @@ fn run(cli: Cli) -> CliResult<()> {
                 max_steps,
                 progress: !quiet,
                 plots: !no_plots,
+                animate,
             })?;
             say!(
                 "{}: {} agents, {} s simulated in {:.2} s ({:.1}x real time)",

@@ -16,7 +16,7 @@ type PlotResult<T> = Result<T, Box<dyn std::error::Error>>;
 
 const SIZE: (u32, u32) = (1000, 800);
 
-fn palette(i: usize) -> RGBColor {
+pub(crate) fn palette(i: usize) -> RGBColor {
     let c = Palette99::pick(i).to_rgba();
     RGBColor(c.0, c.1, c.2)
 }
@@ -31,7 +31,7 @@ fn raw_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
 }
 
 /// The data's range with 5 % margins (1 unit around a constant).
-fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+pub(crate) fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     match raw_range(values) {
         None => (0.0, 1.0),
         Some((lo, hi)) if hi - lo < 1e-12 => (lo - 0.5, hi + 0.5),

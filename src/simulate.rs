@@ -1,5 +1,6 @@
 //! `shoal simulate SCENARIO --out DIR`: exports the scenario's FMUs (unless given), runs the
-//! master, and writes `results.csv`, `summary.json` and the plots into DIR.
+//! master, and writes `results.csv`, `summary.json`, the plots and (`--animate`) flock.gif into
+//! DIR.
 
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -30,6 +31,8 @@ pub struct SimulateArgs {
     pub max_steps: u64,
     pub progress: bool,
     pub plots: bool,
+    /// Writes flock.gif (src/animate.rs).
+    pub animate: bool,
 }
 
 impl SimulateArgs {
@@ -141,6 +144,8 @@ struct RunEnd {
     opts: Options,
     start: f64,
     wall: Instant,
+    plots: bool,
+    animate: bool,
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -179,6 +184,8 @@ impl RunEnd {
             opts,
             start: experiment.start,
             wall: Instant::now(),
+            plots: args.plots,
+            animate: args.animate,
         }))
     }
 
@@ -217,15 +224,17 @@ impl RunEnd {
         }
     }
 
-    /// Ends the run the master reported.
-    fn finish(&self, outcome: &Outcome, plots: bool) -> CliResult<Summary> {
+    /// Ends the run the master reported (with the plots and animation asked for, if
+    /// `pictures`).
+    fn finish(&self, outcome: &Outcome, pictures: bool) -> CliResult<Summary> {
         interrupt::disarm();
-        self.write(outcome, plots)
+        self.write(outcome, pictures)
     }
 
-    /// Flushes results.csv, writes summary.json, then the plots (and the summary again if
-    /// they failed): every error is in the summary, the first one first, and in the result.
-    fn write(&self, outcome: &Outcome, plots: bool) -> CliResult<Summary> {
+    /// Flushes results.csv, writes summary.json, then the plots and the animation asked for
+    /// (if `pictures`; and the summary again if they failed): every error is in the summary,
+    /// the first one first, and in the result.
+    fn write(&self, outcome: &Outcome, pictures: bool) -> CliResult<Summary> {
         let mut errors: Vec<String> = run_error(outcome).into_iter().collect();
         let mut rec = lock(&self.rec);
         if let Err(e) = rec.finish()
@@ -236,13 +245,25 @@ impl RunEnd {
         let mut summary = self.summary(&rec, outcome, &errors);
         let mut file = lock(&self.summary);
         let mut written = file.write(&summary);
-        if let (true, What::Scenario(loaded), Some(d)) = (plots, &self.what, rec.digest())
+        if let (true, What::Scenario(loaded), Some(d)) = (pictures, &self.what, rec.digest())
             && !d.history.is_empty()
-            && let Err(e) = crate::plots::write_all(&self.out, loaded, d)
         {
-            errors.push(format!("plots: {e}"));
-            summary = self.summary(&rec, outcome, &errors);
-            written = file.write(&summary);
+            let mut failed = Vec::new();
+            if self.plots
+                && let Err(e) = crate::plots::write_all(&self.out, loaded, d)
+            {
+                failed.push(format!("plots: {e}"));
+            }
+            if self.animate
+                && let Err(e) = crate::animate::write(&self.out, loaded, d)
+            {
+                failed.push(format!("animation: {e}"));
+            }
+            if !failed.is_empty() {
+                errors.extend(failed);
+                summary = self.summary(&rec, outcome, &errors);
+                written = file.write(&summary);
+            }
         }
         let mut msg = match &outcome.status {
             Status::Interrupted => Some(format!(
@@ -420,7 +441,7 @@ fn run_to_end(
         interrupt::disarm();
         CliError::Usage(format!("{}: {e}", args.scenario.display()))
     })?;
-    end.finish(&outcome, args.plots)
+    end.finish(&outcome, true)
 }
 
 fn coupling_word(c: Coupling) -> &'static str {

@@ -37,8 +37,8 @@ fn flock_params(loaded: &Loaded) -> Option<Params> {
     })
 }
 
-/// The scenario's field at t = 0.
-fn field(loaded: &Loaded) -> Option<Field> {
+/// The scenario's field (its `[field]` table, fmu-field's defaults where it is silent).
+pub(crate) fn field(loaded: &Loaded) -> Option<Field> {
     let f = loaded.scenario.field.as_ref()?;
     let paper = Field::paper_3d();
     Some(Field {
