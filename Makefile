@@ -73,7 +73,7 @@ demo: build fmus venv
 	$(PY) examples/field_demo.py out/demo/fmu/field.fmu
 	$(SHOAL) ssp examples/scenarios/source-seeking-3d.toml -o out/demo/system.ssp --fmus out/demo/fmu
 	$(SHOAL) check out/demo/fmu/auv.fmu
-	$(SHOAL) simulate examples/scenarios/source-seeking-3d.toml --out out/demo/run --fmus out/demo/fmu --threads 2
+	$(SHOAL) simulate examples/scenarios/source-seeking-3d.toml --out out/demo/run --fmus out/demo/fmu --threads 2 --animate
 	@# The calm lattice in one figure: the same scenario with the paper's eq. (9) coupling and with
 	@# perfect tracking beside it (out/demo/calm-lattice.png).
 	sed 's/^coupling = "reference"/coupling = "measured"/' examples/scenarios/source-seeking-3d.toml > out/demo/measured.toml

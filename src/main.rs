@@ -141,11 +141,11 @@ enum Command {
         /// No PNG plots.
         #[arg(long)]
         no_plots: bool,
-        /// Also write flock.gif: the run as 150 frames at 10 fps (15 s, whatever the run's
-        /// length: the rows sampled at evenly spaced times, positions linear between rows),
-        /// showing the agents, their links (pairs closer than the flock's r), the sources and
-        /// the simulated time; planar runs over the field's shading and contours (900x680 px),
-        /// 3D runs as a top and a side view (1160x600 px).
+        /// Also write flock.gif (scenarios): the run as 150 frames at 10 fps (15 s, whatever
+        /// the run's length: the rows sampled at evenly spaced times, positions linear between
+        /// rows), showing the agents, their links (pairs closer than the flock's r), the
+        /// sources and the simulated time; planar runs over the field's shading and contours
+        /// (900x680 px), 3D runs as a top and a side view at one scale (1160x600 px).
         #[arg(long)]
         animate: bool,
     },
