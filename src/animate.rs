@@ -539,8 +539,16 @@ impl<W: std::io::Write> Gif<W> {
 }
 
 /// Writes DIR/flock.gif from the digest's rows (through a temporary file in DIR, renamed when
-/// complete: a failed animation leaves no partial flock.gif).
+/// complete: a failed animation leaves no partial flock.gif); the error names the file.
 pub fn write(dir: &Path, loaded: &Loaded, digest: &Digest) -> AnimResult<PathBuf> {
+    let path = dir.join("flock.gif");
+    match write_to(&path, dir, loaded, digest) {
+        Ok(()) => Ok(path),
+        Err(e) => Err(format!("{}: {e}", path.display()).into()),
+    }
+}
+
+fn write_to(path: &Path, dir: &Path, loaded: &Loaded, digest: &Digest) -> AnimResult<()> {
     let rows = Rows(digest.history.samples().collect());
     let (Some(first), Some(last)) = (rows.0.first(), rows.0.last()) else {
         return Err("no rows recorded".into());
@@ -564,7 +572,6 @@ pub fn write(dir: &Path, loaded: &Loaded, digest: &Digest) -> AnimResult<PathBuf
     }
     let colours = Colours::of(&samples);
     drop(samples);
-    let path = dir.join("flock.gif");
     let tmp = tempfile::NamedTempFile::new_in(dir)?;
     let mut gif = Gif::new(std::io::BufWriter::new(tmp.as_file()), scene.size, colours)?;
     let mut buf = empty();
@@ -580,8 +587,8 @@ pub fn write(dir: &Path, loaded: &Loaded, digest: &Digest) -> AnimResult<PathBuf
         tmp.as_file()
             .set_permissions(std::fs::Permissions::from_mode(0o644))?;
     }
-    tmp.persist(&path).map_err(|e| e.error)?;
-    Ok(path)
+    tmp.persist(path).map_err(|e| e.error)?;
+    Ok(())
 }
 
 #[cfg(test)]

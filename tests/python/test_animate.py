@@ -5,6 +5,7 @@ checked against the scenario files: the two planar sources 20 m apart across and
 scale, and the drifting source moving the same distance in the 3D run's top and side views.
 """
 
+import json
 import re
 
 import numpy as np
@@ -12,6 +13,7 @@ import pytest
 from PIL import Image
 
 from conftest import shoal
+from test_simulate import read_csv
 from test_simulate import SCENARIOS, scenario_copy
 
 RED = (255, 0, 0)
@@ -114,3 +116,23 @@ def test_planar_animation_over_the_field(tmp_path, stated):
     colours = {tuple(c) for c in np.unique(frames[0].reshape(-1, 3), axis=0)}
     bands = {c for c in colours if c[2] == 255 and c[0] == c[1] and 135 <= c[0] < 255}
     assert len(bands) >= 8, sorted(bands)
+
+
+def test_a_failed_animation_leaves_no_partial_file_and_says_why(tmp_path, fmus20):
+    # A folder in flock.gif's place: the finished GIF cannot be renamed onto it.
+    sc = scenario_copy(tmp_path, "source-seeking-3d.toml", {'model = "hippocampus"': 'model = "perfect"'})
+    out = tmp_path / "run"
+    (out / "flock.gif").mkdir(parents=True)
+    r = shoal("simulate", str(sc), "--out", str(out), "--quiet", "--animate", "--fmus", str(fmus20),
+              "--stop", "2", check=False)
+    assert r.returncode == 1
+    gif = out / "flock.gif"
+    assert f"animation: {gif}: " in r.stderr, r.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["errors"][0].startswith(f"animation: {gif}: ")
+    assert gif.is_dir() and not list(gif.iterdir())
+    assert not [p.name for p in out.iterdir() if p.name.startswith(".tmp")]
+    # The run itself and its plots are whole.
+    _, rows = read_csv(out / "results.csv")
+    assert len(rows) == 21 and rows[-1][0] == 2.0
+    assert (out / "trajectories.png").stat().st_size > 10_000
