@@ -6,7 +6,7 @@ run, alternating the commands, median of --runs wall times of one-step runs (sta
 - examples/pythonfmu/station.toml: --shoal running itself again (python3's sysconfig query,
   exec) against --shoal with LD_PRELOAD set by hand.
 
-    .venv/bin/python benches/python_host.py --baseline /work/main/target/release/shoal [--runs 21]
+    .venv/bin/python benches/python_host.py --baseline OLD_CHECKOUT/target/release/shoal [--runs 21]
 """
 
 import argparse
