@@ -1,31 +1,6 @@
-//! `shoal`: exports the swarm's FMUs, checks FMUs, and (as later parts land) synthesises
-//! controllers and runs co-simulations.
-
-/// `println!` that gives up quietly when stdout is gone (`shoal synthesize | head`): the work is
-/// done and written by then, and `println!` would panic on the broken pipe.
-macro_rules! say {
-    ($($arg:tt)*) => {{
-        use std::io::Write as _;
-        let _ = writeln!(std::io::stdout(), $($arg)*);
-    }};
-}
-
-mod archive;
-mod check;
-mod digest;
-mod error;
-mod export;
-mod fit;
-mod master;
-mod package;
-mod plots;
-mod results;
-mod scenario;
-mod simulate;
-mod ssp;
-mod stability;
-mod synthesize;
-mod toml_lines;
+//! `shoal`: the command-line front end of the shoal library. It exports the swarm's FMUs,
+//! checks FMUs, synthesises controllers, runs co-simulations and writes SSP archives; each
+//! command is a function of the library, this file only parses the arguments.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -33,7 +8,8 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use crate::error::{CliError, CliResult};
+use shoal::error::{CliError, CliResult};
+use shoal::{check, export, master, say, scenario, simulate, ssp, synthesize};
 
 #[derive(Parser)]
 #[command(
