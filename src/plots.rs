@@ -9,7 +9,7 @@ use plotters::prelude::*;
 
 use crate::digest::Digest;
 use crate::results::dist;
-use crate::scenario::{FieldKind, Loaded};
+use crate::scenario::Loaded;
 use crate::simulate::sources_at;
 
 type PlotResult<T> = Result<T, Box<dyn std::error::Error>>;
@@ -216,31 +216,6 @@ fn trajectories_3d(
     Ok(path.clone())
 }
 
-fn field_value(loaded: &Loaded, x: f64, y: f64, z: f64) -> f64 {
-    let Some(f) = &loaded.scenario.field else {
-        return 0.0;
-    };
-    match f.kind {
-        FieldKind::Quadratic => {
-            let c = f.centre.unwrap_or([1.0, 8.0, 5.0]);
-            let w = f.weight.unwrap_or([1.0, 2.0, 0.5]);
-            w[0] * (x - c[0]).powi(2) + w[1] * (y - c[1]).powi(2) + w[2] * (z - c[2]).powi(2)
-        }
-        _ => -f
-            .sources
-            .iter()
-            .map(|s| {
-                let p = [x, y, z];
-                s.amplitude
-                    * (-(0..3)
-                        .map(|k| s.width[k] * (p[k] - s.centre[k]).powi(2))
-                        .sum::<f64>())
-                    .exp()
-            })
-            .sum::<f64>(),
-    }
-}
-
 fn trajectories_planar(
     dir: &Path,
     loaded: &Loaded,
@@ -275,15 +250,17 @@ fn trajectories_planar(
     // The field as shaded bands of F (darker = more concentrated), with band edges: contours.
     let (nx, ny) = (200usize, 160usize);
     let (dx, dy) = ((xr.1 - xr.0) / nx as f64, (yr.1 - yr.0) / ny as f64);
+    // F at t = 0 as field.fmu computes it: fmu-field's own formulas and defaults.
+    let field = loaded.field();
     let mut vals = Vec::with_capacity(nx * ny);
     for j in 0..ny {
         for i in 0..nx {
-            vals.push(field_value(
-                loaded,
+            let x = [
                 xr.0 + (i as f64 + 0.5) * dx,
                 yr.0 + (j as f64 + 0.5) * dy,
                 z,
-            ));
+            ];
+            vals.push(field.as_ref().map_or(0.0, |f| f.eval(x, 0.0).f));
         }
     }
     let (lo, hi) = range(vals.iter().copied());

@@ -13,8 +13,8 @@ use serde::Deserialize;
 
 use crate::export::ExportOptions;
 use crate::master::{
-    ComponentSpec, Connection, Coupling, Experiment, InitialInputs, ParamValue, Signal, SignalKind,
-    System, VarRef,
+    ComponentSpec, Connection, Coupling, Experiment, InitialInputs, ParamValue, Signal, System,
+    VarRef,
 };
 use crate::toml_lines::TomlLines;
 
@@ -831,17 +831,14 @@ impl Loaded {
             for k in 1..=3 {
                 record.push(VarRef::new(&names[0], &format!("x[{k}]")));
                 for (var, velocity) in [("q_ref", false), ("p_ref", true)] {
+                    let h = h.clone();
+                    let axis = k - 1;
                     signals.push(Signal {
                         to: VarRef::new(&names[0], &format!("{var}[{k}]")),
-                        kind: SignalKind::Helix {
-                            radius: h.radius,
-                            omega: h.omega,
-                            phase: h.phase,
-                            climb: h.climb,
-                            centre: h.centre,
-                            axis: k - 1,
-                            velocity,
-                        },
+                        at: std::sync::Arc::new(move |t| {
+                            let (q, p) = Loaded::helix_at(&h, t);
+                            if velocity { p[axis] } else { q[axis] }
+                        }),
                     });
                 }
             }
@@ -857,6 +854,41 @@ impl Loaded {
             },
             record,
             signals,
+        })
+    }
+
+    /// The scenario's field as fmu-field models it (what field.fmu computes with these
+    /// parameters; absent ones keep fmu-field's defaults, the paper's 3D field); None without a
+    /// `[field]`.
+    pub fn field(&self) -> Option<fmu_field::Field> {
+        let f = self.scenario.field.as_ref()?;
+        let paper = fmu_field::Field::paper_3d();
+        Some(fmu_field::Field {
+            kind: match f.kind {
+                FieldKind::Quadratic => fmu_field::FieldKind::Quadratic,
+                FieldKind::Gaussian => fmu_field::FieldKind::Gaussian,
+                FieldKind::TimeVarying => fmu_field::FieldKind::TimeVarying,
+            },
+            quadratic: fmu_field::Quadratic::new(
+                f.centre.unwrap_or(paper.quadratic.centre),
+                f.weight.unwrap_or([
+                    paper.quadratic.p[0][0],
+                    paper.quadratic.p[1][1],
+                    paper.quadratic.p[2][2],
+                ]),
+                [0.0; 3],
+            ),
+            sources: f
+                .sources
+                .iter()
+                .map(|s| fmu_field::Source {
+                    amplitude: s.amplitude,
+                    centre: s.centre,
+                    width: s.width,
+                    velocity: s.velocity,
+                    amplitude_rate: 0.0,
+                })
+                .collect(),
         })
     }
 
@@ -1051,6 +1083,35 @@ min = [0.0, 0.0, 0.0]
 max = [30.0, 30.0, 30.0]
 min_separation = 5.0
 "#;
+
+    #[test]
+    fn helix_reference_and_its_derivative() {
+        let h = HelixCfg {
+            radius: 3.0,
+            omega: 0.5,
+            phase: 0.4,
+            climb: 0.1,
+            centre: [1.0, 2.0, 3.0],
+        };
+        let t = 1.3;
+        let eps = 1e-6;
+        let (qp, qm) = (
+            Loaded::helix_at(&h, t + eps).0,
+            Loaded::helix_at(&h, t - eps).0,
+        );
+        let p = Loaded::helix_at(&h, t).1;
+        for k in 0..3 {
+            assert!(
+                ((qp[k] - qm[k]) / (2.0 * eps) - p[k]).abs() < 1e-8,
+                "axis {k}"
+            );
+        }
+        // At t = 0 the helix starts at the phase: centre + R (cos 0.4, sin 0.4).
+        let q0 = Loaded::helix_at(&h, 0.0).0;
+        assert!((q0[0] - (1.0 + 3.0 * 0.4f64.cos())).abs() < 1e-15);
+        assert!((q0[1] - (2.0 + 3.0 * 0.4f64.sin())).abs() < 1e-15);
+        assert_eq!(Loaded::helix_at(&h, 10.0).0[2], 4.0);
+    }
 
     #[test]
     fn unknown_key_names_file_line_and_key() {

@@ -9,7 +9,7 @@ use crate::digest::Digest;
 use crate::error::{CliError, CliResult};
 use crate::master::{self, Coupling, InitialInputs, Observer, Options, Outcome, Status, interrupt};
 use crate::results::{Recorder, Summary, SummaryFile, groups};
-use crate::scenario::{self, FieldKind, FmuPaths, Loaded, VehicleModel};
+use crate::scenario::{self, FmuPaths, Loaded, VehicleModel};
 
 /// What `shoal simulate` was asked.
 #[derive(Debug, Clone)]
@@ -48,26 +48,12 @@ pub fn export_for(loaded: &Loaded, dir: &Path, binaries: Option<&Path>) -> CliRe
     Ok(())
 }
 
-/// The sources at time t (the drifting ones moved).
+/// The sources at time t (the drifting ones moved), as fmu-field places them.
 pub fn sources_at(loaded: &Loaded, t: f64) -> Vec<[f64; 3]> {
-    let Some(f) = &loaded.scenario.field else {
-        return Vec::new();
-    };
-    match f.kind {
-        FieldKind::Quadratic => vec![f.centre.unwrap_or([1.0, 8.0, 5.0])],
-        FieldKind::Gaussian => f.sources.iter().map(|s| s.centre).collect(),
-        FieldKind::TimeVarying => f
-            .sources
-            .iter()
-            .map(|s| {
-                [
-                    s.centre[0] + s.velocity[0] * t,
-                    s.centre[1] + s.velocity[1] * t,
-                    s.centre[2] + s.velocity[2] * t,
-                ]
-            })
-            .collect(),
-    }
+    loaded
+        .field()
+        .map(|f| f.source_positions(t))
+        .unwrap_or_default()
 }
 
 /// Column names of agent i's position.

@@ -2,12 +2,11 @@
 //! ([`fmu_flock::stability`]) for the scenario's flock, field, start and communication step,
 //! with both couplings: the stability verdict Theorem 2 cannot give.
 
-use fmu_field::{Field, Quadratic, Source};
 use fmu_flock::stability::{VehicleLoop, sampled_loop};
 use fmu_flock::{FieldSample, Params};
 
 use crate::master::Coupling;
-use crate::scenario::{FieldKind, Loaded};
+use crate::scenario::Loaded;
 
 /// The vehicle model of the check: the paper's outer-loop design bandwidth, 1 rad/s, as a
 /// second-order loop with damping 0.7 (fmu_flock::stability says why this model).
@@ -37,39 +36,6 @@ fn flock_params(loaded: &Loaded) -> Option<Params> {
     })
 }
 
-/// The scenario's field at t = 0.
-fn field(loaded: &Loaded) -> Option<Field> {
-    let f = loaded.scenario.field.as_ref()?;
-    let paper = Field::paper_3d();
-    Some(Field {
-        kind: match f.kind {
-            FieldKind::Quadratic => fmu_field::FieldKind::Quadratic,
-            FieldKind::Gaussian => fmu_field::FieldKind::Gaussian,
-            FieldKind::TimeVarying => fmu_field::FieldKind::TimeVarying,
-        },
-        quadratic: Quadratic::new(
-            f.centre.unwrap_or(paper.quadratic.centre),
-            f.weight.unwrap_or([
-                paper.quadratic.p[0][0],
-                paper.quadratic.p[1][1],
-                paper.quadratic.p[2][2],
-            ]),
-            [0.0; 3],
-        ),
-        sources: f
-            .sources
-            .iter()
-            .map(|s| Source {
-                amplitude: s.amplitude,
-                centre: s.centre,
-                width: s.width,
-                velocity: s.velocity,
-                amplitude_rate: 0.0,
-            })
-            .collect(),
-    })
-}
-
 /// Flocks larger than this skip the check: it linearises the whole loop densely and takes its
 /// eigenvalues, O(N^3) in the agents (measured: 0.3 s at 20 agents, 2 s at 60, 83 s at 200,
 /// far longer than the run it reports on).
@@ -77,7 +43,7 @@ pub const MAX_AGENTS: usize = 64;
 
 /// The check as a JSON value, or the reason it could not be made; None without a flock.
 pub fn report(loaded: &Loaded, coupling: Coupling) -> Option<serde_json::Value> {
-    let (params, field) = (flock_params(loaded)?, field(loaded)?);
+    let (params, field) = (flock_params(loaded)?, loaded.field()?);
     let n = loaded.positions.len();
     if n > MAX_AGENTS {
         return Some(serde_json::json!({

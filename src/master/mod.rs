@@ -113,51 +113,22 @@ pub struct System {
     pub signals: Vec<Signal>,
 }
 
-/// A master-driven input.
-#[derive(Debug, Clone, PartialEq)]
+/// A function of time (s) that the master writes into an input before every step.
+pub type SignalFn = std::sync::Arc<dyn Fn(f64) -> f64 + Send + Sync>;
+
+/// A master-driven input: the master knows no particular signal, the layer that builds the
+/// system (a scenario's helix reference, a test's ramp) supplies the function.
+#[derive(Clone)]
 pub struct Signal {
+    /// The Real input it drives.
     pub to: VarRef,
-    pub kind: SignalKind,
+    /// Its value at time t (s).
+    pub at: SignalFn,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum SignalKind {
-    /// Component `axis` (0..3) of the helix c + (R cos(wt + phase), R sin(wt + phase), climb t),
-    /// or of its time derivative when `velocity`.
-    Helix {
-        radius: f64,
-        omega: f64,
-        phase: f64,
-        climb: f64,
-        centre: [f64; 3],
-        axis: usize,
-        velocity: bool,
-    },
-}
-
-impl SignalKind {
-    pub fn at(&self, t: f64) -> f64 {
-        match *self {
-            SignalKind::Helix {
-                radius,
-                omega,
-                phase,
-                climb,
-                centre,
-                axis,
-                velocity,
-            } => {
-                let (s, c) = (omega * t + phase).sin_cos();
-                match (axis, velocity) {
-                    (0, false) => centre[0] + radius * c,
-                    (1, false) => centre[1] + radius * s,
-                    (_, false) => centre[2] + climb * t,
-                    (0, true) => -radius * omega * s,
-                    (1, true) => radius * omega * c,
-                    (_, true) => climb,
-                }
-            }
-        }
+impl fmt::Debug for Signal {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "Signal -> {}", self.to)
     }
 }
 
@@ -292,7 +263,7 @@ struct Plan {
     /// Ranges of unit indices forming the stages.
     stages: Vec<std::ops::Range<usize>>,
     /// Bus slots the master writes itself.
-    signals: Vec<(usize, SignalKind)>,
+    signals: Vec<(usize, SignalFn)>,
 }
 
 fn plan(system: &System, files: &[FmuFile], file_of: &[usize]) -> Result<Plan, SetupError> {
@@ -405,7 +376,7 @@ fn plan(system: &System, files: &[FmuFile], file_of: &[usize]) -> Result<Plan, S
         }
         let slot = columns.len();
         columns.push(sig.to.to_string());
-        signal_slots.push((slot, sig.kind));
+        signal_slots.push((slot, sig.at.clone()));
         units[c].in_vrs.push(v.value_reference);
         in_slots[c].push(slot);
     }
@@ -996,8 +967,8 @@ impl Exec<'_, '_, '_> {
 
     /// Writes the master-driven inputs for time t.
     fn drive(&mut self, plan: &Plan, t: f64) {
-        for (slot, kind) in &plan.signals {
-            self.bus[*slot] = kind.at(t);
+        for (slot, at) in &plan.signals {
+            self.bus[*slot] = at(t);
         }
     }
 
@@ -1038,29 +1009,6 @@ fn lost(worker: &str) -> Failure {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn helix_signal_and_its_derivative() {
-        let k = |axis, velocity| SignalKind::Helix {
-            radius: 3.0,
-            omega: 0.5,
-            phase: 0.4,
-            climb: 0.1,
-            centre: [1.0, 2.0, 3.0],
-            axis,
-            velocity,
-        };
-        let t = 1.3;
-        let eps = 1e-6;
-        for axis in 0..3 {
-            let fd = (k(axis, false).at(t + eps) - k(axis, false).at(t - eps)) / (2.0 * eps);
-            assert!((fd - k(axis, true).at(t)).abs() < 1e-8);
-        }
-        // At t = 0 the helix starts at the phase: centre + R (cos 0.4, sin 0.4).
-        assert!((k(0, false).at(0.0) - (1.0 + 3.0 * 0.4f64.cos())).abs() < 1e-15);
-        assert!((k(1, false).at(0.0) - (2.0 + 3.0 * 0.4f64.sin())).abs() < 1e-15);
-        assert_eq!(k(2, false).at(10.0), 4.0);
-    }
 
     #[test]
     fn failure_report_quotes_the_log() {
