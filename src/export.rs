@@ -10,6 +10,7 @@ use fmu_flock::{FlockConfig, FlockFmu};
 
 use crate::error::{CliError, CliResult};
 use crate::package::{binary_dirs, check_interrupt, find_binary, fmu_files, write_fmu};
+use crate::scenario::FieldKind;
 
 /// The FMUs an export writes, by model identifier.
 pub const FMUS: [&str; 3] = ["field", "flock", "auv"];
@@ -22,8 +23,8 @@ pub const MAX_AGENTS: usize = 100_000;
 pub struct ExportOptions {
     pub out: PathBuf,
     pub agents: usize,
-    /// Field kind item name (quadratic, gaussian, time_varying).
-    pub field_kind: Option<String>,
+    /// Default kind of field.fmu (its `kind` start value); None keeps the FMU's (quadratic).
+    pub field_kind: Option<FieldKind>,
     pub sources: usize,
     /// 3, or 2 for the planar scenario (flock.fmu ignores z).
     pub dim: usize,
@@ -156,7 +157,7 @@ pub fn field_config(opts: &ExportOptions) -> ExportConfig<FieldFmu> {
     if let Some(kind) = &opts.field_kind {
         field
             .start
-            .insert("kind".into(), serde_json::Value::String(kind.clone()));
+            .insert("kind".into(), serde_json::Value::String(kind.item().into()));
     }
     field
 }

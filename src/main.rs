@@ -34,8 +34,8 @@ enum Command {
         agents: usize,
         /// Default kind of field.fmu: quadratic (the paper's 3D field), gaussian (its planar
         /// field) or time_varying.
-        #[arg(long)]
-        field: Option<String>,
+        #[arg(long, value_enum)]
+        field: Option<scenario::FieldKind>,
         /// Number of Gaussian sources in field.fmu.
         #[arg(long, default_value_t = 2)]
         sources: usize,
@@ -99,11 +99,11 @@ enum Command {
         #[arg(long, default_value_t = 1)]
         threads: usize,
         /// Coupling: jacobi or gauss-seidel (default: the scenario's).
-        #[arg(long)]
-        coupling: Option<String>,
+        #[arg(long, value_enum)]
+        coupling: Option<master::Coupling>,
         /// Initial connected inputs: outputs (libcosim's convention) or zero (fmpy's).
-        #[arg(long)]
-        initial_inputs: Option<String>,
+        #[arg(long, value_enum)]
+        initial_inputs: Option<master::InitialInputs>,
         /// Stop time instead of the scenario's.
         #[arg(long)]
         stop: Option<f64>,
@@ -207,26 +207,6 @@ fn run(cli: Cli) -> CliResult<()> {
             quiet,
             no_plots,
         } => {
-            let coupling = match coupling.as_deref() {
-                None => None,
-                Some("jacobi") => Some(master::Coupling::Jacobi),
-                Some("gauss-seidel") => Some(master::Coupling::GaussSeidel),
-                Some(other) => {
-                    return Err(CliError::Usage(format!(
-                        "--coupling {other:?}: jacobi or gauss-seidel"
-                    )));
-                }
-            };
-            let initial = match initial_inputs.as_deref() {
-                None => None,
-                Some("outputs") => Some(master::InitialInputs::Outputs),
-                Some("zero") => Some(master::InitialInputs::Zero),
-                Some(other) => {
-                    return Err(CliError::Usage(format!(
-                        "--initial-inputs {other:?}: outputs or zero"
-                    )));
-                }
-            };
             let summary = simulate::simulate(&simulate::SimulateArgs {
                 scenario,
                 out: out.clone(),
@@ -235,7 +215,7 @@ fn run(cli: Cli) -> CliResult<()> {
                 controller,
                 threads,
                 coupling,
-                initial,
+                initial: initial_inputs,
                 stop,
                 max_steps,
                 progress: !quiet,

@@ -1,0 +1,229 @@
+//! The system the master runs: components, connections, signals, the experiment and the
+//! options, and what a run reports (its status, failure, outcome, observer).
+
+use std::fmt;
+use std::path::PathBuf;
+
+/// A parameter value as a scenario or the command line gives it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ParamValue {
+    Real(f64),
+    Integer(i64),
+    Boolean(bool),
+    String(String),
+}
+
+impl fmt::Display for ParamValue {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ParamValue::Real(x) => write!(f, "{x}"),
+            ParamValue::Integer(i) => write!(f, "{i}"),
+            ParamValue::Boolean(b) => write!(f, "{b}"),
+            ParamValue::String(s) => write!(f, "{s:?}"),
+        }
+    }
+}
+
+/// One component: an FMU file, an instance name, parameter values (applied in this order).
+#[derive(Debug, Clone)]
+pub struct ComponentSpec {
+    pub name: String,
+    pub fmu: PathBuf,
+    pub params: Vec<(String, ParamValue)>,
+}
+
+/// `component.variable`, split.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct VarRef {
+    pub component: String,
+    pub variable: String,
+}
+
+impl VarRef {
+    pub fn new(component: &str, variable: &str) -> Self {
+        VarRef {
+            component: component.into(),
+            variable: variable.into(),
+        }
+    }
+}
+
+impl fmt::Display for VarRef {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}.{}", self.component, self.variable)
+    }
+}
+
+/// An output feeding an input.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Connection {
+    pub from: VarRef,
+    pub to: VarRef,
+}
+
+/// Start, stop and macro step (s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Experiment {
+    pub start: f64,
+    pub stop: f64,
+    pub step: f64,
+}
+
+/// A system of FMUs.
+#[derive(Debug, Clone)]
+pub struct System {
+    pub components: Vec<ComponentSpec>,
+    pub connections: Vec<Connection>,
+    pub experiment: Experiment,
+    /// Outputs recorded besides the connected ones (e.g. `flock.lambda2`).
+    pub record: Vec<VarRef>,
+    /// Inputs the master drives with a function of time (held over each step, like any
+    /// input), e.g. the helix reference of a single vehicle.
+    pub signals: Vec<Signal>,
+}
+
+/// A function of time (s) that the master writes into an input before every step.
+pub type SignalFn = std::sync::Arc<dyn Fn(f64) -> f64 + Send + Sync>;
+
+/// A master-driven input: the master knows no particular signal, the layer that builds the
+/// system (a scenario's helix reference, a test's ramp) supplies the function.
+#[derive(Clone)]
+pub struct Signal {
+    /// The Real input it drives.
+    pub to: VarRef,
+    /// Its value at time t (s).
+    pub at: SignalFn,
+}
+
+impl fmt::Debug for Signal {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "Signal -> {}", self.to)
+    }
+}
+
+/// How the components exchange values within a macro step. One enum for the scenario files
+/// (`coupling = "gauss-seidel"`) and the command line (`--coupling gauss-seidel`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Coupling {
+    #[default]
+    Jacobi,
+    GaussSeidel,
+}
+
+/// What the connected inputs hold in the first step. One enum for the scenario files
+/// (`initial_inputs = "zero"`) and the command line (`--initial-inputs zero`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum InitialInputs {
+    /// Connected inputs start at the outputs' initial values (exchanged during initialisation).
+    #[default]
+    Outputs,
+    /// Connected inputs are 0.0 in the first step: fmpy's `simulate_ssp` convention.
+    Zero,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Options {
+    pub coupling: Coupling,
+    pub initial: InitialInputs,
+    /// Threads stepping the parallel stages (1: everything on the calling thread).
+    pub threads: usize,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            coupling: Coupling::Jacobi,
+            initial: InitialInputs::Outputs,
+            threads: 1,
+        }
+    }
+}
+
+/// A system that cannot be set up (bad file, name, type, value): nothing was run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SetupError(pub String);
+
+impl fmt::Display for SetupError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for SetupError {}
+
+/// A component call that failed during the run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Failure {
+    pub instance: String,
+    pub function: String,
+    pub time: f64,
+    pub status: String,
+    pub log: Vec<String>,
+}
+
+impl fmt::Display for Failure {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{} failed in {} at t = {} s ({})",
+            self.instance, self.function, self.time, self.status
+        )?;
+        if self.log.is_empty() {
+            write!(f, "; the FMU logged nothing")
+        } else {
+            write!(f, "; its last log lines:")?;
+            for l in &self.log {
+                write!(f, "\n    {l}")?;
+            }
+            Ok(())
+        }
+    }
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Status {
+    Completed,
+    Failed(Failure),
+    /// Stopped by Ctrl-C (or [`interrupt::request_stop`]).
+    Interrupted,
+    /// The observer could not take a sample (e.g. the disk is full).
+    ObserverFailed(String),
+    /// A second Ctrl-C gave up waiting for an FMU call that did not return (the reason).
+    GaveUp(String),
+}
+
+impl Status {
+    pub fn word(&self) -> &'static str {
+        match self {
+            Status::Completed => "completed",
+            Status::Failed(_) => "failed",
+            Status::Interrupted => "interrupted",
+            Status::ObserverFailed(_) => "failed",
+            Status::GaveUp(_) => "interrupted",
+        }
+    }
+}
+
+/// The end of a run.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    pub status: Status,
+    /// Time of the last completed communication point.
+    pub time: f64,
+    pub steps: u64,
+    pub wall_s: f64,
+    /// Part of `wall_s` spent loading, instantiating and initialising the FMUs.
+    pub setup_s: f64,
+}
+
+/// Receives the recorded values (column order of [`Observer::columns`]).
+pub trait Observer {
+    fn columns(&mut self, names: &[String]);
+    /// One row: the time and the values at that time.
+    fn sample(&mut self, time: f64, values: &[f64]) -> std::io::Result<()>;
+    /// Called after every macro step (for a progress bar).
+    fn progress(&mut self, _time: f64, _wall_s: f64) {}
+}
