@@ -37,21 +37,24 @@ pub struct ExportOptions {
 
 /// Reads and validates a controller file; the error names the file and what is wrong in it.
 fn read_controller(path: &Path) -> CliResult<Vec<u8>> {
-    let bytes = std::fs::read(path)
-        .map_err(|e| CliError::Usage(format!("--controller {}: {e}", path.display())))?;
-    let text = std::str::from_utf8(&bytes)
-        .map_err(|_| CliError::Usage(format!("--controller {}: not UTF-8 text", path.display())))?;
-    fmu_auv::vehicle::ControllerSet::at_default_periods(text)
-        .map_err(|e| CliError::Usage(format!("--controller {}: {e}", path.display())))?;
+    let bad = |e: &dyn std::fmt::Display| CliError::Input {
+        file: path.to_owned(),
+        message: format!("--controller {}: {e}", path.display()),
+    };
+    let bytes = std::fs::read(path).map_err(|e| bad(&e))?;
+    let text = std::str::from_utf8(&bytes).map_err(|_| bad(&"not UTF-8 text"))?;
+    fmu_auv::vehicle::ControllerSet::at_default_periods(text).map_err(|e| bad(&e))?;
     Ok(bytes)
 }
 
 /// Parses `fmu:name=value` (value as JSON, or as a plain string when it is not JSON).
 pub fn parse_set(text: &str) -> CliResult<(String, String, serde_json::Value)> {
     let bad = || {
-        CliError::Usage(format!(
-            "--set {text:?}: expected FMU:NAME=VALUE, e.g. field:quadratic.centre[1]=2.5"
-        ))
+        CliError::option(
+            "--set",
+            format!("{text:?}"),
+            "expected FMU:NAME=VALUE, e.g. field:quadratic.centre[1]=2.5",
+        )
     };
     let (fmu, rest) = text.split_once(':').ok_or_else(bad)?;
     let (name, value) = rest.split_once('=').ok_or_else(bad)?;
@@ -61,47 +64,40 @@ pub fn parse_set(text: &str) -> CliResult<(String, String, serde_json::Value)> {
 }
 
 fn check_out_dir(out: &Path) -> CliResult<()> {
-    std::fs::create_dir_all(out).map_err(|e| {
-        CliError::Usage(format!(
-            "cannot create output folder {}: {e}",
-            out.display()
-        ))
-    })?;
+    std::fs::create_dir_all(out)
+        .map_err(|e| CliError::io(out, "cannot create the output folder", e))?;
     let probe = tempfile::tempfile_in(out);
-    probe.map(drop).map_err(|e| {
-        CliError::Usage(format!(
-            "output folder {} is not writable: {e}",
-            out.display()
-        ))
-    })
+    probe
+        .map(drop)
+        .map_err(|e| CliError::io(out, "the output folder is not writable", e))
 }
 
 /// Writes field.fmu (and the other FMUs as they exist) into `opts.out`; returns the paths.
 pub fn export(opts: &ExportOptions) -> CliResult<Vec<PathBuf>> {
     if opts.agents == 0 || opts.agents > MAX_AGENTS {
-        return Err(CliError::Usage(format!(
-            "--agents {}: must be between 1 and {MAX_AGENTS}",
-            opts.agents
-        )));
+        return Err(CliError::option(
+            "--agents",
+            opts.agents,
+            format!("must be between 1 and {MAX_AGENTS}"),
+        ));
     }
     if opts.dim != 2 && opts.dim != 3 {
-        return Err(CliError::Usage(format!(
-            "--dim {}: must be 2 or 3",
-            opts.dim
-        )));
+        return Err(CliError::option("--dim", opts.dim, "must be 2 or 3"));
     }
     if opts.sources == 0 || opts.sources > 1000 {
-        return Err(CliError::Usage(format!(
-            "--sources {}: must be between 1 and 1000",
-            opts.sources
-        )));
+        return Err(CliError::option(
+            "--sources",
+            opts.sources,
+            "must be between 1 and 1000",
+        ));
     }
     for fmu in opts.starts.keys() {
         if !FMUS.contains(&fmu.as_str()) {
-            return Err(CliError::Usage(format!(
-                "--set {fmu}:...: unknown FMU {fmu:?} (one of {})",
-                FMUS.join(", ")
-            )));
+            return Err(CliError::option(
+                "--set",
+                format!("{fmu}:..."),
+                format!("unknown FMU {fmu:?} (one of {})", FMUS.join(", ")),
+            ));
         }
     }
     check_out_dir(&opts.out)?;

@@ -73,15 +73,18 @@ fn read_config(fmu: &Path) -> CliResult<Value> {
     let file = format!("resources/{}", fmu_core::resources::CONFIG_FILE);
     let bytes = Archive::open(fmu)
         .and_then(|mut a| a.read(&file, MAX_CONFIG_BYTES))
-        .map_err(CliError::Usage)?
-        .ok_or_else(|| {
-            CliError::Usage(format!(
+        .map_err(CliError::input(fmu))?
+        .ok_or_else(|| CliError::Input {
+            file: fmu.to_owned(),
+            message: format!(
                 "{}: has no {file}: not exported by shoal, so it cannot be checked against the scenario",
                 fmu.display()
-            ))
+            ),
         })?;
-    serde_json::from_slice(&bytes)
-        .map_err(|e| CliError::Usage(format!("{}: {file}: {e}", fmu.display())))
+    serde_json::from_slice(&bytes).map_err(|e| CliError::Input {
+        file: fmu.to_owned(),
+        message: format!("{}: {file}: {e}", fmu.display()),
+    })
 }
 
 /// `model.*` must match (but for `ignore`); `start.*` must match where the scenario does not
@@ -113,11 +116,13 @@ fn compare(
                 .and_then(|m| m.get(key))
                 .unwrap_or(&absent);
             if f != w {
-                return Err(CliError::Usage(format!(
-                    "{}: resources/config.json: {section}.{key} = {f}, but the scenario needs {w}; \
-                     export FMUs for this scenario, or drop --fmus to let simulate export them",
-                    fmu.display()
-                )));
+                return Err(CliError::Mismatch {
+                    fmu: fmu.to_owned(),
+                    file: "resources/config.json",
+                    field: format!("{section}.{key}"),
+                    found: f.to_string(),
+                    wanted: w.to_string(),
+                });
             }
         }
     }

@@ -172,9 +172,8 @@ fn run(cli: Cli) -> CliResult<()> {
             out,
         } => synthesize::synthesize(&loop_name, config.as_deref(), &out),
         Command::Check { fmu, timeout } => {
-            let timeout = std::time::Duration::try_from_secs_f64(timeout).map_err(|_| {
-                CliError::Usage(format!("--timeout {timeout}: seconds, a number > 0"))
-            })?;
+            let timeout = std::time::Duration::try_from_secs_f64(timeout)
+                .map_err(|_| CliError::option("--timeout", timeout, "seconds, a number > 0"))?;
             let report = check::check(&fmu, timeout)?;
             for n in &report.notes {
                 say!("{}: {n}", fmu.display());

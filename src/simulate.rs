@@ -155,7 +155,7 @@ impl RunEnd {
             experiment.stop,
             digest,
         )
-        .map_err(|e| CliError::Usage(format!("{}: {e}", args.out.display())))?;
+        .map_err(|e| CliError::io(args.out.join("results.csv"), "cannot create", e))?;
         let reserve = (1 << 16) + SUMMARY_BYTES_PER_AGENT * agents as u64;
         Ok(Arc::new(RunEnd {
             out: args.out.clone(),
@@ -376,9 +376,9 @@ fn run_error(outcome: &Outcome) -> Option<String> {
 
 /// Runs a generic system file (`[[component]]`, `[[connection]]`): CSV and summary only.
 fn simulate_system(args: &SimulateArgs) -> CliResult<Summary> {
-    let ls = scenario::load_system_with(&args.scenario, &args.limits()).map_err(CliError::Usage)?;
-    std::fs::create_dir_all(&args.out)
-        .map_err(|e| CliError::Usage(format!("cannot create {}: {e}", args.out.display())))?;
+    let ls = scenario::load_system_with(&args.scenario, &args.limits())
+        .map_err(CliError::input(&args.scenario))?;
+    std::fs::create_dir_all(&args.out).map_err(|e| CliError::io(&args.out, "cannot create", e))?;
     let opts = Options {
         coupling: args.coupling.unwrap_or(ls.coupling),
         initial: args.initial.unwrap_or(ls.initial),
@@ -404,7 +404,10 @@ fn run_to_end(
     end.arm();
     let outcome = master::run(system, &opts, &mut Shared(&end.rec)).map_err(|e| {
         interrupt::disarm();
-        CliError::Usage(format!("{}: {e}", args.scenario.display()))
+        CliError::Setup {
+            file: args.scenario.clone(),
+            source: e,
+        }
     })?;
     end.finish(&outcome, args.plots)
 }
@@ -427,17 +430,16 @@ fn initial_word(i: InitialInputs) -> &'static str {
 /// DIR/summary.json).
 pub fn simulate(args: &SimulateArgs) -> CliResult<Summary> {
     let text = std::fs::read_to_string(&args.scenario)
-        .map_err(|e| CliError::Usage(format!("{}: cannot read: {e}", args.scenario.display())))?;
+        .map_err(|e| CliError::io(&args.scenario, "cannot read", e))?;
     if scenario::is_system_file(&text) {
         return simulate_system(args);
     }
-    let mut loaded =
-        scenario::load_with(&args.scenario, &args.limits()).map_err(CliError::Usage)?;
+    let mut loaded = scenario::load_with(&args.scenario, &args.limits())
+        .map_err(CliError::input(&args.scenario))?;
     if let Some(c) = &args.controller {
         loaded.scenario.vehicles.controller = Some(c.clone());
     }
-    std::fs::create_dir_all(&args.out)
-        .map_err(|e| CliError::Usage(format!("cannot create {}: {e}", args.out.display())))?;
+    std::fs::create_dir_all(&args.out).map_err(|e| CliError::io(&args.out, "cannot create", e))?;
     let opts = Options {
         coupling: args.coupling.unwrap_or(loaded.coupling()),
         initial: args.initial.unwrap_or(loaded.initial_inputs()),
@@ -473,14 +475,19 @@ pub fn simulate(args: &SimulateArgs) -> CliResult<Summary> {
     };
     let paths = FmuPaths::in_dir(&fmu_dir);
     if loaded.scenario.vehicles.model != VehicleModel::Perfect && !paths.auv.is_file() {
-        return Err(CliError::Usage(format!(
-            "{}: vehicles.model = {:?} needs {} (not exported yet?); vehicles.model = \"perfect\" runs the flock with perfect tracking",
-            args.scenario.display(),
-            loaded.scenario.vehicles.model,
-            paths.auv.display()
-        )));
+        return Err(CliError::Input {
+            file: args.scenario.clone(),
+            message: format!(
+                "{}: vehicles.model = {:?} needs {} (not exported yet?); vehicles.model = \"perfect\" runs the flock with perfect tracking",
+                args.scenario.display(),
+                loaded.scenario.vehicles.model,
+                paths.auv.display()
+            ),
+        });
     }
-    let system = loaded.system(&paths).map_err(CliError::Usage)?;
+    let system = loaded
+        .system(&paths)
+        .map_err(CliError::input(&args.scenario))?;
     if args.fmus.is_some() {
         crate::fit::check(&loaded, &system, &paths)?;
     }

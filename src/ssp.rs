@@ -151,18 +151,22 @@ pub fn write_ssp(
     binaries: Option<&Path>,
 ) -> CliResult<()> {
     let text = std::fs::read_to_string(scenario_path)
-        .map_err(|e| CliError::Usage(format!("{}: cannot read: {e}", scenario_path.display())))?;
+        .map_err(|e| CliError::io(scenario_path, "cannot read", e))?;
     let tmp_fmus;
     let (name, system) = if scenario::is_system_file(&text) {
-        let ls = scenario::load_system(scenario_path).map_err(CliError::Usage)?;
+        let ls = scenario::load_system(scenario_path).map_err(CliError::input(scenario_path))?;
         (ls.name, ls.system)
     } else {
-        let loaded = scenario::load(scenario_path).map_err(CliError::Usage)?;
+        let loaded = scenario::load(scenario_path).map_err(CliError::input(scenario_path))?;
         let dir = match fmus {
             Some(d) => d.to_owned(),
             None => {
                 tmp_fmus = tempfile::tempdir().map_err(|e| {
-                    CliError::Usage(format!("cannot create a temporary folder: {e}"))
+                    CliError::io(
+                        std::env::temp_dir(),
+                        "cannot create a temporary folder in",
+                        e,
+                    )
                 })?;
                 crate::simulate::export_for(&loaded, tmp_fmus.path(), binaries)?;
                 tmp_fmus.path().to_owned()
@@ -170,13 +174,18 @@ pub fn write_ssp(
         };
         let paths = FmuPaths::in_dir(&dir);
         if loaded.scenario.vehicles.model != VehicleModel::Perfect && !paths.auv.is_file() {
-            return Err(CliError::Usage(format!(
-                "{}: vehicles need {}",
-                scenario_path.display(),
-                paths.auv.display()
-            )));
+            return Err(CliError::Input {
+                file: scenario_path.to_owned(),
+                message: format!(
+                    "{}: vehicles need {}",
+                    scenario_path.display(),
+                    paths.auv.display()
+                ),
+            });
         }
-        let system = loaded.system(&paths).map_err(CliError::Usage)?;
+        let system = loaded
+            .system(&paths)
+            .map_err(CliError::input(scenario_path))?;
         (loaded.scenario.name.clone(), system)
     };
     let cache: std::cell::RefCell<BTreeMap<std::path::PathBuf, std::sync::Arc<FmuFile>>> =
@@ -196,14 +205,17 @@ pub fn write_ssp(
                 .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
         )
     };
-    let ssd = ssd_of(&name, &system, &open, &source)
-        .map_err(|e| CliError::Usage(format!("{}: {e}", scenario_path.display())))?;
+    let ssd = ssd_of(&name, &system, &open, &source).map_err(|e| CliError::Input {
+        file: scenario_path.to_owned(),
+        message: format!("{}: {e}", scenario_path.display()),
+    })?;
     let xml = ssd
         .to_xml()
         .map_err(|e| CliError::Failed(format!("SystemStructure.ssd: {e}")))?;
     let files: BTreeSet<&Path> = system.components.iter().map(|c| c.fmu.as_path()).collect();
-    let unwritable =
-        |e: &dyn std::fmt::Display| CliError::Usage(format!("cannot write {}: {e}", out.display()));
+    let unwritable = |e: &dyn std::fmt::Display| {
+        CliError::io(out, "cannot write", std::io::Error::other(e.to_string()))
+    };
     let parent = out
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
@@ -221,8 +233,7 @@ pub fn write_ssp(
         .map_err(|e| unwritable(&e))?;
     zip.write_all(xml.as_bytes()).map_err(|e| unwritable(&e))?;
     for f in files {
-        let bytes = std::fs::read(f)
-            .map_err(|e| CliError::Usage(format!("cannot read {}: {e}", f.display())))?;
+        let bytes = std::fs::read(f).map_err(|e| CliError::io(f, "cannot read", e))?;
         // FMUs are zip archives already: stored, not deflated again.
         let stored = options.compression_method(zip::CompressionMethod::Stored);
         zip.start_file(source(f), stored)
