@@ -52,7 +52,7 @@ build: deps
 fmus: deps
 	$(CARGO) build --release --target-dir $(FMU_TARGET) $(foreach c,$(FMU_CRATES),-p $(c)) --features "$(FMU_FEATURES)"
 
-test-rust: deps
+test-rust: deps fmus
 	$(CARGO) test --release --workspace
 
 test-python: build fmus venv

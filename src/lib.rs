@@ -22,6 +22,7 @@ mod digest;
 pub mod error;
 pub mod export;
 mod fit;
+pub mod interface;
 pub mod master;
 mod package;
 mod plots;

@@ -9,7 +9,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use shoal::error::{CliError, CliResult};
-use shoal::{check, export, master, say, scenario, simulate, ssp, synthesize};
+use shoal::{check, export, interface, master, say, scenario, simulate, ssp, synthesize};
 
 #[derive(Parser)]
 #[command(
@@ -116,6 +116,13 @@ enum Command {
         /// No PNG plots.
         #[arg(long)]
         no_plots: bool,
+    },
+    /// Write the interface contract of field.fmu, flock.fmu and auv.fmu (every variable, from
+    /// the same tables as their modelDescription.xml) as Markdown: docs/interface.md.
+    Docs {
+        /// The Markdown file to write.
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Write a scenario as an SSP 1.0 archive (SystemStructure.ssd + resources/*.fmu) for
     /// fmpy, OSP libcosim or OMSimulator.
@@ -255,6 +262,11 @@ fn run(cli: Cli) -> CliResult<()> {
                 say!("  RMS tracking error after 10 s: {e:.4} m");
             }
             say!("  wrote {}", out.display());
+            Ok(())
+        }
+        Command::Docs { out } => {
+            interface::write(&out)?;
+            say!("wrote {}", out.display());
             Ok(())
         }
         Command::Ssp {

@@ -1,0 +1,242 @@
+//! The co-simulation master through the library, on the real FMUs (field.fmu, flock.fmu,
+//! auv.fmu exported into a temporary folder from the FMU binaries of `make fmus`):
+//! the coupling orders against their closed-form outcome, thread counts giving the same bits,
+//! and a failing component named in the failure.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use shoal::export::{ExportOptions, export};
+use shoal::master::{
+    self, ComponentSpec, Connection, Coupling, Experiment, InitialInputs, Observer, Options,
+    Signal, Status, System, VarRef,
+};
+use shoal::scenario::{self, FmuPaths};
+
+/// The FMU shared libraries (`make fmus`): SHOAL_FMU_BINARIES, as the Makefile exports it, or
+/// target/fmu/release.
+fn binaries() -> PathBuf {
+    let dir = std::env::var_os("SHOAL_FMU_BINARIES")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("target/fmu/release"));
+    assert!(
+        dir.join("libfmu_field.so").is_file(),
+        "{}: no libfmu_field.so; build the FMU binaries first (`make fmus`)",
+        dir.display()
+    );
+    dir
+}
+
+/// Exports field.fmu, flock.fmu and auv.fmu for `agents` agents into `dir`.
+fn export_fmus(dir: &Path, agents: usize) -> FmuPaths {
+    export(&ExportOptions {
+        out: dir.to_owned(),
+        agents,
+        field_kind: None,
+        sources: 1,
+        dim: 3,
+        starts: Default::default(),
+        binaries: Some(binaries()),
+        controller: None,
+    })
+    .expect("export");
+    FmuPaths::in_dir(dir)
+}
+
+/// Keeps every row.
+#[derive(Default)]
+struct Rows {
+    columns: Vec<String>,
+    times: Vec<f64>,
+    values: Vec<Vec<f64>>,
+}
+
+impl Observer for Rows {
+    fn columns(&mut self, names: &[String]) {
+        self.columns = names.to_vec();
+    }
+    fn sample(&mut self, time: f64, values: &[f64]) -> std::io::Result<()> {
+        self.times.push(time);
+        self.values.push(values.to_vec());
+        Ok(())
+    }
+}
+
+impl Rows {
+    fn column(&self, name: &str) -> Vec<f64> {
+        let i = self
+            .columns
+            .iter()
+            .position(|c| c == name)
+            .unwrap_or_else(|| panic!("no column {name} in {:?}", self.columns));
+        self.values.iter().map(|r| r[i]).collect()
+    }
+}
+
+fn field(name: &str, fmu: &Path) -> ComponentSpec {
+    ComponentSpec {
+        name: name.into(),
+        fmu: fmu.to_owned(),
+        params: Vec::new(),
+    }
+}
+
+/// Two quadratic fields (field.fmu's default: F = (x-1)^2 + 2(y-8)^2 + 0.5(z-5)^2, so
+/// dF/dx = 2 (x - 1)), chained: the master drives a's x with x(t) = `ramp(t)`, and a's
+/// dF/dx feeds b's x.
+fn chain(fmus: &FmuPaths, ramp: impl Fn(f64) -> f64 + Send + Sync + 'static) -> System {
+    System {
+        components: vec![field("a", &fmus.field), field("b", &fmus.field)],
+        connections: vec![Connection {
+            from: VarRef::new("a", "agent[1].grad[1]"),
+            to: VarRef::new("b", "agent[1].x[1]"),
+        }],
+        experiment: Experiment {
+            start: 0.0,
+            stop: 2.0,
+            step: 0.25,
+        },
+        record: vec![VarRef::new("b", "agent[1].grad[1]")],
+        signals: vec![Signal {
+            to: VarRef::new("a", "agent[1].x[1]"),
+            at: Arc::new(ramp),
+        }],
+    }
+}
+
+#[test]
+fn jacobi_and_gauss_seidel_follow_their_exchange_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmus = export_fmus(dir.path(), 1);
+    let g = |x: f64| 2.0 * (x - 1.0);
+    for coupling in [Coupling::Jacobi, Coupling::GaussSeidel] {
+        let mut rows = Rows::default();
+        let opts = Options {
+            coupling,
+            initial: InitialInputs::Outputs,
+            threads: 1,
+        };
+        let out = master::run(&chain(&fmus, |t| t), &opts, &mut rows).unwrap();
+        assert_eq!(out.status, Status::Completed, "{coupling:?}");
+        assert_eq!(out.steps, 8);
+        let (a, b) = (
+            rows.column("a.agent[1].grad[1]"),
+            rows.column("b.agent[1].grad[1]"),
+        );
+        let t = &rows.times;
+        // The row at t_k+1 holds the outputs of the step from t_k, whose inputs were held over
+        // it: a saw x = t_k. Jacobi hands b the a of the row before (t_k-1), Gauss-Seidel the a
+        // of the same step (t_k).
+        for k in 2..t.len() {
+            assert_eq!(a[k], g(t[k - 1]), "{coupling:?}: a at t = {}", t[k]);
+            let seen = match coupling {
+                Coupling::Jacobi => g(t[k - 2]),
+                Coupling::GaussSeidel => g(t[k - 1]),
+            };
+            assert_eq!(b[k], g(seen), "{coupling:?}: b at t = {}", t[k]);
+        }
+    }
+}
+
+#[test]
+fn thread_counts_give_the_same_bits() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmus = export_fmus(&dir.path().join("fmu"), 3);
+    let file = dir.path().join("s.toml");
+    std::fs::write(
+        &file,
+        r#"
+name = "threads"
+agents = 3
+[experiment]
+stop = 2.0
+step = 0.1
+coupling = "jacobi"
+[field]
+kind = "quadratic"
+c_f = 4.0
+[flock]
+[vehicles]
+model = "hippocampus"
+[initial]
+seed = 2
+min = [0.0, 0.0, 0.0]
+max = [20.0, 20.0, 10.0]
+min_separation = 4.0
+"#,
+    )
+    .unwrap();
+    let loaded = scenario::load(&file).unwrap();
+    let system = loaded.system(&fmus).unwrap();
+    let run = |threads| {
+        let mut rows = Rows::default();
+        let opts = Options {
+            coupling: loaded.coupling(),
+            initial: loaded.initial_inputs(),
+            threads,
+        };
+        let out = master::run(&system, &opts, &mut rows).unwrap();
+        assert_eq!(out.status, Status::Completed, "{threads} threads");
+        rows
+    };
+    let one = run(1);
+    assert_eq!(one.times.len(), 21);
+    // The vehicles moved: the comparison is of a run that did something.
+    let x = one.column("auv1.x[1]");
+    assert_ne!(x[0], x[20]);
+    for threads in [2, 3, 8] {
+        let many = run(threads);
+        assert_eq!(many.columns, one.columns);
+        assert_eq!(many.times, one.times);
+        for (k, (r1, rn)) in one.values.iter().zip(&many.values).enumerate() {
+            let same = r1.iter().zip(rn).all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(same, "{threads} threads: row {k} differs");
+        }
+    }
+}
+
+#[test]
+fn a_failing_component_is_named_with_its_function_time_and_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmus = export_fmus(dir.path(), 1);
+    // From t = 1 s on, a's x is NaN: fmi2SetReal refuses it, and the run stops there.
+    let system = chain(&fmus, |t| if t < 1.0 { t } else { f64::NAN });
+    for threads in [1, 2] {
+        let mut rows = Rows::default();
+        let opts = Options {
+            threads,
+            ..Options::default()
+        };
+        let out = master::run(&system, &opts, &mut rows).unwrap();
+        let Status::Failed(f) = &out.status else {
+            panic!("{threads} threads: {:?}", out.status)
+        };
+        assert_eq!(f.instance, "a");
+        assert_eq!(f.function, "fmi2SetReal");
+        assert_eq!(f.time, 1.0);
+        assert!(
+            f.log.iter().any(|l| l.contains("agent[1].x[1]")),
+            "the log names the variable: {:?}",
+            f.log
+        );
+        let text = f.to_string();
+        assert!(
+            text.starts_with("a failed in fmi2SetReal at t = 1 s"),
+            "{text}"
+        );
+        // Every completed step was observed: the initial row and the steps to t = 1 s.
+        assert_eq!(out.steps, 4);
+        assert_eq!(rows.times, [0.0, 0.25, 0.5, 0.75, 1.0]);
+    }
+}
+
+#[test]
+fn a_bad_system_is_a_setup_error_naming_the_variable() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmus = export_fmus(dir.path(), 1);
+    let mut system = chain(&fmus, |t| t);
+    system.connections[0].to = VarRef::new("b", "agent[1].grad[1]");
+    let e = master::run(&system, &Options::default(), &mut Rows::default()).unwrap_err();
+    assert!(e.to_string().contains("b.agent[1].grad[1]"), "{e}");
+    assert!(e.to_string().contains("not a Real input"), "{e}");
+}
