@@ -12,7 +12,9 @@ use crate::error::{CliError, CliResult};
 /// What a check found.
 #[derive(Debug, Default)]
 pub struct Report {
+    /// Observations that are not problems (what was run, what was skipped).
     pub notes: Vec<String>,
+    /// What is wrong with the FMU; empty when it passed.
     pub problems: Vec<String>,
 }
 

@@ -21,15 +21,19 @@ pub const MAX_AGENTS: usize = 100_000;
 /// What to export.
 #[derive(Debug, Clone)]
 pub struct ExportOptions {
+    /// Output folder (created if missing).
     pub out: PathBuf,
+    /// Number of agents N: query points of field.fmu, agents of flock.fmu.
     pub agents: usize,
     /// Default kind of field.fmu (its `kind` start value); None keeps the FMU's (quadratic).
     pub field_kind: Option<FieldKind>,
+    /// Number of Gaussian sources in field.fmu.
     pub sources: usize,
     /// 3, or 2 for the planar scenario (flock.fmu ignores z).
     pub dim: usize,
     /// Start overrides per FMU identifier: `field` -> name -> value.
     pub starts: BTreeMap<String, BTreeMap<String, serde_json::Value>>,
+    /// Folder holding the FMU shared libraries; None: the default folders beside shoal.
     pub binaries: Option<PathBuf>,
     /// Gridded LPV controller file for auv.fmu (the reference file's JSON layout).
     pub controller: Option<PathBuf>,

@@ -6,6 +6,8 @@
 //! `fmu-core`), `model-description` (modelDescription.xml and SSP types) and `lpv-synth` (the
 //! controller synthesis). ARCHITECTURE.md draws the graph.
 
+#![warn(missing_docs)]
+
 /// `println!` that gives up quietly when stdout is gone (`shoal synthesize | head`): the work is
 /// done and written by then, and `println!` would panic on the broken pipe.
 #[macro_export]

@@ -2,6 +2,8 @@
 //! checks FMUs, synthesises controllers, runs co-simulations and writes SSP archives; each
 //! command is a function of the library, this file only parses the arguments.
 
+#![warn(missing_docs)]
+
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::process::ExitCode;

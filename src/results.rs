@@ -97,6 +97,7 @@ impl Drop for CsvFile {
 /// names) and hands it to the digest, if any; keeps no rows itself.
 pub struct Recorder {
     csv: Option<CsvFile>,
+    /// The CSV header's column names after `time`.
     pub columns: Vec<String>,
     digest: Option<Digest>,
     bar: Option<ProgressBar>,
@@ -133,6 +134,7 @@ impl Recorder {
         })
     }
 
+    /// The digest the rows are fed to, if any.
     pub fn digest(&self) -> Option<&Digest> {
         self.digest.as_ref()
     }
@@ -226,6 +228,7 @@ pub struct SummaryFile {
 }
 
 impl SummaryFile {
+    /// Sets aside `reserve` bytes in `dir` for the summary (written even when the disk fills).
     pub fn reserve(dir: &Path, reserve: u64) -> Self {
         let tmp = dir.join(".summary.json.partial");
         let reserved = File::create(&tmp)
@@ -306,9 +309,13 @@ impl Drop for SummaryFile {
 /// `summary.json`.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
+    /// The scenario's name.
     pub scenario: String,
+    /// Its description.
     pub description: String,
+    /// Number of agents.
     pub agents: usize,
+    /// completed, failed or interrupted.
     pub status: String,
     /// The first error (also the first of `errors`): the run's (instance, function, time
     /// and the FMU's last log lines), else results.csv's, else the plots'.
@@ -317,12 +324,19 @@ pub struct Summary {
     /// Every error of the run and of writing its results, first first.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub errors: Vec<String>,
+    /// jacobi or gauss-seidel.
     pub coupling: String,
+    /// outputs or zero.
     pub initial_inputs: String,
+    /// Threads that stepped the vehicles.
     pub threads: usize,
+    /// The vehicle model.
     pub vehicles: String,
+    /// Positions at the end (m).
     pub final_positions: Vec<[f64; 3]>,
+    /// The sources at the end (m).
     pub sources: Vec<[f64; 3]>,
+    /// Each agent's distance to its nearest source at the end (m).
     pub distance_to_nearest_source: Vec<f64>,
     /// Per source: the distance from the centroid of the agents nearest to it.
     pub centroid_distance_to_source: Vec<f64>,
@@ -332,15 +346,21 @@ pub struct Summary {
     pub centroid_distance_max_second_half: Vec<f64>,
     /// Agents per source group (nearest source).
     pub group_sizes: Vec<usize>,
+    /// Smallest distance between two agents over the run (m).
     pub min_pairwise_distance: f64,
     /// The same after the first 20 s (the planar criterion).
     pub min_pairwise_distance_after_20s: f64,
     /// Per source: the group of agents nearest to it at the end.
     pub groups: Vec<GroupReport>,
+    /// Algebraic connectivity of the final proximity graph.
     pub lambda2_final: Option<f64>,
+    /// Its minimum over the run.
     pub lambda2_min: Option<f64>,
+    /// Links of the final proximity graph.
     pub links_final: Option<f64>,
+    /// Theorem 2's margin (positive: the condition holds).
     pub theorem2_margin: Option<f64>,
+    /// Theorem 2's terms.
     pub theorem2: Option<serde_json::Value>,
     /// The sampled closed loop's spectral radius for both couplings (crate::stability).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -350,10 +370,13 @@ pub struct Summary {
     pub rms_tracking_error_after_10s: Option<f64>,
     /// Macro steps completed.
     pub steps: u64,
+    /// Simulated time (s).
     pub simulated_time_s: f64,
+    /// Wall-clock time (s).
     pub wall_time_s: f64,
     /// Part of the wall time spent loading, instantiating and initialising the FMUs.
     pub setup_time_s: f64,
+    /// Simulated time per wall-clock time.
     pub real_time_factor: f64,
 }
 
@@ -480,12 +503,17 @@ pub fn connected(p: &[[f64; 3]], members: &[usize], r: f64, dim: usize) -> bool 
 /// agent's distance, group connected).
 #[derive(Debug, Clone, Serialize)]
 pub struct GroupReport {
+    /// Agents in the group.
     pub size: usize,
+    /// Distance of the source inside (positive) or outside the group's convex hull (m).
     pub source_hull_margin: f64,
+    /// Distance of the nearest agent to the source (m).
     pub nearest_agent_distance: f64,
+    /// Whether the group's proximity graph is connected.
     pub connected: bool,
 }
 
+/// Groups agents by nearest source and reports each group (r: interaction range, m).
 pub fn group_reports(p: &[[f64; 3]], sources: &[[f64; 3]], r: f64, dim: usize) -> Vec<GroupReport> {
     let nearest_source = |x: &[f64; 3]| {
         sources

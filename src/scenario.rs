@@ -28,7 +28,9 @@ pub use system_file::{
 /// A scenario file, read and checked.
 #[derive(Debug, Clone)]
 pub struct Loaded {
+    /// The scenario file.
     pub path: PathBuf,
+    /// What it says.
     pub scenario: Scenario,
     /// Initial positions of the agents.
     pub positions: Vec<[f64; 3]>,
@@ -190,10 +192,12 @@ fn check_flock(file: &Path, lines: &TomlLines, dim: usize, f: &FlockCfg) -> Resu
     }
 }
 
+/// Reads and checks a scenario file; errors name the file, the line and the key.
 pub fn load(path: &Path) -> Result<Loaded, String> {
     load_with(path, &RunLimits::default())
 }
 
+/// [`load`] with the command line's stop time and step limit.
 pub fn load_with(path: &Path, limits: &RunLimits) -> Result<Loaded, String> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;

@@ -14,21 +14,29 @@ use crate::scenario::{self, FmuPaths, Loaded, VehicleModel};
 /// What `shoal simulate` was asked.
 #[derive(Debug, Clone)]
 pub struct SimulateArgs {
+    /// The scenario or system file.
     pub scenario: PathBuf,
+    /// Output folder.
     pub out: PathBuf,
     /// Folder with field.fmu, flock.fmu (and auv.fmu): used instead of exporting.
     pub fmus: Option<PathBuf>,
+    /// Folder holding the FMU shared libraries (for the export).
     pub binaries: Option<PathBuf>,
     /// Overrides the scenario's `vehicles.controller`.
     pub controller: Option<PathBuf>,
+    /// Threads stepping the vehicles.
     pub threads: usize,
+    /// Overrides the scenario's coupling.
     pub coupling: Option<Coupling>,
+    /// Overrides the scenario's initial inputs.
     pub initial: Option<InitialInputs>,
     /// Overrides the scenario's stop time.
     pub stop: Option<f64>,
     /// Most steps the run may take (`--max-steps`).
     pub max_steps: u64,
+    /// Show a progress bar.
     pub progress: bool,
+    /// Write the PNG plots.
     pub plots: bool,
 }
 

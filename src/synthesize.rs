@@ -8,6 +8,7 @@ use lpv_synth::{Config, Loop, Progress, SynthError};
 
 use crate::error::{CliError, CliResult};
 
+/// `shoal synthesize`: designs `loop_name` (inner, outer or planar) from `config` (default: the paper's bandwidths) and writes the controller JSON to `out`.
 pub fn synthesize(loop_name: &str, config: Option<&Path>, out: &Path) -> CliResult<()> {
     let lp: Loop = loop_name
         .parse()

@@ -35,8 +35,10 @@ pub fn remove_unpacked() {
 
 /// An FMU file, unpacked once and shared by all its instances (on any thread).
 pub struct FmuFile {
+    /// The .fmu file.
     pub path: PathBuf,
     import: Fmi2Import,
+    /// Its modelDescription.xml.
     pub md: ModelDescription,
     by_name: HashMap<String, usize>,
 }
@@ -52,19 +54,28 @@ impl Drop for FmuFile {
 /// A parameter value compiled against the variable's type.
 #[derive(Debug, Clone)]
 pub enum SetOp {
+    /// fmi2SetReal of (value reference, value).
     Real(u32, f64),
+    /// fmi2SetInteger (also Enumeration items).
     Integer(u32, i32),
+    /// fmi2SetBoolean.
     Boolean(u32, bool),
+    /// fmi2SetString.
     String(u32, CString),
 }
 
 /// What a variable is, as far as the master cares.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Kind {
+    /// fmi2Real.
     Real,
+    /// fmi2Integer.
     Integer,
+    /// fmi2Boolean.
     Boolean,
+    /// fmi2String.
     String,
+    /// An Enumeration (exchanged as fmi2Integer).
     Enumeration,
 }
 
@@ -229,6 +240,7 @@ pub fn kind_of(var: &ScalarVariable) -> Kind {
 
 /// One instance, with the value references it exchanges.
 pub struct Unit {
+    /// The instance name.
     pub name: String,
     inst: InstanceCS,
     /// Real inputs set before every step, in the order the master sends them.
@@ -252,15 +264,22 @@ impl Drop for Unit {
 /// What the master tells a unit to exchange.
 #[derive(Debug, Clone)]
 pub struct UnitPlan {
+    /// The instance name.
     pub name: String,
+    /// Index of its FMU file in the system's opened files.
     pub file: usize,
+    /// Parameter values, applied in order after instantiation.
     pub params: Vec<SetOp>,
+    /// Value references of its connected (or signal-driven) Real inputs, in bus order.
     pub in_vrs: Vec<u32>,
+    /// Value references of its Real outputs on the bus.
     pub out_real: Vec<u32>,
+    /// Value references of its Integer and Enumeration outputs on the bus (recorded as f64).
     pub out_int: Vec<u32>,
 }
 
 impl UnitPlan {
+    /// Number of inputs the unit takes per step.
     pub fn n_in(&self) -> usize {
         self.in_vrs.len()
     }
@@ -355,6 +374,7 @@ impl Unit {
         Ok(unit)
     }
 
+    /// Sets the connected inputs (in the order of `in_vrs`).
     pub fn set_inputs(&mut self, values: &[f64]) -> Result<(), Failure> {
         if self.in_vrs.is_empty() {
             return Ok(());
@@ -388,12 +408,14 @@ impl Unit {
         Ok(())
     }
 
+    /// fmi2ExitInitializationMode.
     pub fn exit_init(&mut self) -> Result<(), Failure> {
         self.call(Call::ExitInitializationMode, |i| {
             Common::exit_initialization_mode(i)
         })
     }
 
+    /// fmi2DoStep from t over h (s).
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<(), Failure> {
         self.time = t;
         self.call(Call::DoStep, |i| CoSimulation::do_step(i, t, h, true))?;
@@ -401,6 +423,7 @@ impl Unit {
         Ok(())
     }
 
+    /// fmi2Terminate.
     pub fn terminate(&mut self) -> Result<(), Failure> {
         self.call(Call::Terminate, Common::terminate)
     }

@@ -95,17 +95,29 @@ pub fn disarm() {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]
 pub enum Call {
+    /// fmi2Instantiate.
     Instantiate,
+    /// fmi2SetupExperiment.
     SetupExperiment,
+    /// fmi2SetReal.
     SetReal,
+    /// fmi2SetInteger.
     SetInteger,
+    /// fmi2SetBoolean.
     SetBoolean,
+    /// fmi2SetString.
     SetString,
+    /// fmi2EnterInitializationMode.
     EnterInitializationMode,
+    /// fmi2GetReal.
     GetReal,
+    /// fmi2GetInteger.
     GetInteger,
+    /// fmi2ExitInitializationMode.
     ExitInitializationMode,
+    /// fmi2DoStep.
     DoStep,
+    /// fmi2Terminate.
     Terminate,
 }
 
@@ -125,6 +137,7 @@ impl Call {
         Call::Terminate,
     ];
 
+    /// The FMI function's name, e.g. `fmi2DoStep`.
     pub fn name(self) -> &'static str {
         match self {
             Call::Instantiate => "fmi2Instantiate",
@@ -174,6 +187,7 @@ impl Busy {
         r
     }
 
+    /// Marks the call as returned.
     pub fn release(this: &Arc<Busy>) {
         lock(&BUSY).retain(|b| !Arc::ptr_eq(b, this));
     }

@@ -7,9 +7,13 @@ use std::path::PathBuf;
 /// A parameter value as a scenario or the command line gives it.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ParamValue {
+    /// A Real (fmi2Real).
     Real(f64),
+    /// An Integer (also an Enumeration's item number).
     Integer(i64),
+    /// A Boolean.
     Boolean(bool),
+    /// A String (also an Enumeration's item name).
     String(String),
 }
 
@@ -27,19 +31,25 @@ impl fmt::Display for ParamValue {
 /// One component: an FMU file, an instance name, parameter values (applied in this order).
 #[derive(Debug, Clone)]
 pub struct ComponentSpec {
+    /// Instance name: non-empty, without '.'.
     pub name: String,
+    /// The .fmu file.
     pub fmu: PathBuf,
+    /// Parameter values by modelDescription name, applied in this order.
     pub params: Vec<(String, ParamValue)>,
 }
 
 /// `component.variable`, split.
 #[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct VarRef {
+    /// The component's instance name.
     pub component: String,
+    /// The variable's modelDescription name.
     pub variable: String,
 }
 
 impl VarRef {
+    /// `component.variable`.
     pub fn new(component: &str, variable: &str) -> Self {
         VarRef {
             component: component.into(),
@@ -57,23 +67,31 @@ impl fmt::Display for VarRef {
 /// An output feeding an input.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Connection {
+    /// The output.
     pub from: VarRef,
+    /// The input it feeds.
     pub to: VarRef,
 }
 
 /// Start, stop and macro step (s).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Experiment {
+    /// Start time (s).
     pub start: f64,
+    /// Stop time (s).
     pub stop: f64,
+    /// Macro step (s).
     pub step: f64,
 }
 
 /// A system of FMUs.
 #[derive(Debug, Clone)]
 pub struct System {
+    /// The components, stepped in this order.
     pub components: Vec<ComponentSpec>,
+    /// Output-to-input connections.
     pub connections: Vec<Connection>,
+    /// Start, stop and macro step.
     pub experiment: Experiment,
     /// Outputs recorded besides the connected ones (e.g. `flock.lambda2`).
     pub record: Vec<VarRef>,
@@ -107,7 +125,9 @@ impl fmt::Debug for Signal {
 #[serde(rename_all = "kebab-case")]
 pub enum Coupling {
     #[default]
+    /// Every component steps from the outputs at t; outputs are exchanged after the step.
     Jacobi,
+    /// Component by component (stage by stage), each reading the freshest outputs.
     GaussSeidel,
 }
 
@@ -124,8 +144,11 @@ pub enum InitialInputs {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// How the master runs a system.
 pub struct Options {
+    /// Exchange order within a step.
     pub coupling: Coupling,
+    /// What connected inputs hold in the first step.
     pub initial: InitialInputs,
     /// Threads stepping the parallel stages (1: everything on the calling thread).
     pub threads: usize,
@@ -156,10 +179,15 @@ impl std::error::Error for SetupError {}
 /// A component call that failed during the run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Failure {
+    /// The instance name.
     pub instance: String,
+    /// The FMI function that failed, e.g. `fmi2DoStep`.
     pub function: String,
+    /// Communication point of the call (s).
     pub time: f64,
+    /// The returned status, e.g. `fmi2Error`.
     pub status: String,
+    /// The FMU's last log lines.
     pub log: Vec<String>,
 }
 
@@ -185,7 +213,9 @@ impl fmt::Display for Failure {
 /// How a run ended.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Status {
+    /// Reached the stop time.
     Completed,
+    /// A component call failed.
     Failed(Failure),
     /// Stopped by Ctrl-C (or [`interrupt::request_stop`]).
     Interrupted,
@@ -196,6 +226,7 @@ pub enum Status {
 }
 
 impl Status {
+    /// One word for the summary: completed, failed or interrupted.
     pub fn word(&self) -> &'static str {
         match self {
             Status::Completed => "completed",
@@ -210,10 +241,13 @@ impl Status {
 /// The end of a run.
 #[derive(Debug, Clone)]
 pub struct Outcome {
+    /// How the run ended.
     pub status: Status,
     /// Time of the last completed communication point.
     pub time: f64,
+    /// Communication steps completed.
     pub steps: u64,
+    /// Wall-clock time of the run (s).
     pub wall_s: f64,
     /// Part of `wall_s` spent loading, instantiating and initialising the FMUs.
     pub setup_s: f64,
@@ -221,6 +255,7 @@ pub struct Outcome {
 
 /// Receives the recorded values (column order of [`Observer::columns`]).
 pub trait Observer {
+    /// The recorded columns' names (`component.variable`), once before the first sample.
     fn columns(&mut self, names: &[String]);
     /// One row: the time and the values at that time.
     fn sample(&mut self, time: f64, values: &[f64]) -> std::io::Result<()>;

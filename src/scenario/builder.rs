@@ -16,12 +16,16 @@ use super::{FieldKind, HelixCfg, Loaded, VehicleModel, param, vehicle_name};
 /// Where the FMUs of a system are.
 #[derive(Debug, Clone)]
 pub struct FmuPaths {
+    /// field.fmu.
     pub field: PathBuf,
+    /// flock.fmu.
     pub flock: PathBuf,
+    /// auv.fmu.
     pub auv: PathBuf,
 }
 
 impl FmuPaths {
+    /// The three FMUs as `shoal export` writes them into `dir`.
     pub fn in_dir(dir: &Path) -> Self {
         FmuPaths {
             field: dir.join("field.fmu"),
@@ -53,10 +57,12 @@ impl Loaded {
         }
     }
 
+    /// The scenario's coupling.
     pub fn coupling(&self) -> Coupling {
         self.scenario.experiment.coupling
     }
 
+    /// The scenario's initial inputs.
     pub fn initial_inputs(&self) -> InitialInputs {
         self.scenario.experiment.initial_inputs
     }
@@ -88,6 +94,7 @@ impl Loaded {
             .unwrap_or(1)
     }
 
+    /// The vehicles' instance names (`auv01`..).
     pub fn vehicle_names(&self) -> Vec<String> {
         let n = self.scenario.agents;
         (0..n).map(|i| vehicle_name(i, n)).collect()

@@ -9,19 +9,27 @@ use crate::master::{Coupling, InitialInputs};
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// A scenario file (`examples/scenarios/*.toml`).
 pub struct Scenario {
+    /// Name (results and plots carry it).
     pub name: String,
     #[serde(default)]
+    /// One line about it.
     pub description: String,
+    /// Number of agents N.
     pub agents: usize,
     /// 3, or 2 for planar scenarios (vehicles in the plane z = `initial.plane_z`).
     #[serde(default = "three")]
     pub dim: usize,
+    /// Start, stop, step and coupling.
     pub experiment: ExperimentCfg,
     /// Absent for scenarios whose reference is not the flock (the helix).
     pub field: Option<FieldCfg>,
+    /// The flock's parameters.
     pub flock: Option<FlockCfg>,
+    /// The vehicles.
     pub vehicles: VehiclesCfg,
+    /// The initial positions.
     pub initial: InitialCfg,
     /// The helix reference for a single vehicle (instead of field + flock).
     pub helix: Option<HelixCfg>,
@@ -33,27 +41,38 @@ fn three() -> usize {
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// The `[experiment]` table.
 pub struct ExperimentCfg {
     #[serde(default)]
+    /// Start time (s).
     pub start: f64,
+    /// Stop time (s).
     pub stop: f64,
+    /// Macro step (s).
     pub step: f64,
     #[serde(default)]
+    /// jacobi (default) or gauss-seidel.
     pub coupling: Coupling,
     #[serde(default)]
+    /// outputs (default) or zero.
     pub initial_inputs: InitialInputs,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
 #[value(rename_all = "snake_case")]
+/// The kind of field.fmu, by its enumeration item name.
 pub enum FieldKind {
+    /// The paper's 3D quadratic field.
     Quadratic,
+    /// A sum of Gaussian sources.
     Gaussian,
+    /// Gaussian sources drifting at their velocities.
     TimeVarying,
 }
 
 impl FieldKind {
+    /// The enumeration item name field.fmu takes.
     pub fn item(self) -> &'static str {
         match self {
             FieldKind::Quadratic => "quadratic",
@@ -65,10 +84,13 @@ impl FieldKind {
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// The `[field]` table.
 pub struct FieldCfg {
+    /// Its kind.
     pub kind: FieldKind,
     /// Quadratic field: source and diagonal weights (F = sum_k w_k (x_k - s_k)^2).
     pub centre: Option<[f64; 3]>,
+    /// Diagonal weights of the quadratic field (1/m^2).
     pub weight: Option<[f64; 3]>,
     /// Gaussian sources (gaussian and time_varying kinds).
     #[serde(default)]
@@ -76,17 +98,23 @@ pub struct FieldCfg {
     /// Lipschitz constant of grad F, for the Theorem 2 margin.
     pub c_f: f64,
     #[serde(default)]
+    /// Further field.fmu parameters by name.
     pub set: BTreeMap<String, toml::Value>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// One Gaussian source.
 pub struct SourceCfg {
+    /// Centre at t = 0 (m).
     pub centre: [f64; 3],
+    /// Inverse squared widths c_k (1/m^2).
     pub width: [f64; 3],
     #[serde(default = "one")]
+    /// Peak concentration (default 1).
     pub amplitude: f64,
     #[serde(default)]
+    /// Drift of the centre (m/s; time_varying kind).
     pub velocity: [f64; 3],
 }
 
@@ -98,63 +126,87 @@ fn one() -> f64 {
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FlockCfg {
+    /// Desired distance d (m).
     pub d: Option<f64>,
+    /// Interaction range r (m).
     pub r: Option<f64>,
+    /// sigma-norm parameter epsilon.
     pub epsilon: Option<f64>,
+    /// Action function a.
     pub a: Option<f64>,
+    /// Action function b.
     pub b: Option<f64>,
+    /// Bump function h.
     pub h: Option<f64>,
+    /// Gamma-agent gain c.
     pub c: Option<f64>,
+    /// Velocity feedback k1.
     pub k1: Option<f64>,
+    /// Newton step k2.
     pub k2: Option<f64>,
     /// Reference speed limits [m/s] for vehicles slower than the paper's filter (flock.fmu's
     /// `v_max`, `vz_max`; absent = no limit).
     pub v_max: Option<f64>,
+    /// Vertical speed limit (m/s).
     pub vz_max: Option<f64>,
     /// Tethers [1/s] of the references to the measured positions and velocities (flock.fmu's
     /// `tether_q`, `tether_p`; absent = none, the paper's filter).
     pub tether_q: Option<f64>,
+    /// Tether velocity gain (1/s).
     pub tether_p: Option<f64>,
     /// flock.fmu's `coupling` item, `"measured"` (eq. 9) or `"reference"`, and the dead-zone
     /// radius `delta` [m] of the reference coupling's tethers (absent: the FMU's defaults).
     pub coupling: Option<String>,
+    /// Tether dead zone (m).
     pub delta: Option<f64>,
     /// Tracking performance of the vehicles, for the Theorem 2 margin (paper: 4.06).
     pub gamma_out: Option<f64>,
     #[serde(default)]
+    /// Further flock.fmu parameters by name.
     pub set: BTreeMap<String, toml::Value>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
+/// The vehicle model of every agent.
 pub enum VehicleModel {
     /// No vehicle FMU: the measured state is the reference (x = q_ref, v = p_ref).
     Perfect,
+    /// The 6-DOF Hippocampus with its LPV loops (auv.fmu).
     Hippocampus,
+    /// The planar dynamic unicycle (auv.fmu).
     Unicycle,
 }
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// The `[vehicles]` table.
 pub struct VehiclesCfg {
+    /// Their model.
     pub model: VehicleModel,
     /// Controller file exported into auv.fmu (relative to the scenario file); default: the
     /// export's own.
     pub controller: Option<PathBuf>,
     #[serde(default)]
+    /// Further auv.fmu parameters by name.
     pub set: BTreeMap<String, toml::Value>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// The `[initial]` table: explicit positions, or random ones in a box.
 pub struct InitialCfg {
     /// Explicit positions (one per agent), or a random draw:
     pub positions: Option<Vec<[f64; 3]>>,
     #[serde(default)]
+    /// Seed of the random positions.
     pub seed: u64,
+    /// Lower corner of the box (m).
     pub min: Option<[f64; 3]>,
+    /// Upper corner of the box (m).
     pub max: Option<[f64; 3]>,
     #[serde(default)]
+    /// Least distance between two random positions (m).
     pub min_separation: f64,
     /// Planar scenarios: the depth of the plane.
     #[serde(default)]
@@ -166,12 +218,16 @@ pub struct InitialCfg {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HelixCfg {
+    /// Radius R (m).
     pub radius: f64,
+    /// Angular rate w (rad/s).
     pub omega: f64,
+    /// Climb rate (m/s).
     pub climb: f64,
     /// [rad]
     #[serde(default)]
     pub phase: f64,
     #[serde(default)]
+    /// Centre c (m).
     pub centre: [f64; 3],
 }

@@ -17,10 +17,14 @@ use super::{ExperimentCfg, RunLimits, check_experiment, check_finite, param};
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SystemFile {
+    /// Name (results carry it).
     pub name: String,
+    /// Start, stop, step and coupling.
     pub experiment: ExperimentCfg,
+    /// The components, in stepping order.
     pub component: Vec<ComponentCfg>,
     #[serde(default)]
+    /// Output-to-input connections.
     pub connection: Vec<ConnectionCfg>,
     /// Outputs to record besides the connected ones, as `component.variable`.
     #[serde(default)]
@@ -29,20 +33,26 @@ pub struct SystemFile {
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// A `[[component]]`.
 pub struct ComponentCfg {
+    /// Instance name (or name prefix of its copies).
     pub name: String,
     /// The FMU, relative to the system file's folder.
     pub fmu: PathBuf,
     /// Copies of this component (`name1`..`nameK`, zero-padded): e.g. many vehicles.
     pub copies: Option<usize>,
     #[serde(default)]
+    /// Parameter values by modelDescription name.
     pub params: BTreeMap<String, toml::Value>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
+/// A `[[connection]]`.
 pub struct ConnectionCfg {
+    /// The output, `component.variable`.
     pub from: String,
+    /// The input, `component.variable`.
     pub to: String,
 }
 
@@ -67,16 +77,22 @@ fn split_ref(s: &str, file: &Path, key: &str) -> Result<VarRef, String> {
 /// A loaded system file.
 #[derive(Debug, Clone)]
 pub struct LoadedSystem {
+    /// The system's name.
     pub name: String,
+    /// The master's system.
     pub system: System,
+    /// Its coupling.
     pub coupling: Coupling,
+    /// Its initial inputs.
     pub initial: InitialInputs,
 }
 
+/// Reads a generic system file; errors name the file, the line and the key.
 pub fn load_system(path: &Path) -> Result<LoadedSystem, String> {
     load_system_with(path, &RunLimits::default())
 }
 
+/// [`load_system`] with the command line's stop time and step limit.
 pub fn load_system_with(path: &Path, limits: &RunLimits) -> Result<LoadedSystem, String> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
