@@ -138,7 +138,7 @@ struct Shading {
 
 impl Shading {
     fn new(loaded: &Loaded, panel: &Panel, t0: f64) -> Option<Self> {
-        let field = crate::stability::field(loaded)?;
+        let field = loaded.field()?;
         let moving = field.kind == fmu_field::FieldKind::TimeVarying
             && field
                 .sources

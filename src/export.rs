@@ -10,6 +10,7 @@ use fmu_flock::{FlockConfig, FlockFmu};
 
 use crate::error::{CliError, CliResult};
 use crate::package::{binary_dirs, check_interrupt, find_binary, fmu_files, write_fmu};
+use crate::scenario::FieldKind;
 
 /// The FMUs an export writes, by model identifier.
 pub const FMUS: [&str; 3] = ["field", "flock", "auv"];
@@ -20,15 +21,19 @@ pub const MAX_AGENTS: usize = 100_000;
 /// What to export.
 #[derive(Debug, Clone)]
 pub struct ExportOptions {
+    /// Output folder (created if missing).
     pub out: PathBuf,
+    /// Number of agents N: query points of field.fmu, agents of flock.fmu.
     pub agents: usize,
-    /// Field kind item name (quadratic, gaussian, time_varying).
-    pub field_kind: Option<String>,
+    /// Default kind of field.fmu (its `kind` start value); None keeps the FMU's (quadratic).
+    pub field_kind: Option<FieldKind>,
+    /// Number of Gaussian sources in field.fmu.
     pub sources: usize,
     /// 3, or 2 for the planar scenario (flock.fmu ignores z).
     pub dim: usize,
     /// Start overrides per FMU identifier: `field` -> name -> value.
     pub starts: BTreeMap<String, BTreeMap<String, serde_json::Value>>,
+    /// Folder holding the FMU shared libraries; None: the default folders beside shoal.
     pub binaries: Option<PathBuf>,
     /// Gridded LPV controller file for auv.fmu (the reference file's JSON layout).
     pub controller: Option<PathBuf>,
@@ -36,21 +41,24 @@ pub struct ExportOptions {
 
 /// Reads and validates a controller file; the error names the file and what is wrong in it.
 fn read_controller(path: &Path) -> CliResult<Vec<u8>> {
-    let bytes = std::fs::read(path)
-        .map_err(|e| CliError::Usage(format!("--controller {}: {e}", path.display())))?;
-    let text = std::str::from_utf8(&bytes)
-        .map_err(|_| CliError::Usage(format!("--controller {}: not UTF-8 text", path.display())))?;
-    fmu_auv::vehicle::ControllerSet::at_default_periods(text)
-        .map_err(|e| CliError::Usage(format!("--controller {}: {e}", path.display())))?;
+    let bad = |e: &dyn std::fmt::Display| CliError::Input {
+        file: path.to_owned(),
+        message: format!("--controller {}: {e}", path.display()),
+    };
+    let bytes = std::fs::read(path).map_err(|e| bad(&e))?;
+    let text = std::str::from_utf8(&bytes).map_err(|_| bad(&"not UTF-8 text"))?;
+    fmu_auv::vehicle::ControllerSet::at_default_periods(text).map_err(|e| bad(&e))?;
     Ok(bytes)
 }
 
 /// Parses `fmu:name=value` (value as JSON, or as a plain string when it is not JSON).
 pub fn parse_set(text: &str) -> CliResult<(String, String, serde_json::Value)> {
     let bad = || {
-        CliError::Usage(format!(
-            "--set {text:?}: expected FMU:NAME=VALUE, e.g. field:quadratic.centre[1]=2.5"
-        ))
+        CliError::option(
+            "--set",
+            format!("{text:?}"),
+            "expected FMU:NAME=VALUE, e.g. field:quadratic.centre[1]=2.5",
+        )
     };
     let (fmu, rest) = text.split_once(':').ok_or_else(bad)?;
     let (name, value) = rest.split_once('=').ok_or_else(bad)?;
@@ -60,47 +68,40 @@ pub fn parse_set(text: &str) -> CliResult<(String, String, serde_json::Value)> {
 }
 
 fn check_out_dir(out: &Path) -> CliResult<()> {
-    std::fs::create_dir_all(out).map_err(|e| {
-        CliError::Usage(format!(
-            "cannot create output folder {}: {e}",
-            out.display()
-        ))
-    })?;
+    std::fs::create_dir_all(out)
+        .map_err(|e| CliError::io(out, "cannot create the output folder", e))?;
     let probe = tempfile::tempfile_in(out);
-    probe.map(drop).map_err(|e| {
-        CliError::Usage(format!(
-            "output folder {} is not writable: {e}",
-            out.display()
-        ))
-    })
+    probe
+        .map(drop)
+        .map_err(|e| CliError::io(out, "the output folder is not writable", e))
 }
 
 /// Writes field.fmu (and the other FMUs as they exist) into `opts.out`; returns the paths.
 pub fn export(opts: &ExportOptions) -> CliResult<Vec<PathBuf>> {
     if opts.agents == 0 || opts.agents > MAX_AGENTS {
-        return Err(CliError::Usage(format!(
-            "--agents {}: must be between 1 and {MAX_AGENTS}",
-            opts.agents
-        )));
+        return Err(CliError::option(
+            "--agents",
+            opts.agents,
+            format!("must be between 1 and {MAX_AGENTS}"),
+        ));
     }
     if opts.dim != 2 && opts.dim != 3 {
-        return Err(CliError::Usage(format!(
-            "--dim {}: must be 2 or 3",
-            opts.dim
-        )));
+        return Err(CliError::option("--dim", opts.dim, "must be 2 or 3"));
     }
     if opts.sources == 0 || opts.sources > 1000 {
-        return Err(CliError::Usage(format!(
-            "--sources {}: must be between 1 and 1000",
-            opts.sources
-        )));
+        return Err(CliError::option(
+            "--sources",
+            opts.sources,
+            "must be between 1 and 1000",
+        ));
     }
     for fmu in opts.starts.keys() {
         if !FMUS.contains(&fmu.as_str()) {
-            return Err(CliError::Usage(format!(
-                "--set {fmu}:...: unknown FMU {fmu:?} (one of {})",
-                FMUS.join(", ")
-            )));
+            return Err(CliError::option(
+                "--set",
+                format!("{fmu}:..."),
+                format!("unknown FMU {fmu:?} (one of {})", FMUS.join(", ")),
+            ));
         }
     }
     check_out_dir(&opts.out)?;
@@ -156,7 +157,7 @@ pub fn field_config(opts: &ExportOptions) -> ExportConfig<FieldFmu> {
     if let Some(kind) = &opts.field_kind {
         field
             .start
-            .insert("kind".into(), serde_json::Value::String(kind.clone()));
+            .insert("kind".into(), serde_json::Value::String(kind.item().into()));
     }
     field
 }

@@ -1,32 +1,8 @@
-//! `shoal`: exports the swarm's FMUs, checks FMUs, and (as later parts land) synthesises
-//! controllers and runs co-simulations.
+//! `shoal`: the command-line front end of the shoal library. It exports the swarm's FMUs,
+//! checks FMUs, synthesises controllers, runs co-simulations and writes SSP archives; each
+//! command is a function of the library, this file only parses the arguments.
 
-/// `println!` that gives up quietly when stdout is gone (`shoal synthesize | head`): the work is
-/// done and written by then, and `println!` would panic on the broken pipe.
-macro_rules! say {
-    ($($arg:tt)*) => {{
-        use std::io::Write as _;
-        let _ = writeln!(std::io::stdout(), $($arg)*);
-    }};
-}
-
-mod animate;
-mod archive;
-mod check;
-mod digest;
-mod error;
-mod export;
-mod fit;
-mod master;
-mod package;
-mod plots;
-mod results;
-mod scenario;
-mod simulate;
-mod ssp;
-mod stability;
-mod synthesize;
-mod toml_lines;
+#![warn(missing_docs)]
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -34,7 +10,8 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-use crate::error::{CliError, CliResult};
+use shoal::error::{CliError, CliResult};
+use shoal::{check, export, interface, master, say, scenario, simulate, ssp, synthesize};
 
 #[derive(Parser)]
 #[command(
@@ -59,8 +36,8 @@ enum Command {
         agents: usize,
         /// Default kind of field.fmu: quadratic (the paper's 3D field), gaussian (its planar
         /// field) or time_varying.
-        #[arg(long)]
-        field: Option<String>,
+        #[arg(long, value_enum)]
+        field: Option<scenario::FieldKind>,
         /// Number of Gaussian sources in field.fmu.
         #[arg(long, default_value_t = 2)]
         sources: usize,
@@ -124,11 +101,11 @@ enum Command {
         #[arg(long, default_value_t = 1)]
         threads: usize,
         /// Coupling: jacobi or gauss-seidel (default: the scenario's).
-        #[arg(long)]
-        coupling: Option<String>,
+        #[arg(long, value_enum)]
+        coupling: Option<master::Coupling>,
         /// Initial connected inputs: outputs (libcosim's convention) or zero (fmpy's).
-        #[arg(long)]
-        initial_inputs: Option<String>,
+        #[arg(long, value_enum)]
+        initial_inputs: Option<master::InitialInputs>,
         /// Stop time instead of the scenario's.
         #[arg(long)]
         stop: Option<f64>,
@@ -148,6 +125,13 @@ enum Command {
         /// (900x680 px), 3D runs as a top and a side view at one scale (1160x600 px).
         #[arg(long)]
         animate: bool,
+    },
+    /// Write the interface contract of field.fmu, flock.fmu and auv.fmu (every variable, from
+    /// the same tables as their modelDescription.xml) as Markdown: docs/interface.md.
+    Docs {
+        /// The Markdown file to write.
+        #[arg(long)]
+        out: PathBuf,
     },
     /// Write a scenario as an SSP 1.0 archive (SystemStructure.ssd + resources/*.fmu) for
     /// fmpy, OSP libcosim or OMSimulator.
@@ -204,9 +188,8 @@ fn run(cli: Cli) -> CliResult<()> {
             out,
         } => synthesize::synthesize(&loop_name, config.as_deref(), &out),
         Command::Check { fmu, timeout } => {
-            let timeout = std::time::Duration::try_from_secs_f64(timeout).map_err(|_| {
-                CliError::Usage(format!("--timeout {timeout}: seconds, a number > 0"))
-            })?;
+            let timeout = std::time::Duration::try_from_secs_f64(timeout)
+                .map_err(|_| CliError::option("--timeout", timeout, "seconds, a number > 0"))?;
             let report = check::check(&fmu, timeout)?;
             for n in &report.notes {
                 say!("{}: {n}", fmu.display());
@@ -240,26 +223,6 @@ fn run(cli: Cli) -> CliResult<()> {
             no_plots,
             animate,
         } => {
-            let coupling = match coupling.as_deref() {
-                None => None,
-                Some("jacobi") => Some(master::Coupling::Jacobi),
-                Some("gauss-seidel") => Some(master::Coupling::GaussSeidel),
-                Some(other) => {
-                    return Err(CliError::Usage(format!(
-                        "--coupling {other:?}: jacobi or gauss-seidel"
-                    )));
-                }
-            };
-            let initial = match initial_inputs.as_deref() {
-                None => None,
-                Some("outputs") => Some(master::InitialInputs::Outputs),
-                Some("zero") => Some(master::InitialInputs::Zero),
-                Some(other) => {
-                    return Err(CliError::Usage(format!(
-                        "--initial-inputs {other:?}: outputs or zero"
-                    )));
-                }
-            };
             let summary = simulate::simulate(&simulate::SimulateArgs {
                 scenario,
                 out: out.clone(),
@@ -268,7 +231,7 @@ fn run(cli: Cli) -> CliResult<()> {
                 controller,
                 threads,
                 coupling,
-                initial,
+                initial: initial_inputs,
                 stop,
                 max_steps,
                 progress: !quiet,
@@ -310,6 +273,11 @@ fn run(cli: Cli) -> CliResult<()> {
                 say!("  RMS tracking error after 10 s: {e:.4} m");
             }
             say!("  wrote {}", out.display());
+            Ok(())
+        }
+        Command::Docs { out } => {
+            interface::write(&out)?;
+            say!("wrote {}", out.display());
             Ok(())
         }
         Command::Ssp {

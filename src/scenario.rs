@@ -6,213 +6,31 @@
 //! names the file, the line and the key. `set` tables pass any further parameter to an FMU by
 //! its modelDescription name (checked against the FMU when the system is set up).
 
-use std::collections::BTreeMap;
+mod builder;
+mod schema;
+mod system_file;
+
 use std::path::{Path, PathBuf};
 
-use serde::Deserialize;
-
-use crate::export::ExportOptions;
-use crate::master::{
-    ComponentSpec, Connection, Coupling, Experiment, InitialInputs, ParamValue, Signal, SignalKind,
-    System, VarRef,
-};
+use crate::master::ParamValue;
 use crate::toml_lines::TomlLines;
 
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Scenario {
-    pub name: String,
-    #[serde(default)]
-    pub description: String,
-    pub agents: usize,
-    /// 3, or 2 for planar scenarios (vehicles in the plane z = `initial.plane_z`).
-    #[serde(default = "three")]
-    pub dim: usize,
-    pub experiment: ExperimentCfg,
-    /// Absent for scenarios whose reference is not the flock (the helix).
-    pub field: Option<FieldCfg>,
-    pub flock: Option<FlockCfg>,
-    pub vehicles: VehiclesCfg,
-    pub initial: InitialCfg,
-    /// The helix reference for a single vehicle (instead of field + flock).
-    pub helix: Option<HelixCfg>,
-}
-
-fn three() -> usize {
-    3
-}
-
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "kebab-case")]
-pub enum CouplingCfg {
-    Jacobi,
-    GaussSeidel,
-}
-
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "kebab-case")]
-pub enum InitialInputsCfg {
-    /// Inputs start at the connected outputs' initial values (libcosim's convention).
-    Outputs,
-    /// Inputs are 0.0 in the first step (fmpy's simulate_ssp convention).
-    Zero,
-}
-
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ExperimentCfg {
-    #[serde(default)]
-    pub start: f64,
-    pub stop: f64,
-    pub step: f64,
-    #[serde(default = "jacobi")]
-    pub coupling: CouplingCfg,
-    #[serde(default = "outputs")]
-    pub initial_inputs: InitialInputsCfg,
-}
-
-fn jacobi() -> CouplingCfg {
-    CouplingCfg::Jacobi
-}
-fn outputs() -> InitialInputsCfg {
-    InitialInputsCfg::Outputs
-}
-
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "snake_case")]
-pub enum FieldKind {
-    Quadratic,
-    Gaussian,
-    TimeVarying,
-}
-
-impl FieldKind {
-    pub fn item(self) -> &'static str {
-        match self {
-            FieldKind::Quadratic => "quadratic",
-            FieldKind::Gaussian => "gaussian",
-            FieldKind::TimeVarying => "time_varying",
-        }
-    }
-}
-
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct FieldCfg {
-    pub kind: FieldKind,
-    /// Quadratic field: source and diagonal weights (F = sum_k w_k (x_k - s_k)^2).
-    pub centre: Option<[f64; 3]>,
-    pub weight: Option<[f64; 3]>,
-    /// Gaussian sources (gaussian and time_varying kinds).
-    #[serde(default)]
-    pub sources: Vec<SourceCfg>,
-    /// Lipschitz constant of grad F, for the Theorem 2 margin.
-    pub c_f: f64,
-    #[serde(default)]
-    pub set: BTreeMap<String, toml::Value>,
-}
-
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SourceCfg {
-    pub centre: [f64; 3],
-    pub width: [f64; 3],
-    #[serde(default = "one")]
-    pub amplitude: f64,
-    #[serde(default)]
-    pub velocity: [f64; 3],
-}
-
-fn one() -> f64 {
-    1.0
-}
-
-/// The flock's parameters (absent ones keep flock.fmu's defaults: the paper's values).
-#[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct FlockCfg {
-    pub d: Option<f64>,
-    pub r: Option<f64>,
-    pub epsilon: Option<f64>,
-    pub a: Option<f64>,
-    pub b: Option<f64>,
-    pub h: Option<f64>,
-    pub c: Option<f64>,
-    pub k1: Option<f64>,
-    pub k2: Option<f64>,
-    /// Reference speed limits [m/s] for vehicles slower than the paper's filter (flock.fmu's
-    /// `v_max`, `vz_max`; absent = no limit).
-    pub v_max: Option<f64>,
-    pub vz_max: Option<f64>,
-    /// Tethers [1/s] of the references to the measured positions and velocities (flock.fmu's
-    /// `tether_q`, `tether_p`; absent = none, the paper's filter).
-    pub tether_q: Option<f64>,
-    pub tether_p: Option<f64>,
-    /// flock.fmu's `coupling` item, `"measured"` (eq. 9) or `"reference"`, and the dead-zone
-    /// radius `delta` [m] of the reference coupling's tethers (absent: the FMU's defaults).
-    pub coupling: Option<String>,
-    pub delta: Option<f64>,
-    /// Tracking performance of the vehicles, for the Theorem 2 margin (paper: 4.06).
-    pub gamma_out: Option<f64>,
-    #[serde(default)]
-    pub set: BTreeMap<String, toml::Value>,
-}
-
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "snake_case")]
-pub enum VehicleModel {
-    /// No vehicle FMU: the measured state is the reference (x = q_ref, v = p_ref).
-    Perfect,
-    Hippocampus,
-    Unicycle,
-}
-
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct VehiclesCfg {
-    pub model: VehicleModel,
-    /// Controller file exported into auv.fmu (relative to the scenario file); default: the
-    /// export's own.
-    pub controller: Option<PathBuf>,
-    #[serde(default)]
-    pub set: BTreeMap<String, toml::Value>,
-}
-
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct InitialCfg {
-    /// Explicit positions (one per agent), or a random draw:
-    pub positions: Option<Vec<[f64; 3]>>,
-    #[serde(default)]
-    pub seed: u64,
-    pub min: Option<[f64; 3]>,
-    pub max: Option<[f64; 3]>,
-    #[serde(default)]
-    pub min_separation: f64,
-    /// Planar scenarios: the depth of the plane.
-    #[serde(default)]
-    pub plane_z: f64,
-}
-
-/// Helix q(t) = centre + (R cos(w t + phase), R sin(w t + phase), climb t); a negative w turns
-/// the other way round.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct HelixCfg {
-    pub radius: f64,
-    pub omega: f64,
-    pub climb: f64,
-    /// [rad]
-    #[serde(default)]
-    pub phase: f64,
-    #[serde(default)]
-    pub centre: [f64; 3],
-}
+pub use builder::FmuPaths;
+pub use schema::{
+    ExperimentCfg, FieldCfg, FieldKind, FlockCfg, HelixCfg, InitialCfg, Scenario, SourceCfg,
+    VehicleModel, VehiclesCfg,
+};
+pub use system_file::{
+    ComponentCfg, ConnectionCfg, LoadedSystem, SystemFile, is_system_file, load_system,
+    load_system_with,
+};
 
 /// A scenario file, read and checked.
 #[derive(Debug, Clone)]
 pub struct Loaded {
+    /// The scenario file.
     pub path: PathBuf,
+    /// What it says.
     pub scenario: Scenario,
     /// Initial positions of the agents.
     pub positions: Vec<[f64; 3]>,
@@ -374,10 +192,12 @@ fn check_flock(file: &Path, lines: &TomlLines, dim: usize, f: &FlockCfg) -> Resu
     }
 }
 
+/// Reads and checks a scenario file; errors name the file, the line and the key.
 pub fn load(path: &Path) -> Result<Loaded, String> {
     load_with(path, &RunLimits::default())
 }
 
+/// [`load`] with the command line's stop time and step limit.
 pub fn load_with(path: &Path, limits: &RunLimits) -> Result<Loaded, String> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
@@ -544,484 +364,6 @@ pub fn vehicle_name(i: usize, n: usize) -> String {
     format!("auv{:0width$}", i + 1)
 }
 
-/// Where the FMUs of a system are.
-#[derive(Debug, Clone)]
-pub struct FmuPaths {
-    pub field: PathBuf,
-    pub flock: PathBuf,
-    pub auv: PathBuf,
-}
-
-impl FmuPaths {
-    pub fn in_dir(dir: &Path) -> Self {
-        FmuPaths {
-            field: dir.join("field.fmu"),
-            flock: dir.join("flock.fmu"),
-            auv: dir.join("auv.fmu"),
-        }
-    }
-}
-
-impl Loaded {
-    /// The export this scenario needs (what `shoal simulate` writes into OUT/fmu, and what
-    /// `--fmus DIR` must match).
-    pub fn export_options(&self, out: &Path, binaries: Option<&Path>) -> ExportOptions {
-        let s = &self.scenario;
-        ExportOptions {
-            out: out.to_owned(),
-            agents: s.agents,
-            field_kind: s.field.as_ref().map(|f| f.kind.item().to_string()),
-            sources: self.field_sources(),
-            dim: s.dim,
-            starts: self.export_starts(),
-            binaries: binaries.map(Path::to_owned),
-            // Perfect tracking has no vehicles: no controller to validate and pack.
-            controller: if s.vehicles.model == VehicleModel::Perfect {
-                None
-            } else {
-                s.vehicles.controller.clone()
-            },
-        }
-    }
-
-    pub fn coupling(&self) -> Coupling {
-        match self.scenario.experiment.coupling {
-            CouplingCfg::Jacobi => Coupling::Jacobi,
-            CouplingCfg::GaussSeidel => Coupling::GaussSeidel,
-        }
-    }
-
-    pub fn initial_inputs(&self) -> InitialInputs {
-        match self.scenario.experiment.initial_inputs {
-            InitialInputsCfg::Outputs => InitialInputs::Outputs,
-            InitialInputsCfg::Zero => InitialInputs::Zero,
-        }
-    }
-
-    /// Start values an export for this scenario fixes: the flock's coupling, so that tools
-    /// that ignore Enumeration parameters in an SSP (libcosim) still run the scenario's.
-    pub fn export_starts(&self) -> BTreeMap<String, BTreeMap<String, serde_json::Value>> {
-        let mut starts = BTreeMap::new();
-        if let Some(c) = self
-            .scenario
-            .flock
-            .as_ref()
-            .and_then(|f| f.coupling.as_ref())
-        {
-            starts.insert(
-                "flock".to_string(),
-                BTreeMap::from([("coupling".to_string(), serde_json::Value::String(c.clone()))]),
-            );
-        }
-        starts
-    }
-
-    /// Number of Gaussian sources field.fmu must be exported with.
-    pub fn field_sources(&self) -> usize {
-        self.scenario
-            .field
-            .as_ref()
-            .map(|f| f.sources.len().max(1))
-            .unwrap_or(1)
-    }
-
-    pub fn vehicle_names(&self) -> Vec<String> {
-        let n = self.scenario.agents;
-        (0..n).map(|i| vehicle_name(i, n)).collect()
-    }
-
-    /// The components, connections and experiment of the scenario (docs/design.md §3 names).
-    pub fn system(&self, fmus: &FmuPaths) -> Result<System, String> {
-        let s = &self.scenario;
-        let n = s.agents;
-        let mut components = Vec::new();
-        let mut connections = Vec::new();
-        let mut record = Vec::new();
-        let conn = |a: &str, av: String, b: &str, bv: String| Connection {
-            from: VarRef::new(a, &av),
-            to: VarRef::new(b, &bv),
-        };
-        let set_params = |set: &BTreeMap<String, toml::Value>,
-                          table: &str,
-                          params: &mut Vec<(String, ParamValue)>|
-         -> Result<(), String> {
-            for (k, v) in set {
-                params.push((
-                    k.clone(),
-                    param(v, &self.path, &format!("{table}.set.{k}"))?,
-                ));
-            }
-            Ok(())
-        };
-        if let (Some(field), Some(flock)) = (&s.field, &s.flock) {
-            let mut fp = vec![(
-                "kind".to_string(),
-                ParamValue::String(field.kind.item().into()),
-            )];
-            if let Some(c) = field.centre {
-                for (k, x) in c.iter().enumerate() {
-                    fp.push((format!("quadratic.centre[{}]", k + 1), ParamValue::Real(*x)));
-                }
-            }
-            if let Some(w) = field.weight {
-                for (k, x) in w.iter().enumerate() {
-                    fp.push((format!("quadratic.weight[{}]", k + 1), ParamValue::Real(*x)));
-                }
-            }
-            for (j, src) in field.sources.iter().enumerate() {
-                let j = j + 1;
-                fp.push((
-                    format!("source[{j}].amplitude"),
-                    ParamValue::Real(src.amplitude),
-                ));
-                for k in 0..3 {
-                    let kk = k + 1;
-                    fp.push((
-                        format!("source[{j}].centre[{kk}]"),
-                        ParamValue::Real(src.centre[k]),
-                    ));
-                    fp.push((
-                        format!("source[{j}].width[{kk}]"),
-                        ParamValue::Real(src.width[k]),
-                    ));
-                    fp.push((
-                        format!("source[{j}].velocity[{kk}]"),
-                        ParamValue::Real(src.velocity[k]),
-                    ));
-                }
-            }
-            set_params(&field.set, "field", &mut fp)?;
-            components.push(ComponentSpec {
-                name: "field".into(),
-                fmu: fmus.field.clone(),
-                params: fp,
-            });
-            let mut qp = Vec::new();
-            for (name, v) in [
-                ("d", flock.d),
-                ("r", flock.r),
-                ("epsilon", flock.epsilon),
-                ("a", flock.a),
-                ("b", flock.b),
-                ("h", flock.h),
-                ("c", flock.c),
-                ("k1", flock.k1),
-                ("k2", flock.k2),
-                ("v_max", flock.v_max),
-                ("vz_max", flock.vz_max),
-                ("tether_q", flock.tether_q),
-                ("tether_p", flock.tether_p),
-                ("delta", flock.delta),
-                ("theorem2.gamma_out", flock.gamma_out),
-                ("theorem2.c_F", Some(field.c_f)),
-            ] {
-                if let Some(v) = v {
-                    qp.push((name.to_string(), ParamValue::Real(v)));
-                }
-            }
-            if let Some(c) = &flock.coupling {
-                // The FMU checks the item name (and the error names the variable and value).
-                qp.push(("coupling".into(), ParamValue::String(c.clone())));
-            }
-            for (i, p) in self.positions.iter().enumerate() {
-                for (k, x) in p.iter().enumerate() {
-                    qp.push((
-                        format!("agent[{}].q0[{}]", i + 1, k + 1),
-                        ParamValue::Real(*x),
-                    ));
-                }
-            }
-            set_params(&flock.set, "flock", &mut qp)?;
-            components.push(ComponentSpec {
-                name: "flock".into(),
-                fmu: fmus.flock.clone(),
-                params: qp,
-            });
-            for v in ["lambda2", "links", "energy", "min_distance"] {
-                record.push(VarRef::new("flock", v));
-            }
-            for i in 1..=n {
-                for k in 1..=3 {
-                    connections.push(conn(
-                        "field",
-                        format!("agent[{i}].grad[{k}]"),
-                        "flock",
-                        format!("agent[{i}].grad[{k}]"),
-                    ));
-                }
-                for k in 1..=6 {
-                    connections.push(conn(
-                        "field",
-                        format!("agent[{i}].hess[{k}]"),
-                        "flock",
-                        format!("agent[{i}].hess[{k}]"),
-                    ));
-                }
-                connections.push(conn(
-                    "field",
-                    format!("agent[{i}].F"),
-                    "flock",
-                    format!("agent[{i}].F"),
-                ));
-            }
-        }
-        let names = self.vehicle_names();
-        if s.vehicles.model != VehicleModel::Perfect {
-            for (i, name) in names.iter().enumerate() {
-                let mut vp = vec![(
-                    "model".to_string(),
-                    ParamValue::String(
-                        match s.vehicles.model {
-                            VehicleModel::Unicycle => "unicycle",
-                            _ => "hippocampus",
-                        }
-                        .into(),
-                    ),
-                )];
-                for k in 0..3 {
-                    vp.push((
-                        format!("x0[{}]", k + 1),
-                        ParamValue::Real(self.positions[i][k]),
-                    ));
-                }
-                set_params(&s.vehicles.set, "vehicles", &mut vp)?;
-                components.push(ComponentSpec {
-                    name: name.clone(),
-                    fmu: fmus.auv.clone(),
-                    params: vp,
-                });
-                record.push(VarRef::new(name, "track_error"));
-            }
-        }
-        if s.flock.is_some() {
-            for (i, name) in names.iter().enumerate() {
-                let a = i + 1;
-                for k in 1..=3 {
-                    let (xs, xv, vv) = if s.vehicles.model == VehicleModel::Perfect {
-                        (
-                            "flock",
-                            format!("agent[{a}].q_ref[{k}]"),
-                            format!("agent[{a}].p_ref[{k}]"),
-                        )
-                    } else {
-                        (name.as_str(), format!("x[{k}]"), format!("v[{k}]"))
-                    };
-                    connections.push(conn(xs, xv.clone(), "field", format!("agent[{a}].x[{k}]")));
-                    connections.push(conn(xs, xv, "flock", format!("agent[{a}].x[{k}]")));
-                    connections.push(conn(xs, vv, "flock", format!("agent[{a}].v[{k}]")));
-                    if s.vehicles.model != VehicleModel::Perfect {
-                        connections.push(conn(
-                            "flock",
-                            format!("agent[{a}].q_ref[{k}]"),
-                            name,
-                            format!("q_ref[{k}]"),
-                        ));
-                        connections.push(conn(
-                            "flock",
-                            format!("agent[{a}].p_ref[{k}]"),
-                            name,
-                            format!("p_ref[{k}]"),
-                        ));
-                    }
-                }
-            }
-        }
-        let mut signals = Vec::new();
-        if let Some(h) = &s.helix {
-            for k in 1..=3 {
-                record.push(VarRef::new(&names[0], &format!("x[{k}]")));
-                for (var, velocity) in [("q_ref", false), ("p_ref", true)] {
-                    signals.push(Signal {
-                        to: VarRef::new(&names[0], &format!("{var}[{k}]")),
-                        kind: SignalKind::Helix {
-                            radius: h.radius,
-                            omega: h.omega,
-                            phase: h.phase,
-                            climb: h.climb,
-                            centre: h.centre,
-                            axis: k - 1,
-                            velocity,
-                        },
-                    });
-                }
-            }
-        }
-        let e = &s.experiment;
-        Ok(System {
-            components,
-            connections,
-            experiment: Experiment {
-                start: e.start,
-                stop: e.stop,
-                step: e.step,
-            },
-            record,
-            signals,
-        })
-    }
-
-    /// The helix reference at t: (q, p).
-    pub fn helix_at(h: &HelixCfg, t: f64) -> ([f64; 3], [f64; 3]) {
-        let (s, c) = (h.omega * t + h.phase).sin_cos();
-        (
-            [
-                h.centre[0] + h.radius * c,
-                h.centre[1] + h.radius * s,
-                h.centre[2] + h.climb * t,
-            ],
-            [-h.radius * h.omega * s, h.radius * h.omega * c, h.climb],
-        )
-    }
-}
-
-/// A generic system file: any FMUs, connected by name (`[[component]]`, `[[connection]]`).
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SystemFile {
-    pub name: String,
-    pub experiment: ExperimentCfg,
-    pub component: Vec<ComponentCfg>,
-    #[serde(default)]
-    pub connection: Vec<ConnectionCfg>,
-    /// Outputs to record besides the connected ones, as `component.variable`.
-    #[serde(default)]
-    pub record: Vec<String>,
-}
-
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ComponentCfg {
-    pub name: String,
-    /// The FMU, relative to the system file's folder.
-    pub fmu: PathBuf,
-    /// Copies of this component (`name1`..`nameK`, zero-padded): e.g. many vehicles.
-    pub copies: Option<usize>,
-    #[serde(default)]
-    pub params: BTreeMap<String, toml::Value>,
-}
-
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ConnectionCfg {
-    pub from: String,
-    pub to: String,
-}
-
-/// True when the TOML text is a generic system file (it has `[[component]]` tables).
-pub fn is_system_file(text: &str) -> bool {
-    text.parse::<toml::Table>()
-        .map(|t| t.contains_key("component"))
-        .unwrap_or(false)
-}
-
-fn split_ref(s: &str, file: &Path, key: &str) -> Result<VarRef, String> {
-    s.split_once('.')
-        .map(|(c, v)| VarRef::new(c, v))
-        .ok_or_else(|| {
-            format!(
-                "{}: {key} = {s:?}: expected component.variable",
-                file.display()
-            )
-        })
-}
-
-/// A loaded system file.
-#[derive(Debug, Clone)]
-pub struct LoadedSystem {
-    pub name: String,
-    pub system: System,
-    pub coupling: Coupling,
-    pub initial: InitialInputs,
-}
-
-pub fn load_system(path: &Path) -> Result<LoadedSystem, String> {
-    load_system_with(path, &RunLimits::default())
-}
-
-pub fn load_system_with(path: &Path, limits: &RunLimits) -> Result<LoadedSystem, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-    let mut f: SystemFile =
-        toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-    let lines = TomlLines::new(&text);
-    check_finite(path, &lines)?;
-    check_experiment(path, &lines, &mut f.experiment, limits)?;
-    let base = path.parent().unwrap_or(Path::new("."));
-    let mut components = Vec::new();
-    for c in &f.component {
-        let mut params = Vec::new();
-        for (k, v) in &c.params {
-            params.push((
-                k.clone(),
-                param(v, path, &format!("component {}.params.{k}", c.name))?,
-            ));
-        }
-        let fmu = base.join(&c.fmu);
-        match c.copies {
-            None => components.push(ComponentSpec {
-                name: c.name.clone(),
-                fmu,
-                params,
-            }),
-            Some(0) => {
-                return Err(format!(
-                    "{}: component {}: copies = 0",
-                    path.display(),
-                    c.name
-                ));
-            }
-            Some(k) => {
-                let width = k.to_string().len();
-                for i in 1..=k {
-                    components.push(ComponentSpec {
-                        name: format!("{}{i:0width$}", c.name),
-                        fmu: fmu.clone(),
-                        params: params.clone(),
-                    });
-                }
-            }
-        }
-    }
-    let connections = f
-        .connection
-        .iter()
-        .map(|c| {
-            Ok(Connection {
-                from: split_ref(&c.from, path, "connection.from")?,
-                to: split_ref(&c.to, path, "connection.to")?,
-            })
-        })
-        .collect::<Result<Vec<_>, String>>()?;
-    let record = f
-        .record
-        .iter()
-        .map(|r| split_ref(r, path, "record"))
-        .collect::<Result<Vec<_>, _>>()?;
-    let e = &f.experiment;
-    Ok(LoadedSystem {
-        name: f.name.clone(),
-        system: System {
-            components,
-            connections,
-            experiment: Experiment {
-                start: e.start,
-                stop: e.stop,
-                step: e.step,
-            },
-            record,
-            signals: Vec::new(),
-        },
-        coupling: match e.coupling {
-            CouplingCfg::Jacobi => Coupling::Jacobi,
-            CouplingCfg::GaussSeidel => Coupling::GaussSeidel,
-        },
-        initial: match e.initial_inputs {
-            InitialInputsCfg::Outputs => InitialInputs::Outputs,
-            InitialInputsCfg::Zero => InitialInputs::Zero,
-        },
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1051,6 +393,35 @@ min = [0.0, 0.0, 0.0]
 max = [30.0, 30.0, 30.0]
 min_separation = 5.0
 "#;
+
+    #[test]
+    fn helix_reference_and_its_derivative() {
+        let h = HelixCfg {
+            radius: 3.0,
+            omega: 0.5,
+            phase: 0.4,
+            climb: 0.1,
+            centre: [1.0, 2.0, 3.0],
+        };
+        let t = 1.3;
+        let eps = 1e-6;
+        let (qp, qm) = (
+            Loaded::helix_at(&h, t + eps).0,
+            Loaded::helix_at(&h, t - eps).0,
+        );
+        let p = Loaded::helix_at(&h, t).1;
+        for k in 0..3 {
+            assert!(
+                ((qp[k] - qm[k]) / (2.0 * eps) - p[k]).abs() < 1e-8,
+                "axis {k}"
+            );
+        }
+        // At t = 0 the helix starts at the phase: centre + R (cos 0.4, sin 0.4).
+        let q0 = Loaded::helix_at(&h, 0.0).0;
+        assert!((q0[0] - (1.0 + 3.0 * 0.4f64.cos())).abs() < 1e-15);
+        assert!((q0[1] - (2.0 + 3.0 * 0.4f64.sin())).abs() < 1e-15);
+        assert_eq!(Loaded::helix_at(&h, 10.0).0[2], 4.0);
+    }
 
     #[test]
     fn unknown_key_names_file_line_and_key() {

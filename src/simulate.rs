@@ -10,26 +10,34 @@ use crate::digest::Digest;
 use crate::error::{CliError, CliResult};
 use crate::master::{self, Coupling, InitialInputs, Observer, Options, Outcome, Status, interrupt};
 use crate::results::{Recorder, Summary, SummaryFile, groups};
-use crate::scenario::{self, FieldKind, FmuPaths, Loaded, VehicleModel};
+use crate::scenario::{self, FmuPaths, Loaded, VehicleModel};
 
 /// What `shoal simulate` was asked.
 #[derive(Debug, Clone)]
 pub struct SimulateArgs {
+    /// The scenario or system file.
     pub scenario: PathBuf,
+    /// Output folder.
     pub out: PathBuf,
     /// Folder with field.fmu, flock.fmu (and auv.fmu): used instead of exporting.
     pub fmus: Option<PathBuf>,
+    /// Folder holding the FMU shared libraries (for the export).
     pub binaries: Option<PathBuf>,
     /// Overrides the scenario's `vehicles.controller`.
     pub controller: Option<PathBuf>,
+    /// Threads stepping the vehicles.
     pub threads: usize,
+    /// Overrides the scenario's coupling.
     pub coupling: Option<Coupling>,
+    /// Overrides the scenario's initial inputs.
     pub initial: Option<InitialInputs>,
     /// Overrides the scenario's stop time.
     pub stop: Option<f64>,
     /// Most steps the run may take (`--max-steps`).
     pub max_steps: u64,
+    /// Show a progress bar.
     pub progress: bool,
+    /// Write the PNG plots.
     pub plots: bool,
     /// Writes flock.gif (src/animate.rs).
     pub animate: bool,
@@ -51,26 +59,12 @@ pub fn export_for(loaded: &Loaded, dir: &Path, binaries: Option<&Path>) -> CliRe
     Ok(())
 }
 
-/// The sources at time t (the drifting ones moved).
+/// The sources at time t (the drifting ones moved), as fmu-field places them.
 pub fn sources_at(loaded: &Loaded, t: f64) -> Vec<[f64; 3]> {
-    let Some(f) = &loaded.scenario.field else {
-        return Vec::new();
-    };
-    match f.kind {
-        FieldKind::Quadratic => vec![f.centre.unwrap_or([1.0, 8.0, 5.0])],
-        FieldKind::Gaussian => f.sources.iter().map(|s| s.centre).collect(),
-        FieldKind::TimeVarying => f
-            .sources
-            .iter()
-            .map(|s| {
-                [
-                    s.centre[0] + s.velocity[0] * t,
-                    s.centre[1] + s.velocity[1] * t,
-                    s.centre[2] + s.velocity[2] * t,
-                ]
-            })
-            .collect(),
-    }
+    loaded
+        .field()
+        .map(|f| f.source_positions(t))
+        .unwrap_or_default()
 }
 
 /// Column names of agent i's position.
@@ -174,7 +168,7 @@ impl RunEnd {
             experiment.stop,
             digest,
         )
-        .map_err(|e| CliError::Usage(format!("{}: {e}", args.out.display())))?;
+        .map_err(|e| CliError::io(args.out.join("results.csv"), "cannot create", e))?;
         let reserve = (1 << 16) + SUMMARY_BYTES_PER_AGENT * agents as u64;
         Ok(Arc::new(RunEnd {
             out: args.out.clone(),
@@ -411,9 +405,9 @@ fn run_error(outcome: &Outcome) -> Option<String> {
 
 /// Runs a generic system file (`[[component]]`, `[[connection]]`): CSV and summary only.
 fn simulate_system(args: &SimulateArgs) -> CliResult<Summary> {
-    let ls = scenario::load_system_with(&args.scenario, &args.limits()).map_err(CliError::Usage)?;
-    std::fs::create_dir_all(&args.out)
-        .map_err(|e| CliError::Usage(format!("cannot create {}: {e}", args.out.display())))?;
+    let ls = scenario::load_system_with(&args.scenario, &args.limits())
+        .map_err(CliError::input(&args.scenario))?;
+    std::fs::create_dir_all(&args.out).map_err(|e| CliError::io(&args.out, "cannot create", e))?;
     let opts = Options {
         coupling: args.coupling.unwrap_or(ls.coupling),
         initial: args.initial.unwrap_or(ls.initial),
@@ -439,7 +433,10 @@ fn run_to_end(
     end.arm();
     let outcome = master::run(system, &opts, &mut Shared(&end.rec)).map_err(|e| {
         interrupt::disarm();
-        CliError::Usage(format!("{}: {e}", args.scenario.display()))
+        CliError::Setup {
+            file: args.scenario.clone(),
+            source: e,
+        }
     })?;
     end.finish(&outcome, true)
 }
@@ -462,17 +459,16 @@ fn initial_word(i: InitialInputs) -> &'static str {
 /// DIR/summary.json).
 pub fn simulate(args: &SimulateArgs) -> CliResult<Summary> {
     let text = std::fs::read_to_string(&args.scenario)
-        .map_err(|e| CliError::Usage(format!("{}: cannot read: {e}", args.scenario.display())))?;
+        .map_err(|e| CliError::io(&args.scenario, "cannot read", e))?;
     if scenario::is_system_file(&text) {
         return simulate_system(args);
     }
-    let mut loaded =
-        scenario::load_with(&args.scenario, &args.limits()).map_err(CliError::Usage)?;
+    let mut loaded = scenario::load_with(&args.scenario, &args.limits())
+        .map_err(CliError::input(&args.scenario))?;
     if let Some(c) = &args.controller {
         loaded.scenario.vehicles.controller = Some(c.clone());
     }
-    std::fs::create_dir_all(&args.out)
-        .map_err(|e| CliError::Usage(format!("cannot create {}: {e}", args.out.display())))?;
+    std::fs::create_dir_all(&args.out).map_err(|e| CliError::io(&args.out, "cannot create", e))?;
     let opts = Options {
         coupling: args.coupling.unwrap_or(loaded.coupling()),
         initial: args.initial.unwrap_or(loaded.initial_inputs()),
@@ -508,14 +504,19 @@ pub fn simulate(args: &SimulateArgs) -> CliResult<Summary> {
     };
     let paths = FmuPaths::in_dir(&fmu_dir);
     if loaded.scenario.vehicles.model != VehicleModel::Perfect && !paths.auv.is_file() {
-        return Err(CliError::Usage(format!(
-            "{}: vehicles.model = {:?} needs {} (not exported yet?); vehicles.model = \"perfect\" runs the flock with perfect tracking",
-            args.scenario.display(),
-            loaded.scenario.vehicles.model,
-            paths.auv.display()
-        )));
+        return Err(CliError::Input {
+            file: args.scenario.clone(),
+            message: format!(
+                "{}: vehicles.model = {:?} needs {} (not exported yet?); vehicles.model = \"perfect\" runs the flock with perfect tracking",
+                args.scenario.display(),
+                loaded.scenario.vehicles.model,
+                paths.auv.display()
+            ),
+        });
     }
-    let system = loaded.system(&paths).map_err(CliError::Usage)?;
+    let system = loaded
+        .system(&paths)
+        .map_err(CliError::input(&args.scenario))?;
     if args.fmus.is_some() {
         crate::fit::check(&loaded, &system, &paths)?;
     }

@@ -48,6 +48,7 @@ if sys.prefix != sys.base_prefix:
 /// An FMU binary that needs libpython.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Need {
+    /// The FMU archive.
     pub fmu: PathBuf,
     /// The archive entry, e.g. `binaries/linux64/TidalCurrent.so`.
     pub binary: String,
@@ -267,13 +268,21 @@ fn workaround() -> String {
 /// What the user's Python says about its library (sysconfig).
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct PyConfig {
+    /// The Python executable asked (`sys.executable`).
     pub executable: String,
+    /// Its version, `major.minor`.
     pub version: String,
+    /// `sysconfig`'s `LIBDIR`: where a shared libpython is installed.
     pub libdir: String,
+    /// `MULTIARCH`, e.g. `x86_64-linux-gnu` (Debian's library subfolder).
     pub multiarch: String,
+    /// `LIBPL`: the folder of the static library and its config.
     pub libpl: String,
+    /// `INSTSONAME`: the shared library's soname, e.g. `libpython3.11.so.1.0`.
     pub instsoname: String,
+    /// `LDLIBRARY`: the library the interpreter links (a `.a` for a static-only build).
     pub ldlibrary: String,
+    /// `Py_ENABLE_SHARED`: whether a shared libpython was built at all.
     pub shared: bool,
     /// A venv's site-packages (`:`-separated), for the embedded interpreter's `PYTHONPATH`.
     pub site: Option<String>,
