@@ -2,7 +2,9 @@
 //! more that the standard states and tools rely on). Each problem names the rule and, where
 //! there is one, the variable.
 
-use std::collections::{HashMap, HashSet};
+// Sets of variable indices are ordered so that problems are reported in index order, the same
+// in every run (`shoal check` prints them in this order).
+use std::collections::{BTreeSet, HashMap, HashSet};
 use std::fmt;
 
 use crate::fmi2::*;
@@ -603,8 +605,8 @@ fn model_structure(c: &mut Checker) {
         }
     }
 
-    let outputs: HashSet<u32> = listed(&ms.outputs).into_iter().collect();
-    let expected_outputs: HashSet<u32> = (1..=vars.len() as u32)
+    let outputs: BTreeSet<u32> = listed(&ms.outputs).into_iter().collect();
+    let expected_outputs: BTreeSet<u32> = (1..=vars.len() as u32)
         .filter(|&i| vars[i as usize - 1].causality() == Causality::Output)
         .collect();
     for &i in expected_outputs.difference(&outputs) {
@@ -629,7 +631,7 @@ fn model_structure(c: &mut Checker) {
         );
     }
 
-    let mut expected_initial: HashSet<u32> = HashSet::new();
+    let mut expected_initial: BTreeSet<u32> = BTreeSet::new();
     for (k, v) in vars.iter().enumerate() {
         let index = k as u32 + 1;
         let init = v.initial();
@@ -665,7 +667,7 @@ fn model_structure(c: &mut Checker) {
             ),
         }
     }
-    let initial: HashSet<u32> = listed(&ms.initial_unknowns).into_iter().collect();
+    let initial: BTreeSet<u32> = listed(&ms.initial_unknowns).into_iter().collect();
     for &i in expected_initial.difference(&initial) {
         c.report(
             Rule::InitialUnknowns,

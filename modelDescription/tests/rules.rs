@@ -309,3 +309,33 @@ fn one_independent_real() {
     }
     breaks(&md, Rule::Independent, None);
 }
+
+/// Problems come in variable order, the same in every call (issue 13: `shoal check` printed
+/// them in a different order from run to run, from hash-set iteration).
+#[test]
+fn problems_come_in_variable_order_every_time() {
+    let mut md = valid();
+    md.model_structure
+        .outputs
+        .as_mut()
+        .unwrap()
+        .unknowns
+        .clear();
+    md.model_structure
+        .initial_unknowns
+        .as_mut()
+        .unwrap()
+        .unknowns
+        .clear();
+    let first: Vec<String> = validate(&md).iter().map(ToString::to_string).collect();
+    let named: Vec<String> = validate(&md)
+        .into_iter()
+        .filter(|p| p.rule == Rule::Outputs)
+        .filter_map(|p| p.variable)
+        .collect();
+    assert_eq!(named, ["y[1]", "x"], "Outputs problems in index order");
+    for _ in 0..32 {
+        let again: Vec<String> = validate(&md).iter().map(ToString::to_string).collect();
+        assert_eq!(again, first);
+    }
+}
