@@ -22,7 +22,7 @@ export SHOAL_FMU_BINARIES := $(CURDIR)/$(FMU_TARGET)/release
 # for the two cores (one solve measured 2.4x slower with them).
 export OPENBLAS_NUM_THREADS := 1
 
-.PHONY: all demo test deps venv build fmus test-rust test-python lint clean
+.PHONY: all demo test deps venv build fmus test-rust test-python test-light lint clean
 
 all: build fmus
 
@@ -58,11 +58,20 @@ test-rust: deps
 test-python: build fmus venv
 	SHOAL_BIN=$(CURDIR)/$(SHOAL) $(PY) -m pytest tests/python -q
 
+# `shoal export` and `shoal check` built from Rust alone (no libclang, OpenBLAS, fontconfig), with
+# those libraries hidden; into target/light, incremental after the first run.
+test-light: fmus
+	scripts/light-build.sh
+
+# The FMU side (the model crates' `export` features, as `make fmus` builds them) and the light
+# build of shoal are linted too, each into its own target folder as it is built.
 lint: deps
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
+	$(CARGO) clippy --target-dir $(FMU_TARGET) $(foreach c,$(FMU_CRATES),-p $(c)) --features "$(FMU_FEATURES)" --lib -- -D warnings
+	$(CARGO) clippy --target-dir target/light -p shoal --no-default-features -- -D warnings
 
-test: test-rust test-python lint
+test: test-rust test-python test-light lint
 
 # The paper's 3D scenario: 20 Hippocampus AUVs (auv.fmu with shoal's own controllers) seeking the
 # source of F = (x-1)^2 + 2(y-8)^2 + 0.5(z-5)^2 (examples/scenarios/source-seeking-3d.toml), then

@@ -72,10 +72,8 @@ impl Archive {
                 .zip
                 .by_index(i)
                 .map_err(|e| format!("{}: entry {i}: {e}", self.path.display()))?;
-            let name = entry
-                .name()
-                .map_err(|e| format!("{}: entry {i}: {e}", self.path.display()))?
-                .into_owned();
+            // (zip decodes names, UTF-8 or CP437, when it reads the central directory.)
+            let name = entry.name().to_owned();
             let rel = safe_name(&name, entry.is_symlink())
                 .map_err(|why| format!("{}: entry {name:?}: {why}", self.path.display()))?;
             let target = dir.path().join(&rel);

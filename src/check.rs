@@ -1,13 +1,26 @@
 //! `shoal check`: our own validation of any FMI 2.0 CS FMU: the archive, the XML against our
-//! rules, the binary's symbols, and a short run through the importer.
+//! rules, the binary's exported functions (read from its ELF symbols, without loading it), and,
+//! in a build with the `importer` feature, a short run through rust-fmi, the master's importer.
+//!
+//! Messages come in a fixed order: the archive's, the XML rules' (in the validator's fixed
+//! order), the symbols', then the run's in call order; two checks of one file print the same
+//! lines.
 
 use std::path::Path;
-use std::sync::{Arc, Mutex, mpsc};
 use std::time::Duration;
 
-use model_description::{Causality, ModelDescription, VariableKind};
+use model_description::ModelDescription;
 
 use crate::error::{CliError, CliResult};
+
+#[cfg(feature = "importer")]
+mod run;
+
+/// The note of a build without the importer, in place of the run's.
+#[cfg(not(feature = "importer"))]
+const NOT_RUN: &str = "archive, modelDescription.xml and the 34 exported functions checked; \
+    the short run (instantiate, 10 steps) was skipped: this shoal was built without the \
+    `importer` feature (rebuild with `--features importer`, which needs libclang)";
 
 /// What a check found.
 #[derive(Debug, Default)]
@@ -21,7 +34,7 @@ pub struct Report {
 ///
 /// The FMU's own code runs on a worker thread: if its calls have not returned after `timeout`
 /// (a step that never ends), the check reports that and gives up on the thread, which ends
-/// with the process.
+/// with the process. Without the `importer` feature no FMU code runs, and a note says so.
 pub fn check(fmu: &Path, timeout: Duration) -> CliResult<Report> {
     let mut r = Report::default();
     if !fmu.is_file() {
@@ -38,8 +51,7 @@ pub fn check(fmu: &Path, timeout: Duration) -> CliResult<Report> {
             return Ok(r);
         }
     };
-    let (dir, xml) = (&unpacked.dir, &unpacked.xml);
-    let md = match ModelDescription::from_xml(xml) {
+    let md = match ModelDescription::from_xml(&unpacked.xml) {
         Ok(md) => md,
         Err(e) => {
             r.problems.push(format!("modelDescription.xml: {e}"));
@@ -54,191 +66,38 @@ pub fn check(fmu: &Path, timeout: Duration) -> CliResult<Report> {
             .push("modelDescription.xml declares no CoSimulation interface".into());
         return Ok(r);
     };
-    let so = dir
-        .path()
-        .join("binaries/linux64")
-        .join(format!("{}.so", cs.model_identifier));
+    let inside = format!("binaries/linux64/{}.so", cs.model_identifier);
+    let so = unpacked.dir.path().join(&inside);
     if !so.is_file() {
         r.problems.push(format!(
-            "binaries/linux64/{}.so is missing (the CoSimulation modelIdentifier names it)",
-            cs.model_identifier
+            "{inside} is missing (the CoSimulation modelIdentifier names it)"
         ));
         return Ok(r);
     }
-    let call = Arc::new(Mutex::new(String::from("dlopen")));
-    let (tx, rx) = mpsc::channel();
-    let resources = dir.path().join("resources");
-    let (md, at) = (md.clone(), Arc::clone(&call));
-    std::thread::spawn(move || {
-        let mut r = Report::default();
-        call_fmu(&so, &md, &resources, &at, &mut r);
-        let _ = tx.send(r);
-    });
-    match rx.recv_timeout(timeout) {
-        Ok(fmu_report) => {
-            r.notes.extend(fmu_report.notes);
-            r.problems.extend(fmu_report.problems);
+    let missing = std::fs::read(&so)
+        .map_err(|e| format!("cannot read it: {e}"))
+        .and_then(|bytes| crate::symbols::missing_fmi2_functions(&bytes));
+    match missing {
+        Err(e) => {
+            r.problems.push(format!("{inside}: {e}"));
+            return Ok(r);
         }
-        Err(_) => {
-            let call = call.lock().map(|c| c.clone()).unwrap_or_default();
+        Ok(missing) if !missing.is_empty() => {
             r.problems.push(format!(
-                "{call} did not return within {} s (--timeout): the check gave up on the FMU",
-                timeout.as_secs_f64()
+                "the binary lacks {} FMI 2.0 function(s): {}",
+                missing.len(),
+                missing.join(", ")
             ));
-            // The worker is still inside the binary: its folder is removed on the way out all
-            // the same (the mapped code stays valid after unlinking on Linux), and the worker
-            // ends with the process.
+            return Ok(r);
         }
+        Ok(_) => {}
+    }
+    #[cfg(feature = "importer")]
+    run::short_run(unpacked, &md, timeout, &mut r);
+    #[cfg(not(feature = "importer"))]
+    {
+        let _ = (unpacked, timeout);
+        r.notes.push(NOT_RUN.to_owned());
     }
     Ok(r)
-}
-
-/// Everything that runs the FMU's code: loading the binary, its symbols, version and a short
-/// run; `call` names the function under way, for the timeout report.
-fn call_fmu(
-    so: &Path,
-    md: &ModelDescription,
-    resources: &Path,
-    call: &Mutex<String>,
-    r: &mut Report,
-) {
-    let lib = match fmu_core::import::Library::open(so) {
-        Ok(l) => l,
-        Err(e) => {
-            r.problems.push(e);
-            return;
-        }
-    };
-    let missing = lib.missing_symbols();
-    if !missing.is_empty() {
-        r.problems.push(format!(
-            "the binary lacks {} FMI 2.0 function(s): {}",
-            missing.len(),
-            missing.join(", ")
-        ));
-        return;
-    }
-    match lib.version_and_platform() {
-        Ok((v, p)) => {
-            if v != "2.0" {
-                r.problems
-                    .push(format!("fmi2GetVersion returned {v:?}, expected \"2.0\""));
-            }
-            if p != "default" {
-                r.problems.push(format!(
-                    "fmi2GetTypesPlatform returned {p:?}, expected \"default\""
-                ));
-            }
-        }
-        Err(e) => r.problems.push(e),
-    }
-    run(&lib, md, resources, call, r);
-}
-
-/// Instantiate, set up, initialise, 10 steps, terminate, free; outputs must be finite.
-fn run(
-    lib: &fmu_core::import::Library,
-    md: &ModelDescription,
-    resources: &Path,
-    call: &Mutex<String>,
-    r: &mut Report,
-) {
-    let enter = |name: String| {
-        if let Ok(mut c) = call.lock() {
-            *c = name;
-        }
-    };
-    enter("fmi2Instantiate".into());
-    let uri = format!("file://{}", resources.display());
-    let slave = match lib.instantiate("check", &md.guid, Some(&uri)) {
-        Ok(s) => s,
-        Err((e, log)) => {
-            r.problems.push(format!("fmi2Instantiate: {e}"));
-            for l in log {
-                r.problems
-                    .push(format!("  FMU log [{}]: {}", l.category, l.message));
-            }
-            return;
-        }
-    };
-    let de = md.default_experiment.clone().unwrap_or_default();
-    let start = de.start_time.unwrap_or(0.0);
-    let h = de.step_size.unwrap_or(0.01);
-    let outputs: Vec<u32> = md
-        .model_variables
-        .variables
-        .iter()
-        .filter(|v| v.causality() == Causality::Output && matches!(v.kind, VariableKind::Real(_)))
-        .map(|v| v.value_reference)
-        .collect();
-    enter("fmi2SetupExperiment / fmi2EnterInitializationMode / fmi2ExitInitializationMode".into());
-    let mut t = start;
-    let mut steps = Vec::new();
-    steps.push(("fmi2SetupExperiment", slave.setup_experiment(start, None)));
-    steps.push((
-        "fmi2EnterInitializationMode",
-        slave.enter_initialization_mode(),
-    ));
-    steps.push((
-        "fmi2ExitInitializationMode",
-        slave.exit_initialization_mode(),
-    ));
-    for i in 0..10 {
-        enter(format!(
-            "fmi2DoStep (step {} of 10, t = {t} s, h = {h} s)",
-            i + 1
-        ));
-        steps.push(("fmi2DoStep", slave.do_step(t, h)));
-        t += h;
-    }
-    enter("fmi2GetReal / fmi2Terminate / fmi2FreeInstance".into());
-    let (get_status, values) = match slave.get_real(&outputs) {
-        Ok((s, v)) => (Ok(s), v),
-        Err(e) => (Err(e), vec![]),
-    };
-    steps.push(("fmi2GetReal", get_status));
-    steps.push(("fmi2Terminate", slave.terminate()));
-    let mut ok = true;
-    for (name, outcome) in steps {
-        match outcome {
-            Ok(Ok(fmu_core::Status::Ok | fmu_core::Status::Warning)) => {}
-            Ok(Ok(s)) => {
-                ok = false;
-                r.problems.push(format!("{name} returned {s:?}"));
-            }
-            Ok(Err(code)) => {
-                ok = false;
-                r.problems
-                    .push(format!("{name} returned {code}, not an fmi2Status"));
-            }
-            Err(e) => {
-                ok = false;
-                r.problems.push(e);
-            }
-        }
-    }
-    let bad: Vec<u32> = outputs
-        .iter()
-        .zip(&values)
-        .filter(|(_, v)| !v.is_finite())
-        .map(|(vr, _)| *vr)
-        .collect();
-    if !bad.is_empty() {
-        r.problems.push(format!(
-            "outputs with value references {bad:?} are not finite after 10 steps"
-        ));
-    }
-    for l in slave.take_log() {
-        if l.status >= fmu_core::Status::Error as i32 {
-            r.problems
-                .push(format!("FMU log [{}]: {}", l.category, l.message));
-        }
-    }
-    drop(slave);
-    if ok {
-        r.notes.push(format!(
-            "ran Instantiate, SetupExperiment, Enter/ExitInitializationMode, 10 DoSteps of {h} s, Terminate, FreeInstance; {} Real outputs finite",
-            outputs.len()
-        ));
-    }
 }

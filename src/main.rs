@@ -1,6 +1,12 @@
 //! `shoal`: exports the swarm's FMUs, checks FMUs, and (as later parts land) synthesises
 //! controllers and runs co-simulations.
 
+// A build without some features leaves helpers of the commands it omits unused.
+#![cfg_attr(
+    not(all(feature = "simulate", feature = "synthesize")),
+    allow(dead_code)
+)]
+
 /// `println!` that gives up quietly when stdout is gone (`shoal synthesize | head`): the work is
 /// done and written by then, and `println!` would panic on the broken pipe.
 macro_rules! say {
@@ -12,19 +18,39 @@ macro_rules! say {
 
 mod archive;
 mod check;
+#[cfg(feature = "simulate")]
 mod digest;
 mod error;
 mod export;
+#[cfg(feature = "simulate")]
 mod fit;
+#[cfg(feature = "simulate")]
 mod master;
+/// Without the co-simulation master (`simulate` feature), export still honours Ctrl-C, and
+/// check, with the importer, still captures the FMU's log lines.
+#[cfg(not(feature = "simulate"))]
+mod master {
+    pub mod interrupt;
+    #[cfg(feature = "importer")]
+    pub mod logs;
+}
 mod package;
+#[cfg(feature = "simulate")]
 mod plots;
+#[cfg(feature = "simulate")]
 mod results;
+#[cfg(feature = "simulate")]
 mod scenario;
+#[cfg(feature = "simulate")]
 mod simulate;
+#[cfg(feature = "simulate")]
 mod ssp;
+#[cfg(feature = "simulate")]
 mod stability;
+mod symbols;
+#[cfg(feature = "synthesize")]
 mod synthesize;
+#[cfg(feature = "simulate")]
 mod toml_lines;
 
 use std::collections::BTreeMap;
@@ -132,7 +158,9 @@ enum Command {
         #[arg(long)]
         stop: Option<f64>,
         /// Most communication steps the run may take (a bound against `stop = 1e12`).
-        #[arg(long, default_value_t = scenario::MAX_STEPS)]
+        #[cfg_attr(feature = "simulate", arg(long, default_value_t = scenario::MAX_STEPS))]
+        // (A build without `simulate` refuses the command before reading it.)
+        #[cfg_attr(not(feature = "simulate"), arg(long, default_value_t = u64::MAX))]
         max_steps: u64,
         /// No progress bar.
         #[arg(long)]
@@ -190,11 +218,14 @@ fn run(cli: Cli) -> CliResult<()> {
             }
             Ok(())
         }
+        #[cfg(feature = "synthesize")]
         Command::Synthesize {
             loop_name,
             config,
             out,
         } => synthesize::synthesize(&loop_name, config.as_deref(), &out),
+        #[cfg(not(feature = "synthesize"))]
+        Command::Synthesize { .. } => Err(not_built("synthesize", "synthesize")),
         Command::Check { fmu, timeout } => {
             let timeout = std::time::Duration::try_from_secs_f64(timeout).map_err(|_| {
                 CliError::Usage(format!("--timeout {timeout}: seconds, a number > 0"))
@@ -217,6 +248,7 @@ fn run(cli: Cli) -> CliResult<()> {
                 )))
             }
         }
+        #[cfg(feature = "simulate")]
         Command::Simulate {
             scenario,
             out,
@@ -302,6 +334,11 @@ fn run(cli: Cli) -> CliResult<()> {
             say!("  wrote {}", out.display());
             Ok(())
         }
+        #[cfg(not(feature = "simulate"))]
+        Command::Simulate { .. } => Err(not_built("simulate", "simulate")),
+        #[cfg(not(feature = "simulate"))]
+        Command::Ssp { .. } => Err(not_built("ssp", "simulate")),
+        #[cfg(feature = "simulate")]
         Command::Ssp {
             scenario,
             out,
@@ -313,6 +350,15 @@ fn run(cli: Cli) -> CliResult<()> {
             Ok(())
         }
     }
+}
+
+/// The error of a command whose cargo feature this build left out.
+#[cfg(not(all(feature = "simulate", feature = "synthesize")))]
+fn not_built(command: &str, feature: &str) -> CliError {
+    CliError::Usage(format!(
+        "`shoal {command}` is not in this build: it needs the `{feature}` feature \
+         (cargo install --path . --features {feature}; see the README's Install)"
+    ))
 }
 
 fn main() -> ExitCode {

@@ -37,7 +37,7 @@ pub fn binary_dirs(explicit: Option<&Path>) -> Vec<PathBuf> {
     dirs
 }
 
-/// Finds `lib<crate>.so` and checks that it exports all 34 FMI functions.
+/// Finds `lib<crate>.so` and checks, without loading it, that it exports all 34 FMI functions.
 pub fn find_binary(crate_lib: &str, dirs: &[PathBuf]) -> CliResult<Vec<u8>> {
     let file = format!("lib{crate_lib}.so");
     let Some(path) = dirs.iter().map(|d| d.join(&file)).find(|p| p.is_file()) else {
@@ -47,8 +47,10 @@ pub fn find_binary(crate_lib: &str, dirs: &[PathBuf]) -> CliResult<Vec<u8>> {
             searched.join(", ")
         )));
     };
-    let lib = fmu_core::import::Library::open(&path).map_err(CliError::Usage)?;
-    let missing = lib.missing_symbols();
+    let bytes = std::fs::read(&path)
+        .map_err(|e| CliError::Usage(format!("cannot read {}: {e}", path.display())))?;
+    let missing = crate::symbols::missing_fmi2_functions(&bytes)
+        .map_err(|e| CliError::Usage(format!("{}: {e}", path.display())))?;
     if !missing.is_empty() {
         return Err(CliError::Usage(format!(
             "{} lacks {} of the 34 FMI 2.0 functions ({}): was it built without the `export` feature? (`make fmus`)",
@@ -57,8 +59,7 @@ pub fn find_binary(crate_lib: &str, dirs: &[PathBuf]) -> CliResult<Vec<u8>> {
             missing.join(", ")
         )));
     }
-    std::fs::read(&path)
-        .map_err(|e| CliError::Usage(format!("cannot read {}: {e}", path.display())))
+    Ok(bytes)
 }
 
 /// The files of `M`'s FMU for `config`, with the binary and any extra resources.

@@ -2,7 +2,7 @@
 //! call runs inside `catch_unwind`, and queued log lines go out through the importer's logger
 //! with `"%s"` as the format (so a `%` in a message is never interpreted).
 //!
-//! This module and [`crate::import`] hold all of shoal's `unsafe` code. The functions are
+//! This module holds all of shoal's `unsafe` code. The functions are
 //! generic over the model; [`crate::export_fmu!`] instantiates them under the C names.
 
 use std::ffi::{CStr, CString, c_char, c_int, c_uint, c_void};
@@ -15,10 +15,13 @@ use crate::states::Handle;
 use crate::status::{Func, Status};
 use crate::table::Storage;
 
-pub type Fmi2Status = c_int;
+// The C enums fmi2Status, fmi2Type and fmi2StatusKind are `unsigned int` on the GCC/Clang ABI
+// (no negative items), as bindgen reads them from the FMI headers; tests/fmi2_signatures.rs
+// checks every exported function against those header types.
+pub type Fmi2Status = c_uint;
 pub type Fmi2Boolean = c_int;
-pub type Fmi2Type = c_int;
-pub type Fmi2StatusKind = c_int;
+pub type Fmi2Type = c_uint;
+pub type Fmi2StatusKind = c_uint;
 pub type Fmi2String = *const c_char;
 pub type Fmi2Component = *mut c_void;
 pub type Fmi2ComponentEnvironment = *mut c_void;

@@ -1,4 +1,4 @@
-//! The FMI 2.0 Co-Simulation slave runtime shared by shoal's FMUs, and a small importer.
+//! The FMI 2.0 Co-Simulation slave runtime shared by shoal's FMUs, and its export-time descriptions.
 //!
 //! A model crate implements the safe [`Model`] trait over a declarative [`Table`] of its
 //! variables and invokes [`export_fmu!`]; this crate provides the rest: the 34 C functions, the
@@ -17,7 +17,6 @@ mod export;
 pub mod fuzz;
 pub mod guid;
 mod hash;
-pub mod import;
 pub mod instance;
 pub mod log;
 pub mod model;

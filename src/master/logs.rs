@@ -26,6 +26,7 @@ impl log::Log for Capture {
 
     fn log(&self, record: &log::Record) {
         let line = format!("[{}] {}", record.level(), record.args());
+        // (is_error below reads this format.)
         if record.level() <= log::Level::Warn
             && self.echo.load(std::sync::atomic::Ordering::Relaxed)
         {
@@ -70,6 +71,11 @@ pub fn install(echo: bool) {
 pub fn clear(instance: &str) {
     let mut map = capture().lines.lock().unwrap_or_else(|p| p.into_inner());
     map.remove(instance);
+}
+
+/// Whether a line of [`last_lines`] was logged at level Error (fmi2Error or fmi2Fatal).
+pub fn is_error(line: &str) -> bool {
+    line.starts_with(&format!("[{}]", log::Level::Error))
 }
 
 /// The last lines an instance logged, oldest first.

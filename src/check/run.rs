@@ -1,0 +1,243 @@
+//! The short run of `shoal check`, through rust-fmi like the master: load the binary,
+//! instantiate, set up, initialise, 10 steps, read the Real outputs, terminate, free.
+
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex, mpsc};
+use std::time::Duration;
+
+use fmi::fmi2::import::Fmi2Import;
+use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
+use fmi::fmi2::{Fmi2Error, Fmi2Res};
+use fmi::traits::FmiImport;
+use model_description::{Causality, ModelDescription, VariableKind};
+
+use super::Report;
+use crate::archive::Unpacked;
+use crate::master::logs;
+
+/// The instance name, which is also the target of its log records (see [`logs`]).
+const INSTANCE: &str = "check";
+
+/// Runs the FMU on a worker thread; after `timeout` the check reports the call under way and
+/// gives up on the thread, which ends with the process.
+pub fn short_run(unpacked: Unpacked, md: &ModelDescription, timeout: Duration, r: &mut Report) {
+    let call = Arc::new(Mutex::new(String::from(
+        "loading the binary and fmi2Instantiate",
+    )));
+    let (tx, rx) = mpsc::channel();
+    // The worker owns the unpacked folder (rust-fmi's import keeps it) and removes it when it
+    // ends; for a worker that never ends, this thread removes it (the mapped code stays valid
+    // after unlinking on Linux).
+    let dir: PathBuf = unpacked.dir.path().to_owned();
+    let (md, at) = (md.clone(), Arc::clone(&call));
+    std::thread::spawn(move || {
+        let mut r = Report::default();
+        let worked = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            call_fmu(unpacked, &md, &at, &mut r)
+        }));
+        if let Err(panic) = worked {
+            let what = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_default();
+            let call = at.lock().map(|c| c.clone()).unwrap_or_default();
+            r.problems
+                .push(format!("the importer failed during {call}: {what}"));
+        }
+        let _ = tx.send(r);
+    });
+    match rx.recv_timeout(timeout) {
+        Ok(fmu_report) => {
+            r.notes.extend(fmu_report.notes);
+            r.problems.extend(fmu_report.problems);
+        }
+        Err(_) => {
+            let call = call.lock().map(|c| c.clone()).unwrap_or_default();
+            r.problems.push(format!(
+                "{call} did not return within {} s (--timeout): the check gave up on the FMU",
+                timeout.as_secs_f64()
+            ));
+            let _ = std::fs::remove_dir_all(dir);
+        }
+    }
+}
+
+/// The error and its causes, outermost first: the loader's own message (dlerror) is the
+/// innermost one.
+fn chain(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut source = e.source();
+    while let Some(s) = source {
+        let more = s.to_string();
+        if !text.contains(&more) {
+            text = format!("{text}: {more}");
+        }
+        source = s.source();
+    }
+    text
+}
+
+fn enter(call: &Mutex<String>, name: String) {
+    if let Ok(mut c) = call.lock() {
+        *c = name;
+    }
+}
+
+/// The FMU's own log lines at level Error, as problems (the others are chatter of a good run).
+fn logged_errors(r: &mut Report) {
+    for line in logs::last_lines(INSTANCE) {
+        if logs::is_error(&line) {
+            r.problems.push(format!("  FMU log: {line}"));
+        }
+    }
+}
+
+/// Everything that runs the FMU's code; `call` names the function under way, for the timeout
+/// report.
+fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: &mut Report) {
+    logs::install(false);
+    logs::clear(INSTANCE);
+    let import = match Fmi2Import::new(unpacked.dir, &unpacked.xml) {
+        Ok(i) => i,
+        Err(e) => {
+            r.problems.push(format!(
+                "rust-fmi cannot read modelDescription.xml: {}",
+                chain(&e)
+            ));
+            return;
+        }
+    };
+    let so = md
+        .co_simulation
+        .as_ref()
+        .map(|cs| format!("binaries/linux64/{}.so", cs.model_identifier))
+        .unwrap_or_default();
+    let mut inst = match import.instantiate_cs(INSTANCE, false, true) {
+        Ok(i) => i,
+        Err(fmi::Error::LibLoading { source }) => {
+            r.problems
+                .push(format!("cannot load {so}: {}", chain(&source)));
+            return;
+        }
+        Err(fmi::Error::Instantiation) => {
+            r.problems
+                .push("fmi2Instantiate returned NULL (no instance)".into());
+            logged_errors(r);
+            return;
+        }
+        Err(e) => {
+            r.problems.push(format!("fmi2Instantiate: {}", chain(&e)));
+            logged_errors(r);
+            return;
+        }
+    };
+    let version = Common::get_version(&inst);
+    if version != "2.0" {
+        r.problems.push(format!(
+            "fmi2GetVersion returned {version:?}, expected \"2.0\""
+        ));
+    }
+    let platform = Common::get_types_platform(&inst);
+    if platform != "default" {
+        r.problems.push(format!(
+            "fmi2GetTypesPlatform returned {platform:?}, expected \"default\""
+        ));
+    }
+    run(&mut inst, md, call, r);
+    enter(call, "fmi2FreeInstance".into());
+    drop(inst);
+    logged_errors(r);
+}
+
+fn status_name(e: &Fmi2Error) -> String {
+    match e {
+        Fmi2Error::Discard => "fmi2Discard".into(),
+        Fmi2Error::Error => "fmi2Error".into(),
+        Fmi2Error::Fatal => "fmi2Fatal".into(),
+        other => other.to_string(),
+    }
+}
+
+/// Set up, initialise, 10 steps, read the Real outputs (all finite), terminate.
+fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &mut Report) {
+    let de = md.default_experiment.clone().unwrap_or_default();
+    let start = de.start_time.unwrap_or(0.0);
+    let h = de.step_size.unwrap_or(0.01);
+    let outputs: Vec<u32> = md
+        .model_variables
+        .variables
+        .iter()
+        .filter(|v| v.causality() == Causality::Output && matches!(v.kind, VariableKind::Real(_)))
+        .map(|v| v.value_reference)
+        .collect();
+    enter(
+        call,
+        "fmi2SetupExperiment / fmi2EnterInitializationMode / fmi2ExitInitializationMode".into(),
+    );
+    let mut t = start;
+    let mut steps = vec![
+        (
+            "fmi2SetupExperiment",
+            Common::setup_experiment(inst, None, start, None),
+        ),
+        (
+            "fmi2EnterInitializationMode",
+            Common::enter_initialization_mode(inst),
+        ),
+        (
+            "fmi2ExitInitializationMode",
+            Common::exit_initialization_mode(inst),
+        ),
+    ];
+    for i in 0..10 {
+        enter(
+            call,
+            format!("fmi2DoStep (step {} of 10, t = {t} s, h = {h} s)", i + 1),
+        );
+        steps.push(("fmi2DoStep", CoSimulation::do_step(inst, t, h, true)));
+        t += h;
+    }
+    enter(call, "fmi2GetReal / fmi2Terminate".into());
+    let mut values = vec![0.0; outputs.len()];
+    let got = Common::get_real(inst, &outputs, &mut values);
+    if got.is_err() {
+        values.clear();
+    }
+    steps.push(("fmi2GetReal", got));
+    steps.push(("fmi2Terminate", Common::terminate(inst)));
+    let mut ok = true;
+    for (name, outcome) in steps {
+        match outcome {
+            Ok(Fmi2Res::OK | Fmi2Res::Warning) => {}
+            Ok(Fmi2Res::Pending) => {
+                ok = false;
+                r.problems.push(format!(
+                    "{name} returned fmi2Pending (asynchronous steps are not allowed here)"
+                ));
+            }
+            Err(e) => {
+                ok = false;
+                r.problems
+                    .push(format!("{name} returned {}", status_name(&e)));
+            }
+        }
+    }
+    let bad: Vec<u32> = outputs
+        .iter()
+        .zip(&values)
+        .filter(|(_, v)| !v.is_finite())
+        .map(|(vr, _)| *vr)
+        .collect();
+    if !bad.is_empty() {
+        r.problems.push(format!(
+            "outputs with value references {bad:?} are not finite after 10 steps"
+        ));
+    }
+    if ok {
+        r.notes.push(format!(
+            "ran Instantiate, SetupExperiment, Enter/ExitInitializationMode, 10 DoSteps of {h} s, Terminate, FreeInstance; {} Real outputs finite",
+            outputs.len()
+        ));
+    }
+}

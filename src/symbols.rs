@@ -1,0 +1,50 @@
+//! The FMI 2.0 functions an FMU binary exports, read from its ELF dynamic symbol table.
+//!
+//! Reading the file instead of loading it (`dlopen`) runs none of the binary's code: `shoal
+//! export` packs binaries without executing them, and `shoal check` lists every missing
+//! function before it loads anything (and still can in a build without the importer).
+
+use object::{Object, ObjectSymbol, SymbolKind};
+
+/// The 34 FMI 2.0 Co-Simulation functions `binary` does not export as defined, global
+/// functions, in the standard's order; an error if it is not an ELF shared library.
+pub fn missing_fmi2_functions(binary: &[u8]) -> Result<Vec<String>, String> {
+    let file =
+        object::File::parse(binary).map_err(|e| format!("not an ELF shared library ({e})"))?;
+    if file.format() != object::BinaryFormat::Elf {
+        return Err(format!(
+            "not an ELF shared library (a {:?} file)",
+            file.format()
+        ));
+    }
+    let exported: std::collections::BTreeSet<&[u8]> = file
+        .dynamic_symbols()
+        .filter(|s| s.is_definition() && s.is_global() && s.kind() == SymbolKind::Text)
+        .filter_map(|s| s.name_bytes().ok())
+        .collect();
+    Ok(fmu_core::status::Func::ALL
+        .iter()
+        .map(|f| f.c_name())
+        .filter(|name| !exported.contains(name.as_bytes()))
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn text_that_is_not_elf_is_named_as_such() {
+        let e = missing_fmi2_functions(b"hello").unwrap_err();
+        assert!(e.starts_with("not an ELF shared library"), "{e}");
+    }
+
+    #[test]
+    fn a_binary_without_fmi_functions_lacks_all_34() {
+        // The test executable itself: an ELF file that exports no fmi2 function.
+        let me = std::fs::read(std::env::current_exe().unwrap()).unwrap();
+        let missing = missing_fmi2_functions(&me).unwrap();
+        assert_eq!(missing.len(), 34, "{missing:?}");
+        assert_eq!(missing[0], "fmi2GetTypesPlatform");
+    }
+}
