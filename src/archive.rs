@@ -72,10 +72,8 @@ impl Archive {
                 .zip
                 .by_index(i)
                 .map_err(|e| format!("{}: entry {i}: {e}", self.path.display()))?;
-            let name = entry
-                .name()
-                .map_err(|e| format!("{}: entry {i}: {e}", self.path.display()))?
-                .into_owned();
+            // (zip decodes names, UTF-8 or CP437, when it reads the central directory.)
+            let name = entry.name().to_owned();
             let rel = safe_name(&name, entry.is_symlink())
                 .map_err(|why| format!("{}: entry {name:?}: {why}", self.path.display()))?;
             let target = dir.path().join(&rel);
@@ -114,15 +112,12 @@ impl Archive {
         Ok(Unpacked { dir, xml })
     }
 
-    /// The entry names as the archive lists them, leaving out names that do not decode (not
-    /// yet checked against the rules: [`read`] checks the one it reads).
+    /// The entry names as the archive lists them (not yet checked against the rules: [`read`]
+    /// checks the one it reads).
     ///
     /// [`read`]: Self::read
     pub fn names(&self) -> Vec<String> {
-        self.zip
-            .file_names()
-            .filter_map(|n| n.ok().map(|n| n.into_owned()))
-            .collect()
+        self.zip.file_names().map(str::to_owned).collect()
     }
 
     /// Reads one entry (at most `limit` bytes), without unpacking the rest; `None` when the

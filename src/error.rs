@@ -7,6 +7,7 @@
 
 use std::path::PathBuf;
 
+#[cfg(feature = "simulate")]
 use crate::master::SetupError;
 
 /// An error of a `shoal` command.
@@ -43,6 +44,7 @@ pub enum CliError {
         message: String,
     },
     /// An input file the master cannot set up (no such variable, wrong type): exit code 2.
+    #[cfg(feature = "simulate")]
     #[error("{}: {source}", file.display())]
     Setup {
         /// The scenario or system file.

@@ -10,7 +10,30 @@ use fmu_flock::{FlockConfig, FlockFmu};
 
 use crate::error::{CliError, CliResult};
 use crate::package::{binary_dirs, check_interrupt, find_binary, fmu_files, write_fmu};
-use crate::scenario::FieldKind;
+
+#[derive(Debug, Clone, Copy, serde::Deserialize, PartialEq, Eq, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+#[value(rename_all = "snake_case")]
+/// The kind of field.fmu, by its enumeration item name.
+pub enum FieldKind {
+    /// The paper's 3D quadratic field.
+    Quadratic,
+    /// A sum of Gaussian sources.
+    Gaussian,
+    /// Gaussian sources drifting at their velocities.
+    TimeVarying,
+}
+
+impl FieldKind {
+    /// The enumeration item name field.fmu takes.
+    pub fn item(self) -> &'static str {
+        match self {
+            FieldKind::Quadratic => "quadratic",
+            FieldKind::Gaussian => "gaussian",
+            FieldKind::TimeVarying => "time_varying",
+        }
+    }
+}
 
 /// The FMUs an export writes, by model identifier.
 pub const FMUS: [&str; 3] = ["field", "flock", "auv"];

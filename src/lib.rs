@@ -7,6 +7,11 @@
 //! controller synthesis). ARCHITECTURE.md draws the graph.
 
 #![warn(missing_docs)]
+// A build without some features leaves helpers of the commands it omits unused.
+#![cfg_attr(
+    not(all(feature = "simulate", feature = "synthesize")),
+    allow(dead_code)
+)]
 
 /// `println!` that gives up quietly when stdout is gone (`shoal synthesize | head`): the work is
 /// done and written by then, and `println!` would panic on the broken pipe.
@@ -18,21 +23,42 @@ macro_rules! say {
     }};
 }
 
+#[cfg(feature = "simulate")]
 mod animate;
 mod archive;
 pub mod check;
+#[cfg(feature = "simulate")]
 mod digest;
 pub mod error;
 pub mod export;
+#[cfg(feature = "simulate")]
 mod fit;
 pub mod interface;
+#[cfg(feature = "simulate")]
 pub mod master;
+/// Without the co-simulation master (`simulate` feature), export still honours Ctrl-C, and
+/// check, with the importer, still captures the FMU's log lines.
+#[cfg(not(feature = "simulate"))]
+pub mod master {
+    pub mod interrupt;
+    #[cfg(feature = "importer")]
+    pub mod logs;
+}
 mod package;
+#[cfg(feature = "simulate")]
 mod plots;
+#[cfg(feature = "simulate")]
 pub mod results;
+#[cfg(feature = "simulate")]
 pub mod scenario;
+#[cfg(feature = "simulate")]
 pub mod simulate;
+#[cfg(feature = "simulate")]
 pub mod ssp;
+#[cfg(feature = "simulate")]
 mod stability;
+mod symbols;
+#[cfg(feature = "synthesize")]
 pub mod synthesize;
+#[cfg(feature = "simulate")]
 mod toml_lines;

@@ -3,6 +3,11 @@
 //! command is a function of the library, this file only parses the arguments.
 
 #![warn(missing_docs)]
+// A build without some features leaves helpers of the commands it omits unused.
+#![cfg_attr(
+    not(all(feature = "simulate", feature = "synthesize")),
+    allow(dead_code)
+)]
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -11,7 +16,11 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use shoal::error::{CliError, CliResult};
-use shoal::{check, export, interface, master, say, scenario, simulate, ssp, synthesize};
+#[cfg(feature = "synthesize")]
+use shoal::synthesize;
+use shoal::{check, export, interface, master, say};
+#[cfg(feature = "simulate")]
+use shoal::{scenario, simulate, ssp};
 
 #[derive(Parser)]
 #[command(
@@ -37,7 +46,7 @@ enum Command {
         /// Default kind of field.fmu: quadratic (the paper's 3D field), gaussian (its planar
         /// field) or time_varying.
         #[arg(long, value_enum)]
-        field: Option<scenario::FieldKind>,
+        field: Option<export::FieldKind>,
         /// Number of Gaussian sources in field.fmu.
         #[arg(long, default_value_t = 2)]
         sources: usize,
@@ -82,6 +91,7 @@ enum Command {
     },
     /// Run a scenario (examples/scenarios/*.toml) with shoal's co-simulation master; writes
     /// results.csv, summary.json and PNG plots into --out.
+    #[cfg(feature = "simulate")]
     Simulate {
         /// The scenario file.
         scenario: PathBuf,
@@ -135,6 +145,7 @@ enum Command {
     },
     /// Write a scenario as an SSP 1.0 archive (SystemStructure.ssd + resources/*.fmu) for
     /// fmpy, OSP libcosim or OMSimulator.
+    #[cfg(feature = "simulate")]
     Ssp {
         /// The scenario file.
         scenario: PathBuf,
@@ -147,6 +158,20 @@ enum Command {
         /// Folder holding the FMU shared libraries (for the export).
         #[arg(long)]
         binaries: Option<PathBuf>,
+    },
+    /// Run a scenario (not in this build: it needs the `simulate` feature).
+    #[cfg(not(feature = "simulate"))]
+    Simulate {
+        /// The command line, refused.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true, hide = true)]
+        args: Vec<String>,
+    },
+    /// Write a scenario as an SSP archive (not in this build: it needs the `simulate` feature).
+    #[cfg(not(feature = "simulate"))]
+    Ssp {
+        /// The command line, refused.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true, hide = true)]
+        args: Vec<String>,
     },
 }
 
@@ -182,11 +207,14 @@ fn run(cli: Cli) -> CliResult<()> {
             }
             Ok(())
         }
+        #[cfg(feature = "synthesize")]
         Command::Synthesize {
             loop_name,
             config,
             out,
         } => synthesize::synthesize(&loop_name, config.as_deref(), &out),
+        #[cfg(not(feature = "synthesize"))]
+        Command::Synthesize { .. } => Err(not_built("synthesize", "synthesize")),
         Command::Check { fmu, timeout } => {
             let timeout = std::time::Duration::try_from_secs_f64(timeout)
                 .map_err(|_| CliError::option("--timeout", timeout, "seconds, a number > 0"))?;
@@ -208,6 +236,7 @@ fn run(cli: Cli) -> CliResult<()> {
                 )))
             }
         }
+        #[cfg(feature = "simulate")]
         Command::Simulate {
             scenario,
             out,
@@ -280,6 +309,11 @@ fn run(cli: Cli) -> CliResult<()> {
             say!("wrote {}", out.display());
             Ok(())
         }
+        #[cfg(not(feature = "simulate"))]
+        Command::Simulate { .. } => Err(not_built("simulate", "simulate")),
+        #[cfg(not(feature = "simulate"))]
+        Command::Ssp { .. } => Err(not_built("ssp", "simulate")),
+        #[cfg(feature = "simulate")]
         Command::Ssp {
             scenario,
             out,
@@ -293,15 +327,27 @@ fn run(cli: Cli) -> CliResult<()> {
     }
 }
 
+/// The error of a command whose cargo feature this build left out.
+#[cfg(not(all(feature = "simulate", feature = "synthesize")))]
+fn not_built(command: &str, feature: &str) -> CliError {
+    CliError::Usage(format!(
+        "`shoal {command}` is not in this build: it needs the `{feature}` feature \
+         (cargo install --path . --features {feature}; see the README's Install)"
+    ))
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // Before anything else runs (no thread, no unpacked FMU): a pythonfmu FMU needs libpython
     // loaded, which shoal gets by running itself again with LD_PRELOAD (python_host).
+    // (A build without the master runs no FMU code in `check`: nothing to load.)
+    #[cfg(feature = "simulate")]
     let python_fmus = match &cli.command {
         Command::Simulate { scenario, .. } => master::python_host::system_file_fmus(scenario),
         Command::Check { fmu, .. } => vec![fmu.clone()],
         _ => Vec::new(),
     };
+    #[cfg(feature = "simulate")]
     if let Err(e) = master::python_host::ensure_libpython(&python_fmus) {
         master::interrupt::say_err(&format!("shoal: {e}"));
         // `check` goes on and reports the loader's own message; a run cannot.

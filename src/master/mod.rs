@@ -26,8 +26,8 @@ mod executor;
 pub mod fmu;
 pub mod interrupt;
 pub mod logs;
-pub mod python_host;
 mod plan;
+pub mod python_host;
 mod system;
 
 pub use executor::run;

@@ -58,29 +58,7 @@ pub struct ExperimentCfg {
     pub initial_inputs: InitialInputs,
 }
 
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq, clap::ValueEnum)]
-#[serde(rename_all = "snake_case")]
-#[value(rename_all = "snake_case")]
-/// The kind of field.fmu, by its enumeration item name.
-pub enum FieldKind {
-    /// The paper's 3D quadratic field.
-    Quadratic,
-    /// A sum of Gaussian sources.
-    Gaussian,
-    /// Gaussian sources drifting at their velocities.
-    TimeVarying,
-}
-
-impl FieldKind {
-    /// The enumeration item name field.fmu takes.
-    pub fn item(self) -> &'static str {
-        match self {
-            FieldKind::Quadratic => "quadratic",
-            FieldKind::Gaussian => "gaussian",
-            FieldKind::TimeVarying => "time_varying",
-        }
-    }
-}
+pub use crate::export::FieldKind;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
