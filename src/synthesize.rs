@@ -1,10 +1,12 @@
-//! `shoal synthesize`: one loop's gridded LPV H-infinity synthesis (lpv-synth), with progress,
+//! `shoal synthesize`: one loop's gridded LPV H-infinity synthesis (the loops of
+//! hippocampus-design, solved by lpv-synth), with progress,
 //! the figures a designer checks, and the controller JSON auv.fmu reads.
 
 use std::path::Path;
 
+use hippocampus_design::{Config, Loop};
 use indicatif::{ProgressBar, ProgressStyle};
-use lpv_synth::{Config, Loop, Progress, SynthError};
+use lpv_synth::{Progress, SynthError};
 
 use crate::error::{CliError, CliResult};
 
@@ -37,7 +39,7 @@ pub fn synthesize(loop_name: &str, config: Option<&Path>, out: &Path) -> CliResu
         bar.set_length(p.total as u64);
         bar.set_position(p.done as u64);
     };
-    let result = lpv_synth::synthesize(lp, &config, &mut progress);
+    let result = hippocampus_design::synthesize(lp, &config, &mut progress);
     bar.finish_and_clear();
     let report = result.map_err(|e| CliError::Failed(format!("{loop_name} loop: {e}")))?;
     let json = serde_json::to_string_pretty(&report.controller)

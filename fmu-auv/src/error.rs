@@ -8,17 +8,9 @@ pub enum AuvError {
     #[error("controller JSON `{context}`: {message}")]
     Json { context: String, message: String },
 
-    #[error(
-        "controller `{controller}`, matrix {matrix} at grid point {point}: expected {expected_rows}x{expected_cols}, found {found}"
-    )]
-    Dimension {
-        controller: String,
-        matrix: &'static str,
-        point: String,
-        expected_rows: usize,
-        expected_cols: usize,
-        found: String,
-    },
+    /// A controller file that lpv-file's reader refuses (the JSON path and the value).
+    #[error("controller file: {0}")]
+    File(#[from] lpv_file::Error),
 
     #[error(
         "controller `{controller}`, matrix {matrix} at grid point {point}: entry ({row},{col}) is not finite ({value})"

@@ -16,6 +16,7 @@
 #![forbid(unsafe_code)]
 
 pub mod anti_windup;
+mod blend;
 pub mod cascade;
 pub mod controller;
 pub mod fmu;

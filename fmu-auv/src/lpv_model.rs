@@ -36,14 +36,9 @@ use nalgebra::DMatrix;
 
 use crate::params::HippoParams;
 
-/// A continuous-time state-space model x' = A x + B u, y = C x + D u.
-#[derive(Debug, Clone, PartialEq)]
-pub struct StateSpace {
-    pub a: DMatrix<f64>,
-    pub b: DMatrix<f64>,
-    pub c: DMatrix<f64>,
-    pub d: DMatrix<f64>,
-}
+/// The continuous-time state-space model x' = A x + B u, y = C x + D u (lpv-file's, the one the
+/// synthesis and the controller runtime share).
+pub use lpv_file::StateSpace;
 
 /// Scheduling names and grid of the inner (attitude) loop: theta [rad], p, q, r [rad/s].
 pub const INNER_SCHEDULING: [&str; 4] = ["theta", "p", "q", "r"];

@@ -82,7 +82,8 @@ impl ControllerSet {
             doc.get(key)
                 .map(|v| {
                     GriddedLpv::from_json(key, v)
-                        .and_then(|c| c.discretize(period))
+                        .map_err(AuvError::from)
+                        .and_then(|c| DiscreteLpv::new(&c, period))
                         .map(Arc::new)
                 })
                 .transpose()

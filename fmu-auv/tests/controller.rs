@@ -1,7 +1,7 @@
 //! Gridded LPV controller runtime: interpolation, exactness of the discretisation, refusals.
 
 use fmu_auv::AuvError;
-use fmu_auv::controller::{GriddedLpv, LpvInstance, zoh};
+use fmu_auv::controller::{DiscreteLpv, GriddedLpv, LpvInstance, zoh};
 use nalgebra::DMatrix;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -32,7 +32,7 @@ fn nonlinear(x: f64, y: f64) -> [f64; 4] {
     ]
 }
 
-fn entries(s: &fmu_auv::controller::PointSystem) -> [f64; 4] {
+fn entries(s: &fmu_auv::controller::StateSpace) -> [f64; 4] {
     [s.a[(0, 0)], s.b[(0, 0)], s.c[(0, 0)], s.d[(0, 0)]]
 }
 
@@ -41,7 +41,7 @@ fn interpolation_is_exact_at_grid_points() {
     let c = GriddedLpv::from_json("t", &table(nonlinear)).unwrap();
     for (k, p) in c.points.iter().enumerate() {
         let rho = c.grid.coordinates(k);
-        let s = c.interpolate(&rho);
+        let s = c.interpolate(&rho).unwrap();
         assert_eq!(entries(&s), entries(p), "grid point {rho:?}");
         assert_eq!(entries(p), nonlinear(rho[0], rho[1]));
     }
@@ -63,7 +63,7 @@ fn interpolation_is_multilinear_between_points_and_clamped_outside() {
                 + tx * (1.0 - ty) * f(x1, -1.0)[i]
                 + tx * ty * f(x1, 1.0)[i]
         });
-        let got = entries(&c.interpolate(&[x, y]));
+        let got = entries(&c.interpolate(&[x, y]).unwrap());
         for i in 0..4 {
             assert!(
                 (got[i] - expect[i]).abs() < 1e-13,
@@ -71,11 +71,11 @@ fn interpolation_is_multilinear_between_points_and_clamped_outside() {
             );
         }
         // Clamped: beyond an edge the value is that at the edge.
-        let out = entries(&c.interpolate(&[x + 10.0, y]));
-        let edge = entries(&c.interpolate(&[3.0, y]));
+        let out = entries(&c.interpolate(&[x + 10.0, y]).unwrap());
+        let edge = entries(&c.interpolate(&[3.0, y]).unwrap());
         assert_eq!(out, edge);
-        let out = entries(&c.interpolate(&[x, -5.0 - y]));
-        let edge = entries(&c.interpolate(&[x, -1.0]));
+        let out = entries(&c.interpolate(&[x, -5.0 - y]).unwrap());
+        let edge = entries(&c.interpolate(&[x, -1.0]).unwrap());
         assert_eq!(out, edge);
     }
     // A globally bilinear table is reproduced everywhere (the blend is multilinear, not just
@@ -84,7 +84,7 @@ fn interpolation_is_multilinear_between_points_and_clamped_outside() {
     let c = GriddedLpv::from_json("t", &table(bil)).unwrap();
     for _ in 0..200 {
         let (x, y) = (rng.random_range(0.0..3.0), rng.random_range(-1.0..1.0));
-        let got = entries(&c.interpolate(&[x, y]));
+        let got = entries(&c.interpolate(&[x, y]).unwrap());
         let want = bil(x, y);
         for i in 0..4 {
             assert!((got[i] - want[i]).abs() < 1e-13);
@@ -96,7 +96,7 @@ fn interpolation_is_multilinear_between_points_and_clamped_outside() {
 fn discrete_runtime_at_a_grid_point_is_the_exact_zoh_of_that_point() {
     let c = GriddedLpv::from_json("t", &table(nonlinear)).unwrap();
     let h = 0.01;
-    let d = Arc::new(c.discretize(h).unwrap());
+    let d = Arc::new(DiscreteLpv::new(&c, h).unwrap());
     for k in 0..c.points.len() {
         let rho = c.grid.coordinates(k);
         let [a, b, cc, dd] = nonlinear(rho[0], rho[1]);
@@ -133,7 +133,7 @@ fn pure_gain_controller_is_exact() {
     );
     let c = GriddedLpv::from_json("gain", &v).unwrap();
     assert_eq!(c.n, 0);
-    let mut inst = LpvInstance::new(Arc::new(c.discretize(1e-3).unwrap()));
+    let mut inst = LpvInstance::new(Arc::new(DiscreteLpv::new(&c, 1e-3).unwrap()));
     for k in 0..100 {
         let t = k as f64 * 1e-3;
         let e = [t.sin(), (3.0 * t).cos(), t * t];
@@ -163,7 +163,7 @@ fn first_order_filter_matches_its_analytic_step_response() {
         );
         let ctrl = GriddedLpv::from_json("lag", &v).unwrap();
         let h = 1e-3;
-        let disc = Arc::new(ctrl.discretize(h).unwrap());
+        let disc = Arc::new(DiscreteLpv::new(&ctrl, h).unwrap());
         assert!((disc.spectral_radius_at_points() - (-a * h).exp()).abs() < 1e-14);
         let mut inst = LpvInstance::new(disc);
         let e = 1.3;
@@ -214,61 +214,30 @@ fn zoh_matches_an_independent_fine_integration() {
 }
 
 fn expect_err(v: &Value) -> AuvError {
-    GriddedLpv::from_json("ctrl", v).unwrap_err()
+    // The way auv.fmu loads a controller (vehicle::ControllerSet): lpv-file's reader.
+    AuvError::from(GriddedLpv::from_json("ctrl", v).unwrap_err())
 }
 
 #[test]
-fn malformed_controllers_are_refused_naming_matrix_and_point() {
+fn malformed_controllers_are_refused_naming_path_point_and_value() {
+    // (lpv-file's tests cover the reader's refusals one by one; here they reach AuvError.)
     // Wrong column count in B at grid point (1, 0).
     let mut v = table(nonlinear);
     v["points"][2]["B"] = json!([[1.0, 2.0]]);
     let msg = expect_err(&v).to_string();
     assert!(
-        msg.contains("matrix B") && msg.contains("#2 [1, 0] (x=1, y=-1)"),
+        msg.contains("ctrl.points[2].B[0]") && msg.contains("#2 [1, 0] (x=1, y=-1)"),
         "{msg}"
     );
-    assert!(matches!(
-        expect_err(&v),
-        AuvError::Dimension { matrix: "B", .. }
-    ));
-    // A state dimension that changes between points.
-    let mut v = table(nonlinear);
-    v["points"][4]["A"] = json!([[1.0, 0.0], [0.0, 1.0]]);
-    let msg = expect_err(&v).to_string();
-    assert!(msg.contains("matrix A") && msg.contains("#4"), "{msg}");
+    assert!(matches!(expect_err(&v), AuvError::File(_)));
     // A non-number entry (JSON has no NaN; exporters write "NaN" or null).
     for bad in [json!("NaN"), json!(null)] {
         let mut v = table(nonlinear);
         v["points"][5]["C"] = json!([[bad]]);
-        match expect_err(&v) {
-            AuvError::NonFinite {
-                matrix,
-                point,
-                row,
-                col,
-                ..
-            } => {
-                assert_eq!((matrix, row, col), ("C", 0, 0));
-                assert!(point.starts_with("#5 [2, 1]"), "{point}");
-            }
-            other => panic!("unexpected {other}"),
-        }
+        let msg = expect_err(&v).to_string();
+        assert!(msg.contains("ctrl.points[5].C[0][0]: "), "{msg}");
+        assert!(msg.contains(&bad.to_string()), "{msg}");
     }
-    // Too few points for the axes, and indices out of row-major order.
-    let mut v = table(nonlinear);
-    v["points"].as_array_mut().unwrap().pop();
-    assert!(
-        expect_err(&v)
-            .to_string()
-            .contains("5 points but the axes span 6")
-    );
-    let mut v = table(nonlinear);
-    v["points"][1]["index"] = json!([1, 0]);
-    assert!(expect_err(&v).to_string().contains("row-major"));
-    // Axes must increase.
-    let mut v = table(nonlinear);
-    v["grid"][0] = json!([0.0, 3.0, 1.0]);
-    assert!(expect_err(&v).to_string().contains("strictly increasing"));
     // Discretisation overflow is caught too, naming the point.
     let v = one_point(
         json!([[1.0e6]]),
@@ -278,10 +247,7 @@ fn malformed_controllers_are_refused_naming_matrix_and_point() {
         1,
         1,
     );
-    let err = GriddedLpv::from_json("hot", &v)
-        .unwrap()
-        .discretize(1e-3)
-        .unwrap_err();
+    let err = DiscreteLpv::new(&GriddedLpv::from_json("hot", &v).unwrap(), 1e-3).unwrap_err();
     assert!(
         err.to_string().contains("Ad") && err.to_string().contains("#0"),
         "{err}"
@@ -305,8 +271,8 @@ fn reference_controllers_load_with_their_layout() {
         (outer.n, outer.m, outer.p, outer.points.len()),
         (12, 3, 3, 675)
     );
-    let di = inner.discretize(1e-3).unwrap();
-    let dout = outer.discretize(0.033).unwrap();
+    let di = DiscreteLpv::new(&inner, 1e-3).unwrap();
+    let dout = DiscreteLpv::new(&outer, 0.033).unwrap();
     // Fastest inner pole: about -1600 rad/s; every point's exact ZOH is Schur stable, and so is
     // the blend at the cell centre.
     let mut schur_failures = 0;

@@ -235,14 +235,17 @@ fn malformed_controller_fails_instantiation_naming_matrix_and_point() {
     let err = Fmu::new("bad", &doc.to_string())
         .err()
         .expect("must be refused");
-    assert!(err.contains("matrix C") && err.contains("#17"), "{err}");
+    assert!(
+        err.contains("outer.points[17].C[1]: has 2 entries") && err.contains("#17"),
+        "{err}"
+    );
     let mut doc: serde_json::Value = serde_json::from_str(&text).unwrap();
     doc["inner"]["points"][3]["A"][2][5] = json!("Infinity");
     let err = Fmu::new("bad2", &doc.to_string())
         .err()
         .expect("must be refused");
     assert!(
-        err.contains("matrix A") && err.contains("#3") && err.contains("(2,5)"),
+        err.contains("inner.points[3].A[2][5]: ") && err.contains("\"Infinity\""),
         "{err}"
     );
 }

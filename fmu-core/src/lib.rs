@@ -4,8 +4,7 @@
 //! variables and invokes [`export_fmu!`]; this crate provides the rest: the 34 C functions, the
 //! state machine of FMI 2.0 section 4.2.4, pointer and argument checks, logging, FMU state
 //! snapshots and their byte format, the GUID, and the modelDescription.xml and documentation
-//! generated from the table; and [`simd`], auv.fmu's controller kernel, compiled for more than
-//! one CPU level and picked at run time. It is the only crate of shoal with `unsafe` code or
+//! generated from the table. It is the only crate of shoal with hand-written `unsafe` code or
 //! `extern "C"`.
 
 pub mod abi;
@@ -23,7 +22,6 @@ pub mod log;
 pub mod model;
 mod quiet_panic;
 pub mod resources;
-pub mod simd;
 mod state_format;
 pub mod states;
 pub mod status;

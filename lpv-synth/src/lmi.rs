@@ -32,26 +32,39 @@ use crate::ss::{StateSpace, kernel_basis};
 /// Partition of a generalised plant: inputs `[w; u]`, outputs `[z; y]`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Partition {
+    /// Exogenous inputs w.
     pub nw: usize,
+    /// Control inputs u.
     pub nu: usize,
+    /// Performance outputs z.
     pub nz: usize,
+    /// Measured outputs y.
     pub ny: usize,
 }
 
 /// Blocks of a generalised plant.
 #[derive(Clone, Debug)]
 pub struct Blocks {
+    /// State matrix.
     pub a: DMatrix<f64>,
+    /// From w to the state.
     pub b1: DMatrix<f64>,
+    /// From u to the state.
     pub b2: DMatrix<f64>,
+    /// From the state to z.
     pub c1: DMatrix<f64>,
+    /// From the state to y.
     pub c2: DMatrix<f64>,
+    /// From w to z.
     pub d11: DMatrix<f64>,
+    /// From u to z.
     pub d12: DMatrix<f64>,
+    /// From w to y.
     pub d21: DMatrix<f64>,
 }
 
 impl Blocks {
+    /// Splits a generalised plant into its blocks; requires D22 = 0 (strictly proper in u to y).
     pub fn split(p: &StateSpace, part: Partition) -> Result<Self, SynthError> {
         let Partition { nw, nu, nz, ny } = part;
         if p.nu() != nw + nu || p.ny() != nz + ny {
@@ -94,8 +107,11 @@ pub struct SolverOptions {
     pub lyap_bound: f64,
     /// Relative gamma back-off before the well-conditioning stage (0.05-0.15 recommended).
     pub backoff: f64,
+    /// Iteration limit of each solve.
     pub max_iter: u32,
+    /// Time limit of each solve [s].
     pub time_limit_s: f64,
+    /// Whether clarabel prints its iterations.
     pub verbose: bool,
     /// clarabel's chordal decomposition. The synthesis LMIs are dense, but the coupling and bound
     /// cones are sparse; decomposing those measurably helps convergence near gamma_opt (inner
@@ -125,8 +141,11 @@ impl Default for SolverOptions {
 /// Outcome of one SDP solve.
 #[derive(Clone, Debug)]
 pub struct SdpInfo {
+    /// clarabel's status.
     pub status: String,
+    /// Interior-point iterations.
     pub iterations: u32,
+    /// Solver time [s].
     pub solve_time_s: f64,
     /// The bound R, S <= b I of the solve that succeeded (`min_gamma` retries with tighter ones).
     pub lyap_bound: Option<f64>,
@@ -471,7 +490,9 @@ fn likely_cause(status: SolverStatus) -> &'static str {
 /// Solution of the gridded LMIs.
 #[derive(Clone, Debug)]
 pub struct LmiSolution {
+    /// The common Lyapunov matrix R (X of the Wu form).
     pub r: DMatrix<f64>,
+    /// The common Lyapunov matrix S (Y of the Wu form).
     pub s: DMatrix<f64>,
     /// Minimised gamma (stage 1).
     pub gamma_opt: f64,
@@ -479,7 +500,9 @@ pub struct LmiSolution {
     pub gamma: f64,
     /// Smallest eigenvalue of [R I; I S] after stage 2.
     pub coupling_min_eig: f64,
+    /// The gamma minimisation.
     pub stage1: SdpInfo,
+    /// The well-conditioning re-solve at the backed-off gamma.
     pub stage2: Option<SdpInfo>,
 }
 
@@ -637,6 +660,8 @@ pub fn solve(
     })
 }
 
+/// The coupling matrix `[R I; I S]` (positive semidefinite exactly when a controller of the
+/// plant's order exists for R, S).
 pub fn coupling(r: &DMatrix<f64>, s: &DMatrix<f64>) -> DMatrix<f64> {
     let n = r.nrows();
     let mut m = DMatrix::zeros(2 * n, 2 * n);

@@ -4,82 +4,72 @@
 
 use nalgebra::{Complex, DMatrix, DVector};
 
-use crate::SynthError;
+pub use lpv_file::StateSpace;
 
-/// `x' = A x + B u`, `y = C x + D u` (continuous time).
-#[derive(Clone, Debug, PartialEq)]
-pub struct StateSpace {
-    pub a: DMatrix<f64>,
-    pub b: DMatrix<f64>,
-    pub c: DMatrix<f64>,
-    pub d: DMatrix<f64>,
-}
+use crate::SynthError;
 
 fn dim_err(what: &str, detail: String) -> SynthError {
     SynthError::Dimension(format!("{what}: {detail}"))
 }
 
-impl StateSpace {
-    /// Builds a system after checking that the four matrices agree in size.
-    pub fn new(
-        a: DMatrix<f64>,
-        b: DMatrix<f64>,
-        c: DMatrix<f64>,
-        d: DMatrix<f64>,
-    ) -> Result<Self, SynthError> {
-        let n = a.nrows();
-        if a.ncols() != n || b.nrows() != n || c.ncols() != n {
-            return Err(dim_err(
-                "state-space",
-                format!(
-                    "A {}x{}, B {}x{}, C {}x{}",
-                    a.nrows(),
-                    a.ncols(),
-                    b.nrows(),
-                    b.ncols(),
-                    c.nrows(),
-                    c.ncols()
-                ),
-            ));
-        }
-        if d.nrows() != c.nrows() || d.ncols() != b.ncols() {
-            return Err(dim_err(
-                "state-space",
-                format!(
-                    "D {}x{} but {} outputs, {} inputs",
-                    d.nrows(),
-                    d.ncols(),
-                    c.nrows(),
-                    b.ncols()
-                ),
-            ));
-        }
-        Ok(Self { a, b, c, d })
-    }
-
-    /// A static gain (no states).
-    pub fn gain(d: DMatrix<f64>) -> Self {
-        let (p, m) = d.shape();
-        Self {
-            a: DMatrix::zeros(0, 0),
-            b: DMatrix::zeros(0, m),
-            c: DMatrix::zeros(p, 0),
-            d,
-        }
-    }
-
-    pub fn nx(&self) -> usize {
-        self.a.nrows()
-    }
-    pub fn nu(&self) -> usize {
-        self.b.ncols()
-    }
-    pub fn ny(&self) -> usize {
-        self.c.nrows()
-    }
-
+/// The analyses and interconnections of the synthesis on the shared [`StateSpace`] of
+/// `lpv-file` (an extension trait: the type is the controller-file contract's, the operations
+/// are this crate's).
+pub trait Lti {
     /// `other ∘ self`: the output of `self` drives `other` (y = other(self(u))).
-    pub fn series(&self, other: &StateSpace) -> Result<StateSpace, SynthError> {
+    fn series(&self, other: &StateSpace) -> Result<StateSpace, SynthError>;
+
+    /// `self + other` (same inputs, outputs summed).
+    fn parallel(&self, other: &StateSpace) -> Result<StateSpace, SynthError>;
+
+    /// Negative feedback: `y = self(u - k(y))`, i.e. forward path `self`, feedback path `k`.
+    fn feedback(&self, k: &StateSpace) -> Result<StateSpace, SynthError>;
+
+    /// Lower LFT `F_l(P, K)`: the last `K.ny()` inputs of `self` are driven by `K`, whose input is
+    /// the last `K.nu()` outputs of `self`. Requires `I - D22 Dk` invertible.
+    fn lft_lower(&self, k: &StateSpace) -> Result<StateSpace, SynthError>;
+
+    /// Similarity transform with a diagonal `T = diag(t)`: `A <- T^-1 A T`, `B <- T^-1 B`, `C <- C T`.
+    fn scale_states(&self, t: &[f64]) -> StateSpace;
+
+    /// Diagonal similarity balancing (LAPACK gebal / MATLAB ssbal style, powers of two so no
+    /// rounding is introduced): rows of `[A B]` and columns of `[A; C]` get comparable norms.
+    /// Returns the balanced system and the scaling `t` (x = T x_balanced).
+    fn balance(&self) -> (StateSpace, Vec<f64>);
+
+    /// Zero-order-hold discretisation `(Ad, Bd)` at period `h` (exponential of the augmented
+    /// matrix `[[A, B], [0, 0]] h`), as the FMU's controller runtime samples the controllers.
+    fn zoh(&self, h: f64) -> (DMatrix<f64>, DMatrix<f64>);
+
+    /// Spectral radius of the sampled-data loop: plant `self` and controller `k` (input
+    /// `e = -y`, reference zero) both held and sampled at period `h`.
+    fn sampled_loop_radius(&self, k: &StateSpace, h: f64) -> Result<f64, SynthError>;
+
+    /// Frequency response `G(s)` at a complex point.
+    fn eval(&self, s: Complex<f64>) -> Result<DMatrix<Complex<f64>>, SynthError>;
+
+    /// Largest singular value of `G(j w)`.
+    fn sigma_max(&self, w: f64) -> Result<f64, SynthError>;
+
+    /// The poles (eigenvalues of A).
+    fn poles(&self) -> Result<Vec<Complex<f64>>, SynthError>;
+
+    /// Largest real part of the poles (negative = asymptotically stable).
+    fn spectral_abscissa(&self) -> Result<f64, SynthError>;
+
+    /// Asymptotic stability; an eigenvalue failure counts as "not shown stable".
+    fn is_stable(&self) -> bool;
+
+    /// H-infinity norm of a stable system to relative accuracy `rel_tol`, by the Hamiltonian
+    /// level-set iteration of Bruinsma & Steinbuch (1990), the quadratically convergent variant of
+    /// Boyd & Balakrishnan's bisection. Returns `(norm, peak frequency)`. An unstable system has an
+    /// infinite L2 gain as a causal operator, reported as an error so that callers cannot mistake it
+    /// for a number.
+    fn hinf_norm(&self, rel_tol: f64) -> Result<(f64, f64), SynthError>;
+}
+
+impl Lti for StateSpace {
+    fn series(&self, other: &StateSpace) -> Result<StateSpace, SynthError> {
         if self.ny() != other.nu() {
             return Err(dim_err(
                 "series",
@@ -104,8 +94,7 @@ impl StateSpace {
         Ok(StateSpace { a, b, c, d })
     }
 
-    /// `self + other` (same inputs, outputs summed).
-    pub fn parallel(&self, other: &StateSpace) -> Result<StateSpace, SynthError> {
+    fn parallel(&self, other: &StateSpace) -> Result<StateSpace, SynthError> {
         if self.nu() != other.nu() || self.ny() != other.ny() {
             return Err(dim_err("parallel", "input/output counts differ".into()));
         }
@@ -125,8 +114,7 @@ impl StateSpace {
         })
     }
 
-    /// Negative feedback: `y = self(u - k(y))`, i.e. forward path `self`, feedback path `k`.
-    pub fn feedback(&self, k: &StateSpace) -> Result<StateSpace, SynthError> {
+    fn feedback(&self, k: &StateSpace) -> Result<StateSpace, SynthError> {
         if k.nu() != self.ny() || k.ny() != self.nu() {
             return Err(dim_err("feedback", "loop dimensions do not match".into()));
         }
@@ -162,9 +150,7 @@ impl StateSpace {
         Ok(StateSpace { a, b, c, d: dy })
     }
 
-    /// Lower LFT `F_l(P, K)`: the last `K.ny()` inputs of `self` are driven by `K`, whose input is
-    /// the last `K.nu()` outputs of `self`. Requires `I - D22 Dk` invertible.
-    pub fn lft_lower(&self, k: &StateSpace) -> Result<StateSpace, SynthError> {
+    fn lft_lower(&self, k: &StateSpace) -> Result<StateSpace, SynthError> {
         let (nu2, ny2) = (k.ny(), k.nu());
         if nu2 > self.nu() || ny2 > self.ny() {
             return Err(dim_err("lft", "controller larger than plant".into()));
@@ -207,8 +193,7 @@ impl StateSpace {
         Ok(StateSpace { a, b, c, d })
     }
 
-    /// Similarity transform with a diagonal `T = diag(t)`: `A <- T^-1 A T`, `B <- T^-1 B`, `C <- C T`.
-    pub fn scale_states(&self, t: &[f64]) -> StateSpace {
+    fn scale_states(&self, t: &[f64]) -> StateSpace {
         let n = self.nx();
         let mut s = self.clone();
         for i in 0..n {
@@ -225,31 +210,16 @@ impl StateSpace {
         s
     }
 
-    /// Diagonal similarity balancing (LAPACK gebal / MATLAB ssbal style, powers of two so no
-    /// rounding is introduced): rows of `[A B]` and columns of `[A; C]` get comparable norms.
-    /// Returns the balanced system and the scaling `t` (x = T x_balanced).
-    pub fn balance(&self) -> (StateSpace, Vec<f64>) {
+    fn balance(&self) -> (StateSpace, Vec<f64>) {
         let t = balancing_scaling(&[self.a.abs()], &[self.b.abs()], &[self.c.abs()]);
         (self.scale_states(&t), t)
     }
 
-    /// Zero-order-hold discretisation `(Ad, Bd)` at period `h` (exponential of the augmented
-    /// matrix `[[A, B], [0, 0]] h`), as the FMU's controller runtime samples the controllers.
-    pub fn zoh(&self, h: f64) -> (DMatrix<f64>, DMatrix<f64>) {
-        let (n, m) = (self.nx(), self.nu());
-        let mut big = DMatrix::zeros(n + m, n + m);
-        big.view_mut((0, 0), (n, n)).copy_from(&(&self.a * h));
-        big.view_mut((0, n), (n, m)).copy_from(&(&self.b * h));
-        let e = big.exp();
-        (
-            e.view((0, 0), (n, n)).into_owned(),
-            e.view((0, n), (n, m)).into_owned(),
-        )
+    fn zoh(&self, h: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+        lpv_file::ss::zoh(&self.a, &self.b, h)
     }
 
-    /// Spectral radius of the sampled-data loop: plant `self` and controller `k` (input
-    /// `e = -y`, reference zero) both held and sampled at period `h`.
-    pub fn sampled_loop_radius(&self, k: &StateSpace, h: f64) -> Result<f64, SynthError> {
+    fn sampled_loop_radius(&self, k: &StateSpace, h: f64) -> Result<f64, SynthError> {
         let (ad, bd) = self.zoh(h);
         let (akd, bkd) = k.zoh(h);
         let (n, nk) = (self.nx(), k.nx());
@@ -266,8 +236,7 @@ impl StateSpace {
             .fold(0.0, f64::max))
     }
 
-    /// Frequency response `G(s)` at a complex point.
-    pub fn eval(&self, s: Complex<f64>) -> Result<DMatrix<Complex<f64>>, SynthError> {
+    fn eval(&self, s: Complex<f64>) -> Result<DMatrix<Complex<f64>>, SynthError> {
         let n = self.nx();
         let d = self.d.map(|v| Complex::new(v, 0.0));
         if n == 0 {
@@ -286,18 +255,16 @@ impl StateSpace {
         Ok(c * x + d)
     }
 
-    /// Largest singular value of `G(j w)`.
-    pub fn sigma_max(&self, w: f64) -> Result<f64, SynthError> {
+    fn sigma_max(&self, w: f64) -> Result<f64, SynthError> {
         let g = self.eval(Complex::new(0.0, w))?;
         Ok(max_singular_complex(&g))
     }
 
-    pub fn poles(&self) -> Result<Vec<Complex<f64>>, SynthError> {
-        eigenvalues(&self.a)
+    fn poles(&self) -> Result<Vec<Complex<f64>>, SynthError> {
+        Ok(eigenvalues(&self.a)?)
     }
 
-    /// Largest real part of the poles (negative = asymptotically stable).
-    pub fn spectral_abscissa(&self) -> Result<f64, SynthError> {
+    fn spectral_abscissa(&self) -> Result<f64, SynthError> {
         Ok(self
             .poles()?
             .iter()
@@ -305,17 +272,11 @@ impl StateSpace {
             .fold(f64::NEG_INFINITY, f64::max))
     }
 
-    /// Asymptotic stability; an eigenvalue failure counts as "not shown stable".
-    pub fn is_stable(&self) -> bool {
+    fn is_stable(&self) -> bool {
         self.nx() == 0 || self.spectral_abscissa().is_ok_and(|a| a < 0.0)
     }
 
-    /// H-infinity norm of a stable system to relative accuracy `rel_tol`, by the Hamiltonian
-    /// level-set iteration of Bruinsma & Steinbuch (1990), the quadratically convergent variant of
-    /// Boyd & Balakrishnan's bisection. Returns `(norm, peak frequency)`. An unstable system has an
-    /// infinite L2 gain as a causal operator, reported as an error so that callers cannot mistake it
-    /// for a number.
-    pub fn hinf_norm(&self, rel_tol: f64) -> Result<(f64, f64), SynthError> {
+    fn hinf_norm(&self, rel_tol: f64) -> Result<(f64, f64), SynthError> {
         let abscissa = if self.nx() == 0 {
             f64::NEG_INFINITY
         } else {
@@ -347,7 +308,7 @@ impl StateSpace {
         }
         for _ in 0..60 {
             let g = (1.0 + 2.0 * rel_tol) * gl;
-            let ws = self.imaginary_axis_crossings(g)?;
+            let ws = imaginary_axis_crossings(self, g)?;
             if ws.is_empty() {
                 return Ok(((gl + g) * 0.5, wpeak));
             }
@@ -375,108 +336,45 @@ impl StateSpace {
             "H-infinity norm iteration did not converge".into(),
         ))
     }
-
-    /// Frequencies `w >= 0` at which `gamma` is a singular value of `G(jw)`: the imaginary
-    /// eigenvalues of the Hamiltonian `H(gamma)`.
-    fn imaginary_axis_crossings(&self, gamma: f64) -> Result<Vec<f64>, SynthError> {
-        let n = self.nx();
-        let (p, m) = self.d.shape();
-        let g2 = gamma * gamma;
-        // R = D'D - g^2 I, S = D D' - g^2 I (both negative definite since g > sigma(D))
-        let r = self.d.transpose() * &self.d - DMatrix::<f64>::identity(m, m) * g2;
-        let s = &self.d * self.d.transpose() - DMatrix::<f64>::identity(p, p) * g2;
-        let ri = r
-            .try_inverse()
-            .ok_or_else(|| SynthError::Numerical("Hamiltonian: D'D - g^2 I singular".into()))?;
-        let si = s
-            .try_inverse()
-            .ok_or_else(|| SynthError::Numerical("Hamiltonian: D D' - g^2 I singular".into()))?;
-        let dt = self.d.transpose();
-        let h11 = &self.a - &self.b * &ri * &dt * &self.c;
-        let h12 = -(&self.b * &ri * self.b.transpose()) * gamma;
-        let h21 = self.c.transpose() * &si * &self.c * gamma;
-        let h22 = -self.a.transpose() + self.c.transpose() * &self.d * &ri * self.b.transpose();
-        let mut h = DMatrix::zeros(2 * n, 2 * n);
-        h.view_mut((0, 0), (n, n)).copy_from(&h11);
-        h.view_mut((0, n), (n, n)).copy_from(&h12);
-        h.view_mut((n, 0), (n, n)).copy_from(&h21);
-        h.view_mut((n, n), (n, n)).copy_from(&h22);
-        let scale = h.abs().max().max(1.0);
-        let mut ws: Vec<f64> = eigenvalues(&h)?
-            .iter()
-            .filter(|l| l.im >= 0.0 && l.re.abs() <= 1e-8 * scale.max(l.norm()))
-            .map(|l| l.im)
-            .collect();
-        ws.sort_by(|a, b| a.total_cmp(b));
-        ws.dedup_by(|a, b| (*a - *b).abs() <= 1e-10 * b.abs().max(1.0));
-        Ok(ws)
-    }
 }
 
-pub use crate::eig::eigenvalues;
-
-/// Common diagonal balancing for a family of systems (all grid points of an LPV plant) so that a
-/// single state coordinate system serves every point: it balances the element-wise maxima.
-pub fn balancing_scaling(
-    a_abs: &[DMatrix<f64>],
-    b_abs: &[DMatrix<f64>],
-    c_abs: &[DMatrix<f64>],
-) -> Vec<f64> {
-    let n = a_abs.first().map_or(0, |a| a.nrows());
-    let emax = |ms: &[DMatrix<f64>]| -> Option<DMatrix<f64>> {
-        let mut it = ms.iter();
-        let first = it.next()?.clone();
-        Some(it.fold(first, |acc, m| acc.zip_map(m, f64::max)))
-    };
-    let (Some(a), Some(b), Some(c)) = (emax(a_abs), emax(b_abs), emax(c_abs)) else {
-        return vec![1.0; n];
-    };
-    let mut t = vec![1.0f64; n];
-    // gebal's iteration on |A| with B's rows and C's columns included (ssbal), radix 2.
-    for _sweep in 0..100 {
-        let mut changed = false;
-        for i in 0..n {
-            let mut col = 0.0; // column i of [A; C] without the diagonal, in scaled units
-            let mut row = 0.0; // row i of [A B]
-            for k in 0..n {
-                if k != i {
-                    col += (a[(k, i)] * t[i] / t[k]).powi(2);
-                    row += (a[(i, k)] * t[k] / t[i]).powi(2);
-                }
-            }
-            for r in 0..c.nrows() {
-                col += (c[(r, i)] * t[i]).powi(2);
-            }
-            for j in 0..b.ncols() {
-                row += (b[(i, j)] / t[i]).powi(2);
-            }
-            let (mut col, mut row) = (col.sqrt(), row.sqrt());
-            if col == 0.0 || row == 0.0 {
-                continue;
-            }
-            let total = col + row;
-            let mut f = 1.0;
-            while col < row / 2.0 {
-                col *= 2.0;
-                row /= 2.0;
-                f *= 2.0;
-            }
-            while col >= row * 2.0 {
-                col /= 2.0;
-                row *= 2.0;
-                f /= 2.0;
-            }
-            if (col + row) < 0.95 * total && f != 1.0 {
-                t[i] *= f;
-                changed = true;
-            }
-        }
-        if !changed {
-            break;
-        }
-    }
-    t
+/// Frequencies `w >= 0` at which `gamma` is a singular value of `G(jw)`: the imaginary
+/// eigenvalues of the Hamiltonian `H(gamma)`.
+fn imaginary_axis_crossings(this: &StateSpace, gamma: f64) -> Result<Vec<f64>, SynthError> {
+    let n = this.nx();
+    let (p, m) = this.d.shape();
+    let g2 = gamma * gamma;
+    // R = D'D - g^2 I, S = D D' - g^2 I (both negative definite since g > sigma(D))
+    let r = this.d.transpose() * &this.d - DMatrix::<f64>::identity(m, m) * g2;
+    let s = &this.d * this.d.transpose() - DMatrix::<f64>::identity(p, p) * g2;
+    let ri = r
+        .try_inverse()
+        .ok_or_else(|| SynthError::Numerical("Hamiltonian: D'D - g^2 I singular".into()))?;
+    let si = s
+        .try_inverse()
+        .ok_or_else(|| SynthError::Numerical("Hamiltonian: D D' - g^2 I singular".into()))?;
+    let dt = this.d.transpose();
+    let h11 = &this.a - &this.b * &ri * &dt * &this.c;
+    let h12 = -(&this.b * &ri * this.b.transpose()) * gamma;
+    let h21 = this.c.transpose() * &si * &this.c * gamma;
+    let h22 = -this.a.transpose() + this.c.transpose() * &this.d * &ri * this.b.transpose();
+    let mut h = DMatrix::zeros(2 * n, 2 * n);
+    h.view_mut((0, 0), (n, n)).copy_from(&h11);
+    h.view_mut((0, n), (n, n)).copy_from(&h12);
+    h.view_mut((n, 0), (n, n)).copy_from(&h21);
+    h.view_mut((n, n), (n, n)).copy_from(&h22);
+    let scale = h.abs().max().max(1.0);
+    let mut ws: Vec<f64> = eigenvalues(&h)?
+        .iter()
+        .filter(|l| l.im >= 0.0 && l.re.abs() <= 1e-8 * scale.max(l.norm()))
+        .map(|l| l.im)
+        .collect();
+    ws.sort_by(|a, b| a.total_cmp(b));
+    ws.dedup_by(|a, b| (*a - *b).abs() <= 1e-10 * b.abs().max(1.0));
+    Ok(ws)
 }
+
+pub use lpv_file::eig::{balancing_scaling, eigenvalues};
 
 pub fn block_diag(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
     let mut m = DMatrix::zeros(a.nrows() + b.nrows(), a.ncols() + b.ncols());

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::lmi::{self, Blocks, Partition, SolverOptions};
 use crate::lpv::{Grid, GriddedController, LpvPlant};
 use crate::reconstruct::{self, CommonBasis};
-use crate::ss::{StateSpace, balancing_scaling};
+use crate::ss::{Lti, StateSpace, balancing_scaling};
 use crate::weights::{LoopWeights, augment};
 use crate::{Progress, Stage, SynthError};
 
@@ -82,7 +82,16 @@ pub struct Report {
     /// Sampled-data checks of a discrete law built from the grid-point designs (the planar
     /// loop's `K0 + rho K1`); empty for the gridded loops, which auv.fmu discretises itself.
     #[serde(default)]
-    pub sampled: Vec<crate::planar::SampledCheck>,
+    pub sampled: Vec<SampledCheck>,
+}
+
+/// Spectral radius of a sampled-data closed loop at one frozen scheduling value `rho`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct SampledCheck {
+    /// The frozen scheduling value.
+    pub rho: f64,
+    /// Spectral radius of the discrete closed loop (< 1: stable).
+    pub radius: f64,
 }
 
 /// Generalised plants at every grid point, in one common balanced state basis.
@@ -104,7 +113,7 @@ pub fn grid_problem(
     let mut plants = Vec::with_capacity(grid.len());
     let mut part = None;
     for k in 0..grid.len() {
-        let rho = grid.point(&grid.index(k));
+        let rho = grid.point(&grid.multi_index(k));
         let mut g = plant.at(&rho)?;
         if cfg.pole_shift != 0.0 {
             for i in 0..g.nx() {
@@ -163,7 +172,7 @@ pub fn synthesize_lpv(
     // report a numerical failure or an absurd gamma.
     for (k, b) in blocks.iter().enumerate() {
         if let Some(detail) = pbh_defect(b)? {
-            let idx = grid.index(k);
+            let idx = grid.multi_index(k);
             return Err(SynthError::Plant(format!(
                 "grid point {idx:?} (rho = {:?}): {detail}; no controller exists there, \
                  choose a grid that avoids it",
@@ -188,7 +197,7 @@ pub fn synthesize_lpv(
         let (kk, worst) = reconstruct::controller(b, &basis)?;
         if worst >= 0.0 {
             return Err(SynthError::Reconstruction {
-                index: grid.index(k),
+                index: grid.multi_index(k),
                 detail: format!("bounded-real LMI not negative (max eigenvalue {worst:.3e})"),
             });
         }
@@ -216,7 +225,7 @@ pub fn synthesize_lpv(
     };
     for (k, (p, kk)) in prob.plants.iter().zip(&ks).enumerate() {
         let cl = p.lft_lower(kk)?;
-        let idx = grid.index(k);
+        let idx = grid.multi_index(k);
         let (nrm, _) = cl
             .hinf_norm(NORM_TOL)
             .map_err(|e| SynthError::Reconstruction {

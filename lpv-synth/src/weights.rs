@@ -9,7 +9,7 @@ use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 use crate::SynthError;
-use crate::ss::StateSpace;
+use crate::ss::{Lti, StateSpace};
 
 /// Sensitivity weight per channel: `W_S(s) = (s/M + w_b) / (s + w_b eps)`.
 /// `1/|W_S|` is eps at DC (near-integral action), crosses 1 near `w_b` and tends to `M` (peak
@@ -167,5 +167,5 @@ pub fn augment(g: &StateSpace, w: &LoopWeights) -> Result<StateSpace, SynthError
     d.view_mut((ny + nu, 0), (ny, ny))
         .copy_from(&DMatrix::identity(ny, ny));
     d.view_mut((ny + nu, ny), (ny, nu)).copy_from(&de_u);
-    StateSpace::new(a, b, c, d)
+    Ok(StateSpace::new(a, b, c, d)?)
 }

@@ -1,7 +1,7 @@
 //! The item-1 toolkit against independent computations: H-infinity norm vs a dense frequency
 //! sweep, interconnections vs direct frequency-response algebra.
 
-use lpv_synth::ss::{StateSpace, eigenvalues, sweep_peak};
+use lpv_synth::ss::{Lti, StateSpace, eigenvalues, sweep_peak};
 use nalgebra::{Complex, DMatrix};
 use rand::{Rng, SeedableRng, rngs::StdRng};
 

@@ -9,7 +9,7 @@ use common::{
     worst_interpolated,
 };
 use lpv_synth::{
-    Grid, GriddedController, LoopConfig, LpvPlant, SolverOptions, StateSpace, SynthError,
+    Grid, GriddedController, LoopConfig, LpvPlant, Lti, SolverOptions, StateSpace, SynthError,
     synthesize_lpv,
 };
 use nalgebra::DMatrix;
@@ -76,7 +76,10 @@ fn integrator_plant_guarantee() {
     );
     // Integral action: near-zero steady-state error, |S(j0)| <= eps-ish at every grid point.
     for k in 0..ctrl.points.len() {
-        let rho = ctrl.grid().unwrap().point(&ctrl.grid().unwrap().index(k));
+        let rho = ctrl
+            .grid()
+            .unwrap()
+            .point(&ctrl.grid().unwrap().multi_index(k));
         let g = Integrator.at(&rho).unwrap();
         let kk = ctrl.system(k).unwrap();
         // S = (I + G K)^-1: unit forward path with the loop L = G K in the feedback path.
@@ -104,12 +107,12 @@ impl LpvPlant for Unstabilisable {
         vec!["u".into()]
     }
     fn at(&self, _rho: &[f64]) -> Result<StateSpace, SynthError> {
-        StateSpace::new(
+        Ok(StateSpace::new(
             DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, -1.0]),
             DMatrix::from_row_slice(2, 1, &[0.0, 1.0]),
             DMatrix::from_row_slice(1, 2, &[1.0, 1.0]),
             DMatrix::zeros(1, 1),
-        )
+        )?)
     }
 }
 

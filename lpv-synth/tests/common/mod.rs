@@ -3,7 +3,7 @@
 
 use lpv_synth::weights::augment;
 use lpv_synth::{
-    ControlWeight, GriddedController, LoopConfig, LoopWeights, LpvPlant, SensitivityWeight,
+    ControlWeight, GriddedController, LoopConfig, LoopWeights, LpvPlant, Lti, SensitivityWeight,
     StateSpace, SynthError,
 };
 use nalgebra::DMatrix;
@@ -20,7 +20,7 @@ pub fn assert_grid_certified(
 ) {
     let grid = ctrl.grid().unwrap();
     for k in 0..grid.len() {
-        let rho = grid.point(&grid.index(k));
+        let rho = grid.point(&grid.multi_index(k));
         let p = augment(&plant.at(&rho).unwrap(), w).unwrap();
         let cl = p.lft_lower(&ctrl.system(k).unwrap()).unwrap();
         assert!(cl.is_stable(), "grid point {rho:?}: closed loop unstable");
@@ -99,7 +99,7 @@ impl LpvPlant for TwoCarts {
         let mut cm = DMatrix::zeros(2, 4);
         cm[(0, 0)] = 1.0;
         cm[(1, 1)] = 1.0;
-        StateSpace::new(a, b, cm, DMatrix::zeros(2, 2))
+        Ok(StateSpace::new(a, b, cm, DMatrix::zeros(2, 2))?)
     }
 }
 
@@ -123,7 +123,7 @@ impl LpvPlant for Integrator {
         let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, -d]);
         let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0 / j]);
         let c = DMatrix::from_row_slice(1, 2, &[1.0, 0.0]);
-        StateSpace::new(a, b, c, DMatrix::zeros(1, 1))
+        Ok(StateSpace::new(a, b, c, DMatrix::zeros(1, 1))?)
     }
 }
 

@@ -8,14 +8,15 @@ use fmu_auv::lpv_model::{
 };
 use fmu_auv::params::HippoParams;
 
-use crate::SynthError;
-use crate::lpv::LpvPlant;
-use crate::ss::StateSpace;
-use crate::synth::LoopConfig;
-use crate::weights::{ControlWeight, LoopWeights, SensitivityWeight};
+use lpv_synth::LoopConfig;
+use lpv_synth::LpvPlant;
+use lpv_synth::StateSpace;
+use lpv_synth::SynthError;
+use lpv_synth::weights::{ControlWeight, LoopWeights, SensitivityWeight};
 
-fn convert(s: fmu_auv::lpv_model::StateSpace) -> Result<StateSpace, SynthError> {
-    StateSpace::new(s.a, s.b, s.c, s.d)
+/// fmu-auv's models are the shared `StateSpace` already; this checks their sizes.
+fn convert(s: StateSpace) -> Result<StateSpace, SynthError> {
+    Ok(StateSpace::new(s.a, s.b, s.c, s.d)?)
 }
 
 fn fixed<const N: usize>(rho: &[f64]) -> Result<[f64; N], SynthError> {

@@ -1,10 +1,10 @@
 //! Sampled-data sanity check of synthesised controllers as the FMU runs them: controller and
 //! plant discretised by ZOH at the loop period, closed-loop spectral radius at every grid point.
 //!
-//! `cargo run --release -p lpv-synth --example sampled_check -- inner|outer|paper-outer CONTROLLER.json PERIOD_S`
+//! `cargo run --release -p hippocampus-design --example sampled_check -- inner|outer|paper-outer CONTROLLER.json PERIOD_S`
 
-use lpv_synth::auv::{BodyLoop, InnerLoop, OuterLoop};
-use lpv_synth::{GriddedController, LpvPlant, ss::eigenvalues};
+use hippocampus_design::loops::{BodyLoop, InnerLoop, OuterLoop};
+use lpv_synth::{GriddedController, LpvPlant, Lti, ss::eigenvalues};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -19,7 +19,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut worst: f64 = 0.0;
     let mut kpole: f64 = 0.0;
     for k in 0..grid.len() {
-        let rho = grid.point(&grid.index(k));
+        let rho = grid.point(&grid.multi_index(k));
         let g = plant.at(&rho)?;
         let kk = ctrl.system(k)?;
         kpole = kpole.max(

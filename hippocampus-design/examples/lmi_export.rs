@@ -1,16 +1,17 @@
 //! Exports the stage-1 SDP (gamma minimisation) of one loop for the cvxpy benchmark
 //! (`lpv-synth/benches/lmi_cvxpy.py`) and times the same problem here.
 //!
-//! `cargo run --release -p lpv-synth --example lmi_export -- inner|outer|paper-outer|planar OUT.json [config.json]`
+//! `cargo run --release -p hippocampus-design --example lmi_export -- inner|outer|paper-outer|planar OUT.json [config.json]`
 //!
 //! `outer` is shoal's body-axes loop (one design point); `paper-outer` the paper's world-frame
 //! G_out over the 108-point envelope of `auv::default_outer_grid`, the larger SDP.
 
 use std::time::Instant;
 
-use lpv_synth::auv::{BodyLoop, InnerLoop, OuterLoop};
-use lpv_synth::planar::{DEFAULT_RHO, ShapedPlanar};
-use lpv_synth::{Config, Grid, Loop, LpvPlant, auv, lmi, synth};
+use hippocampus_design::loops::{BodyLoop, InnerLoop, OuterLoop};
+use hippocampus_design::planar::{DEFAULT_RHO, ShapedPlanar};
+use hippocampus_design::{Config, Loop, loops as auv};
+use lpv_synth::{Grid, LpvPlant, lmi, synth};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();

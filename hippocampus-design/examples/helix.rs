@@ -2,7 +2,7 @@
 //! the helix q_ref(t) = [3 sin(2 pi t/200), 3 cos(2 pi t/200), t/100], starting at rest
 //! at q_ref(0), 200 s. Prints the RMS position error after 10 s and the maximum.
 //!
-//! `cargo run --release -p lpv-synth --example helix -- INNER.json OUTER.json`
+//! `cargo run --release -p hippocampus-design --example helix -- INNER.json OUTER.json`
 
 use fmu_auv::vehicle::{ControllerSet, Inputs, Vehicle, VehicleConfig};
 use std::f64::consts::PI;

@@ -3,8 +3,9 @@
 mod common;
 
 use common::{assert_grid_certified, random_in_grid_box, worst_interpolated};
-use lpv_synth::auv::InnerLoop;
-use lpv_synth::{Config, GriddedController, Loop, Progress, Stage, synthesize};
+use hippocampus_design::loops::InnerLoop;
+use hippocampus_design::{Config, Loop, synthesize};
+use lpv_synth::{GriddedController, Progress, Stage};
 use rand::{Rng, SeedableRng, rngs::StdRng};
 
 #[test]
@@ -32,7 +33,7 @@ fn inner_loop_full_grid_guarantee_and_off_grid() {
     // Layout of the reference file.
     assert_eq!(ctrl.scheduling, ["theta", "p", "q", "r"]);
     assert_eq!(ctrl.time, "continuous");
-    assert_eq!(ctrl.points[1].index, [0, 0, 0, 1]);
+    assert_eq!(ctrl.points[1].index, Some(vec![0, 0, 0, 1]));
     assert_eq!(ctrl.outputs, ["tau_phi", "tau_theta", "tau_psi"]);
 
     // Every grid point, re-checked from the JSON alone with the independent norm; 200 random
@@ -66,7 +67,7 @@ fn body_outer_loop_guarantee_and_every_speed() {
     let ctrl: GriddedController = serde_json::from_value(rep.controller.clone()).unwrap();
     assert_eq!(ctrl.scheduling, ["u"]);
     assert_eq!(ctrl.outputs, ["f", "q_ref", "r_ref"]);
-    let plant = lpv_synth::auv::BodyLoop {
+    let plant = hippocampus_design::loops::BodyLoop {
         params: config.params,
         model: config.outer_model,
     };
@@ -85,11 +86,11 @@ fn body_outer_loop_guarantee_and_every_speed() {
 
 #[test]
 fn paper_outer_loop_coarse_grid_guarantee_and_off_grid() {
-    // The paper's world-frame G_out (not shipped: see lpv-synth::auv::body_grid), on a coarse
+    // The paper's world-frame G_out (not shipped: see hippocampus_design::loops::body_grid), on a coarse
     // version of its envelope (2 points per axis) to keep test time small.
     let params = fmu_auv::params::HippoParams::default();
     let mut config = Config {
-        outer: lpv_synth::auv::default_outer(&params),
+        outer: hippocampus_design::loops::default_outer(&params),
         ..Default::default()
     };
     config.outer.grid = Some(vec![
@@ -101,7 +102,7 @@ fn paper_outer_loop_coarse_grid_guarantee_and_off_grid() {
     ]);
     let rep = lpv_synth::synthesize_lpv(
         "outer",
-        &lpv_synth::auv::OuterLoop::default(),
+        &hippocampus_design::loops::OuterLoop::default(),
         &lpv_synth::Grid::new(config.outer.grid.clone().unwrap()).unwrap(),
         &config.outer,
         &config.solver,
@@ -110,7 +111,7 @@ fn paper_outer_loop_coarse_grid_guarantee_and_off_grid() {
     .unwrap();
     let ctrl: GriddedController = serde_json::from_value(rep.controller.clone()).unwrap();
     assert_eq!(ctrl.inputs, ["N_ref - N", "E_ref - E", "D_ref - D"]);
-    let plant = lpv_synth::auv::OuterLoop::default();
+    let plant = hippocampus_design::loops::OuterLoop::default();
     let w = &config.outer.weights;
     assert_grid_certified(&plant, w, &ctrl, rep.gamma);
     let (worst, _) = worst_interpolated(&plant, w, &ctrl, &random_in_grid_box(&ctrl, 200, 7));

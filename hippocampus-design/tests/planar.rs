@@ -7,8 +7,9 @@ mod common;
 
 use common::{assert_grid_certified, random_in_grid_box, worst_interpolated};
 use fmu_auv::controller::AffineLpv;
-use lpv_synth::planar::{PlanarConfig, ShapedPlanar, sampled_radius};
-use lpv_synth::{Config, Loop, LpvPlant, SolverOptions, planar, synthesize};
+use hippocampus_design::planar::{PlanarConfig, ShapedPlanar, sampled_radius};
+use hippocampus_design::{Config, Loop, planar, synthesize};
+use lpv_synth::{LpvPlant, Lti, SolverOptions};
 use nalgebra::DMatrix;
 
 #[test]

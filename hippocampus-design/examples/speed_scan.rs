@@ -1,7 +1,8 @@
 //! Stability of shoal's body outer loop over surge speed, frozen plant + controller.
-//! `cargo run --release -p lpv-synth --example speed_scan -- OUTER.json [config.json]`
+//! `cargo run --release -p hippocampus-design --example speed_scan -- OUTER.json [config.json]`
+use hippocampus_design::Config;
 use lpv_synth::weights::augment;
-use lpv_synth::{Config, GriddedController, LpvPlant};
+use lpv_synth::{GriddedController, LpvPlant, Lti};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -10,7 +11,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some(p) => serde_json::from_str(&std::fs::read_to_string(p)?)?,
         None => Config::default(),
     };
-    let plant = lpv_synth::auv::BodyLoop {
+    let plant = hippocampus_design::loops::BodyLoop {
         params: config.params,
         model: config.outer_model,
     };

@@ -54,14 +54,14 @@
 
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
-use serde_json::{Value, json};
 
-use crate::lmi::SolverOptions;
-use crate::lpv::{Grid, GriddedController, LpvPlant};
-use crate::ss::{StateSpace, eigenvalues};
-use crate::synth::{LoopConfig, Report, synthesize_lpv};
-use crate::weights::{ControlWeight, LoopWeights, SensitivityWeight};
-use crate::{Progress, SynthError};
+use lpv_synth::SolverOptions;
+use lpv_synth::ss::{Lti, StateSpace, eigenvalues};
+pub use lpv_synth::synth::SampledCheck;
+use lpv_synth::weights::{ControlWeight, LoopWeights, SensitivityWeight};
+use lpv_synth::{Grid, GriddedController, LpvPlant};
+use lpv_synth::{LoopConfig, Report, synthesize_lpv};
+use lpv_synth::{Progress, SynthError};
 
 /// The unicycle's design parameters (those of the `planar_unicycle` layout: d, m, Iz).
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
@@ -131,7 +131,7 @@ impl LpvPlant for PlanarLoop {
         let mut c = DMatrix::zeros(2, 4);
         c[(0, 0)] = 1.0;
         c[(1, 1)] = 1.0;
-        StateSpace::new(a, b, c, DMatrix::zeros(2, 2))
+        Ok(StateSpace::new(a, b, c, DMatrix::zeros(2, 2))?)
     }
 }
 
@@ -170,7 +170,7 @@ impl LpvPlant for ShapedPlanar {
             .copy_from(&DMatrix::identity(m, m));
         let mut cc = DMatrix::zeros(g.ny(), n + m);
         cc.view_mut((0, 0), (g.ny(), n)).copy_from(&g.c);
-        StateSpace::new(aa, bb, cc, g.d.clone())
+        Ok(StateSpace::new(aa, bb, cc, g.d.clone())?)
     }
 }
 
@@ -193,7 +193,7 @@ impl ShapedPlanar {
         cc.view_mut((0, 0), (p, n)).copy_from(&k.c);
         cc.view_mut((0, n), (p, p))
             .copy_from(&(DMatrix::identity(p, p) * a));
-        StateSpace::new(aa, bb, cc, k.d.clone())
+        Ok(StateSpace::new(aa, bb, cc, k.d.clone())?)
     }
 }
 
@@ -256,13 +256,6 @@ impl Default for PlanarConfig {
     }
 }
 
-/// Spectral radius of the sampled-data loop at one frozen rho.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-pub struct SampledCheck {
-    pub rho: f64,
-    pub radius: f64,
-}
-
 /// The planar synthesis: the gridded report (its `controller` is the `planar_unicycle` object,
 /// its `sampled` the sampled-data checks of that affine law) and the continuous design
 /// controllers.
@@ -297,14 +290,6 @@ pub fn sampled_radius(g: &StateSpace, k: &Discrete, ts: f64) -> Result<f64, Synt
         .iter()
         .map(|l| l.norm())
         .fold(0.0, f64::max))
-}
-
-fn rows(m: &DMatrix<f64>) -> Value {
-    Value::from(
-        (0..m.nrows())
-            .map(|i| m.row(i).iter().copied().collect::<Vec<f64>>())
-            .collect::<Vec<_>>(),
-    )
 }
 
 /// Synthesises shoal's planar controller and returns it in the `planar_unicycle` layout.
@@ -365,8 +350,6 @@ pub fn synthesize(
         }
         sampled.push(SampledCheck { rho, radius });
     }
-    let [ak0, bk0, ck0, dk0] = &k0;
-    let [ak1, bk1, ck1, dk1] = &k1;
     let w = &cfg.synthesis.weights;
     let about = format!(
         "shoal's planar controller (lpv-synth, `shoal synthesize --loop planar`): discrete-time \
@@ -386,20 +369,17 @@ pub fn synthesize(
         report.gamma,
         cfg.ts
     );
-    let obj = json!({
-        "about": about,
-        "Ts": cfg.ts,
-        "d": cfg.plant.d,
-        "m": cfg.plant.m,
-        "Iz": cfg.plant.iz,
-        "Ak0": rows(ak0), "Ak1": rows(ak1),
-        "Bk0": rows(bk0), "Bk1": rows(bk1),
-        "Ck0": rows(ck0), "Ck1": rows(ck1),
-        "Dk0": rows(dk0), "Dk1": rows(dk1),
-    });
-    // What auv.fmu will do with it: refuse nothing.
-    fmu_auv::controller::AffineLpv::from_json("planar_unicycle", &obj)
+    let file = lpv_file::PlanarController::from_matrices(
+        Some(about),
+        cfg.ts,
+        (cfg.plant.d, cfg.plant.m, cfg.plant.iz),
+        &k0,
+        &k1,
+    );
+    // What auv.fmu will do with it (the same reader): refuse nothing.
+    file.validate("planar_unicycle")
         .map_err(|e| SynthError::Numerical(format!("auv.fmu's loader refuses the result: {e}")))?;
+    let obj = serde_json::to_value(&file)?;
     report.controller = obj;
     // The shipped order (design K plus the pre-compensator's integrators).
     report.controller_order = ka[0].nrows();

@@ -2,16 +2,17 @@
 //! for each loop, three frozen grid points with the augmented S/KS plant exactly as the LMIs
 //! see it (unbalanced; the balancing is internal) and the LMI's minimal gamma.
 //!
-//! `cargo run --release -p lpv-synth --example crosscheck -- OUT.json`
+//! `cargo run --release -p hippocampus-design --example crosscheck -- OUT.json`
 //!
 //! Riccati-based hinfsyn (SLICOT SB10AD) requires that no plant pole lie on the imaginary axis
 //! (the S/KS plant with D21 = I inherits the plant's poles in A - B1 D21^-1 C2); the AUV models
 //! have pure integrators (heading; N, E, D; and the velocities at zero speed). So the cross-check
 //! plants move every plant pole left by `pole_shift` = 1e-3 omega_b, identically on both sides.
 
-use lpv_synth::auv::{self, BodyLoop, InnerLoop, OuterLoop};
+use hippocampus_design::Config;
+use hippocampus_design::loops::{self as auv, BodyLoop, InnerLoop, OuterLoop};
 use lpv_synth::synth::frozen_gamma;
-use lpv_synth::{Config, LoopConfig, LpvPlant, SolverOptions};
+use lpv_synth::{LoopConfig, LpvPlant, SolverOptions};
 use serde_json::json;
 
 fn rows(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
@@ -105,7 +106,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // The planar loop as its SDP sees it: the unicycle behind its PI pre-compensator.
     all.extend(points(
         "planar",
-        &lpv_synth::planar::ShapedPlanar {
+        &hippocampus_design::planar::ShapedPlanar {
             plant: config.planar.plant,
             integral_corner: config.planar.integral_corner,
         },

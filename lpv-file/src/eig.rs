@@ -2,6 +2,9 @@
 //! (nalgebra) and the Francis double-shift QR iteration with exceptional shifts (EISPACK `hqr`,
 //! in the form of Numerical Recipes §11.6).
 //!
+//! The one eigenvalue path of shoal: the synthesis' stability and norm checks and auv.fmu's
+//! load-time spectral-radius check of the discretised controller both use it.
+//!
 //! Why our own: nalgebra 0.35's `complex_eigenvalues` iterates without bound and its
 //! `Schur::try_new` fails to converge on the closed loops this crate produces (poles from -0.1 to
 //! -2e5 in one 24x24 matrix); `hqr`'s exceptional shifts handle them. LAPACK is not an option
@@ -9,10 +12,10 @@
 
 use nalgebra::{Complex, DMatrix};
 
-use crate::SynthError;
+use crate::Error;
 
-/// All eigenvalues of `m`.
-pub fn eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, SynthError> {
+/// All eigenvalues of the square matrix `m` (complex pairs adjacent), after balancing.
+pub fn eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, Error> {
     let n = m.nrows();
     if n == 0 {
         return Ok(Vec::new());
@@ -20,8 +23,7 @@ pub fn eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, SynthError> {
     if n == 1 {
         return Ok(vec![Complex::new(m[(0, 0)], 0.0)]);
     }
-    let t =
-        crate::ss::balancing_scaling(&[m.abs()], &[DMatrix::zeros(n, 0)], &[DMatrix::zeros(0, n)]);
+    let t = balancing_scaling(&[m.abs()], &[DMatrix::zeros(n, 0)], &[DMatrix::zeros(0, n)]);
     let mb = DMatrix::from_fn(n, n, |i, j| m[(i, j)] * t[j] / t[i]);
     let h = mb.hessenberg().h();
     let mut a: Vec<Vec<f64>> = (0..n)
@@ -41,7 +43,7 @@ fn sign(a: f64, b: f64) -> f64 {
 /// Eigenvalues of an upper Hessenberg matrix (destroyed).
 // Index loops kept as in the published algorithm, so that it can be audited line by line.
 #[allow(clippy::many_single_char_names, clippy::needless_range_loop)]
-fn hqr(a: &mut [Vec<f64>]) -> Result<Vec<Complex<f64>>, SynthError> {
+fn hqr(a: &mut [Vec<f64>]) -> Result<Vec<Complex<f64>>, Error> {
     let n = a.len();
     let mut wr = vec![0.0; n];
     let mut wi = vec![0.0; n];
@@ -109,7 +111,7 @@ fn hqr(a: &mut [Vec<f64>]) -> Result<Vec<Complex<f64>>, SynthError> {
             // LAPACK's budget (dhseqr: 30 max(10, n)); EISPACK's 30 per eigenvalue is too few
             // for the stiff closed loops here (a 34x34 loop at u = 1.14 m/s needed more).
             if its == 30 * n.max(10) {
-                return Err(SynthError::Numerical(format!(
+                return Err(Error::Numerical(format!(
                     "QR iteration for the eigenvalues of a {n}x{n} matrix did not converge"
                 )));
             }
@@ -216,4 +218,94 @@ fn hqr(a: &mut [Vec<f64>]) -> Result<Vec<Complex<f64>>, SynthError> {
         .zip(wi)
         .map(|(re, im)| Complex::new(re, im))
         .collect())
+}
+
+/// Spectral radius of a square matrix: the largest eigenvalue modulus ([`eigenvalues`]). Should
+/// the QR iteration not converge, Gelfand's formula rho = lim ||A^k||^(1/k) with k = 2^12 gives
+/// an upper bound tight to about (ln cond / 4096) relative.
+pub fn spectral_radius(a: &DMatrix<f64>) -> f64 {
+    if a.nrows() == 0 {
+        return 0.0;
+    }
+    if let Ok(ev) = eigenvalues(a) {
+        return ev.iter().map(|z| z.norm()).fold(0.0, f64::max);
+    }
+    // Repeated squaring with renormalisation: log_scale tracks ln of the factored-out norms.
+    let mut m = a.clone();
+    let mut log_scale = 0.0;
+    let mut k = 1.0;
+    for _ in 0..12 {
+        let norm = m.norm();
+        if norm == 0.0 {
+            return 0.0;
+        }
+        m /= norm;
+        log_scale += norm.ln() / k;
+        m = &m * &m;
+        k *= 2.0;
+    }
+    (log_scale + m.norm().ln() / k).exp()
+}
+
+/// Common diagonal balancing for a family of systems (all grid points of an LPV plant) so that a
+/// single state coordinate system serves every point: it balances the element-wise maxima.
+pub fn balancing_scaling(
+    a_abs: &[DMatrix<f64>],
+    b_abs: &[DMatrix<f64>],
+    c_abs: &[DMatrix<f64>],
+) -> Vec<f64> {
+    let n = a_abs.first().map_or(0, |a| a.nrows());
+    let emax = |ms: &[DMatrix<f64>]| -> Option<DMatrix<f64>> {
+        let mut it = ms.iter();
+        let first = it.next()?.clone();
+        Some(it.fold(first, |acc, m| acc.zip_map(m, f64::max)))
+    };
+    let (Some(a), Some(b), Some(c)) = (emax(a_abs), emax(b_abs), emax(c_abs)) else {
+        return vec![1.0; n];
+    };
+    let mut t = vec![1.0f64; n];
+    // gebal's iteration on |A| with B's rows and C's columns included (ssbal), radix 2.
+    for _sweep in 0..100 {
+        let mut changed = false;
+        for i in 0..n {
+            let mut col = 0.0; // column i of [A; C] without the diagonal, in scaled units
+            let mut row = 0.0; // row i of [A B]
+            for k in 0..n {
+                if k != i {
+                    col += (a[(k, i)] * t[i] / t[k]).powi(2);
+                    row += (a[(i, k)] * t[k] / t[i]).powi(2);
+                }
+            }
+            for r in 0..c.nrows() {
+                col += (c[(r, i)] * t[i]).powi(2);
+            }
+            for j in 0..b.ncols() {
+                row += (b[(i, j)] / t[i]).powi(2);
+            }
+            let (mut col, mut row) = (col.sqrt(), row.sqrt());
+            if col == 0.0 || row == 0.0 {
+                continue;
+            }
+            let total = col + row;
+            let mut f = 1.0;
+            while col < row / 2.0 {
+                col *= 2.0;
+                row /= 2.0;
+                f *= 2.0;
+            }
+            while col >= row * 2.0 {
+                col /= 2.0;
+                row *= 2.0;
+                f /= 2.0;
+            }
+            if (col + row) < 0.95 * total && f != 1.0 {
+                t[i] *= f;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    t
 }

@@ -1,12 +1,12 @@
-//! `cargo run --release -p lpv-synth --example planar_circle -- [config.json] [-o planar.json]`
-//! Synthesises shoal's planar controller (the `planar` part of an lpv-synth Config, defaults
+//! `cargo run --release -p hippocampus-design --example planar_circle -- [config.json] [-o planar.json]`
+//! Synthesises shoal's planar controller (the `planar` part of a hippocampus-design Config, defaults
 //! otherwise), prints gamma and the sampled-data checks, and runs fmu-auv's unicycle vehicle on
 //! the 5 m / 0.5 m/s circle with it and with the published `planar_unicycle` controller: RMS
 //! error after 10 s of each (the same run as tests/python/test_planar_controller.py, without the
 //! FMU wrapper).
 
 use fmu_auv::vehicle::{ControllerSet, Inputs, ModelKind, Vehicle, VehicleConfig};
-use lpv_synth::Config;
+use hippocampus_design::Config;
 
 const REF: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
@@ -65,7 +65,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             i += 1;
         }
     }
-    let rep = lpv_synth::planar::synthesize(&config.planar, &config.solver, &mut |_| {})?;
+    let rep = hippocampus_design::planar::synthesize(&config.planar, &config.solver, &mut |_| {})?;
     let r = &rep.report;
     println!(
         "planar: gamma_opt {:.4}, gamma {:.4} ({}), {} iterations, wall {:.2} s, order {}, worst grid point rho {:?} norm {:.4}",
