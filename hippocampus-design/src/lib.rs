@@ -60,7 +60,9 @@ impl std::str::FromStr for Loop {
 pub struct Config {
     /// Vehicle parameters (Table 1 by default).
     pub params: fmu_auv::params::HippoParams,
+    /// The attitude loop's synthesis settings.
     pub inner: LoopConfig,
+    /// shoal's body-frame position loop's synthesis settings.
     pub outer: LoopConfig,
     /// The outer loop's body-frame model constants (handle distance, drag linearisation floor).
     pub outer_model: fmu_auv::lpv_model::BodyLoopModel,

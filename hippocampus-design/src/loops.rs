@@ -31,6 +31,7 @@ fn fixed<const N: usize>(rho: &[f64]) -> Result<[f64; N], SynthError> {
 /// G_in: attitude subsystem, states [phi theta psi p q r], inputs tau, scheduling theta p q r.
 #[derive(Clone, Debug, Default)]
 pub struct InnerLoop {
+    /// Vehicle parameters (Table 1 by default).
     pub params: HippoParams,
 }
 
@@ -57,6 +58,7 @@ impl LpvPlant for InnerLoop {
 /// theta psi u v w.
 #[derive(Clone, Debug, Default)]
 pub struct OuterLoop {
+    /// Vehicle parameters (Table 1 by default).
     pub params: HippoParams,
 }
 
@@ -82,7 +84,9 @@ impl LpvPlant for OuterLoop {
 /// outer` designs and auv.fmu ships; [`OuterLoop`] is the paper's world-frame G_out.
 #[derive(Clone, Debug, Default)]
 pub struct BodyLoop {
+    /// Vehicle parameters (Table 1 by default).
     pub params: HippoParams,
+    /// The body-frame model constants (handle distance, drag linearisation floor).
     pub model: BodyLoopModel,
 }
 
@@ -156,10 +160,12 @@ pub fn default_body(p: &HippoParams) -> LoopConfig {
     }
 }
 
+/// The inner loop's default grid (fmu-auv's `INNER_GRID`).
 pub fn inner_grid() -> Vec<Vec<f64>> {
     INNER_GRID.iter().map(|a| a.to_vec()).collect()
 }
 
+/// The paper's outer-loop grid (fmu-auv's `OUTER_GRID`).
 pub fn outer_grid() -> Vec<Vec<f64>> {
     OUTER_GRID.iter().map(|a| a.to_vec()).collect()
 }

@@ -139,6 +139,7 @@ impl LpvPlant for PlanarLoop {
 /// `W1 = (s + a)/s` per input (module doc). States `[p, xi, w]`, `w' = u_K`, `u = u_K + a w`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ShapedPlanar {
+    /// The unicycle's error model.
     pub plant: PlanarLoop,
     /// Corner of the pre-compensator, rad/s; 0 = no pre-compensator.
     pub integral_corner: f64,
@@ -201,6 +202,7 @@ impl ShapedPlanar {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlanarConfig {
+    /// The design plant's constants.
     pub plant: PlanarLoop,
     /// Sample period of the shipped discrete controller, s.
     pub ts: f64,
@@ -261,6 +263,7 @@ impl Default for PlanarConfig {
 /// controllers.
 #[derive(Clone, Debug)]
 pub struct PlanarReport {
+    /// The synthesis report; its `controller` is the `planar_unicycle` object.
     pub report: Report,
     /// K at the two grid points, for the shaped plant (what the LMIs certified).
     pub design: GriddedController,

@@ -1,7 +1,7 @@
 """The stage-1 LMI problem of lpv-synth (gamma minimisation over a common Lyapunov pair on the
 grid) posed in cvxpy and solved with Clarabel, side by side with the Rust timing.
 
-    cargo run --release -p lpv-synth --example lmi_export -- inner /tmp/inner_sdp.json
+    cargo run --release -p hippocampus-design --example lmi_export -- inner /tmp/inner_sdp.json
     python lpv-synth/benches/lmi_cvxpy.py /tmp/inner_sdp.json
 
 The JSON holds exactly the cones the Rust side hands to clarabel (same projection bases, same

@@ -19,13 +19,16 @@ use crate::ss::{StateSpace, kernel_basis};
 /// The part of the reconstruction that is the same at every grid point.
 #[derive(Clone, Debug)]
 pub struct CommonBasis {
+    /// The closed-loop Lyapunov matrix `X_cl` built from R and S.
     pub xcl: DMatrix<f64>,
     /// `X_cl^{-1/2}`.
     pub xcl_inv_sqrt: DMatrix<f64>,
+    /// The gamma the controllers are reconstructed for.
     pub gamma: f64,
 }
 
 impl CommonBasis {
+    /// `X_cl` and its inverse square root from the LMI solution (R, S) at `gamma`.
     pub fn new(r: &DMatrix<f64>, s: &DMatrix<f64>, gamma: f64) -> Result<Self, SynthError> {
         let n = r.nrows();
         let e = DMatrix::<f64>::identity(n, n) - r * s;

@@ -376,6 +376,7 @@ fn imaginary_axis_crossings(this: &StateSpace, gamma: f64) -> Result<Vec<f64>, S
 
 pub use lpv_file::eig::{balancing_scaling, eigenvalues};
 
+/// The block-diagonal matrix `diag(a, b)`.
 pub fn block_diag(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
     let mut m = DMatrix::zeros(a.nrows() + b.nrows(), a.ncols() + b.ncols());
     m.view_mut((0, 0), a.shape()).copy_from(a);
@@ -383,6 +384,7 @@ pub fn block_diag(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
     m
 }
 
+/// Largest singular value of a real matrix (0 for an empty one).
 pub fn max_singular_real(m: &DMatrix<f64>) -> f64 {
     if m.is_empty() {
         return 0.0;
@@ -390,6 +392,7 @@ pub fn max_singular_real(m: &DMatrix<f64>) -> f64 {
     m.clone().svd(false, false).singular_values.max()
 }
 
+/// Largest singular value of a complex matrix (0 for an empty one).
 pub fn max_singular_complex(m: &DMatrix<Complex<f64>>) -> f64 {
     if m.is_empty() {
         return 0.0;
@@ -439,6 +442,7 @@ pub fn kernel_basis(m: &DMatrix<f64>) -> Result<DMatrix<f64>, SynthError> {
     Ok(basis)
 }
 
+/// A column vector of `v`.
 pub fn dvec(v: &[f64]) -> DVector<f64> {
     DVector::from_column_slice(v)
 }

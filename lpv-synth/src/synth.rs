@@ -19,6 +19,7 @@ pub const NORM_TOL: f64 = 1e-6;
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct LoopConfig {
+    /// The S/KS loop-shaping weights.
     pub weights: LoopWeights,
     /// Scheduling grid; `None` = the model's own grid.
     #[serde(default)]
@@ -31,6 +32,7 @@ pub struct LoopConfig {
     /// Per-loop overrides of the solver options (`None`: the solver options' value).
     #[serde(default)]
     pub chordal_decomposition: Option<bool>,
+    /// Per-loop override of [`SolverOptions::lyap_bound`].
     #[serde(default)]
     pub lyap_bound: Option<f64>,
 }
@@ -52,30 +54,40 @@ impl LoopConfig {
 /// The closed loop's worst grid point (largest independently computed H-infinity norm).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct WorstPoint {
+    /// Multi-index of the grid point.
     pub index: Vec<usize>,
+    /// Its scheduling values.
     pub rho: Vec<f64>,
+    /// The closed-loop H-infinity norm there.
     pub norm: f64,
 }
 
 /// Everything a caller (the CLI, tests) wants to know about one synthesis.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Report {
+    /// The name the caller gave the loop.
     pub loop_name: String,
     /// Minimised gamma (stage 1).
     pub gamma_opt: f64,
     /// The backed-off gamma the reconstructed controllers are certified for.
     pub gamma: f64,
+    /// clarabel's status of the last solve.
     pub solver_status: String,
     /// Interior-point iterations of both stages.
     pub iterations: u32,
+    /// Solver time of both stages [s].
     pub solve_time_s: f64,
+    /// Wall time of the whole synthesis [s].
     pub wall_time_s: f64,
+    /// Number of grid points.
     pub grid_points: usize,
+    /// Number of controller states.
     pub controller_order: usize,
     /// Smallest eigenvalue of [R I; I S] (in balanced coordinates).
     pub coupling_min_eig: f64,
     /// Independent closed-loop H-infinity norm per grid point (row-major).
     pub grid_norms: Vec<f64>,
+    /// Where the closed-loop norm is largest.
     pub worst_point: WorstPoint,
     /// The controller in the shared JSON layout.
     pub controller: serde_json::Value,
@@ -96,11 +108,13 @@ pub struct SampledCheck {
 
 /// Generalised plants at every grid point, in one common balanced state basis.
 pub struct GriddedProblem {
+    /// The scheduling grid.
     pub grid: Grid,
     /// Unbalanced generalised plants (the ones the closed-loop checks use).
     pub plants: Vec<StateSpace>,
     /// Balanced copies (the ones the SDP sees).
     pub balanced: Vec<StateSpace>,
+    /// The input/output partition of every generalised plant.
     pub part: Partition,
 }
 

@@ -55,7 +55,9 @@ pub struct ControlWeight {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct LoopWeights {
+    /// W_S, on the tracking error.
     pub sensitivity: SensitivityWeight,
+    /// W_KS, on the control effort.
     pub control: ControlWeight,
 }
 

@@ -4,7 +4,7 @@ At three frozen grid points per loop, the Rust example `crosscheck` writes the a
 plant exactly as the LMIs see it and the LMI's minimal gamma; here hinfsyn solves the same plant
 and the two gammas must agree within 2 % (issue 4). Both sides use the same plants, including
 the small left shift of the plant poles that hinfsyn's imaginary-axis assumptions require
-(documented in lpv-synth/examples/crosscheck.rs).
+(documented in hippocampus-design/examples/crosscheck.rs).
 
 Runs the example through cargo (set LPV_SYNTH_CROSSCHECK to a prebuilt binary to skip that).
 """
@@ -30,7 +30,7 @@ def frozen_points(tmp_path_factory):
     cmd = (
         [exe, str(out)]
         if exe
-        else ["cargo", "run", "--quiet", "--release", "-p", "lpv-synth", "--example", "crosscheck", "--", str(out)]
+        else ["cargo", "run", "--quiet", "--release", "-p", "hippocampus-design", "--example", "crosscheck", "--", str(out)]
     )
     # One OpenBLAS thread, as `make` runs everything: the interior-point path of these SDPs
     # depends on the BLAS's rounding (threaded, the outer loop's gamma at 0.4 m/s ends 8 % higher).
