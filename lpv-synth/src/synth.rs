@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::lmi::{self, Blocks, Partition, SolverOptions};
 use crate::lpv::{Grid, GriddedController, LpvPlant};
 use crate::reconstruct::{self, CommonBasis};
-use crate::ss::{StateSpace, balancing_scaling};
+use crate::ss::{Lti, StateSpace, balancing_scaling};
 use crate::weights::{LoopWeights, augment};
 use crate::{Progress, Stage, SynthError};
 
@@ -19,6 +19,7 @@ pub const NORM_TOL: f64 = 1e-6;
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct LoopConfig {
+    /// The S/KS loop-shaping weights.
     pub weights: LoopWeights,
     /// Scheduling grid; `None` = the model's own grid.
     #[serde(default)]
@@ -31,6 +32,7 @@ pub struct LoopConfig {
     /// Per-loop overrides of the solver options (`None`: the solver options' value).
     #[serde(default)]
     pub chordal_decomposition: Option<bool>,
+    /// Per-loop override of [`SolverOptions::lyap_bound`].
     #[serde(default)]
     pub lyap_bound: Option<f64>,
 }
@@ -52,46 +54,67 @@ impl LoopConfig {
 /// The closed loop's worst grid point (largest independently computed H-infinity norm).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct WorstPoint {
+    /// Multi-index of the grid point.
     pub index: Vec<usize>,
+    /// Its scheduling values.
     pub rho: Vec<f64>,
+    /// The closed-loop H-infinity norm there.
     pub norm: f64,
 }
 
 /// Everything a caller (the CLI, tests) wants to know about one synthesis.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Report {
+    /// The name the caller gave the loop.
     pub loop_name: String,
     /// Minimised gamma (stage 1).
     pub gamma_opt: f64,
     /// The backed-off gamma the reconstructed controllers are certified for.
     pub gamma: f64,
+    /// clarabel's status of the last solve.
     pub solver_status: String,
     /// Interior-point iterations of both stages.
     pub iterations: u32,
+    /// Solver time of both stages [s].
     pub solve_time_s: f64,
+    /// Wall time of the whole synthesis [s].
     pub wall_time_s: f64,
+    /// Number of grid points.
     pub grid_points: usize,
+    /// Number of controller states.
     pub controller_order: usize,
     /// Smallest eigenvalue of [R I; I S] (in balanced coordinates).
     pub coupling_min_eig: f64,
     /// Independent closed-loop H-infinity norm per grid point (row-major).
     pub grid_norms: Vec<f64>,
+    /// Where the closed-loop norm is largest.
     pub worst_point: WorstPoint,
     /// The controller in the shared JSON layout.
     pub controller: serde_json::Value,
     /// Sampled-data checks of a discrete law built from the grid-point designs (the planar
     /// loop's `K0 + rho K1`); empty for the gridded loops, which auv.fmu discretises itself.
     #[serde(default)]
-    pub sampled: Vec<crate::planar::SampledCheck>,
+    pub sampled: Vec<SampledCheck>,
+}
+
+/// Spectral radius of a sampled-data closed loop at one frozen scheduling value `rho`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct SampledCheck {
+    /// The frozen scheduling value.
+    pub rho: f64,
+    /// Spectral radius of the discrete closed loop (< 1: stable).
+    pub radius: f64,
 }
 
 /// Generalised plants at every grid point, in one common balanced state basis.
 pub struct GriddedProblem {
+    /// The scheduling grid.
     pub grid: Grid,
     /// Unbalanced generalised plants (the ones the closed-loop checks use).
     pub plants: Vec<StateSpace>,
     /// Balanced copies (the ones the SDP sees).
     pub balanced: Vec<StateSpace>,
+    /// The input/output partition of every generalised plant.
     pub part: Partition,
 }
 
@@ -104,7 +127,7 @@ pub fn grid_problem(
     let mut plants = Vec::with_capacity(grid.len());
     let mut part = None;
     for k in 0..grid.len() {
-        let rho = grid.point(&grid.index(k));
+        let rho = grid.point(&grid.multi_index(k));
         let mut g = plant.at(&rho)?;
         if cfg.pole_shift != 0.0 {
             for i in 0..g.nx() {
@@ -163,7 +186,7 @@ pub fn synthesize_lpv(
     // report a numerical failure or an absurd gamma.
     for (k, b) in blocks.iter().enumerate() {
         if let Some(detail) = pbh_defect(b)? {
-            let idx = grid.index(k);
+            let idx = grid.multi_index(k);
             return Err(SynthError::Plant(format!(
                 "grid point {idx:?} (rho = {:?}): {detail}; no controller exists there, \
                  choose a grid that avoids it",
@@ -188,7 +211,7 @@ pub fn synthesize_lpv(
         let (kk, worst) = reconstruct::controller(b, &basis)?;
         if worst >= 0.0 {
             return Err(SynthError::Reconstruction {
-                index: grid.index(k),
+                index: grid.multi_index(k),
                 detail: format!("bounded-real LMI not negative (max eigenvalue {worst:.3e})"),
             });
         }
@@ -216,7 +239,7 @@ pub fn synthesize_lpv(
     };
     for (k, (p, kk)) in prob.plants.iter().zip(&ks).enumerate() {
         let cl = p.lft_lower(kk)?;
-        let idx = grid.index(k);
+        let idx = grid.multi_index(k);
         let (nrm, _) = cl
             .hinf_norm(NORM_TOL)
             .map_err(|e| SynthError::Reconstruction {

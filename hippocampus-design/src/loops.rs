@@ -8,14 +8,15 @@ use fmu_auv::lpv_model::{
 };
 use fmu_auv::params::HippoParams;
 
-use crate::SynthError;
-use crate::lpv::LpvPlant;
-use crate::ss::StateSpace;
-use crate::synth::LoopConfig;
-use crate::weights::{ControlWeight, LoopWeights, SensitivityWeight};
+use lpv_synth::LoopConfig;
+use lpv_synth::LpvPlant;
+use lpv_synth::StateSpace;
+use lpv_synth::SynthError;
+use lpv_synth::weights::{ControlWeight, LoopWeights, SensitivityWeight};
 
-fn convert(s: fmu_auv::lpv_model::StateSpace) -> Result<StateSpace, SynthError> {
-    StateSpace::new(s.a, s.b, s.c, s.d)
+/// fmu-auv's models are the shared `StateSpace` already; this checks their sizes.
+fn convert(s: StateSpace) -> Result<StateSpace, SynthError> {
+    Ok(StateSpace::new(s.a, s.b, s.c, s.d)?)
 }
 
 fn fixed<const N: usize>(rho: &[f64]) -> Result<[f64; N], SynthError> {
@@ -30,6 +31,7 @@ fn fixed<const N: usize>(rho: &[f64]) -> Result<[f64; N], SynthError> {
 /// G_in: attitude subsystem, states [phi theta psi p q r], inputs tau, scheduling theta p q r.
 #[derive(Clone, Debug, Default)]
 pub struct InnerLoop {
+    /// Vehicle parameters (Table 1 by default).
     pub params: HippoParams,
 }
 
@@ -56,6 +58,7 @@ impl LpvPlant for InnerLoop {
 /// theta psi u v w.
 #[derive(Clone, Debug, Default)]
 pub struct OuterLoop {
+    /// Vehicle parameters (Table 1 by default).
     pub params: HippoParams,
 }
 
@@ -81,7 +84,9 @@ impl LpvPlant for OuterLoop {
 /// outer` designs and auv.fmu ships; [`OuterLoop`] is the paper's world-frame G_out.
 #[derive(Clone, Debug, Default)]
 pub struct BodyLoop {
+    /// Vehicle parameters (Table 1 by default).
     pub params: HippoParams,
+    /// The body-frame model constants (handle distance, drag linearisation floor).
     pub model: BodyLoopModel,
 }
 
@@ -155,10 +160,12 @@ pub fn default_body(p: &HippoParams) -> LoopConfig {
     }
 }
 
+/// The inner loop's default grid (fmu-auv's `INNER_GRID`).
 pub fn inner_grid() -> Vec<Vec<f64>> {
     INNER_GRID.iter().map(|a| a.to_vec()).collect()
 }
 
+/// The paper's outer-loop grid (fmu-auv's `OUTER_GRID`).
 pub fn outer_grid() -> Vec<Vec<f64>> {
     OUTER_GRID.iter().map(|a| a.to_vec()).collect()
 }
