@@ -4,6 +4,8 @@
 //! the rules the FMI 2.0 standard states and fmpy checks, naming the variable and the rule of
 //! each problem.
 
+#![warn(missing_docs)]
+
 mod fmi2;
 mod names;
 pub mod ssp;
@@ -16,8 +18,10 @@ pub use validate::{Problem, Rule, validate};
 /// Errors of reading or writing a model description.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
+    /// Serialising the XML failed.
     #[error("cannot write modelDescription.xml: {0}")]
     Write(#[from] quick_xml::SeError),
+    /// The XML does not parse as a model description.
     #[error("cannot read modelDescription.xml: {0}")]
     Read(#[from] quick_xml::DeError),
 }

@@ -9,9 +9,13 @@
 
 use serde::{Deserialize, Serialize};
 
+/// XML namespace of SSP 1.0 system structure descriptions (`ssd:`).
 pub const NS_SSD: &str = "http://ssp-standard.org/SSP1/SystemStructureDescription";
+/// XML namespace of SSP 1.0 common types (`ssc:`).
 pub const NS_SSC: &str = "http://ssp-standard.org/SSP1/SystemStructureCommon";
+/// XML namespace of SSP 1.0 parameter values (`ssv:`).
 pub const NS_SSV: &str = "http://ssp-standard.org/SSP1/SystemStructureParameterValues";
+/// XML namespace of the Open Simulation Platform's annotations (`osp:`), read by libcosim.
 pub const NS_OSP: &str = "http://opensimulationplatform.com/SSP/OSPAnnotations";
 /// The annotation type libcosim looks for.
 pub const OSP_ANNOTATION: &str = "com.opensimulationplatform";
@@ -20,20 +24,28 @@ pub const OSP_ANNOTATION: &str = "com.opensimulationplatform";
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename = "ssd:SystemStructureDescription")]
 pub struct SystemStructureDescription {
+    /// The `xmlns:ssd` attribute.
     #[serde(rename = "@xmlns:ssd", default)]
     pub xmlns_ssd: String,
+    /// The `xmlns:ssc` attribute.
     #[serde(rename = "@xmlns:ssc", default)]
     pub xmlns_ssc: String,
+    /// The `xmlns:ssv` attribute.
     #[serde(rename = "@xmlns:ssv", default)]
     pub xmlns_ssv: String,
+    /// The `xmlns:osp` attribute.
     #[serde(rename = "@xmlns:osp", default)]
     pub xmlns_osp: String,
+    /// The `version` attribute.
     #[serde(rename = "@version")]
     pub version: String,
+    /// The `name` attribute.
     #[serde(rename = "@name")]
     pub name: String,
+    /// The `<ssd:System>` element.
     #[serde(rename = "ssd:System", alias = "System")]
     pub system: System,
+    /// The `<ssd:DefaultExperiment>` element.
     #[serde(
         rename = "ssd:DefaultExperiment",
         alias = "DefaultExperiment",
@@ -43,18 +55,23 @@ pub struct SystemStructureDescription {
     pub default_experiment: Option<DefaultExperiment>,
 }
 
+/// The `<System>` element.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct System {
+    /// The `name` attribute.
     #[serde(rename = "@name")]
     pub name: String,
+    /// The `description` attribute.
     #[serde(
         rename = "@description",
         default,
         skip_serializing_if = "Option::is_none"
     )]
     pub description: Option<String>,
+    /// The `<ssd:Elements>` element.
     #[serde(rename = "ssd:Elements", alias = "Elements")]
     pub elements: Elements,
+    /// The `<ssd:Connections>` element.
     #[serde(
         rename = "ssd:Connections",
         alias = "Connections",
@@ -64,21 +81,27 @@ pub struct System {
     pub connections: Option<Connections>,
 }
 
+/// The `<Elements>` element.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Elements {
+    /// The `<ssd:Component>` elements.
     #[serde(rename = "ssd:Component", alias = "Component", default)]
     pub components: Vec<Component>,
 }
 
+/// The `<Component>` element.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Component {
+    /// The `name` attribute.
     #[serde(rename = "@name")]
     pub name: String,
+    /// The `type` attribute.
     #[serde(rename = "@type")]
     pub kind: String,
     /// Path of the FMU inside the SSP archive, e.g. `resources/flock.fmu`.
     #[serde(rename = "@source")]
     pub source: String,
+    /// The `<ssd:Connectors>` element.
     #[serde(
         rename = "ssd:Connectors",
         alias = "Connectors",
@@ -86,6 +109,7 @@ pub struct Component {
         skip_serializing_if = "Option::is_none"
     )]
     pub connectors: Option<Connectors>,
+    /// The `<ssd:ParameterBindings>` element.
     #[serde(
         rename = "ssd:ParameterBindings",
         alias = "ParameterBindings",
@@ -98,26 +122,37 @@ pub struct Component {
 /// The MIME type of an FMU component.
 pub const FMU_COMPONENT: &str = "application/x-fmu-sharedlibrary";
 
+/// The `<Connectors>` element.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Connectors {
+    /// The `<ssd:Connector>` elements.
     #[serde(rename = "ssd:Connector", alias = "Connector", default)]
     pub connectors: Vec<Connector>,
 }
 
+/// The values of the `connectorKind` attribute.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ConnectorKind {
+    /// `input`.
     Input,
+    /// `output`.
     Output,
+    /// `parameter`.
     Parameter,
+    /// `calculatedparameter`.
     CalculatedParameter,
+    /// `inout`.
     Inout,
 }
 
+/// The `<Connector>` element.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Connector {
+    /// The `name` attribute.
     #[serde(rename = "@name")]
     pub name: String,
+    /// The `kind` attribute.
     #[serde(rename = "@kind")]
     pub kind: ConnectorKind,
     /// `ssc:Real` (the only connector type shoal writes; it names the unit where known).
@@ -130,50 +165,67 @@ pub struct Connector {
     pub real: Option<RealType>,
 }
 
+/// The `<RealType>` element.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct RealType {
+    /// The `unit` attribute.
     #[serde(rename = "@unit", default, skip_serializing_if = "Option::is_none")]
     pub unit: Option<String>,
 }
 
+/// The `<ParameterBindings>` element.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct ParameterBindings {
+    /// The `<ssd:ParameterBinding>` elements.
     #[serde(rename = "ssd:ParameterBinding", alias = "ParameterBinding", default)]
     pub bindings: Vec<ParameterBinding>,
 }
 
+/// The `<ParameterBinding>` element.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct ParameterBinding {
+    /// The `<ssd:ParameterValues>` element.
     #[serde(rename = "ssd:ParameterValues", alias = "ParameterValues")]
     pub values: ParameterValues,
 }
 
+/// The `<ParameterValues>` element.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct ParameterValues {
+    /// The `<ssv:ParameterSet>` element.
     #[serde(rename = "ssv:ParameterSet", alias = "ParameterSet")]
     pub set: ParameterSet,
 }
 
+/// The `<ParameterSet>` element.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct ParameterSet {
+    /// The `version` attribute.
     #[serde(rename = "@version")]
     pub version: String,
+    /// The `name` attribute.
     #[serde(rename = "@name")]
     pub name: String,
+    /// The `<ssv:Parameters>` element.
     #[serde(rename = "ssv:Parameters", alias = "Parameters")]
     pub parameters: Parameters,
 }
 
+/// The `<Parameters>` element.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Parameters {
+    /// The `<ssv:Parameter>` elements.
     #[serde(rename = "ssv:Parameter", alias = "Parameter", default)]
     pub parameters: Vec<Parameter>,
 }
 
+/// The `<Parameter>` element.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Parameter {
+    /// The `name` attribute.
     #[serde(rename = "@name")]
     pub name: String,
+    /// The element's content.
     #[serde(rename = "$value")]
     pub value: ParameterValue,
 }
@@ -182,52 +234,71 @@ pub struct Parameter {
 /// enumeration parameters with `int(value)` and libcosim sets them as integers.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum ParameterValue {
+    /// `ssv:Real`.
     #[serde(rename = "ssv:Real", alias = "Real")]
     Real {
+        /// The `value` attribute.
         #[serde(rename = "@value")]
         value: f64,
     },
+    /// `ssv:Integer`.
     #[serde(rename = "ssv:Integer", alias = "Integer")]
     Integer {
+        /// The `value` attribute.
         #[serde(rename = "@value")]
         value: i64,
     },
+    /// `ssv:Boolean`.
     #[serde(rename = "ssv:Boolean", alias = "Boolean")]
     Boolean {
+        /// The `value` attribute.
         #[serde(rename = "@value")]
         value: bool,
     },
+    /// `ssv:String`.
     #[serde(rename = "ssv:String", alias = "String")]
     String {
+        /// The `value` attribute.
         #[serde(rename = "@value")]
         value: String,
     },
 }
 
+/// The `<Connections>` element.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Connections {
+    /// The `<ssd:Connection>` elements.
     #[serde(rename = "ssd:Connection", alias = "Connection", default)]
     pub connections: Vec<Connection>,
 }
 
+/// The `<Connection>` element.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Connection {
+    /// The `startElement` attribute.
     #[serde(rename = "@startElement")]
     pub start_element: String,
+    /// The `startConnector` attribute.
     #[serde(rename = "@startConnector")]
     pub start_connector: String,
+    /// The `endElement` attribute.
     #[serde(rename = "@endElement")]
     pub end_element: String,
+    /// The `endConnector` attribute.
     #[serde(rename = "@endConnector")]
     pub end_connector: String,
 }
 
+/// The `<DefaultExperiment>` element.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DefaultExperiment {
+    /// The `startTime` attribute.
     #[serde(rename = "@startTime")]
     pub start_time: f64,
+    /// The `stopTime` attribute.
     #[serde(rename = "@stopTime")]
     pub stop_time: f64,
+    /// The `<ssd:Annotations>` element.
     #[serde(
         rename = "ssd:Annotations",
         alias = "Annotations",
@@ -237,8 +308,10 @@ pub struct DefaultExperiment {
     pub annotations: Option<Annotations>,
 }
 
+/// The `<Annotations>` element.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Annotations {
+    /// The `<ssc:Annotation>` elements.
     #[serde(rename = "ssc:Annotation", alias = "Annotation", default)]
     pub annotations: Vec<OspAnnotation>,
 }
@@ -247,20 +320,26 @@ pub struct Annotations {
 /// baseStepSize=".."/></osp:Algorithm></ssc:Annotation>`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct OspAnnotation {
+    /// The `type` attribute.
     #[serde(rename = "@type")]
     pub kind: String,
+    /// The `<osp:Algorithm>` element.
     #[serde(rename = "osp:Algorithm", alias = "Algorithm")]
     pub algorithm: OspAlgorithm,
 }
 
+/// The `<OspAlgorithm>` element.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct OspAlgorithm {
+    /// The `<osp:FixedStepAlgorithm>` element.
     #[serde(rename = "osp:FixedStepAlgorithm", alias = "FixedStepAlgorithm")]
     pub fixed_step: FixedStepAlgorithm,
 }
 
+/// The `<FixedStepAlgorithm>` element.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FixedStepAlgorithm {
+    /// The `baseStepSize` attribute.
     #[serde(rename = "@baseStepSize")]
     pub base_step_size: f64,
 }

@@ -53,9 +53,11 @@ pub enum Rule {
 /// One problem found by [`validate`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Problem {
+    /// The rule broken.
     pub rule: Rule,
     /// The variable concerned, if any.
     pub variable: Option<String>,
+    /// What is wrong, naming the value.
     pub message: String,
 }
 
