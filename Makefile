@@ -51,6 +51,9 @@ build: deps
 
 fmus: deps
 	$(CARGO) build --release --target-dir $(FMU_TARGET) $(foreach c,$(FMU_CRATES),-p $(c)) --features "$(FMU_FEATURES)"
+	@# The tests' own field.fmu binary with its test hook (a panic on request, for the fmi2Fatal
+	@# path), in a folder of its own so that it never replaces the product's.
+	$(CARGO) build --release --target-dir target/fmu-test -p fmu-field --features "fmu-field/export fmu-field/test-hooks"
 
 test-rust: deps
 	$(CARGO) test --release --workspace

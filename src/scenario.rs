@@ -78,23 +78,8 @@ fn outputs() -> InitialInputsCfg {
     InitialInputsCfg::Outputs
 }
 
-#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "snake_case")]
-pub enum FieldKind {
-    Quadratic,
-    Gaussian,
-    TimeVarying,
-}
-
-impl FieldKind {
-    pub fn item(self) -> &'static str {
-        match self {
-            FieldKind::Quadratic => "quadratic",
-            FieldKind::Gaussian => "gaussian",
-            FieldKind::TimeVarying => "time_varying",
-        }
-    }
-}
+/// field.fmu's `kind`; a scenario names it by its item name (`kind = "gaussian"`).
+pub use fmu_field::FieldKind;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -425,7 +410,10 @@ pub fn load_with(path: &Path, limits: &RunLimits) -> Result<Loaded, String> {
             if f.kind != FieldKind::Quadratic && f.sources.is_empty() {
                 return Err(bad(
                     "field.sources",
-                    format!("kind {} needs at least one source", f.kind.item()),
+                    format!(
+                        "kind {} needs at least one source",
+                        fmu_core::Item::name(f.kind)
+                    ),
                 ));
             }
             if f.kind == FieldKind::Quadratic && !f.sources.is_empty() {
@@ -570,7 +558,10 @@ impl Loaded {
         ExportOptions {
             out: out.to_owned(),
             agents: s.agents,
-            field_kind: s.field.as_ref().map(|f| f.kind.item().to_string()),
+            field_kind: s
+                .field
+                .as_ref()
+                .map(|f| fmu_core::Item::name(f.kind).to_string()),
             sources: self.field_sources(),
             dim: s.dim,
             starts: self.export_starts(),
@@ -656,7 +647,7 @@ impl Loaded {
         if let (Some(field), Some(flock)) = (&s.field, &s.flock) {
             let mut fp = vec![(
                 "kind".to_string(),
-                ParamValue::String(field.kind.item().into()),
+                ParamValue::String(fmu_core::Item::name(field.kind).into()),
             )];
             if let Some(c) = field.centre {
                 for (k, x) in c.iter().enumerate() {

@@ -7,7 +7,7 @@ use fmu_flock::stability::{VehicleLoop, sampled_loop};
 use fmu_flock::{FieldSample, Params};
 
 use crate::master::Coupling;
-use crate::scenario::{FieldKind, Loaded};
+use crate::scenario::Loaded;
 
 /// The vehicle model of the check: the paper's outer-loop design bandwidth, 1 rad/s, as a
 /// second-order loop with damping 0.7 (fmu_flock::stability says why this model).
@@ -42,11 +42,7 @@ fn field(loaded: &Loaded) -> Option<Field> {
     let f = loaded.scenario.field.as_ref()?;
     let paper = Field::paper_3d();
     Some(Field {
-        kind: match f.kind {
-            FieldKind::Quadratic => fmu_field::FieldKind::Quadratic,
-            FieldKind::Gaussian => fmu_field::FieldKind::Gaussian,
-            FieldKind::TimeVarying => fmu_field::FieldKind::TimeVarying,
-        },
+        kind: f.kind,
         quadratic: Quadratic::new(
             f.centre.unwrap_or(paper.quadratic.centre),
             f.weight.unwrap_or([

@@ -28,7 +28,7 @@ pub mod unicycle;
 pub mod vehicle;
 
 mod error;
-pub use error::AuvError;
+pub use error::{AuvError, FmuError};
 
 #[cfg(feature = "export")]
 fmu_core::export_fmu!(crate::fmu::AuvFmu);

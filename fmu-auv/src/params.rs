@@ -16,65 +16,58 @@ pub const MIN_PERIOD: f64 = 1e-6;
 /// The longest RK4 sub-step [s]: the plant's fastest modes need 1 ms or less.
 pub const MAX_SUBSTEP: f64 = 1e-3;
 
-/// Table 1 plus restoring and actuator geometry. Field names follow Fossen's notation.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct HippoParams {
-    /// Mass m [kg].
-    pub m: f64,
-    /// Rigid-body inertias about the body axes through the centre of gravity [kg m^2].
-    pub ix: f64,
-    pub iy: f64,
-    pub iz: f64,
-    /// Added-mass derivatives [kg] and [kg m^2] (negative).
-    pub x_udot: f64,
-    pub y_vdot: f64,
-    pub z_wdot: f64,
-    pub k_pdot: f64,
-    pub m_qdot: f64,
-    pub n_rdot: f64,
-    /// Quadratic damping derivatives [kg/m] and [kg m^2] (negative).
-    pub x_uu: f64,
-    pub y_vv: f64,
-    pub z_ww: f64,
-    pub k_pp: f64,
-    pub m_qq: f64,
-    pub n_rr: f64,
-    /// Distance of the centre of buoyancy above the centre of gravity [m].
-    pub z_g: f64,
-    /// Gravitational acceleration [m/s^2]; weight = buoyancy = m g.
-    pub g: f64,
-    /// Rotor lever arm h [m] and drag-torque coefficient Cd [m] of the allocation u = Q w.
-    pub arm: f64,
-    pub c_d: f64,
-    /// Thrust limit of each rotor [N], symmetric (the Hippocampus rotors reverse).
-    pub rotor_max: f64,
-}
-
-impl Default for HippoParams {
-    fn default() -> Self {
-        Self {
-            m: 1.43,
-            ix: 0.00241,
-            iy: 0.01072,
-            iz: 0.01072,
-            x_udot: -1.11,
-            y_vdot: -2.80,
-            z_wdot: -2.80,
-            k_pdot: -0.0018,
-            m_qdot: -0.0095,
-            n_rdot: -0.0095,
-            x_uu: -4.56,
-            y_vv: -17.36,
-            z_ww: -17.36,
-            k_pp: -0.0028,
-            m_qq: -0.0476,
-            n_rr: -0.0476,
-            z_g: 0.05,
-            g: 9.81,
-            arm: 0.0481,
-            c_d: 0.0024,
-            rotor_max: 2.35,
-        }
+fmu_core::parameters! {
+    /// Table 1 plus restoring and actuator geometry. Field names follow Fossen's notation; each
+    /// field is also an auv.fmu parameter, declared here once with its FMI name, unit and
+    /// description.
+    #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+    pub struct HippoParams;
+    /// auv.fmu's handles on the [`HippoParams`] parameters.
+    #[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+    pub struct HippoVars;
+    {
+        /// Mass m [kg].
+        m: f64 = 1.43, "m", "kg", "mass";
+        /// Rigid-body roll inertia about the body x axis through the centre of gravity [kg m^2].
+        ix: f64 = 0.00241, "Ix", "kg.m2", "rigid-body roll inertia (Table 1 prints it negative: a typo)";
+        /// Rigid-body pitch inertia [kg m^2].
+        iy: f64 = 0.01072, "Iy", "kg.m2", "rigid-body pitch inertia";
+        /// Rigid-body yaw inertia [kg m^2].
+        iz: f64 = 0.01072, "Iz", "kg.m2", "rigid-body yaw inertia";
+        /// Added-mass derivative in surge [kg] (negative).
+        x_udot: f64 = -1.11, "X_udot", "kg", "added mass in surge (negative, M_A = -diag(...))";
+        /// Added-mass derivative in sway [kg] (negative).
+        y_vdot: f64 = -2.80, "Y_vdot", "kg", "added mass in sway";
+        /// Added-mass derivative in heave [kg] (negative).
+        z_wdot: f64 = -2.80, "Z_wdot", "kg", "added mass in heave";
+        /// Added-inertia derivative in roll [kg m^2] (negative).
+        k_pdot: f64 = -0.0018, "K_pdot", "kg.m2", "added inertia in roll";
+        /// Added-inertia derivative in pitch [kg m^2] (negative).
+        m_qdot: f64 = -0.0095, "M_qdot", "kg.m2", "added inertia in pitch";
+        /// Added-inertia derivative in yaw [kg m^2] (negative).
+        n_rdot: f64 = -0.0095, "N_rdot", "kg.m2", "added inertia in yaw";
+        /// Quadratic surge damping derivative X_|u| [kg/m] (negative).
+        x_uu: f64 = -4.56, "X_uu", "kg/m", "quadratic surge damping X_|u| (negative)";
+        /// Quadratic sway damping derivative Y_|v| [kg/m] (negative).
+        y_vv: f64 = -17.36, "Y_vv", "kg/m", "quadratic sway damping Y_|v|";
+        /// Quadratic heave damping derivative Z_|w| [kg/m] (negative).
+        z_ww: f64 = -17.36, "Z_ww", "kg/m", "quadratic heave damping Z_|w|";
+        /// Quadratic roll damping derivative K_|p| [kg m^2] (negative).
+        k_pp: f64 = -0.0028, "K_pp", "kg.m2", "quadratic roll damping K_|p|";
+        /// Quadratic pitch damping derivative M_|q| [kg m^2] (negative).
+        m_qq: f64 = -0.0476, "M_qq", "kg.m2", "quadratic pitch damping M_|q|";
+        /// Quadratic yaw damping derivative N_|r| [kg m^2] (negative).
+        n_rr: f64 = -0.0476, "N_rr", "kg.m2", "quadratic yaw damping N_|r|";
+        /// Distance of the centre of buoyancy above the centre of gravity [m].
+        z_g: f64 = 0.05, "z_g", "m", "centre of buoyancy above the centre of gravity (W = B)";
+        /// Gravitational acceleration [m/s^2]; weight = buoyancy = m g.
+        g: f64 = 9.81, "g", "m/s2", "gravitational acceleration";
+        /// Rotor lever arm h [m] of the allocation u = Q w.
+        arm: f64 = 0.0481, "h", "m", "rotor lever arm of the allocation u = Q w";
+        /// Rotor drag-torque coefficient Cd [m] of the allocation.
+        c_d: f64 = 0.0024, "Cd", "m", "rotor drag-torque coefficient of the allocation";
+        /// Thrust limit of each rotor [N], symmetric (the Hippocampus rotors reverse).
+        rotor_max: f64 = 2.35, "rotor_max", "N", "thrust limit of each of the four rotors (|f| <= 4 rotor_max)";
     }
 }
 
@@ -118,30 +111,7 @@ impl HippoParams {
     /// non-positive mass or inertia would make M indefinite, a positive damping derivative would
     /// inject energy. Named so that an FMU log line points at the offending parameter.
     pub fn validate(&self) -> Result<(), AuvError> {
-        let all = [
-            ("m", self.m),
-            ("Ix", self.ix),
-            ("Iy", self.iy),
-            ("Iz", self.iz),
-            ("X_udot", self.x_udot),
-            ("Y_vdot", self.y_vdot),
-            ("Z_wdot", self.z_wdot),
-            ("K_pdot", self.k_pdot),
-            ("M_qdot", self.m_qdot),
-            ("N_rdot", self.n_rdot),
-            ("X_uu", self.x_uu),
-            ("Y_vv", self.y_vv),
-            ("Z_ww", self.z_ww),
-            ("K_pp", self.k_pp),
-            ("M_qq", self.m_qq),
-            ("N_rr", self.n_rr),
-            ("z_g", self.z_g),
-            ("g", self.g),
-            ("h", self.arm),
-            ("Cd", self.c_d),
-            ("rotor_max", self.rotor_max),
-        ];
-        for (name, value) in all {
+        for (name, value) in self.named() {
             if !value.is_finite() {
                 return Err(param(name, value, "must be finite"));
             }

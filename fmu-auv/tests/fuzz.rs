@@ -35,10 +35,10 @@ fn maker() -> impl Fn() -> Instance<AuvFmu> {
 
 #[test]
 fn damaged_states_are_refused_or_stepped() {
-    fuzz::fuzz_states(maker(), 5, &[]);
+    fuzz::fuzz_states(maker(), 5);
 }
 
 #[test]
 fn random_setter_sequences_return() {
-    fuzz::fuzz_setters(maker(), &[]);
+    fuzz::fuzz_setters(maker());
 }

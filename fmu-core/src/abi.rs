@@ -15,16 +15,26 @@ use crate::states::Handle;
 use crate::status::{Func, Status};
 use crate::table::Storage;
 
+/// `fmi2Status` (`fmi2OK` = 0 .. `fmi2Pending` = 5).
 pub type Fmi2Status = c_int;
+/// `fmi2Boolean` (`fmi2False` = 0, `fmi2True` = 1).
 pub type Fmi2Boolean = c_int;
+/// `fmi2Type` (`fmi2ModelExchange` = 0, `fmi2CoSimulation` = 1).
 pub type Fmi2Type = c_int;
+/// `fmi2StatusKind` of the `fmi2Get*Status` functions.
 pub type Fmi2StatusKind = c_int;
+/// `fmi2String`: a NUL-terminated C string.
 pub type Fmi2String = *const c_char;
+/// `fmi2Component`: the instance handle (a `Box<Instance<M>>` behind the pointer).
 pub type Fmi2Component = *mut c_void;
+/// `fmi2ComponentEnvironment`: the importer's pointer, handed back to its logger.
 pub type Fmi2ComponentEnvironment = *mut c_void;
+/// `fmi2FMUstate`: a state handle (see [`crate::states`]).
 pub type Fmi2FmuState = *mut c_void;
+/// `fmi2ValueReference`.
 pub type Fmi2ValueReference = c_uint;
 
+/// `fmi2CallbackLogger` (variadic in C; called here with one `%s` argument).
 pub type Logger = unsafe extern "C" fn(
     Fmi2ComponentEnvironment,
     Fmi2String,
@@ -33,18 +43,26 @@ pub type Logger = unsafe extern "C" fn(
     Fmi2String,
     ...
 );
+/// `fmi2CallbackAllocateMemory`.
 pub type AllocateMemory = unsafe extern "C" fn(usize, usize) -> *mut c_void;
+/// `fmi2CallbackFreeMemory`.
 pub type FreeMemory = unsafe extern "C" fn(*mut c_void);
+/// `fmi2StepFinished` (asynchronous steps; unused: steps are synchronous).
 pub type StepFinished = unsafe extern "C" fn(Fmi2ComponentEnvironment, Fmi2Status);
 
 /// `fmi2CallbackFunctions`.
 #[repr(C)]
 #[derive(Clone, Copy)]
 pub struct CallbackFunctions {
+    /// Where log lines go (NULL: nowhere).
     pub logger: Option<Logger>,
+    /// The importer's allocator (unused: the runtime allocates with Rust's).
     pub allocate_memory: Option<AllocateMemory>,
+    /// The importer's deallocator (unused).
     pub free_memory: Option<FreeMemory>,
+    /// Asynchronous step callback (unused).
     pub step_finished: Option<StepFinished>,
+    /// Passed back as the logger's first argument.
     pub component_environment: Fmi2ComponentEnvironment,
 }
 
@@ -186,10 +204,12 @@ unsafe fn text<'a>(s: Fmi2String) -> Option<Result<&'a str, std::str::Utf8Error>
     (!s.is_null()).then(|| unsafe { CStr::from_ptr(s) }.to_str())
 }
 
+/// `fmi2GetTypesPlatform`: the string of the headers this binary was built for.
 pub fn types_platform() -> Fmi2String {
     c"default".as_ptr()
 }
 
+/// `fmi2GetVersion`: "2.0".
 pub fn version() -> Fmi2String {
     c"2.0".as_ptr()
 }
@@ -792,10 +812,12 @@ pub unsafe fn get_status<M: Model, T>(
     }
 }
 
+/// `fmi2GetRealStatus`: `fmi2LastSuccessfulTime` only.
 pub fn real_status<M: Model>(i: &mut Instance<M>, kind: Fmi2StatusKind) -> Option<CallResult<f64>> {
     (kind == LAST_SUCCESSFUL_TIME).then(|| i.last_successful_time(Func::GetRealStatus))
 }
 
+/// `fmi2GetBooleanStatus`: `fmi2Terminated` only (always false).
 pub fn boolean_status<M: Model>(
     i: &mut Instance<M>,
     kind: Fmi2StatusKind,
@@ -803,6 +825,7 @@ pub fn boolean_status<M: Model>(
     (kind == TERMINATED).then(|| i.terminated(Func::GetBooleanStatus).map(Fmi2Boolean::from))
 }
 
+/// The status kinds without a value for this type (`fmi2Discard`).
 pub fn no_status<M: Model, T>(_: &mut Instance<M>, _: Fmi2StatusKind) -> Option<CallResult<T>> {
     None
 }

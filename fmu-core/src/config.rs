@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::model::Model;
 use crate::table::Table;
 
+/// What an export fixes for model `M`: its configuration and parameter start overrides, stored in `resources/config.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, bound = "M: Model")]
 pub struct ExportConfig<M: Model> {

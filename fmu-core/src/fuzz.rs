@@ -146,32 +146,10 @@ fn drive<M: Model>(i: &mut Instance<M>) {
     }
 }
 
-/// The value references of `switches`: Boolean variables that make the model panic on purpose
-/// (field.fmu's `debug.panic_on_step`, which tests the fmi2Fatal path), kept false.
-fn switch_references<M: Model>(i: &Instance<M>, switches: &[&str]) -> Vec<u32> {
-    i.table()
-        .blocks
-        .iter()
-        .filter(|b| b.kind.storage() == Storage::Boolean)
-        .flat_map(|b| (0..b.len()).map(move |j| (b, j)))
-        .filter(|(b, j)| switches.contains(&b.name(*j).as_str()))
-        .map(|(b, j)| b.first_vr + j as u32)
-        .collect()
-}
-
 /// Deserialises a damaged state into `i`; when it is accepted, restores it and steps on.
-pub fn exercise_state<M: Model>(i: &mut Instance<M>, bytes: &[u8], switches: &[u32]) {
+pub fn exercise_state<M: Model>(i: &mut Instance<M>, bytes: &[u8]) {
     if let Ok(snapshot) = i.deserialize(bytes) {
         if i.restore(&snapshot).is_ok() {
-            for &vr in switches {
-                let _ = i.set(
-                    Func::SetBoolean,
-                    Storage::Boolean,
-                    &[vr],
-                    &[false],
-                    check_nothing,
-                );
-            }
             drive(i);
         }
     } else {
@@ -209,12 +187,10 @@ fn op(variables: u32) -> impl Strategy<Value = Op> {
     ]
 }
 
-/// Applies a random sequence of setter calls, initialisation, steps and resets (leaving the
-/// `switches` alone).
-pub fn exercise_setters<M: Model>(i: &mut Instance<M>, ops: &[Op], switches: &[u32]) {
+/// Applies a random sequence of setter calls, initialisation, steps and resets.
+pub fn exercise_setters<M: Model>(i: &mut Instance<M>, ops: &[Op]) {
     for op in ops {
         let _ = match op {
-            Op::Boolean(v, _) if switches.contains(v) => continue,
             Op::Real(v, x) => i.set(Func::SetReal, Storage::Real, &[*v], &[*x], check_real),
             Op::Integer(v, x) => i.set(
                 Func::SetInteger,
@@ -256,10 +232,8 @@ fn cases() -> u32 {
 
 /// Fuzzes the states of `make()`'s instances: the base state is taken after initialisation
 /// and `steps` steps of 0.01 s; each case deserialises a damaged copy into a fresh instance.
-/// `switches` name the Boolean variables that panic on purpose (kept false).
-pub fn fuzz_states<M: Model>(make: impl Fn() -> Instance<M>, steps: usize, switches: &[&str]) {
+pub fn fuzz_states<M: Model>(make: impl Fn() -> Instance<M>, steps: usize) {
     let mut i = make();
-    let switches = switch_references(&i, switches);
     i.enter_initialization_mode().expect("initialisation");
     i.exit_initialization_mode().expect("initialisation");
     for _ in 0..steps {
@@ -278,18 +252,16 @@ pub fn fuzz_states<M: Model>(make: impl Fn() -> Instance<M>, steps: usize, switc
         .run(&mutation(), |m| {
             let bytes = apply(&base, &m);
             let mut j = make();
-            exercise_state(&mut j, &bytes, &switches);
+            exercise_state(&mut j, &bytes);
             Ok(())
         })
         .unwrap();
 }
 
-/// Fuzzes the value setters of `make()`'s instances with random call sequences (`switches` as
-/// for [`fuzz_states`]).
-pub fn fuzz_setters<M: Model>(make: impl Fn() -> Instance<M>, switches: &[&str]) {
+/// Fuzzes the value setters of `make()`'s instances with random call sequences.
+pub fn fuzz_setters<M: Model>(make: impl Fn() -> Instance<M>) {
     let first = make();
     let variables = first.table().variable_count();
-    let switches = switch_references(&first, switches);
     let mut runner = TestRunner::new(Config {
         cases: cases(),
         failure_persistence: None,
@@ -298,7 +270,7 @@ pub fn fuzz_setters<M: Model>(make: impl Fn() -> Instance<M>, switches: &[&str])
     runner
         .run(&prop::collection::vec(op(variables), 1..40), |ops| {
             let mut i = make();
-            exercise_setters(&mut i, &ops, &switches);
+            exercise_setters(&mut i, &ops);
             Ok(())
         })
         .unwrap();

@@ -18,12 +18,17 @@ use crate::table::{Block, Kind, Scalar, Storage, Table, Values};
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(bound = "M: Model")]
 pub struct Core<M: Model> {
+    /// Where the instance is in the FMI 2.0 state machine.
     pub lifecycle: Lifecycle,
+    /// The current communication point (s).
     pub time: f64,
+    /// `stopTime` of `fmi2SetupExperiment`, if defined.
     pub stop_time: Option<f64>,
+    /// The current values of all variables.
     pub values: Values,
     /// Outputs must be recomputed before the next read.
     pub dirty: bool,
+    /// The model (its internal state).
     pub model: M,
 }
 
@@ -36,6 +41,7 @@ pub struct Snapshot<M: Model> {
     pub guid: String,
     /// The instance that handed it out ([`Instance::id`]).
     pub instance: u64,
+    /// The live state.
     pub core: Core<M>,
 }
 
@@ -44,6 +50,7 @@ pub type CallResult<T> = Result<T, Status>;
 
 /// One instance.
 pub struct Instance<M: Model> {
+    /// `instanceName`, prefixed to log lines.
     pub name: CString,
     guid: String,
     table: Table,
@@ -85,7 +92,9 @@ impl<M: Model> Instance<M> {
         };
         let config: ExportConfig<M> = match resources.dir() {
             Some(_) => {
-                let bytes = resources.read(crate::resources::CONFIG_FILE)?;
+                let bytes = resources
+                    .read(crate::resources::CONFIG_FILE)
+                    .map_err(|e| e.to_string())?;
                 serde_json::from_slice(&bytes)
                     .map_err(|e| format!("resources/{}: {e}", crate::resources::CONFIG_FILE))?
             }
@@ -107,7 +116,7 @@ impl<M: Model> Instance<M> {
                 serde_json::to_string(&config).unwrap_or_default()
             ));
         }
-        model.load(&resources)?;
+        model.load(&resources).map_err(|e| e.to_string())?;
         let core = Core {
             lifecycle: Lifecycle::Instantiated,
             time: 0.0,
@@ -130,22 +139,27 @@ impl<M: Model> Instance<M> {
         })
     }
 
+    /// Where the instance is in the FMI 2.0 state machine.
     pub fn lifecycle(&self) -> Lifecycle {
         self.core.lifecycle
     }
 
+    /// The current communication point (s).
     pub fn time(&self) -> f64 {
         self.core.time
     }
 
+    /// The variable table of this instance's configuration.
     pub fn table(&self) -> &Table {
         &self.table
     }
 
+    /// The current values of all variables.
     pub fn values(&self) -> &Values {
         &self.core.values
     }
 
+    /// The model (its internal state).
     pub fn model(&self) -> &M {
         &self.core.model
     }
@@ -213,14 +227,14 @@ impl<M: Model> Instance<M> {
     fn with_model(
         &mut self,
         func: Func,
-        f: impl FnOnce(&mut M, &mut Values, &mut Context) -> Result<(), String>,
+        f: impl FnOnce(&mut M, &mut Values, &mut Context) -> Result<(), M::Error>,
     ) -> CallResult<Status> {
         let mut ctx = Context::new(self.core.time);
         let result = f(&mut self.core.model, &mut self.core.values, &mut ctx);
         let status = self.absorb(ctx);
         match result {
             Ok(()) => Ok(status),
-            Err(e) => Err(self.fail(func, e)),
+            Err(e) => Err(self.fail(func, e.to_string())),
         }
     }
 
@@ -265,6 +279,7 @@ impl<M: Model> Instance<M> {
             })
     }
 
+    /// `fmi2SetDebugLogging`.
     pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> CallResult<Status> {
         self.enter(Func::SetDebugLogging)?;
         match self.filter.set(on, categories) {
@@ -273,6 +288,7 @@ impl<M: Model> Instance<M> {
         }
     }
 
+    /// `fmi2SetupExperiment`.
     pub fn setup_experiment(
         &mut self,
         start: f64,
@@ -302,6 +318,7 @@ impl<M: Model> Instance<M> {
         Ok(Status::Ok)
     }
 
+    /// `fmi2EnterInitializationMode`.
     pub fn enter_initialization_mode(&mut self) -> CallResult<Status> {
         self.enter(Func::EnterInitializationMode)?;
         self.core.lifecycle = Lifecycle::InitializationMode;
@@ -309,6 +326,7 @@ impl<M: Model> Instance<M> {
         Ok(Status::Ok)
     }
 
+    /// `fmi2ExitInitializationMode`: initialises the model and computes the outputs.
     pub fn exit_initialization_mode(&mut self) -> CallResult<Status> {
         let f = Func::ExitInitializationMode;
         self.enter(f)?;
@@ -319,12 +337,14 @@ impl<M: Model> Instance<M> {
         Ok(status)
     }
 
+    /// `fmi2Terminate`.
     pub fn terminate(&mut self) -> CallResult<Status> {
         self.enter(Func::Terminate)?;
         self.core.lifecycle = Lifecycle::Terminated;
         Ok(Status::Ok)
     }
 
+    /// `fmi2Reset`: back to the state right after instantiation.
     pub fn reset(&mut self) -> CallResult<Status> {
         self.enter(Func::Reset)?;
         self.core = self.initial.clone();
@@ -447,6 +467,7 @@ impl<M: Model> Instance<M> {
         Ok(Status::Ok)
     }
 
+    /// `fmi2DoStep` from `t` by `h` seconds.
     pub fn do_step(&mut self, t: f64, h: f64) -> CallResult<Status> {
         let f = Func::DoStep;
         self.enter(f)?;
@@ -496,6 +517,7 @@ impl<M: Model> Instance<M> {
         Ok(status)
     }
 
+    /// `fmi2GetFMUstate`: a copy of the whole state.
     pub fn snapshot(&mut self, func: Func) -> CallResult<Snapshot<M>> {
         self.enter(func)?;
         Ok(Snapshot {
@@ -506,6 +528,7 @@ impl<M: Model> Instance<M> {
         })
     }
 
+    /// `fmi2SetFMUstate`: restores a state this instance handed out.
     pub fn restore(&mut self, snapshot: &Snapshot<M>) -> CallResult<Status> {
         let f = Func::SetFMUstate;
         self.enter(f)?;
@@ -521,6 +544,7 @@ impl<M: Model> Instance<M> {
         Ok(Status::Ok)
     }
 
+    /// `fmi2SerializeFMUstate`: the state's bytes (see `state_format`).
     pub fn serialize(&mut self, func: Func, snapshot: &Snapshot<M>) -> CallResult<Vec<u8>> {
         self.enter(func)?;
         if snapshot.magic != crate::states::magic::<M>() {
@@ -593,7 +617,9 @@ impl<M: Model> Instance<M> {
                 checked.map_err(|e| format!("the FMU state's \"{}\": {e}", block.name(j)))?;
             }
         }
-        core.model.check_state(&core.values)?;
+        core.model
+            .check_state(&core.values)
+            .map_err(|e| e.to_string())?;
         Ok(core)
     }
 

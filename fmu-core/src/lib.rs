@@ -8,8 +8,11 @@
 //! one CPU level and picked at run time. It is the only crate of shoal with `unsafe` code or
 //! `extern "C"`.
 
+#![warn(missing_docs)]
+
 pub mod abi;
 pub mod config;
+pub mod declare;
 pub mod describe;
 pub mod docs;
 mod export;
@@ -17,6 +20,8 @@ mod export;
 pub mod fuzz;
 pub mod guid;
 mod hash;
+// Leaves with issue 12 item 4 (`shoal check` imports through the `fmi` crate).
+#[allow(missing_docs)]
 pub mod import;
 pub mod instance;
 pub mod log;
@@ -34,9 +39,12 @@ pub use config::ExportConfig;
 pub use describe::{describe, model_description};
 pub use instance::Instance;
 pub use log::Level;
-pub use model::{Context, MAX_SUBSTEPS_PER_STEP, Model, ModelInfo, Resources, check_step_work};
+pub use model::{
+    Context, MAX_SUBSTEPS_PER_STEP, Model, ModelInfo, ResourceError, Resources, TooMuchWork,
+    check_step_work,
+};
 /// The typed modelDescription crate, for models and tests that inspect the XML.
 pub use model_description as md;
 pub use quiet_panic::catch as catch_panic;
 pub use status::{Func, Lifecycle, Status};
-pub use table::{Decl, EnumType, Table, Values, Var};
+pub use table::{Decl, Declaration, Enum, Item, Table, Values, Var};

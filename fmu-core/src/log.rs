@@ -5,9 +5,13 @@ use crate::status::Status;
 /// How serious a log line is; decides its category and the status passed to the logger.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Level {
+    /// Informational (`logEvents`).
     Info,
+    /// A warning (`logStatusWarning`).
     Warning,
+    /// An error (`logStatusError`).
     Error,
+    /// A fatal error (`logStatusFatal`).
     Fatal,
 }
 
@@ -33,6 +37,7 @@ pub const CATEGORIES: &[(&str, &str)] = &[
 ];
 
 impl Level {
+    /// The log category of lines of this level.
     pub fn category(self) -> &'static str {
         match self {
             Level::Info => "logEvents",
@@ -42,6 +47,7 @@ impl Level {
         }
     }
 
+    /// The fmi2 status a line of this level is logged with.
     pub fn status(self) -> Status {
         match self {
             Level::Info => Status::Ok,
@@ -70,12 +76,14 @@ pub struct Filter {
 }
 
 impl Filter {
+    /// A filter with logging on or off, all categories.
     pub fn new(logging_on: bool) -> Self {
         Filter {
             enabled: [logging_on; 4],
         }
     }
 
+    /// Whether a line of `level` reaches the logger.
     pub fn passes(&self, level: Level) -> bool {
         matches!(level, Level::Error | Level::Fatal) || self.enabled[level.index()]
     }

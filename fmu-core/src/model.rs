@@ -12,15 +12,45 @@ pub const MAX_SUBSTEPS_PER_STEP: f64 = 1e7;
 
 /// Refuses a step of `h` seconds that would take more than [`MAX_SUBSTEPS_PER_STEP`] sub-steps of
 /// `finest` seconds (`what` names the variable that sets `finest`).
-pub fn check_step_work(h: f64, finest: f64, what: &str) -> Result<(), String> {
+pub fn check_step_work(h: f64, finest: f64, what: &'static str) -> Result<(), TooMuchWork> {
     let n = h / finest;
     if n.is_finite() && n <= MAX_SUBSTEPS_PER_STEP {
         Ok(())
     } else {
-        Err(format!(
-            "a step of {h} s would take {n:.3e} sub-steps of {finest} s ({what}), more than the bound {MAX_SUBSTEPS_PER_STEP:e}: take shorter communication steps"
-        ))
+        Err(TooMuchWork { h, n, finest, what })
     }
+}
+
+/// A step refused by [`check_step_work`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error(
+    "a step of {h} s would take {n:.3e} sub-steps of {finest} s ({what}), more than the bound {MAX_SUBSTEPS_PER_STEP:e}: take shorter communication steps"
+)]
+pub struct TooMuchWork {
+    /// The communication step (s).
+    pub h: f64,
+    /// The number of sub-steps it would take.
+    pub n: f64,
+    /// The shortest sub-step (s).
+    pub finest: f64,
+    /// The variable that sets `finest`.
+    pub what: &'static str,
+}
+
+/// A resource file that could not be read ([`Resources::read`]).
+#[derive(Debug, thiserror::Error)]
+pub enum ResourceError {
+    /// The importer passed no resource location.
+    #[error("resource {0:?} needed, but fmuResourceLocation was NULL")]
+    NoLocation(String),
+    /// The file could not be read.
+    #[error("cannot read resource {}: {source}", path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
 }
 
 /// Static facts about a model, written into its modelDescription.xml.
@@ -30,6 +60,7 @@ pub struct ModelInfo {
     pub name: &'static str,
     /// `CoSimulation/@modelIdentifier`: also the name of the shared library.
     pub identifier: &'static str,
+    /// `description`.
     pub description: &'static str,
     /// DefaultExperiment: start, stop and step (s).
     pub default_experiment: (f64, f64, f64),
@@ -39,20 +70,22 @@ pub struct ModelInfo {
 /// importer gave a location.
 #[derive(Debug, Clone, Default)]
 pub struct Resources {
+    /// The unpacked `resources/` folder, if the importer gave its location.
     pub dir: Option<PathBuf>,
 }
 
 impl Resources {
     /// Reads a resource file; the error names the file.
-    pub fn read(&self, name: &str) -> Result<Vec<u8>, String> {
+    pub fn read(&self, name: &str) -> Result<Vec<u8>, ResourceError> {
         let dir = self
             .dir
             .as_deref()
-            .ok_or_else(|| format!("resource {name:?} needed, but fmuResourceLocation was NULL"))?;
+            .ok_or_else(|| ResourceError::NoLocation(name.to_owned()))?;
         let path = dir.join(name);
-        std::fs::read(&path).map_err(|e| format!("cannot read resource {}: {e}", path.display()))
+        std::fs::read(&path).map_err(|source| ResourceError::Read { path, source })
     }
 
+    /// The resources folder, if the importer gave its location.
     pub fn dir(&self) -> Option<&Path> {
         self.dir.as_deref()
     }
@@ -68,6 +101,7 @@ pub struct Context {
 }
 
 impl Context {
+    /// A context at simulation time `time` (s), with nothing said yet.
     pub fn new(time: f64) -> Self {
         Context {
             time,
@@ -75,11 +109,13 @@ impl Context {
         }
     }
 
+    /// Says a warning (logged under `logStatusWarning`, status `fmi2Warning`).
     pub fn warn(&mut self, message: impl Into<String>) {
         self.messages
             .push((crate::log::Level::Warning, message.into()));
     }
 
+    /// Says an informational line (logged under `logEvents`).
     pub fn info(&mut self, message: impl Into<String>) {
         self.messages
             .push((crate::log::Level::Info, message.into()));
@@ -100,7 +136,12 @@ pub trait Model: Sized + Send + Clone + Serialize + DeserializeOwned + 'static {
     /// What is fixed at export (number of agents, ...). Stored in `resources/config.json`.
     type Config: Serialize + DeserializeOwned + Default + Clone + std::fmt::Debug + PartialEq;
 
+    /// Static facts for the modelDescription.xml.
     const INFO: ModelInfo;
+
+    /// What the model's calls can fail with. The runtime logs its `Display` text (naming the
+    /// variable and the value) and returns `fmi2Error` (or NULL from `fmi2Instantiate`).
+    type Error: std::fmt::Display;
 
     /// Declares every variable of this configuration into `table` and returns the model with its
     /// handles. Called at export (for the XML and docs) and at instantiation (for dispatch).
@@ -108,7 +149,7 @@ pub trait Model: Sized + Send + Clone + Serialize + DeserializeOwned + 'static {
 
     /// Called once at instantiation, with the resources (e.g. a controller file). A failure
     /// makes `fmi2Instantiate` return NULL with the message logged.
-    fn load(&mut self, resources: &Resources) -> Result<(), String> {
+    fn load(&mut self, resources: &Resources) -> Result<(), Self::Error> {
         let _ = resources;
         Ok(())
     }
@@ -124,7 +165,7 @@ pub trait Model: Sized + Send + Clone + Serialize + DeserializeOwned + 'static {
     /// next call could not handle: non-finite or inconsistent internal state, or one that would
     /// make the next step's work unbounded. `values` are the state's, already checked against
     /// the table (types, min/max, finiteness). Default: nothing beyond that check.
-    fn check_state(&self, values: &Values) -> Result<(), String> {
+    fn check_state(&self, values: &Values) -> Result<(), Self::Error> {
         let _ = values;
         Ok(())
     }
@@ -132,12 +173,12 @@ pub trait Model: Sized + Send + Clone + Serialize + DeserializeOwned + 'static {
     /// Sets the internal state from the parameters; must be idempotent. Called before values are
     /// read in initialisation mode and at `fmi2ExitInitializationMode`. An error names the
     /// variable and the value.
-    fn initialize(&mut self, values: &mut Values, ctx: &mut Context) -> Result<(), String>;
+    fn initialize(&mut self, values: &mut Values, ctx: &mut Context) -> Result<(), Self::Error>;
 
     /// Writes the outputs from the state and current inputs. Called lazily before values are
     /// read after anything changed.
-    fn outputs(&mut self, values: &mut Values, ctx: &mut Context) -> Result<(), String>;
+    fn outputs(&mut self, values: &mut Values, ctx: &mut Context) -> Result<(), Self::Error>;
 
     /// Advances the state from `ctx.time` to `ctx.time + h` (h > 0, finite), inputs held.
-    fn step(&mut self, values: &mut Values, h: f64, ctx: &mut Context) -> Result<(), String>;
+    fn step(&mut self, values: &mut Values, h: f64, ctx: &mut Context) -> Result<(), Self::Error>;
 }

@@ -42,6 +42,7 @@ pub enum Refused {
 }
 
 impl Refused {
+    /// The log line for this refusal of `handle`.
     pub fn message(self, handle: Handle) -> String {
         match self {
             Refused::Unknown => format!(
@@ -112,10 +113,12 @@ impl<M: Model> Registry<M> {
         self.states.contains_key(&handle)
     }
 
+    /// Number of states held.
     pub fn len(&self) -> usize {
         self.states.len()
     }
 
+    /// Whether no state is held.
     pub fn is_empty(&self) -> bool {
         self.states.is_empty()
     }

@@ -4,20 +4,30 @@
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 #[repr(i32)]
 pub enum Status {
+    /// `fmi2OK`.
     Ok = 0,
+    /// `fmi2Warning`.
     Warning = 1,
+    /// `fmi2Discard`.
     Discard = 2,
+    /// `fmi2Error`.
     Error = 3,
+    /// `fmi2Fatal`.
     Fatal = 4,
+    /// `fmi2Pending`.
     Pending = 5,
 }
 
 /// Where an instance is in its life.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Lifecycle {
+    /// After `fmi2Instantiate` or `fmi2Reset`.
     Instantiated,
+    /// Between `fmi2EnterInitializationMode` and `fmi2ExitInitializationMode`.
     InitializationMode,
+    /// Ready for `fmi2DoStep`.
     StepComplete,
+    /// After `fmi2Terminate`.
     Terminated,
     /// After a call returned fmi2Error: only SetFMUstate, Reset and FreeInstance lead out.
     Error,
@@ -30,7 +40,10 @@ macro_rules! functions {
         /// The 34 functions of the FMI 2.0 CS API (for the state table and log lines).
         #[derive(Debug, Clone, Copy, PartialEq, Eq)]
         pub enum Func {
-            $($name),*
+            $(
+                #[doc = concat!("`fmi2", stringify!($name), "`.")]
+                $name
+            ),*
         }
 
         impl Func {

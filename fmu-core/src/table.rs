@@ -18,9 +18,13 @@ use serde::{Deserialize, Serialize};
 /// The storage of every variable's current value, laid out by the table.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Values {
+    /// Real variables (slots in declaration order).
     pub real: Vec<f64>,
+    /// Integer and Enumeration variables.
     pub integer: Vec<i32>,
+    /// Boolean variables.
     pub boolean: Vec<bool>,
+    /// String variables.
     pub string: Vec<String>,
 }
 
@@ -28,6 +32,7 @@ pub struct Values {
 pub trait Scalar: Clone + PartialEq + std::fmt::Debug + Send + Sync + 'static {
     /// The storage vector of this type.
     fn storage(v: &Values) -> &Vec<Self>;
+    /// The storage vector of this type, mutably.
     fn storage_mut(v: &mut Values) -> &mut Vec<Self>;
 }
 
@@ -72,6 +77,7 @@ impl<T: Scalar> Var<T> {
         &T::storage(values)[self.slot..self.slot + self.len]
     }
 
+    /// All values of the block, mutably.
     pub fn of_mut<'v>(&self, values: &'v mut Values) -> &'v mut [T] {
         &mut T::storage_mut(values)[self.slot..self.slot + self.len]
     }
@@ -81,6 +87,7 @@ impl<T: Scalar> Var<T> {
         self.of(values)[0].clone()
     }
 
+    /// Sets a scalar block (the first element of an array block).
     pub fn set(&self, values: &mut Values, value: T) {
         self.of_mut(values)[0] = value;
     }
@@ -90,6 +97,7 @@ impl<T: Scalar> Var<T> {
         self.len
     }
 
+    /// Whether the block has no element.
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }
@@ -98,27 +106,43 @@ impl<T: Scalar> Var<T> {
 /// The base type of a block, with its type-specific attributes.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Kind {
+    /// A Real block.
     Real {
+        /// SI unit (see [`crate::units`]).
         unit: Option<&'static str>,
+        /// Smallest admissible value.
         min: Option<f64>,
+        /// Largest admissible value.
         max: Option<f64>,
+        /// Nominal value (scaling hint).
         nominal: Option<f64>,
+        /// Start value(s): one for all elements, or one per element.
         start: Option<Vec<f64>>,
     },
+    /// An Integer block.
     Integer {
+        /// Smallest admissible value.
         min: Option<i32>,
+        /// Largest admissible value.
         max: Option<i32>,
+        /// Start value(s): one for all elements, or one per element.
         start: Option<Vec<i32>>,
     },
+    /// A Boolean block.
     Boolean {
+        /// Start value(s): one for all elements, or one per element.
         start: Option<Vec<bool>>,
     },
+    /// A String block.
     String {
+        /// Start value(s): one for all elements, or one per element.
         start: Option<Vec<String>>,
     },
+    /// An Enumeration block.
     Enumeration {
         /// Index into [`Table::enumerations`].
         enumeration: usize,
+        /// Start item number(s): one for all elements, or one per element.
         start: Option<Vec<i32>>,
     },
 }
@@ -126,13 +150,18 @@ pub enum Kind {
 /// Which storage vector a kind lives in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Storage {
+    /// [`Values::real`].
     Real,
+    /// [`Values::integer`] (Integers and Enumerations).
     Integer,
+    /// [`Values::boolean`].
     Boolean,
+    /// [`Values::string`].
     String,
 }
 
 impl Kind {
+    /// The storage vector of this kind.
     pub fn storage(&self) -> Storage {
         match self {
             Kind::Real { .. } => Storage::Real,
@@ -180,12 +209,19 @@ pub enum Dependencies {
 pub struct Block {
     /// The name with one `{}` per axis, replaced by 1-based indices: `agent[{}].x[{}]`.
     pub pattern: String,
+    /// Length of each axis (empty: a scalar).
     pub shape: Vec<usize>,
+    /// FMI causality.
     pub causality: Causality,
+    /// FMI variability.
     pub variability: Variability,
+    /// FMI `initial`, where the causality allows one.
     pub initial: Option<Initial>,
+    /// The description of every element.
     pub description: String,
+    /// Base type and its attributes.
     pub kind: Kind,
+    /// What each element depends on (outputs).
     pub dependencies: Dependencies,
     /// Value reference of the first element.
     pub first_vr: u32,
@@ -202,6 +238,7 @@ impl Block {
         self.shape.iter().product()
     }
 
+    /// Whether the block has no element (an axis of length 0).
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
@@ -267,8 +304,11 @@ impl Block {
 /// An enumeration type (`TypeDefinitions/SimpleType/Enumeration`), items numbered from 1.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Enumeration {
+    /// `SimpleType/@name`.
     pub name: &'static str,
+    /// `SimpleType/@description`.
     pub description: &'static str,
+    /// (name, description) of items 1, 2, ...
     pub items: Vec<(&'static str, &'static str)>,
 }
 
@@ -288,15 +328,59 @@ impl Enumeration {
     }
 }
 
-/// A model's handle on a declared enumeration type.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub struct EnumType(usize);
+impl Enumeration {
+    fn of<E: Item>() -> Self {
+        Enumeration {
+            name: E::TYPE_NAME,
+            description: E::DESCRIPTION,
+            items: E::ITEMS.to_vec(),
+        }
+    }
+}
+
+/// A Rust enum that is an FMI enumeration type: its items, numbered from 1, with their names
+/// and descriptions spelled once (by [`crate::enumeration!`] or [`crate::items!`]).
+pub trait Item: Copy + PartialEq + std::fmt::Debug + Send + Sync + 'static {
+    /// `SimpleType/@name`.
+    const TYPE_NAME: &'static str;
+    /// `SimpleType/@description`.
+    const DESCRIPTION: &'static str;
+    /// (name, description) of items 1, 2, ...
+    const ITEMS: &'static [(&'static str, &'static str)];
+    /// The variant of item number `value`, if there is one.
+    fn from_item(value: i32) -> Option<Self>;
+    /// The item number (from 1) of this variant.
+    fn item(self) -> i32;
+    /// The item name of this variant.
+    fn name(self) -> &'static str {
+        Self::ITEMS[usize::try_from(self.item() - 1).expect("items are numbered from 1")].0
+    }
+}
+
+/// The value type of an enumeration variable of type `E`: stored as its `i32` item number, as FMI
+/// 2.0 transports it, read and written as `E`.
+#[derive(Debug)]
+pub struct Enum<E>(PhantomData<fn() -> E>);
+
+impl<E: Item> Var<Enum<E>> {
+    /// The item of a scalar enumeration variable.
+    pub fn get(&self, values: &Values) -> E {
+        let value = values.integer[self.slot];
+        // The runtime admits only items (fmi2SetInteger, start values and stored states are
+        // checked against the table), so the fallback is never taken.
+        E::from_item(value)
+            .or_else(|| E::from_item(1))
+            .expect("an enumeration has at least one item")
+    }
+}
 
 /// The whole table: blocks in declaration order, enumeration types, and how many slots each
 /// storage vector needs.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Table {
+    /// The declared blocks, in declaration (= value reference) order.
     pub blocks: Vec<Block>,
+    /// The enumeration types, in order of first use.
     pub enumerations: Vec<Enumeration>,
     counts: [usize; 4],
     next_vr: u32,
@@ -309,6 +393,8 @@ pub struct Table {
 #[must_use = "a declaration does nothing until passed to Table::add"]
 pub struct Decl<T> {
     block: Block,
+    /// The enumeration type of an enumeration block, registered by [`Table::add`].
+    enumeration: Option<Enumeration>,
     _type: PhantomData<fn() -> T>,
 }
 
@@ -328,6 +414,7 @@ impl<T> Decl<T> {
                 slot: 0,
                 may_be_infinite: false,
             },
+            enumeration: None,
             _type: PhantomData,
         }
     }
@@ -386,6 +473,7 @@ impl<T> Decl<T> {
         self
     }
 
+    /// The description of every element of the block.
     pub fn doc(mut self, description: &str) -> Self {
         self.block.description = description.to_owned();
         self
@@ -393,6 +481,7 @@ impl<T> Decl<T> {
 }
 
 impl Decl<f64> {
+    /// A Real block named `pattern` (continuous local until a causality is given).
     pub fn real(pattern: &str) -> Self {
         Decl::new(
             pattern,
@@ -420,6 +509,7 @@ impl Decl<f64> {
         self
     }
 
+    /// The smallest admissible value, refused below by `fmi2SetReal`.
     pub fn min(mut self, value: f64) -> Self {
         if let Kind::Real { min, .. } = &mut self.block.kind {
             *min = Some(value);
@@ -427,6 +517,7 @@ impl Decl<f64> {
         self
     }
 
+    /// The largest admissible value, refused above by `fmi2SetReal`.
     pub fn max(mut self, value: f64) -> Self {
         if let Kind::Real { max, .. } = &mut self.block.kind {
             *max = Some(value);
@@ -434,6 +525,7 @@ impl Decl<f64> {
         self
     }
 
+    /// The nominal value (a scaling hint for importers).
     pub fn nominal(mut self, value: f64) -> Self {
         if let Kind::Real { nominal, .. } = &mut self.block.kind {
             *nominal = Some(value);
@@ -456,6 +548,7 @@ impl Decl<f64> {
 }
 
 impl Decl<i32> {
+    /// An Integer block named `pattern`.
     pub fn integer(pattern: &str) -> Self {
         Decl::new(
             pattern,
@@ -468,17 +561,7 @@ impl Decl<i32> {
         .discrete()
     }
 
-    pub fn enumeration(pattern: &str, ty: EnumType) -> Self {
-        Decl::new(
-            pattern,
-            Kind::Enumeration {
-                enumeration: ty.0,
-                start: None,
-            },
-        )
-        .discrete()
-    }
-
+    /// The admissible range `lo..=hi`.
     pub fn range(mut self, lo: i32, hi: i32) -> Self {
         if let Kind::Integer { min, max, .. } = &mut self.block.kind {
             *min = Some(lo);
@@ -487,22 +570,47 @@ impl Decl<i32> {
         self
     }
 
+    /// The start value of every element.
     pub fn start(mut self, value: i32) -> Self {
-        match &mut self.block.kind {
-            Kind::Integer { start, .. } | Kind::Enumeration { start, .. } => {
-                *start = Some(vec![value])
-            }
-            _ => unreachable!("Decl<i32> is Integer or Enumeration"),
+        if let Kind::Integer { start, .. } = &mut self.block.kind {
+            *start = Some(vec![value]);
+        }
+        self
+    }
+}
+
+impl<E: Item> Decl<Enum<E>> {
+    /// An enumeration block of the type `E` describes (see [`crate::enumeration!`]).
+    pub fn enumeration(pattern: &str) -> Self {
+        let mut decl = Decl::new(
+            pattern,
+            Kind::Enumeration {
+                // Set by Table::add, which numbers the enumeration types in order of first use.
+                enumeration: usize::MAX,
+                start: None,
+            },
+        )
+        .discrete();
+        decl.enumeration = Some(Enumeration::of::<E>());
+        decl
+    }
+
+    /// The start item of every element.
+    pub fn start(mut self, value: E) -> Self {
+        if let Kind::Enumeration { start, .. } = &mut self.block.kind {
+            *start = Some(vec![value.item()]);
         }
         self
     }
 }
 
 impl Decl<bool> {
+    /// A Boolean block named `pattern`.
     pub fn boolean(pattern: &str) -> Self {
         Decl::new(pattern, Kind::Boolean { start: None }).discrete()
     }
 
+    /// The start value of every element.
     pub fn start(mut self, value: bool) -> Self {
         self.block.kind = Kind::Boolean {
             start: Some(vec![value]),
@@ -512,10 +620,12 @@ impl Decl<bool> {
 }
 
 impl Decl<String> {
+    /// A String block named `pattern`.
     pub fn string(pattern: &str) -> Self {
         Decl::new(pattern, Kind::String { start: None }).discrete()
     }
 
+    /// The start value of every element.
     pub fn start(mut self, value: &str) -> Self {
         self.block.kind = Kind::String {
             start: Some(vec![value.to_owned()]),
@@ -534,23 +644,9 @@ fn storage_index(s: Storage) -> usize {
 }
 
 impl Table {
+    /// An empty table.
     pub fn new() -> Self {
         Self::default()
-    }
-
-    /// Declares an enumeration type with its items (name, description), numbered from 1.
-    pub fn enumeration(
-        &mut self,
-        name: &'static str,
-        description: &'static str,
-        items: &[(&'static str, &'static str)],
-    ) -> EnumType {
-        self.enumerations.push(Enumeration {
-            name,
-            description,
-            items: items.to_vec(),
-        });
-        EnumType(self.enumerations.len() - 1)
     }
 
     /// Declares a block and returns the model's handle on it.
@@ -560,6 +656,21 @@ impl Table {
     /// list of the wrong length): these are programming errors of the model, caught by its tests.
     pub fn add<T>(&mut self, decl: Decl<T>) -> Var<T> {
         let mut block = decl.block;
+        if let (Some(e), Kind::Enumeration { enumeration, .. }) =
+            (decl.enumeration, &mut block.kind)
+        {
+            *enumeration = match self
+                .enumerations
+                .iter()
+                .position(|have| have.name == e.name)
+            {
+                Some(i) => i,
+                None => {
+                    self.enumerations.push(e);
+                    self.enumerations.len() - 1
+                }
+            };
+        }
         let placeholders = block.pattern.matches("{}").count();
         assert_eq!(
             placeholders,
@@ -767,5 +878,22 @@ mod row_tests {
                 assert_eq!(ranged, scanned, "shape {shape:?}, row {row}");
             }
         }
+    }
+}
+
+/// Something a model declares into its [`Table`]: a [`Decl`] (one block), or a group of blocks
+/// such as a parameter record (see [`crate::parameters!`]). [`crate::variables!`] calls it for
+/// every field.
+pub trait Declaration {
+    /// The model's handle on what was declared.
+    type Handle;
+    /// Declares into `table` and returns the handle.
+    fn declare_in(self, table: &mut Table) -> Self::Handle;
+}
+
+impl<T> Declaration for Decl<T> {
+    type Handle = Var<T>;
+    fn declare_in(self, table: &mut Table) -> Var<T> {
+        table.add(self)
     }
 }

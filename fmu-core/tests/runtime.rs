@@ -2,10 +2,19 @@
 //! machine, dispatch, argument checks, snapshots and their byte format, and the generated XML.
 
 use fmu_core::{
-    Context, Decl, ExportConfig, Func, Instance, Level, Lifecycle, Model, ModelInfo, Status, Table,
-    Values, Var, describe, guid::guid, model_description, table::Storage,
+    Context, Decl, Enum, ExportConfig, Func, Instance, Level, Lifecycle, Model, ModelInfo, Status,
+    Table, Values, Var, describe, guid::guid, model_description, table::Storage,
 };
 use serde::{Deserialize, Serialize};
+
+fmu_core::enumeration! {
+    /// The sign of the gain.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    enum Mode = "Mode", "gain sign" {
+        Plus = "plus": "+k",
+        Minus = "minus": "-k",
+    }
+}
 
 /// y' = k u (integrator), with a gain-kind enumeration, a label string and a flag.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -14,7 +23,7 @@ struct Integrator {
     y: Var<f64>,
     k: Var<f64>,
     y0: Var<f64>,
-    mode: Var<i32>,
+    mode: Var<Enum<Mode>>,
     label: Var<String>,
     flag: Var<bool>,
     count: Var<i32>,
@@ -28,6 +37,7 @@ struct Cfg {
 
 impl Model for Integrator {
     type Config = Cfg;
+    type Error = String;
     const INFO: ModelInfo = ModelInfo {
         name: "test.integrator",
         identifier: "integrator",
@@ -36,7 +46,6 @@ impl Model for Integrator {
     };
 
     fn declare(_: &Cfg, t: &mut Table) -> Self {
-        let mode = t.enumeration("Mode", "gain sign", &[("plus", "+k"), ("minus", "-k")]);
         let u = t.add(Decl::real("u").input().unit("m/s").start(0.0).doc("rate"));
         let y = t.add(Decl::real("y").output().unit("m").doc("integral"));
         let k = t.add(
@@ -48,7 +57,7 @@ impl Model for Integrator {
                 .max(10.0),
         );
         let y0 = t.add(Decl::real("y0").parameter().unit("m").start(2.0));
-        let mode = t.add(Decl::enumeration("mode", mode).parameter().start(1));
+        let mode = t.add(Decl::enumeration("mode").parameter().start(Mode::Plus));
         let label = t.add(Decl::string("label").parameter().start("hello"));
         let flag = t.add(Decl::boolean("flag").input().start(false));
         let count = t.add(Decl::integer("count").output().doc("steps taken"));
@@ -77,7 +86,11 @@ impl Model for Integrator {
     }
 
     fn step(&mut self, v: &mut Values, h: f64, ctx: &mut Context) -> Result<(), String> {
-        let sign = if self.mode.get(v) == 2 { -1.0 } else { 1.0 };
+        let sign = if self.mode.get(v) == Mode::Minus {
+            -1.0
+        } else {
+            1.0
+        };
         self.state += sign * self.k.get(v) * self.u.get(v) * h;
         let c = self.count.get(v) + 1;
         self.count.set(v, c);

@@ -12,28 +12,25 @@
 
 use serde::{Deserialize, Serialize};
 
-/// The kind of field, as the `kind` enumeration of field.fmu numbers it (1-based).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum FieldKind {
-    Quadratic,
-    Gaussian,
-    TimeVarying,
-}
-
-impl FieldKind {
-    pub fn from_item(value: i32) -> Option<Self> {
-        match value {
-            1 => Some(FieldKind::Quadratic),
-            2 => Some(FieldKind::Gaussian),
-            3 => Some(FieldKind::TimeVarying),
-            _ => None,
-        }
+fmu_core::enumeration! {
+    /// The kind of field: field.fmu's `kind` enumeration (`FieldKind`), items in this order.
+    /// Serde names are the item names (a scenario's `kind = "gaussian"`).
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+    #[serde(rename_all = "snake_case")]
+    pub enum FieldKind = "FieldKind", "Shape of the field" {
+        /// `F = (x - s)' P (x - s)`.
+        Quadratic = "quadratic": "F = (x - s)' P (x - s), P from quadratic.weight and quadratic.coupling",
+        /// The sum of Gaussian sources.
+        Gaussian = "gaussian": "F = -sum_j A_j exp(-sum_k c_jk (x_k - s_jk)^2), from source[j].*",
+        /// The Gaussian sum with drifting centres and changing amplitudes.
+        TimeVarying = "time_varying": "the gaussian sum with centres drifting at source[j].velocity and amplitudes changing at source[j].amplitude_rate",
     }
 }
 
 /// `F = (x - s)' P (x - s)`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Quadratic {
+    /// Source s (m).
     pub centre: [f64; 3],
     /// Symmetric weight matrix.
     pub p: [[f64; 3]; 3],
@@ -68,7 +65,9 @@ impl Quadratic {
 /// One Gaussian source.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Source {
+    /// Peak concentration A_j at t = 0.
     pub amplitude: f64,
+    /// Centre s_j at t = 0 (m).
     pub centre: [f64; 3],
     /// The c_jk of `exp(-sum_k c_jk (x_k - s_jk)^2)` (1/m^2).
     pub width: [f64; 3],
@@ -81,18 +80,25 @@ pub struct Source {
 /// F, its gradient and its Hessian at one point. Hessian order: xx, xy, xz, yy, yz, zz.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Eval {
+    /// F at the point.
     pub f: f64,
+    /// Gradient of F (1/m).
     pub grad: [f64; 3],
+    /// Hessian of F, upper triangle xx, xy, xz, yy, yz, zz (1/m^2).
     pub hess: [f64; 6],
 }
 
 /// Index of (row, column) in the packed symmetric Hessian.
 pub const HESS_INDEX: [[usize; 3]; 3] = [[0, 1, 2], [1, 3, 4], [2, 4, 5]];
 
+/// The whole field: its kind, the quadratic, and the Gaussian sources.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Field {
+    /// Which formula applies.
     pub kind: FieldKind,
+    /// The quadratic field (kind quadratic).
     pub quadratic: Quadratic,
+    /// The Gaussian sources (kinds gaussian, time_varying).
     pub sources: Vec<Source>,
 }
 

@@ -1,6 +1,8 @@
 //! field.fmu: the field evaluated at N query points (one per agent), as docs/design.md §3 fixes it.
 
-use fmu_core::{Context, Decl, Model, ModelInfo, Table, Values, Var};
+use std::convert::Infallible;
+
+use fmu_core::{Context, Decl, Enum, Model, ModelInfo, Table, Values, Var};
 use serde::{Deserialize, Serialize};
 
 use crate::field::{Field, FieldKind, Quadratic, Source, paper_planar_sources};
@@ -9,7 +11,9 @@ use crate::field::{Field, FieldKind, Quadratic, Source, paper_planar_sources};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FieldConfig {
+    /// Number of query points N (one per agent).
     pub agents: usize,
+    /// Number of Gaussian sources.
     pub sources: usize,
 }
 
@@ -22,25 +26,99 @@ impl Default for FieldConfig {
     }
 }
 
-/// Handles on every variable of field.fmu.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-struct Vars {
-    x: Var<f64>,
-    f: Var<f64>,
-    grad: Var<f64>,
-    hess: Var<f64>,
-    kind: Var<i32>,
-    q_centre: Var<f64>,
-    q_weight: Var<f64>,
-    q_coupling: Var<f64>,
-    amplitude: Var<f64>,
-    centre: Var<f64>,
-    width: Var<f64>,
-    velocity: Var<f64>,
-    amplitude_rate: Var<f64>,
-    panic_on_step: Var<bool>,
+fmu_core::variables! {
+    /// Handles on every variable of field.fmu, each declared here once.
+    #[derive(Debug, Clone, Serialize, Deserialize)]
+    struct Vars;
+    fn declare(t, n: usize, k: usize, defaults: &[Source]);
+    {
+        x: Var<f64> = Decl::real("agent[{}].x[{}]")
+            .shape(&[n, 3])
+            .input()
+            .unit("m")
+            .start(0.0)
+            .doc("query point of agent i (N, E, D)"),
+        f: Var<f64> = Decl::real("agent[{}].F")
+            .shape(&[n])
+            .output()
+            .unit("1")
+            .depends_on_row(&[x])
+            .doc("F at agent i's query point (negative concentration)"),
+        grad: Var<f64> = Decl::real("agent[{}].grad[{}]")
+            .shape(&[n, 3])
+            .output()
+            .unit("1/m")
+            .depends_on_row(&[x])
+            .doc("gradient of F at agent i's query point"),
+        hess: Var<f64> = Decl::real("agent[{}].hess[{}]")
+            .shape(&[n, 6])
+            .output()
+            .unit("1/m2")
+            .depends_on_row(&[x])
+            .doc("Hessian of F at agent i's query point: xx, xy, xz, yy, yz, zz"),
+        kind: Var<Enum<FieldKind>> = Decl::enumeration("kind")
+            .parameter()
+            .start(FieldKind::Quadratic)
+            .doc("field kind: quadratic (default: the paper's 3D field), gaussian (default: the paper's planar field), time_varying"),
+        q_centre: Var<f64> = Decl::real("quadratic.centre[{}]")
+            .shape(&[3])
+            .tunable()
+            .unit("m")
+            .starts(vec![1.0, 8.0, 5.0])
+            .doc("source s of the quadratic field"),
+        q_weight: Var<f64> = Decl::real("quadratic.weight[{}]")
+            .shape(&[3])
+            .tunable()
+            .unit("1/m2")
+            .starts(vec![1.0, 2.0, 0.5])
+            .doc("diagonal of P: F = sum_k w_k (x_k - s_k)^2 when the couplings are 0"),
+        q_coupling: Var<f64> = Decl::real("quadratic.coupling[{}]")
+            .shape(&[3])
+            .tunable()
+            .unit("1/m2")
+            .start(0.0)
+            .doc("off-diagonal entries of the symmetric P: P_xy, P_xz, P_yz"),
+        amplitude: Var<f64> = Decl::real("source[{}].amplitude")
+            .shape(&[k])
+            .tunable()
+            .unit("1")
+            .starts(per_source(defaults, k, |s| vec![s.amplitude]))
+            .doc("peak concentration A_j of Gaussian source j"),
+        centre: Var<f64> = Decl::real("source[{}].centre[{}]")
+            .shape(&[k, 3])
+            .tunable()
+            .unit("m")
+            .starts(per_source(defaults, k, |s| s.centre.to_vec()))
+            .doc("centre s_j of Gaussian source j at t = 0"),
+        width: Var<f64> = Decl::real("source[{}].width[{}]")
+            .shape(&[k, 3])
+            .tunable()
+            .unit("1/m2")
+            .min(0.0)
+            .starts(per_source(defaults, k, |s| s.width.to_vec()))
+            .doc("inverse squared width c_jk of Gaussian source j along axis k (0: independent of that axis)"),
+        velocity: Var<f64> = Decl::real("source[{}].velocity[{}]")
+            .shape(&[k, 3])
+            .tunable()
+            .unit("m/s")
+            .start(0.0)
+            .doc("drift of source j's centre (time_varying kind)"),
+        amplitude_rate: Var<f64> = Decl::real("source[{}].amplitude_rate")
+            .shape(&[k])
+            .tunable()
+            .unit("1/s")
+            .start(0.0)
+            .doc("rate of change of source j's amplitude (time_varying kind)"),
+    }
 }
 
+/// The environment variable that makes `fmi2DoStep` panic in a binary built with the
+/// `test-hooks` feature (only the tests' build of field.fmu), to exercise the fmi2Fatal path.
+/// The product's binary has no such hook, and neither has its interface.
+#[cfg(feature = "test-hooks")]
+pub const PANIC_ON_STEP: &str = "SHOAL_TEST_PANIC_ON_STEP";
+
+/// field.fmu: the variable handles; the field has no state beyond its variables.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct FieldFmu {
     agents: usize,
@@ -51,7 +129,7 @@ impl FieldFmu {
     /// The field the parameters describe now.
     pub fn field(&self, values: &Values) -> Field {
         let v = &self.v;
-        let kind = FieldKind::from_item(v.kind.get(values)).unwrap_or(FieldKind::Quadratic);
+        let kind = v.kind.get(values);
         let three = |var: &Var<f64>, j: usize| -> [f64; 3] {
             let s = var.of(values);
             [s[3 * j], s[3 * j + 1], s[3 * j + 2]]
@@ -84,6 +162,7 @@ fn per_source(defaults: &[Source], k: usize, f: impl Fn(&Source) -> Vec<f64>) ->
 
 impl Model for FieldFmu {
     type Config = FieldConfig;
+    type Error = Infallible;
 
     const INFO: ModelInfo = ModelInfo {
         name: "shoal.field",
@@ -93,145 +172,9 @@ impl Model for FieldFmu {
     };
 
     fn declare(config: &FieldConfig, t: &mut Table) -> Self {
-        let n = config.agents;
-        let k = config.sources;
-        let kind_type = t.enumeration(
-            "FieldKind",
-            "Shape of the field",
-            &[
-                ("quadratic", "F = (x - s)' P (x - s), P from quadratic.weight and quadratic.coupling"),
-                ("gaussian", "F = -sum_j A_j exp(-sum_k c_jk (x_k - s_jk)^2), from source[j].*"),
-                ("time_varying", "the gaussian sum with centres drifting at source[j].velocity and amplitudes changing at source[j].amplitude_rate"),
-            ],
-        );
-        let x = t.add(
-            Decl::real("agent[{}].x[{}]")
-                .shape(&[n, 3])
-                .input()
-                .unit("m")
-                .start(0.0)
-                .doc("query point of agent i (N, E, D)"),
-        );
-        let f = t.add(
-            Decl::real("agent[{}].F")
-                .shape(&[n])
-                .output()
-                .unit("1")
-                .depends_on_row(&[x])
-                .doc("F at agent i's query point (negative concentration)"),
-        );
-        let grad = t.add(
-            Decl::real("agent[{}].grad[{}]")
-                .shape(&[n, 3])
-                .output()
-                .unit("1/m")
-                .depends_on_row(&[x])
-                .doc("gradient of F at agent i's query point"),
-        );
-        let hess = t.add(
-            Decl::real("agent[{}].hess[{}]")
-                .shape(&[n, 6])
-                .output()
-                .unit("1/m2")
-                .depends_on_row(&[x])
-                .doc("Hessian of F at agent i's query point: xx, xy, xz, yy, yz, zz"),
-        );
-        let kind = t.add(
-            Decl::enumeration("kind", kind_type)
-                .parameter()
-                .start(1)
-                .doc("field kind: quadratic (default: the paper's 3D field), gaussian (default: the paper's planar field), time_varying"),
-        );
-        let q_centre = t.add(
-            Decl::real("quadratic.centre[{}]")
-                .shape(&[3])
-                .tunable()
-                .unit("m")
-                .starts(vec![1.0, 8.0, 5.0])
-                .doc("source s of the quadratic field"),
-        );
-        let q_weight = t.add(
-            Decl::real("quadratic.weight[{}]")
-                .shape(&[3])
-                .tunable()
-                .unit("1/m2")
-                .starts(vec![1.0, 2.0, 0.5])
-                .doc("diagonal of P: F = sum_k w_k (x_k - s_k)^2 when the couplings are 0"),
-        );
-        let q_coupling = t.add(
-            Decl::real("quadratic.coupling[{}]")
-                .shape(&[3])
-                .tunable()
-                .unit("1/m2")
-                .start(0.0)
-                .doc("off-diagonal entries of the symmetric P: P_xy, P_xz, P_yz"),
-        );
-        let defaults = paper_planar_sources();
-        let amplitude = t.add(
-            Decl::real("source[{}].amplitude")
-                .shape(&[k])
-                .tunable()
-                .unit("1")
-                .starts(per_source(&defaults, k, |s| vec![s.amplitude]))
-                .doc("peak concentration A_j of Gaussian source j"),
-        );
-        let centre = t.add(
-            Decl::real("source[{}].centre[{}]")
-                .shape(&[k, 3])
-                .tunable()
-                .unit("m")
-                .starts(per_source(&defaults, k, |s| s.centre.to_vec()))
-                .doc("centre s_j of Gaussian source j at t = 0"),
-        );
-        let width = t.add(
-            Decl::real("source[{}].width[{}]")
-                .shape(&[k, 3])
-                .tunable()
-                .unit("1/m2")
-                .min(0.0)
-                .starts(per_source(&defaults, k, |s| s.width.to_vec()))
-                .doc("inverse squared width c_jk of Gaussian source j along axis k (0: independent of that axis)"),
-        );
-        let velocity = t.add(
-            Decl::real("source[{}].velocity[{}]")
-                .shape(&[k, 3])
-                .tunable()
-                .unit("m/s")
-                .start(0.0)
-                .doc("drift of source j's centre (time_varying kind)"),
-        );
-        let amplitude_rate = t.add(
-            Decl::real("source[{}].amplitude_rate")
-                .shape(&[k])
-                .tunable()
-                .unit("1/s")
-                .start(0.0)
-                .doc("rate of change of source j's amplitude (time_varying kind)"),
-        );
-        let panic_on_step = t.add(
-            Decl::boolean("debug.panic_on_step")
-                .tunable()
-                .start(false)
-                .doc("testing only: makes fmi2DoStep panic, to exercise the fmi2Fatal path"),
-        );
         FieldFmu {
-            agents: n,
-            v: Vars {
-                x,
-                f,
-                grad,
-                hess,
-                kind,
-                q_centre,
-                q_weight,
-                q_coupling,
-                amplitude,
-                centre,
-                width,
-                velocity,
-                amplitude_rate,
-                panic_on_step,
-            },
+            agents: config.agents,
+            v: Vars::declare(t, config.agents, config.sources, &paper_planar_sources()),
         }
     }
 
@@ -242,7 +185,7 @@ impl Model for FieldFmu {
         self.v.clone_from(&live.v);
     }
 
-    fn initialize(&mut self, values: &mut Values, ctx: &mut Context) -> Result<(), String> {
+    fn initialize(&mut self, values: &mut Values, ctx: &mut Context) -> Result<(), Infallible> {
         let field = self.field(values);
         if field.kind == FieldKind::Quadratic && !field.quadratic.is_positive_definite() {
             ctx.warn(format!(
@@ -253,7 +196,7 @@ impl Model for FieldFmu {
         Ok(())
     }
 
-    fn outputs(&mut self, values: &mut Values, ctx: &mut Context) -> Result<(), String> {
+    fn outputs(&mut self, values: &mut Values, ctx: &mut Context) -> Result<(), Infallible> {
         let field = self.field(values);
         for i in 0..self.agents {
             let xs = self.v.x.of(values);
@@ -265,13 +208,15 @@ impl Model for FieldFmu {
         Ok(())
     }
 
-    fn step(&mut self, values: &mut Values, h: f64, ctx: &mut Context) -> Result<(), String> {
+    fn step(&mut self, values: &mut Values, h: f64, ctx: &mut Context) -> Result<(), Infallible> {
         // The field has no state: outputs follow the new time and the inputs when next read.
+        #[cfg(feature = "test-hooks")]
         assert!(
-            !self.v.panic_on_step.get(values),
-            "debug.panic_on_step is set (t = {} s, h = {h} s)",
+            std::env::var_os(PANIC_ON_STEP).is_none(),
+            "{PANIC_ON_STEP} is set (t = {} s, h = {h} s)",
             ctx.time
         );
+        let _ = (values, h, ctx);
         Ok(())
     }
 }

@@ -1,5 +1,7 @@
 //! The scalar field of the source-seeking problem, and field.fmu.
 
+#![warn(missing_docs)]
+
 pub mod field;
 pub mod fmu;
 

@@ -12,10 +12,10 @@ fn new() -> Instance<FieldFmu> {
 
 #[test]
 fn damaged_states_are_refused_or_stepped() {
-    fuzz::fuzz_states(new, 5, &["debug.panic_on_step"]);
+    fuzz::fuzz_states(new, 5);
 }
 
 #[test]
 fn random_setter_sequences_return() {
-    fuzz::fuzz_setters(new, &["debug.panic_on_step"]);
+    fuzz::fuzz_setters(new);
 }

@@ -21,9 +21,10 @@
 //! * Theorem 2: its margin (with `theorem2.c_F` and `theorem2.gamma_out`) is logged at
 //!   initialisation, including when the condition fails (as it does for any gamma_out >= 1).
 
-use fmu_core::{Context, Decl, Model, ModelInfo, Table, Values, Var};
+use fmu_core::{Context, Decl, Enum, Item, Model, ModelInfo, Table, TooMuchWork, Values, Var};
 use serde::{Deserialize, Serialize};
 
+use crate::FlockError;
 use crate::energy::energy;
 use crate::graph::Graph;
 use crate::neighbors::{CellGrid, min_distance};
@@ -76,47 +77,188 @@ fn lattice_start(n: usize, dim: usize) -> Vec<f64> {
         .collect()
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize)]
-struct Vars {
-    x: Var<f64>,
-    v: Var<f64>,
-    grad: Var<f64>,
-    hess: Var<f64>,
-    f: Var<f64>,
-    q_ref: Var<f64>,
-    p_ref: Var<f64>,
-    lambda2: Var<f64>,
-    links: Var<i32>,
-    energy: Var<f64>,
-    min_distance: Var<f64>,
-    d: Var<f64>,
-    r: Var<f64>,
-    epsilon: Var<f64>,
-    a: Var<f64>,
-    b: Var<f64>,
-    h: Var<f64>,
-    c: Var<f64>,
-    k1: Var<f64>,
-    k2: Var<f64>,
-    v_max: Var<f64>,
-    vz_max: Var<f64>,
-    tether_q: Var<f64>,
-    tether_p: Var<f64>,
-    coupling: Var<i32>,
-    delta: Var<f64>,
-    q0: Var<f64>,
-    p0: Var<f64>,
-    c_f: Var<f64>,
-    gamma_out: Var<f64>,
-    beta_d: Var<f64>,
-    beta_r: Var<f64>,
-    beta_h: Var<f64>,
-    beta_c1: Var<f64>,
-    beta_c2: Var<f64>,
-    sphere_centre: Var<f64>,
-    sphere_radius: Var<f64>,
-    plane_point: Var<f64>,
-    plane_normal: Var<f64>,
+fmu_core::variables! {
+    /// Handles on every variable of flock.fmu, each declared here once.
+    #[derive(Debug, Clone, Serialize, Deserialize)]
+    struct Vars;
+    fn declare(t, n: usize, start: &[f64], dp: &Params, bp: &BetaParams, ns: usize, np: usize);
+    {
+        x: Var<f64> = Decl::real("agent[{}].x[{}]")
+            .shape(&[n, 3])
+            .input()
+            .unit("m")
+            .starts(start.to_vec())
+            .doc("measured position of vehicle i (N, E, D)"),
+        v: Var<f64> = Decl::real("agent[{}].v[{}]")
+            .shape(&[n, 3])
+            .input()
+            .unit("m/s")
+            .start(0.0)
+            .doc("measured inertial velocity of vehicle i"),
+        grad: Var<f64> = Decl::real("agent[{}].grad[{}]")
+            .shape(&[n, 3])
+            .input()
+            .unit("1/m")
+            .start(0.0)
+            .doc("gradient of F at x_i"),
+        hess: Var<f64> = Decl::real("agent[{}].hess[{}]")
+            .shape(&[n, 6])
+            .input()
+            .unit("1/m2")
+            .start(0.0)
+            .doc("Hessian of F at x_i: xx, xy, xz, yy, yz, zz"),
+        f: Var<f64> = Decl::real("agent[{}].F")
+            .shape(&[n])
+            .input()
+            .unit("1")
+            .start(0.0)
+            .doc("F at x_i; used only for the energy output (extension of docs/design.md §3; 0 when unconnected)"),
+        q_ref: Var<f64> = Decl::real("agent[{}].q_ref[{}]")
+            .shape(&[n, 3])
+            .output()
+            .unit("m")
+            .doc("reference position q_i for vehicle i to track"),
+        p_ref: Var<f64> = Decl::real("agent[{}].p_ref[{}]")
+            .shape(&[n, 3])
+            .output()
+            .unit("m/s")
+            .doc("reference velocity p_i for vehicle i to track"),
+        lambda2: Var<f64> = Decl::real("lambda2")
+            .output()
+            .unit("1")
+            .doc("algebraic connectivity of the weighted proximity graph of the flocking states (measured: the held x; reference: q) (a_ij = rho_h(||q_j - q_i||_sigma / r_alpha)); 0 when disconnected; exact up to 300 agents, Lanczos beyond"),
+        links: Var<i32> = Decl::integer("links")
+            .output()
+            .doc("number of pairs of the flocking states (measured: the held x; reference: q) closer than r"),
+        energy: Var<f64> = Decl::real("energy")
+            .output()
+            .unit("m2/s2")
+            .doc("E = V + k2 sum_i F_i + |p|^2/2 of the flocking states (measured: the held x, v; reference: q, p, F carried to q) with psi_alpha normalised to 0 beyond r (non-increasing under perfect tracking in a convex field)"),
+        // With one agent there is no pair, and +inf says so; with more it is an overflow.
+        min_distance: Var<f64> = {
+            let d = Decl::real("min_distance")
+                .output()
+                .unit("m")
+                .doc("smallest pairwise distance of the flocking states (measured: the held x; reference: q) (x, y only in planar mode); +inf for a single agent");
+            if n == 1 { d.may_be_infinite() } else { d }
+        },
+        d: Var<f64> = param("d", "m", dp.d, "lattice distance d (paper: 7 m)"),
+        r: Var<f64> = param("r", "m", dp.r, "interaction range r > d (paper: 1.2 d)"),
+        epsilon: Var<f64> = param("epsilon", "1/m2", dp.epsilon, "sigma-norm parameter (paper: 0.1); d_alpha = ||d||_sigma, r_alpha = ||r||_sigma"),
+        a: Var<f64> = param("a", "1", dp.a, "action-function constant a, 0 < a <= b (paper: 5)"),
+        b: Var<f64> = param("b", "1", dp.b, "action-function constant b (paper: 5)"),
+        h: Var<f64> = param("h", "1", dp.h, "bump-function parameter h in (0, 1) (paper: 0.2)"),
+        c: Var<f64> = param("c", "1/s", dp.c, "friction c"),
+        k1: Var<f64> = param("k1", "1", dp.k1, "Newton (Hessian) gain of the gamma-agent"),
+        k2: Var<f64> = param("k2", "1", dp.k2, "gradient gain of the gamma-agent (0.1 for the paper's 3D field; about 30 for its planar field)"),
+        v_max: Var<f64> = param("v_max", "m/s", dp.v_max, "speed limit of the reference |p_ref|, for vehicles that cannot follow the paper's filter; 0 = none (the paper)"),
+        vz_max: Var<f64> = param("vz_max", "m/s", dp.vz_max, "limit of the vertical reference speed |p_ref[3]| (3D), for vehicles that climb slowly; 0 = none (the paper)"),
+        tether_q: Var<f64> = param("tether_q", "1/s", dp.tether_q, "tether of q_ref to the measured x: q_ref' = p_ref - tether_q (q_ref - x); zero under perfect tracking; 0 = none (the paper)"),
+        tether_p: Var<f64> = param("tether_p", "1/s", dp.tether_p, "tether of p_ref to the measured v: p_ref' = ... - tether_p (p_ref - v); zero under perfect tracking; 0 = none (the paper)"),
+        coupling: Var<Enum<Coupling>> = Decl::enumeration("coupling")
+            .parameter()
+            .start(dp.coupling)
+            .doc("reference (the default: the filter on its own q, p; stable with vehicles slower than the filter) or measured (the paper's eq. 9); both identical under perfect tracking; see the crate docs"),
+        delta: Var<f64> = param("delta", "m", dp.delta, "reference coupling: dead-zone radius of the tethers, which act on q_ref - x (m) and p_ref - v (m/s) only beyond it; unused by measured"),
+        q0: Var<f64> = Decl::real("agent[{}].q0[{}]")
+            .shape(&[n, 3])
+            .parameter()
+            .unit("m")
+            .starts(start.to_vec())
+            .doc("initial reference position (set it to the vehicle's start position)"),
+        p0: Var<f64> = Decl::real("agent[{}].p0[{}]")
+            .shape(&[n, 3])
+            .parameter()
+            .unit("m/s")
+            .start(0.0)
+            .doc("initial reference velocity"),
+        c_f: Var<f64> = param("theorem2.c_F", "1/m2", 4.0, "Lipschitz constant of grad F for the Theorem 2 margin (4 for the paper's 3D field)"),
+        gamma_out: Var<f64> = param("theorem2.gamma_out", "1", 4.06, "tracking performance of the vehicles for the Theorem 2 margin (paper: 4.06)"),
+        beta_d: Var<f64> = param("beta.d", "m", bp.d_beta, "distance kept from obstacles d' (Olfati-Saber: 0.6 d)"),
+        beta_r: Var<f64> = param("beta.r", "m", bp.r_beta, "obstacle sensing range r' (1.2 d')"),
+        beta_h: Var<f64> = param("beta.h", "1", bp.h_beta, "bump parameter of the obstacle terms"),
+        beta_c1: Var<f64> = param("beta.c1", "1", bp.c1, "gain of the obstacle repulsion"),
+        beta_c2: Var<f64> = param("beta.c2", "1/s", bp.c2, "gain of the obstacle velocity matching"),
+        sphere_centre: Var<f64> = Decl::real("sphere[{}].centre[{}]")
+            .shape(&[ns, 3])
+            .parameter()
+            .unit("m")
+            .start(0.0)
+            .doc("centre of sphere obstacle j"),
+        sphere_radius: Var<f64> = Decl::real("sphere[{}].radius")
+            .shape(&[ns])
+            .parameter()
+            .unit("m")
+            .start(1.0)
+            .min(0.0)
+            .doc("radius of sphere obstacle j"),
+        plane_point: Var<f64> = Decl::real("plane[{}].point[{}]")
+            .shape(&[np, 3])
+            .parameter()
+            .unit("m")
+            .start(0.0)
+            .doc("a point of plane obstacle j"),
+        plane_normal: Var<f64> = Decl::real("plane[{}].normal[{}]")
+            .shape(&[np, 3])
+            .parameter()
+            .unit("1")
+            .starts((0..np).flat_map(|_| [0.0, 0.0, 1.0]).collect())
+            .doc("normal of plane obstacle j (any length > 0)"),
+    }
+}
+
+/// What a call of flock.fmu can fail with (the log line's text).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FmuError {
+    /// A stored FMU state of another number of agents.
+    #[error("the FMU state's network has {state} agents, this FMU {fmu}")]
+    StateAgents {
+        /// Agents in the stored state.
+        state: usize,
+        /// Agents of this FMU.
+        fmu: usize,
+    },
+    /// A stored FMU state with non-finite reference states.
+    #[error("the FMU state's reference positions or velocities are not finite")]
+    StateNotFinite,
+    /// A non-finite `agent[i].q0` or `agent[i].p0`.
+    #[error("agent[i].q0 / p0 must be finite, got {0}")]
+    InitialNotFinite(f64),
+    /// The network refused its parameters or inputs.
+    #[error(transparent)]
+    Flock(#[from] FlockError),
+    /// Outputs or a step asked for before initialisation.
+    #[error("{0}")]
+    NotInitialised(&'static str),
+    /// A step of unbounded work.
+    #[error(transparent)]
+    Work(#[from] TooMuchWork),
+    /// The reference state of an agent stopped being finite within a step.
+    #[error("reference state of agent {0} is no longer finite (non-finite inputs?)")]
+    Diverged(usize),
+}
+
+/// A fixed Real parameter of flock.fmu.
+fn param(name: &str, unit: &'static str, start: f64, doc: &str) -> Decl<f64> {
+    Decl::real(name)
+        .parameter()
+        .unit(unit)
+        .start(start)
+        .doc(doc)
+}
+
+// flock.fmu's `coupling` enumeration: the items and their names are [`Coupling::ITEMS`], in
+// crate::network beside the coupling they name.
+impl Item for Coupling {
+    const TYPE_NAME: &'static str = "FlockCoupling";
+    const DESCRIPTION: &'static str = "What the filter's forces are evaluated on";
+    const ITEMS: &'static [(&'static str, &'static str)] = &Coupling::ITEMS;
+    fn from_item(value: i32) -> Option<Self> {
+        Coupling::from_item(value)
+    }
+    fn item(self) -> i32 {
+        Coupling::item(self)
+    }
 }
 
 /// The flock FMU: variable handles plus the network (the FMU state).
@@ -173,8 +315,7 @@ impl FlockFmu {
             vz_max: v.vz_max.get(values),
             tether_q: v.tether_q.get(values),
             tether_p: v.tether_p.get(values),
-            // fmi2SetInteger admits only the enumeration's items.
-            coupling: Coupling::from_item(v.coupling.get(values)).unwrap_or_default(),
+            coupling: v.coupling.get(values),
             delta: v.delta.get(values),
             substep: Params::default().substep,
             dim: self.config.dim,
@@ -197,6 +338,7 @@ impl FlockFmu {
 
 impl Model for FlockFmu {
     type Config = FlockConfig;
+    type Error = FmuError;
 
     const INFO: ModelInfo = ModelInfo {
         name: "shoal.flock",
@@ -206,321 +348,18 @@ impl Model for FlockFmu {
     };
 
     fn declare(config: &FlockConfig, t: &mut Table) -> Self {
-        let n = config.agents;
-        let start = lattice_start(n, config.dim);
-        let dp = Params::default();
-        let bp = BetaParams::default();
-        let x = t.add(
-            Decl::real("agent[{}].x[{}]")
-                .shape(&[n, 3])
-                .input()
-                .unit("m")
-                .starts(start.clone())
-                .doc("measured position of vehicle i (N, E, D)"),
-        );
-        let v = t.add(
-            Decl::real("agent[{}].v[{}]")
-                .shape(&[n, 3])
-                .input()
-                .unit("m/s")
-                .start(0.0)
-                .doc("measured inertial velocity of vehicle i"),
-        );
-        let grad = t.add(
-            Decl::real("agent[{}].grad[{}]")
-                .shape(&[n, 3])
-                .input()
-                .unit("1/m")
-                .start(0.0)
-                .doc("gradient of F at x_i"),
-        );
-        let hess = t.add(
-            Decl::real("agent[{}].hess[{}]")
-                .shape(&[n, 6])
-                .input()
-                .unit("1/m2")
-                .start(0.0)
-                .doc("Hessian of F at x_i: xx, xy, xz, yy, yz, zz"),
-        );
-        let f = t.add(
-            Decl::real("agent[{}].F")
-                .shape(&[n])
-                .input()
-                .unit("1")
-                .start(0.0)
-                .doc("F at x_i; used only for the energy output (extension of docs/design.md §3; 0 when unconnected)"),
-        );
-        let q_ref = t.add(
-            Decl::real("agent[{}].q_ref[{}]")
-                .shape(&[n, 3])
-                .output()
-                .unit("m")
-                .doc("reference position q_i for vehicle i to track"),
-        );
-        let p_ref = t.add(
-            Decl::real("agent[{}].p_ref[{}]")
-                .shape(&[n, 3])
-                .output()
-                .unit("m/s")
-                .doc("reference velocity p_i for vehicle i to track"),
-        );
-        let lambda2 = t.add(
-            Decl::real("lambda2")
-                .output()
-                .unit("1")
-                .doc("algebraic connectivity of the weighted proximity graph of the flocking states (measured: the held x; reference: q) (a_ij = rho_h(||q_j - q_i||_sigma / r_alpha)); 0 when disconnected; exact up to 300 agents, Lanczos beyond"),
-        );
-        let links = t.add(
-            Decl::integer("links")
-                .output()
-                .doc("number of pairs of the flocking states (measured: the held x; reference: q) closer than r"),
-        );
-        let energy = t.add(
-            Decl::real("energy")
-                .output()
-                .unit("m2/s2")
-                .doc("E = V + k2 sum_i F_i + |p|^2/2 of the flocking states (measured: the held x, v; reference: q, p, F carried to q) with psi_alpha normalised to 0 beyond r (non-increasing under perfect tracking in a convex field)"),
-        );
-        let min_distance = Decl::real("min_distance")
-            .output()
-            .unit("m")
-            .doc("smallest pairwise distance of the flocking states (measured: the held x; reference: q) (x, y only in planar mode); +inf for a single agent");
-        // With one agent there is no pair, and +inf says so; with more it is an overflow.
-        let min_distance = t.add(if n == 1 {
-            min_distance.may_be_infinite()
-        } else {
-            min_distance
-        });
-        let real_param = |t: &mut Table, name: &str, unit: &'static str, start: f64, doc: &str| {
-            t.add(
-                Decl::real(name)
-                    .parameter()
-                    .unit(unit)
-                    .start(start)
-                    .doc(doc),
-            )
-        };
-        let d = real_param(t, "d", "m", dp.d, "lattice distance d (paper: 7 m)");
-        let r = real_param(t, "r", "m", dp.r, "interaction range r > d (paper: 1.2 d)");
-        let epsilon = real_param(
-            t,
-            "epsilon",
-            "1/m2",
-            dp.epsilon,
-            "sigma-norm parameter (paper: 0.1); d_alpha = ||d||_sigma, r_alpha = ||r||_sigma",
-        );
-        let a = real_param(
-            t,
-            "a",
-            "1",
-            dp.a,
-            "action-function constant a, 0 < a <= b (paper: 5)",
-        );
-        let b = real_param(t, "b", "1", dp.b, "action-function constant b (paper: 5)");
-        let h = real_param(
-            t,
-            "h",
-            "1",
-            dp.h,
-            "bump-function parameter h in (0, 1) (paper: 0.2)",
-        );
-        let c = real_param(t, "c", "1/s", dp.c, "friction c");
-        let k1 = real_param(
-            t,
-            "k1",
-            "1",
-            dp.k1,
-            "Newton (Hessian) gain of the gamma-agent",
-        );
-        let k2 = real_param(
-            t,
-            "k2",
-            "1",
-            dp.k2,
-            "gradient gain of the gamma-agent (0.1 for the paper's 3D field; about 30 for its planar field)",
-        );
-        let v_max = real_param(
-            t,
-            "v_max",
-            "m/s",
-            dp.v_max,
-            "speed limit of the reference |p_ref|, for vehicles that cannot follow the paper's filter; 0 = none (the paper)",
-        );
-        let vz_max = real_param(
-            t,
-            "vz_max",
-            "m/s",
-            dp.vz_max,
-            "limit of the vertical reference speed |p_ref[3]| (3D), for vehicles that climb slowly; 0 = none (the paper)",
-        );
-        let tether_q = real_param(
-            t,
-            "tether_q",
-            "1/s",
-            dp.tether_q,
-            "tether of q_ref to the measured x: q_ref' = p_ref - tether_q (q_ref - x); zero under perfect tracking; 0 = none (the paper)",
-        );
-        let tether_p = real_param(
-            t,
-            "tether_p",
-            "1/s",
-            dp.tether_p,
-            "tether of p_ref to the measured v: p_ref' = ... - tether_p (p_ref - v); zero under perfect tracking; 0 = none (the paper)",
-        );
-        let coupling_type = t.enumeration(
-            "FlockCoupling",
-            "What the filter's forces are evaluated on",
-            &Coupling::ITEMS,
-        );
-        let coupling = t.add(
-            Decl::enumeration("coupling", coupling_type)
-                .parameter()
-                .start(dp.coupling.item())
-                .doc("reference (the default: the filter on its own q, p; stable with vehicles slower than the filter) or measured (the paper's eq. 9); both identical under perfect tracking; see the crate docs"),
-        );
-        let delta = real_param(
-            t,
-            "delta",
-            "m",
-            dp.delta,
-            "reference coupling: dead-zone radius of the tethers, which act on q_ref - x (m) and p_ref - v (m/s) only beyond it; unused by measured",
-        );
-        let q0 = t.add(
-            Decl::real("agent[{}].q0[{}]")
-                .shape(&[n, 3])
-                .parameter()
-                .unit("m")
-                .starts(start)
-                .doc("initial reference position (set it to the vehicle's start position)"),
-        );
-        let p0 = t.add(
-            Decl::real("agent[{}].p0[{}]")
-                .shape(&[n, 3])
-                .parameter()
-                .unit("m/s")
-                .start(0.0)
-                .doc("initial reference velocity"),
-        );
-        let c_f = real_param(
-            t,
-            "theorem2.c_F",
-            "1/m2",
-            4.0,
-            "Lipschitz constant of grad F for the Theorem 2 margin (4 for the paper's 3D field)",
-        );
-        let gamma_out = real_param(
-            t,
-            "theorem2.gamma_out",
-            "1",
-            4.06,
-            "tracking performance of the vehicles for the Theorem 2 margin (paper: 4.06)",
-        );
-        let beta_d = real_param(
-            t,
-            "beta.d",
-            "m",
-            bp.d_beta,
-            "distance kept from obstacles d' (Olfati-Saber: 0.6 d)",
-        );
-        let beta_r = real_param(
-            t,
-            "beta.r",
-            "m",
-            bp.r_beta,
-            "obstacle sensing range r' (1.2 d')",
-        );
-        let beta_h = real_param(
-            t,
-            "beta.h",
-            "1",
-            bp.h_beta,
-            "bump parameter of the obstacle terms",
-        );
-        let beta_c1 = real_param(t, "beta.c1", "1", bp.c1, "gain of the obstacle repulsion");
-        let beta_c2 = real_param(
-            t,
-            "beta.c2",
-            "1/s",
-            bp.c2,
-            "gain of the obstacle velocity matching",
-        );
-        let (ns, np) = (config.spheres, config.planes);
-        let sphere_centre = t.add(
-            Decl::real("sphere[{}].centre[{}]")
-                .shape(&[ns, 3])
-                .parameter()
-                .unit("m")
-                .start(0.0)
-                .doc("centre of sphere obstacle j"),
-        );
-        let sphere_radius = t.add(
-            Decl::real("sphere[{}].radius")
-                .shape(&[ns])
-                .parameter()
-                .unit("m")
-                .start(1.0)
-                .min(0.0)
-                .doc("radius of sphere obstacle j"),
-        );
-        let plane_point = t.add(
-            Decl::real("plane[{}].point[{}]")
-                .shape(&[np, 3])
-                .parameter()
-                .unit("m")
-                .start(0.0)
-                .doc("a point of plane obstacle j"),
-        );
-        let plane_normal = t.add(
-            Decl::real("plane[{}].normal[{}]")
-                .shape(&[np, 3])
-                .parameter()
-                .unit("1")
-                .starts((0..np).flat_map(|_| [0.0, 0.0, 1.0]).collect())
-                .doc("normal of plane obstacle j (any length > 0)"),
-        );
+        let start = lattice_start(config.agents, config.dim);
         FlockFmu {
             config: config.clone(),
-            v: Vars {
-                x,
-                v,
-                grad,
-                hess,
-                f,
-                q_ref,
-                p_ref,
-                lambda2,
-                links,
-                energy,
-                min_distance,
-                d,
-                r,
-                epsilon,
-                a,
-                b,
-                h,
-                c,
-                k1,
-                k2,
-                v_max,
-                vz_max,
-                tether_q,
-                tether_p,
-                coupling,
-                delta,
-                q0,
-                p0,
-                c_f,
-                gamma_out,
-                beta_d,
-                beta_r,
-                beta_h,
-                beta_c1,
-                beta_c2,
-                sphere_centre,
-                sphere_radius,
-                plane_point,
-                plane_normal,
-            },
+            v: Vars::declare(
+                t,
+                config.agents,
+                &start,
+                &Params::default(),
+                &BetaParams::default(),
+                config.spheres,
+                config.planes,
+            ),
             net: None,
             grid: CellGrid::new(),
         }
@@ -532,16 +371,15 @@ impl Model for FlockFmu {
         self.v.clone_from(&live.v);
     }
 
-    fn check_state(&self, _values: &Values) -> Result<(), String> {
+    fn check_state(&self, _values: &Values) -> Result<(), FmuError> {
         let Some(net) = &self.net else {
             return Ok(());
         };
         if net.len() != self.config.agents {
-            return Err(format!(
-                "the FMU state's network has {} agents, this FMU {}",
-                net.len(),
-                self.config.agents
-            ));
+            return Err(FmuError::StateAgents {
+                state: net.len(),
+                fmu: self.config.agents,
+            });
         }
         if !net
             .q()
@@ -550,19 +388,19 @@ impl Model for FlockFmu {
             .flatten()
             .all(|x| x.is_finite())
         {
-            return Err("the FMU state's reference positions or velocities are not finite".into());
+            return Err(FmuError::StateNotFinite);
         }
         Ok(())
     }
 
-    fn initialize(&mut self, values: &mut Values, ctx: &mut Context) -> Result<(), String> {
+    fn initialize(&mut self, values: &mut Values, ctx: &mut Context) -> Result<(), FmuError> {
         let params = self.params(values);
         let q0 = rows3(self.v.q0.of(values));
         let p0 = rows3(self.v.p0.of(values));
         if let Some(bad) = q0.iter().chain(&p0).flatten().find(|x| !x.is_finite()) {
-            return Err(format!("agent[i].q0 / p0 must be finite, got {bad}"));
+            return Err(FmuError::InitialNotFinite(*bad));
         }
-        let net = Network::new(params, q0, p0).map_err(|e| e.to_string())?;
+        let net = Network::new(params, q0, p0)?;
         let p = &net.dynamics().params;
         let t2 = theorem2(
             &net.dynamics().kernel,
@@ -578,11 +416,10 @@ impl Model for FlockFmu {
         Ok(())
     }
 
-    fn outputs(&mut self, values: &mut Values, _ctx: &mut Context) -> Result<(), String> {
-        let net = self
-            .net
-            .as_ref()
-            .ok_or("flock outputs read before initialisation")?;
+    fn outputs(&mut self, values: &mut Values, _ctx: &mut Context) -> Result<(), FmuError> {
+        let net = self.net.as_ref().ok_or(FmuError::NotInitialised(
+            "flock outputs read before initialisation",
+        ))?;
         let (q, p) = (net.q(), net.p());
         for (dst, src) in [(self.v.q_ref, q), (self.v.p_ref, p)] {
             for (o, s) in dst.of_mut(values).chunks_exact_mut(3).zip(src) {
@@ -624,8 +461,11 @@ impl Model for FlockFmu {
         Ok(())
     }
 
-    fn step(&mut self, values: &mut Values, h: f64, _ctx: &mut Context) -> Result<(), String> {
-        let net = self.net.as_mut().ok_or("doStep before initialisation")?;
+    fn step(&mut self, values: &mut Values, h: f64, _ctx: &mut Context) -> Result<(), FmuError> {
+        let net = self
+            .net
+            .as_mut()
+            .ok_or(FmuError::NotInitialised("doStep before initialisation"))?;
         fmu_core::check_step_work(h, net.dynamics().params.substep, "the filter's sub-step")?;
         let (x, v) = (rows3(self.v.x.of(values)), rows3(self.v.v.of(values)));
         let (grad, hess) = (rows3(self.v.grad.of(values)), rows6(self.v.hess.of(values)));
@@ -637,18 +477,14 @@ impl Model for FlockFmu {
                 grad: &grad,
                 hess: &hess,
             },
-        )
-        .map_err(|e| e.to_string())?;
+        )?;
         if let Some(i) = net
             .q()
             .iter()
             .chain(net.p())
             .position(|s| !s.iter().all(|c| c.is_finite()))
         {
-            return Err(format!(
-                "reference state of agent {} is no longer finite (non-finite inputs?)",
-                i % net.len() + 1
-            ));
+            return Err(FmuError::Diverged(i % net.len() + 1));
         }
         Ok(())
     }

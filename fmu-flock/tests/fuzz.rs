@@ -12,10 +12,10 @@ fn new() -> Instance<FlockFmu> {
 
 #[test]
 fn damaged_states_are_refused_or_stepped() {
-    fuzz::fuzz_states(new, 5, &[]);
+    fuzz::fuzz_states(new, 5);
 }
 
 #[test]
 fn random_setter_sequences_return() {
-    fuzz::fuzz_setters(new, &[]);
+    fuzz::fuzz_setters(new);
 }

@@ -3,6 +3,7 @@
 import os
 import pathlib
 import subprocess
+import zipfile
 
 import pytest
 
@@ -21,6 +22,11 @@ def shoal_binary() -> pathlib.Path:
 
 def fmu_binaries() -> pathlib.Path:
     return pathlib.Path(os.environ.get("SHOAL_FMU_BINARIES", ROOT / "target" / "fmu" / "release"))
+
+
+def test_hook_binaries() -> pathlib.Path:
+    """The tests' own build of the FMU binaries with their test hooks (`make fmus`)."""
+    return pathlib.Path(os.environ.get("SHOAL_TEST_FMU_BINARIES", ROOT / "target" / "fmu-test" / "release"))
 
 
 def shoal(*args: str, check: bool = True, timeout: float | None = None) -> subprocess.CompletedProcess:
@@ -52,3 +58,19 @@ def fmus20(tmp_path_factory) -> pathlib.Path:
 def fmus1(tmp_path_factory) -> pathlib.Path:
     """A one-agent export with the default configuration (instantiable without resources)."""
     return export(tmp_path_factory.mktemp("fmu1"), "--agents", "1")
+
+
+@pytest.fixture(scope="session")
+def field_with_test_hooks(fmus20, tmp_path_factory) -> pathlib.Path:
+    """fmus20's field.fmu with the binary of the tests' own build (fmu-field feature `test-hooks`):
+    the same interface and GUID, plus a panic on request (`fmi2_raw.panic_on_step`) for the
+    fmi2Fatal path. The product's binary has no such hook."""
+    lib = test_hook_binaries() / "libfield.so"
+    if not lib.is_file():
+        pytest.fail(f"{lib} not found: build with `make fmus` (or set SHOAL_TEST_FMU_BINARIES)")
+    out = tmp_path_factory.mktemp("field-hooks") / "field.fmu"
+    with zipfile.ZipFile(fmus20 / "field.fmu") as src, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
+        for item in src.infolist():
+            data = lib.read_bytes() if item.filename == "binaries/linux64/field.so" else src.read(item)
+            dst.writestr(item, data)
+    return out

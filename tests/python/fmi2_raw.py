@@ -2,6 +2,8 @@
 the statuses and log lines it returns, without fmpy's exception wrapping. Log messages are
 formatted by fmpy's native logger proxy (the FMI logger is variadic)."""
 
+import contextlib
+import os
 import pathlib
 import zipfile
 from ctypes import (CDLL, POINTER, byref, c_char, c_char_p, c_double, c_int, c_size_t, c_uint,
@@ -53,6 +55,21 @@ SIGNATURES = {
     "fmi2GetBooleanStatus": (c_int, [c_void_p, c_int, POINTER(c_int)]),
     "fmi2GetStringStatus": (c_int, [c_void_p, c_int, POINTER(c_char_p)]),
 }
+
+
+# fmu-field's test hook (feature `test-hooks`, only in the tests' build of field.fmu, see
+# conftest.field_with_test_hooks): while this is set, fmi2DoStep panics.
+PANIC_ON_STEP = "SHOAL_TEST_PANIC_ON_STEP"
+
+
+@contextlib.contextmanager
+def panic_on_step():
+    """Makes the test-hook build of field.fmu panic in fmi2DoStep within the block."""
+    os.environ[PANIC_ON_STEP] = "1"
+    try:
+        yield
+    finally:
+        del os.environ[PANIC_ON_STEP]
 
 
 def vrs(*values):

@@ -377,21 +377,21 @@ def test_f8_outputs_that_overflow_from_finite_inputs_are_errors(unpacked):
 PANIC = """
 import pathlib, sys
 sys.path.insert(0, {here!r})
-from fmi2_raw import RawFmu, vrs, ints, FATAL, OK
+from fmi2_raw import RawFmu, panic_on_step, FATAL, OK
 f = RawFmu(pathlib.Path({fmu!r}), pathlib.Path({dir!r}))
 c = f.instantiate()
 assert f.EnterInitializationMode(c) == OK and f.ExitInitializationMode(c) == OK
-assert f.SetBoolean(c, vrs(f.vr["debug.panic_on_step"]), 1, ints(1)) == OK
-assert f.DoStep(c, 0.0, 0.1, 1) == FATAL
+with panic_on_step():
+    assert f.DoStep(c, 0.0, 0.1, 1) == FATAL
 print("\\n".join(m for _, _, _, m in f.log))
 f.FreeInstance(c)
 """
 
 
-def test_f17_a_model_panic_reaches_the_log_and_not_stderr(fmus20, tmp_path):
-    script = PANIC.format(here=HERE, fmu=str(fmus20 / "field.fmu"), dir=str(tmp_path / "x"))
+def test_f17_a_model_panic_reaches_the_log_and_not_stderr(field_with_test_hooks, tmp_path):
+    script = PANIC.format(here=HERE, fmu=str(field_with_test_hooks), dir=str(tmp_path / "x"))
     r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120,
                        env={**os.environ, "RUST_BACKTRACE": "full"})
     assert r.returncode == 0, r.stderr
-    assert "panicked" in r.stdout and "debug.panic_on_step" in r.stdout and "fmu.rs" in r.stdout
+    assert "panicked" in r.stdout and "SHOAL_TEST_PANIC_ON_STEP" in r.stdout and "fmu.rs" in r.stdout
     assert r.stderr == "", r.stderr

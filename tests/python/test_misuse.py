@@ -9,7 +9,7 @@ from ctypes import byref, c_char, c_char_p, c_double, c_int, c_size_t, c_void_p
 
 import pytest
 
-from fmi2_raw import DISCARD, ERROR, FATAL, OK, RawFmu, ints, reals, vrs
+from fmi2_raw import DISCARD, ERROR, FATAL, OK, PANIC_ON_STEP, RawFmu, ints, panic_on_step, reals, vrs
 
 STATES = ["instantiated", "initialization", "stepComplete", "terminated", "error", "fatal"]
 LIVE = {"instantiated", "initialization", "stepComplete", "terminated"}
@@ -38,11 +38,12 @@ LEGAL = {
 }
 
 
-FMUS = ["field", "flock", "auv"]
+# field-hooks: field.fmu built with its test hook, which can panic (for the fatal state).
+FMUS = ["field", "flock", "auv", "field-hooks"]
 
 
 @pytest.fixture(scope="session")
-def unpacked(fmus20, tmp_path_factory):
+def unpacked(fmus20, field_with_test_hooks, tmp_path_factory):
     """Each FMU of the 20-agent export unpacked and loaded once for the whole session. Every
     test makes its own instances, and the binaries keep no globals, so sharing the library is
     what a host does too; unpacking per test would load one more copy per test (the binaries
@@ -51,7 +52,9 @@ def unpacked(fmus20, tmp_path_factory):
 
     def get(name):
         if name not in loaded:
-            loaded[name] = RawFmu(fmus20 / f"{name}.fmu", tmp_path_factory.mktemp(f"unpacked-{name}"))
+            path = field_with_test_hooks if name == "field-hooks" else fmus20 / f"{name}.fmu"
+            loaded[name] = RawFmu(path, tmp_path_factory.mktemp(f"unpacked-{name}"))
+            loaded[name].test_hooks = name == "field-hooks"
         return loaded[name]
 
     return get
@@ -64,8 +67,8 @@ def any_fmu(request, unpacked):
 
 @pytest.fixture()
 def fmu(unpacked):
-    """field.fmu, which has a debug parameter that panics (for the fatal state)."""
-    return unpacked("field")
+    """field.fmu with its test hook, which panics on request (for the fatal state)."""
+    return unpacked("field-hooks")
 
 
 def pick(f, causality, types=("Real",), variability=None):
@@ -76,7 +79,7 @@ def pick(f, causality, types=("Real",), variability=None):
 
 
 def states_of(f):
-    return STATES if "debug.panic_on_step" in f.vr else [s for s in STATES if s != "fatal"]
+    return STATES if f.test_hooks else [s for s in STATES if s != "fatal"]
 
 
 def reach(f, state):
@@ -99,8 +102,8 @@ def reach(f, state):
     if state == "error":
         assert f.DoStep(c, 0.0, -1.0, 1) == ERROR
     if state == "fatal":
-        assert f.SetBoolean(c, vrs(f.vr["debug.panic_on_step"]), 1, ints(1)) == OK
-        assert f.DoStep(c, 0.0, 0.1, 1) == FATAL
+        with panic_on_step():
+            assert f.DoStep(c, 0.0, 0.1, 1) == FATAL
     return c, snap, buf
 
 
@@ -248,7 +251,7 @@ def test_status_queries(any_fmu):
 
 def test_a_panic_is_fatal_and_the_process_lives(fmu):
     c, snap, _ = reach(fmu, "fatal")
-    assert any(s == FATAL and "panicked" in m and "debug.panic_on_step" in m for _, s, _, m in fmu.log)
+    assert any(s == FATAL and "panicked" in m and PANIC_ON_STEP in m for _, s, _, m in fmu.log)
     assert fmu.DoStep(c, 0.0, 0.1, 1) == ERROR
     assert fmu.Reset(c) == ERROR
     fmu.FreeFMUstate(c, byref(snap))
