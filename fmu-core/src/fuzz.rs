@@ -46,6 +46,8 @@ pub enum Mutation {
     /// Overwrite 1, 2, 4 or 8 bytes at an offset with a raw word (or an interesting double),
     /// then recompute the checksum: what a crafted state looks like.
     Word(usize, u8, u64),
+    /// Overwrite 8 bytes at an offset with one of the interesting doubles (NaN, inf, huge,
+    /// tiny), checksum recomputed.
     Double(usize, usize),
     /// Replace the GUID with other bytes of the same length, checksum recomputed: a state of
     /// another model or export.
@@ -160,12 +162,19 @@ pub fn exercise_state<M: Model>(i: &mut Instance<M>, bytes: &[u8]) {
 /// One call of a random sequence.
 #[derive(Debug, Clone)]
 pub enum Op {
+    /// `fmi2SetReal` of one value reference.
     Real(u32, f64),
+    /// `fmi2SetInteger` of one value reference.
     Integer(u32, i32),
+    /// `fmi2SetBoolean` of one value reference.
     Boolean(u32, bool),
+    /// `fmi2SetString` of one value reference.
     String(u32, String),
+    /// Enter and exit initialisation mode.
     Initialise,
+    /// `fmi2DoStep` by this many seconds.
     Step(f64),
+    /// `fmi2Reset`.
     Reset,
 }
 

@@ -65,7 +65,7 @@ def field_with_test_hooks(fmus20, tmp_path_factory) -> pathlib.Path:
     """fmus20's field.fmu with the binary of the tests' own build (fmu-field feature `test-hooks`):
     the same interface and GUID, plus a panic on request (`fmi2_raw.panic_on_step`) for the
     fmi2Fatal path. The product's binary has no such hook."""
-    lib = test_hook_binaries() / "libfield.so"
+    lib = test_hook_binaries() / "libfmu_field.so"
     if not lib.is_file():
         pytest.fail(f"{lib} not found: build with `make fmus` (or set SHOAL_TEST_FMU_BINARIES)")
     out = tmp_path_factory.mktemp("field-hooks") / "field.fmu"

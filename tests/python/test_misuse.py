@@ -311,3 +311,13 @@ def test_logging_uses_the_callback_and_honours_set_debug_logging(fmu):
     assert fmu.lines_since(mark)[0][2] == "logStatusError"
     fmu.FreeFMUstate(c, byref(snap))
     fmu.FreeInstance(c)
+
+
+def test_the_product_binary_has_no_test_hook(unpacked):
+    """The panic on request exists only in the tests' build: the exported field.fmu steps on."""
+    f = unpacked("field")
+    c, snap, _ = reach(f, "stepComplete")
+    with panic_on_step():
+        assert f.DoStep(c, 0.0, 0.1, 1) == OK
+    f.FreeFMUstate(c, byref(snap))
+    f.FreeInstance(c)
