@@ -848,6 +848,23 @@ impl Table {
     }
 }
 
+/// Something a model declares into its [`Table`]: a [`Decl`] (one block), or a group of blocks
+/// such as a parameter record (see [`crate::parameters!`]). [`crate::variables!`] calls it for
+/// every field.
+pub trait Declaration {
+    /// The model's handle on what was declared.
+    type Handle;
+    /// Declares into `table` and returns the handle.
+    fn declare_in(self, table: &mut Table) -> Self::Handle;
+}
+
+impl<T> Declaration for Decl<T> {
+    type Handle = Var<T>;
+    fn declare_in(self, table: &mut Table) -> Var<T> {
+        table.add(self)
+    }
+}
+
 #[cfg(test)]
 mod row_tests {
     use super::*;
@@ -878,22 +895,5 @@ mod row_tests {
                 assert_eq!(ranged, scanned, "shape {shape:?}, row {row}");
             }
         }
-    }
-}
-
-/// Something a model declares into its [`Table`]: a [`Decl`] (one block), or a group of blocks
-/// such as a parameter record (see [`crate::parameters!`]). [`crate::variables!`] calls it for
-/// every field.
-pub trait Declaration {
-    /// The model's handle on what was declared.
-    type Handle;
-    /// Declares into `table` and returns the handle.
-    fn declare_in(self, table: &mut Table) -> Self::Handle;
-}
-
-impl<T> Declaration for Decl<T> {
-    type Handle = Var<T>;
-    fn declare_in(self, table: &mut Table) -> Var<T> {
-        table.add(self)
     }
 }
