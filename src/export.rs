@@ -11,28 +11,16 @@ use fmu_flock::{FlockConfig, FlockFmu};
 use crate::error::{CliError, CliResult};
 use crate::package::{binary_dirs, check_interrupt, find_binary, fmu_files, write_fmu};
 
-#[derive(Debug, Clone, Copy, serde::Deserialize, PartialEq, Eq, clap::ValueEnum)]
-#[serde(rename_all = "snake_case")]
-#[value(rename_all = "snake_case")]
-/// The kind of field.fmu, by its enumeration item name.
-pub enum FieldKind {
-    /// The paper's 3D quadratic field.
-    Quadratic,
-    /// A sum of Gaussian sources.
-    Gaussian,
-    /// Gaussian sources drifting at their velocities.
-    TimeVarying,
-}
+/// field.fmu's kind: its item names are written once, in fmu-field's enumeration.
+pub use fmu_field::FieldKind;
 
-impl FieldKind {
-    /// The enumeration item name field.fmu takes.
-    pub fn item(self) -> &'static str {
-        match self {
-            FieldKind::Quadratic => "quadratic",
-            FieldKind::Gaussian => "gaussian",
-            FieldKind::TimeVarying => "time_varying",
-        }
-    }
+/// Parses a field kind by its item name (`--field gaussian`).
+pub fn parse_field_kind(name: &str) -> Result<FieldKind, String> {
+    use fmu_core::Item as _;
+    FieldKind::from_name(name).ok_or_else(|| {
+        let items: Vec<&str> = FieldKind::ITEMS.iter().map(|(n, _)| *n).collect();
+        format!("{name:?}: one of {}", items.join(", "))
+    })
 }
 
 /// The FMUs an export writes, by model identifier.
@@ -178,9 +166,10 @@ pub fn field_config(opts: &ExportOptions) -> ExportConfig<FieldFmu> {
         start: opts.starts.get("field").cloned().unwrap_or_default(),
     };
     if let Some(kind) = &opts.field_kind {
-        field
-            .start
-            .insert("kind".into(), serde_json::Value::String(kind.item().into()));
+        field.start.insert(
+            "kind".into(),
+            serde_json::Value::String(fmu_core::Item::name(*kind).into()),
+        );
     }
     field
 }

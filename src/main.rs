@@ -45,7 +45,7 @@ enum Command {
         agents: usize,
         /// Default kind of field.fmu: quadratic (the paper's 3D field), gaussian (its planar
         /// field) or time_varying.
-        #[arg(long, value_enum)]
+        #[arg(long, value_parser = export::parse_field_kind)]
         field: Option<export::FieldKind>,
         /// Number of Gaussian sources in field.fmu.
         #[arg(long, default_value_t = 2)]

@@ -245,7 +245,10 @@ pub fn load_with(path: &Path, limits: &RunLimits) -> Result<Loaded, String> {
             if f.kind != FieldKind::Quadratic && f.sources.is_empty() {
                 return Err(bad(
                     "field.sources",
-                    format!("kind {} needs at least one source", f.kind.item()),
+                    format!(
+                        "kind {} needs at least one source",
+                        fmu_core::Item::name(f.kind)
+                    ),
                 ));
             }
             if f.kind == FieldKind::Quadratic && !f.sources.is_empty() {

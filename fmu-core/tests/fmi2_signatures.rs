@@ -20,6 +20,7 @@ struct NoConfig;
 
 impl Model for Nothing {
     type Config = NoConfig;
+    type Error = std::convert::Infallible;
     const INFO: ModelInfo = ModelInfo {
         name: "test.nothing",
         identifier: "nothing",
@@ -31,15 +32,15 @@ impl Model for Nothing {
         Nothing
     }
 
-    fn initialize(&mut self, _: &mut Values, _: &mut Context) -> Result<(), String> {
+    fn initialize(&mut self, _: &mut Values, _: &mut Context) -> Result<(), Self::Error> {
         Ok(())
     }
 
-    fn outputs(&mut self, _: &mut Values, _: &mut Context) -> Result<(), String> {
+    fn outputs(&mut self, _: &mut Values, _: &mut Context) -> Result<(), Self::Error> {
         Ok(())
     }
 
-    fn step(&mut self, _: &mut Values, _: f64, _: &mut Context) -> Result<(), String> {
+    fn step(&mut self, _: &mut Values, _: f64, _: &mut Context) -> Result<(), Self::Error> {
         Ok(())
     }
 }

@@ -11,7 +11,7 @@ use crate::master::{
     VarRef,
 };
 
-use super::{FieldKind, HelixCfg, Loaded, VehicleModel, param, vehicle_name};
+use super::{HelixCfg, Loaded, VehicleModel, param, vehicle_name};
 
 /// Where the FMUs of a system are.
 #[derive(Debug, Clone)]
@@ -126,7 +126,7 @@ impl Loaded {
         if let (Some(field), Some(flock)) = (&s.field, &s.flock) {
             let mut fp = vec![(
                 "kind".to_string(),
-                ParamValue::String(field.kind.item().into()),
+                ParamValue::String(fmu_core::Item::name(field.kind).into()),
             )];
             if let Some(c) = field.centre {
                 for (k, x) in c.iter().enumerate() {
@@ -334,11 +334,7 @@ impl Loaded {
         let f = self.scenario.field.as_ref()?;
         let paper = fmu_field::Field::paper_3d();
         Some(fmu_field::Field {
-            kind: match f.kind {
-                FieldKind::Quadratic => fmu_field::FieldKind::Quadratic,
-                FieldKind::Gaussian => fmu_field::FieldKind::Gaussian,
-                FieldKind::TimeVarying => fmu_field::FieldKind::TimeVarying,
-            },
+            kind: f.kind,
             quadratic: fmu_field::Quadratic::new(
                 f.centre.unwrap_or(paper.quadratic.centre),
                 f.weight.unwrap_or([

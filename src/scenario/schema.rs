@@ -58,7 +58,8 @@ pub struct ExperimentCfg {
     pub initial_inputs: InitialInputs,
 }
 
-pub use crate::export::FieldKind;
+/// field.fmu's `kind`; a scenario names it by its item name (`kind = "gaussian"`).
+pub use fmu_field::FieldKind;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
