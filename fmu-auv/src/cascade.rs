@@ -43,6 +43,12 @@
 //!   Below `STATION_ENTER` of reference speed (until above `STATION_LEAVE`) the loop keeps
 //!   station instead ([`crate::station`]): outputs from the centre of gravity's error directly,
 //!   driving both ways, which the handle point cannot do at rest.
+//!   The guide's rate of turn is estimated from its velocity through the water (`turn_rate`)
+//!   and fed forward: the trailer turns with it, the rates get it, the handle reference points
+//!   where the axis points in that steady turn (into it by the sideslip angle, `steady_turn`)
+//!   and the thrust gets the sideslip's Coriolis force. A turn tighter than `CURVE_ENTER` of
+//!   radius (until wider than `CURVE_LEAVE`) is out of the handle point's reach: the loop
+//!   tracks the curve with the centre of gravity instead ([`crate::curve`]).
 //!   The thrust gets a feedforward `d_u |u_r| u_r` of the surge drag at the guide's speed
 //!   through the water along the body axis, `u_r = w . R e1`.
 //!   Guidance around the linear loop (`shaped_error`): small errors reach it unchanged; a large
@@ -89,6 +95,25 @@ const GUIDE_SPEED: f64 = 0.2;
 /// Bar length l_t [m] of the handle direction's trailer (`trailer_direction`), at least the
 /// handle distance l.
 const TRAILER_LENGTH: f64 = 0.4;
+/// Time constant [s] of the estimate of the guide's rate of turn (`turn_rate`): long against
+/// the communication steps the reference is held over (its velocity changes only at them),
+/// short against the turns it is to follow.
+const TURN_FILTER: f64 = 1.0;
+/// Largest turn [rad] of the guide's velocity one update contributes to that estimate: a
+/// reference that reverses (a flock's turn back) jumps, it does not turn at a rate, and the
+/// trailer alone turns the handle round (`trailer_direction`). It bounds the rates seen at
+/// 0.15 rad per communication step (1.5 rad/s at the scenarios' 0.1 s). (0.5 let the
+/// reversing reference of tests/cascade.rs run 1.98 m off; 0.15: 0.71 m, 1.57 m without
+/// the feedforward.)
+const TURN_JUMP: f64 = 0.15;
+/// Speed through the water [m/s] below which the guide's direction, and so its turn, means
+/// nothing.
+const TURN_MIN_SPEED: f64 = 0.02;
+/// Radii [m] of the guide's turn below which the body loop tracks the curve
+/// (`crate::curve`) and above which it returns to the linear loop: the handle point is 0.2 m
+/// ahead, and the linear loop followed the helix's 3 m well.
+const CURVE_ENTER: f64 = 0.3;
+const CURVE_LEAVE: f64 = 0.6;
 /// Rate [1/s] of the integral action on the centre of gravity's error (measured on the helix,
 /// RMS after 10 s / after 100 s: 0.05: 15 / 0.2 mm, 0.1: 12 / 0.1 mm, 0.2: 14 / 3.5 mm; and the
 /// 0.3 m/s references leaving in 35 directions: 17, 24, 36 mm after 120 s).
@@ -177,6 +202,12 @@ pub struct BodyAux {
     pub integral: [f64; 3],
     /// Station keeping (`crate::station`), the mode for still and slow references.
     pub station: Station,
+    /// The guide's velocity through the water [m/s] (NED) at the last update.
+    pub water_prev: [f64; 3],
+    /// Estimate of the rate [rad/s] (NED) at which that velocity turns (`turn_rate`).
+    pub turn: [f64; 3],
+    /// Curve tracking (`crate::curve`), the mode for tightly turning references.
+    pub curve: bool,
 }
 
 impl BodyAux {
@@ -192,30 +223,43 @@ impl BodyAux {
             guide: position,
             integral: [0.0; 3],
             station: Station::default(),
+            water_prev: [0.0; 3],
+            turn: [0.0; 3],
+            curve: false,
         }
     }
 
+    /// The layout of `to_vec`: 23 numbers.
+    pub const LEN: usize = 23;
+
     pub fn to_vec(self) -> Vec<f64> {
-        let mut v = Vec::with_capacity(16);
+        let mut v = Vec::with_capacity(Self::LEN);
         v.extend_from_slice(&self.attitude_ref);
         v.extend_from_slice(&self.direction);
         v.extend_from_slice(&self.guide);
         v.extend_from_slice(&self.integral);
         v.extend_from_slice(&self.station.to_array());
+        v.extend_from_slice(&self.water_prev);
+        v.extend_from_slice(&self.turn);
+        v.push(if self.curve { 1.0 } else { 0.0 });
         v
     }
 
     pub fn from_slice(v: &[f64]) -> Option<Self> {
-        match *v {
-            [a, b, c, d, e, g1, g2, g3, i1, i2, i3, s1, s2, s3, s4, s5] => Some(Self {
-                attitude_ref: [a, b],
-                direction: [c, d, e],
-                guide: [g1, g2, g3],
-                integral: [i1, i2, i3],
-                station: Station::from_array([s1, s2, s3, s4, s5]),
-            }),
-            _ => None,
+        if v.len() != Self::LEN {
+            return None;
         }
+        let three = |i: usize| [v[i], v[i + 1], v[i + 2]];
+        Some(Self {
+            attitude_ref: [v[0], v[1]],
+            direction: three(2),
+            guide: three(5),
+            integral: three(8),
+            station: Station::from_array([v[11], v[12], v[13], v[14], v[15]]),
+            water_prev: three(16),
+            turn: three(19),
+            curve: v[22] != 0.0,
+        })
     }
 }
 
@@ -240,8 +284,12 @@ pub struct Cascade {
 pub struct BodyLimits {
     /// Quadratic surge drag d_u [kg/m] of the thrust feedforward.
     pub surge_drag: f64,
-    /// Surge inertia m11 = m - X_udot [kg] (station keeping's speed loop).
+    /// Surge inertia m11 = m - X_udot [kg] (station keeping's speed loop, the steady turn).
     pub surge_mass: f64,
+    /// Sway (= heave) inertia m22 = m - Y_vdot [kg] and quadratic damping d_v [kg/m] of the
+    /// steady turn's sideslip (`steady_turn`).
+    pub sway_mass: f64,
+    pub sway_drag: f64,
     /// Largest |theta_d| [rad].
     pub pitch_max: f64,
     /// Largest |f| [N] the body loop commands: half of what the rotors give together, the
@@ -259,6 +307,8 @@ impl BodyLimits {
         Self {
             surge_drag: p.damping()[0],
             surge_mass: p.m_total()[0],
+            sway_mass: p.m_total()[1],
+            sway_drag: p.damping()[1],
             pitch_max: sin_max.asin().min(PITCH_MAX),
             thrust_max: 0.5 * 4.0 * p.rotor_max,
         }
@@ -348,9 +398,31 @@ impl Cascade {
                 // What the vehicle must do through the water: the guide's velocity less the
                 // current's, which carries the vehicle along.
                 let w: [f64; 3] = std::array::from_fn(|i| pg[i] - c[i]);
+                let turn = turn_rate(&self.aux.turn, &self.aux.water_prev, &w, dt);
+                self.aux.turn = turn;
+                self.aux.water_prev = w;
                 self.aux.direction =
-                    trailer_direction(&self.aux.direction, &w, dt, self.limits.pitch_max);
-                let (e, rho) = Self::body_signals(x, &g, handle, &self.aux.direction);
+                    trailer_direction(&self.aux.direction, &w, &turn, dt, self.limits.pitch_max);
+                // The handle reference points where the axis points in the turn the guide
+                // makes, which is not where the vehicle travels (`steady_turn`).
+                if self.curve_tracks(x, &w, &turn) {
+                    let target = crate::curve::Target {
+                        point: g,
+                        water_velocity: w,
+                        turn,
+                    };
+                    self.outer_out = crate::curve::command(
+                        x,
+                        &target,
+                        c,
+                        self.aux.attitude_ref,
+                        &self.limits,
+                        RATE_MAX,
+                    );
+                    return;
+                }
+                let (heading, sideslip) = steady_turn(&self.aux.direction, &w, &turn, &self.limits);
+                let (e, rho) = Self::body_signals(x, &g, handle, &heading);
                 let z = self.aux.integral;
                 let mut y = [0.0; 3];
                 self.outer.step(
@@ -363,27 +435,35 @@ impl Cascade {
                 // a steady speed costs a steady lag (0.34 m at 0.3 m/s after 600 s, still growing).
                 // Forward only: a reference moving backwards along the axis is to be turned to,
                 // not backed after (see `shaped_error`).
+                // Turn feedforward: the guide's rate of turn as body rates, and the thrust that
+                // holds the surge against the sideslip's Coriolis force, m22 |omega| |v| (the
+                // linear loop, designed on a straight path, would otherwise take it from an
+                // error: a 0.1 m circle at 0.05 m/s needs 0.09 N of it and 0.5 rad/s, and
+                // without it the vehicle orbited at 2.5 times the reference's speed).
                 let r = rotation(x[3], x[4], x[5]);
                 let axis = r.column(0).into_owned();
                 let along = (axis[0] * w[0] + axis[1] * w[1] + axis[2] * w[2]).max(0.0);
-                let feedforward = self.limits.surge_drag * along * along;
+                let rates = r.transpose() * nalgebra::Vector3::from(turn);
+                let turning = norm3(&turn) * sideslip * self.limits.sway_mass;
+                let feedforward = [
+                    self.limits.surge_drag * along * along + turning,
+                    rates[1],
+                    rates[2],
+                ];
                 let f_max = self.limits.thrust_max;
+                let wanted: [f64; 3] = std::array::from_fn(|i| y[i] + feedforward[i]);
                 self.outer_out = [
-                    (y[0] + feedforward).clamp(-f_max, f_max),
-                    y[1].clamp(-RATE_MAX, RATE_MAX),
-                    y[2].clamp(-RATE_MAX, RATE_MAX),
+                    wanted[0].clamp(-f_max, f_max),
+                    wanted[1].clamp(-RATE_MAX, RATE_MAX),
+                    wanted[2].clamp(-RATE_MAX, RATE_MAX),
                 ];
-                let applied = [
-                    self.outer_out[0] - feedforward,
-                    self.outer_out[1],
-                    self.outer_out[2],
-                ];
-                let dy: [f64; 3] = std::array::from_fn(|i| applied[i] - y[i]);
+                let dy: [f64; 3] =
+                    std::array::from_fn(|i| self.outer_out[i] - feedforward[i] - y[i]);
                 self.outer.correct(&dy);
                 // (Not `dy != 0`: `(y + feedforward) - feedforward` rounds.)
-                let saturated = (y[0] + feedforward).abs() > f_max
-                    || y[1].abs() > RATE_MAX
-                    || y[2].abs() > RATE_MAX;
+                let saturated = wanted[0].abs() > f_max
+                    || wanted[1].abs() > RATE_MAX
+                    || wanted[2].abs() > RATE_MAX;
                 // Integral action on the centre of gravity's error (what `track_error`
                 // measures), in body axes, where a steady offset along a path is constant.
                 // Anti-windup: it integrates only while the guide is on the reference, the loop
@@ -394,7 +474,7 @@ impl Cascade {
                 let moving = water_speed >= INTEGRAL_MIN_SPEED;
                 let pitch_free =
                     self.aux.attitude_ref[0].abs() < INTEGRAL_PITCH_SHARE * self.limits.pitch_max;
-                let t = self.aux.direction;
+                let t = heading;
                 let aligned = axis[0] * t[0] + axis[1] * t[1] + axis[2] * t[2] > INTEGRAL_ALIGNMENT;
                 if on && linear && moving && pitch_free && aligned && !saturated {
                     let ew = nalgebra::Vector3::from_fn(|i, _| g[i] - x[i]);
@@ -430,6 +510,28 @@ impl Cascade {
             self.outer.reset();
         }
         self.aux.station.engaged
+    }
+
+    /// Switches the body loop between curve tracking and the linear loop on the radius
+    /// `|w| / |omega|` [m] of the guide's turn (hysteresis between `CURVE_ENTER` and
+    /// `CURVE_LEAVE`, horizontal turns only) and says whether it tracks the curve. Leaving, the
+    /// linear loop starts as from rest, as it does leaving station keeping.
+    fn curve_tracks(&mut self, x: &State, w: &[f64; 3], turn: &[f64; 3]) -> bool {
+        let (speed, rate) = (w[0].hypot(w[1]), turn[2].abs());
+        if !self.aux.curve && speed < CURVE_ENTER * rate {
+            self.aux.curve = true;
+        } else if self.aux.curve && speed > CURVE_LEAVE * rate {
+            let keep = self.aux;
+            self.aux = BodyAux {
+                attitude_ref: keep.attitude_ref,
+                guide: keep.guide,
+                water_prev: keep.water_prev,
+                turn: keep.turn,
+                ..BodyAux::at_rest([x[0], x[1], x[2]], [x[3], x[4], x[5]])
+            };
+            self.outer.reset();
+        }
+        self.aux.curve
     }
 
     pub fn update_inner(&mut self, x: &State) {
@@ -518,8 +620,17 @@ fn guide_step(prev: &[f64; 3], q: &[f64; 3], p: &[f64; 3], dt: f64) -> ([f64; 3]
 /// equilibrium is unstable, it also turns to starboard at `-t . w / l_t` (the way
 /// `shaped_error` turns the vehicle). Its elevation stays within the pitch the vehicle holds,
 /// `pitch_max` [rad]: a steeper `t` would put the handle reference where the vehicle's axis
-/// cannot point.
-fn trailer_direction(t: &[f64; 3], w: &[f64; 3], dt: f64, pitch_max: f64) -> [f64; 3] {
+/// cannot point. It also turns with the guide's estimated rate of turn `turn` [rad/s]
+/// (`turn_rate`): on a curved path the trailer alone lags, and behind a reference turning
+/// faster than `|w| / l_t` (a 0.1 m circle at 0.05 m/s turns at 0.5 rad/s, the bar at most
+/// 0.125) it ends up inside the circle; with the turn it stays on the path's tangent.
+fn trailer_direction(
+    t: &[f64; 3],
+    w: &[f64; 3],
+    turn: &[f64; 3],
+    dt: f64,
+    pitch_max: f64,
+) -> [f64; 3] {
     let along = t[0] * w[0] + t[1] * w[1] + t[2] * w[2];
     if !along.is_finite() {
         return *t;
@@ -532,8 +643,10 @@ fn trailer_direction(t: &[f64; 3], w: &[f64; 3], dt: f64, pitch_max: f64) -> [f6
     };
     let back = (-along).max(0.0);
     let k = dt / TRAILER_LENGTH;
-    let moved: [f64; 3] =
-        std::array::from_fn(|i| t[i] + k * (w[i] - along * t[i] + back * starboard[i]));
+    let spun = cross(turn, t);
+    let moved: [f64; 3] = std::array::from_fn(|i| {
+        t[i] + k * (w[i] - along * t[i] + back * starboard[i]) + dt * spun[i]
+    });
     let norm = (moved[0] * moved[0] + moved[1] * moved[1] + moved[2] * moved[2]).sqrt();
     if norm.is_nan() || norm <= 1e-9 {
         return *t;
@@ -545,6 +658,87 @@ fn trailer_direction(t: &[f64; 3], w: &[f64; 3], dt: f64, pitch_max: f64) -> [f6
     }
     let scale = pitch_max.cos() / h;
     [u[0] * scale, u[1] * scale, sin_max.copysign(u[2])]
+}
+
+/// The estimate of the rate [rad/s] (NED) at which the guide's velocity through the water
+/// turns, after one update of period `dt` from `w_prev` to `w` [m/s]: the turn of the update,
+/// at most `TURN_JUMP`, as a rate, filtered over `TURN_FILTER`. The reference's velocity is
+/// held over each communication step and changes only at the next: the filter makes those
+/// steps a rate. Slower than `TURN_MIN_SPEED` the direction means nothing and the estimate
+/// decays.
+fn turn_rate(prev: &[f64; 3], w_prev: &[f64; 3], w: &[f64; 3], dt: f64) -> [f64; 3] {
+    let (a, b) = (norm3(w_prev), norm3(w));
+    let mut raw = [0.0; 3];
+    if a >= TURN_MIN_SPEED && b >= TURN_MIN_SPEED {
+        let c = cross(w_prev, w);
+        let sin = norm3(&c);
+        let angle = sin.atan2(dot3(w_prev, w)).min(TURN_JUMP);
+        if sin > 0.0 && sin.is_finite() && angle.is_finite() {
+            raw = c.map(|ci| ci / sin * angle / dt);
+        }
+    }
+    let alpha = dt / (TURN_FILTER + dt);
+    let next: [f64; 3] = std::array::from_fn(|i| prev[i] + alpha * (raw[i] - prev[i]));
+    let len = norm3(&next);
+    if len > RATE_MAX {
+        next.map(|c| c * RATE_MAX / len)
+    } else {
+        next
+    }
+}
+
+/// Where the axis points, and the sideslip [m/s] it makes, in the steady turn at `turn`
+/// [rad/s] of a vehicle travelling through the water at `w` [m/s] along the path's tangent
+/// `t`. Without sway thrust the centripetal force is the sway's damping: in body axes
+/// `m11 u r = -d_v |v| v` (Table 1's sway equation, steady), so a turn slides the vehicle
+/// outwards at `|v| = sqrt(m11 |u r| / d_v)` with `u^2 + v^2 = |w|^2`, and its axis points into
+/// the turn by the sideslip angle `atan(|v| / u)`. A 0.1 m circle at 0.05 m/s: u = 0.025 m/s,
+/// |v| = 0.043 m/s, 60 degrees; the helix (3 m, 0.094 m/s): 13 degrees. Regulating the handle
+/// point along the tangent instead, the loop fought the slide. (Heave takes the sway's
+/// figures: the Hippocampus is symmetric about its axis, Table 1.)
+fn steady_turn(
+    t: &[f64; 3],
+    w: &[f64; 3],
+    turn: &[f64; 3],
+    limits: &BodyLimits,
+) -> ([f64; 3], f64) {
+    let speed = norm3(w);
+    // Only the part of the turn that turns the tangent.
+    let along = dot3(turn, t);
+    let omega: [f64; 3] = std::array::from_fn(|i| turn[i] - along * t[i]);
+    let rate = norm3(&omega);
+    let inward = cross(&omega, t);
+    let inward_len = norm3(&inward);
+    if !(speed > 0.0 && rate > 0.0 && inward_len > 0.0) || limits.sway_drag <= 0.0 {
+        return (*t, 0.0);
+    }
+    let k = limits.surge_mass * rate / limits.sway_drag;
+    let u = 0.5 * ((k * k + 4.0 * speed * speed).sqrt() - k);
+    let slide = (speed * speed - u * u).max(0.0).sqrt();
+    let beta = slide.atan2(u);
+    let (sb, cb) = beta.sin_cos();
+    let axis: [f64; 3] = std::array::from_fn(|i| cb * t[i] + sb * inward[i] / inward_len);
+    if axis.iter().all(|c| c.is_finite()) {
+        (axis, slide)
+    } else {
+        (*t, 0.0)
+    }
+}
+
+fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn norm3(a: &[f64; 3]) -> f64 {
+    dot3(a, a).sqrt()
+}
+
+fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 #[cfg(test)]
@@ -608,7 +802,7 @@ mod tests {
         let mut t = [1.0, 0.0, 0.0];
         let w = [0.0, 0.02, 0.0];
         for _ in 0..100_000 {
-            let next = trailer_direction(&t, &w, dt, 0.43);
+            let next = trailer_direction(&t, &w, &[0.0; 3], dt, 0.43);
             let turn = (next[0] * t[0] + next[1] * t[1] + next[2] * t[2])
                 .min(1.0)
                 .acos();
@@ -617,18 +811,92 @@ mod tests {
         }
         assert!((t[1] - 1.0).abs() < 1e-9, "{t:?}");
         // Still: it keeps its direction.
-        assert_eq!(trailer_direction(&t, &[0.0; 3], dt, 0.43), t);
+        assert_eq!(trailer_direction(&t, &[0.0; 3], &[0.0; 3], dt, 0.43), t);
     }
 
     #[test]
     fn pulled_dead_astern_the_trailer_turns_to_starboard_and_keeps_within_the_pitch_limit() {
-        let t = trailer_direction(&[1.0, 0.0, 0.0], &[-0.2, 0.0, 0.0], 0.033, 0.43);
+        let t = trailer_direction(&[1.0, 0.0, 0.0], &[-0.2, 0.0, 0.0], &[0.0; 3], 0.033, 0.43);
         assert!(t[1] > 0.0, "{t:?}");
         // Pulled straight down it pitches down to the limit, no further.
         let mut t = [1.0, 0.0, 0.0];
         for _ in 0..10_000 {
-            t = trailer_direction(&t, &[0.0, 0.0, 0.2], 0.033, 0.43);
+            t = trailer_direction(&t, &[0.0, 0.0, 0.2], &[0.0; 3], 0.033, 0.43);
         }
         assert!((t[2] - 0.43f64.sin()).abs() < 1e-12 && t[0] > 0.0, "{t:?}");
+    }
+
+    #[test]
+    fn the_turn_estimate_makes_held_steps_a_rate_and_a_reversal_at_most_a_jump() {
+        // A velocity turning at 0.5 rad/s, held over 0.1 s communication steps, seen every
+        // 33 ms: after 10 s the estimate is the rate within 5 % (the held steps ripple it).
+        let (dt, rate, speed) = (0.033, 0.5, 0.05);
+        let at = |t: f64| {
+            let a = rate * (t / 0.1).floor() * 0.1;
+            [speed * a.cos(), speed * a.sin(), 0.0]
+        };
+        let (mut turn, mut prev) = ([0.0; 3], at(0.0));
+        for k in 1..=300 {
+            let w = at(k as f64 * dt);
+            turn = turn_rate(&turn, &prev, &w, dt);
+            prev = w;
+        }
+        assert!(turn[0] == 0.0 && turn[1] == 0.0, "{turn:?}");
+        assert!((turn[2] - rate).abs() < 0.05 * rate, "{turn:?}");
+        // A reference that reverses: the estimate turns the direction by at most `TURN_JUMP`
+        // in all (the filter's integral is the update's clamped angle).
+        let (mut turn, mut total) = ([0.0; 3], 0.0);
+        let (before, after) = ([0.2, 0.05, 0.0], [-0.2, 0.05, 0.0]);
+        turn = turn_rate(&turn, &before, &after, dt);
+        total += turn[2].abs() * dt;
+        for _ in 0..10_000 {
+            turn = turn_rate(&turn, &after, &after, dt);
+            total += turn[2].abs() * dt;
+        }
+        assert!(total <= TURN_JUMP * (1.0 + 1e-9), "{total}");
+        // Too slow to have a direction: nothing.
+        let slow = turn_rate(&[0.0; 3], &[0.01, 0.0, 0.0], &[0.0, 0.01, 0.0], dt);
+        assert_eq!(slow, [0.0; 3]);
+    }
+
+    #[test]
+    fn the_steady_turn_is_the_plants_own() {
+        // Independent truth: the 6-DOF plant itself, driven open loop with a constant thrust
+        // and yaw torque until it turns steadily. Given its speed through the water and its
+        // turn rate, `steady_turn` must predict its sideslip and where its axis points.
+        use crate::plant::{Hippocampus, state};
+        let p = HippoParams::default();
+        let plant = Hippocampus::new(p).unwrap();
+        let limits = BodyLimits::of(&p);
+        let mut x = state([0.0; 3], [0.0; 3], [0.0; 6]);
+        let (u_cmd, _) = plant.actuate(0.1, &[0.0, 0.0, 0.01]);
+        for _ in 0..300_000 {
+            x = plant.rk4(&x, 1e-3, &u_cmd, &nalgebra::Vector3::zeros());
+        }
+        let (u, v, r) = (x[6], x[7], x[11]);
+        let speed = u.hypot(v);
+        assert!(
+            r > 0.2 && speed > 0.02,
+            "not a tight turn: u {u} v {v} r {r}"
+        );
+        // In the turn's own frame: the path's tangent north, turning to starboard.
+        let (axis, slide) = steady_turn(
+            &[1.0, 0.0, 0.0],
+            &[speed, 0.0, 0.0],
+            &[0.0, 0.0, r],
+            &limits,
+        );
+        assert!((slide - v.abs()).abs() < 0.02 * v.abs(), "{slide} vs {v}");
+        let beta = (-v).atan2(u);
+        assert!(
+            (axis[1].atan2(axis[0]) - beta).abs() < 0.01,
+            "{axis:?} vs {beta}"
+        );
+        // Straight on, nothing changes.
+        let t = [0.6, 0.0, 0.8];
+        assert_eq!(
+            steady_turn(&t, &[0.1, 0.0, 0.0], &[0.0; 3], &limits),
+            (t, 0.0)
+        );
     }
 }

@@ -18,6 +18,7 @@
 pub mod anti_windup;
 pub mod cascade;
 pub mod controller;
+pub mod curve;
 pub mod fmu;
 pub mod guide;
 pub mod lpv_model;

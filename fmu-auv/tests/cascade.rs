@@ -615,13 +615,13 @@ fn a_vehicle_holds_station_in_a_slow_current() {
 }
 
 #[test]
-#[ignore = "issue 11 item 2 (b), not reached yet: 2.54 x the speed, 0.48 m off (the linear loop); \
-            station keeping on it (thresholds raised above 0.05 m/s) 1.13 x, 0.35 m"]
 fn a_slow_small_circle_is_followed_without_orbiting() {
     // Issue 11 item 2: a 0.1 m circle at 0.05 m/s, starting on the vehicle at rest along its
     // axis: after the first 30 s the vehicle moves at most 1.5 times the reference's speed and
     // its CG stays within 0.1 m of the reference. Measured with the linear loop on it (the
-    // handle point 0.2 m ahead runs a 0.22 m circle): 2.54 times the speed, 0.48 m off.
+    // handle point 0.2 m ahead runs a 0.22 m circle): 2.54 times the speed, 0.48 m off; with
+    // station keeping on it 1.13 times, 0.35 m. With curve tracking (`fmu_auv::curve`): 1.03
+    // times, 3.3 mm.
     let (radius, speed) = (0.1, 0.05);
     let w = speed / radius;
     let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
