@@ -653,3 +653,53 @@ fn a_slow_small_circle_is_followed_without_orbiting() {
         "{worst_speed} m/s, {worst_err} m"
     );
 }
+
+#[test]
+fn tight_circles_either_way_are_followed_without_orbiting() {
+    // The same bar (issue 11 item 2) on other tight circles: to port and to starboard, inside
+    // curve tracking's radius (0.3 m) and beyond it, where the linear loop with the turn fed
+    // forward follows (`fmu_auv::cascade`).
+    let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
+    let mut failures = vec![];
+    for (radius, speed, side) in [
+        (0.1, 0.05, -1.0),
+        (0.2, 0.08, -1.0),
+        (0.25, 0.1, 1.0),
+        (0.5, 0.1, 1.0),
+        (1.0, 0.15, -1.0),
+    ] {
+        let w = speed / radius;
+        let (mut worst_speed, mut worst_err) = (0.0f64, 0.0f64);
+        fly_in(
+            &set,
+            150.0,
+            [0.0; 3],
+            |t| {
+                (
+                    [
+                        radius * (w * t).sin(),
+                        side * radius * (1.0 - (w * t).cos()),
+                        0.0,
+                    ],
+                    [speed * (w * t).cos(), side * speed * (w * t).sin(), 0.0],
+                )
+            },
+            |t, o, e| {
+                if t > 30.0 {
+                    worst_speed = worst_speed.max(o.v.iter().map(|c| c * c).sum::<f64>().sqrt());
+                    worst_err = worst_err.max(e);
+                }
+            },
+        );
+        eprintln!(
+            "{radius} m circle at {speed} m/s to {}: after 30 s vehicle speed up to {:.2} x the \
+             reference's, CG within {worst_err:.4} m",
+            if side > 0.0 { "starboard" } else { "port" },
+            worst_speed / speed
+        );
+        if !(worst_speed <= 1.5 * speed && worst_err <= 0.1) {
+            failures.push((radius, speed, side, worst_speed, worst_err));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:?}");
+}
