@@ -114,9 +114,10 @@ const TURN_MIN_SPEED: f64 = 0.02;
 /// ahead, and the linear loop followed the helix's 3 m well.
 const CURVE_ENTER: f64 = 0.3;
 const CURVE_LEAVE: f64 = 0.6;
-/// Rate [1/s] of the integral action on the centre of gravity's error (measured on the helix before the turn feedforward,
-/// RMS after 10 s / after 100 s: 0.05: 15 / 0.2 mm, 0.1: 12 / 0.1 mm, 0.2: 14 / 3.5 mm; and the
-/// 0.3 m/s references leaving in 35 directions: 17, 24, 36 mm after 120 s).
+/// Rate [1/s] of the integral action on the centre of gravity's error (measured on the helix
+/// before the turn feedforward, RMS after 10 s / after 100 s: 0.05: 15 / 0.2 mm, 0.1: 12 /
+/// 0.1 mm, 0.2: 14 / 3.5 mm; and the 0.3 m/s references leaving in 35 directions: 17, 24,
+/// 36 mm after 120 s; with it, 0.1: 6.4 / 0.1 mm).
 const INTEGRAL_RATE: f64 = 0.1;
 /// Largest integral action [m] (the helix needs about 0.1).
 const INTEGRAL_MAX: f64 = 0.2;
