@@ -349,13 +349,10 @@ def test_source_seeking_3d_centroid_settles_on_the_source(runs_3d, seed):
     assert f["within_0_5_from"] <= 120.0, f
 
 
-CROSSING = pytest.mark.xfail(strict=True, reason="seed 3: two vehicles catching up with their references "
-                             "(up to 5.9 m behind at 20 s) pass 3.94 m apart at t = 56.5 s while their "
-                             "references are 6.79 m apart; the reference coupling has no repulsion on the "
-                             "vehicles' own positions (issue 11 stays open on this)")
-
-
-@pytest.mark.parametrize("seed", [1, 2, pytest.param(3, marks=CROSSING), 4, 5])
+# Seed 3 used to fail here: two vehicles catching up with their references (up to 5.9 m behind at
+# 20 s) passed 3.94 m apart at t = 56.5 s. With auv.fmu's turn feedforward and curve tracking
+# (fmu-auv/src/cascade.rs, curve.rs) its closest pair after 20 s is 4.43 m.
+@pytest.mark.parametrize("seed", SEEDS)
 def test_source_seeking_3d_keeps_pairs_apart(runs_3d, seed):
     """No two vehicles closer than 0.6 d after 20 s."""
     s = runs_3d[("hippocampus", seed)][0]
