@@ -19,6 +19,7 @@ pub mod anti_windup;
 mod blend;
 pub mod cascade;
 pub mod controller;
+pub mod curve;
 pub mod fmu;
 pub mod guide;
 pub mod lpv_model;

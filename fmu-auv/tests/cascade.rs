@@ -615,13 +615,13 @@ fn a_vehicle_holds_station_in_a_slow_current() {
 }
 
 #[test]
-#[ignore = "issue 11 item 2 (b), not reached yet: 2.54 x the speed, 0.48 m off (the linear loop); \
-            station keeping on it (thresholds raised above 0.05 m/s) 1.13 x, 0.35 m"]
 fn a_slow_small_circle_is_followed_without_orbiting() {
     // Issue 11 item 2: a 0.1 m circle at 0.05 m/s, starting on the vehicle at rest along its
     // axis: after the first 30 s the vehicle moves at most 1.5 times the reference's speed and
     // its CG stays within 0.1 m of the reference. Measured with the linear loop on it (the
-    // handle point 0.2 m ahead runs a 0.22 m circle): 2.54 times the speed, 0.48 m off.
+    // handle point 0.2 m ahead runs a 0.22 m circle): 2.54 times the speed, 0.48 m off; with
+    // station keeping on it 1.13 times, 0.35 m. With curve tracking (`fmu_auv::curve`): 1.03
+    // times, 3.3 mm.
     let (radius, speed) = (0.1, 0.05);
     let w = speed / radius;
     let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
@@ -652,4 +652,54 @@ fn a_slow_small_circle_is_followed_without_orbiting() {
         worst_speed <= 1.5 * speed && worst_err <= 0.1,
         "{worst_speed} m/s, {worst_err} m"
     );
+}
+
+#[test]
+fn tight_circles_either_way_are_followed_without_orbiting() {
+    // The same bar (issue 11 item 2) on other tight circles: to port and to starboard, inside
+    // curve tracking's radius (0.3 m) and beyond it, where the linear loop with the turn fed
+    // forward follows (`fmu_auv::cascade`).
+    let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
+    let mut failures = vec![];
+    for (radius, speed, side) in [
+        (0.1, 0.05, -1.0),
+        (0.2, 0.08, -1.0),
+        (0.25, 0.1, 1.0),
+        (0.5, 0.1, 1.0),
+        (1.0, 0.15, -1.0),
+    ] {
+        let w = speed / radius;
+        let (mut worst_speed, mut worst_err) = (0.0f64, 0.0f64);
+        fly_in(
+            &set,
+            150.0,
+            [0.0; 3],
+            |t| {
+                (
+                    [
+                        radius * (w * t).sin(),
+                        side * radius * (1.0 - (w * t).cos()),
+                        0.0,
+                    ],
+                    [speed * (w * t).cos(), side * speed * (w * t).sin(), 0.0],
+                )
+            },
+            |t, o, e| {
+                if t > 30.0 {
+                    worst_speed = worst_speed.max(o.v.iter().map(|c| c * c).sum::<f64>().sqrt());
+                    worst_err = worst_err.max(e);
+                }
+            },
+        );
+        eprintln!(
+            "{radius} m circle at {speed} m/s to {}: after 30 s vehicle speed up to {:.2} x the \
+             reference's, CG within {worst_err:.4} m",
+            if side > 0.0 { "starboard" } else { "port" },
+            worst_speed / speed
+        );
+        if !(worst_speed <= 1.5 * speed && worst_err <= 0.1) {
+            failures.push((radius, speed, side, worst_speed, worst_err));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:?}");
 }
