@@ -26,6 +26,7 @@ mod ssp;
 mod stability;
 mod synthesize;
 mod toml_lines;
+mod vehicle_identification;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;

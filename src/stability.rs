@@ -2,16 +2,14 @@
 //! ([`fmu_flock::stability`]) for the scenario's flock, field, start and communication step,
 //! with both couplings: the stability verdict Theorem 2 cannot give.
 
+use fmu_auv::vehicle::ModelKind;
 use fmu_field::{Field, Quadratic, Source};
-use fmu_flock::stability::{VehicleLoop, sampled_loop};
+use fmu_flock::stability::sampled_loop;
 use fmu_flock::{FieldSample, Params};
 
 use crate::master::Coupling;
-use crate::scenario::{FieldKind, Loaded};
-
-/// The vehicle model of the check: the paper's outer-loop design bandwidth, 1 rad/s, as a
-/// second-order loop with damping 0.7 (fmu_flock::stability says why this model).
-pub const VEHICLE: VehicleLoop = VehicleLoop { wb: 1.0, zeta: 0.7 };
+use crate::scenario::{FieldKind, Loaded, VehicleModel};
+use crate::vehicle_identification::identify;
 
 /// The scenario's flock parameters (flock.fmu's defaults where the scenario is silent).
 fn flock_params(loaded: &Loaded) -> Option<Params> {
@@ -96,16 +94,32 @@ pub fn report(loaded: &Loaded, coupling: Coupling) -> Option<serde_json::Value> 
     };
     let h = loaded.scenario.experiment.step;
     let gauss_seidel = coupling == Coupling::GaussSeidel;
+    // The vehicle the scenario flies (perfect tracking has none: the Hippocampus then, the
+    // vehicle its references are made for).
+    let model = match loaded.scenario.vehicles.model {
+        VehicleModel::Unicycle => ModelKind::Unicycle,
+        _ => ModelKind::Hippocampus,
+    };
+    let vehicle = match identify(model, loaded.scenario.dim, h) {
+        Ok(v) => v,
+        Err(e) => {
+            return Some(serde_json::json!({ "error": format!("vehicle identification: {e}") }));
+        }
+    };
     Some(
         match sampled_loop(
             &params,
             &loaded.positions,
             &sample,
             h,
-            VEHICLE,
+            vehicle.loops(),
             gauss_seidel,
         ) {
-            Ok(s) => serde_json::to_value(s).unwrap_or_default(),
+            Ok(s) => {
+                let mut v = serde_json::to_value(s).unwrap_or_default();
+                v["vehicle"] = serde_json::to_value(&vehicle).unwrap_or_default();
+                v
+            }
             Err(e) => serde_json::json!({ "error": e }),
         },
     )
@@ -127,6 +141,12 @@ mod tests {
             let r = report(&loaded, Coupling::GaussSeidel).unwrap();
             assert_eq!(r.get("skipped").is_some(), skipped, "{n} agents: {r}");
             assert_eq!(r.get("measured").is_some(), !skipped, "{n} agents: {r}");
+            if !skipped {
+                // With the vehicle identified from auv.fmu: eq. (9) unstable, reference stable.
+                assert_eq!(r["vehicle"]["model"], "hippocampus", "{r}");
+                let margin = |c: &str| r[c]["margin"].as_f64().unwrap();
+                assert!(margin("measured") < 0.0 && margin("reference") > 0.0, "{r}");
+            }
         }
     }
 }

@@ -56,7 +56,8 @@
 //!   |p_ref| over t >= 300 s 0.002-0.012 m/s, vehicle speed 0.003-0.021 m/s; with `measured`
 //!   (seed 1) the references run at 2.7 m/s RMS and the centroid never stays within 0.5 m;
 //! * the sampled-loop check ([`stability`]) agrees: spectral radius 1.11 for `measured` and
-//!   0.9993 for `reference` at the paper's 1 rad/s outer loop.
+//!   0.9993 for `reference` at the paper's 1 rad/s outer loop, and 1.07 and 0.9993 with the
+//!   loops shoal identifies from auv.fmu (0.61, 0.13, 0.19 rad/s forward, lateral, vertical).
 //!
 //! So `reference` is the default; `measured` stays one parameter away for the paper's exact
 //! eq. (9). shoal's own scenarios (`examples/scenarios`) state their coupling.

@@ -13,13 +13,15 @@
 //!   carried gradient `grad F(x) + hess F(x) (q - x)` is, to first order, `grad F` at `q`, so
 //!   in `reference` the same Jacobians act on `(q, p)`. The tethers' dead zone linearises to 0
 //!   for `delta > 0` (the equilibrium is inside it) and to the identity for `delta = 0`.
-//! * **Vehicles**: per axis a second-order tracking loop of bandwidth `wb` and damping `zeta`,
-//!   following what auv.fmu follows within a step, the ramp `q_c + p_c (t - t_c)` from the
-//!   references sampled at the step start: its error `e = x - r` obeys
-//!   `e'' = -wb^2 e - 2 zeta wb e'`, discretised exactly. Why this model and not the LPV loops:
-//!   the loops are designed as, and measured to behave like, a 1 rad/s outer loop around a fast
-//!   attitude loop, and the question is what that bandwidth does to the coupling; the model has
-//!   exactly that parameter. (Its handle-point geometry and nonholonomy are left out.)
+//! * **Vehicles**: per world axis a second-order tracking loop of bandwidth `wb` and damping
+//!   `zeta` ([`VehicleLoop`], one per axis: [`VehicleAxes`]), following what auv.fmu follows
+//!   within a step, the ramp `q_c + p_c (t - t_c)` from the references sampled at the step
+//!   start: its error `e = x - r` obeys `e'' = -wb^2 e - 2 zeta wb e'`, discretised exactly.
+//!   The loops are not assumed: shoal identifies them from auv.fmu's own model by fitting
+//!   [`VehicleLoop::fit_step`] to the vehicle's simulated response to a reference step along
+//!   each axis (shoal's `vehicle_identification`, which reports the fit's RMS beside it). The
+//!   model leaves out the vehicle's nonlinearity, its heading (the axes stay the world's) and
+//!   the handle-point geometry; the fit's RMS says how much of the response that costs.
 //! * **Ordering**: Jacobi (every component from the values at `t_k`, the vehicles get `q_k`)
 //!   or Gauss-Seidel in the scenarios' order field, flock, vehicles (the vehicles get the
 //!   references of `t_{k+1}`, the flock the vehicles' `x_k`). The field's gradient is taken at
@@ -48,14 +50,75 @@ pub struct VehicleLoop {
 impl VehicleLoop {
     /// The exact step of length `h` from `(x, v)` with the ramp reference `q_c + p_c t` held:
     /// coefficients `[[x_x, x_v, x_q, x_p], [v_x, v_v, v_q, v_p]]`.
-    fn step(&self, h: f64) -> [[f64; 4]; 2] {
+    pub fn step(&self, h: f64) -> [[f64; 4]; 2] {
         let a = nalgebra::Matrix2::new(0.0, 1.0, -self.wb * self.wb, -2.0 * self.zeta * self.wb);
         let e = (a * h).exp();
         let (e00, e01, e10, e11) = (e[(0, 0)], e[(0, 1)], e[(1, 0)], e[(1, 1)]);
         // x1 = q_c + h p_c + e00 (x - q_c) + e01 (v - p_c); v1 = p_c + e10 (x - q_c) + e11 (v - p_c).
         [[e00, e01, 1.0 - e00, h - e01], [e10, e11, -e10, 1.0 - e11]]
     }
+
+    /// The positions at `h, 2h, ..., n h` after the reference steps from 0 to `amplitude` (held,
+    /// zero reference velocity) with the vehicle at rest at 0.
+    pub fn step_response(&self, h: f64, n: usize, amplitude: f64) -> Vec<f64> {
+        let c = self.step(h);
+        let (mut x, mut v) = (0.0, 0.0);
+        (0..n)
+            .map(|_| {
+                (x, v) = (
+                    c[0][0] * x + c[0][1] * v + c[0][2] * amplitude,
+                    c[1][0] * x + c[1][1] * v + c[1][2] * amplitude,
+                );
+                x
+            })
+            .collect()
+    }
+
+    /// The loop whose [`VehicleLoop::step_response`] fits `samples` (positions at `h, 2h, ...`
+    /// after a reference step of `amplitude`) best in the least-squares sense, and the RMS of
+    /// what it misses (m). A grid over `wb` in [0.02, 20] rad/s (logarithmic) and `zeta` in
+    /// [0.05, 5], refined five times about the best point: two parameters, no gradient needed,
+    /// and no local minimum of a coarse start can trap it (nalgebra and the workspace have no
+    /// bounded least-squares solver, so it is written here).
+    pub fn fit_step(h: f64, amplitude: f64, samples: &[f64]) -> (VehicleLoop, f64) {
+        let cost = |vl: VehicleLoop| -> f64 {
+            let model = vl.step_response(h, samples.len(), amplitude);
+            let sq: f64 = model
+                .iter()
+                .zip(samples)
+                .map(|(m, s)| (m - s).powi(2))
+                .sum();
+            (sq / samples.len() as f64).sqrt()
+        };
+        let (mut lw, mut lz) = ((0.02f64).ln(), (0.05f64).ln());
+        let (mut hw, mut hz) = ((20.0f64).ln(), (5.0f64).ln());
+        let mut best = (VehicleLoop { wb: 1.0, zeta: 1.0 }, f64::INFINITY);
+        const N: usize = 40;
+        for _ in 0..6 {
+            for i in 0..=N {
+                for j in 0..=N {
+                    let vl = VehicleLoop {
+                        wb: (lw + (hw - lw) * i as f64 / N as f64).exp(),
+                        zeta: (lz + (hz - lz) * j as f64 / N as f64).exp(),
+                    };
+                    let c = cost(vl);
+                    if c < best.1 {
+                        best = (vl, c);
+                    }
+                }
+            }
+            // Refine: four grid cells either side of the best point.
+            let (cw, cz) = (best.0.wb.ln(), best.0.zeta.ln());
+            let (dw, dz) = (4.0 * (hw - lw) / N as f64, 4.0 * (hz - lz) / N as f64);
+            (lw, hw, lz, hz) = (cw - dw, cw + dw, cz - dz, cz + dz);
+        }
+        best
+    }
 }
+
+/// The vehicles' loops along the world axes x, y, z (identical vehicles; z unused in planar
+/// mode).
+pub type VehicleAxes = [VehicleLoop; 3];
 
 /// The field's gradients and Hessians at the positions `x`.
 fn sample_at(
@@ -119,10 +182,11 @@ pub fn loop_matrix(
     ax: &DMatrix<f64>,
     av: &DMatrix<f64>,
     h: f64,
-    vehicle: VehicleLoop,
+    vehicle: &VehicleAxes,
     gauss_seidel: bool,
 ) -> DMatrix<f64> {
     let m = ax.nrows();
+    let dims = if params.planar() { 2 } else { 3 };
     let eye = DMatrix::<f64>::identity(m, m);
     // The flock's rows [q1; p1] as blocks over (q, p, x, v).
     let mut flock = DMatrix::zeros(2 * m, 4 * m);
@@ -169,26 +233,33 @@ pub fn loop_matrix(
             }
         }
     }
-    let vs = vehicle.step(h);
+    // The vehicles' step per axis: coefficient `c` of the output `r` (x, v) on (x, v, q, p) as a
+    // diagonal over the state index 3 i + k (i the agent, k the axis).
+    let steps: Vec<[[f64; 4]; 2]> = vehicle[..dims].iter().map(|v| v.step(h)).collect();
+    let diag = |r: usize, c: usize| -> DMatrix<f64> {
+        DMatrix::from_diagonal(&nalgebra::DVector::from_fn(m, |row, _| {
+            steps[row % dims][r][c]
+        }))
+    };
     let mut out = DMatrix::zeros(4 * m, 4 * m);
     out.view_mut((0, 0), (2 * m, 4 * m)).copy_from(&flock);
-    for (r, coeff) in vs.iter().enumerate() {
+    for r in 0..2 {
         let row = 2 + r;
         // The vehicle's own state.
         let mut own = out.view_mut((row * m, 2 * m), (m, m));
-        own += &eye * coeff[0];
+        own += diag(r, 0);
         let mut own = out.view_mut((row * m, 3 * m), (m, m));
-        own += &eye * coeff[1];
+        own += diag(r, 1);
         // The references it follows: q_k, p_k (Jacobi) or q_{k+1}, p_{k+1} (Gauss-Seidel).
         if gauss_seidel {
-            let refs = flock.rows(0, m) * coeff[2] + flock.rows(m, m) * coeff[3];
+            let refs = diag(r, 2) * flock.rows(0, m) + diag(r, 3) * flock.rows(m, m);
             let mut view = out.view_mut((row * m, 0), (m, 4 * m));
             view += refs;
         } else {
             let mut q = out.view_mut((row * m, 0), (m, m));
-            q += &eye * coeff[2];
+            q += diag(r, 2);
             let mut p = out.view_mut((row * m, m), (m, m));
-            p += &eye * coeff[3];
+            p += diag(r, 3);
         }
     }
     out
@@ -218,8 +289,8 @@ pub struct Verdict {
 /// The check for both couplings, as summary.json reports it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SampledLoop {
-    /// The vehicle model.
-    pub vehicle: VehicleLoop,
+    /// The vehicles' loops along x, y, z.
+    pub vehicle: VehicleAxes,
     /// Communication step (s).
     pub h: f64,
     /// `"jacobi"` or `"gauss-seidel"`.
@@ -279,7 +350,7 @@ pub fn sampled_loop(
     q0: &[[f64; 3]],
     field: &dyn Fn(&[f64; 3]) -> FieldSample,
     h: f64,
-    vehicle: VehicleLoop,
+    vehicle: VehicleAxes,
     gauss_seidel: bool,
 ) -> Result<SampledLoop, String> {
     let (eq, equilibrium_speed) =
@@ -291,7 +362,7 @@ pub fn sampled_loop(
             coupling,
             ..params.clone()
         };
-        let rho = spectral_radius(&loop_matrix(&p, &ax, &av, h, vehicle, gauss_seidel))
+        let rho = spectral_radius(&loop_matrix(&p, &ax, &av, h, &vehicle, gauss_seidel))
             .ok_or("the eigenvalues of the sampled loop did not converge")?;
         Ok(Verdict {
             spectral_radius: rho,

@@ -36,7 +36,7 @@ fn the_verdicts_match_the_runs() {
     // The paper's 1 rad/s outer loop: eq. (9) is unstable (its references boiled at the speed
     // limit), the reference coupling stable (the runs settle), with either ordering.
     for gs in [false, true] {
-        let s = sampled_loop(&scenario_3d(), &start(1), &field, 0.1, PAPER_LOOP, gs).unwrap();
+        let s = sampled_loop(&scenario_3d(), &start(1), &field, 0.1, [PAPER_LOOP; 3], gs).unwrap();
         eprintln!(
             "3D scenario, wb = 1 rad/s, {}: measured rho {:.4}, reference rho {:.4} (equilibrium |p| {:.1e} m/s)",
             s.ordering,
@@ -66,7 +66,7 @@ fn the_verdicts_match_the_runs() {
             &start(1),
             &field,
             0.1,
-            VehicleLoop { wb, zeta: 0.7 },
+            [VehicleLoop { wb, zeta: 0.7 }; 3],
             gs,
         )
         .unwrap()
@@ -156,6 +156,43 @@ fn vehicle_rk4(vl: VehicleLoop, h: f64, (x, v): (f64, f64), (q, p): (f64, f64)) 
     (q + p * h + e, p + de)
 }
 
+/// Different loops per axis, so that the check's per-axis assembly is tested too.
+const AXES: [VehicleLoop; 3] = [
+    VehicleLoop { wb: 1.0, zeta: 0.7 },
+    VehicleLoop { wb: 0.4, zeta: 1.3 },
+    VehicleLoop { wb: 2.0, zeta: 0.5 },
+];
+
+#[test]
+fn the_step_fit_recovers_a_known_loop_from_an_independent_simulation() {
+    // The truth: RK4 (1000 sub-steps per 0.1 s) of e'' = -wb^2 e - 2 zeta wb e' for a held
+    // reference step, not the exact discretisation the fit's model uses.
+    for truth in AXES.iter().chain(&[VehicleLoop {
+        wb: 0.15,
+        zeta: 2.5,
+    }]) {
+        let (h, amplitude) = (0.1, 0.5);
+        let (mut x, mut v) = (0.0, 0.0);
+        let samples: Vec<f64> = (0..400)
+            .map(|_| {
+                (x, v) = vehicle_rk4(*truth, h, (x, v), (amplitude, 0.0));
+                x
+            })
+            .collect();
+        let (fit, rms) = VehicleLoop::fit_step(h, amplitude, &samples);
+        eprintln!("truth {truth:?}: fit {fit:?}, rms {rms:.1e} m");
+        assert!(
+            (fit.wb / truth.wb - 1.0).abs() < 1e-3,
+            "{fit:?} vs {truth:?}"
+        );
+        assert!(
+            (fit.zeta / truth.zeta - 1.0).abs() < 1e-3,
+            "{fit:?} vs {truth:?}"
+        );
+        assert!(rms < 1e-5 * amplitude, "{rms}");
+    }
+}
+
 #[test]
 fn the_linear_loop_predicts_a_small_perturbation_of_the_nonlinear_cosimulation() {
     // Linear tethers (delta = 0) so that every term of both couplings takes part.
@@ -171,7 +208,7 @@ fn the_linear_loop_predicts_a_small_perturbation_of_the_nonlinear_cosimulation()
             let dynamics = Dynamics::new(params.clone()).unwrap();
             let (ax, av) = jacobians(&dynamics, &eq, &field);
             let h = 0.1;
-            let m = loop_matrix(&params, &ax, &av, h, PAPER_LOOP, gs);
+            let m = loop_matrix(&params, &ax, &av, h, &AXES, gs);
             // z = (q, p, x, v) - equilibrium, `size` m (m/s) at random.
             let run = |size: f64| -> (f64, f64, f64) {
                 let mut rng = common::rng(9);
@@ -214,12 +251,8 @@ fn the_linear_loop_predicts_a_small_perturbation_of_the_nonlinear_cosimulation()
                     };
                     for i in 0..20 {
                         for k in 0..3 {
-                            (x[i][k], v[i][k]) = vehicle_rk4(
-                                PAPER_LOOP,
-                                h,
-                                (x[i][k], v[i][k]),
-                                (rq[i][k], rp[i][k]),
-                            );
+                            (x[i][k], v[i][k]) =
+                                vehicle_rk4(AXES[k], h, (x[i][k], v[i][k]), (rq[i][k], rp[i][k]));
                         }
                     }
                     z = &m * z;

@@ -315,9 +315,12 @@ def test_source_seeking_3d_with_hippocampus_vehicles(runs_3d, seed):
     s = runs_3d[("hippocampus", seed)][0]
     assert s["vehicles"] == "hippocampus"
     check_3d_outcome(s)
-    # The sampled loop at the paper's 1 rad/s: eq. (9) unstable, the shipped coupling stable.
+    # The sampled loop with the vehicle identified from auv.fmu: eq. (9) unstable, the shipped
+    # coupling stable.
     loop = s["sampled_loop"]
-    assert loop["ordering"] == "gauss-seidel" and loop["vehicle"]["wb"] == 1.0
+    assert loop["ordering"] == "gauss-seidel" and loop["vehicle"]["model"] == "hippocampus"
+    assert len(loop["vehicle"]["axes"]) == 3 and loop["vehicle"]["source"].startswith("identified")
+    assert all(a["rms"] < 0.1 * loop["vehicle"]["amplitude"] for a in loop["vehicle"]["axes"]), loop
     assert loop["measured"]["margin"] < 0 < loop["reference"]["margin"], loop
 
 
