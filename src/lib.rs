@@ -62,3 +62,5 @@ mod symbols;
 pub mod synthesize;
 #[cfg(feature = "simulate")]
 mod toml_lines;
+#[cfg(feature = "simulate")]
+mod vehicle_identification;
