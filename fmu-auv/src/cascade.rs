@@ -81,8 +81,12 @@ use crate::station::Station;
 /// The frame the outer controller works in (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum OuterFrame {
+    /// The paper's layout: error `q_eff - [N E D]` in world axes [m], scheduling
+    /// (theta, psi, u, v, w), outputs (f [N], theta_d, psi_d [rad]).
     #[default]
     World,
+    /// shoal's body loop: the body-axes error [m] of the handle point l ahead of the centre of
+    /// gravity, scheduling (u), outputs (f [N], q_d, r_d [rad/s]).
     Body {
         /// Handle distance l ahead of the centre of gravity [m].
         handle: f64,
@@ -233,6 +237,8 @@ impl BodyAux {
     /// The layout of `to_vec`: 23 numbers.
     pub const LEN: usize = 23;
 
+    /// The state as [`Self::LEN`] numbers for an FMU state snapshot: attitude_ref, direction,
+    /// guide, integral, the station's 5 (`Station::to_array`), water_prev, turn, curve as 0/1.
     pub fn to_vec(self) -> Vec<f64> {
         let mut v = Vec::with_capacity(Self::LEN);
         v.extend_from_slice(&self.attitude_ref);
@@ -246,6 +252,7 @@ impl BodyAux {
         v
     }
 
+    /// The inverse of [`Self::to_vec`]; `None` unless `v` holds exactly [`Self::LEN`] numbers.
     pub fn from_slice(v: &[f64]) -> Option<Self> {
         if v.len() != Self::LEN {
             return None;
@@ -267,8 +274,11 @@ impl BodyAux {
 /// The two loops' controllers and their held outputs.
 #[derive(Debug, Clone)]
 pub struct Cascade {
+    /// Outer (position) controller and its state, updated every outer period.
     pub outer: LpvInstance,
+    /// Inner (attitude) controller and its state, updated every inner period.
     pub inner: LpvInstance,
+    /// The outer controller's frame, world or body (with its handle distance).
     pub frame: OuterFrame,
     /// Held outer output: (f, theta_d, psi_d) in the world frame, (f, q_d, r_d) in the body frame.
     pub outer_out: [f64; 3],
@@ -287,9 +297,10 @@ pub struct BodyLimits {
     pub surge_drag: f64,
     /// Surge inertia m11 = m - X_udot [kg] (station keeping's speed loop, the steady turn).
     pub surge_mass: f64,
-    /// Sway (= heave) inertia m22 = m - Y_vdot [kg] and quadratic damping d_v [kg/m] of the
-    /// steady turn's sideslip (`steady_turn`).
+    /// Sway (= heave) inertia m22 = m - Y_vdot [kg] of the steady turn's sideslip
+    /// (`steady_turn`).
     pub sway_mass: f64,
+    /// Quadratic sway (= heave) damping d_v [kg/m] of the steady turn's sideslip.
     pub sway_drag: f64,
     /// Largest |theta_d| [rad].
     pub pitch_max: f64,
@@ -299,6 +310,9 @@ pub struct BodyLimits {
 }
 
 impl BodyLimits {
+    /// The figures of a vehicle with parameters `p` (Table 1): surge and sway drag and inertia,
+    /// `pitch_max` where the restoring moment z_g W sin(theta) takes `PITCH_TORQUE_SHARE` of the
+    /// four rotors' pitch torque (at most `PITCH_MAX`), `thrust_max` = 2 rotor_max.
     pub fn of(p: &HippoParams) -> Self {
         // All four rotors at their limit give h (-w1 - w2 + w3 + w4) = 4 h w_max; the restoring
         // moment z_g W sin(theta) must leave most of it for thrust and manoeuvre, or the vehicle
@@ -317,6 +331,9 @@ impl BodyLimits {
 }
 
 impl Cascade {
+    /// Both loops at rest at position `x0` [m] (NED) with attitude `euler0` [rad], outputs zero.
+    /// Refuses a controller whose scheduling names or sizes (3 inputs, 3 outputs) do not fit its
+    /// loop; that the periods match is the caller's check (`Vehicle::new`).
     pub fn new(
         outer: Arc<DiscreteLpv>,
         inner: Arc<DiscreteLpv>,
@@ -535,6 +552,9 @@ impl Cascade {
         self.aux.curve
     }
 
+    /// Inner update for state `x`: tracks (theta_d, psi_d), the world loop's held outputs, or in
+    /// the body frame the attitude references integrated from the commanded rates (q_d, r_d) over
+    /// this inner period.
     pub fn update_inner(&mut self, x: &State) {
         let (theta_d, psi_d) = match self.frame {
             OuterFrame::World => (self.outer_out[1], self.outer_out[2]),

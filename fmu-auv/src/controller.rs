@@ -103,11 +103,17 @@ impl DiscreteLpv {
 /// (`Arc`) between instances; the controller state lives with the caller ([`LpvState`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct DiscreteLpv {
+    /// The controller's name, its key in the controller file (`inner`, `outer`), named in errors.
     pub name: String,
+    /// The scheduling grid: axis names and breakpoints.
     pub grid: Grid,
+    /// Number of controller states.
     pub n: usize,
+    /// Number of inputs (the error the loop feeds in).
     pub m: usize,
+    /// Number of outputs.
     pub p: usize,
+    /// Update period [s] the matrices were discretised at.
     pub period: f64,
     /// Rows of a packed column: `n + p` padded with zeros to whole SIMD vectors
     /// ([`padded_rows`]).
@@ -161,6 +167,7 @@ impl DiscreteLpv {
         Ok(self)
     }
 
+    /// Whether anti-windup gains were added ([`Self::with_anti_windup`]).
     pub fn has_anti_windup(&self) -> bool {
         !self.anti_windup.is_empty()
     }
@@ -276,12 +283,15 @@ fn padded_rows(rows: usize) -> usize {
 /// A ready-to-run gridded controller: the shared discretised model and this instance's state.
 #[derive(Debug, Clone)]
 pub struct LpvInstance {
+    /// The shared discretised controller.
     pub model: Arc<DiscreteLpv>,
+    /// This instance's controller state (`model.n` entries), zero at start.
     pub x: Vec<f64>,
     scratch: Scratch,
 }
 
 impl LpvInstance {
+    /// An instance of `model` with zero state.
     pub fn new(model: Arc<DiscreteLpv>) -> Self {
         let x = vec![0.0; model.n];
         Self {
@@ -291,10 +301,13 @@ impl LpvInstance {
         }
     }
 
+    /// Sets the controller state back to zero.
     pub fn reset(&mut self) {
         self.x.iter_mut().for_each(|v| *v = 0.0);
     }
 
+    /// One update ([`DiscreteLpv::step`]) at scheduling `rho` with error `e`, writing the output
+    /// to `y`; keeps the interpolation weights for [`correct`](Self::correct).
     pub fn step(&mut self, rho: &[f64], e: &[f64], y: &mut [f64]) {
         self.model.step(&mut self.x, rho, e, y, &mut self.scratch);
     }

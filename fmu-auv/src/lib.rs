@@ -14,6 +14,7 @@
 //!   with sub-steps that end exactly on the communication point. This is what the FMU wraps.
 //! - [`fmu`]: auv.fmu on fmu-core (docs/design.md §3 interface, `resources/controller.json`).
 #![forbid(unsafe_code)]
+#![warn(missing_docs)]
 
 pub mod anti_windup;
 mod blend;

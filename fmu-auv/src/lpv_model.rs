@@ -42,9 +42,12 @@ pub use lpv_file::StateSpace;
 
 /// Scheduling names and grid of the inner (attitude) loop: theta [rad], p, q, r [rad/s].
 pub const INNER_SCHEDULING: [&str; 4] = ["theta", "p", "q", "r"];
+/// Breakpoints of the inner grid over [`INNER_SCHEDULING`]: -1 and 1 on every axis.
 pub const INNER_GRID: [&[f64]; 4] = [&[-1.0, 1.0], &[-1.0, 1.0], &[-1.0, 1.0], &[-1.0, 1.0]];
 /// Scheduling names and grid of the outer (position) loop: theta, psi [rad], u, v, w [m/s].
 pub const OUTER_SCHEDULING: [&str; 5] = ["theta", "psi", "u", "v", "w"];
+/// Breakpoints of the outer grid over [`OUTER_SCHEDULING`]: angles -2..2 [rad], speeds
+/// -1..1 [m/s].
 pub const OUTER_GRID: [&[f64]; 5] = [
     &[-2.0, -1.0, 0.0, 1.0, 2.0],
     &[-2.0, -1.0, 0.0, 1.0, 2.0],

@@ -130,8 +130,12 @@ pub fn restoring_potential(p: &HippoParams, phi: f64, theta: f64) -> f64 {
 /// Four-rotor allocation u = Q w, u = [f tau_phi tau_theta tau_psi], w = rotor thrusts.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Allocation {
+    /// Q, rotor thrusts [N] to u: f is their sum, tau_phi their drag torques (Cd), tau_theta
+    /// and tau_psi their lever arm (h).
     pub q: Matrix4<f64>,
+    /// Q^-1, in closed form (see [`Allocation::new`]).
     pub q_inv: Matrix4<f64>,
+    /// Thrust limit [N] of each rotor.
     pub rotor_max: f64,
 }
 
@@ -147,6 +151,7 @@ pub struct Allocated {
 }
 
 impl Allocation {
+    /// The allocation of rotor arm `h` [m] and torque coefficient `Cd` [m] of `p`.
     pub fn new(p: &HippoParams) -> Self {
         let (h, cd) = (p.arm, p.c_d);
         #[rustfmt::skip]
@@ -192,15 +197,18 @@ impl Allocation {
 /// The plant with its parameters and the derived diagonals of the hot path.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Hippocampus {
+    /// The parameters (Table 1), validated.
     pub params: HippoParams,
     m_rb: [f64; 6],
     m_a: [f64; 6],
     m_inv: [f64; 6],
     damping: [f64; 6],
+    /// The rotor allocation of these parameters.
     pub allocation: Allocation,
 }
 
 impl Hippocampus {
+    /// Validates `params` and precomputes the inertia, inverse-inertia and damping diagonals.
     pub fn new(params: HippoParams) -> Result<Self, crate::AuvError> {
         params.validate()?;
         let m = params.m_total();

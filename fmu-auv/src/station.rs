@@ -77,14 +77,16 @@ pub struct Station {
     pub reverse: bool,
     /// Within `HOLD_IN` of the reference, until `HOLD_OUT` away.
     pub holding: bool,
-    /// Whether a climb or dive too steep for the direct path is under way, and the bearing
-    /// [rad] of the line it is flown along (fixed while it lasts: a line turning with the
-    /// heading put a reference astern abeam of it and turned the vehicle round).
+    /// Whether a climb or dive too steep for the direct path is under way.
     pub shuttle: bool,
+    /// Bearing [rad] of the line the climb or dive is flown along, fixed while it lasts (a line
+    /// turning with the heading put a reference astern abeam of it and turned the vehicle round).
     pub shuttle_bearing: f64,
 }
 
 impl Station {
+    /// The state as 5 numbers for `BodyAux::to_vec`: engaged, reverse, holding, shuttle as 0/1,
+    /// then shuttle_bearing [rad].
     pub fn to_array(self) -> [f64; 5] {
         let flag = |b: bool| if b { 1.0 } else { 0.0 };
         [
@@ -96,6 +98,7 @@ impl Station {
         ]
     }
 
+    /// The inverse of [`Self::to_array`] (a flag is set when its number is not 0).
     pub fn from_array(v: [f64; 5]) -> Self {
         Self {
             engaged: v[0] != 0.0,

@@ -23,6 +23,8 @@
 
 use nalgebra::SVector;
 
+/// Unicycle state `[qx, qy, phi, v, omega]`: handle point (N, E) [m], heading [rad], forward
+/// speed [m/s], yaw rate [rad/s].
 pub type UniState = SVector<f64, 5>;
 
 /// Speed [m/s] at which the guide point closes on a reference out of reach: what the controllers
@@ -36,14 +38,20 @@ pub fn guide_towards(prev: &[f64; 2], target: &[f64; 2], p_ref: &[f64; 2], ts: f
     crate::guide::approach(prev, target, reach).0
 }
 
+/// Parameters of the planar dynamic unicycle (the FMU's `unicycle.*`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Unicycle {
+    /// Handle-point distance ahead of the axle [m].
     pub d: f64,
+    /// Mass [kg].
     pub m: f64,
+    /// Yaw inertia Iz [kg m^2].
     pub iz: f64,
 }
 
 impl Unicycle {
+    /// State derivative (the module docs' equations) for inputs `u` = (u1 [N], u2 [N m]), the
+    /// forward force and the yaw torque, and the horizontal current (c_N, c_E) [m/s].
     pub fn derivative(&self, x: &UniState, u: &[f64; 2], current: &[f64; 2]) -> UniState {
         let (s, c) = x[2].sin_cos();
         let (v, w) = (x[3], x[4]);
@@ -56,6 +64,7 @@ impl Unicycle {
         )
     }
 
+    /// One classical RK4 step of length `dt` [s] with `u` and `current` held.
     pub fn rk4(&self, x: &UniState, dt: f64, u: &[f64; 2], current: &[f64; 2]) -> UniState {
         let k1 = self.derivative(x, u, current);
         let k2 = self.derivative(&(x + k1 * (0.5 * dt)), u, current);

@@ -32,13 +32,17 @@ use crate::params::HippoParams;
 use crate::plant::{Hippocampus, State, rotation, state, substeps};
 use crate::unicycle::{UniState, Unicycle, guide_towards};
 
+/// The vehicle model (the FMU's `model` parameter).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 pub enum ModelKind {
+    /// The Hippocampus 6-DOF plant with four saturating rotors ([`crate::plant`]).
     #[default]
     Hippocampus,
+    /// The planar dynamic unicycle ([`crate::unicycle`]), in the plane D = x0[3].
     Unicycle,
 }
 
+/// What drives the actuators (the FMU's `control` parameter).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 pub enum ControlMode {
     /// The cascaded LPV loops (or the planar LPV controller for the unicycle).
@@ -53,11 +57,15 @@ pub enum ControlMode {
 /// vehicle refuses a configuration that needs a missing one.
 #[derive(Debug, Clone, Default)]
 pub struct ControllerSet {
+    /// The inner (attitude) controller, discretised at the inner period.
     pub inner: Option<Arc<DiscreteLpv>>,
+    /// The outer (position) controller, discretised at the outer period (with anti-windup gains
+    /// in the body frame).
     pub outer: Option<Arc<DiscreteLpv>>,
     /// The outer controller's frame: `"frame": "body"` with `"handle": l` in its JSON object,
     /// world (the reference layout) when absent.
     pub outer_frame: OuterFrame,
+    /// The planar unicycle's controller, already discrete (it runs at its own `ts`).
     pub planar: Option<Arc<AffineLpv>>,
 }
 
@@ -69,6 +77,8 @@ impl ControllerSet {
         Self::from_json_str(text, d.inner_period, d.outer_period)
     }
 
+    /// Parses a controller file's text and discretises `inner` at `inner_period` and `outer` at
+    /// `outer_period` [s]; a body-frame outer controller gets its anti-windup gains.
     pub fn from_json_str(
         text: &str,
         inner_period: f64,
@@ -137,17 +147,26 @@ fn outer_frame(v: &Value) -> Result<OuterFrame, AuvError> {
 /// Parameters of a vehicle (the FMU's parameters).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct VehicleConfig {
+    /// The plant: Hippocampus or unicycle.
     pub model: ModelKind,
+    /// Internal loops or external commands.
     pub control: ControlMode,
+    /// The Hippocampus parameters (Table 1), validated whatever the model.
     pub params: HippoParams,
+    /// The unicycle's parameters (used for `ModelKind::Unicycle`).
     pub unicycle: Unicycle,
-    /// Initial position (NED; the unicycle moves in the plane D = x0[3]) and Euler angles; the
-    /// vehicle starts at rest.
+    /// Initial position [m] (NED; the unicycle moves in the plane D = x0[3]); the vehicle starts
+    /// at rest.
     pub x0: [f64; 3],
+    /// Initial roll, pitch, yaw [rad] (ZYX; the unicycle's heading is the yaw).
     pub euler0: [f64; 3],
     /// Largest RK4 sub-step [s], at most 1 ms.
     pub substep: f64,
+    /// Update period [s] of the Hippocampus inner (attitude) loop; its controller must have
+    /// been discretised at it.
     pub inner_period: f64,
+    /// Update period [s] of the Hippocampus outer (position) loop; its controller must have
+    /// been discretised at it.
     pub outer_period: f64,
 }
 
@@ -174,22 +193,36 @@ impl Default for VehicleConfig {
 /// Inputs at a communication point (held over the step).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Inputs {
+    /// Position reference [m] (NED) at the communication point (unicycle: N, E).
     pub q_ref: [f64; 3],
+    /// Reference velocity [m/s] (NED), integrated from `q_ref` within the step.
     pub p_ref: [f64; 3],
+    /// Ocean current [m/s] (NED; the unicycle drifts with N, E).
     pub current: [f64; 3],
+    /// Thrust command [N] (control = external; unicycle: the forward force u1).
     pub f_cmd: f64,
+    /// Roll, pitch, yaw torque commands [N m] (control = external; unicycle: the yaw torque
+    /// u2 = `tau_cmd[2]`).
     pub tau_cmd: [f64; 3],
 }
 
 /// Outputs at the current time.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Outputs {
+    /// Position [m] (NED); unicycle: the handle point, at D = x0[3].
     pub x: [f64; 3],
+    /// Velocity [m/s] (NED), R(euler) times the body velocity (drift with the current included);
+    /// unicycle: the handle point's.
     pub v: [f64; 3],
+    /// Roll, pitch, yaw [rad], the yaw not wrapped; unicycle: (0, 0, phi).
     pub euler: [f64; 3],
+    /// Body velocity (u, v, w) [m/s] and rates (p, q, r) [rad/s]; unicycle: (v, 0, 0, 0, 0, omega).
     pub nu: [f64; 6],
+    /// Thrust [N] applied after allocation and rotor saturation (unicycle: u1).
     pub f: f64,
+    /// Torques [N m] applied after allocation and rotor saturation (unicycle: (0, 0, u2)).
     pub tau: [f64; 3],
+    /// |q_eff(t) - x(t)| [m] (module docs); horizontal only for the unicycle.
     pub track_error: f64,
     /// Time so far with at least one rotor at its limit [s].
     pub saturated_time: f64,
@@ -200,33 +233,49 @@ pub struct Outputs {
 pub struct VehicleState {
     /// Start time: controller updates happen at t0 + k T.
     pub t0: f64,
+    /// Current time [s].
     pub t: f64,
+    /// The communication point t_c [s] at which `q_ref` and `p_ref` were sampled.
     pub t_ref: f64,
+    /// Position reference [m] (NED) sampled at `t_ref`.
     pub q_ref: [f64; 3],
+    /// Reference velocity [m/s] (NED) sampled at `t_ref`.
     pub p_ref: [f64; 3],
+    /// Ocean current [m/s] (NED) held over the step.
     pub current: [f64; 3],
     /// 12 entries (eta, nu) for the Hippocampus, 5 (qx, qy, phi, v, omega) for the unicycle.
     pub plant: Vec<f64>,
+    /// The outer controller's state (Hippocampus in internal mode, empty otherwise).
     pub outer_x: Vec<f64>,
     /// The body loop's attitude references and handle direction (`BodyAux`), empty otherwise.
     pub outer_aux: Vec<f64>,
+    /// The inner controller's state (Hippocampus in internal mode, empty otherwise).
     pub inner_x: Vec<f64>,
+    /// The planar controller's state (unicycle in internal mode, empty otherwise).
     pub planar_x: Vec<f64>,
     /// The planar loop's guide point (`unicycle::guide_towards`), empty for the Hippocampus.
     pub planar_guide: Vec<f64>,
+    /// The cascade's held outer output (`Cascade::outer_out`), zero without a cascade.
     pub outer_out: [f64; 3],
+    /// The cascade's held inner output (tau_phi, tau_theta, tau_psi) [N m], zero without one.
     pub inner_out: [f64; 3],
     /// Applied generalised force: [f, tau_phi, tau_theta, tau_psi] (unicycle: [u1, 0, 0, u2]).
     pub applied: [f64; 4],
-    /// Whether `applied` came out of a saturated allocation, and the time spent so [s].
+    /// Whether `applied` came out of a saturated allocation.
     pub saturated: bool,
+    /// Time [s] spent so far with `saturated` set.
     pub saturated_time: f64,
+    /// Outer updates done: the next is at t0 + k_outer outer_period.
     pub k_outer: u64,
+    /// Inner updates done: the next is at t0 + k_inner inner_period (unicycle: the planar
+    /// controller's, at its `ts`).
     pub k_inner: u64,
 }
 
+/// One vehicle: configuration, plant, loops and the state that evolves ([`VehicleState`]).
 #[derive(Debug, Clone)]
 pub struct Vehicle {
+    /// The parameters it was built with.
     pub config: VehicleConfig,
     hippo: Hippocampus,
     cascade: Option<Cascade>,
@@ -243,6 +292,10 @@ fn param_err(name: &str, value: f64, message: &str) -> AuvError {
 }
 
 impl Vehicle {
+    /// A vehicle at rest at `config.x0`, `config.euler0` at time `t0` [s], its reference on
+    /// itself. Refuses invalid Hippocampus parameters, a substep outside (0, 1 ms], periods or
+    /// unicycle parameters not > 0 and finite, a non-finite initial pose, and in internal mode a
+    /// missing controller or one that does not fit its loop or was discretised at another period.
     pub fn new(config: VehicleConfig, ctrl: &ControllerSet, t0: f64) -> Result<Self, AuvError> {
         let hippo = Hippocampus::new(config.params)?;
         if !(config.substep > 0.0 && config.substep <= 1e-3) {
@@ -352,10 +405,12 @@ impl Vehicle {
         })
     }
 
+    /// Current time [s].
     pub fn time(&self) -> f64 {
         self.s.t
     }
 
+    /// The Hippocampus plant (built from `config.params` whatever the model).
     pub fn plant(&self) -> &Hippocampus {
         &self.hippo
     }
@@ -550,6 +605,7 @@ impl Vehicle {
         }
     }
 
+    /// The outputs at the current time, against the position reference at that time.
     pub fn outputs(&self) -> Outputs {
         let q = self.reference_at(self.s.t);
         let a = self.s.applied;
