@@ -1,5 +1,8 @@
 //! The Hippocampus loops (fmu-auv's quasi-LPV models) through the library entry point.
 
+// The synthesis checks are lpv-synth's own test helpers (integration-test helpers are not
+// exported from a crate, so they are included from there rather than copied).
+#[path = "../../lpv-synth/tests/common/mod.rs"]
 mod common;
 
 use common::{assert_grid_certified, random_in_grid_box, worst_interpolated};

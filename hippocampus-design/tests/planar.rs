@@ -3,6 +3,9 @@
 //! the points is stable, and the shipped discrete affine law is what auv.fmu's loader reads and
 //! stabilises the sampled-data loop.
 
+// The synthesis checks are lpv-synth's own test helpers (integration-test helpers are not
+// exported from a crate, so they are included from there rather than copied).
+#[path = "../../lpv-synth/tests/common/mod.rs"]
 mod common;
 
 use common::{assert_grid_certified, random_in_grid_box, worst_interpolated};
