@@ -3,8 +3,8 @@
 //! pythonfmu's binary calls libpython (`Py_Initialize`, `_Py_NoneStruct`, ...) but does not
 //! link it (pythonfmu issues #202 and #206): inside a Python process (fmpy) the symbols are
 //! there, anywhere else `dlopen` fails with "undefined symbol: _Py_NoneStruct". Loading
-//! libpython with `RTLD_GLOBAL` first would be `unsafe` in this crate, and all `unsafe` lives
-//! in fmu-core, which holds the FMUs' runtime only. So, before anything else runs (no thread,
+//! libpython with `RTLD_GLOBAL` first would need code outside Rust's safety checks in this
+//! crate, and all such code lives in fmu-core, which holds the FMUs' runtime only. So, before anything else runs (no thread,
 //! no unpacked FMU yet), shoal reads the FMUs' binaries without loading them (their ELF
 //! dynamic symbols and `DT_NEEDED`, with `object`); when one needs libpython and the process
 //! has not loaded it, shoal runs itself again, once, with `LD_PRELOAD` of the libpython that
