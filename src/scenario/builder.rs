@@ -7,8 +7,7 @@ use std::path::{Path, PathBuf};
 
 use crate::export::ExportOptions;
 use crate::master::{
-    ComponentSpec, Connection, Coupling, Experiment, InitialInputs, ParamValue, Signal, System,
-    VarRef,
+    ComponentSpec, Connection, Coupling, InitialInputs, ParamValue, Signal, System, VarRef,
 };
 
 use super::{HelixCfg, Loaded, VehicleModel, param, vehicle_name};
@@ -317,11 +316,7 @@ impl Loaded {
         Ok(System {
             components,
             connections,
-            experiment: Experiment {
-                start: e.start,
-                stop: e.stop,
-                step: e.step,
-            },
+            experiment: e.experiment(),
             record,
             signals,
         })

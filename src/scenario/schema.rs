@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use serde::Deserialize;
 
-use crate::master::{Coupling, InitialInputs};
+use crate::master::{Coupling, Experiment, InitialInputs};
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -56,6 +56,17 @@ pub struct ExperimentCfg {
     #[serde(default)]
     /// outputs (default) or zero.
     pub initial_inputs: InitialInputs,
+}
+
+impl ExperimentCfg {
+    /// The master's experiment: start, stop and step of the table.
+    pub fn experiment(&self) -> Experiment {
+        Experiment {
+            start: self.start,
+            stop: self.stop,
+            step: self.step,
+        }
+    }
 }
 
 /// field.fmu's `kind`; a scenario names it by its item name (`kind = "gaussian"`).

@@ -6,9 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use crate::master::{
-    ComponentSpec, Connection, Coupling, Experiment, InitialInputs, System, VarRef,
-};
+use crate::master::{ComponentSpec, Connection, Coupling, InitialInputs, System, VarRef};
 use crate::toml_lines::TomlLines;
 
 use super::{ExperimentCfg, RunLimits, check_experiment, check_finite, param};
@@ -158,11 +156,7 @@ pub fn load_system_with(path: &Path, limits: &RunLimits) -> Result<LoadedSystem,
         system: System {
             components,
             connections,
-            experiment: Experiment {
-                start: e.start,
-                stop: e.stop,
-                step: e.step,
-            },
+            experiment: e.experiment(),
             record,
             signals: Vec::new(),
         },
