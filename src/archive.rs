@@ -39,7 +39,8 @@ pub struct Archive {
 
 impl Archive {
     pub fn open(path: &Path) -> Result<Self, String> {
-        let file = File::open(path).map_err(|e| format!("{}: cannot open: {e}", path.display()))?;
+        let file = crate::regular_file::open(path)
+            .map_err(|e| format!("{}: cannot open: {e}", path.display()))?;
         let zip = zip::ZipArchive::new(file)
             .map_err(|e| format!("{}: not a zip archive: {e}", path.display()))?;
         let archive = Archive {

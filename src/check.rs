@@ -41,9 +41,10 @@ pub struct Report {
 /// with the process. Without the `importer` feature no FMU code runs, and a note says so.
 pub fn check(fmu: &Path, timeout: Duration) -> CliResult<Report> {
     let mut r = Report::default();
-    if !fmu.is_file() {
+    // A FIFO, directory or device is refused before it is read (a FIFO would block).
+    if let Err(e) = crate::regular_file::open(fmu) {
         return Err(CliError::Usage(format!(
-            "cannot open {}: no such file",
+            "cannot open {}: {e}",
             fmu.display()
         )));
     }

@@ -59,7 +59,7 @@ fn read_controller(path: &Path) -> CliResult<Vec<u8>> {
         file: path.to_owned(),
         message: format!("--controller {}: {e}", path.display()),
     };
-    let bytes = std::fs::read(path).map_err(|e| bad(&e))?;
+    let bytes = crate::regular_file::read(path).map_err(|e| bad(&e))?;
     let text = std::str::from_utf8(&bytes).map_err(|_| bad(&"not UTF-8 text"))?;
     fmu_auv::vehicle::ControllerSet::at_default_periods(text).map_err(|e| bad(&e))?;
     Ok(bytes)

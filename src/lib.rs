@@ -47,6 +47,7 @@ pub mod master {
 mod package;
 #[cfg(feature = "simulate")]
 mod plots;
+mod regular_file;
 #[cfg(feature = "simulate")]
 pub mod results;
 #[cfg(feature = "simulate")]

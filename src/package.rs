@@ -87,7 +87,7 @@ pub fn find_binary(crate_lib: &str, dirs: &[PathBuf], fmi: FmiVersion) -> CliRes
             searched.join(", ")
         )));
     };
-    let bytes = std::fs::read(&path)
+    let bytes = crate::regular_file::read(&path)
         .map_err(|e| CliError::Usage(format!("cannot read {}: {e}", path.display())))?;
     let (missing, all) = match fmi {
         FmiVersion::Fmi2 => (crate::symbols::missing_fmi2_functions(&bytes), 34),

@@ -199,7 +199,7 @@ pub fn load(path: &Path) -> Result<Loaded, String> {
 
 /// [`load`] with the command line's stop time and step limit.
 pub fn load_with(path: &Path, limits: &RunLimits) -> Result<Loaded, String> {
-    let text = std::fs::read_to_string(path)
+    let text = crate::regular_file::read_to_string(path)
         .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
     let mut scenario: Scenario =
         toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;

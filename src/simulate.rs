@@ -476,7 +476,7 @@ fn initial_word(i: InitialInputs) -> &'static str {
 /// Runs a scenario (or a generic system file); returns the summary (also written to
 /// DIR/summary.json).
 pub fn simulate(args: &SimulateArgs) -> CliResult<Summary> {
-    let text = std::fs::read_to_string(&args.scenario)
+    let text = crate::regular_file::read_to_string(&args.scenario)
         .map_err(|e| CliError::io(&args.scenario, "cannot read", e))?;
     if scenario::is_system_file(&text) {
         if let Some(v) = args.fmi {

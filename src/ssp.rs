@@ -182,7 +182,7 @@ pub fn write_ssp(
     binaries: Option<&Path>,
     stop: Option<f64>,
 ) -> CliResult<()> {
-    let text = std::fs::read_to_string(scenario_path)
+    let text = crate::regular_file::read_to_string(scenario_path)
         .map_err(|e| CliError::io(scenario_path, "cannot read", e))?;
     let limits = scenario::RunLimits {
         stop,

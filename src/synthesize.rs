@@ -18,7 +18,7 @@ pub fn synthesize(loop_name: &str, config: Option<&Path>, out: &Path) -> CliResu
     let config: Config = match config {
         None => Config::default(),
         Some(path) => {
-            let text = std::fs::read_to_string(path)
+            let text = crate::regular_file::read_to_string(path)
                 .map_err(|e| CliError::Usage(format!("--config {}: {e}", path.display())))?;
             serde_json::from_str(&text).map_err(|e| {
                 CliError::Usage(format!(

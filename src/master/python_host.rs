@@ -63,7 +63,7 @@ pub struct Need {
 /// The FMU files a generic system file names: none for a scenario (its FMUs are shoal's own)
 /// or for a file that does not parse (`simulate` reports that itself, with the line).
 pub fn system_file_fmus(path: &Path) -> Vec<PathBuf> {
-    let Ok(text) = std::fs::read_to_string(path) else {
+    let Ok(text) = crate::regular_file::read_to_string(path) else {
         return Vec::new();
     };
     if !crate::scenario::is_system_file(&text) {

@@ -92,7 +92,7 @@ pub fn load_system(path: &Path) -> Result<LoadedSystem, String> {
 
 /// [`load_system`] with the command line's stop time and step limit.
 pub fn load_system_with(path: &Path, limits: &RunLimits) -> Result<LoadedSystem, String> {
-    let text = std::fs::read_to_string(path)
+    let text = crate::regular_file::read_to_string(path)
         .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
     let mut f: SystemFile =
         toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;

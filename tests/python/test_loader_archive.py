@@ -171,6 +171,46 @@ def test_a_4_gib_resource_is_refused_while_streaming(fmus, tmp_path, declared):
     assert_refused_small(results, tmp_path, "resources/zeros.bin")
 
 
+
+# --- Issue 21 F23: an FMU (or system file) path that is no regular file is refused at once. ---
+
+def not_a_file(tmp: pathlib.Path, kind: str) -> pathlib.Path:
+    if kind == "device":
+        return pathlib.Path("/dev/zero")
+    p = tmp / f"{kind}.fmu"
+    if kind == "fifo":
+        os.mkfifo(p)  # opening it for reading waits for a writer that never comes
+    else:
+        p.mkdir()
+    return p
+
+
+@pytest.mark.parametrize("kind, what", [("fifo", "is a FIFO (named pipe), not a regular file"),
+                                        ("directory", "is a directory, not a regular file"),
+                                        ("device", "is a character device, not a regular file")])
+def test_an_fmu_path_that_is_no_regular_file_is_refused_at_once(tmp_path, kind, what):
+    fmu = not_a_file(tmp_path, kind)
+    system = system_file(tmp_path, fmu)
+    # (The timeout turns the old behaviour, a read that blocks forever, into a failure.)
+    for args in (["check", str(fmu)],
+                 ["simulate", str(system), "--out", str(tmp_path / "run"), "--quiet"],
+                 ["ssp", str(system), "-o", str(tmp_path / "system.ssp")]):
+        r = run(*args, tmp=tmp_path, timeout=30)
+        assert r.returncode == 2, (args, r.returncode, r.stderr)
+        assert f"{fmu}: {what}" in r.stderr or f"{fmu}: cannot open: {what}" in r.stderr, (args, r.stderr)
+    assert not (tmp_path / "system.ssp").exists()
+
+
+def test_a_system_file_that_is_a_fifo_is_refused_at_once(tmp_path):
+    system = tmp_path / "system.toml"
+    os.mkfifo(system)
+    for args in (["simulate", str(system), "--out", str(tmp_path / "run"), "--quiet"],
+                 ["ssp", str(system), "-o", str(tmp_path / "system.ssp")]):
+        r = run(*args, tmp=tmp_path, timeout=30)
+        assert r.returncode == 2, (args, r.returncode, r.stderr)
+        assert f"{system}: cannot read: is a FIFO (named pipe), not a regular file" in r.stderr, r.stderr
+
+
 # --- Issue 15 F6 and F15: the loaders' one experiment validation and their number checks. ---
 
 SCENARIO = """name = "t"
