@@ -113,31 +113,53 @@ impl Archive {
         Ok(Unpacked { dir, xml })
     }
 
-    /// The entry names as the archive lists them (not yet checked against the rules: [`read`]
-    /// checks the one it reads).
-    ///
-    /// [`read`]: Self::read
-    pub fn names(&self) -> Vec<String> {
-        self.zip.file_names().map(str::to_owned).collect()
-    }
-
     /// Reads one entry (at most `limit` bytes), without unpacking the rest; `None` when the
     /// archive has no entry of that name.
     pub fn read(&mut self, name: &str, limit: u64) -> Result<Option<Vec<u8>>, String> {
         let path = self.path.display().to_string();
-        let mut entry = match self.zip.by_name(name) {
-            Ok(e) => e,
-            Err(zip::result::ZipError::FileNotFound) => return Ok(None),
-            Err(e) => return Err(format!("{path}: entry {name:?}: {e}")),
+        let Some(mut entry) = self.entry(name)? else {
+            return Ok(None);
         };
-        safe_name(name, entry.is_symlink())
-            .map_err(|why| format!("{path}: entry {name:?}: {why}"))?;
         let limit = declared_limit(name, entry.size(), limit)
             .map_err(|why| format!("{path}: entry {name:?}: {why}"))?;
         let mut bytes = Vec::new();
         copy_limited(&mut entry, &mut bytes, limit)
             .map_err(|why| format!("{path}: entry {name:?}: {why}"))?;
         Ok(Some(bytes))
+    }
+
+    /// The first `n` bytes of an entry (all of it if it is shorter), without inflating the
+    /// rest: a look at the head of modelDescription.xml. `None` when there is no such entry.
+    pub fn read_prefix(&mut self, name: &str, n: u64) -> Result<Option<Vec<u8>>, String> {
+        let path = self.path.display().to_string();
+        let Some(entry) = self.entry(name)? else {
+            return Ok(None);
+        };
+        let mut bytes = Vec::new();
+        entry
+            .take(n)
+            .read_to_end(&mut bytes)
+            .map_err(|e| format!("{path}: entry {name:?}: cannot read: {e}"))?;
+        Ok(Some(bytes))
+    }
+
+    /// The size an entry's header declares [bytes], which [`read`](Self::read) does not
+    /// trust (it counts); `None` when the archive has no such entry.
+    pub fn declared_size(&mut self, name: &str) -> Option<u64> {
+        self.zip.by_name(name).ok().map(|e| e.size())
+    }
+
+    /// The entry called `name`, if its name passes the rules; `None` when there is none.
+    fn entry(&mut self, name: &str) -> Result<Option<zip::read::ZipFile<'_, File>>, String> {
+        let path = self.path.display().to_string();
+        let entry = match self.zip.by_name(name) {
+            Ok(e) => e,
+            Err(zip::result::ZipError::FileNotFound) => return Ok(None),
+            Err(e) => return Err(format!("{path}: entry {name:?}: {e}")),
+        };
+        safe_name(name, entry.is_symlink())
+            .map_err(|why| format!("{path}: entry {name:?}: {why}"))?;
+        Ok(Some(entry))
     }
 }
 

@@ -6,7 +6,9 @@
 //! libpython with `RTLD_GLOBAL` first would need code outside Rust's safety checks in this
 //! crate, and all such code lives in fmu-core, which holds the FMUs' runtime only. So, before anything else runs (no thread,
 //! no unpacked FMU yet), shoal reads the FMUs' binaries without loading them (their ELF
-//! dynamic symbols and `DT_NEEDED`, with `object`); when one needs libpython and the process
+//! dynamic symbols and `DT_NEEDED`, with `object`): of each FMU only the binary its
+//! Co-Simulation loads, and of all of them at most [`SCAN_BUDGET_BYTES`] inflated (a zip bomb
+//! of binaries once cost ~100 GB and minutes here); when one needs libpython and the process
 //! has not loaded it, shoal runs itself again, once, with `LD_PRELOAD` of the libpython that
 //! the user's Python uses (`$VIRTUAL_ENV/bin/python3`, else `python3` on `PATH`): the Python
 //! that built the FMU and that fmpy would run it in. [`GUARD`] marks the second process, so
@@ -28,9 +30,14 @@ use std::process::Command;
 /// Set (to the preloaded library) in the environment of the process shoal runs again as.
 pub const GUARD: &str = "SHOAL_LIBPYTHON_PRELOADED";
 
-/// Largest binary read [bytes] (pythonfmu's is 0.3 MB, shoal's about 1 MB): a larger or
-/// unreadable one is left to the loading itself, and a zip bomb costs no more than this.
-const MAX_BINARY_BYTES: u64 = 256 << 20;
+/// Most bytes of FMU binaries the pre-scan inflates, all the FMUs of one command together
+/// (pythonfmu's binary is 0.3 MB, shoal's about 1 MB): a binary that does not fit in what is
+/// left is not read, and left to the loading itself, so that a zip bomb costs no more than this.
+pub const SCAN_BUDGET_BYTES: u64 = 256 << 20;
+
+/// How much of modelDescription.xml is read for the Co-Simulation modelIdentifier, which names
+/// the one binary loaded (`<CoSimulation>` precedes the unit, type and variable lists).
+const XML_HEAD_BYTES: u64 = 1 << 20;
 
 /// What asks the user's Python where its library is: one `key=value` line each.
 const QUERY: &str = r#"
@@ -81,7 +88,23 @@ pub fn system_file_fmus(path: &Path) -> Vec<PathBuf> {
 /// or the process has it, else runs shoal again with `LD_PRELOAD` (and does not return), or
 /// says why it cannot.
 pub fn ensure_libpython(fmus: &[PathBuf]) -> Result<(), String> {
-    let Some(need) = fmus.iter().find_map(|f| needs_libpython(f)) else {
+    let mut budget = SCAN_BUDGET_BYTES;
+    let Some(need) = fmus
+        .iter()
+        .find_map(|f| match needs_libpython(f, &mut budget) {
+            Scan::Needs(need) => Some(need),
+            Scan::NoNeed => None,
+            Scan::OverBudget(binary) => {
+                super::interrupt::say_err(&format!(
+                    "shoal: {}: {binary} was not read for its libpython need: it does not fit in \
+                 what is left of the pre-scan's {} MiB",
+                    f.display(),
+                    SCAN_BUDGET_BYTES >> 20
+                ));
+                None
+            }
+        })
+    else {
         return Ok(());
     };
     let loaded = libpython_loaded();
@@ -167,28 +190,92 @@ pub fn ensure_libpython(fmus: &[PathBuf]) -> Result<(), String> {
     ))
 }
 
-/// The libpython need of an FMU's Linux binaries (FMI 2.0's `linux64`, FMI 3.0's
-/// `x86_64-linux`, as pythonfmu3 writes them); `None` also for a file that cannot be read
-/// (loading it reports that, with the archive rules' own words).
-pub fn needs_libpython(fmu: &Path) -> Option<Need> {
-    let mut archive = crate::archive::Archive::open(fmu).ok()?;
-    let binaries = archive.names().into_iter().filter(|n| {
-        (n.starts_with("binaries/linux64/") || n.starts_with("binaries/x86_64-linux/"))
-            && n.ends_with(".so")
-    });
-    for binary in binaries.collect::<Vec<_>>() {
-        let Ok(Some(bytes)) = archive.read(&binary, MAX_BINARY_BYTES) else {
-            continue;
+/// What the pre-scan found in one FMU.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Scan {
+    /// Its binary needs libpython.
+    Needs(Need),
+    /// It does not, or the file cannot be read (loading it reports that, with the archive
+    /// rules' own words).
+    NoNeed,
+    /// Its binary (this archive entry) is larger than what is left of the budget.
+    OverBudget(String),
+}
+
+/// The libpython need of the binary an FMU's Co-Simulation loads (FMI 2.0's `linux64`, FMI
+/// 3.0's `x86_64-linux`, as pythonfmu3 writes them), read within `budget` bytes, which it
+/// reduces by what it inflated.
+pub fn needs_libpython(fmu: &Path, budget: &mut u64) -> Scan {
+    let Ok(mut archive) = crate::archive::Archive::open(fmu) else {
+        return Scan::NoNeed;
+    };
+    let head = archive.read_prefix(crate::archive::MODEL_DESCRIPTION, XML_HEAD_BYTES);
+    let Some(binary) = head.ok().flatten().and_then(|h| co_simulation_binary(&h)) else {
+        return Scan::NoNeed;
+    };
+    let Some(declared) = archive.declared_size(&binary) else {
+        return Scan::NoNeed;
+    };
+    if declared > *budget {
+        return Scan::OverBudget(binary);
+    }
+    // No more than the header declares streams (the reader counts), so that is what it costs.
+    *budget -= declared;
+    let Ok(Some(bytes)) = archive.read(&binary, declared) else {
+        return Scan::NoNeed;
+    };
+    match python_symbols(&bytes) {
+        Ok(Some(need)) => Scan::Needs(Need {
+            fmu: fmu.to_owned(),
+            binary,
+            ..need
+        }),
+        _ => Scan::NoNeed,
+    }
+}
+
+/// The archive entry of the Co-Simulation binary that the head of modelDescription.xml names:
+/// `binaries/<platform>/<modelIdentifier>.so` for the FMI version of its root element; `None`
+/// when the head holds no `<CoSimulation>` before `<ModelVariables>`.
+fn co_simulation_binary(head: &[u8]) -> Option<String> {
+    use quick_xml::events::Event;
+    // The head may end inside a character, or inside an element (then no event completes).
+    let text = match std::str::from_utf8(head) {
+        Ok(t) => t,
+        Err(e) => std::str::from_utf8(&head[..e.valid_up_to()]).ok()?,
+    };
+    let mut r = quick_xml::Reader::from_str(text);
+    let mut platform = None;
+    loop {
+        let e = match r.read_event().ok()? {
+            Event::Start(e) | Event::Empty(e) => e,
+            Event::Eof => return None,
+            _ => continue,
         };
-        if let Ok(Some(need)) = python_symbols(&bytes) {
-            return Some(Need {
-                fmu: fmu.to_owned(),
-                binary,
-                ..need
-            });
+        let attr = |key: &str| -> Option<String> {
+            let a = e.try_get_attribute(key).ok()??;
+            let v = a
+                .normalized_value(quick_xml::XmlVersion::Implicit1_0)
+                .ok()?;
+            Some(v.into_owned())
+        };
+        match (platform, AsRef::<str>::as_ref(&e.name())) {
+            (None, _) => {
+                let v = attr("fmiVersion")?;
+                platform = Some(if v.starts_with("3.") {
+                    crate::package::FMI3_PLATFORM
+                } else {
+                    "linux64"
+                });
+            }
+            (Some(p), "CoSimulation") => {
+                let id = attr("modelIdentifier")?;
+                return Some(format!("binaries/{p}/{id}.so"));
+            }
+            (Some(_), "ModelVariables") => return None,
+            _ => {}
         }
     }
-    None
 }
 
 /// The undefined, non-weak `Py*` / `_Py*` dynamic symbols of an ELF shared library, and the
@@ -449,6 +536,30 @@ mod tests {
         assert!(is_libpython(b"/usr/lib/x86_64-linux-gnu/libpython3.so"));
         assert!(!is_libpython(b"libpython3.11.a"));
         assert!(!is_libpython(b"libpthread.so.0"));
+    }
+
+    #[test]
+    fn the_binary_scanned_is_the_one_co_simulation_loads() {
+        let fmi2 = br#"<?xml version="1.0"?>
+<fmiModelDescription fmiVersion="2.0" modelName="m" guid="{g}">
+<ModelExchange modelIdentifier="me"/><CoSimulation modelIdentifier="Tide"/>
+<ModelVariables>"#;
+        assert_eq!(
+            co_simulation_binary(fmi2).as_deref(),
+            Some("binaries/linux64/Tide.so")
+        );
+        let fmi3 = br#"<fmiModelDescription fmiVersion="3.0" modelName="m" instantiationToken="t">
+<CoSimulation modelIdentifier="grid"></CoSimulation>"#;
+        assert_eq!(
+            co_simulation_binary(fmi3).as_deref(),
+            Some("binaries/x86_64-linux/grid.so")
+        );
+        // Model Exchange only; a head cut before the element ends; no XML at all.
+        let me = br#"<fmiModelDescription fmiVersion="2.0"><ModelExchange modelIdentifier="me"/>
+<ModelVariables><CoSimulation modelIdentifier="late"/>"#;
+        assert_eq!(co_simulation_binary(me), None);
+        assert_eq!(co_simulation_binary(&fmi2[..fmi2.len() - 60]), None);
+        assert_eq!(co_simulation_binary(b"\xff\xfe not XML"), None);
     }
 
     #[test]

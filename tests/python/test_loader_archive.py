@@ -33,7 +33,9 @@ def run(*args: str, tmp: pathlib.Path, mem: int = 0, fsize: int = 0,
             resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
     tmpdir = tmp / "tmpdir"
     tmpdir.mkdir(exist_ok=True)
-    env = {**os.environ, "SHOAL_FMU_BINARIES": str(fmu_binaries()), "TMPDIR": str(tmpdir)}
+    # (One OpenBLAS thread, as `make test` runs: its threads' buffers take address space.)
+    env = {**os.environ, "SHOAL_FMU_BINARIES": str(fmu_binaries()), "TMPDIR": str(tmpdir),
+           "OPENBLAS_NUM_THREADS": "1"}
     return subprocess.run([str(shoal_binary()), *args], capture_output=True, text=True,
                           timeout=timeout, env=env, preexec_fn=limits)
 
@@ -111,16 +113,22 @@ def deflated_zeros(size: int) -> bytes:
 def bomb(src: pathlib.Path, dst: pathlib.Path, name: str, size: int, declared: int) -> pathlib.Path:
     """Copies `src`, replacing or adding entry `name` with `size` deflated zeros whose headers
     declare `declared` bytes (zip64 when that is 4 GiB or more)."""
+    return bombs(src, dst, [name], size, declared)
+
+
+def bombs(src: pathlib.Path, dst: pathlib.Path, names: list[str], size: int,
+          declared: int) -> pathlib.Path:
+    """`bomb` of every entry in `names`, first in the archive, in that order."""
     data = deflated_zeros(size)
     crc = 0  # never reached: the reader must stop long before the end of the entry
     entries = []
     with zipfile.ZipFile(src) as z:
         for i in z.infolist():
-            if i.filename != name:
+            if i.filename not in names:
                 body = zlib.compressobj(6, zlib.DEFLATED, -15)
                 raw = body.compress(z.read(i.filename)) + body.flush()
                 entries.append((i.filename, raw, zlib.crc32(z.read(i.filename)), i.file_size))
-    entries.insert(0, (name, data, crc, declared))
+    entries[:0] = [(name, data, crc, declared) for name in names]
     out = bytearray()
     central = bytearray()
     for fname, raw, crc, usize in entries:
@@ -209,6 +217,39 @@ def test_a_system_file_that_is_a_fifo_is_refused_at_once(tmp_path):
         r = run(*args, tmp=tmp_path, timeout=30)
         assert r.returncode == 2, (args, r.returncode, r.stderr)
         assert f"{system}: cannot read: is a FIFO (named pipe), not a regular file" in r.stderr, r.stderr
+
+
+
+# --- Issue 21 F25: the libpython pre-scan reads the one binary an FMU loads, within a budget. ---
+
+def test_the_prescan_reads_only_the_binary_the_fmu_loads(fmus, tmp_path):
+    """field.fmu with 64 more binaries of 256 MiB of zeros each (16 GiB) beside field.so: the
+    pre-scan of check and simulate (does a binary need libpython?) used to inflate every one
+    into memory; it reads field.so alone. 256 MiB of address space cannot hold one of them."""
+    decoys = [f"binaries/linux64/decoy{k}.so" for k in range(64)]
+    fmu = bombs(fmus / "field.fmu", tmp_path / "field.fmu", decoys, 256 * MiB, 256 * MiB)
+    assert fmu.stat().st_size < 20 * MiB
+    for r in judged(fmu, tmp_path, mem=256 * MiB, timeout=60):
+        assert r.returncode > 0, f"killed by signal {-r.returncode}: {r.stderr[-500:]}"
+        # The unpack still judges the archive: the decoys' checksums are wrong.
+        assert 'entry "binaries/linux64/decoy0.so"' in r.stderr, r.stderr
+
+
+def test_the_prescan_stops_at_its_budget(fmus, tmp_path):
+    """Two FMUs whose binaries hold 192 MiB each: the second does not fit in what is left of
+    the pre-scan's 256 MiB, is not read, and shoal says so."""
+    copies = []
+    for k in (1, 2):
+        copies.append(bomb(fmus / "field.fmu", tmp_path / f"field{k}.fmu", "binaries/linux64/field.so",
+                           192 * MiB, 192 * MiB))
+    system = tmp_path / "two.toml"
+    system.write_text('name = "two"\n[experiment]\nstop = 0.2\nstep = 0.1\n'
+                      + "".join(f'[[component]]\nname = "f{k}"\nfmu = "{c}"\n' for k, c in enumerate(copies)))
+    r = run("simulate", str(system), "--out", str(tmp_path / "run"), "--quiet", tmp=tmp_path, timeout=60)
+    assert r.returncode > 0, r.stderr
+    said = [line for line in r.stderr.splitlines() if "was not read for its libpython need" in line]
+    assert said == [f"shoal: {copies[1]}: binaries/linux64/field.so was not read for its libpython "
+                    "need: it does not fit in what is left of the pre-scan's 256 MiB"], r.stderr
 
 
 # --- Issue 15 F6 and F15: the loaders' one experiment validation and their number checks. ---
