@@ -26,6 +26,7 @@ macro_rules! say {
 #[cfg(feature = "simulate")]
 mod animate;
 mod archive;
+mod array_size;
 pub mod check;
 #[cfg(feature = "simulate")]
 mod digest;

@@ -21,6 +21,7 @@ use model_description::fmi3::{ModelDescription, Variable};
 use super::Report;
 use super::run::{DEFAULT_STEP, INSTANCE, chain, enter, logged_errors, on_worker};
 use crate::archive::Unpacked;
+use crate::array_size::{Axis, Values};
 use crate::master::logs;
 
 /// Runs the FMU on a worker thread; after `timeout` the check reports the call under way.
@@ -108,26 +109,36 @@ fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: 
     logged_errors(r);
 }
 
-/// The Float64 outputs as (value reference, elements); `Err` names one whose size is not fixed.
+/// The Float64 outputs as (value reference, elements), once the values of every variable of
+/// fixed size are counted within the bound of [`crate::array_size`], as the master counts
+/// them; `Err` names an output whose size is not fixed, or the variable past the bound.
 fn float64_outputs(md: &ModelDescription) -> Result<Vec<(u32, usize)>, String> {
-    md.model_variables
-        .variables
-        .iter()
-        .filter(|v| matches!(v, Variable::Float64(_)))
-        .filter(|v| v.common().causality == Causality::Output)
-        .map(|v| {
-            let c = v.common();
-            v.element_count()
-                .and_then(|n| usize::try_from(n).ok())
-                .map(|n| (c.value_reference, n))
-                .ok_or_else(|| {
-                    format!(
-                        "output {} has a <Dimension> without a fixed start: its size is not read",
-                        c.name
-                    )
-                })
-        })
-        .collect()
+    let mut values = Values::default();
+    let mut outputs = Vec::new();
+    for v in &md.model_variables.variables {
+        let c = v.common();
+        let output = matches!(v, Variable::Float64(_)) && c.causality == Causality::Output;
+        let axes: Option<Vec<Axis>> = c
+            .dimensions
+            .iter()
+            .map(|d| d.start.map(Axis::fixed))
+            .collect();
+        let Some(axes) = axes else {
+            if output {
+                return Err(format!(
+                    "output {} has a <Dimension> without a fixed start: its size is not read",
+                    c.name
+                ));
+            }
+            // (Not read by the run.)
+            continue;
+        };
+        let n = values.add(c.name, &axes)?;
+        if output {
+            outputs.push((c.value_reference, n));
+        }
+    }
+    Ok(outputs)
 }
 
 /// Initialise, 10 steps, read the Float64 outputs (all finite), terminate.

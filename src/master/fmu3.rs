@@ -18,6 +18,7 @@
 
 use std::collections::HashMap;
 
+use crate::array_size::{Axis, Values};
 use fmi::fmi3::schema::{
     AbstractVariableTrait, ArrayableVariableTrait, Causality as C3, Dimension,
     Fmi3ModelDescription, InitializableVariableTrait, TypedVariableTrait, Variability as V3,
@@ -70,6 +71,8 @@ pub struct View {
     pub enum_items: HashMap<String, Vec<(String, i32)>>,
     /// Variables the master does not exchange, with the reason (e.g. `of FMI 3.0 type Float32`).
     pub unsupported: HashMap<String, String>,
+    /// The values of the variables read so far, against the bound.
+    values: Values,
 }
 
 /// `agent[3].x[2]` or `agent.x[3,2]` -> `agent.x[3,2]`; `None` for a name without indices.
@@ -253,6 +256,7 @@ impl View {
             by_name: HashMap::new(),
             enum_items: HashMap::new(),
             unsupported: HashMap::new(),
+            values: Values::default(),
         };
         for t in md.type_definitions.iter().flat_map(|t| &t.type_definitions) {
             if let fmi::fmi3::schema::TypeDefinition::Enumeration(e) = t {
@@ -305,24 +309,30 @@ impl View {
         Ok(view)
     }
 
+    /// The sizes of `name`'s dimensions, once its values are counted within the bound of
+    /// [`crate::array_size`] (before any of them is allocated).
     fn dims(
-        &self,
+        &mut self,
         name: &str,
         dims: &[Dimension],
         uint64_start: &dyn Fn(u32) -> Option<u64>,
     ) -> Result<Vec<usize>, String> {
-        dims.iter()
+        let axes = dims
+            .iter()
             .map(|d| match d {
-                Dimension::Fixed(n) => usize::try_from(*n).map_err(|_| format!("{name}: dimension {n}")),
+                Dimension::Fixed(n) => Ok(Axis::fixed(*n)),
                 Dimension::Variable(vr) => uint64_start(*vr)
-                    .and_then(|n| usize::try_from(n).ok())
+                    .map(|n| Axis::parameter(*vr, n))
                     .ok_or_else(|| {
                         format!(
                             "{name}: its <Dimension valueReference=\"{vr}\"> names no UInt64 variable with a start value"
                         )
                     }),
             })
-            .collect()
+            .collect::<Result<Vec<_>, _>>()?;
+        self.values.add(name, &axes)?;
+        // (Each size is within the product, which is within usize.)
+        Ok(axes.iter().map(|a| a.size as usize).collect())
     }
 
     fn add(

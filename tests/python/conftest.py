@@ -2,6 +2,7 @@
 
 import os
 import pathlib
+import resource
 import subprocess
 import zipfile
 
@@ -29,9 +30,14 @@ def test_hook_binaries() -> pathlib.Path:
     return pathlib.Path(os.environ.get("SHOAL_TEST_FMU_BINARIES", ROOT / "target" / "fmu-test" / "release"))
 
 
-def shoal(*args: str, check: bool = True, timeout: float | None = None) -> subprocess.CompletedProcess:
+def shoal(*args: str, check: bool = True, timeout: float | None = None,
+          mem: int = 0) -> subprocess.CompletedProcess:
     """Runs the shoal CLI; returns the completed process (stdout/stderr as text). A `timeout`
-    (s) turns a hang into a failure."""
+    (s) turns a hang into a failure; `mem` (bytes) limits its address space, so that a runaway
+    allocation fails instead of filling the machine."""
+    def limit():
+        if mem:
+            resource.setrlimit(resource.RLIMIT_AS, (mem, mem))
     return subprocess.run(
         [str(shoal_binary()), *args],
         capture_output=True,
@@ -39,6 +45,7 @@ def shoal(*args: str, check: bool = True, timeout: float | None = None) -> subpr
         check=check,
         timeout=timeout,
         env={**os.environ, "SHOAL_FMU_BINARIES": str(fmu_binaries())},
+        preexec_fn=limit if mem else None,
     )
 
 

@@ -137,6 +137,33 @@ def test_shoal_check_gives_up_on_an_fmi3_step_that_never_returns(tmp_path):
     assert "fmi3DoStep (step 3 of 10, t = 0.2 s, h = 0.1 s) did not return within 2 s" in r.stderr, r.stderr
 
 
+@pytest.mark.parametrize("size, said", [("1000000000000", "3000000000000 values"),
+                                        ("18446744073709551615", "more than 2^64 values"),
+                                        ("100000000", "300000000 values")])
+def test_array_sizes_are_bounded_before_anything_is_allocated(tmp_path, size, said):
+    """Issue 21 F20: agent.y's first <Dimension start> raised. 1e12 made check abort allocating
+    24 TB, 2^64-1 made a product wrap around, 1e8 grew simulate to gigabytes before it aborted.
+    Both refuse the FMU now, naming the variable, the attribute, its value and the bound, within
+    1 GiB of address space."""
+    xml = (FIXTURES / "c-fmu3" / "modelDescription.xml").read_text()
+    head = '<Float64 name="agent.y" valueReference="2" causality="output" variability="continuous">'
+    xml, n = re.subn(rf'({re.escape(head)}\s*<Dimension start=)"2"', rf'\g<1>"{size}"', xml)
+    assert n == 1
+    fmu = cfmu3_module().build(tmp_path, xml=xml)
+    want = (f'agent.y: <Dimension start="{size}"> <Dimension start="3">: {said}; '
+            "shoal reads at most 16777216 of one FMU")
+    r = shoal("check", str(fmu), check=False, timeout=120, mem=1 << 30)
+    assert r.returncode == 1, (r.returncode, r.stderr[-2000:])
+    assert f"{fmu}: modelDescription.xml: {want}" in r.stderr, r.stderr
+    system = tmp_path / "grid.toml"
+    system.write_text(f'name = "g"\n[experiment]\nstop = 0.2\nstep = 0.1\n'
+                      f'[[component]]\nname = "g"\nfmu = "{fmu}"\n')
+    r = shoal("simulate", str(system), "--out", str(tmp_path / "run"), "--quiet", check=False,
+              timeout=120, mem=1 << 30)
+    assert r.returncode == 2, (r.returncode, r.stderr[-2000:])
+    assert f"{fmu}: modelDescription.xml (FMI 3.0): {want}" in r.stderr, r.stderr
+
+
 def test_export_refuses_an_unknown_standard(tmp_path):
     r = shoal("export", "--out", str(tmp_path), "--fmi", "4", check=False)
     assert r.returncode != 0
