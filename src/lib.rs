@@ -34,6 +34,8 @@ pub mod error;
 pub mod export;
 #[cfg(feature = "simulate")]
 mod fit;
+#[cfg(feature = "importer")]
+mod fmi3_annotations;
 pub mod interface;
 #[cfg(feature = "simulate")]
 pub mod master;

@@ -54,7 +54,9 @@ fn status_name(e: &Fmi3Error) -> &'static str {
 
 /// Everything that runs the FMU's code; `call` names the function under way.
 fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: &mut Report) {
-    let import = match Fmi3Import::new(unpacked.dir, &unpacked.xml) {
+    // (rust-fmi reads a copy without the elements inside <Annotation>s.)
+    let for_rust_fmi = crate::fmi3_annotations::for_rust_fmi(&unpacked.xml);
+    let import = match Fmi3Import::new(unpacked.dir, &for_rust_fmi) {
         Ok(i) => i,
         Err(e) => {
             r.problems.push(format!(

@@ -144,7 +144,9 @@ impl FmuFile {
                 )
             }
             Some(v) if v.starts_with("3.") => {
-                let import = <Fmi3Import as fmi::traits::FmiImport>::new(files.dir, &files.xml)
+                // (rust-fmi reads a copy without the elements inside <Annotation>s.)
+                let for_rust_fmi = crate::fmi3_annotations::for_rust_fmi(&files.xml);
+                let import = <Fmi3Import as fmi::traits::FmiImport>::new(files.dir, &for_rust_fmi)
                     .map_err(|e| bad(format!("modelDescription.xml (FMI {v}): {e}")))?;
                 let md = fmi::traits::FmiImport::model_description(&import);
                 let Some(cs) = &md.co_simulation else {

@@ -11,7 +11,7 @@ import subprocess
 import zipfile
 
 import pytest
-from fmpy import extract
+from fmpy import extract, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 from fmpy.model_description import read_model_description
@@ -162,6 +162,41 @@ def test_array_sizes_are_bounded_before_anything_is_allocated(tmp_path, size, sa
               timeout=120, mem=1 << 30)
     assert r.returncode == 2, (r.returncode, r.stderr[-2000:])
     assert f"{fmu}: modelDescription.xml (FMI 3.0): {want}" in r.stderr, r.stderr
+
+
+def test_annotations_with_element_content_are_read(tmp_path):
+    """Issue 21 F29: FMI 3.0 <Annotation> is mixed content, any elements a tool defines
+    (fmi3Annotation.xsd). rust-fmi's reader refused the file at the first such element; check
+    and simulate now run it (rust-fmi reads a copy without them), as fmpy does, and the run is
+    the plain grid.fmu's."""
+    tool = ('<Annotations><Annotation type="com.example.tool">text <Tool version="1.2">'
+            '<Setting name="x" value="1"/>more</Tool> after</Annotation></Annotations>')
+    xml = (FIXTURES / "c-fmu3" / "modelDescription.xml").read_text()
+    edits = [("</ModelStructure>", "</ModelStructure>\n  " + tool),
+             ('start="0"/>\n    <Float64 name="agent.x0"',
+              f'start="0">{tool}</Float64>\n    <Float64 name="agent.x0"'),
+             ('<Float64 name="agent.y" valueReference="2" causality="output" variability="continuous">',
+              '<Float64 name="agent.y" valueReference="2" causality="output" variability="continuous">'
+              + tool)]
+    for old, new in edits:
+        assert xml.count(old) == 1, old
+        xml = xml.replace(old, new)
+    runs = {}
+    for name, text in (("plain", None), ("annotated", xml)):
+        fmu = cfmu3_module().build(tmp_path / name, xml=text)
+        fmpy_steps = simulate_fmu(str(fmu), stop_time=0.5, output_interval=0.1, output=["steps"])
+        assert list(fmpy_steps["steps"]) == [0, 1, 2, 3, 4, 5], name
+        r = shoal("check", str(fmu), check=False)
+        assert r.returncode == 0 and "no problems found" in r.stdout, (name, r.stdout, r.stderr)
+        system = tmp_path / f"{name}.toml"
+        system.write_text(f'name = "g"\nrecord = ["g.agent.y[2,3]", "g.steps"]\n'
+                          f'[experiment]\nstop = 0.5\nstep = 0.1\n'
+                          f'[[component]]\nname = "g"\nfmu = "{fmu}"\nparams = {{ gain = 2.0 }}\n')
+        out = tmp_path / f"run-{name}"
+        r = shoal("simulate", str(system), "--out", str(out), "--quiet", "--no-plots", check=False)
+        assert r.returncode == 0, (name, r.stderr)
+        runs[name] = (out / "results.csv").read_text()
+    assert runs["annotated"] == runs["plain"] and runs["plain"].count("\n") == 7, runs
 
 
 def test_export_refuses_an_unknown_standard(tmp_path):
