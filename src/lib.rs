@@ -26,6 +26,7 @@ macro_rules! say {
 #[cfg(feature = "simulate")]
 mod animate;
 mod archive;
+mod array_size;
 pub mod check;
 #[cfg(feature = "simulate")]
 mod digest;
@@ -33,6 +34,8 @@ pub mod error;
 pub mod export;
 #[cfg(feature = "simulate")]
 mod fit;
+#[cfg(feature = "importer")]
+mod fmi3_annotations;
 pub mod interface;
 #[cfg(feature = "simulate")]
 pub mod master;
@@ -47,6 +50,7 @@ pub mod master {
 mod package;
 #[cfg(feature = "simulate")]
 mod plots;
+mod regular_file;
 #[cfg(feature = "simulate")]
 pub mod results;
 #[cfg(feature = "simulate")]
