@@ -51,6 +51,16 @@ def execute(task: dict) -> dict:
         return done
     partial = runs / ".partial" / f"{task['run_id']}-{uuid.uuid4().hex[:8]}"
     partial.mkdir(parents=True)
+    try:
+        return _attempt(task, partial, final)
+    except BaseException:
+        # Whatever stops the attempt here (an interrupt, a bad task) leaves no partial folder.
+        shutil.rmtree(partial, ignore_errors=True)
+        raise
+
+
+def _attempt(task: dict, partial: Path, final: Path) -> dict:
+    """One attempt of the task in its partial folder, renamed to `final` when done."""
     with open(task["attempts_log"], "a") as log:
         log.write(f"{time.time():.6f} {task['run_id']} {socket.gethostname()} {os.getpid()}\n")
     scenario_path = partial / "scenario.toml"

@@ -8,14 +8,16 @@ passes any FMU parameter.
 """
 
 import copy
+import functools
 import re
 from pathlib import Path
 
 _TOKEN = re.compile(r"([A-Za-z_][A-Za-z0-9_-]*)((?:\[\d+\])*)$")
 
 
-def parse(key: str) -> list:
-    """`field.sources[1].velocity` -> ["field", "sources", 0, "velocity"]; ValueError on a
+@functools.lru_cache(maxsize=1024)
+def parse(key: str) -> tuple:
+    """`field.sources[1].velocity` -> ("field", "sources", 0, "velocity"); ValueError on a
     malformed key or an index below 1."""
     out: list = []
     for part in key.split("."):
@@ -27,7 +29,7 @@ def parse(key: str) -> list:
             if int(idx) < 1:
                 raise ValueError(f"key {key!r}: indices start at 1")
             out.append(int(idx) - 1)
-    return out
+    return tuple(out)
 
 
 def check(base: dict, key: str) -> None:
@@ -54,13 +56,19 @@ def check(base: dict, key: str) -> None:
 
 
 def substitute(base: dict, values: dict) -> dict:
-    """A copy of `base` with each key of `values` set (keys already checked)."""
-    out = copy.deepcopy(base)
+    """`base` with each key of `values` set (keys already checked). Only the tables and lists
+    on the keys' paths are copied, the rest is shared with `base`: a study derives up to
+    100,000 scenarios from one base (a deep copy each took 19 s and 270 MB for 1e5), so neither
+    the base nor a derived scenario may be changed in place."""
+    out = dict(base)
     for key, value in values.items():
         tokens = parse(key)
         node = out
         for t in tokens[:-1]:
-            node = node.setdefault(t, {}) if t == "set" else node[t]
+            # A set table may be absent from the base (empty).
+            child = node.get(t, {}) if t == "set" else node[t]
+            node[t] = copy.copy(child)
+            node = node[t]
         node[tokens[-1]] = value
     return out
 

@@ -31,11 +31,15 @@ connected = false
 Runs are the product seeds x axes x sample points, in that nesting order (the last axis
 varies fastest); a *cell* is one combination of the `[[axis]]` values, over which seeds and
 sample points are the replicates.
+
+Every number is finite and bounded before anything is allocated from it (a count, a range of
+seeds) or handed on (the limits below); an error names the file, the line and the key.
 """
 
 import hashlib
 import itertools
 import json
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,7 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from . import outcomes, scenario_keys
-from .errors import StudyError, where
+from .errors import StudyError, line_of, where
 
 TOP_KEYS = {"scenario", "name", "description", "stop", "timeout", "threads", "keep_csv",
             "seeds", "axis", "sample", "success"}
@@ -51,6 +55,19 @@ SEED_KEYS = {"key", "from", "to", "values"}
 AXIS_KEYS = {"key", "values", "linspace"}
 SAMPLE_KEYS = {"count", "seed", "box"}
 SUCCESS_KEYS = {"below", "above", "connected"}
+
+# Runs one study may derive (seeds x axis values x sample points): each is a `shoal simulate` of
+# seconds at least, so more is a typo (a range `to = 1000000000`), refused before any is derived.
+MAX_RUNS = 100_000
+# [s] of wall time per run: below what the wait for a run can take (poll(2) counts int milliseconds,
+# 2^31 - 1 of them, 24.8 days; beyond it subprocess raises OverflowError).
+MAX_TIMEOUT_S = 1e6
+# shoal simulate --threads per run.
+MAX_THREADS = 1024
+# [s]: shoal bounds an experiment's times by this too (src/scenario.rs check_experiment).
+MAX_TIME_S = 1e15
+# Seeds are TOML integers in the derived scenario, which are signed 64-bit.
+MAX_SEED = 2**63 - 1
 
 
 @dataclass
@@ -99,12 +116,51 @@ def _unknown(path, text, table, got: dict, allowed: set):
             raise StudyError(f"{where(path, text, table, k)}: unknown key (expected one of {', '.join(sorted(allowed))})")
 
 
-def _number(path, text, table, key, v, kind=float, minimum=None):
+def _number(path, text, table, key, v, kind=float, minimum=None, maximum=None):
     if isinstance(v, bool) or not isinstance(v, (int, float)) or (kind is int and not isinstance(v, int)):
         raise StudyError(f"{where(path, text, table, key)}: expected {'an integer' if kind is int else 'a number'}, got {v!r}")
+    if not math.isfinite(v):
+        raise StudyError(f"{where(path, text, table, key)}: {v!r} is not a finite number")
     if minimum is not None and v < minimum:
         raise StudyError(f"{where(path, text, table, key)}: {v!r} is below {minimum}")
+    if maximum is not None and v > maximum:
+        raise StudyError(f"{where(path, text, table, key)}: {v!r} is above {maximum}")
     return kind(v)
+
+
+def _first_non_finite(node, at=()):
+    """The key path of the first NaN or infinite float in a parsed TOML document, or None."""
+    if isinstance(node, float) and not math.isfinite(node):
+        return at
+    items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
+    for k, v in items:
+        found = _first_non_finite(v, (*at, k))
+        if found is not None:
+            return found
+    return None
+
+
+def _check_finite(path, text, doc):
+    """Refuses nan and inf anywhere in the study file (TOML allows them; no key means them),
+    naming the line and the key: `[[axis]] values = [1.0, nan]` is `axis.values[2]`."""
+    at = _first_non_finite(doc)
+    if at is None:
+        return
+    # The longest prefix that is a header table ([a], or [[a]] with its index) holds the key; the
+    # rest is, within the key's value, inline tables' keys and 1-based list positions.
+    table = next((at[:n] for n in range(len(at) - 1, 0, -1) if line_of(text, at[:n], None)), ())
+    key, rest = at[len(table)], at[len(table) + 1:]
+    node = doc
+    for k in at:
+        node = node[k]
+    suffix = "".join(f"[{k + 1}]" if isinstance(k, int) else f".{k}" for k in rest)
+    raise StudyError(f"{where(path, text, table, key)}{suffix}: {node!r} is not a finite number")
+
+
+def _count(path, text, table, key, n):
+    """Refuses a count of runs above MAX_RUNS before anything is made of it."""
+    if n > MAX_RUNS:
+        raise StudyError(f"{where(path, text, table, key)}: {n} runs, more than the {MAX_RUNS} a study may have")
 
 
 def _check_key(path, text, table, base_path, base, key):
@@ -132,6 +188,7 @@ def load(path: str | Path) -> Study:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise StudyError(f"{path}: {e}") from None
+    _check_finite(path, text, doc)
     _unknown(path, text, (), doc, TOP_KEYS)
     if not isinstance(doc.get("scenario"), str):
         raise StudyError(f"{where(path, text, (), 'scenario')}: the base scenario file is required (a path relative to the study file)")
@@ -146,11 +203,11 @@ def load(path: str | Path) -> Study:
 
     stop = doc.get("stop")
     if stop is not None:
-        stop = _number(path, text, (), "stop", stop, minimum=0.0)
+        stop = _number(path, text, (), "stop", stop, minimum=0.0, maximum=MAX_TIME_S)
         if "experiment" not in base:
             raise StudyError(f"{where(path, text, (), 'stop')}: the base scenario {base_path} has no [experiment]")
-    timeout = _number(path, text, (), "timeout", doc.get("timeout", 3600.0), minimum=0.0)
-    threads = _number(path, text, (), "threads", doc.get("threads", 1), kind=int, minimum=1)
+    timeout = _number(path, text, (), "timeout", doc.get("timeout", 3600.0), minimum=0.0, maximum=MAX_TIMEOUT_S)
+    threads = _number(path, text, (), "threads", doc.get("threads", 1), kind=int, minimum=1, maximum=MAX_THREADS)
     keep_csv = doc.get("keep_csv", False)
     if not isinstance(keep_csv, bool):
         raise StudyError(f"{where(path, text, (), 'keep_csv')}: expected true or false, got {keep_csv!r}")
@@ -166,11 +223,15 @@ def load(path: str | Path) -> Study:
         _check_key(path, text, table, base_path, base, key)
         if "values" in s:
             vals = s["values"]
-            if not isinstance(vals, list) or not vals or not all(isinstance(v, int) and v >= 0 for v in vals):
-                raise StudyError(f"{where(path, text, table, 'values')}: expected a list of seeds >= 0, got {vals!r}")
+            if (not isinstance(vals, list) or not vals
+                    or not all(isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= MAX_SEED for v in vals)):
+                raise StudyError(f"{where(path, text, table, 'values')}: expected a list of seeds 0..={MAX_SEED}, got {vals!r}")
+            _count(path, text, table, "values", len(vals))
         elif "from" in s and "to" in s:
-            lo = _number(path, text, table, "from", s["from"], kind=int, minimum=0)
-            hi = _number(path, text, table, "to", s["to"], kind=int, minimum=lo)
+            lo = _number(path, text, table, "from", s["from"], kind=int, minimum=0, maximum=MAX_SEED)
+            hi = _number(path, text, table, "to", s["to"], kind=int, minimum=lo, maximum=MAX_SEED)
+            # Counted before the range is listed.
+            _count(path, text, table, "to", hi - lo + 1)
             vals = list(range(lo, hi + 1))
         else:
             raise StudyError(f"{where(path, text, (), 'seeds')}: give from and to (inclusive), or values")
@@ -199,6 +260,7 @@ def load(path: str | Path) -> Study:
             if (not isinstance(ls, list) or len(ls) != 3 or not all(isinstance(v, (int, float)) for v in ls)
                     or not isinstance(ls[2], int) or ls[2] < 1):
                 raise StudyError(f"{where(path, text, table, 'linspace')}: expected [start, stop, count >= 1], got {ls!r}")
+            _count(path, text, table, "linspace", ls[2])
             vals = [float(v) for v in np.linspace(ls[0], ls[1], ls[2])]
         axes.append(Axis(a["key"], vals))
     taken = ([seeds.key] if seeds else []) + [a.key for a in axes]
@@ -213,7 +275,8 @@ def load(path: str | Path) -> Study:
             raise StudyError(f"{where(path, text, (), 'sample')}: expected a table")
         _unknown(path, text, table, s, SAMPLE_KEYS)
         count = _number(path, text, table, "count", s.get("count"), kind=int, minimum=1)
-        seed = _number(path, text, table, "seed", s.get("seed", 0), kind=int, minimum=0)
+        _count(path, text, table, "count", count)
+        seed = _number(path, text, table, "seed", s.get("seed", 0), kind=int, minimum=0, maximum=MAX_SEED)
         box = s.get("box")
         if not isinstance(box, dict) or not box:
             raise StudyError(f"{where(path, text, table, 'box')}: expected a table key = [low, high]")
@@ -227,6 +290,9 @@ def load(path: str | Path) -> Study:
             if (not isinstance(lh, list) or len(lh) != 2 or not all(isinstance(v, (int, float)) for v in lh)
                     or not lh[0] <= lh[1]):
                 raise StudyError(f"{where(path, text, ('sample', 'box'), key)}: expected [low, high] with low <= high, got {lh!r}")
+            if not math.isfinite(float(lh[1]) - float(lh[0])):
+                # The draws are low + u (high - low): the width must be a finite number too.
+                raise StudyError(f"{where(path, text, ('sample', 'box'), key)}: high - low of {lh!r} is not a finite number")
         # The points are part of each run's derived scenario, hence of its id: should another
         # numpy draw other numbers from the same seed, those are new runs, never mislabelled old ones.
         rng = np.random.default_rng(seed)
@@ -254,6 +320,11 @@ def load(path: str | Path) -> Study:
             raise StudyError(f"{where(path, text, table, 'connected')}: expected true or false, got {connected!r}")
         success["connected"] = connected
 
+    runs = math.prod([len(seeds.values) if seeds else 1, *(len(a.values) for a in axes), len(sample) or 1])
+    if runs > MAX_RUNS:
+        raise StudyError(f"{path}: {runs} runs (seeds x [[axis]] values x sample points), more than the "
+                         f"{MAX_RUNS} a study may have: split it into studies of fewer runs")
+
     description = doc.get("description", "")
     if not isinstance(description, str):
         raise StudyError(f"{where(path, text, (), 'description')}: expected a string, got {description!r}")
@@ -276,9 +347,10 @@ def derive(study: Study) -> list[Run]:
             params[study.seeds.key] = seed
         params.update({a.key: v for a, v in zip(study.axes, cell)})
         params.update(point)
-        scenario = scenario_keys.substitute(study.base, params)
-        if study.stop is not None:
-            scenario["experiment"]["stop"] = study.stop
+        # The stop time is one more substitution: the derived scenarios share the base's
+        # unchanged tables (scenario_keys.substitute), which are never changed in place.
+        stop = {} if study.stop is None else {"experiment.stop": study.stop}
+        scenario = scenario_keys.substitute(study.base, {**params, **stop})
         rid = run_id(scenario)
         if rid in seen:
             raise StudyError(f"{study.path}: runs {seen[rid] + 1} and {len(runs) + 1} derive the same scenario ({params})")

@@ -18,7 +18,7 @@ import pytest
 from conftest import ROOT, fmu_binaries, shoal_binary
 
 sys.path.insert(0, str(ROOT / "python"))
-from shoal_study import outcomes, report  # noqa: E402
+from shoal_study import outcomes, report, runner  # noqa: E402
 from shoal_study.errors import StudyError  # noqa: E402
 from shoal_study.study import load  # noqa: E402
 
@@ -329,3 +329,84 @@ def test_the_documented_study_file_loads(tmp_path):
     assert s.success == {"below": {"centroid_distance_m": 0.5},
                          "above": {"closest_pair_m": 1.0, "lambda2_final": 0.0}, "connected": False}
     assert all(0.1 <= r.params["flock.c"] <= 0.5 for r in s.runs)
+
+
+@pytest.mark.parametrize("body, line, key, why", [
+    ("timeout = inf\n", 3, "timeout", "inf is not a finite number"),
+    ("timeout = nan\n", 3, "timeout", "nan is not a finite number"),
+    ("timeout = 1e7\n", 3, "timeout", "is above 1000000.0"),
+    ("threads = 100000\n", 3, "threads", "is above 1024"),
+    ("[success]\nbelow = { centroid_distance_m = nan }\n", 4, "success.below.centroid_distance_m",
+     "nan is not a finite number"),
+    ('[[axis]]\nkey = "flock.k2"\nvalues = [0.05, -inf]\n', 5, "axis.values[2]", "-inf is not a finite number"),
+    ('[sample]\ncount = 2\nbox = { "flock.c" = [-1e308, 1e308] }\n', None, "sample.box.flock.c",
+     "is not a finite number"),
+    ("[seeds]\nfrom = 1\nto = 1000000000\n", 5, "seeds.to", "1000000000 runs, more than the 100000"),
+    ("[seeds]\nvalues = [1, 9223372036854775808]\n", 4, "seeds.values", "expected a list of seeds"),
+    ('[[axis]]\nkey = "flock.k2"\nlinspace = [0.0, 1.0, 1000000000]\n', 5, "axis.linspace",
+     "1000000000 runs, more than the 100000"),
+    ('[sample]\ncount = 1000000000\nbox = { "flock.c" = [0.1, 0.5] }\n', 4, "sample.count",
+     "1000000000 runs, more than the 100000"),
+])
+def test_study_numbers_are_finite_and_bounded_before_use(tmp_path, body, line, key, why):
+    """Issue 21 F27/F28: a non-finite or unbounded number is an error naming the file, line and
+    key, before any run is derived or anything allocated from it (`to = 1000000000` was a
+    MemoryError traceback, `timeout = inf` an OverflowError per run and an orphaned partial
+    folder, a nan bound made every run unsuccessful)."""
+    study = write_study(tmp_path, body)
+    t = time.monotonic()
+    with pytest.raises(StudyError) as e:
+        load(study)
+    assert time.monotonic() - t < 5.0
+    msg = str(e.value)
+    assert str(study) in msg and f"key {key}" in msg and why in msg, msg
+    if line is not None:
+        assert f"line {line}" in msg, msg
+    r = run_study(study, tmp_path / "o", check=False)
+    assert r.returncode == 2 and msg in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert not (tmp_path / "o" / "runs" / ".partial").exists()
+
+
+def test_the_product_of_the_axes_is_bounded_too(tmp_path):
+    study = write_study(tmp_path, '[seeds]\nfrom = 1\nto = 1000\n[[axis]]\nkey = "flock.k2"\n'
+                                  'linspace = [0.01, 1.0, 1000]\n')
+    with pytest.raises(StudyError, match=r"s.toml: 1000000 runs \(seeds x \[\[axis\]\] values x sample "
+                                         r"points\), more than the 100000"):
+        load(study)
+
+
+def test_a_hundred_thousand_seeds_derive_without_copying_the_base(tmp_path):
+    """Issue 21 F28: 1e5 seeds took 19 s and 270 MB before the first line, a deep copy of the
+    base scenario per run. The derived scenarios share the tables they do not change (and the
+    run ids are those of a full copy: a study folder resumes as before)."""
+    import copy
+
+    from shoal_study.study import MAX_RUNS, run_id
+
+    study = write_study(tmp_path, f'[seeds]\nfrom = 1\nto = {MAX_RUNS}\n[[axis]]\nkey = "flock.k2"\nvalues = [0.05]\n')
+    t = time.monotonic()
+    s = load(study)
+    print(f"{len(s.runs)} runs derived in {time.monotonic() - t:.1f} s")
+    assert len(s.runs) == 100_000
+    r = s.runs[-1]
+    assert r.scenario["field"] is s.base["field"] and r.scenario["vehicles"] is s.base["vehicles"]
+    assert r.scenario["flock"] is not s.base["flock"]
+    assert s.base["flock"]["k2"] == 0.1 and s.base["initial"]["seed"] == 1 and s.base["experiment"]["stop"] == 600.0
+    for r in (s.runs[0], s.runs[77_777]):
+        full = copy.deepcopy(s.base)
+        full["initial"]["seed"], full["flock"]["k2"], full["experiment"]["stop"] = r.params["initial.seed"], 0.05, SHORT
+        assert r.run_id == run_id(full) and r.scenario == full
+
+
+def test_an_attempt_that_raises_leaves_no_partial_folder(tmp_path):
+    """A task the study loader would refuse (timeout = inf, an OverflowError in subprocess) left
+    its partial folder behind; whatever ends an attempt early removes it."""
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    task = {"run_id": "0123456789abcdef", "runs_dir": str(runs), "scenario": {"name": "x"},
+            "shoal": str(shoal_binary()), "fmus": None, "threads": 1, "timeout": math.inf,
+            "keep_csv": False, "attempts_log": str(tmp_path / "attempts.log")}
+    with pytest.raises(OverflowError):
+        runner.execute(task)
+    assert list((runs / ".partial").iterdir()) == []
+    assert not (runs / task["run_id"]).exists()
