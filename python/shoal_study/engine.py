@@ -8,7 +8,6 @@ yields one run folder.
 """
 
 import hashlib
-import json
 import os
 import sys
 import time
@@ -122,4 +121,4 @@ def record_failure(task: dict, row: dict) -> None:
     final = Path(task["runs_dir"]) / task["run_id"]
     if runner.read_outcome(final) is None:
         final.mkdir(parents=True, exist_ok=True)
-        runner.write_atomic(final / runner.OUTCOME, json.dumps(row, indent=1) + "\n")
+        runner.write_atomic(final / runner.OUTCOME, runner.json_text(row))

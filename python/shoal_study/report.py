@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from . import outcomes
-from .runner import write_atomic
+from .runner import json_text, write_atomic
 
 Z95 = 1.959963984540054  # the standard normal's 97.5 % quantile
 FIRST = ["index", "run_id"]
@@ -103,16 +103,6 @@ def cells(study, table: list[dict]) -> list[dict]:
     return out
 
 
-def _json_safe(v):
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if isinstance(v, dict):
-        return {k: _json_safe(x) for k, x in v.items()}
-    if isinstance(v, list):
-        return [_json_safe(x) for x in v]
-    return v
-
-
 def write_all(out: Path, study, done: dict, planned: int, plots: bool = True) -> dict:
     """study.csv, summary.json and (with `plots`) the PNGs from the runs done so far."""
     table = rows(study, done)
@@ -125,7 +115,7 @@ def write_all(out: Path, study, done: dict, planned: int, plots: bool = True) ->
         "replicates": ([study.seeds.key] if study.seeds else []) + (list(study.sample[0]) if study.sample else []),
         "cells": cells(study, table),
     }
-    write_atomic(out / "summary.json", json.dumps(_json_safe(summary), indent=1) + "\n")
+    write_atomic(out / "summary.json", json_text(summary))
     if plots and table:
         from . import plots as plotting
         plotting.write(out, study, summary, table)

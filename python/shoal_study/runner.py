@@ -4,9 +4,14 @@ into a private partial folder, the outcomes, then one rename into `runs/<id>/`.
 The rename makes a run complete at once: a worker killed mid-run (its `shoal` child may run
 on as an orphan) leaves only a partial folder, and a retry elsewhere writes its own. A run
 folder holds `scenario.toml`, `summary.json`, `outcome.json` (and `results.csv` when kept).
+
+`outcome.json` is strict JSON: an outcome that has no value (NaN: `time_to_0_5m_s` of a flock
+that never got within 0.5 m; infinite) is written as null, which JSON parsers take, and read
+back as NaN (bare `NaN` is no JSON; Python wrote it, other parsers refuse the file).
 """
 
 import json
+import math
 import os
 import shutil
 import socket
@@ -34,11 +39,29 @@ def write_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def json_safe(v):
+    """`v` with every NaN or infinite float as None (null), in dicts and lists."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: json_safe(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [json_safe(x) for x in v]
+    return v
+
+
+def json_text(v) -> str:
+    """`v` as strict JSON, NaN and infinities as null."""
+    return json.dumps(json_safe(v), indent=1, allow_nan=False) + "\n"
+
+
 def read_outcome(run_dir: Path) -> dict | None:
+    """A run's outcome row, its nulls (outcomes without a value) as NaN again."""
     try:
-        return json.loads((run_dir / OUTCOME).read_text())
+        row = json.loads((run_dir / OUTCOME).read_text())
     except (OSError, ValueError):
         return None
+    return {k: math.nan if v is None else v for k, v in row.items()} if isinstance(row, dict) else None
 
 
 def execute(task: dict) -> dict:
@@ -114,7 +137,7 @@ def _attempt(task: dict, partial: Path, final: Path) -> dict:
         row["reason"] = f"shoal simulate exited with {code}: {tail}" if code is not None else tail
     # The reason names the run folder as it ends up, not the attempt's (the same in every attempt).
     row["reason"] = row["reason"].replace(str(partial), str(final))
-    write_atomic(partial / OUTCOME, json.dumps(row, indent=1) + "\n")
+    write_atomic(partial / OUTCOME, json_text(row))
     try:
         os.rename(partial, final)
     except OSError:

@@ -398,6 +398,26 @@ def test_a_hundred_thousand_seeds_derive_without_copying_the_base(tmp_path):
         assert r.run_id == run_id(full) and r.scenario == full
 
 
+def test_outcome_json_is_strict_json_with_null_for_no_value(tmp_path):
+    """outcome.json held a bare NaN (time_to_0_5m_s of a 20 s run that never gets within
+    0.5 m), which JSON parsers refuse; it holds null, and the study reads it back as NaN."""
+    study = write_study(tmp_path, "[seeds]\nvalues = [2]\n")
+    out = tmp_path / "out"
+    run_study(study, out, "--sequential")
+    (row,) = table(out)
+    text = (out / "runs" / row["run_id"] / "outcome.json").read_text()
+
+    def refuse(name):
+        raise ValueError(f"outcome.json holds {name}")
+
+    outcome = json.loads(text, parse_constant=refuse)
+    assert outcome["time_to_0_5m_s"] is None and row["time_to_0_5m_s"] == "nan", (outcome, row)
+    assert math.isnan(runner.read_outcome(out / "runs" / row["run_id"])["time_to_0_5m_s"])
+    # A rerun reads the outcome back: the same table.
+    run_study(study, out, "--sequential")
+    assert without_wall_time(table(out)) == without_wall_time([row])
+
+
 def test_an_attempt_that_raises_leaves_no_partial_folder(tmp_path):
     """A task the study loader would refuse (timeout = inf, an OverflowError in subprocess) left
     its partial folder behind; whatever ends an attempt early removes it."""
