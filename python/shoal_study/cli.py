@@ -1,10 +1,12 @@
 """`python -m shoal_study STUDY.toml --out DIR [--scheduler tcp://HOST:PORT] [--workers N]`."""
 
 import argparse
+import fcntl
 import hashlib
 import json
 import os
 import shutil
+import socket
 import subprocess
 import sys
 import tempfile
@@ -18,6 +20,8 @@ from .study import load
 ROOT = Path(__file__).resolve().parents[2]
 # Written last into an export folder: the export configuration, and that the export is whole.
 EXPORTED = "export.json"
+# The lock of a study folder, and who holds it.
+LOCK = ".study.lock"
 
 
 def parse_args(argv):
@@ -87,6 +91,28 @@ def export(shoal: Path, fmu_root: Path, config: dict) -> Path:
     return final
 
 
+def lock_out(out: Path, study_path: Path):
+    """Locks the study folder `out` for this process (flock, so a driver that dies releases it):
+    two studies into one folder shared, and deleted, each other's partial export folders, and
+    one of them died. A second study fails at once, naming the holder. Returns the open lock
+    file, held as long as it stays open."""
+    f = open(out / LOCK, "a+")
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        f.seek(0)
+        holder = f.read().strip() or "its holder is not written yet"
+        f.close()
+        raise StudyError(f"--out {out}: another study is writing into it ({holder}); wait for it "
+                         f"to end, or give another --out") from None
+    f.seek(0)
+    f.truncate()
+    f.write(f"pid {os.getpid()} on {socket.gethostname()} since {time.strftime('%Y-%m-%d %H:%M:%S')}, "
+            f"study {study_path.resolve()}\n")
+    f.flush()
+    return f
+
+
 def clean_partials(runs: Path, older_than_s: float) -> None:
     """Partial folders of attempts long dead (a killed worker's orphaned shoal)."""
     now = time.time()
@@ -118,6 +144,8 @@ def main(argv=None) -> int:
         out = a.out.resolve()
         runs = out / "runs"
         runs.mkdir(parents=True, exist_ok=True)
+        # Before anything in the folder is touched (partial folders cleaned, failed runs removed).
+        _lock = lock_out(out, a.study)  # held while main runs
     except StudyError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -430,3 +430,33 @@ def test_an_attempt_that_raises_leaves_no_partial_folder(tmp_path):
         runner.execute(task)
     assert list((runs / ".partial").iterdir()) == []
     assert not (runs / task["run_id"]).exists()
+
+
+def test_a_second_study_into_the_same_out_fails_at_once_and_the_first_completes(tmp_path):
+    """Issue 21 F26: two studies into one --out shared (and deleted) one partial export folder,
+    and one of them died. The study locks --out: a second one exits 2 at once, naming the
+    first, and the first is not harmed."""
+    first = write_study(tmp_path, "[seeds]\nfrom = 1\nto = 3\n", name="first.toml")
+    second = write_study(tmp_path, "[seeds]\nfrom = 4\nto = 5\n", name="second.toml")
+    out = tmp_path / "out"
+    driver = subprocess.Popen(study_cmd(first, out, "--sequential"), env=env(), stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    # The first study holds the lock once it has started its first run.
+    while not (out / "attempts.log").is_file():
+        assert driver.poll() is None and time.monotonic() < deadline, driver.communicate()
+        time.sleep(0.05)
+    t = time.monotonic()
+    r = run_study(second, out, "--sequential", check=False)
+    assert time.monotonic() - t < 30
+    assert r.returncode == 2, r.stderr
+    assert f"--out {out}: another study is writing into it" in r.stderr and "first.toml" in r.stderr, r.stderr
+    assert f"pid {driver.pid}" in r.stderr, r.stderr
+    _, err = driver.communicate(timeout=300)
+    assert driver.returncode == 0, err
+    rows = table(out)
+    assert len(rows) == 3 and all(x["status"] == "completed" for x in rows), rows
+    assert {x["initial.seed"] for x in rows} == {"1", "2", "3"}
+    # Once the first has ended, the second runs into the same folder.
+    run_study(second, out, "--sequential")
+    assert {x["initial.seed"] for x in table(out)} == {"4", "5"}
