@@ -9,6 +9,7 @@ without vehicles (`vehicles.model = "perfect"`) have no vehicle columns: their v
 where their references are, so the vehicle speed is |p_ref|.
 """
 
+import csv
 import pathlib
 import re
 import sys
@@ -18,8 +19,8 @@ import numpy as np
 
 def read_results(path: pathlib.Path):
     """(time [s], |p_ref| [m/s] per agent, vehicle speed [m/s] per agent or None)."""
-    with open(path) as f:
-        head = f.readline().strip().split(",")
+    with open(path, newline="") as f:
+        head = next(csv.reader(f))  # RFC 4180: a name with a comma is quoted
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     col = {name: i for i, name in enumerate(head)}
     agents = sorted({int(m.group(1)) for name in head

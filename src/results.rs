@@ -93,8 +93,21 @@ impl Drop for CsvFile {
     }
 }
 
+/// One field of a CSV record as RFC 4180 writes it: as it is, unless it holds a comma, a double
+/// quote or a line break; then in double quotes, its own double quotes doubled. Column names
+/// need it: FMI 3.0's array elements are named `g.agent.y[1,2]`, and a header written bare had
+/// one field more than its rows.
+pub fn csv_field(text: &str) -> std::borrow::Cow<'_, str> {
+    if text.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", text.replace('"', "\"\"")).into()
+    } else {
+        text.into()
+    }
+}
+
 /// Writes every row to CSV (time first, then the columns, fmpy-style `component.variable`
-/// names) and hands it to the digest, if any; keeps no rows itself.
+/// names, quoted as RFC 4180 says: [`csv_field`]) and hands it to the digest, if any; keeps no
+/// rows itself.
 pub struct Recorder {
     csv: Option<CsvFile>,
     /// The CSV header's column names after `time`.
@@ -166,7 +179,7 @@ impl Observer for Recorder {
             w.buf.extend_from_slice(b"time");
             for c in names {
                 w.buf.push(b',');
-                w.buf.extend_from_slice(c.as_bytes());
+                w.buf.extend_from_slice(csv_field(c).as_bytes());
             }
             w.buf.push(b'\n');
         }
@@ -582,6 +595,16 @@ mod tests {
         // Never written (a setup error): the reserve goes with it.
         drop(SummaryFile::reserve(dir.path(), 100));
         assert_eq!(files(), ["summary.json"]);
+    }
+
+    #[test]
+    fn csv_fields_are_quoted_as_rfc_4180_says() {
+        assert_eq!(csv_field("flock.agent[1].x[2]"), "flock.agent[1].x[2]");
+        assert_eq!(csv_field("g.agent.y[1,2]"), "\"g.agent.y[1,2]\"");
+        assert_eq!(csv_field("say \"hi\""), "\"say \"\"hi\"\"\"");
+        assert_eq!(csv_field("two\nlines"), "\"two\nlines\"");
+        assert_eq!(csv_field("cr\r"), "\"cr\r\"");
+        assert_eq!(csv_field(""), "");
     }
 
     #[test]

@@ -5,6 +5,7 @@ Groups are the agents nearest each source (at the end for the summary's figures;
 sample for the time series, as shoal's own `centroid_distance_max_second_half`).
 """
 
+import csv
 import math
 import re
 from pathlib import Path
@@ -151,9 +152,14 @@ def from_series(scenario: dict, header: list[str], data: np.ndarray) -> dict:
 
 
 def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
-    with open(path) as f:
-        header = f.readline().strip().split(",")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    """results.csv's column names and rows. The header is RFC 4180 (a name with a comma, as
+    FMI 3.0's `g.agent.y[1,2]`, is quoted); the rows are plain numbers."""
+    with open(path, newline="") as f:
+        header = next(csv.reader(f), [])
+    # A quoted name may hold a line break: the header then takes more than one line.
+    data = np.loadtxt(path, delimiter=",", skiprows=1 + sum(n.count("\n") for n in header), ndmin=2)
+    if data.size and data.shape[1] != len(header):
+        raise ValueError(f"{len(header)} column names but {data.shape[1]} values a row")
     return header, data
 
 

@@ -1,5 +1,6 @@
 """Fixtures for the Python-driven tests: the shoal binary, and FMUs exported by it."""
 
+import importlib.util
 import os
 import pathlib
 import subprocess
@@ -11,6 +12,15 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 # The paper authors' published controllers (docs/design.md §5): they do not stabilise the 6-DOF plant,
 # but they are a controller file of the right layout for the runtime's tests.
 REFERENCE_CONTROLLERS = ROOT / "controllers" / "reference" / "hippocampus-lpvtools-controllers.json"
+
+
+def fixture_module(name: str, folder: str):
+    """tests/fixtures/FOLDER/build.py as a module named `name` (the fixtures' build.py files
+    share a file name: each is loaded under its own)."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "tests" / "fixtures" / folder / "build.py")
+    m = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(m)
+    return m
 
 
 def shoal_binary() -> pathlib.Path:

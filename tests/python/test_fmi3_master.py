@@ -7,7 +7,6 @@ with the closed form. Its error paths: no Co-Simulation interface, no binary.
 """
 
 import csv
-import importlib.util
 import json
 import os
 import signal
@@ -19,16 +18,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from conftest import ROOT, fmu_binaries, shoal, shoal_binary
-
-
-
-def fixture_module(name: str, folder: str):
-    """The fixtures' build.py files share a name: load each under its own."""
-    spec = importlib.util.spec_from_file_location(name, ROOT / "tests" / "fixtures" / folder / "build.py")
-    m = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(m)
-    return m
+from conftest import ROOT, fixture_module, fmu_binaries, shoal, shoal_binary
 
 
 cfmu = fixture_module("cfmu2_build", "c-fmu")

@@ -19,7 +19,7 @@ import time
 
 import pytest
 
-from conftest import ROOT, fmu_binaries, shoal, shoal_binary
+from conftest import ROOT, fixture_module, fmu_binaries, shoal, shoal_binary
 
 sys.path.insert(0, str(ROOT / "tests" / "fixtures" / "c-fmu"))
 import build as cfmu  # noqa: E402
@@ -222,8 +222,8 @@ def read_columns(run: pathlib.Path):
     """The run's results.csv as (time, {column: values}) with numpy arrays."""
     import numpy as np
 
-    with open(run / "results.csv") as f:
-        head = f.readline().strip().split(",")
+    with open(run / "results.csv", newline="") as f:
+        head = next(csv.reader(f))
     data = np.loadtxt(run / "results.csv", delimiter=",", skiprows=1, ndmin=2)
     return data[:, 0], {name: data[:, i] for i, name in enumerate(head)}
 
@@ -566,3 +566,43 @@ def test_helix_scenario_with_shoals_controllers_meets_issue_4s_figure(tmp_path):
     print(f"helix scenario: RMS after 10 s {s['rms_tracking_error_after_10s']:.4f} m")
     assert s["rms_tracking_error_after_10s"] <= 1.1 * 0.0496, s["rms_tracking_error_after_10s"]
     assert (out / "helix.png").stat().st_size > 10_000 and (out / "tracking_error.png").stat().st_size > 10_000
+
+
+def test_a_column_name_with_a_comma_is_quoted_and_the_columns_stay_aligned(tmp_path):
+    """Issue 21 F21: FMI 3.0's element names (`g.agent.y[1,2]`, the README's form) went into
+    results.csv's header bare: one field more than the rows, every later column shifted. The
+    header is RFC 4180 now: csv readers get the names, and each column the values of the same
+    variable recorded by its FMI 2.0 name."""
+    grid = fixture_module("cfmu3_build", "c-fmu3").build(tmp_path / "fmu")
+
+    def run(name, names):
+        system = tmp_path / f"{name}.toml"
+        system.write_text(f"""
+name = "grid"
+record = {json.dumps(names)}
+[experiment]
+stop = 1.0
+step = 0.1
+[[component]]
+name = "g"
+fmu = "{grid}"
+params = {{ gain = 1.0, "rate[3]" = 5.0 }}
+""")
+        out = tmp_path / name
+        shoal("simulate", str(system), "--out", str(out), "--quiet")
+        with open(out / "results.csv", newline="") as f:
+            rows = list(csv.reader(f))
+        assert {len(r) for r in rows} == {len(rows[0])}, rows[:2]
+        return (out / "results.csv").read_text().splitlines()[0], rows
+
+    header, rows = run("fmi3", ["g.agent.y[1,2]", "g.agent.y[2,3]", "g.steps"])
+    assert header == 'time,"g.agent.y[1,2]","g.agent.y[2,3]",g.steps', header
+    _, by_fmi2 = run("fmi2", ["g.agent[1].y[2]", "g.agent[2].y[3]", "g.steps"])
+    assert by_fmi2[0] == ["time", "g.agent[1].y[2]", "g.agent[2].y[3]", "g.steps"]
+    assert rows[1:] == by_fmi2[1:] and len(rows) == 1 + 11
+    # The study reads it (python/shoal_study/outcomes.py).
+    sys.path.insert(0, str(ROOT / "python"))
+    from shoal_study import outcomes
+
+    names, data = outcomes.read_csv(tmp_path / "fmi3" / "results.csv")
+    assert names == rows[0] and data.shape == (11, 4)
