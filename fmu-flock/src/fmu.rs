@@ -32,6 +32,9 @@ use crate::neighbors::{CellGrid, min_distance};
 use crate::network::{BetaParams, Coupling, Measured, Network, Obstacle, Params};
 use crate::theorem2::theorem2;
 
+/// `min_distance` of a single agent (m): no pair, as the largest double; an output is finite.
+const NO_PAIR: f64 = f64::MAX;
+
 /// What an export fixes.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -138,14 +141,12 @@ fmu_core::variables! {
             .unit("m2/s2")
             .depends_on(&[f, x, grad, hess])
             .doc("E = V + k2 sum_i F_i + |p|^2/2 of the flocking states (measured: the held x, v; reference: q, p, F carried to q) with psi_alpha normalised to 0 beyond r (non-increasing under perfect tracking in a convex field)"),
-        // With one agent there is no pair, and +inf says so; with more it is an overflow.
-        min_distance: Var<f64> = {
-            let d = Decl::real("min_distance")
-                .output()
-                .unit("m")
-                .doc("smallest pairwise distance of the flocking states (measured: the held x; reference: q) (x, y only in planar mode); +inf for a single agent");
-            if n == 1 { d.may_be_infinite() } else { d }
-        },
+        // With one agent there is no pair: the largest double says so, a finite number, since
+        // importers refuse non-finite outputs (OMSimulator did +inf) as the runtime does.
+        min_distance: Var<f64> = Decl::real("min_distance")
+            .output()
+            .unit("m")
+            .doc(&format!("smallest pairwise distance of the flocking states (measured: the held x; reference: q) (x, y only in planar mode); {NO_PAIR:e} (the largest double: no pair) for a single agent")),
         d: Var<f64> = param("d", "m", dp.d, "lattice distance d (paper: 7 m)"),
         r: Var<f64> = param("r", "m", dp.r, "interaction range r > d (paper: 1.2 d)"),
         epsilon: Var<f64> = param("epsilon", "1/m2", dp.epsilon, "sigma-norm parameter (paper: 0.1); d_alpha = ||d||_sigma, r_alpha = ||r||_sigma"),
@@ -443,7 +444,7 @@ impl Model for FlockFmu {
             .links
             .set(values, i32::try_from(g.links()).unwrap_or(i32::MAX));
         self.v.lambda2.set(values, g.lambda2().value);
-        let md = min_distance(&mut self.grid, fq, dy.params.r, planar).unwrap_or(f64::INFINITY);
+        let md = min_distance(&mut self.grid, fq, dy.params.r, planar).unwrap_or(NO_PAIR);
         self.v.min_distance.set(values, md);
         let (x, grad, hess) = (
             rows3(self.v.x.of(values)),

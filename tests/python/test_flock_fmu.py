@@ -118,3 +118,28 @@ def test_scenario_coupling_and_delta_reach_the_fmu_and_the_ssp(fmus20, tmp_path)
     sc.write_text(text.replace('coupling = "reference"', 'coupling = "mesured"'))
     r = shoal("simulate", str(sc), "--out", str(tmp_path / "o"), "--quiet", "--stop", "1", check=False)
     assert r.returncode != 0 and "coupling" in r.stderr and "mesured" in r.stderr, r.stderr
+
+
+def test_a_single_agents_min_distance_is_finite_and_documented(fmus1, tmp_path):
+    """With one agent there is no pair: min_distance was +inf, a non-finite output OMSimulator
+    refuses. It is the largest double, as its description says, and every output is finite."""
+    import sys
+
+    fmu = str(fmus1 / "flock.fmu")
+    md = read_model_description(fmu)
+    var = {x.name: x for x in md.modelVariables}
+    assert "1.7976931348623157e308 (the largest double: no pair) for a single agent" in var["min_distance"].description
+    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu, str(tmp_path / "x")), modelIdentifier="flock",
+                  instanceName="flock")
+    s.instantiate()
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    outputs = [x for x in md.modelVariables if x.causality == "output" and x.type == "Real"]
+    for t in (0.0, 0.1):
+        values = dict(zip((x.name for x in outputs), s.getReal([x.valueReference for x in outputs])))
+        assert values["min_distance"] == sys.float_info.max, values
+        assert all(np.isfinite(v) for v in values.values()), values
+        s.doStep(t, 0.1)
+    s.terminate()
+    s.freeInstance()
