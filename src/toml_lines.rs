@@ -26,12 +26,21 @@ impl<'a> TomlLines<'a> {
             + 1
     }
 
-    /// The 1-based line of the value at the dotted table path `key` (tables only).
+    /// The 1-based line of the value at the dotted table path `key`, whose parts may index an
+    /// array from 1 (`component[2].copies`: the second `[[component]]`'s `copies`).
     pub fn line(&self, key: &str) -> Option<usize> {
         let mut table = self.root.as_ref()?;
         let mut parts = key.split('.').peekable();
         while let Some(part) = parts.next() {
-            let (_, value) = table.iter().find(|(k, _)| k.get_ref().as_ref() == part)?;
+            let (name, indices) = part.split_once('[').unwrap_or((part, ""));
+            let (_, mut value) = table.iter().find(|(k, _)| k.get_ref().as_ref() == name)?;
+            for index in indices.split('[').filter(|i| !i.is_empty()) {
+                let i: usize = index.strip_suffix(']')?.parse().ok()?;
+                match value.get_ref() {
+                    DeValue::Array(a) => value = a.get(i.checked_sub(1)?)?,
+                    _ => return None,
+                }
+            }
             if parts.peek().is_none() {
                 return Some(self.line_at(value.span().start));
             }
@@ -118,6 +127,16 @@ mod tests {
         assert_eq!(l.line("flock.set.d"), Some(6));
         assert_eq!(l.line("flock.r"), None);
         assert_eq!(l.at("flock.r"), "flock.r");
+        // Arrays (of tables too) by 1-based index.
+        assert_eq!(l.line("field.sources[2].centre"), Some(10));
+        // A table of an array starts at its header.
+        assert_eq!(l.line("field.sources[1]"), Some(7));
+        assert_eq!(l.line("field.sources[3].centre"), None);
+        assert_eq!(l.line("field.sources[0].centre"), None);
+        assert_eq!(
+            l.at("field.sources[2].centre"),
+            "line 10: field.sources[2].centre"
+        );
     }
 
     #[test]

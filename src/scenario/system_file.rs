@@ -11,6 +11,11 @@ use crate::toml_lines::TomlLines;
 
 use super::{ExperimentCfg, RunLimits, check_experiment, check_finite, param};
 
+/// Components a system file may make, copies included: as many as the vehicles of the largest
+/// flock shoal exports ([`crate::export::MAX_AGENTS`]) and a few more. Counted before any is
+/// built: `copies = 1000000000` built component records until the memory ran out.
+pub const MAX_COMPONENTS: usize = crate::export::MAX_AGENTS + 100;
+
 /// A generic system file: any FMUs, connected by name (`[[component]]`, `[[connection]]`).
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -100,7 +105,35 @@ pub fn load_system_with(path: &Path, limits: &RunLimits) -> Result<LoadedSystem,
     check_finite(path, &lines)?;
     check_experiment(path, &lines, &mut f.experiment, limits)?;
     let base = path.parent().unwrap_or(Path::new("."));
-    let mut components = Vec::new();
+    let mut total = 0usize;
+    for (i, c) in f.component.iter().enumerate() {
+        let key = format!("component[{}].copies", i + 1);
+        let copies = match c.copies {
+            Some(0) => {
+                return Err(format!(
+                    "{}: {}: 0 (component {}): give at least 1, or leave copies out",
+                    path.display(),
+                    lines.at(&key),
+                    c.name
+                ));
+            }
+            Some(k) => k,
+            None => 1,
+        };
+        total = total.saturating_add(copies);
+        if total > MAX_COMPONENTS {
+            let at = match c.copies {
+                Some(_) => lines.at(&key),
+                None => lines.at(&format!("component[{}].name", i + 1)),
+            };
+            return Err(format!(
+                "{}: {at}: {copies} (component {}) makes {total} components, more than the {MAX_COMPONENTS} a system may have",
+                path.display(),
+                c.name
+            ));
+        }
+    }
+    let mut components = Vec::with_capacity(total);
     for c in &f.component {
         let mut params = Vec::new();
         for (k, v) in &c.params {
@@ -116,13 +149,7 @@ pub fn load_system_with(path: &Path, limits: &RunLimits) -> Result<LoadedSystem,
                 fmu,
                 params,
             }),
-            Some(0) => {
-                return Err(format!(
-                    "{}: component {}: copies = 0",
-                    path.display(),
-                    c.name
-                ));
-            }
+            // At least one (refused above otherwise).
             Some(k) => {
                 let width = k.to_string().len();
                 for i in 1..=k {
@@ -163,4 +190,47 @@ pub fn load_system_with(path: &Path, limits: &RunLimits) -> Result<LoadedSystem,
         coupling: e.coupling,
         initial: e.initial_inputs,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn system(dir: &Path, copies: &str) -> PathBuf {
+        let p = dir.join("s.toml");
+        let text = format!(
+            "name = \"s\"\n[experiment]\nstop = 1.0\nstep = 0.1\n\n[[component]]\nname = \"a\"\n\
+             fmu = \"a.fmu\"\n\n[[component]]\nname = \"c\"\nfmu = \"c.fmu\"\ncopies = {copies}\n"
+        );
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    #[test]
+    fn copies_are_bounded_before_any_component_is_made() {
+        let d = tempfile::tempdir().unwrap();
+        // 1e9 copies built component records until the memory ran out.
+        let t = std::time::Instant::now();
+        let e = load_system(&system(d.path(), "1000000000")).unwrap_err();
+        assert!(t.elapsed().as_secs_f64() < 1.0, "{:?}", t.elapsed());
+        assert!(
+            e.contains("s.toml: line 13: component[2].copies: 1000000000 (component c) makes 1000000001 components")
+                && e.contains(&format!("more than the {MAX_COMPONENTS}")),
+            "{e}"
+        );
+        let e = load_system(&system(d.path(), "0")).unwrap_err();
+        assert!(
+            e.contains("line 13: component[2].copies: 0 (component c)"),
+            "{e}"
+        );
+        // Up to the bound, every copy is made.
+        let max = (MAX_COMPONENTS - 1).to_string();
+        let l = load_system(&system(d.path(), &max)).unwrap();
+        assert_eq!(l.system.components.len(), MAX_COMPONENTS);
+        assert_eq!(
+            l.system.components[MAX_COMPONENTS - 1].name,
+            format!("c{max}")
+        );
+        assert!(load_system(&system(d.path(), &MAX_COMPONENTS.to_string())).is_err());
+    }
 }
