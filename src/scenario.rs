@@ -271,6 +271,19 @@ pub fn load_with(path: &Path, limits: &RunLimits) -> Result<Loaded, String> {
             format!("{} m must be >= 0", s.initial.min_separation),
         ));
     }
+    for (key, corner) in [
+        ("initial.min", s.initial.min),
+        ("initial.max", s.initial.max),
+    ] {
+        if let Some(c) = corner
+            && c.iter().any(|x| x.abs() > MAX_BOX_M)
+        {
+            return Err(bad(
+                key,
+                format!("{c:?} m: the box of random positions must lie within +-{MAX_BOX_M:e} m"),
+            ));
+        }
+    }
     let positions = initial_positions(s).map_err(|why| bad("initial", why))?;
     if let Some(c) = &scenario.vehicles.controller {
         scenario.vehicles.controller = Some(path.parent().unwrap_or(Path::new(".")).join(c));
@@ -281,6 +294,11 @@ pub fn load_with(path: &Path, limits: &RunLimits) -> Result<Loaded, String> {
         positions,
     })
 }
+
+/// Largest coordinate of the box random positions are drawn from (m): a box of +-1.7e308 m has
+/// an infinite width, no position drawn in it is finite, and its error said only that 20 agents
+/// 3 m apart did not fit. A million kilometres is any flock's room and far from overflow.
+pub const MAX_BOX_M: f64 = 1e9;
 
 /// SplitMix64: a documented, version-independent generator, so a seed means the same
 /// positions in every build of shoal.
@@ -485,6 +503,35 @@ min_separation = 5.0
         );
         let e = load(&p).unwrap_err();
         assert!(e.contains("boat") && e.contains("line"), "{e}");
+    }
+
+    #[test]
+    fn the_random_box_is_bounded_naming_its_key_and_value() {
+        let d = tempfile::tempdir().unwrap();
+        let huge = MINIMAL
+            .replace("min = [0.0, 0.0, 0.0]", "min = [-1.7e308, 0.0, 0.0]")
+            .replace("max = [30.0, 30.0, 30.0]", "max = [1.7e308, 30.0, 30.0]");
+        let e = load(&write(d.path(), "s.toml", &huge)).unwrap_err();
+        // It said "cannot place 4 agents 5 m apart" (the box's width overflowed).
+        assert!(
+            e.contains("s.toml: line 16: initial.min: [-1.7e308, 0.0, 0.0] m")
+                && e.contains("within +-1e9 m"),
+            "{e}"
+        );
+        let edge = MINIMAL.replace("max = [30.0, 30.0, 30.0]", "max = [1e9, 30.0, 30.0]");
+        assert_eq!(
+            load(&write(d.path(), "s.toml", &edge))
+                .unwrap()
+                .positions
+                .len(),
+            4
+        );
+        let past = MINIMAL.replace("max = [30.0, 30.0, 30.0]", "max = [30.0, 30.0, 2e9]");
+        let e = load(&write(d.path(), "s.toml", &past)).unwrap_err();
+        assert!(
+            e.contains("line 17: initial.max: [30.0, 30.0, 2000000000.0] m"),
+            "{e}"
+        );
     }
 
     #[test]
