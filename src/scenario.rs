@@ -45,21 +45,38 @@ pub const MAX_STEPS: u64 = 10_000_000;
 pub struct RunLimits {
     /// `--stop` [s], instead of the file's.
     pub stop: Option<f64>,
-    /// `--max-steps`.
-    pub max_steps: u64,
+    /// `shoal simulate --max-steps`: shoal runs the experiment, at most this many steps. None:
+    /// the experiment is only written, for another tool to run (`shoal ssp`, which has no
+    /// --max-steps and bounds only what a double can count: [`MAX_WRITTEN_STEPS`]).
+    pub max_steps: Option<u64>,
 }
 
 impl Default for RunLimits {
     fn default() -> Self {
         RunLimits {
             stop: None,
-            max_steps: MAX_STEPS,
+            max_steps: Some(MAX_STEPS),
         }
     }
 }
 
+impl RunLimits {
+    /// The limits of an experiment that is written, not run (`shoal ssp`, with its `--stop`).
+    pub fn written(stop: Option<f64>) -> Self {
+        RunLimits {
+            stop,
+            max_steps: None,
+        }
+    }
+}
+
+/// Steps of an experiment shoal writes but does not run: up to 2^53 the step count and the
+/// communication points start + k h are exact in doubles; more is a typo of the step.
+pub const MAX_WRITTEN_STEPS: f64 = 9_007_199_254_740_992.0;
+
 /// The one validation of an experiment, for scenarios and system files alike: finite start,
-/// stop > start, step > 0 and at least 1e-6 of the span, at most `max_steps` steps. Applies
+/// stop > start, step > 0; for a run, a step at least 1e-6 of the span and at most
+/// `max_steps` steps (for an experiment only written, at most [`MAX_WRITTEN_STEPS`]). Applies
 /// `--stop`. Errors name the file, the line and the key.
 fn check_experiment(
     file: &Path,
@@ -91,14 +108,33 @@ fn check_experiment(
         );
     }
     let span = e.stop - e.start;
+    if !(e.step.is_finite() && e.step > 0.0) {
+        return bad(
+            lines.at("experiment.step"),
+            format!("step = {} s must be finite and > 0", e.step),
+        );
+    }
+    let steps = (span / e.step).ceil();
+    let Some(max_steps) = limits.max_steps else {
+        if steps > MAX_WRITTEN_STEPS {
+            return bad(
+                lines.at("experiment.step"),
+                format!(
+                    "{span} s in steps of {} s is {steps} steps, more than the 2^53 a double counts exactly",
+                    e.step
+                ),
+            );
+        }
+        return Ok(());
+    };
     // A step below 1e-6 of the span is a typo (1e-300), unless --max-steps was raised to ask
     // for that many steps.
-    let min_ratio = if limits.max_steps > MAX_STEPS {
-        1.0 / limits.max_steps as f64
+    let min_ratio = if max_steps > MAX_STEPS {
+        1.0 / max_steps as f64
     } else {
         1e-6
     };
-    if !(e.step.is_finite() && e.step > 0.0 && e.step >= min_ratio * span) {
+    if e.step < min_ratio * span {
         return bad(
             lines.at("experiment.step"),
             format!(
@@ -108,13 +144,12 @@ fn check_experiment(
             ),
         );
     }
-    let steps = (span / e.step).ceil();
-    if steps > limits.max_steps as f64 {
+    if steps > max_steps as f64 {
         return bad(
             lines.at("experiment.step"),
             format!(
-                "{span} s in steps of {} s is {steps} steps, more than --max-steps {}",
-                e.step, limits.max_steps
+                "{span} s in steps of {} s is {steps} steps, more than --max-steps {max_steps}",
+                e.step
             ),
         );
     }
@@ -532,6 +567,34 @@ min_separation = 5.0
             e.contains("line 17: initial.max: [30.0, 30.0, 2000000000.0] m"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn an_experiment_only_written_has_no_step_limit_of_a_run() {
+        let d = tempfile::tempdir().unwrap();
+        let p = write(d.path(), "s.toml", MINIMAL);
+        // `shoal ssp --stop 1e6`: 1e7 steps of 0.1 s, written for another tool to run.
+        let ssp = load_with(&p, &RunLimits::written(Some(1e6))).unwrap();
+        assert_eq!(ssp.scenario.experiment.stop, 1e6);
+        // A run of it needs --max-steps (simulate's option), as before.
+        let run = RunLimits {
+            stop: Some(1e6),
+            ..Default::default()
+        };
+        let e = load_with(&p, &run).unwrap_err();
+        assert!(e.contains("--max-steps"), "{e}");
+        // A step beyond what a double counts is still refused, without naming --max-steps.
+        let tiny = write(
+            d.path(),
+            "t.toml",
+            &MINIMAL.replace("step = 0.1", "step = 1e-300"),
+        );
+        let e = load_with(&tiny, &RunLimits::written(None)).unwrap_err();
+        assert!(
+            e.contains("line 6: experiment.step") && e.contains("2^53"),
+            "{e}"
+        );
+        assert!(!e.contains("--max-steps"), "{e}");
     }
 
     #[test]

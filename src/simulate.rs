@@ -49,7 +49,7 @@ impl SimulateArgs {
     fn limits(&self) -> scenario::RunLimits {
         scenario::RunLimits {
             stop: self.stop,
-            max_steps: self.max_steps,
+            max_steps: Some(self.max_steps),
         }
     }
 }

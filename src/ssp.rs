@@ -184,10 +184,8 @@ pub fn write_ssp(
 ) -> CliResult<()> {
     let text = std::fs::read_to_string(scenario_path)
         .map_err(|e| CliError::io(scenario_path, "cannot read", e))?;
-    let limits = scenario::RunLimits {
-        stop,
-        ..Default::default()
-    };
+    // shoal runs none of the steps: another tool does, with its own bounds.
+    let limits = scenario::RunLimits::written(stop);
     let tmp_fmus;
     let (name, system) = if scenario::is_system_file(&text) {
         let ls = scenario::load_system_with(scenario_path, &limits)

@@ -325,3 +325,19 @@ def test_generic_system_names_and_fmpy(tmp_path):
     assert "two-counters: 2 components," in run.stdout, run.stdout
     summary = json.loads((out / "summary.json").read_text())
     assert summary["components"] == 2 and "agents" not in summary
+
+
+def test_a_long_stop_time_is_written_without_simulates_step_bound(tmp_path):
+    """Issue 21 F31: `ssp --stop 1e6` (1e7 steps of 0.1 s) was refused "(more steps need
+    --max-steps)", an option of simulate's that ssp does not have. shoal runs none of the
+    steps: the archive is written; a step no double counts is refused without naming it."""
+    fmus = tmp_path / "fmu"
+    shoal("export", "--out", str(fmus), "--agents", "20")
+    ssp = tmp_path / "long.ssp"
+    shoal("ssp", str(SCENARIO), "-o", str(ssp), "--fmus", str(fmus), "--stop", "1e6")
+    e = ssd_tree(ssp).find("ssd:DefaultExperiment", NS)
+    assert float(e.get("stopTime")) == 1e6
+    r = shoal("ssp", str(SCENARIO), "-o", str(tmp_path / "bad.ssp"), "--fmus", str(fmus), "--stop", "1e300",
+              check=False)
+    assert r.returncode == 2 and "experiment.step" in r.stderr and "2^53" in r.stderr, r.stderr
+    assert "--max-steps" not in r.stderr and not (tmp_path / "bad.ssp").exists()
