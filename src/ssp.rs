@@ -15,7 +15,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use model_description::VariableKind;
 use model_description::ssp::{
@@ -27,6 +27,38 @@ use model_description::ssp::{
 use crate::error::{CliError, CliResult};
 use crate::master::fmu::{FmuFile, SetOp};
 use crate::scenario::{self, FmuPaths, VehicleModel};
+
+/// Each FMU file's name in the archive, `resources/` and its file name; of two files that
+/// share a file name (`a/field.fmu`, `b/field.fmu`) the later, in the order the components
+/// name them, gets a number (`resources/field-2.fmu`): the zip refused the duplicate entry and
+/// the error blamed the output file. One file named by two paths is packed once.
+fn archive_names<'a>(fmus: impl IntoIterator<Item = &'a Path>) -> BTreeMap<PathBuf, String> {
+    let mut by_file: BTreeMap<PathBuf, String> = BTreeMap::new();
+    let mut taken: BTreeSet<String> = BTreeSet::new();
+    let mut names = BTreeMap::new();
+    for path in fmus {
+        let file = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_owned());
+        let name = by_file.entry(file).or_insert_with(|| {
+            let stem = path
+                .file_stem()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
+            let ext = path
+                .extension()
+                .map_or_else(String::new, |e| format!(".{}", e.to_string_lossy()));
+            let name = (1..)
+                .map(|k| match k {
+                    1 => format!("resources/{stem}{ext}"),
+                    k => format!("resources/{stem}-{k}{ext}"),
+                })
+                .find(|n| !taken.contains(n))
+                .expect("some numbered name is free");
+            taken.insert(name.clone());
+            name
+        });
+        names.insert(path.to_owned(), name.clone());
+    }
+    names
+}
 
 /// Builds the SSD of a system whose FMU files are opened; `source` maps an FMU path to its
 /// name inside the archive.
@@ -242,13 +274,8 @@ pub fn write_ssp(
         cache.borrow_mut().insert(p.to_owned(), f.clone());
         Ok(f)
     };
-    let source = |p: &Path| {
-        format!(
-            "resources/{}",
-            p.file_name()
-                .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
-        )
-    };
+    let names = archive_names(system.components.iter().map(|c| c.fmu.as_path()));
+    let source = |p: &Path| names.get(p).cloned().unwrap_or_default();
     let ssd = ssd_of(&name, &system, &open, &source).map_err(|e| CliError::Input {
         file: scenario_path.to_owned(),
         message: format!("{}: {e}", scenario_path.display()),
@@ -256,7 +283,11 @@ pub fn write_ssp(
     let xml = ssd
         .to_xml()
         .map_err(|e| CliError::Failed(format!("SystemStructure.ssd: {e}")))?;
-    let files: BTreeSet<&Path> = system.components.iter().map(|c| c.fmu.as_path()).collect();
+    // Each archive entry once, from the first path that names it.
+    let mut files: BTreeMap<&str, &Path> = BTreeMap::new();
+    for (path, name) in &names {
+        files.entry(name.as_str()).or_insert(path.as_path());
+    }
     let unwritable = |e: &dyn std::fmt::Display| {
         CliError::io(out, "cannot write", std::io::Error::other(e.to_string()))
     };
@@ -276,12 +307,11 @@ pub fn write_ssp(
     zip.start_file("SystemStructure.ssd", options)
         .map_err(|e| unwritable(&e))?;
     zip.write_all(xml.as_bytes()).map_err(|e| unwritable(&e))?;
-    for f in files {
+    for (name, f) in files {
         let bytes = std::fs::read(f).map_err(|e| CliError::io(f, "cannot read", e))?;
         // FMUs are zip archives already: stored, not deflated again.
         let stored = options.compression_method(zip::CompressionMethod::Stored);
-        zip.start_file(source(f), stored)
-            .map_err(|e| unwritable(&e))?;
+        zip.start_file(name, stored).map_err(|e| unwritable(&e))?;
         zip.write_all(&bytes).map_err(|e| unwritable(&e))?;
     }
     let tmp = zip.finish().map_err(|e| unwritable(&e))?;
@@ -292,4 +322,37 @@ pub fn write_ssp(
         let _ = std::fs::set_permissions(out, std::fs::Permissions::from_mode(0o644));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fmus_of_one_file_name_get_distinct_archive_names() {
+        let d = tempfile::tempdir().unwrap();
+        for sub in ["a", "b", "c"] {
+            std::fs::create_dir(d.path().join(sub)).unwrap();
+        }
+        let file = |p: &str| {
+            let p = d.path().join(p);
+            std::fs::write(&p, b"x").unwrap();
+            p
+        };
+        let (a, b, c2) = (
+            file("a/field.fmu"),
+            file("b/field.fmu"),
+            file("c/field-2.fmu"),
+        );
+        let again = d.path().join("b/../a/field.fmu");
+        let auv = file("a/auv.fmu");
+        let names = archive_names([&a, &b, &again, &c2, &auv].map(PathBuf::as_path));
+        assert_eq!(names[&a], "resources/field.fmu");
+        assert_eq!(names[&b], "resources/field-2.fmu");
+        // The same file by another path: packed once.
+        assert_eq!(names[&again], "resources/field.fmu");
+        // A file named like a numbered one gets a name of its own.
+        assert_eq!(names[&c2], "resources/field-2-2.fmu");
+        assert_eq!(names[&auv], "resources/auv.fmu");
+    }
 }

@@ -327,6 +327,38 @@ def test_generic_system_names_and_fmpy(tmp_path):
     assert summary["components"] == 2 and "agents" not in summary
 
 
+def test_fmus_that_share_a_file_name_get_an_archive_entry_each(tmp_path):
+    """Issue 21 F30: components of a/counter.fmu and b/counter.fmu ended in "Duplicate filename:
+    resources/counter.fmu", blamed on the output file. Each file gets its own entry (the later
+    one numbered), one file named twice one entry, and fmpy runs the archive."""
+    fmu = cfmu.build(tmp_path / "a")
+    (tmp_path / "b").mkdir()
+    other = tmp_path / "b" / "counter.fmu"
+    other.write_bytes(fmu.read_bytes())
+    system = cfmu.two_counters(tmp_path / "two.toml", fmu, coupling="jacobi")
+    text = system.read_text()
+    first = text.index(f'fmu = "{fmu}"')
+    second = text.index(f'fmu = "{fmu}"', first + 1)
+    system.write_text(text[:second] + f'fmu = "{other}"' + text[second + len(f'fmu = "{fmu}"'):])
+    ssp = tmp_path / "two.ssp"
+    shoal("ssp", str(system), "-o", str(ssp))
+    with zipfile.ZipFile(ssp) as z:
+        assert sorted(z.namelist()) == ["SystemStructure.ssd", "resources/counter-2.fmu", "resources/counter.fmu"]
+    tree = ssd_tree(ssp)
+    assert schema().validate(tree)
+    sources = {c.get("name"): c.get("source") for c in tree.iterfind(".//ssd:Component", NS)}
+    assert sources == {"a": "resources/counter.fmu", "b": "resources/counter-2.fmu"}, sources
+    from fmpy.ssp.simulation import simulate_ssp
+
+    r = simulate_ssp(str(ssp), start_time=0.0, stop_time=1.0, step_size=0.1, parameter_set=fmpy_parameters(ssp))
+    assert len(r) >= 10 and r["a.y"][-1] > 2.9 and r["b.y"][-1] > 0.0
+    # The same file by two paths is one entry.
+    system.write_text(text.replace(f'fmu = "{fmu}"', f'fmu = "{tmp_path / "b" / ".." / "a" / "counter.fmu"}"', 1))
+    shoal("ssp", str(system), "-o", str(ssp))
+    with zipfile.ZipFile(ssp) as z:
+        assert sorted(z.namelist()) == ["SystemStructure.ssd", "resources/counter.fmu"]
+
+
 def test_a_long_stop_time_is_written_without_simulates_step_bound(tmp_path):
     """Issue 21 F31: `ssp --stop 1e6` (1e7 steps of 0.1 s) was refused "(more steps need
     --max-steps)", an option of simulate's that ssp does not have. shoal runs none of the
