@@ -250,7 +250,17 @@ impl RunEnd {
         {
             errors.push(e);
         }
-        let mut summary = self.summary(&rec, outcome, &errors);
+        let sampled_loop = match &self.what {
+            What::Scenario(loaded) => crate::stability::after_run(
+                loaded,
+                self.opts.coupling,
+                &outcome.status,
+                crate::stability::BUDGET,
+                &interrupt::stop_requested,
+            ),
+            What::System { .. } => None,
+        };
+        let mut summary = self.summary(&rec, outcome, &errors, &sampled_loop);
         let mut file = lock(&self.summary);
         let mut written = file.write(&summary);
         if let (true, What::Scenario(loaded), Some(d)) = (pictures, &self.what, rec.digest())
@@ -269,7 +279,7 @@ impl RunEnd {
             }
             if !failed.is_empty() {
                 errors.extend(failed);
-                summary = self.summary(&rec, outcome, &errors);
+                summary = self.summary(&rec, outcome, &errors, &sampled_loop);
                 written = file.write(&summary);
             }
         }
@@ -303,8 +313,14 @@ impl RunEnd {
         }
     }
 
-    /// The summary of the run so far, with `errors`.
-    fn summary(&self, rec: &Recorder, outcome: &Outcome, errors: &[String]) -> Summary {
+    /// The summary of the run so far, with `errors` and the `sampled_loop` check.
+    fn summary(
+        &self,
+        rec: &Recorder,
+        outcome: &Outcome,
+        errors: &[String],
+        sampled_loop: &Option<serde_json::Value>,
+    ) -> Summary {
         let simulated = outcome.time - self.start;
         let status = match (&outcome.status, errors.is_empty()) {
             (Status::Completed, false) => "failed",
@@ -360,7 +376,8 @@ impl RunEnd {
             },
         };
         if let (What::Scenario(loaded), Some(d)) = (&self.what, rec.digest()) {
-            scenario_summary(&mut s, loaded, d, outcome.time, self.opts.coupling);
+            scenario_summary(&mut s, loaded, d, outcome.time);
+            s.sampled_loop = sampled_loop.clone();
         }
         s
     }
@@ -385,7 +402,7 @@ impl Observer for Shared<'_> {
 
 /// The scenario's part of the summary: where the agents ended, the groups, the flock's
 /// connectivity and the tracking error, from the digest of the rows.
-fn scenario_summary(s: &mut Summary, loaded: &Loaded, d: &Digest, end: f64, coupling: Coupling) {
+fn scenario_summary(s: &mut Summary, loaded: &Loaded, d: &Digest, end: f64) {
     let sc = &loaded.scenario;
     let dim = sc.dim;
     let last = d.last.clone();
@@ -407,7 +424,6 @@ fn scenario_summary(s: &mut Summary, loaded: &Loaded, d: &Digest, end: f64, coup
     s.links_final = d.links_last;
     s.theorem2_margin = t2.map(|t| t.margin_gains);
     s.theorem2 = t2.and_then(|t| serde_json::to_value(t).ok());
-    s.sampled_loop = crate::stability::report(loaded, coupling);
     s.rms_tracking_error_after_10s = d.rms_tracking_error_after_10s();
 }
 

@@ -606,3 +606,23 @@ params = {{ gain = 1.0, "rate[3]" = 5.0 }}
 
     names, data = outcomes.read_csv(tmp_path / "fmi3" / "results.csv")
     assert names == rows[0] and data.shape == (11, 4)
+
+
+def test_the_summary_of_a_run_that_failed_early_skips_the_sampled_loop_check(tmp_path):
+    """Issue 21 F22: 64 agents with k2 = 1e15 fail at t = 1.1 s (the energy overflows), and the
+    summary's sampled-loop check then ran for more than 300 s (its eigenvalues do not converge)
+    before summary.json was written. After a failed run it is skipped, saying why."""
+    sc = scenario_copy(tmp_path, "source-seeking-3d.toml", {
+        "agents = 20": "agents = 64", "k2 = 0.1": "k2 = 1e15", 'model = "hippocampus"': 'model = "perfect"',
+        "min = [-20.0, -20.0, -10.0]": "min = [-40.0, -40.0, -20.0]",
+        "max = [20.0, 20.0, 10.0]": "max = [40.0, 40.0, 20.0]"})
+    out = tmp_path / "run"
+    t = time.monotonic()
+    r = shoal("simulate", str(sc), "--out", str(out), "--quiet", "--no-plots", check=False, timeout=120)
+    wall = time.monotonic() - t
+    assert r.returncode == 1 and "energy" in r.stderr, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "failed" and s["agents"] == 64
+    assert s["sampled_loop"] == {"skipped": "the run failed (the check describes the scenario, and is made after a "
+                                            "completed run only)"}, s["sampled_loop"]
+    print(f"failed run with its summary in {wall:.1f} s")
