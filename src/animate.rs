@@ -540,22 +540,38 @@ impl<W: std::io::Write> Gif<W> {
 
 /// Writes DIR/flock.gif from the digest's rows (through a temporary file in DIR, renamed when
 /// complete: a failed animation leaves no partial flock.gif); the error names the file.
-pub fn write(dir: &Path, loaded: &Loaded, digest: &Digest) -> AnimResult<PathBuf> {
+pub fn write(
+    dir: &Path,
+    loaded: &Loaded,
+    digest: &Digest,
+    stop: &dyn Fn() -> bool,
+) -> AnimResult<PathBuf> {
     let path = dir.join("flock.gif");
-    match write_to(&path, dir, loaded, digest) {
+    match write_to(&path, dir, loaded, digest, stop) {
         Ok(()) => Ok(path),
         Err(e) => Err(format!("{}: {e}", path.display()).into()),
     }
 }
 
-fn write_to(path: &Path, dir: &Path, loaded: &Loaded, digest: &Digest) -> AnimResult<()> {
+/// Writes the animation into a temporary file beside `path`, renamed to it when complete; an
+/// error, or `stop()` (Ctrl-C) before a frame, removes it.
+fn write_to(
+    path: &Path,
+    dir: &Path,
+    loaded: &Loaded,
+    digest: &Digest,
+    stop: &dyn Fn() -> bool,
+) -> AnimResult<()> {
     let rows = Rows(digest.history.samples().collect());
     let (Some(first), Some(last)) = (rows.0.first(), rows.0.last()) else {
         return Err("no rows recorded".into());
     };
     let times = frame_times(first.t, last.t);
     let scene = Scene::new(loaded, &rows, &times)?;
-    let render = |k: usize, buf: &mut Vec<u8>| {
+    let render = |k: usize, buf: &mut Vec<u8>| -> AnimResult<()> {
+        if stop() {
+            return Err("interrupted (Ctrl-C)".into());
+        }
         let trail: Vec<Vec<[f64; 3]>> = (k.saturating_sub(TRAIL)..k)
             .map(|j| rows.at(times[j]))
             .collect();
@@ -573,6 +589,7 @@ fn write_to(path: &Path, dir: &Path, loaded: &Loaded, digest: &Digest) -> AnimRe
     let colours = Colours::of(&samples);
     drop(samples);
     let tmp = tempfile::NamedTempFile::new_in(dir)?;
+    let _partial = crate::master::interrupt::Partial::new(tmp.path());
     let mut gif = Gif::new(std::io::BufWriter::new(tmp.as_file()), scene.size, colours)?;
     let mut buf = empty();
     for k in 0..FRAMES {

@@ -241,8 +241,13 @@ impl RunEnd {
 
     /// Flushes results.csv, writes summary.json, then the plots and the animation asked for
     /// (if `pictures`; and the summary again if they failed): every error is in the summary,
-    /// the first one first, and in the result.
+    /// the first one first, and in the result. A Ctrl-C while this runs stops what is left
+    /// (the sampled-loop check, the plots, flock.gif: none is left half-written), and the
+    /// summary and the result say so.
     fn write(&self, outcome: &Outcome, pictures: bool) -> CliResult<Summary> {
+        // The SIGINT that stopped the run, if one did, is behind us; one more stops the rest.
+        let mark = usize::from(outcome.status == Status::Interrupted);
+        let stopped = || interrupt::signals() > mark;
         let mut errors: Vec<String> = run_error(outcome).into_iter().collect();
         let mut rec = lock(&self.rec);
         if let Err(e) = rec.finish()
@@ -256,32 +261,53 @@ impl RunEnd {
                 self.opts.coupling,
                 &outcome.status,
                 crate::stability::BUDGET,
-                &interrupt::stop_requested,
+                &stopped,
             ),
             What::System { .. } => None,
         };
-        let mut summary = self.summary(&rec, outcome, &errors, &sampled_loop);
+        // What a Ctrl-C after the run left out.
+        let mut cut = Vec::new();
+        if crate::stability::was_interrupted(&sampled_loop) {
+            cut.push("the sampled-loop check");
+        }
+        let mut summary = self.summary(&rec, outcome, &errors, &sampled_loop, !cut.is_empty());
         let mut file = lock(&self.summary);
         let mut written = file.write(&summary);
+        let written_with = errors.len();
         if let (true, What::Scenario(loaded), Some(d)) = (pictures, &self.what, rec.digest())
             && !d.history.is_empty()
         {
             let mut failed = Vec::new();
-            if self.plots
-                && let Err(e) = crate::plots::write_all(&self.out, loaded, d)
-            {
-                failed.push(format!("plots: {e}"));
+            if self.plots {
+                if stopped() {
+                    cut.push("the plots");
+                } else if let Err(e) = crate::plots::write_all(&self.out, loaded, d) {
+                    failed.push(format!("plots: {e}"));
+                }
             }
-            if self.animate
-                && let Err(e) = crate::animate::write(&self.out, loaded, d)
-            {
-                failed.push(format!("animation: {e}"));
+            if self.animate {
+                if stopped() {
+                    cut.push("flock.gif");
+                } else if let Err(e) = crate::animate::write(&self.out, loaded, d, &stopped) {
+                    if stopped() {
+                        cut.push("flock.gif");
+                    } else {
+                        failed.push(format!("animation: {e}"));
+                    }
+                }
             }
-            if !failed.is_empty() {
-                errors.extend(failed);
-                summary = self.summary(&rec, outcome, &errors, &sampled_loop);
-                written = file.write(&summary);
-            }
+            errors.extend(failed);
+        }
+        if !cut.is_empty() {
+            errors.push(format!(
+                "interrupted (Ctrl-C) after the run: {} not made (no partial file is left); the results are in {}",
+                cut.join(", "),
+                self.out.display()
+            ));
+        }
+        if errors.len() > written_with {
+            summary = self.summary(&rec, outcome, &errors, &sampled_loop, !cut.is_empty());
+            written = file.write(&summary);
         }
         let mut msg = match &outcome.status {
             Status::Interrupted => Some(format!(
@@ -313,18 +339,21 @@ impl RunEnd {
         }
     }
 
-    /// The summary of the run so far, with `errors` and the `sampled_loop` check.
+    /// The summary of the run so far, with `errors`, the `sampled_loop` check and whether a
+    /// Ctrl-C after the run `cut` what followed it short.
     fn summary(
         &self,
         rec: &Recorder,
         outcome: &Outcome,
         errors: &[String],
         sampled_loop: &Option<serde_json::Value>,
+        cut: bool,
     ) -> Summary {
         let simulated = outcome.time - self.start;
-        let status = match (&outcome.status, errors.is_empty()) {
-            (Status::Completed, false) => "failed",
-            (s, _) => s.word(),
+        let status = match (&outcome.status, cut, errors.is_empty()) {
+            (Status::Completed, true, _) => "interrupted",
+            (Status::Completed, false, false) => "failed",
+            (s, ..) => s.word(),
         };
         let (name, description, agents, components) = match &self.what {
             What::Scenario(l) => (

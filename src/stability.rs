@@ -80,6 +80,15 @@ fn skipped(why: String) -> Value {
 /// The reason of a check a Ctrl-C stopped.
 const INTERRUPTED: &str = "interrupted (Ctrl-C)";
 
+/// Whether [`after_run`]'s answer is a check a Ctrl-C stopped.
+pub fn was_interrupted(entry: &Option<Value>) -> bool {
+    entry
+        .as_ref()
+        .and_then(|v| v.get("skipped"))
+        .and_then(Value::as_str)
+        == Some(INTERRUPTED)
+}
+
 /// `work`'s result if it comes within `budget` of the CPU time of its own thread (wall time
 /// where Linux's /proc does not say: a budget of wall time ran out at 64 agents on a machine
 /// with four runs to a core, for a check of 3.6 s of CPU) and before `stop()`; else why not.

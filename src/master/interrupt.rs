@@ -9,8 +9,13 @@
 //!   at once (an export cleans up at its next check after the first SIGINT).
 //! * [`Busy`] records which FMU call each instance is in, so the give-up message can name the
 //!   call that hung.
+//! * Work done after the run (the summary's analysis, the plots, flock.gif, an SSP archive)
+//!   stops at a SIGINT that arrives while it runs ([`signals`] marks when it began); a file it
+//!   writes under a temporary name is a [`Partial`], which a second SIGINT removes before the
+//!   process exits, so nothing half-written is left either way.
 
 use std::io::Write as _;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 
@@ -22,6 +27,7 @@ type GiveUp = Box<dyn FnOnce(String) + Send>;
 
 static GIVE_UP: Mutex<Option<GiveUp>> = Mutex::new(None);
 static BUSY: Mutex<Vec<Arc<Busy>>> = Mutex::new(Vec::new());
+static PARTIAL: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|p| p.into_inner())
@@ -50,6 +56,8 @@ fn on_sigint() {
         );
         return;
     }
+    // Before the action, which does not return: the files being written are not complete.
+    remove_partials();
     let hung = hung_calls();
     let why = if hung.is_empty() {
         "gave up after a second Ctrl-C".to_owned()
@@ -77,6 +85,40 @@ pub fn request_stop() {
 /// Whether a stop was asked for.
 pub fn stop_requested() -> bool {
     STOP.load(Ordering::SeqCst)
+}
+
+/// The number of SIGINTs so far: work that begins after a run has ended (whose own SIGINT, if
+/// any, is counted already) stops when the count grows past its mark.
+pub fn signals() -> usize {
+    SIGNALS.load(Ordering::SeqCst)
+}
+
+/// A file being written under a temporary name until it is complete. Its ordinary ways out
+/// remove it themselves (a dropped `tempfile`); a second SIGINT, which ends the process at once,
+/// removes every file registered here first. Dropping the record unregisters the file.
+pub struct Partial(PathBuf);
+
+impl Partial {
+    /// Registers `path` until the record is dropped.
+    pub fn new(path: &Path) -> Partial {
+        lock(&PARTIAL).push(path.to_owned());
+        Partial(path.to_owned())
+    }
+}
+
+impl Drop for Partial {
+    fn drop(&mut self) {
+        let mut files = lock(&PARTIAL);
+        if let Some(i) = files.iter().position(|p| *p == self.0) {
+            files.swap_remove(i);
+        }
+    }
+}
+
+fn remove_partials() {
+    for p in lock(&PARTIAL).drain(..) {
+        let _ = std::fs::remove_file(p);
+    }
 }
 
 /// Registers what a second SIGINT does before the process exits (replacing any earlier one).

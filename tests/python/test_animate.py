@@ -6,13 +6,17 @@ scale, and the drifting source moving the same distance in the 3D run's top and 
 """
 
 import json
+import os
 import re
+import signal
+import subprocess
+import time
 
 import numpy as np
 import pytest
 from PIL import Image
 
-from conftest import shoal
+from conftest import fmu_binaries, shoal, shoal_binary
 from test_simulate import read_csv
 from test_simulate import SCENARIOS, scenario_copy
 
@@ -136,3 +140,33 @@ def test_a_failed_animation_leaves_no_partial_file_and_says_why(tmp_path, fmus20
     _, rows = read_csv(out / "results.csv")
     assert len(rows) == 21 and rows[-1][0] == 2.0
     assert (out / "trajectories.png").stat().st_size > 10_000
+
+
+def test_ctrl_c_while_the_gif_is_written_stops_it_and_leaves_nothing_half_written(tmp_path, fmus20):
+    """Ctrl-C while flock.gif was being written was ignored, and shoal exited 0. It stops the
+    animation before its next frame, removes the temporary file, says so in the summary
+    (status interrupted) and exits with 1, as an interrupted run does; the run's results stay."""
+    sc = scenario_copy(tmp_path, "source-seeking-3d.toml", {'model = "hippocampus"': 'model = "perfect"'})
+    out = tmp_path / "run"
+    out.mkdir()
+    p = subprocess.Popen([str(shoal_binary()), "simulate", str(sc), "--out", str(out), "--quiet", "--no-plots",
+                          "--animate", "--fmus", str(fmus20), "--stop", "5"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env={**os.environ, "SHOAL_FMU_BINARIES": str(fmu_binaries())})
+    # The GIF's temporary file appears once its frames are being encoded.
+    deadline = time.monotonic() + 120
+    while not [q for q in out.iterdir() if q.name.startswith(".tmp")]:
+        assert p.poll() is None and time.monotonic() < deadline, p.communicate()
+        time.sleep(0.002)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 1, err
+    assert "interrupted (Ctrl-C) after the run: flock.gif not made (no partial file is left)" in err, err
+    assert not (out / "flock.gif").exists()
+    assert not [q.name for q in out.iterdir() if q.name.startswith(".tmp")]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and "flock.gif not made" in summary["failure"], summary
+    assert summary["simulated_time_s"] == 5.0 and "measured" in summary["sampled_loop"]
+    _, rows = read_csv(out / "results.csv")
+    assert len(rows) == 51 and rows[-1][0] == 5.0
+
