@@ -538,6 +538,16 @@ pub fn simulate(args: &SimulateArgs) -> CliResult<Summary> {
                 ),
             });
         }
+        if args.animate {
+            // Refused before the run: writing no flock.gif and saying nothing looked like success.
+            return Err(CliError::Input {
+                file: args.scenario.clone(),
+                message: format!(
+                    "{}: --animate draws a scenario's flock (its agents' positions, links and sources); a system file's components have no positions shoal knows, so it has no flock.gif (run without --animate)",
+                    args.scenario.display()
+                ),
+            });
+        }
         return simulate_system(args);
     }
     let mut loaded = scenario::load_with(&args.scenario, &args.limits())

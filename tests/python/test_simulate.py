@@ -626,3 +626,14 @@ def test_the_summary_of_a_run_that_failed_early_skips_the_sampled_loop_check(tmp
     assert s["sampled_loop"] == {"skipped": "the run failed (the check describes the scenario, and is made after a "
                                             "completed run only)"}, s["sampled_loop"]
     print(f"failed run with its summary in {wall:.1f} s")
+
+
+def test_animate_on_a_system_file_is_refused_before_the_run(tmp_path, counter):
+    """--animate on a system file wrote no flock.gif and said nothing; it is refused, saying why."""
+    system = two_counters(tmp_path, counter, "jacobi")
+    out = tmp_path / "o"
+    r = shoal("simulate", str(system), "--out", str(out), "--quiet", "--animate", check=False)
+    assert r.returncode == 2, r.stderr
+    assert f"{system}: --animate draws a scenario's flock" in r.stderr and "without --animate" in r.stderr, r.stderr
+    assert not out.exists()
+
