@@ -26,6 +26,7 @@ use model_description::ssp::{
 
 use crate::error::{CliError, CliResult};
 use crate::master::fmu::{FmuFile, SetOp};
+use crate::master::interrupt;
 use crate::scenario::{self, FmuPaths, VehicleModel};
 
 /// Each FMU file's name in the archive, `resources/` and its file name; of two files that
@@ -300,6 +301,15 @@ pub fn write_ssp(
         .prefix(".shoal-ssp.")
         .tempfile_in(parent)
         .map_err(|e| unwritable(&e))?;
+    let _partial = interrupt::Partial::new(tmp.path());
+    // Ctrl-C stops the writing before the next entry and before the rename: returning drops
+    // `tmp`, which removes the partial archive.
+    let interrupted = || {
+        CliError::Failed(format!(
+            "interrupted (Ctrl-C) while writing {}; no partial file is left",
+            out.display()
+        ))
+    };
     let mut zip = zip::ZipWriter::new(tmp);
     let options = zip::write::SimpleFileOptions::default()
         .compression_method(zip::CompressionMethod::Deflated)
@@ -308,6 +318,9 @@ pub fn write_ssp(
         .map_err(|e| unwritable(&e))?;
     zip.write_all(xml.as_bytes()).map_err(|e| unwritable(&e))?;
     for (name, f) in files {
+        if interrupt::stop_requested() {
+            return Err(interrupted());
+        }
         let bytes = std::fs::read(f).map_err(|e| CliError::io(f, "cannot read", e))?;
         // FMUs are zip archives already: stored, not deflated again.
         let stored = options.compression_method(zip::CompressionMethod::Stored);
@@ -315,6 +328,9 @@ pub fn write_ssp(
         zip.write_all(&bytes).map_err(|e| unwritable(&e))?;
     }
     let tmp = zip.finish().map_err(|e| unwritable(&e))?;
+    if interrupt::stop_requested() {
+        return Err(interrupted());
+    }
     tmp.persist(out).map_err(|e| unwritable(&e.error))?;
     #[cfg(unix)]
     {

@@ -3,50 +3,22 @@
 //! the coupling orders against their closed-form outcome, thread counts giving the same bits,
 //! and a failing component named in the failure.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::Path;
 use std::sync::Arc;
 
-use shoal::export::{ExportOptions, FmiVersion, export};
+use common::export_fmus_as;
+use shoal::export::FmiVersion;
 use shoal::master::{
     self, ComponentSpec, Connection, Coupling, Experiment, InitialInputs, Observer, Options,
     Signal, Status, System, VarRef,
 };
 use shoal::scenario::{self, FmuPaths};
 
-/// The FMU shared libraries (`make fmus`): SHOAL_FMU_BINARIES, as the Makefile exports it, or
-/// target/fmu/release.
-fn binaries() -> PathBuf {
-    let dir = std::env::var_os("SHOAL_FMU_BINARIES")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("target/fmu/release"));
-    assert!(
-        dir.join("libfmu_field.so").is_file(),
-        "{}: no libfmu_field.so; build the FMU binaries first (`make fmus`)",
-        dir.display()
-    );
-    dir
-}
-
 /// Exports field.fmu, flock.fmu and auv.fmu for `agents` agents into `dir`.
 fn export_fmus(dir: &Path, agents: usize) -> FmuPaths {
     export_fmus_as(dir, agents, FmiVersion::Fmi2)
-}
-
-/// Exports the three FMUs as FMI 2.0 or FMI 3.0.
-fn export_fmus_as(dir: &Path, agents: usize, fmi: FmiVersion) -> FmuPaths {
-    export(&ExportOptions {
-        out: dir.to_owned(),
-        agents,
-        field_kind: None,
-        sources: 1,
-        dim: 3,
-        starts: Default::default(),
-        binaries: Some(binaries()),
-        controller: None,
-        fmi,
-    })
-    .expect("export");
-    FmuPaths::in_dir(dir)
 }
 
 /// Keeps every row.
