@@ -241,8 +241,13 @@ impl RunEnd {
 
     /// Flushes results.csv, writes summary.json, then the plots and the animation asked for
     /// (if `pictures`; and the summary again if they failed): every error is in the summary,
-    /// the first one first, and in the result.
+    /// the first one first, and in the result. A Ctrl-C while this runs stops what is left
+    /// (the sampled-loop check, the plots, flock.gif: none is left half-written), and the
+    /// summary and the result say so.
     fn write(&self, outcome: &Outcome, pictures: bool) -> CliResult<Summary> {
+        // The SIGINT that stopped the run, if one did, is behind us; one more stops the rest.
+        let mark = usize::from(outcome.status == Status::Interrupted);
+        let stopped = || interrupt::signals() > mark;
         let mut errors: Vec<String> = run_error(outcome).into_iter().collect();
         let mut rec = lock(&self.rec);
         if let Err(e) = rec.finish()
@@ -250,28 +255,59 @@ impl RunEnd {
         {
             errors.push(e);
         }
-        let mut summary = self.summary(&rec, outcome, &errors);
+        let sampled_loop = match &self.what {
+            What::Scenario(loaded) => crate::stability::after_run(
+                loaded,
+                self.opts.coupling,
+                &outcome.status,
+                crate::stability::BUDGET,
+                &stopped,
+            ),
+            What::System { .. } => None,
+        };
+        // What a Ctrl-C after the run left out.
+        let mut cut = Vec::new();
+        if crate::stability::was_interrupted(&sampled_loop) {
+            cut.push("the sampled-loop check");
+        }
+        let mut summary = self.summary(&rec, outcome, &errors, &sampled_loop, !cut.is_empty());
         let mut file = lock(&self.summary);
         let mut written = file.write(&summary);
+        let written_with = errors.len();
         if let (true, What::Scenario(loaded), Some(d)) = (pictures, &self.what, rec.digest())
             && !d.history.is_empty()
         {
             let mut failed = Vec::new();
-            if self.plots
-                && let Err(e) = crate::plots::write_all(&self.out, loaded, d)
-            {
-                failed.push(format!("plots: {e}"));
+            if self.plots {
+                if stopped() {
+                    cut.push("the plots");
+                } else if let Err(e) = crate::plots::write_all(&self.out, loaded, d) {
+                    failed.push(format!("plots: {e}"));
+                }
             }
-            if self.animate
-                && let Err(e) = crate::animate::write(&self.out, loaded, d)
-            {
-                failed.push(format!("animation: {e}"));
+            if self.animate {
+                if stopped() {
+                    cut.push("flock.gif");
+                } else if let Err(e) = crate::animate::write(&self.out, loaded, d, &stopped) {
+                    if stopped() {
+                        cut.push("flock.gif");
+                    } else {
+                        failed.push(format!("animation: {e}"));
+                    }
+                }
             }
-            if !failed.is_empty() {
-                errors.extend(failed);
-                summary = self.summary(&rec, outcome, &errors);
-                written = file.write(&summary);
-            }
+            errors.extend(failed);
+        }
+        if !cut.is_empty() {
+            errors.push(format!(
+                "interrupted (Ctrl-C) after the run: {} not made (no partial file is left); the results are in {}",
+                cut.join(", "),
+                self.out.display()
+            ));
+        }
+        if errors.len() > written_with {
+            summary = self.summary(&rec, outcome, &errors, &sampled_loop, !cut.is_empty());
+            written = file.write(&summary);
         }
         let mut msg = match &outcome.status {
             Status::Interrupted => Some(format!(
@@ -303,12 +339,21 @@ impl RunEnd {
         }
     }
 
-    /// The summary of the run so far, with `errors`.
-    fn summary(&self, rec: &Recorder, outcome: &Outcome, errors: &[String]) -> Summary {
+    /// The summary of the run so far, with `errors`, the `sampled_loop` check and whether a
+    /// Ctrl-C after the run `cut` what followed it short.
+    fn summary(
+        &self,
+        rec: &Recorder,
+        outcome: &Outcome,
+        errors: &[String],
+        sampled_loop: &Option<serde_json::Value>,
+        cut: bool,
+    ) -> Summary {
         let simulated = outcome.time - self.start;
-        let status = match (&outcome.status, errors.is_empty()) {
-            (Status::Completed, false) => "failed",
-            (s, _) => s.word(),
+        let status = match (&outcome.status, cut, errors.is_empty()) {
+            (Status::Completed, true, _) => "interrupted",
+            (Status::Completed, false, false) => "failed",
+            (s, ..) => s.word(),
         };
         let (name, description, agents, components) = match &self.what {
             What::Scenario(l) => (
@@ -360,7 +405,8 @@ impl RunEnd {
             },
         };
         if let (What::Scenario(loaded), Some(d)) = (&self.what, rec.digest()) {
-            scenario_summary(&mut s, loaded, d, outcome.time, self.opts.coupling);
+            scenario_summary(&mut s, loaded, d, outcome.time);
+            s.sampled_loop = sampled_loop.clone();
         }
         s
     }
@@ -385,7 +431,7 @@ impl Observer for Shared<'_> {
 
 /// The scenario's part of the summary: where the agents ended, the groups, the flock's
 /// connectivity and the tracking error, from the digest of the rows.
-fn scenario_summary(s: &mut Summary, loaded: &Loaded, d: &Digest, end: f64, coupling: Coupling) {
+fn scenario_summary(s: &mut Summary, loaded: &Loaded, d: &Digest, end: f64) {
     let sc = &loaded.scenario;
     let dim = sc.dim;
     let last = d.last.clone();
@@ -407,7 +453,6 @@ fn scenario_summary(s: &mut Summary, loaded: &Loaded, d: &Digest, end: f64, coup
     s.links_final = d.links_last;
     s.theorem2_margin = t2.map(|t| t.margin_gains);
     s.theorem2 = t2.and_then(|t| serde_json::to_value(t).ok());
-    s.sampled_loop = crate::stability::report(loaded, coupling);
     s.rms_tracking_error_after_10s = d.rms_tracking_error_after_10s();
 }
 
@@ -490,6 +535,16 @@ pub fn simulate(args: &SimulateArgs) -> CliResult<Summary> {
                     } else {
                         2
                     }
+                ),
+            });
+        }
+        if args.animate {
+            // Refused before the run: writing no flock.gif and saying nothing looked like success.
+            return Err(CliError::Input {
+                file: args.scenario.clone(),
+                message: format!(
+                    "{}: --animate draws a scenario's flock (its agents' positions, links and sources); a system file's components have no positions shoal knows, so it has no flock.gif (run without --animate)",
+                    args.scenario.display()
                 ),
             });
         }
