@@ -48,6 +48,7 @@ fn expand(v: &md3::Variable) -> Vec<(u32, Option<String>)> {
         md3::Variable::String(s) => {
             (!s.start.is_empty()).then(|| s.start.iter().map(|x| x.value.clone()).collect())
         }
+        other => panic!("shoal writes no {} variable", other.type_name()),
     };
     (0..n)
         .map(|j| {

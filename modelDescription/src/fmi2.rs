@@ -526,6 +526,9 @@ pub enum Causality {
     Local,
     /// `independent`.
     Independent,
+    /// `structuralParameter`: FMI 3.0 only (§2.4.7.4), a parameter that sizes arrays; FMI 2.0's
+    /// rules refuse it.
+    StructuralParameter,
 }
 
 /// The values of the `variability` attribute.
@@ -575,7 +578,8 @@ macro_rules! keyword_names {
 keyword_names! {
     Causality {
         Parameter => "parameter", CalculatedParameter => "calculatedParameter", Input => "input",
-        Output => "output", Local => "local", Independent => "independent"
+        Output => "output", Local => "local", Independent => "independent",
+        StructuralParameter => "structuralParameter"
     }
     Variability {
         Constant => "constant", Fixed => "fixed", Tunable => "tunable", Discrete => "discrete",

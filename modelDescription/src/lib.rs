@@ -1,9 +1,10 @@
 //! FMI 2.0 and FMI 3.0 `modelDescription.xml` (and, for the system exporter, SSP 1.0) as typed
 //! Rust.
 //!
-//! One set of types both writes and reads the XML (serde + quick-xml), and [`validate`] applies
-//! the rules the FMI 2.0 standard states and fmpy checks, naming the variable and the rule of
-//! each problem.
+//! One set of types both writes and reads the XML (serde + quick-xml), and [`validate`] (FMI 2.0)
+//! and [`validate3`] (FMI 3.0) apply the rules the standards state, naming the rule, the
+//! variable and the [`section`] of the standard of each problem; what the standard does not
+//! state is at most a warning ([`Severity`]).
 
 #![warn(missing_docs)]
 
@@ -16,7 +17,7 @@ mod validate3;
 
 pub use fmi2::*;
 pub use names::is_structured_name;
-pub use validate::{Problem, Rule, validate};
+pub use validate::{Problem, Rule, Severity, section, validate};
 pub use validate3::validate as validate3;
 
 /// Errors of reading or writing a model description.

@@ -1,38 +1,114 @@
-//! The rules of FMI 2.0 that a model description must satisfy, as fmpy applies them (and a few
-//! more that the standard states and tools rely on). Each problem names the rule and, where
-//! there is one, the variable.
+//! The rules of FMI 2.0 that a model description must satisfy, each citing the section of the
+//! standard that states it. What the standard states is a problem; what shoal checks beyond
+//! the letter of the standard (a rule tools rely on, or one the standards disagree on) is a
+//! [`Severity::Warning`], which does not make the description invalid for `shoal check`.
+//! Each finding names the rule and, where there is one, the variable.
 
 // Sets of variable indices are ordered so that problems are reported in index order, the same
 // in every run (`shoal check` prints them in this order).
-use std::collections::{BTreeSet, HashMap, HashSet};
+use std::collections::{BTreeMap, BTreeSet, HashMap, HashSet};
 use std::fmt;
 
 use crate::fmi2::*;
+
+/// The sections of the standards the rules cite, each named once. FMI 2.0 numbers are those of
+/// FMI 2.0 to 2.0.5 (unchanged across them), FMI 3.0 numbers those of FMI 3.0 to 3.0.2.
+pub mod section {
+    /// FMI 2.0 `fmiModelDescription`: its attributes and interfaces.
+    pub const FMI2_MODEL_DESCRIPTION: &str = "FMI 2.0 §2.2.1";
+    /// FMI 2.0 `UnitDefinitions`.
+    pub const FMI2_UNITS: &str = "FMI 2.0 §2.2.2";
+    /// FMI 2.0 `TypeDefinitions` and the type attributes variables share (unit, min, max).
+    pub const FMI2_TYPES: &str = "FMI 2.0 §2.2.3";
+    /// FMI 2.0 `LogCategories`.
+    pub const FMI2_LOG_CATEGORIES: &str = "FMI 2.0 §2.2.4";
+    /// FMI 2.0 `DefaultExperiment`.
+    pub const FMI2_DEFAULT_EXPERIMENT: &str = "FMI 2.0 §2.2.5";
+    /// FMI 2.0 `ModelVariables`: names, value references, causality, variability, initial.
+    pub const FMI2_MODEL_VARIABLES: &str = "FMI 2.0 §2.2.7";
+    /// FMI 2.0 `ModelStructure`: outputs, derivatives, initial unknowns, dependencies.
+    pub const FMI2_MODEL_STRUCTURE: &str = "FMI 2.0 §2.2.8";
+    /// FMI 2.0 `variableNamingConvention`.
+    pub const FMI2_NAMING: &str = "FMI 2.0 §2.2.9";
+    /// FMI 2.0 `<ModelExchange>` and its `modelIdentifier`.
+    pub const FMI2_MODEL_EXCHANGE: &str = "FMI 2.0 §3.3.1";
+    /// FMI 2.0 `<CoSimulation>` and its `modelIdentifier`.
+    pub const FMI2_CO_SIMULATION: &str = "FMI 2.0 §4.3.1";
+    /// FMI 2.0 `fmi2TypesPlatform` ("default" is recommended, not required; `fmi2Real` is a
+    /// double).
+    pub const FMI2_TYPES_PLATFORM: &str = "FMI 2.0 §2.1.2";
+    /// FMI 2.0 `fmi2Instantiate`.
+    pub const FMI2_INSTANTIATE: &str = "FMI 2.0 §2.1.5";
+    /// FMI 2.0 status codes (`fmi2Error`: the FMU failed).
+    pub const FMI2_STATUS: &str = "FMI 2.0 §2.1.3";
+    /// FMI 2.0 `fmi2GetVersion`, `fmi2GetTypesPlatform`.
+    pub const FMI2_VERSION: &str = "FMI 2.0 §2.1.4";
+    /// FMI 2.0 description schema (`fmi2ModelDescription.xsd`).
+    pub const FMI2_SCHEMA: &str = "FMI 2.0 §2.2";
+    /// FMI 2.0 FMU distribution: the archive, its binaries, the functions they implement.
+    pub const FMI2_DISTRIBUTION: &str = "FMI 2.0 §2.3";
+    /// FMI 2.0 `fmi2DoStep`.
+    pub const FMI2_DO_STEP: &str = "FMI 2.0 §4.2.2";
+    /// FMI 3.0 platform types (`fmi3Float64` is an IEEE 754 double: infinities and NaN too).
+    pub const FMI3_PLATFORM_TYPES: &str = "FMI 3.0 §2.2.3";
+    /// FMI 3.0 status codes.
+    pub const FMI3_STATUS: &str = "FMI 3.0 §2.2.4";
+    /// FMI 3.0 `fmi3Instantiate...` (the FMU State Settable super state).
+    pub const FMI3_INSTANTIATE: &str = "FMI 3.0 §2.3.1";
+    /// FMI 3.0 `fmi3GetVersion`.
+    pub const FMI3_VERSION: &str = "FMI 3.0 §2.2.5";
+    /// FMI 3.0 description schema (`fmi3ModelDescription.xsd`).
+    pub const FMI3_SCHEMA: &str = "FMI 3.0 §2.4";
+    /// FMI 3.0 FMU distribution: the archive and the functions its binaries implement.
+    pub const FMI3_DISTRIBUTION: &str = "FMI 3.0 §2.5.1";
+    /// FMI 3.0 `binaries/<platformTuple>`.
+    pub const FMI3_BINARIES: &str = "FMI 3.0 §2.5.1.4";
+    /// FMI 3.0 Step Mode: `fmi3DoStep` and what it may signal.
+    pub const FMI3_STEP_MODE: &str = "FMI 3.0 §4.2.1";
+    /// FMI 3.0 `fmiModelDescription`: its attributes, interfaces and non-empty lists.
+    pub const FMI3_MODEL_DESCRIPTION: &str = "FMI 3.0 §2.4.1";
+    /// FMI 3.0 interface attributes (`modelIdentifier`).
+    pub const FMI3_INTERFACES: &str = "FMI 3.0 §2.4.2";
+    /// FMI 3.0 `TypeDefinitions`.
+    pub const FMI3_TYPES: &str = "FMI 3.0 §2.4.4";
+    /// FMI 3.0 `DefaultExperiment`.
+    pub const FMI3_DEFAULT_EXPERIMENT: &str = "FMI 3.0 §2.4.6";
+    /// FMI 3.0 array variables and structural parameters (`<Dimension>`).
+    pub const FMI3_ARRAYS: &str = "FMI 3.0 §2.4.7.2";
+    /// FMI 3.0 variable attributes: name, value reference, causality, variability.
+    pub const FMI3_VARIABLE_ATTRIBUTES: &str = "FMI 3.0 §2.4.7.4";
+    /// FMI 3.0 type-specific attributes: declaredType, unit, initial, start, derivative.
+    pub const FMI3_TYPE_ATTRIBUTES: &str = "FMI 3.0 §2.4.7.5";
+    /// FMI 3.0 variable naming conventions.
+    pub const FMI3_NAMING: &str = "FMI 3.0 §2.4.7.5.1";
+    /// FMI 3.0 `ModelStructure`.
+    pub const FMI3_MODEL_STRUCTURE: &str = "FMI 3.0 §2.4.8";
+}
 
 /// The rule a [`Problem`] breaks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Rule {
     /// `fmiVersion` must be the standard's: "2.0" (or "3.0" for [`crate::validate3`]).
     FmiVersion,
-    /// `modelName`, `guid` and each `modelIdentifier` must be non-empty; at least one interface.
+    /// `modelName`, `guid` and each `modelIdentifier`; at least one interface.
     Header,
     /// Variable names are unique.
     UniqueName,
-    /// Value references are unique within a base type (Integer and Enumeration share one).
+    /// Value references are unique (FMI 3.0), or shared only by aliases (FMI 2.0).
     UniqueValueReference,
     /// Names follow the structured naming convention when it is declared.
     StructuredName,
-    /// Only Real variables may be continuous.
+    /// Only floating-point variables may be continuous.
     ContinuousNonReal,
-    /// The causality/variability/initial combination is one of FMI 2.0 Table 2.
+    /// The causality/variability/initial combination is one the standard allows.
     CausalityVariability,
-    /// A start value is required (initial exact or approx, or causality input).
+    /// A start value is required (initial exact or approx, causality input or parameter...).
     StartRequired,
     /// A start value is forbidden (initial calculated, or causality independent).
     StartForbidden,
     /// Units and display units are defined in `UnitDefinitions`.
     UnitDefined,
-    /// `declaredType` names a `SimpleType` of the same kind.
+    /// `declaredType` names a type of the same kind.
     DeclaredType,
     /// min <= max, and min <= start <= max; an enumeration start is one of its items.
     Range,
@@ -46,32 +122,57 @@ pub enum Rule {
     Dependencies,
     /// `Outputs`, `Derivatives`, `InitialUnknowns` and list elements must not be empty.
     EmptyElement,
-    /// `DefaultExperiment` must be consistent (start < stop, step > 0, tolerance > 0).
+    /// `DefaultExperiment` is consistent (start < stop, step > 0, tolerance > 0).
     DefaultExperiment,
-    /// At most one independent variable, of type Real (FMI 3.0: exactly one, a Float64).
+    /// At most one independent variable, of type Real (FMI 3.0: exactly one, floating point).
     Independent,
-    /// FMI 3.0 arrays: each `<Dimension>` has a fixed size, and a start list has one value or
-    /// one per element.
+    /// FMI 3.0 arrays: each `<Dimension>` has one positive size, and a start list has one value
+    /// or one per element.
     Dimensions,
 }
 
-/// One problem found by [`validate`].
+/// How much a finding weighs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Severity {
+    /// The description breaks a rule the standard states: it is invalid.
+    Problem,
+    /// Something the standard does not forbid but a tool may trip over (or the standards
+    /// disagree): the description is valid.
+    Warning,
+}
+
+/// One finding of [`validate`] (or [`crate::validate3`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Problem {
     /// The rule broken.
     pub rule: Rule,
+    /// A problem or a warning.
+    pub severity: Severity,
+    /// The section of the standard the rule is read from (one of [`section`]'s).
+    pub section: &'static str,
     /// The variable concerned, if any.
     pub variable: Option<String>,
     /// What is wrong, naming the value.
     pub message: String,
 }
 
+impl Problem {
+    /// Whether it is only a warning.
+    pub fn is_warning(&self) -> bool {
+        self.severity == Severity::Warning
+    }
+}
+
 impl fmt::Display for Problem {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match &self.variable {
-            Some(v) => write!(f, "[{:?}] variable \"{v}\": {}", self.rule, self.message),
-            None => write!(f, "[{:?}] {}", self.rule, self.message),
+        if self.is_warning() {
+            f.write_str("warning: ")?;
         }
+        write!(f, "[{:?}] ", self.rule)?;
+        if let Some(v) = &self.variable {
+            write!(f, "variable \"{v}\": ")?;
+        }
+        write!(f, "{} ({})", self.message, self.section)
     }
 }
 
@@ -85,21 +186,48 @@ pub(crate) struct Checks<'a, M> {
 type Checker<'a> = Checks<'a, ModelDescription>;
 
 impl<M> Checks<'_, M> {
+    /// Records a problem: `rule`, stated in `section`, broken (by `variable`).
     pub(crate) fn report(
         &mut self,
         rule: Rule,
+        section: &'static str,
         variable: Option<&str>,
         message: impl Into<String>,
     ) {
+        self.push(Severity::Problem, rule, section, variable, message.into());
+    }
+
+    /// Records a warning: what `section` does not forbid but `rule` looks at.
+    pub(crate) fn warn(
+        &mut self,
+        rule: Rule,
+        section: &'static str,
+        variable: Option<&str>,
+        message: impl Into<String>,
+    ) {
+        self.push(Severity::Warning, rule, section, variable, message.into());
+    }
+
+    fn push(
+        &mut self,
+        severity: Severity,
+        rule: Rule,
+        section: &'static str,
+        variable: Option<&str>,
+        message: String,
+    ) {
         self.problems.push(Problem {
             rule,
+            severity,
+            section,
             variable: variable.map(str::to_owned),
-            message: message.into(),
+            message,
         });
     }
 }
 
-/// Checks a model description; an empty list means it is valid.
+/// Checks a model description; an empty list means it is valid and draws no warning (a list
+/// of warnings only, see [`Problem::is_warning`], means it is valid).
 pub fn validate(md: &ModelDescription) -> Vec<Problem> {
     let mut c = Checker {
         md,
@@ -111,92 +239,134 @@ pub fn validate(md: &ModelDescription) -> Vec<Problem> {
     c.problems
 }
 
+use section::*;
+
 fn header(c: &mut Checker) {
     let md = c.md;
     if md.fmi_version != "2.0" {
         c.report(
             Rule::FmiVersion,
+            FMI2_MODEL_DESCRIPTION,
             None,
             format!("fmiVersion is \"{}\", expected \"2.0\"", md.fmi_version),
         );
     }
+    // The standard requires the attributes, not that they say something.
     if md.model_name.trim().is_empty() {
-        c.report(Rule::Header, None, "modelName is empty");
+        c.warn(
+            Rule::Header,
+            FMI2_MODEL_DESCRIPTION,
+            None,
+            "modelName is empty",
+        );
     }
     if md.guid.trim().is_empty() {
-        c.report(Rule::Header, None, "guid is empty");
+        c.warn(
+            Rule::Header,
+            FMI2_MODEL_DESCRIPTION,
+            None,
+            "guid is empty: it cannot tell this description from another's",
+        );
     }
-    let identifiers: Vec<&str> = md
+    let identifiers: Vec<(&str, &'static str, &str)> = md
         .co_simulation
         .iter()
-        .map(|cs| cs.model_identifier.as_str())
-        .chain(
-            md.model_exchange
-                .iter()
-                .map(|me| me.model_identifier.as_str()),
-        )
+        .map(|cs| {
+            (
+                "CoSimulation",
+                FMI2_CO_SIMULATION,
+                cs.model_identifier.as_str(),
+            )
+        })
+        .chain(md.model_exchange.iter().map(|me| {
+            (
+                "ModelExchange",
+                FMI2_MODEL_EXCHANGE,
+                me.model_identifier.as_str(),
+            )
+        }))
         .collect();
     if identifiers.is_empty() {
         c.report(
             Rule::Header,
+            FMI2_MODEL_DESCRIPTION,
             None,
             "neither CoSimulation nor ModelExchange is declared",
         );
     }
-    for id in identifiers {
+    for (element, section, id) in identifiers {
         if !is_c_identifier(id) {
             c.report(
                 Rule::Header,
+                section,
                 None,
-                format!("modelIdentifier \"{id}\" is not a legal C identifier"),
+                format!("{element} modelIdentifier \"{id}\" is not a legal C identifier"),
             );
         }
     }
-    if let Some(list) = &md.unit_definitions
-        && list.units.is_empty()
-    {
-        c.report(Rule::EmptyElement, None, "UnitDefinitions has no Unit");
-    }
-    if let Some(list) = &md.type_definitions
-        && list.simple_types.is_empty()
-    {
-        c.report(
-            Rule::EmptyElement,
-            None,
+    // The schema's lists have at least one element (FMI 2.0 §2.2.1).
+    for (empty, what, section) in [
+        (
+            md.unit_definitions
+                .as_ref()
+                .is_some_and(|l| l.units.is_empty()),
+            "UnitDefinitions has no Unit",
+            FMI2_UNITS,
+        ),
+        (
+            md.type_definitions
+                .as_ref()
+                .is_some_and(|l| l.simple_types.is_empty()),
             "TypeDefinitions has no SimpleType",
-        );
-    }
-    if let Some(list) = &md.log_categories
-        && list.categories.is_empty()
-    {
-        c.report(Rule::EmptyElement, None, "LogCategories has no Category");
+            FMI2_TYPES,
+        ),
+        (
+            md.log_categories
+                .as_ref()
+                .is_some_and(|l| l.categories.is_empty()),
+            "LogCategories has no Category",
+            FMI2_LOG_CATEGORIES,
+        ),
+    ] {
+        if empty {
+            c.report(Rule::EmptyElement, section, None, what);
+        }
     }
     if let Some(de) = &md.default_experiment {
-        if let (Some(t0), Some(t1)) = (de.start_time, de.stop_time)
-            && t1 <= t0
+        default_experiment(
+            c,
+            FMI2_DEFAULT_EXPERIMENT,
+            [de.start_time, de.stop_time, de.step_size, de.tolerance],
+        );
+    }
+}
+
+/// The DefaultExperiment's consistency, for both standards: neither states a rule on the
+/// values ("a tool may ignore this information"), so what looks wrong is a warning.
+pub(crate) fn default_experiment(
+    c: &mut Checks<'_, impl Sized>,
+    section: &'static str,
+    [start, stop, step, tolerance]: [Option<f64>; 4],
+) {
+    if let (Some(t0), Some(t1)) = (start, stop)
+        && t1 <= t0
+    {
+        c.warn(
+            Rule::DefaultExperiment,
+            section,
+            None,
+            format!("stopTime {t1} s is not after startTime {t0} s"),
+        );
+    }
+    for (what, value, unit) in [("stepSize", step, " s"), ("tolerance", tolerance, "")] {
+        if let Some(x) = value
+            && x.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
         {
-            c.report(
+            c.warn(
                 Rule::DefaultExperiment,
+                section,
                 None,
-                format!("stopTime {t1} is not after startTime {t0}"),
-            );
-        }
-        if let Some(h) = de.step_size
-            && h.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
-        {
-            c.report(
-                Rule::DefaultExperiment,
-                None,
-                format!("stepSize {h} is not positive"),
-            );
-        }
-        if let Some(tol) = de.tolerance
-            && tol.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
-        {
-            c.report(
-                Rule::DefaultExperiment,
-                None,
-                format!("tolerance {tol} is not positive"),
+                format!("{what} {x}{unit} is not positive"),
             );
         }
     }
@@ -221,6 +391,8 @@ fn vr_space(kind: &VariableKind) -> &'static str {
     }
 }
 
+/// Whether FMI 2.0 §2.2.7's tables allow the causality/variability pair with this `initial`
+/// (explicit or default).
 pub(crate) fn legal_combination(
     causality: Causality,
     variability: Variability,
@@ -273,16 +445,22 @@ fn variables(c: &mut Checker) {
         .collect();
 
     let mut names = HashSet::new();
-    let mut vrs: HashMap<(&str, u32), &str> = HashMap::new();
+    let mut aliases: BTreeMap<(&str, u32), Vec<&ScalarVariable>> = BTreeMap::new();
     let mut independents = 0;
     for v in &md.model_variables.variables {
         let name = Some(v.name.as_str());
         if !names.insert(v.name.as_str()) {
-            c.report(Rule::UniqueName, name, "the name is used more than once");
+            c.report(
+                Rule::UniqueName,
+                FMI2_MODEL_VARIABLES,
+                name,
+                "the name is used more than once",
+            );
         }
         if structured && !is_structured(&v.name) {
             c.report(
                 Rule::StructuredName,
+                FMI2_NAMING,
                 name,
                 "not a legal name under variableNamingConvention=\"structured\"",
             );
@@ -290,27 +468,22 @@ fn variables(c: &mut Checker) {
         if !structured && v.name.contains(['\r', '\n', '\t']) {
             c.report(
                 Rule::StructuredName,
+                FMI2_NAMING,
                 name,
                 "a flat name must not contain CR, LF or TAB",
             );
         }
-        let space = vr_space(&v.kind);
-        if let Some(other) = vrs.insert((space, v.value_reference), v.name.as_str()) {
-            c.report(
-                Rule::UniqueValueReference,
-                name,
-                format!(
-                    "{space} valueReference {} is also used by \"{other}\"",
-                    v.value_reference
-                ),
-            );
-        }
+        aliases
+            .entry((vr_space(&v.kind), v.value_reference))
+            .or_default()
+            .push(v);
 
         let causality = v.causality();
         let variability = v.variability();
         if variability == Variability::Continuous && !matches!(v.kind, VariableKind::Real(_)) {
             c.report(
                 Rule::ContinuousNonReal,
+                FMI2_MODEL_VARIABLES,
                 name,
                 format!(
                     "a {} variable must declare a variability other than \"continuous\"",
@@ -321,6 +494,7 @@ fn variables(c: &mut Checker) {
         if matches!(causality, Causality::Input | Causality::Independent) && v.initial.is_some() {
             c.report(
                 Rule::CausalityVariability,
+                FMI2_MODEL_VARIABLES,
                 name,
                 format!("causality=\"{causality}\" must not have an initial attribute"),
             );
@@ -330,6 +504,7 @@ fn variables(c: &mut Checker) {
             let shown = initial.map_or("(none)", Initial::as_str);
             c.report(
                 Rule::CausalityVariability,
+                FMI2_MODEL_VARIABLES,
                 name,
                 format!(
                     "causality=\"{causality}\", variability=\"{variability}\", initial=\"{shown}\" is not a combination FMI 2.0 allows"
@@ -343,6 +518,7 @@ fn variables(c: &mut Checker) {
         if needs_start && !v.kind.has_start() {
             c.report(
                 Rule::StartRequired,
+                FMI2_MODEL_VARIABLES,
                 name,
                 "a start value is required (initial exact/approx or causality input)",
             );
@@ -350,6 +526,7 @@ fn variables(c: &mut Checker) {
         if forbids_start && v.kind.has_start() {
             c.report(
                 Rule::StartForbidden,
+                FMI2_MODEL_VARIABLES,
                 name,
                 "a start value is not allowed (initial calculated or causality independent)",
             );
@@ -359,19 +536,90 @@ fn variables(c: &mut Checker) {
             if !matches!(v.kind, VariableKind::Real(_)) {
                 c.report(
                     Rule::Independent,
+                    FMI2_MODEL_VARIABLES,
                     name,
                     "the independent variable must be Real",
                 );
             }
+        }
+        if let VariableKind::Real(RealVariable {
+            derivative: Some(of),
+            ..
+        }) = v.kind
+            && md.variable_at(of).is_none()
+        {
+            c.report(
+                Rule::Derivatives,
+                FMI2_MODEL_VARIABLES,
+                name,
+                format!(
+                    "derivative {of} is not a variable index (1..={})",
+                    md.model_variables.variables.len()
+                ),
+            );
         }
         kind_rules(c, v, &units, &types);
     }
     if independents > 1 {
         c.report(
             Rule::Independent,
+            FMI2_MODEL_VARIABLES,
             None,
             format!("{independents} variables have causality=\"independent\"; at most one may"),
         );
+    }
+    for ((space, vr), set) in aliases {
+        if set.len() > 1 {
+            alias_set(c, space, vr, &set);
+        }
+    }
+}
+
+/// FMI 2.0 §2.2.7 allows variables of one base type to share a value reference (aliases, whose
+/// values are always equal) under conditions; a legal alias set is still worth a warning, since
+/// an importer that keys variables by reference sees one of them.
+fn alias_set(c: &mut Checker, space: &str, vr: u32, set: &[&ScalarVariable]) {
+    let first = set[0].name.as_str();
+    let constant = |v: &&&ScalarVariable| v.variability() == Variability::Constant;
+    let constants = set.iter().filter(constant).count();
+    let with_start = set
+        .iter()
+        .filter(|v| !constant(v) && v.kind.has_start())
+        .count();
+    for v in &set[1..] {
+        let name = Some(v.name.as_str());
+        if constants > 0 && constants < set.len() {
+            c.report(
+                Rule::UniqueValueReference,
+                FMI2_MODEL_VARIABLES,
+                name,
+                format!(
+                    "{space} valueReference {vr} is also used by \"{first}\": a constant can \
+                     only be an alias of constants"
+                ),
+            );
+        } else if with_start > 1 {
+            c.report(
+                Rule::UniqueValueReference,
+                FMI2_MODEL_VARIABLES,
+                name,
+                format!(
+                    "{space} valueReference {vr} is also used by \"{first}\": at most one \
+                     variable of an alias set that is not constant may have a start value \
+                     ({with_start} have)"
+                ),
+            );
+        } else {
+            c.warn(
+                Rule::UniqueValueReference,
+                FMI2_MODEL_VARIABLES,
+                name,
+                format!(
+                    "{space} valueReference {vr} is also used by \"{first}\": an alias (the \
+                     two always have the same value)"
+                ),
+            );
+        }
     }
 }
 
@@ -401,6 +649,7 @@ fn kind_rules(
         if !matches {
             c.report(
                 Rule::DeclaredType,
+                FMI2_MODEL_VARIABLES,
                 name,
                 format!(
                     "declaredType \"{t}\" is not a {} SimpleType of TypeDefinitions",
@@ -420,6 +669,7 @@ fn kind_rules(
                 match units.get(u) {
                     None => c.report(
                         Rule::UnitDefined,
+                        FMI2_TYPES,
                         name,
                         format!("unit \"{u}\" is not defined in UnitDefinitions"),
                     ),
@@ -427,10 +677,15 @@ fn kind_rules(
                         if let Some(d) = r.display_unit.as_deref()
                             && !display.contains(d)
                         {
-                            c.report(
+                            // "then displayUnit is ignored": allowed, but surely not meant.
+                            c.warn(
                                 Rule::UnitDefined,
+                                FMI2_TYPES,
                                 name,
-                                format!("displayUnit \"{d}\" is not defined for unit \"{u}\""),
+                                format!(
+                                    "displayUnit \"{d}\" is not a DisplayUnit of unit \"{u}\" \
+                                     (importers ignore it)"
+                                ),
                             );
                         }
                     }
@@ -438,6 +693,7 @@ fn kind_rules(
             } else if let Some(d) = r.display_unit.as_deref() {
                 c.report(
                     Rule::UnitDefined,
+                    FMI2_TYPES,
                     name,
                     format!("displayUnit \"{d}\" given without a unit"),
                 );
@@ -446,10 +702,12 @@ fn kind_rules(
             if let Some(nominal) = r.nominal
                 && !(nominal.is_finite() && nominal != 0.0)
             {
-                c.report(
+                // The standard only says that nominal defaults to 1; tolerances scale by it.
+                c.warn(
                     Rule::Range,
+                    FMI2_TYPES,
                     name,
-                    format!("nominal {nominal} must be finite and non-zero"),
+                    format!("nominal {nominal} is not a finite, non-zero scale"),
                 );
             }
         }
@@ -474,6 +732,7 @@ fn kind_rules(
             {
                 c.report(
                     Rule::Range,
+                    FMI2_TYPES,
                     name,
                     format!(
                         "start {start} is not the value of an item of \"{}\"",
@@ -486,6 +745,8 @@ fn kind_rules(
     }
 }
 
+/// min <= max and min <= start <= max: FMI 2.0 §2.2.3 defines min and max as bounds of the
+/// variable's value.
 fn range(
     c: &mut Checker,
     name: Option<&str>,
@@ -498,6 +759,7 @@ fn range(
     {
         c.report(
             Rule::Range,
+            FMI2_TYPES,
             name,
             format!("min {lo} is greater than max {hi}"),
         );
@@ -506,15 +768,72 @@ fn range(
         if let Some(lo) = min
             && s < lo
         {
-            c.report(Rule::Range, name, format!("start {s} is below min {lo}"));
+            c.report(
+                Rule::Range,
+                FMI2_TYPES,
+                name,
+                format!("start {s} is below min {lo}"),
+            );
         }
         if let Some(hi) = max
             && s > hi
         {
-            c.report(Rule::Range, name, format!("start {s} is above max {hi}"));
+            c.report(
+                Rule::Range,
+                FMI2_TYPES,
+                name,
+                format!("start {s} is above max {hi}"),
+            );
         }
     }
 }
+
+/// What a dependency of an unknown is, by the standard's lists of knowns (FMI 2.0 §2.2.8 here,
+/// FMI 3.0 §2.4.8 in [`crate::validate3`]).
+pub(crate) enum Known {
+    /// A known the section lists.
+    Yes,
+    /// Not in the section's list, but a value the section cannot mean to refuse (why: by FMI
+    /// 3.0, by the section's intent, or because the description cannot say); no other tool
+    /// refuses it: a warning.
+    Arguably(&'static str),
+    /// Not a known: the knowns are these.
+    No(&'static str),
+}
+
+fn known(states: &HashSet<u32>, list: &str, d: u32, dep: &ScalarVariable) -> Known {
+    let causality = dep.causality();
+    if matches!(causality, Causality::Input | Causality::Independent) {
+        return Known::Yes;
+    }
+    if list == "InitialUnknowns" {
+        return match dep.initial() {
+            Some(Initial::Exact) => Known::Yes,
+            Some(Initial::Approx) => Known::Arguably(APPROX_IS_NO_KNOWN),
+            _ => Known::No(KNOWNS_AT_INITIALISATION),
+        };
+    }
+    if states.contains(&d) {
+        Known::Yes
+    } else if causality == Causality::Parameter {
+        Known::Arguably(
+            "FMI 2.0 lists inputs, continuous-time states and the independent variable as the \
+             knowns of Outputs and Derivatives; FMI 3.0 §2.4.8 adds parameters, and importers \
+             accept them",
+        )
+    } else {
+        Known::No("an input, a continuous-time state or the independent variable")
+    }
+}
+
+/// The knowns of Initialization Mode, the same in both standards.
+pub(crate) const KNOWNS_AT_INITIALISATION: &str =
+    "an input, an initial=\"exact\" variable or the independent variable";
+
+/// Why an `initial="approx"` dependency at initialisation is only a warning.
+pub(crate) const APPROX_IS_NO_KNOWN: &str = "an initial=\"approx\" variable is an iteration \
+    variable, not among the knowns of Initialization Mode (inputs, initial=\"exact\" variables, \
+    the independent variable)";
 
 fn model_structure(c: &mut Checker) {
     let md = c.md;
@@ -530,6 +849,7 @@ fn model_structure(c: &mut Checker) {
         {
             c.report(
                 Rule::EmptyElement,
+                FMI2_MODEL_STRUCTURE,
                 None,
                 format!("ModelStructure/{label} is present but has no Unknown (omit the element instead)"),
             );
@@ -543,6 +863,14 @@ fn model_structure(c: &mut Checker) {
             .collect()
     };
     let name_of = |index: u32| md.variable_at(index).map(|v| v.name.clone());
+    // The continuous-time states: the variables a `derivative` attribute names.
+    let states: HashSet<u32> = vars
+        .iter()
+        .filter_map(|v| match &v.kind {
+            VariableKind::Real(r) => r.derivative,
+            _ => None,
+        })
+        .collect();
 
     // Every index and dependency must exist, and dependencies must be knowns.
     for (label, list) in [
@@ -554,6 +882,7 @@ fn model_structure(c: &mut Checker) {
             let Some(var) = md.variable_at(u.index) else {
                 c.report(
                     Rule::Dependencies,
+                    FMI2_MODEL_STRUCTURE,
                     None,
                     format!(
                         "{label}: Unknown index {} is not a variable index (1..={})",
@@ -569,6 +898,7 @@ fn model_structure(c: &mut Checker) {
             {
                 c.report(
                     Rule::Dependencies,
+                    FMI2_MODEL_STRUCTURE,
                     unknown_name,
                     format!(
                         "{label}: {} dependencies but {} dependenciesKind",
@@ -580,44 +910,46 @@ fn model_structure(c: &mut Checker) {
             if u.dependencies.is_none() && u.dependencies_kind.is_some() {
                 c.report(
                     Rule::Dependencies,
+                    FMI2_MODEL_STRUCTURE,
                     unknown_name,
                     format!("{label}: dependenciesKind without dependencies"),
                 );
             }
             for &d in u.dependencies.iter().flatten() {
-                match md.variable_at(d) {
-                    None => c.report(
+                let Some(dep) = md.variable_at(d) else {
+                    c.report(
                         Rule::Dependencies,
+                        FMI2_MODEL_STRUCTURE,
                         unknown_name,
                         format!(
                             "{label}: dependency {d} is not a variable index (1..={})",
                             vars.len()
                         ),
+                    );
+                    continue;
+                };
+                match known(&states, label, d, dep) {
+                    Known::Yes => {}
+                    Known::Arguably(why) => c.warn(
+                        Rule::Dependencies,
+                        FMI2_MODEL_STRUCTURE,
+                        unknown_name,
+                        format!(
+                            "{label}: dependency \"{}\" (causality {}): {why}",
+                            dep.name,
+                            dep.causality()
+                        ),
                     ),
-                    Some(dep) => {
-                        let ok = match label {
-                            // At initialisation, outputs may depend on inputs, exact parameters and states.
-                            "InitialUnknowns" => {
-                                matches!(dep.causality(), Causality::Input | Causality::Independent)
-                                    || dep.initial() == Some(Initial::Exact)
-                                    || dep.initial() == Some(Initial::Approx)
-                            }
-                            _ => {
-                                matches!(dep.causality(), Causality::Input | Causality::Independent)
-                                    || is_state(md, d)
-                            }
-                        };
-                        if !ok {
-                            c.report(
-                                Rule::Dependencies,
-                                unknown_name,
-                                format!(
-                                    "{label}: dependency \"{}\" is not a known (an input, a state or the independent variable)",
-                                    dep.name
-                                ),
-                            );
-                        }
-                    }
+                    Known::No(knowns) => c.report(
+                        Rule::Dependencies,
+                        FMI2_MODEL_STRUCTURE,
+                        unknown_name,
+                        format!(
+                            "{label}: dependency \"{}\" (causality {}) is not a known ({knowns})",
+                            dep.name,
+                            dep.causality(),
+                        ),
+                    ),
                 }
             }
         }
@@ -630,6 +962,7 @@ fn model_structure(c: &mut Checker) {
     for &i in expected_outputs.difference(&outputs) {
         c.report(
             Rule::Outputs,
+            FMI2_MODEL_STRUCTURE,
             name_of(i).as_deref(),
             "causality=\"output\" but not listed in ModelStructure/Outputs",
         );
@@ -637,6 +970,7 @@ fn model_structure(c: &mut Checker) {
     for &i in outputs.difference(&expected_outputs) {
         c.report(
             Rule::Outputs,
+            FMI2_MODEL_STRUCTURE,
             name_of(i).as_deref(),
             "listed in ModelStructure/Outputs but causality is not \"output\"",
         );
@@ -644,6 +978,7 @@ fn model_structure(c: &mut Checker) {
     if listed(&ms.outputs).len() != outputs.len() {
         c.report(
             Rule::Outputs,
+            FMI2_MODEL_STRUCTURE,
             None,
             "ModelStructure/Outputs lists a variable twice",
         );
@@ -680,6 +1015,7 @@ fn model_structure(c: &mut Checker) {
             }
             None => c.report(
                 Rule::Derivatives,
+                FMI2_MODEL_STRUCTURE,
                 Some(&v.name),
                 "listed in ModelStructure/Derivatives but has no derivative attribute",
             ),
@@ -689,6 +1025,7 @@ fn model_structure(c: &mut Checker) {
     for &i in expected_initial.difference(&initial) {
         c.report(
             Rule::InitialUnknowns,
+            FMI2_MODEL_STRUCTURE,
             name_of(i).as_deref(),
             "must be listed in ModelStructure/InitialUnknowns (output or state with initial approx/calculated, or calculatedParameter)",
         );
@@ -696,24 +1033,18 @@ fn model_structure(c: &mut Checker) {
     for &i in initial.difference(&expected_initial) {
         c.report(
             Rule::InitialUnknowns,
+            FMI2_MODEL_STRUCTURE,
             name_of(i).as_deref(),
             "listed in ModelStructure/InitialUnknowns but is not an initial unknown",
         );
     }
-    let mut sorted = listed(&ms.initial_unknowns);
+    let sorted = listed(&ms.initial_unknowns);
     if sorted.windows(2).any(|w| w[0] >= w[1]) {
-        sorted.sort_unstable();
         c.report(
             Rule::InitialUnknowns,
+            FMI2_MODEL_STRUCTURE,
             None,
             "ModelStructure/InitialUnknowns must be in ascending index order without repetition",
         );
     }
-}
-
-fn is_state(md: &ModelDescription, index: u32) -> bool {
-    md.model_variables
-        .variables
-        .iter()
-        .any(|v| matches!(&v.kind, VariableKind::Real(r) if r.derivative == Some(index)))
 }

@@ -47,15 +47,33 @@ fn real<'a>(md: &'a mut ModelDescription, name: &str) -> &'a mut RealVariable {
     }
 }
 
-/// Asserts that `md` breaks `rule`, naming `variable` (when given).
+/// Asserts that `md` breaks `rule`, naming `variable` (when given): a problem.
 #[track_caller]
 fn breaks(md: &ModelDescription, rule: Rule, variable: Option<&str>) {
+    finds(md, Severity::Problem, rule, variable);
+}
+
+/// Asserts that `md` draws a warning of `rule` on `variable`, and no problem at all.
+#[track_caller]
+fn warns(md: &ModelDescription, rule: Rule, variable: Option<&str>) {
+    finds(md, Severity::Warning, rule, variable);
+    let problems: Vec<_> = validate(md)
+        .into_iter()
+        .filter(|p| !p.is_warning())
+        .collect();
+    assert!(problems.is_empty(), "a warning only, got {problems:#?}");
+}
+
+/// Asserts that `md` has a finding of `severity` and `rule` on `variable`, and that every
+/// finding names its rule, its variable and the section of FMI 2.0 it cites.
+#[track_caller]
+fn finds(md: &ModelDescription, severity: Severity, rule: Rule, variable: Option<&str>) {
     let problems = validate(md);
     assert!(
-        problems
-            .iter()
-            .any(|p| p.rule == rule && (variable.is_none() || p.variable.as_deref() == variable)),
-        "expected {rule:?} on {variable:?}, got {problems:#?}"
+        problems.iter().any(|p| p.rule == rule
+            && p.severity == severity
+            && (variable.is_none() || p.variable.as_deref() == variable)),
+        "expected a {severity:?} {rule:?} on {variable:?}, got {problems:#?}"
     );
     for p in &problems {
         let text = p.to_string();
@@ -69,6 +87,10 @@ fn breaks(md: &ModelDescription, rule: Rule, variable: Option<&str>) {
                 "{text} does not name its variable"
             );
         }
+        assert!(
+            p.section.starts_with("FMI 2.0 §") && text.ends_with(&format!("({})", p.section)),
+            "{text} does not cite its FMI 2.0 section"
+        );
     }
 }
 
@@ -84,7 +106,7 @@ fn fmi_version_and_header() {
     breaks(&md, Rule::FmiVersion, None);
     let mut md = valid();
     md.guid = " ".into();
-    breaks(&md, Rule::Header, None);
+    warns(&md, Rule::Header, None);
     let mut md = valid();
     md.co_simulation = None;
     breaks(&md, Rule::Header, None);
@@ -157,9 +179,10 @@ fn units_defined() {
     let mut md = valid();
     real(&mut md, "k").unit = Some("furlong".into());
     breaks(&md, Rule::UnitDefined, Some("k"));
+    // A display unit its unit does not list "is ignored" (FMI 2.0 §2.2.3): allowed.
     let mut md = valid();
     real(&mut md, "y[1]").display_unit = Some("km".into());
-    breaks(&md, Rule::UnitDefined, Some("y[1]"));
+    warns(&md, Rule::UnitDefined, Some("y[1]"));
     let mut md = valid();
     real(&mut md, "x").display_unit = Some("mm".into());
     breaks(&md, Rule::UnitDefined, Some("x"));
@@ -192,7 +215,7 @@ fn ranges() {
     breaks(&md, Rule::Range, Some("kind"));
     let mut md = valid();
     real(&mut md, "k").nominal = Some(0.0);
-    breaks(&md, Rule::Range, Some("k"));
+    warns(&md, Rule::Range, Some("k"));
 }
 
 #[test]
@@ -262,9 +285,14 @@ fn dependencies_exist_and_are_knowns() {
     md.model_structure.outputs.as_mut().unwrap().unknowns[0].index = 42;
     breaks(&md, Rule::Dependencies, None);
     let mut md = valid();
-    // "k" is a parameter: not a known of an output during simulation.
+    // "k" is a parameter: not a known of an output by the letter of FMI 2.0 §2.2.8, one by
+    // FMI 3.0 §2.4.8: a warning.
     md.model_structure.outputs.as_mut().unwrap().unknowns[0].dependencies = Some(vec![1]);
-    breaks(&md, Rule::Dependencies, Some("y[1]"));
+    warns(&md, Rule::Dependencies, Some("y[1]"));
+    let mut md = valid();
+    // "y[1]" (index 3) is a calculated output, no known of another output.
+    md.model_structure.outputs.as_mut().unwrap().unknowns[1].dependencies = Some(vec![3]);
+    breaks(&md, Rule::Dependencies, Some("x"));
     let mut md = valid();
     md.model_structure.outputs.as_mut().unwrap().unknowns[0].dependencies_kind =
         Some(vec!["fixed".into(), "tunable".into()]);
@@ -288,12 +316,13 @@ fn no_empty_elements() {
 
 #[test]
 fn default_experiment() {
+    // FMI 2.0 §2.2.5 states no rule on the values ("a tool may ignore this information").
     let mut md = valid();
     md.default_experiment.as_mut().unwrap().stop_time = Some(0.0);
-    breaks(&md, Rule::DefaultExperiment, None);
+    warns(&md, Rule::DefaultExperiment, None);
     let mut md = valid();
     md.default_experiment.as_mut().unwrap().step_size = Some(-1.0);
-    breaks(&md, Rule::DefaultExperiment, None);
+    warns(&md, Rule::DefaultExperiment, None);
 }
 
 #[test]
@@ -338,4 +367,50 @@ fn problems_come_in_variable_order_every_time() {
         let again: Vec<String> = validate(&md).iter().map(ToString::to_string).collect();
         assert_eq!(again, first);
     }
+}
+
+/// The FMI 2.0 falling ball of the c-ref fixtures (as the Python tests build and run it): its
+/// Derivatives and Outputs name the parameter g, a known by FMI 3.0 §2.4.8 and not by the
+/// letter of FMI 2.0 §2.2.8: two warnings, no problem.
+#[test]
+fn parameters_among_dependencies_are_a_warning() {
+    let md =
+        ModelDescription::from_xml(include_str!("../../tests/fixtures/c-ref/fall2.xml")).unwrap();
+    let found = validate(&md);
+    let warned: Vec<(Rule, Option<&str>, &str)> = found
+        .iter()
+        .map(|p| {
+            assert!(p.is_warning(), "{p}");
+            (p.rule, p.variable.as_deref(), p.section)
+        })
+        .collect();
+    assert_eq!(
+        warned,
+        [
+            (Rule::Dependencies, Some("e"), "FMI 2.0 §2.2.8"),
+            (Rule::Dependencies, Some("der(v)"), "FMI 2.0 §2.2.8")
+        ],
+        "{found:#?}"
+    );
+    warns(&md, Rule::Dependencies, Some("der(v)"));
+}
+
+/// FMI 2.0 §2.2.7: variables of one base type may share a value reference (aliases) when at
+/// most one of them that is not a constant has a start, and constants alias only constants.
+#[test]
+fn aliases() {
+    // y[1] (calculated) shares x's Real reference 3: a legal alias, a warning.
+    let mut md = valid();
+    var(&mut md, "y[1]").value_reference = 3;
+    warns(&md, Rule::UniqueValueReference, Some("x"));
+    // x and u[1] both have a start.
+    let mut md = valid();
+    var(&mut md, "x").value_reference = 1;
+    breaks(&md, Rule::UniqueValueReference, Some("x"));
+    // A constant aliased to a variable.
+    let mut md = valid();
+    let y = var(&mut md, "x");
+    y.variability = Some(Variability::Constant);
+    y.value_reference = 2;
+    breaks(&md, Rule::UniqueValueReference, Some("x"));
 }
