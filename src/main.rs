@@ -238,8 +238,14 @@ fn run(cli: Cli) -> CliResult<()> {
             for n in &report.notes {
                 say!("{}: {n}", fmu.display());
             }
+            for w in &report.warnings {
+                eprintln!("{}: {w}", fmu.display());
+            }
             if report.problems.is_empty() {
-                say!("{}: no problems found", fmu.display());
+                match report.warnings.len() {
+                    0 => say!("{}: no problems found", fmu.display()),
+                    n => say!("{}: no problems found ({n} warning(s))", fmu.display()),
+                }
                 Ok(())
             } else {
                 for p in &report.problems {

@@ -9,6 +9,10 @@ use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
 use fmi::fmi2::{Fmi2Error, Fmi2Res};
 use fmi::traits::FmiImport;
+use model_description::section::{
+    FMI2_DISTRIBUTION, FMI2_DO_STEP, FMI2_INSTANTIATE, FMI2_SCHEMA, FMI2_STATUS,
+    FMI2_TYPES_PLATFORM, FMI2_VERSION,
+};
 use model_description::{Causality, ModelDescription, VariableKind};
 
 use super::Report;
@@ -71,6 +75,7 @@ pub fn on_worker(
     match rx.recv_timeout(timeout) {
         Ok(fmu_report) => {
             r.notes.extend(fmu_report.notes);
+            r.warnings.extend(fmu_report.warnings);
             r.problems.extend(fmu_report.problems);
         }
         Err(_) => {
@@ -121,9 +126,13 @@ fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: 
     logs::clear(INSTANCE);
     let import = match Fmi2Import::new(unpacked.dir, &unpacked.xml) {
         Ok(i) => i,
+        // rust-fmi's reader is stricter than the schema (it refuses some attributes the
+        // standard allows): what it refuses is the importer's limit, judged above by the rules.
         Err(e) => {
-            r.problems.push(format!(
-                "rust-fmi cannot read modelDescription.xml: {}",
+            r.warnings.push(format!(
+                "warning: the short run was skipped: rust-fmi, shoal's importer, cannot read \
+                 modelDescription.xml: {}; shoal simulate cannot load this FMU either \
+                 ({FMI2_SCHEMA})",
                 chain(&e)
             ));
             return;
@@ -137,13 +146,16 @@ fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: 
     let mut inst = match import.instantiate_cs(INSTANCE, false, true) {
         Ok(i) => i,
         Err(fmi::Error::LibLoading { source }) => {
-            r.problems
-                .push(format!("cannot load {so}: {}", chain(&source)));
+            r.problems.push(format!(
+                "cannot load {so}: {} ({FMI2_DISTRIBUTION})",
+                chain(&source)
+            ));
             return;
         }
         Err(fmi::Error::Instantiation) => {
-            r.problems
-                .push("fmi2Instantiate returned NULL (no instance)".into());
+            r.problems.push(format!(
+                "fmi2Instantiate returned NULL (no instance) ({FMI2_INSTANTIATE})"
+            ));
             logged_errors(r);
             return;
         }
@@ -156,13 +168,15 @@ fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: 
     let version = Common::get_version(&inst);
     if version != "2.0" {
         r.problems.push(format!(
-            "fmi2GetVersion returned {version:?}, expected \"2.0\""
+            "fmi2GetVersion returned {version:?}, expected \"2.0\" ({FMI2_VERSION})"
         ));
     }
+    // "default" is what the standard recommends for binaries; another is a legal choice.
     let platform = Common::get_types_platform(&inst);
     if platform != "default" {
-        r.problems.push(format!(
-            "fmi2GetTypesPlatform returned {platform:?}, expected \"default\""
+        r.warnings.push(format!(
+            "warning: fmi2GetTypesPlatform returned {platform:?}, not the recommended \
+             \"default\" ({FMI2_TYPES_PLATFORM})"
         ));
     }
     run(&mut inst, md, call, r);
@@ -234,13 +248,16 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
             Ok(Fmi2Res::Pending) => {
                 ok = false;
                 r.problems.push(format!(
-                    "{name} returned fmi2Pending (asynchronous steps are not allowed here)"
+                    "{name} returned fmi2Pending, which only an FMU with canRunAsynchronuously \
+                     may ({FMI2_DO_STEP})"
                 ));
             }
             Err(e) => {
                 ok = false;
-                r.problems
-                    .push(format!("{name} returned {}", status_name(&e)));
+                r.problems.push(format!(
+                    "{name} returned {} ({FMI2_STATUS})",
+                    status_name(&e)
+                ));
             }
         }
     }
@@ -251,8 +268,10 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
         .map(|(vr, _)| *vr)
         .collect();
     if !bad.is_empty() {
-        r.problems.push(format!(
-            "outputs with value references {bad:?} are not finite after 10 steps"
+        r.warnings.push(format!(
+            "warning: outputs with value references {bad:?} are not finite after 10 steps (no \
+             rule forbids it, but a master passes them on to every input they feed; \
+             {FMI2_TYPES_PLATFORM})"
         ));
     }
     if ok {

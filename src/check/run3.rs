@@ -17,6 +17,10 @@ use fmi::fmi3::{CoSimulation, Common, Fmi3Error, Fmi3Model, Fmi3Res, GetSet};
 use fmi::traits::FmiImport;
 use model_description::Causality;
 use model_description::fmi3::{ModelDescription, Variable};
+use model_description::section::{
+    FMI3_BINARIES, FMI3_INSTANTIATE, FMI3_PLATFORM_TYPES, FMI3_SCHEMA, FMI3_STATUS, FMI3_STEP_MODE,
+    FMI3_VERSION,
+};
 
 use super::Report;
 use super::run::{DEFAULT_STEP, INSTANCE, chain, enter, logged_errors, on_worker};
@@ -55,9 +59,13 @@ fn status_name(e: &Fmi3Error) -> &'static str {
 fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: &mut Report) {
     let import = match Fmi3Import::new(unpacked.dir, &unpacked.xml) {
         Ok(i) => i,
+        // rust-fmi's reader is stricter than the schema (it refuses some attributes the
+        // standard allows): what it refuses is the importer's limit, judged above by the rules.
         Err(e) => {
-            r.problems.push(format!(
-                "rust-fmi cannot read modelDescription.xml (FMI 3.0): {}",
+            r.warnings.push(format!(
+                "warning: the short run was skipped: rust-fmi, shoal's importer, cannot read \
+                 modelDescription.xml (FMI 3.0): {}; shoal simulate cannot load this FMU either \
+                 ({FMI3_SCHEMA})",
                 chain(&e)
             ));
             return;
@@ -78,13 +86,16 @@ fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: 
     let mut inst = match import.instantiate_cs(INSTANCE, false, true, false, false, &[]) {
         Ok(i) => i,
         Err(fmi::Error::LibLoading { source }) => {
-            r.problems
-                .push(format!("cannot load {so}: {}", chain(&source)));
+            r.problems.push(format!(
+                "cannot load {so}: {} ({FMI3_BINARIES})",
+                chain(&source)
+            ));
             return;
         }
         Err(fmi::Error::Instantiation) => {
-            r.problems
-                .push("fmi3InstantiateCoSimulation returned NULL (no instance)".into());
+            r.problems.push(format!(
+                "fmi3InstantiateCoSimulation returned NULL (no instance) ({FMI3_INSTANTIATE})"
+            ));
             logged_errors(r);
             return;
         }
@@ -99,7 +110,7 @@ fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: 
     let version = Common::get_version(&inst).to_owned();
     if version != "3.0" {
         r.problems.push(format!(
-            "fmi3GetVersion returned {version:?}, expected \"3.0\""
+            "fmi3GetVersion returned {version:?}, expected \"3.0\" ({FMI3_VERSION})"
         ));
     }
     run(&mut inst, md, call, r);
@@ -179,18 +190,22 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
             &mut early,
             &mut last,
         );
-        // Asked for without event mode or early return: a fixed-step master cannot honour them.
-        if got.is_ok() && (terminate || early || event) {
+        // Instantiated without event mode or early return: the FMU must not signal either.
+        if got.is_ok() && (early || event) {
             r.problems.push(format!(
-                "fmi3DoStep (step {} of 10, t = {t} s) set{}{}{}, which was not asked for",
+                "fmi3DoStep (step {} of 10, t = {t} s) set{}{}, which an instance without event \
+                 mode and early return must not ({FMI3_STEP_MODE})",
                 i + 1,
-                if terminate {
-                    " terminateSimulation"
-                } else {
-                    ""
-                },
                 if early { " earlyReturn" } else { "" },
                 if event { " eventHandlingNeeded" } else { "" },
+            ));
+        }
+        // The FMU may ask to stop at any step; the check steps on to see the 10 through.
+        if got.is_ok() && terminate {
+            r.warnings.push(format!(
+                "warning: fmi3DoStep (step {} of 10, t = {t} s) set terminateSimulation: the FMU \
+                 asks to end the simulation there ({FMI3_STEP_MODE})",
+                i + 1
             ));
         }
         steps.push(("fmi3DoStep", got));
@@ -213,8 +228,10 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
     for (name, outcome) in steps {
         if let Err(e) = outcome {
             ok = false;
-            r.problems
-                .push(format!("{name} returned {}", status_name(&e)));
+            r.problems.push(format!(
+                "{name} returned {} ({FMI3_STATUS})",
+                status_name(&e)
+            ));
         }
     }
     let mut bad = Vec::new();
@@ -229,16 +246,19 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
         at += n;
     }
     if !bad.is_empty() {
-        r.problems.push(format!(
-            "Float64 outputs with value references {bad:?} are not finite after 10 steps"
+        r.warnings.push(format!(
+            "warning: Float64 outputs with value references {bad:?} are not finite after 10 \
+             steps (no rule forbids it, but a master passes them on to every input they feed; \
+             {FMI3_PLATFORM_TYPES})"
         ));
     }
     if ok {
         let stop = stop.map_or("none".to_owned(), |s| format!("{s} s"));
         r.notes.push(format!(
-            "ran InstantiateCoSimulation, EnterInitializationMode (start {start} s, stop {stop}), ExitInitializationMode, 10 DoSteps of {h} s ({step_from}), Terminate, FreeInstance; {} Float64 outputs ({} values) finite",
+            "ran InstantiateCoSimulation, EnterInitializationMode (start {start} s, stop {stop}), ExitInitializationMode, 10 DoSteps of {h} s ({step_from}), Terminate, FreeInstance; {} Float64 outputs ({} values) {}",
             outputs.len(),
-            values.len()
+            values.len(),
+            if bad.is_empty() { "finite" } else { "read, not all finite" }
         ));
     }
 }
