@@ -21,6 +21,8 @@ use model_description::{ModelDescription, Problem};
 use crate::error::{CliError, CliResult};
 
 #[cfg(feature = "importer")]
+mod outputs3;
+#[cfg(feature = "importer")]
 mod run;
 #[cfg(feature = "importer")]
 mod run3;

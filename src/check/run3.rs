@@ -1,8 +1,8 @@
 //! The short run of `shoal check` for an FMI 3.0 Co-Simulation FMU, through rust-fmi's FMI 3.0
 //! import like the master's: load the binary, fmi3InstantiateCoSimulation, enter and exit
-//! Initialization Mode, 10 fmi3DoStep, read every Float64 output (whole arrays), terminate,
-//! free. The worker thread, timeout, call naming and log capture are the FMI 2.0 run's
-//! ([`super::run`]); what differs is the standard's calls.
+//! Initialization Mode, 10 fmi3DoStep, read every output of every type rust-fmi reads (whole
+//! arrays, [`super::outputs3`]), terminate, free. The worker thread, timeout, call naming and
+//! log capture are the FMI 2.0 run's ([`super::run`]); what differs is the standard's calls.
 //!
 //! Why not the master's `FmuFile`/`Unit`: they exist only with the `simulate` feature (check
 //! runs with `importer` alone), they stop at the first bad status where the check reports
@@ -13,16 +13,16 @@ use std::time::Duration;
 
 use fmi::fmi3::import::Fmi3Import;
 use fmi::fmi3::instance::InstanceCS;
-use fmi::fmi3::{CoSimulation, Common, Fmi3Error, Fmi3Model, Fmi3Res, GetSet};
+use fmi::fmi3::{CoSimulation, Common, Fmi3Error, Fmi3Model, Fmi3Res};
 use fmi::traits::FmiImport;
-use model_description::Causality;
-use model_description::fmi3::{ModelDescription, Variable};
+use model_description::fmi3::ModelDescription;
 use model_description::section::{
     FMI3_BINARIES, FMI3_INSTANTIATE, FMI3_PLATFORM_TYPES, FMI3_SCHEMA, FMI3_STATUS, FMI3_STEP_MODE,
     FMI3_VERSION,
 };
 
 use super::Report;
+use super::outputs3::Outputs;
 use super::run::{DEFAULT_STEP, INSTANCE, chain, enter, logged_errors, on_worker};
 use crate::archive::Unpacked;
 use crate::master::logs;
@@ -119,29 +119,7 @@ fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: 
     logged_errors(r);
 }
 
-/// The Float64 outputs as (value reference, elements); `Err` names one whose size is not fixed.
-fn float64_outputs(md: &ModelDescription) -> Result<Vec<(u32, usize)>, String> {
-    md.model_variables
-        .variables
-        .iter()
-        .filter(|v| matches!(v, Variable::Float64(_)))
-        .filter(|v| v.common().causality == Causality::Output)
-        .map(|v| {
-            let c = v.common();
-            v.element_count()
-                .and_then(|n| usize::try_from(n).ok())
-                .map(|n| (c.value_reference, n))
-                .ok_or_else(|| {
-                    format!(
-                        "output {} has a <Dimension> without a fixed start: its size is not read",
-                        c.name
-                    )
-                })
-        })
-        .collect()
-}
-
-/// Initialise, 10 steps, read the Float64 outputs (all finite), terminate.
+/// Initialise, 10 steps, read the outputs (the floating-point ones finite), terminate.
 fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &mut Report) {
     let de = md.default_experiment.clone().unwrap_or_default();
     let start = de.start_time.unwrap_or(0.0);
@@ -152,7 +130,7 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
     // A stop time the 10 steps would pass is not passed on: the FMU may refuse to step beyond
     // it, which would be the check's doing, not the FMU's.
     let stop = de.stop_time.filter(|&s| s >= start + 10.0 * h);
-    let outputs = match float64_outputs(md) {
+    let outputs = match Outputs::of(md) {
         Ok(o) => o,
         Err(e) => {
             r.problems.push(format!("modelDescription.xml: {e}"));
@@ -211,18 +189,21 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
         steps.push(("fmi3DoStep", got));
         t += h;
     }
-    enter(call, "fmi3GetFloat64 / fmi3Terminate".into());
-    let vrs: Vec<u32> = outputs.iter().map(|o| o.0).collect();
-    let mut values = vec![0.0; outputs.iter().map(|o| o.1).sum()];
-    let got = if vrs.is_empty() {
-        Ok(Fmi3Res::OK)
-    } else {
-        inst.get_float64(&vrs, &mut values)
-    };
-    if got.is_err() {
-        values.clear();
+    enter(
+        call,
+        "fmi3Get{VariableType} of the outputs / fmi3Terminate".into(),
+    );
+    let reading = outputs.read(inst);
+    let all_finite = reading.non_finite.is_empty();
+    if !all_finite {
+        r.warnings.push(format!(
+            "warning: floating-point outputs with value references {:?} are not finite after 10 \
+             steps (no rule forbids it, but a master passes them on to every input they feed; \
+             {FMI3_PLATFORM_TYPES})",
+            reading.non_finite
+        ));
     }
-    steps.push(("fmi3GetFloat64", got));
+    steps.extend(reading.calls);
     steps.push(("fmi3Terminate", Common::terminate(inst)));
     let mut ok = true;
     for (name, outcome) in steps {
@@ -234,31 +215,11 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
             ));
         }
     }
-    let mut bad = Vec::new();
-    let mut at = 0;
-    for &(vr, n) in &outputs {
-        if values
-            .get(at..at + n)
-            .is_some_and(|v| v.iter().any(|x| !x.is_finite()))
-        {
-            bad.push(vr);
-        }
-        at += n;
-    }
-    if !bad.is_empty() {
-        r.warnings.push(format!(
-            "warning: Float64 outputs with value references {bad:?} are not finite after 10 \
-             steps (no rule forbids it, but a master passes them on to every input they feed; \
-             {FMI3_PLATFORM_TYPES})"
-        ));
-    }
     if ok {
         let stop = stop.map_or("none".to_owned(), |s| format!("{s} s"));
         r.notes.push(format!(
-            "ran InstantiateCoSimulation, EnterInitializationMode (start {start} s, stop {stop}), ExitInitializationMode, 10 DoSteps of {h} s ({step_from}), Terminate, FreeInstance; {} Float64 outputs ({} values) {}",
-            outputs.len(),
-            values.len(),
-            if bad.is_empty() { "finite" } else { "read, not all finite" }
+            "ran InstantiateCoSimulation, EnterInitializationMode (start {start} s, stop {stop}), ExitInitializationMode, 10 DoSteps of {h} s ({step_from}), Terminate, FreeInstance; {}",
+            outputs.summary(all_finite)
         ));
     }
 }
