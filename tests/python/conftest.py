@@ -13,6 +13,16 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 REFERENCE_CONTROLLERS = ROOT / "controllers" / "reference" / "hippocampus-lpvtools-controllers.json"
 
 
+def fixture_module(name: str, folder: str):
+    """tests/fixtures/FOLDER/build.py as module `name`: the fixtures' builders share a file
+    name, so each is loaded under its own."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(name, ROOT / "tests" / "fixtures" / folder / "build.py")
+    m = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(m)
+    return m
+
+
 def shoal_binary() -> pathlib.Path:
     exe = pathlib.Path(os.environ.get("SHOAL_BIN", ROOT / "target" / "release" / "shoal"))
     if not exe.is_file():
