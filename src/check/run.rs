@@ -269,9 +269,9 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
         .collect();
     if !bad.is_empty() {
         r.warnings.push(format!(
-            "warning: outputs with value references {bad:?} are not finite after 10 steps (no \
-             rule forbids it, but a master passes them on to every input they feed; \
-             {FMI2_TYPES_PLATFORM})"
+            "warning: outputs with value references {bad:?} are not finite after 10 steps: no \
+             rule forbids it, but a master passes them on to every input they feed \
+             ({FMI2_TYPES_PLATFORM})"
         ));
     }
     if ok {

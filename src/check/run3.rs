@@ -198,8 +198,8 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
     if !all_finite {
         r.warnings.push(format!(
             "warning: floating-point outputs with value references {:?} are not finite after 10 \
-             steps (no rule forbids it, but a master passes them on to every input they feed; \
-             {FMI3_PLATFORM_TYPES})",
+             steps: no rule forbids it, but a master passes them on to every input they feed \
+             ({FMI3_PLATFORM_TYPES})",
             reading.non_finite
         ));
     }

@@ -155,3 +155,72 @@ def test_each_finding_names_its_section_fmi2(tmp_path):
                  "(FMI 2.0 §2.2.3)",
                  "warning: binaries/linux64/falling.so is missing"]:
         assert what in text, (what, text)
+
+
+def with_entries(fmu: pathlib.Path, out: pathlib.Path, drop: str, add: dict[str, bytes]) -> pathlib.Path:
+    """A copy of `fmu` without the entries under `drop`, with `add`."""
+    import zipfile
+    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            if not item.filename.startswith(drop):
+                zout.writestr(item, zin.read(item))
+        for name, data in add.items():
+            zout.writestr(name, data)
+    return out
+
+
+# What the standard does not forbid, each a warning (exit 0) that names its section; before,
+# each was a problem (exit 1).
+ALLOWED = {
+    # No rule requires finite values; g = NaN makes h, v and e NaN.
+    "nan-outputs-fmi3": ("fall3", ("FALL_G=NAN",), None,
+                         "floating-point outputs with value references [1, 3, 6] are not finite",
+                         "FMI 3.0 §2.2.3"),
+    "nan-outputs-fmi2": ("fall2", ("FALL_G=NAN",), None,
+                         "outputs with value references [1, 3, 6] are not finite", "FMI 2.0 §2.1.2"),
+    # "default" is the recommended types platform, not the only one.
+    "types-platform": ("fall2", ('FALL_TYPES_PLATFORM="custom"',), None,
+                       'fmi2GetTypesPlatform returned "custom"', "FMI 2.0 §2.1.2"),
+    # An FMU may ask to end the simulation at any step.
+    "terminate": ("fall3", ("FALL_TERMINATE_AFTER=0.45",), None,
+                  "fmi3DoStep (step 5 of 10, t = 0.4", "FMI 3.0 §4.2.1"),
+    # A Model Exchange FMU need not be Co-Simulation too.
+    "model-exchange-only": ("fall3", (), ('<CoSimulation modelIdentifier="fall" canHandleVariableCommunicationStepSize="true" hasEventMode="false"/>', ""),
+                            "declares no CoSimulation interface", "FMI 3.0 §2.4.1"),
+    # A unit on the variable itself is as valid as on its type; rust-fmi's reader refuses it.
+    "rust-fmi-refuses": ("fall3", (), ('name="e" valueReference="6" causality="output"',
+                                       'name="e" valueReference="6" causality="output" unit="J/kg"'),
+                         "the short run was skipped: rust-fmi, shoal's importer, cannot read",
+                         "FMI 3.0 §2.4"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(ALLOWED))
+def test_what_the_standard_does_not_forbid_is_a_warning(tmp_path, case):
+    name, defines, xml_edit, warning, section = ALLOWED[case]
+    xml = cref.model_description(name)
+    if xml_edit:
+        xml = broken(xml, [xml_edit])
+    fmu = cref.build(tmp_path, name, xml=xml, defines=defines)
+    r, findings = check(fmu)
+    assert r.returncode == 0, (r.stdout, r.stderr)
+    hits = [line for line in findings if warning in line]
+    assert len(hits) >= 1 and all("warning: " in h and h.endswith(f"({section})") for h in hits), findings
+    assert all("warning: " in line for line in findings), findings
+    assert re.search(r"no problems found \(\d+ warning\(s\)\)", r.stdout), r.stdout
+
+
+def test_a_missing_linux_binary_is_a_warning_if_another_implementation_ships(fmus, tmp_path):
+    """FMI 3.0 §2.5.1.4 asks for at least one implementation, not this platform's: with sources
+    (or another platform's binary) instead, the check warns and checks no binary; with nothing,
+    it is a problem."""
+    sources = with_entries(fmus["fall3"], tmp_path / "sources.fmu", "binaries/",
+                           {"sources/fall3.c": (cref.HERE / "fall3.c").read_bytes()})
+    r, findings = check(sources)
+    assert r.returncode == 0, (r.stdout, r.stderr)
+    assert len(findings) == 1 and "warning: binaries/x86_64-linux/fall.so is missing" in findings[0], findings
+    assert findings[0].endswith("(FMI 3.0 §2.5.1.4)"), findings
+    bare = with_entries(fmus["fall3"], tmp_path / "bare.fmu", "binaries/", {})
+    r, findings = check(bare)
+    assert r.returncode == 1, (r.stdout, r.stderr)
+    assert len(findings) == 1 and "no other binary or sources" in findings[0], findings
