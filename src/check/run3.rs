@@ -1,8 +1,8 @@
 //! The short run of `shoal check` for an FMI 3.0 Co-Simulation FMU, through rust-fmi's FMI 3.0
 //! import like the master's: load the binary, fmi3InstantiateCoSimulation, enter and exit
-//! Initialization Mode, 10 fmi3DoStep, read every Float64 output (whole arrays), terminate,
-//! free. The worker thread, timeout, call naming and log capture are the FMI 2.0 run's
-//! ([`super::run`]); what differs is the standard's calls.
+//! Initialization Mode, 10 fmi3DoStep, read every output of every type rust-fmi reads (whole
+//! arrays, [`super::outputs3`]), terminate, free. The worker thread, timeout, call naming and
+//! log capture are the FMI 2.0 run's ([`super::run`]); what differs is the standard's calls.
 //!
 //! Why not the master's `FmuFile`/`Unit`: they exist only with the `simulate` feature (check
 //! runs with `importer` alone), they stop at the first bad status where the check reports
@@ -13,15 +13,18 @@ use std::time::Duration;
 
 use fmi::fmi3::import::Fmi3Import;
 use fmi::fmi3::instance::InstanceCS;
-use fmi::fmi3::{CoSimulation, Common, Fmi3Error, Fmi3Model, Fmi3Res, GetSet};
+use fmi::fmi3::{CoSimulation, Common, Fmi3Error, Fmi3Model, Fmi3Res};
 use fmi::traits::FmiImport;
-use model_description::Causality;
-use model_description::fmi3::{ModelDescription, Variable};
+use model_description::fmi3::ModelDescription;
+use model_description::section::{
+    FMI3_BINARIES, FMI3_INSTANTIATE, FMI3_PLATFORM_TYPES, FMI3_SCHEMA, FMI3_STATUS, FMI3_STEP_MODE,
+    FMI3_VERSION,
+};
 
 use super::Report;
+use super::outputs3::Outputs;
 use super::run::{DEFAULT_STEP, INSTANCE, chain, enter, logged_errors, on_worker};
 use crate::archive::Unpacked;
-use crate::array_size::{Axis, Values};
 use crate::master::logs;
 
 /// Runs the FMU on a worker thread; after `timeout` the check reports the call under way.
@@ -58,9 +61,13 @@ fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: 
     let for_rust_fmi = crate::fmi3_annotations::for_rust_fmi(&unpacked.xml);
     let import = match Fmi3Import::new(unpacked.dir, &for_rust_fmi) {
         Ok(i) => i,
+        // rust-fmi's reader is stricter than the schema (it refuses some attributes the
+        // standard allows): what it refuses is the importer's limit, judged above by the rules.
         Err(e) => {
-            r.problems.push(format!(
-                "rust-fmi cannot read modelDescription.xml (FMI 3.0): {}",
+            r.warnings.push(format!(
+                "warning: the short run was skipped: rust-fmi, shoal's importer, cannot read \
+                 modelDescription.xml (FMI 3.0): {}; shoal simulate cannot load this FMU either \
+                 ({FMI3_SCHEMA})",
                 chain(&e)
             ));
             return;
@@ -81,13 +88,16 @@ fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: 
     let mut inst = match import.instantiate_cs(INSTANCE, false, true, false, false, &[]) {
         Ok(i) => i,
         Err(fmi::Error::LibLoading { source }) => {
-            r.problems
-                .push(format!("cannot load {so}: {}", chain(&source)));
+            r.problems.push(format!(
+                "cannot load {so}: {} ({FMI3_BINARIES})",
+                chain(&source)
+            ));
             return;
         }
         Err(fmi::Error::Instantiation) => {
-            r.problems
-                .push("fmi3InstantiateCoSimulation returned NULL (no instance)".into());
+            r.problems.push(format!(
+                "fmi3InstantiateCoSimulation returned NULL (no instance) ({FMI3_INSTANTIATE})"
+            ));
             logged_errors(r);
             return;
         }
@@ -102,7 +112,7 @@ fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: 
     let version = Common::get_version(&inst).to_owned();
     if version != "3.0" {
         r.problems.push(format!(
-            "fmi3GetVersion returned {version:?}, expected \"3.0\""
+            "fmi3GetVersion returned {version:?}, expected \"3.0\" ({FMI3_VERSION})"
         ));
     }
     run(&mut inst, md, call, r);
@@ -111,39 +121,7 @@ fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: 
     logged_errors(r);
 }
 
-/// The Float64 outputs as (value reference, elements), once the values of every variable of
-/// fixed size are counted within the bound of [`crate::array_size`], as the master counts
-/// them; `Err` names an output whose size is not fixed, or the variable past the bound.
-fn float64_outputs(md: &ModelDescription) -> Result<Vec<(u32, usize)>, String> {
-    let mut values = Values::default();
-    let mut outputs = Vec::new();
-    for v in &md.model_variables.variables {
-        let c = v.common();
-        let output = matches!(v, Variable::Float64(_)) && c.causality == Causality::Output;
-        let axes: Option<Vec<Axis>> = c
-            .dimensions
-            .iter()
-            .map(|d| d.start.map(Axis::fixed))
-            .collect();
-        let Some(axes) = axes else {
-            if output {
-                return Err(format!(
-                    "output {} has a <Dimension> without a fixed start: its size is not read",
-                    c.name
-                ));
-            }
-            // (Not read by the run.)
-            continue;
-        };
-        let n = values.add(c.name, &axes)?;
-        if output {
-            outputs.push((c.value_reference, n));
-        }
-    }
-    Ok(outputs)
-}
-
-/// Initialise, 10 steps, read the Float64 outputs (all finite), terminate.
+/// Initialise, 10 steps, read the outputs (the floating-point ones finite), terminate.
 fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &mut Report) {
     let de = md.default_experiment.clone().unwrap_or_default();
     let start = de.start_time.unwrap_or(0.0);
@@ -154,7 +132,7 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
     // A stop time the 10 steps would pass is not passed on: the FMU may refuse to step beyond
     // it, which would be the check's doing, not the FMU's.
     let stop = de.stop_time.filter(|&s| s >= start + 10.0 * h);
-    let outputs = match float64_outputs(md) {
+    let outputs = match Outputs::of(md) {
         Ok(o) => o,
         Err(e) => {
             r.problems.push(format!("modelDescription.xml: {e}"));
@@ -192,66 +170,58 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
             &mut early,
             &mut last,
         );
-        // Asked for without event mode or early return: a fixed-step master cannot honour them.
-        if got.is_ok() && (terminate || early || event) {
+        // Instantiated without event mode or early return: the FMU must not signal either.
+        if got.is_ok() && (early || event) {
             r.problems.push(format!(
-                "fmi3DoStep (step {} of 10, t = {t} s) set{}{}{}, which was not asked for",
+                "fmi3DoStep (step {} of 10, t = {t} s) set{}{}, which an instance without event \
+                 mode and early return must not ({FMI3_STEP_MODE})",
                 i + 1,
-                if terminate {
-                    " terminateSimulation"
-                } else {
-                    ""
-                },
                 if early { " earlyReturn" } else { "" },
                 if event { " eventHandlingNeeded" } else { "" },
+            ));
+        }
+        // The FMU may ask to stop at any step; the check steps on to see the 10 through.
+        if got.is_ok() && terminate {
+            r.warnings.push(format!(
+                "warning: fmi3DoStep (step {} of 10, t = {t} s) set terminateSimulation: the FMU \
+                 asks to end the simulation there ({FMI3_STEP_MODE})",
+                i + 1
             ));
         }
         steps.push(("fmi3DoStep", got));
         t += h;
     }
-    enter(call, "fmi3GetFloat64 / fmi3Terminate".into());
-    let vrs: Vec<u32> = outputs.iter().map(|o| o.0).collect();
-    let mut values = vec![0.0; outputs.iter().map(|o| o.1).sum()];
-    let got = if vrs.is_empty() {
-        Ok(Fmi3Res::OK)
-    } else {
-        inst.get_float64(&vrs, &mut values)
-    };
-    if got.is_err() {
-        values.clear();
+    enter(
+        call,
+        "fmi3Get{VariableType} of the outputs / fmi3Terminate".into(),
+    );
+    let reading = outputs.read(inst);
+    let all_finite = reading.non_finite.is_empty();
+    if !all_finite {
+        r.warnings.push(format!(
+            "warning: floating-point outputs with value references {:?} are not finite after 10 \
+             steps: no rule forbids it, but a master passes them on to every input they feed \
+             ({FMI3_PLATFORM_TYPES})",
+            reading.non_finite
+        ));
     }
-    steps.push(("fmi3GetFloat64", got));
+    steps.extend(reading.calls);
     steps.push(("fmi3Terminate", Common::terminate(inst)));
     let mut ok = true;
     for (name, outcome) in steps {
         if let Err(e) = outcome {
             ok = false;
-            r.problems
-                .push(format!("{name} returned {}", status_name(&e)));
+            r.problems.push(format!(
+                "{name} returned {} ({FMI3_STATUS})",
+                status_name(&e)
+            ));
         }
-    }
-    let mut bad = Vec::new();
-    let mut at = 0;
-    for &(vr, n) in &outputs {
-        if values
-            .get(at..at + n)
-            .is_some_and(|v| v.iter().any(|x| !x.is_finite()))
-        {
-            bad.push(vr);
-        }
-        at += n;
-    }
-    if !bad.is_empty() {
-        r.problems.push(format!(
-            "Float64 outputs with value references {bad:?} are not finite after 10 steps"
-        ));
     }
     if ok {
         let stop = stop.map_or("none".to_owned(), |s| format!("{s} s"));
         r.notes.push(format!(
-            "ran InstantiateCoSimulation, EnterInitializationMode (start {start} s, stop {stop}), ExitInitializationMode, 10 DoSteps of {h} s ({step_from}), Terminate, FreeInstance; {} Float64 outputs ({} values) finite",
-            outputs.len(),
-            values.len()
+            "ran InstantiateCoSimulation, EnterInitializationMode (start {start} s, stop {stop}), ExitInitializationMode, 10 DoSteps of {h} s ({step_from}), Terminate, FreeInstance; {}",
+            outputs.summary(all_finite)
         ));
     }
 }
