@@ -43,6 +43,8 @@ pub mod master;
 /// check, with the importer, still captures the FMU's log lines.
 #[cfg(not(feature = "simulate"))]
 pub mod master {
+    #[cfg(feature = "importer")]
+    pub mod fatal;
     pub mod interrupt;
     #[cfg(feature = "importer")]
     pub mod logs;

@@ -25,6 +25,8 @@ pub mod fmi3;
 pub mod fuzz;
 pub mod guid;
 mod hash;
+#[cfg(feature = "host")]
+pub mod host;
 pub mod instance;
 pub mod log;
 pub mod model;

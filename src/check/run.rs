@@ -13,7 +13,7 @@ use model_description::{Causality, ModelDescription, VariableKind};
 
 use super::Report;
 use crate::archive::Unpacked;
-use crate::master::logs;
+use crate::master::{fatal, logs};
 
 /// The step of the short run without a DefaultExperiment stepSize (s), for both standards.
 pub const DEFAULT_STEP: f64 = 0.01;
@@ -165,10 +165,61 @@ fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: 
             "fmi2GetTypesPlatform returned {platform:?}, expected \"default\""
         ));
     }
-    run(&mut inst, md, call, r);
-    enter(call, "fmi2FreeInstance".into());
-    drop(inst);
+    if run(&mut inst, md, call, r) {
+        fatal::abandon(inst);
+    } else {
+        enter(call, "fmi2FreeInstance".into());
+        drop(inst);
+    }
     logged_errors(r);
+}
+
+/// The calls of a short run in order, with their outcomes, up to the first fatal status: after
+/// it, no call is made ([`fatal`]), for either standard.
+pub struct Calls<T, E> {
+    /// The calls made: the function's name and what it returned.
+    pub made: Vec<(&'static str, Result<T, E>)>,
+    /// The call that returned the fatal status.
+    pub fatal: Option<&'static str>,
+    is_fatal: fn(&E) -> bool,
+}
+
+impl<T, E> Calls<T, E> {
+    /// No call yet; `is_fatal` tells fmi2Fatal (fmi3Fatal) from the other errors.
+    pub fn new(is_fatal: fn(&E) -> bool) -> Self {
+        Calls {
+            made: Vec::new(),
+            fatal: None,
+            is_fatal,
+        }
+    }
+
+    /// Makes the call `name` unless one before returned a fatal status.
+    pub fn call(&mut self, name: &'static str, f: impl FnOnce() -> Result<T, E>) {
+        if self.fatal.is_some() {
+            return;
+        }
+        let outcome = f();
+        if outcome.as_ref().is_err_and(self.is_fatal) {
+            self.fatal = Some(name);
+        }
+        self.made.push((name, outcome));
+    }
+
+    /// Whether `name` was called and did not return an error.
+    pub fn succeeded(&self, name: &str) -> bool {
+        self.made.iter().any(|(n, o)| *n == name && o.is_ok())
+    }
+
+    /// The problem that says the run stopped at a fatal status, if it did.
+    pub fn stopped(&self, status: &str, free: &str) -> Option<String> {
+        self.fatal.map(|call| {
+            format!(
+                "after {call}'s {status} the check called nothing more, not even {free}: the \
+                 standard allows no call of an FMU after a fatal status"
+            )
+        })
+    }
 }
 
 fn status_name(e: &Fmi2Error) -> String {
@@ -180,8 +231,9 @@ fn status_name(e: &Fmi2Error) -> String {
     }
 }
 
-/// Set up, initialise, 10 steps, read the Real outputs (all finite), terminate.
-fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &mut Report) {
+/// Set up, initialise, 10 steps, read the Real outputs (all finite), terminate; whether a call
+/// returned fmi2Fatal (then the run stopped there).
+fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &mut Report) -> bool {
     let de = md.default_experiment.clone().unwrap_or_default();
     let start = de.start_time.unwrap_or(0.0);
     let h = de.step_size.unwrap_or(DEFAULT_STEP);
@@ -197,38 +249,35 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
         "fmi2SetupExperiment / fmi2EnterInitializationMode / fmi2ExitInitializationMode".into(),
     );
     let mut t = start;
-    let mut steps = vec![
-        (
-            "fmi2SetupExperiment",
-            Common::setup_experiment(inst, None, start, None),
-        ),
-        (
-            "fmi2EnterInitializationMode",
-            Common::enter_initialization_mode(inst),
-        ),
-        (
-            "fmi2ExitInitializationMode",
-            Common::exit_initialization_mode(inst),
-        ),
-    ];
+    let mut calls = Calls::new(|e| matches!(e, Fmi2Error::Fatal));
+    calls.call("fmi2SetupExperiment", || {
+        Common::setup_experiment(inst, None, start, None)
+    });
+    calls.call("fmi2EnterInitializationMode", || {
+        Common::enter_initialization_mode(inst)
+    });
+    calls.call("fmi2ExitInitializationMode", || {
+        Common::exit_initialization_mode(inst)
+    });
     for i in 0..10 {
         enter(
             call,
             format!("fmi2DoStep (step {} of 10, t = {t} s, h = {h} s)", i + 1),
         );
-        steps.push(("fmi2DoStep", CoSimulation::do_step(inst, t, h, true)));
+        calls.call("fmi2DoStep", || CoSimulation::do_step(inst, t, h, true));
         t += h;
     }
     enter(call, "fmi2GetReal / fmi2Terminate".into());
     let mut values = vec![0.0; outputs.len()];
-    let got = Common::get_real(inst, &outputs, &mut values);
-    if got.is_err() {
+    calls.call("fmi2GetReal", || {
+        Common::get_real(inst, &outputs, &mut values)
+    });
+    if !calls.succeeded("fmi2GetReal") {
         values.clear();
     }
-    steps.push(("fmi2GetReal", got));
-    steps.push(("fmi2Terminate", Common::terminate(inst)));
+    calls.call("fmi2Terminate", || Common::terminate(inst));
     let mut ok = true;
-    for (name, outcome) in steps {
+    for (name, outcome) in &calls.made {
         match outcome {
             Ok(Fmi2Res::OK | Fmi2Res::Warning) => {}
             Ok(Fmi2Res::Pending) => {
@@ -240,10 +289,12 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
             Err(e) => {
                 ok = false;
                 r.problems
-                    .push(format!("{name} returned {}", status_name(&e)));
+                    .push(format!("{name} returned {}", status_name(e)));
             }
         }
     }
+    r.problems
+        .extend(calls.stopped("fmi2Fatal", "fmi2FreeInstance"));
     let bad: Vec<u32> = outputs
         .iter()
         .zip(&values)
@@ -261,4 +312,5 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
             outputs.len()
         ));
     }
+    calls.fatal.is_some()
 }

@@ -19,10 +19,10 @@ use model_description::Causality;
 use model_description::fmi3::{ModelDescription, Variable};
 
 use super::Report;
-use super::run::{DEFAULT_STEP, INSTANCE, chain, enter, logged_errors, on_worker};
+use super::run::{Calls, DEFAULT_STEP, INSTANCE, chain, enter, logged_errors, on_worker};
 use crate::archive::Unpacked;
 use crate::array_size::{Axis, Values};
-use crate::master::logs;
+use crate::master::{fatal, logs};
 
 /// Runs the FMU on a worker thread; after `timeout` the check reports the call under way.
 pub fn short_run(unpacked: Unpacked, md: &ModelDescription, timeout: Duration, r: &mut Report) {
@@ -105,9 +105,12 @@ fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: 
             "fmi3GetVersion returned {version:?}, expected \"3.0\""
         ));
     }
-    run(&mut inst, md, call, r);
-    enter(call, "fmi3FreeInstance".into());
-    drop(inst);
+    if run(&mut inst, md, call, r) {
+        fatal::abandon(inst);
+    } else {
+        enter(call, "fmi3FreeInstance".into());
+        drop(inst);
+    }
     logged_errors(r);
 }
 
@@ -143,8 +146,9 @@ fn float64_outputs(md: &ModelDescription) -> Result<Vec<(u32, usize)>, String> {
     Ok(outputs)
 }
 
-/// Initialise, 10 steps, read the Float64 outputs (all finite), terminate.
-fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &mut Report) {
+/// Initialise, 10 steps, read the Float64 outputs (all finite), terminate; whether a call
+/// returned fmi3Fatal (then the run stopped there).
+fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &mut Report) -> bool {
     let de = md.default_experiment.clone().unwrap_or_default();
     let start = de.start_time.unwrap_or(0.0);
     let (h, step_from) = match de.step_size {
@@ -158,7 +162,7 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
         Ok(o) => o,
         Err(e) => {
             r.problems.push(format!("modelDescription.xml: {e}"));
-            return;
+            return false;
         }
     };
     enter(
@@ -166,34 +170,35 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
         "fmi3EnterInitializationMode / fmi3ExitInitializationMode".into(),
     );
     let mut t = start;
-    let mut steps: Vec<(&str, Result<Fmi3Res, Fmi3Error>)> = vec![
-        (
-            "fmi3EnterInitializationMode",
-            Common::enter_initialization_mode(inst, None, start, stop),
-        ),
-        (
-            "fmi3ExitInitializationMode",
-            Common::exit_initialization_mode(inst),
-        ),
-    ];
+    let mut calls = Calls::new(|e| matches!(e, Fmi3Error::Fatal));
+    calls.call("fmi3EnterInitializationMode", || {
+        Common::enter_initialization_mode(inst, None, start, stop)
+    });
+    calls.call("fmi3ExitInitializationMode", || {
+        Common::exit_initialization_mode(inst)
+    });
     for i in 0..10 {
         enter(
             call,
             format!("fmi3DoStep (step {} of 10, t = {t} s, h = {h} s)", i + 1),
         );
         let (mut event, mut terminate, mut early, mut last) = (false, false, false, t);
-        let got = CoSimulation::do_step(
-            inst,
-            t,
-            h,
-            true,
-            &mut event,
-            &mut terminate,
-            &mut early,
-            &mut last,
-        );
+        let before = calls.made.len();
+        calls.call("fmi3DoStep", || {
+            CoSimulation::do_step(
+                inst,
+                t,
+                h,
+                true,
+                &mut event,
+                &mut terminate,
+                &mut early,
+                &mut last,
+            )
+        });
+        let stepped = calls.made.len() > before && calls.made[before].1.is_ok();
         // Asked for without event mode or early return: a fixed-step master cannot honour them.
-        if got.is_ok() && (terminate || early || event) {
+        if stepped && (terminate || early || event) {
             r.problems.push(format!(
                 "fmi3DoStep (step {} of 10, t = {t} s) set{}{}{}, which was not asked for",
                 i + 1,
@@ -206,30 +211,32 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
                 if event { " eventHandlingNeeded" } else { "" },
             ));
         }
-        steps.push(("fmi3DoStep", got));
         t += h;
     }
     enter(call, "fmi3GetFloat64 / fmi3Terminate".into());
     let vrs: Vec<u32> = outputs.iter().map(|o| o.0).collect();
     let mut values = vec![0.0; outputs.iter().map(|o| o.1).sum()];
-    let got = if vrs.is_empty() {
-        Ok(Fmi3Res::OK)
-    } else {
-        inst.get_float64(&vrs, &mut values)
-    };
-    if got.is_err() {
+    calls.call("fmi3GetFloat64", || {
+        if vrs.is_empty() {
+            Ok(Fmi3Res::OK)
+        } else {
+            inst.get_float64(&vrs, &mut values)
+        }
+    });
+    if !calls.succeeded("fmi3GetFloat64") {
         values.clear();
     }
-    steps.push(("fmi3GetFloat64", got));
-    steps.push(("fmi3Terminate", Common::terminate(inst)));
+    calls.call("fmi3Terminate", || Common::terminate(inst));
     let mut ok = true;
-    for (name, outcome) in steps {
+    for (name, outcome) in &calls.made {
         if let Err(e) = outcome {
             ok = false;
             r.problems
-                .push(format!("{name} returned {}", status_name(&e)));
+                .push(format!("{name} returned {}", status_name(e)));
         }
     }
+    r.problems
+        .extend(calls.stopped("fmi3Fatal", "fmi3FreeInstance"));
     let mut bad = Vec::new();
     let mut at = 0;
     for &(vr, n) in &outputs {
@@ -254,4 +261,5 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
             values.len()
         ));
     }
+    calls.fatal.is_some()
 }

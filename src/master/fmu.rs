@@ -10,6 +10,7 @@
 use std::collections::HashMap;
 use std::ffi::CString;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
 use fmi::fmi2::import::Fmi2Import;
@@ -23,7 +24,7 @@ use model_description::{
 
 use super::fmu3::{Elem, Ty, View};
 use super::interrupt::{Busy, Call};
-use super::{Failure, ParamValue, SetupError, logs};
+use super::{Failure, ParamValue, SetupError, fatal, logs};
 
 /// The folders rust-fmi unpacked FMUs into (`$TMPDIR/fmi-rs*`) that are still in use: each is
 /// removed when its [`FmuFile`] drops, and by [`remove_unpacked`] when a second Ctrl-C ends
@@ -51,6 +52,9 @@ pub struct FmuFile {
     by_name: HashMap<String, usize>,
     /// Enumeration items (name, value) by type name.
     enum_items: HashMap<String, Vec<(String, i32)>>,
+    /// Set when an instance returned fmi2Fatal or fmi3Fatal: then no instance of this FMU is
+    /// called again, nor freed ([`fatal`]).
+    fatal: Arc<AtomicBool>,
 }
 
 /// The importer of either version.
@@ -202,6 +206,7 @@ impl FmuFile {
             vars,
             by_name,
             enum_items,
+            fatal: Arc::new(AtomicBool::new(false)),
         })
     }
 
@@ -376,7 +381,12 @@ pub fn kind_of(var: &ScalarVariable) -> Kind {
 pub struct Unit {
     /// The instance name.
     pub name: String,
-    inst: Inst,
+    /// The instance; `None` once it is abandoned after a fatal status of its FMU.
+    inst: Option<Inst>,
+    /// Whether it is an FMI 3.0 instance (for the names of its functions).
+    fmi3: bool,
+    /// Its FMU file's [`FmuFile::fatal`].
+    fatal: Arc<AtomicBool>,
     /// Time the instance is at, for failure reports.
     pub time: f64,
     /// The call in progress, for the message of a second Ctrl-C when one hangs.
@@ -453,7 +463,34 @@ impl<T: Clone> Arrays<T> {
 impl Drop for Unit {
     fn drop(&mut self) {
         Busy::release(&self.busy);
+        // (Otherwise dropping the instance frees it, with fmi2FreeInstance / fmi3FreeInstance.)
+        if self.fatal.load(Ordering::SeqCst)
+            && let Some(inst) = self.inst.take()
+        {
+            fatal::abandon(inst);
+        }
     }
+}
+
+/// The instance to call, or why it may not be called: an instance of its FMU returned a fatal
+/// status (then this one is abandoned, see [`fatal`]).
+fn live<'a>(
+    inst: &'a mut Option<Inst>,
+    fatal: &AtomicBool,
+    call: Call,
+) -> Result<&'a mut Inst, Bad> {
+    if fatal.load(Ordering::SeqCst)
+        && let Some(i) = inst.take()
+    {
+        fatal::abandon(i);
+    }
+    inst.as_mut()
+        .ok_or_else(|| (call, fatal::NOT_CALLED.to_owned()))
+}
+
+/// Whether a failure's status is fmi2Fatal or fmi3Fatal.
+fn is_fatal(status: &str) -> bool {
+    status == status_name(&Fmi2Error::Fatal) || status == status3_name(&Fmi3Error::Fatal)
 }
 
 /// What the master tells a unit to exchange.
@@ -591,9 +628,12 @@ fn image<'a, T>(
 
 impl Unit {
     fn failure(&self, (call, status): Bad) -> Failure {
+        if is_fatal(&status) {
+            self.fatal.store(true, Ordering::SeqCst);
+        }
         Failure {
             instance: self.name.clone(),
-            function: call.name_in(matches!(self.inst, Inst::Fmi3(_))).to_owned(),
+            function: call.name_in(self.fmi3).to_owned(),
             time: self.time,
             status,
             log: logs::last_lines(&self.name),
@@ -641,7 +681,9 @@ impl Unit {
         })?;
         let mut unit = Unit {
             name: plan.name.clone(),
-            inst,
+            inst: Some(inst),
+            fmi3,
+            fatal: Arc::clone(&file.fatal),
             time: start,
             busy,
         };
@@ -724,7 +766,7 @@ impl Unit {
         stop: Option<f64>,
     ) -> Result<(), Bad> {
         let (busy, t) = (&*self.busy, self.time);
-        match &mut self.inst {
+        match live(&mut self.inst, &self.fatal, Call::EnterInitializationMode)? {
             Inst::Fmi2(i) => {
                 let i = &mut i.inst;
                 call2(busy, t, i, Call::SetupExperiment, |i| {
@@ -827,8 +869,9 @@ impl Unit {
     /// Sets the connected inputs (in the order of the plan's `in_vrs`).
     pub fn set_inputs(&mut self, values: &[f64]) -> Result<(), Failure> {
         let (busy, t) = (&*self.busy, self.time);
-        let r = match &mut self.inst {
-            Inst::Fmi2(i) => {
+        let r = match live(&mut self.inst, &self.fatal, Call::SetReal) {
+            Err(bad) => Err(bad),
+            Ok(Inst::Fmi2(i)) => {
                 let i = &mut **i;
                 if i.in_vrs.is_empty() {
                     return Ok(());
@@ -837,7 +880,7 @@ impl Unit {
                     Common::set_real(x, &i.in_vrs, values)
                 })
             }
-            Inst::Fmi3(i) => {
+            Ok(Inst::Fmi3(i)) => {
                 let i = &mut **i;
                 if i.inputs.pos.is_empty() {
                     return Ok(());
@@ -863,7 +906,7 @@ impl Unit {
 
     fn outputs(&mut self, out: &mut Vec<f64>) -> Result<(), Bad> {
         let (busy, t) = (&*self.busy, self.time);
-        match &mut self.inst {
+        match live(&mut self.inst, &self.fatal, Call::GetReal)? {
             Inst::Fmi2(i) => {
                 let i = &mut **i;
                 if !i.out_real.is_empty() {
@@ -918,11 +961,12 @@ impl Unit {
     /// fmi2ExitInitializationMode (fmi3: the instance enters Step Mode, as without event mode).
     pub fn exit_init(&mut self) -> Result<(), Failure> {
         let (busy, t) = (&*self.busy, self.time);
-        let r = match &mut self.inst {
-            Inst::Fmi2(i) => call2(busy, t, &mut i.inst, Call::ExitInitializationMode, |x| {
+        let r = match live(&mut self.inst, &self.fatal, Call::ExitInitializationMode) {
+            Err(bad) => Err(bad),
+            Ok(Inst::Fmi2(i)) => call2(busy, t, &mut i.inst, Call::ExitInitializationMode, |x| {
                 Common::exit_initialization_mode(x)
             }),
-            Inst::Fmi3(i) => {
+            Ok(Inst::Fmi3(i)) => {
                 let i = &mut **i;
                 call3(
                     busy,
@@ -942,11 +986,12 @@ impl Unit {
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<(), Failure> {
         self.time = t;
         let busy = &*self.busy;
-        let r = match &mut self.inst {
-            Inst::Fmi2(i) => call2(busy, t, &mut i.inst, Call::DoStep, |x| {
+        let r = match live(&mut self.inst, &self.fatal, Call::DoStep) {
+            Err(bad) => Err(bad),
+            Ok(Inst::Fmi2(i)) => call2(busy, t, &mut i.inst, Call::DoStep, |x| {
                 CoSimulation::do_step(x, t, h, true)
             }),
-            Inst::Fmi3(i) => {
+            Ok(Inst::Fmi3(i)) => {
                 let i = &mut **i;
                 let (mut event, mut terminate, mut early, mut last) = (false, false, false, t);
                 call3(busy, t, &mut i.inst, i.caller, Call::DoStep, |x| {
@@ -984,9 +1029,10 @@ impl Unit {
     /// fmi2Terminate / fmi3Terminate.
     pub fn terminate(&mut self) -> Result<(), Failure> {
         let (busy, t) = (&*self.busy, self.time);
-        let r = match &mut self.inst {
-            Inst::Fmi2(i) => call2(busy, t, &mut i.inst, Call::Terminate, Common::terminate),
-            Inst::Fmi3(i) => {
+        let r = match live(&mut self.inst, &self.fatal, Call::Terminate) {
+            Err(bad) => Err(bad),
+            Ok(Inst::Fmi2(i)) => call2(busy, t, &mut i.inst, Call::Terminate, Common::terminate),
+            Ok(Inst::Fmi3(i)) => {
                 let i = &mut **i;
                 call3(busy, t, &mut i.inst, i.caller, Call::Terminate, |x| {
                     fmi::fmi3::Common::terminate(x)

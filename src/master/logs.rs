@@ -11,12 +11,15 @@
 //! thread; an FMU logs from inside the call it is in (fmu-core's runtime sends its queued
 //! lines before the call returns), so the record belongs to that instance.
 //!
-//! What the master cannot guard: rust-fmi's FMI 3.0 callback reads `category` and `message`
-//! with `CStr::from_ptr` (a NULL one is undefined behaviour) and panics on a status outside
-//! fmi3Status (inside a C callback, where a panic aborts the process). `InstanceCS::new`
-//! installs that callback itself, and a replacement would need raw-pointer code outside
-//! fmu-core; shoal's FMUs never pass either (fmu-core's runtime). The FMI 2.0 callback has the
-//! same two traps.
+//! rust-fmi's FMI 2.0 callback read the instance name and the category with `CStr::from_ptr`
+//! (pythonfmu passes a NULL category when the model raises: a SIGSEGV) and panicked on a
+//! status outside fmi2Status. shoal's link replaces it with fmu-core's NULL-safe one
+//! (`fmu_core::host`, which says how), whose records look as rust-fmi's did: the instance name
+//! as the target, module path `logger`, fmi2Discard as a warning.
+//!
+//! What the master cannot guard: rust-fmi's FMI 3.0 callback has the same two traps, and it is
+//! a private function whose address `InstanceCS::new` passes itself, with no symbol the linker
+//! could redirect; shoal's FMUs never pass a NULL or a bad status (fmu-core's runtime).
 
 use std::cell::Cell;
 

@@ -23,6 +23,7 @@
 //!   time and the FMU's last log lines. The observer has been given every completed step.
 
 mod executor;
+pub mod fatal;
 pub mod fmu;
 mod fmu3;
 pub mod interrupt;

@@ -357,3 +357,56 @@ def test_a_binary_that_links_libpython_is_preloaded_with_that_library(example, t
         assert r.returncode == 1
         assert f"has {libpython()}: preloading another libpython than the one the FMU links" in r.stderr, r.stderr
         assert "to run it by hand: LD_PRELOAD=" in r.stderr
+
+
+RAISER = ("from pythonfmu import Fmi2Causality, Fmi2Slave, Real\n\n\n"
+          "class Raiser(Fmi2Slave):\n"
+          "    def __init__(self, **kwargs):\n"
+          "        super().__init__(**kwargs)\n"
+          "        self.y = 0.0\n"
+          "        self.register_variable(Real('y', causality=Fmi2Causality.output))\n\n"
+          "    def do_step(self, t, h):\n"
+          "        raise RuntimeError(f'the ocean boiled at t = {t} s')\n")
+
+
+@pytest.fixture(scope="module")
+def raiser(tmp_path_factory) -> pathlib.Path:
+    """A pythonfmu model whose do_step raises: pythonfmu logs the exception with a NULL category
+    and returns fmi2Fatal."""
+    d = tmp_path_factory.mktemp("raiser")
+    (d / "raiser.py").write_text(RAISER)
+    build_model(d / "raiser.py", d)
+    return d / "Raiser.fmu"
+
+
+def test_a_model_raising_in_do_step_is_a_failure_not_a_crash(raiser, tmp_path):
+    """Issue 21 F18: rust-fmi's FMI 2.0 logger read the NULL category as a C string (SIGSEGV
+    inside fmi2DoStep) in check and simulate; and after fmi2Fatal nothing may be called, not
+    even fmi2FreeInstance, which pythonfmu answers with a crash. fmpy reports fmi2Fatal; so do
+    check and simulate now, with the exception pythonfmu logged, and simulate's summary.json."""
+    with pytest.raises(Exception, match="fmi2DoStep failed with status 4"):
+        md = read_model_description(raiser)
+        s = FMU2Slave(guid=md.guid, unzipDirectory=extract(raiser, str(tmp_path / "fmpy")),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="r")
+        s.instantiate()
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        s.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)
+    r = run_shoal("check", str(raiser), env=user_env())
+    assert r.returncode == 1, (r.returncode, r.stderr[-2000:])
+    assert f"{raiser}: fmi2DoStep returned fmi2Fatal\n" in r.stderr, r.stderr
+    assert (f"{raiser}: after fmi2DoStep's fmi2Fatal the check called nothing more, not even "
+            "fmi2FreeInstance") in r.stderr, r.stderr
+    assert "FMU log: [ERROR] Fatal py exception encountered" in r.stderr, r.stderr
+    assert r.stderr.count("fmi2DoStep returned") == 1  # no step after the fatal one
+    system = tmp_path / "raiser.toml"
+    system.write_text('name = "raiser"\nrecord = ["r.y"]\n[experiment]\nstop = 0.3\nstep = 0.1\n'
+                      f'[[component]]\nname = "r"\nfmu = "{raiser}"\n')
+    out = tmp_path / "out"
+    r = run_shoal("simulate", str(system), "--out", str(out), "--quiet", "--no-plots", env=user_env())
+    assert r.returncode == 1, (r.returncode, r.stderr[-2000:])
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "failed" and summary["steps"] == 0, summary
+    assert summary["failure"].startswith("r failed in fmi2DoStep at t = 0 s (fmi2Fatal)"), summary
+    assert "RuntimeError('the ocean boiled at t = 0.0 s')" in summary["failure"], summary
