@@ -1,6 +1,6 @@
-//! The importer's side of the C ABI: what shoal's master and `shoal check` need of C that
-//! rust-fmi 0.8 (their importer) does without a check, so that a foreign FMU's NULL crashed the
-//! whole process. Built only with the `host` feature (shoal's `importer`), never into an
+//! The importer's side of the C ABI: the two things shoal's master and `shoal check` need of C
+//! that rust-fmi 0.8 (their importer) does without a check, so that a foreign FMU's NULL crashed
+//! the whole process. Built only with the `host` feature (shoal's `importer`), never into an
 //! FMU binary; it loads nothing and imports nothing itself (that is rust-fmi's, in shoal).
 //!
 //! * **The FMI 2.0 logger.** rust-fmi gives every FMI 2.0 FMU a C logger that formats the
@@ -12,11 +12,15 @@
 //!   call to [`__wrap_callback_log`] here, which takes NULLs and any status and hands the line
 //!   to the `log` crate as rust-fmi did (the instance name as the target). A NULL message never
 //!   gets this far: the C half's `vsnprintf` measures it as -1 and drops the line.
+//! * **The version strings.** rust-fmi reads `fmi2GetVersion`, `fmi2GetTypesPlatform` and
+//!   `fmi3GetVersion` with `CStr::from_ptr` too; [`string_function`] calls them on the library
+//!   rust-fmi has loaded and says NULL instead.
 //!
 //! rust-fmi's FMI 3.0 logger cannot be replaced this way: it is a private Rust function whose
 //! address rust-fmi passes itself, with no symbol for the linker to redirect.
 
 use std::ffi::{CStr, c_char, c_uint, c_void};
+use std::path::Path;
 
 /// The `log` record's `module_path` of an FMI 2.0 line, as rust-fmi's own logger sets it.
 pub const FMI2_MODULE_PATH: &str = "logger";
@@ -76,6 +80,50 @@ pub unsafe extern "C" fn __wrap_callback_log(
     let _ = std::panic::catch_unwind(|| fmi2_record(&instance, status, &message));
 }
 
+/// A function of the FMI headers that takes nothing and returns a C string.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StringFunction {
+    /// `const char* fmi2GetVersion(void)`.
+    Fmi2GetVersion,
+    /// `const char* fmi2GetTypesPlatform(void)`.
+    Fmi2GetTypesPlatform,
+    /// `const char* fmi3GetVersion(void)`.
+    Fmi3GetVersion,
+}
+
+impl StringFunction {
+    /// The function's name, as the library exports it.
+    pub fn name(self) -> &'static str {
+        match self {
+            StringFunction::Fmi2GetVersion => "fmi2GetVersion",
+            StringFunction::Fmi2GetTypesPlatform => "fmi2GetTypesPlatform",
+            StringFunction::Fmi3GetVersion => "fmi3GetVersion",
+        }
+    }
+}
+
+/// What `f` of the FMU library at `library` returns, copied (`None`: NULL; not UTF-8: lossy).
+/// The library must be loaded already (by rust-fmi, with this very path): it is not loaded a
+/// second time, so none of its initialisers runs again.
+pub fn string_function(library: &Path, f: StringFunction) -> Result<Option<String>, String> {
+    use libloading::os::unix::{Library, Symbol};
+    // SAFETY: RTLD_NOLOAD only looks the loaded library up: no code of it runs.
+    let lib = unsafe { Library::open(Some(library), libc::RTLD_LAZY | libc::RTLD_NOLOAD) }
+        .map_err(|e| format!("{} is not loaded: {e}", library.display()))?;
+    let name = format!("{}\0", f.name());
+    // SAFETY: the FMI headers declare these functions `const char* f(void)`; an FMU that
+    // exports the name with another type breaks the standard the whole import relies on.
+    let func: Symbol<unsafe extern "C" fn() -> *const c_char> =
+        unsafe { lib.get(name.as_bytes()) }.map_err(|e| format!("{}: {e}", f.name()))?;
+    // SAFETY: as above; what it returns is NULL or a string that lives with the library,
+    // which `lib` keeps loaded until the copy is made.
+    let text = unsafe {
+        let p = func();
+        (!p.is_null()).then(|| CStr::from_ptr(p).to_string_lossy().into_owned())
+    };
+    Ok(text)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -133,5 +181,15 @@ mod tests {
                 ),
             ]
         );
+    }
+
+    #[test]
+    fn a_library_that_is_not_loaded_is_not_loaded_now() {
+        let e = string_function(
+            Path::new("/nonexistent/grid.so"),
+            StringFunction::Fmi3GetVersion,
+        )
+        .unwrap_err();
+        assert!(e.starts_with("/nonexistent/grid.so is not loaded"), "{e}");
     }
 }

@@ -9,6 +9,7 @@ use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
 use fmi::fmi2::{Fmi2Error, Fmi2Res};
 use fmi::traits::FmiImport;
+use fmu_core::host::StringFunction;
 use model_description::{Causality, ModelDescription, VariableKind};
 
 use super::Report;
@@ -153,17 +154,17 @@ fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: 
             return;
         }
     };
-    let version = Common::get_version(&inst);
-    if version != "2.0" {
-        r.problems.push(format!(
-            "fmi2GetVersion returned {version:?}, expected \"2.0\""
-        ));
-    }
-    let platform = Common::get_types_platform(&inst);
-    if platform != "default" {
-        r.problems.push(format!(
-            "fmi2GetTypesPlatform returned {platform:?}, expected \"default\""
-        ));
+    let id = md
+        .co_simulation
+        .as_ref()
+        .map_or("", |cs| &cs.model_identifier);
+    for (f, expected) in [
+        (StringFunction::Fmi2GetVersion, "2.0"),
+        (StringFunction::Fmi2GetTypesPlatform, "default"),
+    ] {
+        enter(call, f.name().into());
+        r.problems
+            .extend(unexpected_string(&import, id, f, expected));
     }
     if run(&mut inst, md, call, r) {
         fatal::abandon(inst);
@@ -219,6 +220,30 @@ impl<T, E> Calls<T, E> {
                  standard allows no call of an FMU after a fatal status"
             )
         })
+    }
+}
+
+/// The problem with what the FMU's `f` returns, if it is not `expected`: another string, NULL
+/// (which rust-fmi would read as a C string, a crash), or no function to call. The call is
+/// fmu-core's ([`fmu_core::host`]), on the library rust-fmi loaded for `import`.
+pub fn unexpected_string(
+    import: &impl FmiImport,
+    model_identifier: &str,
+    f: StringFunction,
+    expected: &str,
+) -> Option<String> {
+    let name = f.name();
+    let lib = match import.shared_lib_path(model_identifier) {
+        Ok(rel) => import.archive_path().join(rel),
+        Err(e) => return Some(format!("cannot call {name}: {e}")),
+    };
+    match fmu_core::host::string_function(&lib, f) {
+        Ok(Some(s)) if s == expected => None,
+        Ok(Some(s)) => Some(format!("{name} returned {s:?}, expected {expected:?}")),
+        Ok(None) => Some(format!(
+            "{name} returned NULL, expected {expected:?} (a C string)"
+        )),
+        Err(e) => Some(format!("cannot call {name}: {e}")),
     }
 }
 

@@ -19,10 +19,13 @@ use model_description::Causality;
 use model_description::fmi3::{ModelDescription, Variable};
 
 use super::Report;
-use super::run::{Calls, DEFAULT_STEP, INSTANCE, chain, enter, logged_errors, on_worker};
+use super::run::{
+    Calls, DEFAULT_STEP, INSTANCE, chain, enter, logged_errors, on_worker, unexpected_string,
+};
 use crate::archive::Unpacked;
 use crate::array_size::{Axis, Values};
 use crate::master::{fatal, logs};
+use fmu_core::host::StringFunction;
 
 /// Runs the FMU on a worker thread; after `timeout` the check reports the call under way.
 pub fn short_run(unpacked: Unpacked, md: &ModelDescription, timeout: Duration, r: &mut Report) {
@@ -99,12 +102,16 @@ fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: 
         }
     };
     enter(call, "fmi3GetVersion".into());
-    let version = Common::get_version(&inst).to_owned();
-    if version != "3.0" {
-        r.problems.push(format!(
-            "fmi3GetVersion returned {version:?}, expected \"3.0\""
-        ));
-    }
+    let id = md
+        .co_simulation
+        .as_ref()
+        .map_or("", |cs| &cs.model_identifier);
+    r.problems.extend(unexpected_string(
+        &import,
+        id,
+        StringFunction::Fmi3GetVersion,
+        "3.0",
+    ));
     if run(&mut inst, md, call, r) {
         fatal::abandon(inst);
     } else {

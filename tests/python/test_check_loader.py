@@ -6,6 +6,7 @@ symbol defined in a library that is not shipped (the loader cannot find the libr
 defined nowhere (an undefined symbol, as pythonfmu's binaries leave `_Py_NoneStruct`). Data
 references are bound when the library is loaded, so both fail at dlopen, not at a call."""
 
+import importlib.util
 import pathlib
 import re
 import shutil
@@ -89,3 +90,34 @@ def test_two_checks_print_the_same_lines_in_the_same_order(fmus20, tmp_path):
     assert len(listed) == 5, lines[0]
     assert all(l == lines[0] for l in lines[1:]), lines
     assert [r.stdout for r in runs[1:]] == [runs[0].stdout] * 3
+
+
+def counter_built(out: pathlib.Path, defines: tuple[str, ...]) -> pathlib.Path:
+    sys.path.insert(0, str(FIXTURE))
+    import build as cfmu
+    return cfmu.build(out, defines=defines)
+
+
+def grid_built(out: pathlib.Path, defines: tuple[str, ...]) -> pathlib.Path:
+    spec = importlib.util.spec_from_file_location("cfmu3_build", FIXTURE.parent / "c-fmu3" / "build.py")
+    cfmu3 = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(cfmu3)
+    return cfmu3.build(out, defines=defines)
+
+
+@pytest.mark.parametrize("build, define, said", [
+    (counter_built, "VERSION_STRING=NULL", 'fmi2GetVersion returned NULL, expected "2.0" (a C string)'),
+    (counter_built, "TYPES_PLATFORM_STRING=NULL",
+     'fmi2GetTypesPlatform returned NULL, expected "default" (a C string)'),
+    (counter_built, 'VERSION_STRING="1.0"', 'fmi2GetVersion returned "1.0", expected "2.0"'),
+    (grid_built, "VERSION_STRING=NULL", 'fmi3GetVersion returned NULL, expected "3.0" (a C string)'),
+])
+def test_a_null_version_string_is_a_problem_named_by_its_function(tmp_path, build, define, said):
+    """Issue 21 F19: fmi2GetVersion, fmi2GetTypesPlatform or fmi3GetVersion returning NULL
+    crashed check (rust-fmi reads the result as a C string): now a problem, and the run goes on."""
+    fmu = build(tmp_path, (define,))
+    r = shoal("check", str(fmu), check=False, timeout=60)
+    assert r.returncode == 1, (r.returncode, r.stdout, r.stderr)
+    problems = [line for line in r.stderr.splitlines() if line.startswith(f"{fmu}: ")]
+    assert problems == [f"{fmu}: {said}"], r.stderr
+    assert "10 DoSteps" in r.stdout, r.stdout
