@@ -150,9 +150,10 @@ impl Outputs {
                 .iter()
                 .map(|d| {
                     let size = md.dimension_size(d)?;
-                    Some(d.value_reference.map_or(Axis::fixed(size), |vr| {
-                        Axis::parameter(vr, size)
-                    }))
+                    Some(
+                        d.value_reference
+                            .map_or(Axis::fixed(size), |vr| Axis::parameter(vr, size)),
+                    )
                 })
                 .collect();
             if let Some(axes) = axes {

@@ -9,6 +9,7 @@ use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
 use fmi::fmi2::{Fmi2Error, Fmi2Res};
 use fmi::traits::FmiImport;
+use fmu_core::host::StringFunction;
 use model_description::section::{
     FMI2_DISTRIBUTION, FMI2_DO_STEP, FMI2_INSTANTIATE, FMI2_SCHEMA, FMI2_STATUS,
     FMI2_TYPES_PLATFORM, FMI2_VERSION,
@@ -17,7 +18,7 @@ use model_description::{Causality, ModelDescription, VariableKind};
 
 use super::Report;
 use crate::archive::Unpacked;
-use crate::master::logs;
+use crate::master::{fatal, logs};
 
 /// The step of the short run without a DefaultExperiment stepSize (s), for both standards.
 pub const DEFAULT_STEP: f64 = 0.01;
@@ -165,24 +166,156 @@ fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: 
             return;
         }
     };
-    let version = Common::get_version(&inst);
-    if version != "2.0" {
-        r.problems.push(format!(
-            "fmi2GetVersion returned {version:?}, expected \"2.0\" ({FMI2_VERSION})"
-        ));
+    let id = md
+        .co_simulation
+        .as_ref()
+        .map_or("", |cs| &cs.model_identifier);
+    let f = StringFunction::Fmi2GetVersion;
+    enter(call, f.name().into());
+    if let Some(p) = unexpected_string(&import, id, f, "2.0").problem() {
+        r.problems.push(format!("{p} ({FMI2_VERSION})"));
     }
-    // "default" is what the standard recommends for binaries; another is a legal choice.
-    let platform = Common::get_types_platform(&inst);
-    if platform != "default" {
-        r.warnings.push(format!(
-            "warning: fmi2GetTypesPlatform returned {platform:?}, not the recommended \
-             \"default\" ({FMI2_TYPES_PLATFORM})"
-        ));
+    // "default" is what the standard recommends for binaries; another is a legal choice, but
+    // NULL is no string at all.
+    let f = StringFunction::Fmi2GetTypesPlatform;
+    enter(call, f.name().into());
+    match unexpected_string(&import, id, f, "default") {
+        Returned::Expected => {}
+        Returned::Other { name, got, .. } => r.warnings.push(format!(
+            "warning: {name} returned {got:?}, not the recommended \"default\" \
+             ({FMI2_TYPES_PLATFORM})"
+        )),
+        other => r.problems.extend(
+            other
+                .problem()
+                .map(|p| format!("{p} ({FMI2_TYPES_PLATFORM})")),
+        ),
     }
-    run(&mut inst, md, call, r);
-    enter(call, "fmi2FreeInstance".into());
-    drop(inst);
+    if run(&mut inst, md, call, r) {
+        fatal::abandon(inst);
+    } else {
+        enter(call, "fmi2FreeInstance".into());
+        drop(inst);
+    }
     logged_errors(r);
+}
+
+/// The calls of a short run in order, with their outcomes, up to the first fatal status: after
+/// it, no call is made ([`fatal`]), for either standard.
+pub struct Calls<T, E> {
+    /// The calls made: the function's name and what it returned.
+    pub made: Vec<(&'static str, Result<T, E>)>,
+    /// The call that returned the fatal status.
+    pub fatal: Option<&'static str>,
+    is_fatal: fn(&E) -> bool,
+}
+
+impl<T, E> Calls<T, E> {
+    /// No call yet; `is_fatal` tells fmi2Fatal (fmi3Fatal) from the other errors.
+    pub fn new(is_fatal: fn(&E) -> bool) -> Self {
+        Calls {
+            made: Vec::new(),
+            fatal: None,
+            is_fatal,
+        }
+    }
+
+    /// Makes the call `name` unless one before returned a fatal status.
+    pub fn call(&mut self, name: &'static str, f: impl FnOnce() -> Result<T, E>) {
+        if self.fatal.is_some() {
+            return;
+        }
+        let outcome = f();
+        if outcome.as_ref().is_err_and(self.is_fatal) {
+            self.fatal = Some(name);
+        }
+        self.made.push((name, outcome));
+    }
+
+    /// Whether `name` was called and did not return an error.
+    pub fn succeeded(&self, name: &str) -> bool {
+        self.made.iter().any(|(n, o)| *n == name && o.is_ok())
+    }
+
+    /// The problem that says the run stopped at a fatal status, if it did.
+    pub fn stopped(&self, status: &str, free: &str) -> Option<String> {
+        self.fatal.map(|call| {
+            format!(
+                "after {call}'s {status} the check called nothing more, not even {free}: the \
+                 standard allows no call of an FMU after a fatal status"
+            )
+        })
+    }
+}
+
+/// What one of the FMU's string functions returned, against what was expected.
+pub enum Returned {
+    /// The expected string.
+    Expected,
+    /// Another string.
+    Other {
+        /// The function.
+        name: &'static str,
+        /// What it returned.
+        got: String,
+        /// What it should have returned.
+        expected: String,
+    },
+    /// NULL (which rust-fmi would read as a C string, a crash).
+    Null {
+        /// The function.
+        name: &'static str,
+        /// What it should have returned.
+        expected: String,
+    },
+    /// No function to call: why.
+    Uncallable(String),
+}
+
+impl Returned {
+    /// The problem to report, if any; `Other` as a string that is not the expected one.
+    pub fn problem(&self) -> Option<String> {
+        match self {
+            Returned::Expected => None,
+            Returned::Other {
+                name,
+                got,
+                expected,
+            } => Some(format!("{name} returned {got:?}, expected {expected:?}")),
+            Returned::Null { name, expected } => Some(format!(
+                "{name} returned NULL, expected {expected:?} (a C string)"
+            )),
+            Returned::Uncallable(why) => Some(why.clone()),
+        }
+    }
+}
+
+/// What the FMU's `f` returns, against `expected`. The call is fmu-core's
+/// ([`fmu_core::host`]), on the library rust-fmi loaded for `import`.
+pub fn unexpected_string(
+    import: &impl FmiImport,
+    model_identifier: &str,
+    f: StringFunction,
+    expected: &str,
+) -> Returned {
+    let name = f.name();
+    let lib = match import.shared_lib_path(model_identifier) {
+        Ok(rel) => import.archive_path().join(rel),
+        Err(e) => return Returned::Uncallable(format!("cannot call {name}: {e}")),
+    };
+    match fmu_core::host::string_function(&lib, f) {
+        Ok(Some(s)) if s == expected => Returned::Expected,
+        Ok(Some(got)) => Returned::Other {
+            name,
+            got,
+            expected: expected.to_owned(),
+        },
+        Ok(None) => Returned::Null {
+            name,
+            expected: expected.to_owned(),
+        },
+        Err(e) => Returned::Uncallable(format!("cannot call {name}: {e}")),
+    }
 }
 
 fn status_name(e: &Fmi2Error) -> String {
@@ -194,8 +327,9 @@ fn status_name(e: &Fmi2Error) -> String {
     }
 }
 
-/// Set up, initialise, 10 steps, read the Real outputs (all finite), terminate.
-fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &mut Report) {
+/// Set up, initialise, 10 steps, read the Real outputs (all finite), terminate; whether a call
+/// returned fmi2Fatal (then the run stopped there).
+fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &mut Report) -> bool {
     let de = md.default_experiment.clone().unwrap_or_default();
     let start = de.start_time.unwrap_or(0.0);
     let h = de.step_size.unwrap_or(DEFAULT_STEP);
@@ -211,38 +345,35 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
         "fmi2SetupExperiment / fmi2EnterInitializationMode / fmi2ExitInitializationMode".into(),
     );
     let mut t = start;
-    let mut steps = vec![
-        (
-            "fmi2SetupExperiment",
-            Common::setup_experiment(inst, None, start, None),
-        ),
-        (
-            "fmi2EnterInitializationMode",
-            Common::enter_initialization_mode(inst),
-        ),
-        (
-            "fmi2ExitInitializationMode",
-            Common::exit_initialization_mode(inst),
-        ),
-    ];
+    let mut calls = Calls::new(|e| matches!(e, Fmi2Error::Fatal));
+    calls.call("fmi2SetupExperiment", || {
+        Common::setup_experiment(inst, None, start, None)
+    });
+    calls.call("fmi2EnterInitializationMode", || {
+        Common::enter_initialization_mode(inst)
+    });
+    calls.call("fmi2ExitInitializationMode", || {
+        Common::exit_initialization_mode(inst)
+    });
     for i in 0..10 {
         enter(
             call,
             format!("fmi2DoStep (step {} of 10, t = {t} s, h = {h} s)", i + 1),
         );
-        steps.push(("fmi2DoStep", CoSimulation::do_step(inst, t, h, true)));
+        calls.call("fmi2DoStep", || CoSimulation::do_step(inst, t, h, true));
         t += h;
     }
     enter(call, "fmi2GetReal / fmi2Terminate".into());
     let mut values = vec![0.0; outputs.len()];
-    let got = Common::get_real(inst, &outputs, &mut values);
-    if got.is_err() {
+    calls.call("fmi2GetReal", || {
+        Common::get_real(inst, &outputs, &mut values)
+    });
+    if !calls.succeeded("fmi2GetReal") {
         values.clear();
     }
-    steps.push(("fmi2GetReal", got));
-    steps.push(("fmi2Terminate", Common::terminate(inst)));
+    calls.call("fmi2Terminate", || Common::terminate(inst));
     let mut ok = true;
-    for (name, outcome) in steps {
+    for (name, outcome) in &calls.made {
         match outcome {
             Ok(Fmi2Res::OK | Fmi2Res::Warning) => {}
             Ok(Fmi2Res::Pending) => {
@@ -256,11 +387,13 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
                 ok = false;
                 r.problems.push(format!(
                     "{name} returned {} ({FMI2_STATUS})",
-                    status_name(&e)
+                    status_name(e)
                 ));
             }
         }
     }
+    r.problems
+        .extend(calls.stopped("fmi2Fatal", "fmi2FreeInstance"));
     let bad: Vec<u32> = outputs
         .iter()
         .zip(&values)
@@ -280,4 +413,5 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
             outputs.len()
         ));
     }
+    calls.fatal.is_some()
 }

@@ -13,7 +13,7 @@ use std::time::Duration;
 
 use fmi::fmi3::import::Fmi3Import;
 use fmi::fmi3::instance::InstanceCS;
-use fmi::fmi3::{CoSimulation, Common, Fmi3Error, Fmi3Model, Fmi3Res};
+use fmi::fmi3::{CoSimulation, Common, Fmi3Error, Fmi3Model};
 use fmi::traits::FmiImport;
 use model_description::fmi3::ModelDescription;
 use model_description::section::{
@@ -23,9 +23,12 @@ use model_description::section::{
 
 use super::Report;
 use super::outputs3::Outputs;
-use super::run::{DEFAULT_STEP, INSTANCE, chain, enter, logged_errors, on_worker};
+use super::run::{
+    Calls, DEFAULT_STEP, INSTANCE, chain, enter, logged_errors, on_worker, unexpected_string,
+};
 use crate::archive::Unpacked;
-use crate::master::logs;
+use crate::master::{fatal, logs};
+use fmu_core::host::StringFunction;
 
 /// Runs the FMU on a worker thread; after `timeout` the check reports the call under way.
 pub fn short_run(unpacked: Unpacked, md: &ModelDescription, timeout: Duration, r: &mut Report) {
@@ -109,20 +112,26 @@ fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: 
         }
     };
     enter(call, "fmi3GetVersion".into());
-    let version = Common::get_version(&inst).to_owned();
-    if version != "3.0" {
-        r.problems.push(format!(
-            "fmi3GetVersion returned {version:?}, expected \"3.0\" ({FMI3_VERSION})"
-        ));
+    let id = md
+        .co_simulation
+        .as_ref()
+        .map_or("", |cs| &cs.model_identifier);
+    let returned = unexpected_string(&import, id, StringFunction::Fmi3GetVersion, "3.0");
+    if let Some(p) = returned.problem() {
+        r.problems.push(format!("{p} ({FMI3_VERSION})"));
     }
-    run(&mut inst, md, call, r);
-    enter(call, "fmi3FreeInstance".into());
-    drop(inst);
+    if run(&mut inst, md, call, r) {
+        fatal::abandon(inst);
+    } else {
+        enter(call, "fmi3FreeInstance".into());
+        drop(inst);
+    }
     logged_errors(r);
 }
 
-/// Initialise, 10 steps, read the outputs (the floating-point ones finite), terminate.
-fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &mut Report) {
+/// Initialise, 10 steps, read the outputs (the floating-point ones finite), terminate; whether
+/// a call returned fmi3Fatal (then the run stopped there).
+fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &mut Report) -> bool {
     let de = md.default_experiment.clone().unwrap_or_default();
     let start = de.start_time.unwrap_or(0.0);
     let (h, step_from) = match de.step_size {
@@ -136,7 +145,7 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
         Ok(o) => o,
         Err(e) => {
             r.problems.push(format!("modelDescription.xml: {e}"));
-            return;
+            return false;
         }
     };
     enter(
@@ -144,34 +153,35 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
         "fmi3EnterInitializationMode / fmi3ExitInitializationMode".into(),
     );
     let mut t = start;
-    let mut steps: Vec<(&str, Result<Fmi3Res, Fmi3Error>)> = vec![
-        (
-            "fmi3EnterInitializationMode",
-            Common::enter_initialization_mode(inst, None, start, stop),
-        ),
-        (
-            "fmi3ExitInitializationMode",
-            Common::exit_initialization_mode(inst),
-        ),
-    ];
+    let mut calls = Calls::new(|e| matches!(e, Fmi3Error::Fatal));
+    calls.call("fmi3EnterInitializationMode", || {
+        Common::enter_initialization_mode(inst, None, start, stop)
+    });
+    calls.call("fmi3ExitInitializationMode", || {
+        Common::exit_initialization_mode(inst)
+    });
     for i in 0..10 {
         enter(
             call,
             format!("fmi3DoStep (step {} of 10, t = {t} s, h = {h} s)", i + 1),
         );
         let (mut event, mut terminate, mut early, mut last) = (false, false, false, t);
-        let got = CoSimulation::do_step(
-            inst,
-            t,
-            h,
-            true,
-            &mut event,
-            &mut terminate,
-            &mut early,
-            &mut last,
-        );
+        let before = calls.made.len();
+        calls.call("fmi3DoStep", || {
+            CoSimulation::do_step(
+                inst,
+                t,
+                h,
+                true,
+                &mut event,
+                &mut terminate,
+                &mut early,
+                &mut last,
+            )
+        });
+        let stepped = calls.made.len() > before && calls.made[before].1.is_ok();
         // Instantiated without event mode or early return: the FMU must not signal either.
-        if got.is_ok() && (early || event) {
+        if stepped && (early || event) {
             r.problems.push(format!(
                 "fmi3DoStep (step {} of 10, t = {t} s) set{}{}, which an instance without event \
                  mode and early return must not ({FMI3_STEP_MODE})",
@@ -181,23 +191,24 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
             ));
         }
         // The FMU may ask to stop at any step; the check steps on to see the 10 through.
-        if got.is_ok() && terminate {
+        if stepped && terminate {
             r.warnings.push(format!(
                 "warning: fmi3DoStep (step {} of 10, t = {t} s) set terminateSimulation: the FMU \
                  asks to end the simulation there ({FMI3_STEP_MODE})",
                 i + 1
             ));
         }
-        steps.push(("fmi3DoStep", got));
         t += h;
     }
     enter(
         call,
         "fmi3Get{VariableType} of the outputs / fmi3Terminate".into(),
     );
-    let reading = outputs.read(inst);
-    let all_finite = reading.non_finite.is_empty();
-    if !all_finite {
+    // After a fatal status nothing more is called, the getters included.
+    let reading = (calls.fatal.is_none()).then(|| outputs.read(inst));
+    if let Some(reading) = &reading
+        && !reading.non_finite.is_empty()
+    {
         r.warnings.push(format!(
             "warning: floating-point outputs with value references {:?} are not finite after 10 \
              steps: no rule forbids it, but a master passes them on to every input they feed \
@@ -205,18 +216,23 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
             reading.non_finite
         ));
     }
-    steps.extend(reading.calls);
-    steps.push(("fmi3Terminate", Common::terminate(inst)));
+    let all_finite = reading.as_ref().is_some_and(|r| r.non_finite.is_empty());
+    for (name, outcome) in reading.map(|r| r.calls).unwrap_or_default() {
+        calls.call(name, || outcome);
+    }
+    calls.call("fmi3Terminate", || Common::terminate(inst));
     let mut ok = true;
-    for (name, outcome) in steps {
+    for (name, outcome) in &calls.made {
         if let Err(e) = outcome {
             ok = false;
             r.problems.push(format!(
                 "{name} returned {} ({FMI3_STATUS})",
-                status_name(&e)
+                status_name(e)
             ));
         }
     }
+    r.problems
+        .extend(calls.stopped("fmi3Fatal", "fmi3FreeInstance"));
     if ok {
         let stop = stop.map_or("none".to_owned(), |s| format!("{s} s"));
         r.notes.push(format!(
@@ -224,4 +240,5 @@ fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &m
             outputs.summary(all_finite)
         ));
     }
+    calls.fatal.is_some()
 }
