@@ -395,7 +395,7 @@ def test_a_model_raising_in_do_step_is_a_failure_not_a_crash(raiser, tmp_path):
         s.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)
     r = run_shoal("check", str(raiser), env=user_env())
     assert r.returncode == 1, (r.returncode, r.stderr[-2000:])
-    assert f"{raiser}: fmi2DoStep returned fmi2Fatal\n" in r.stderr, r.stderr
+    assert f"{raiser}: fmi2DoStep returned fmi2Fatal (FMI 2.0 §2.1.3)\n" in r.stderr, r.stderr
     assert (f"{raiser}: after fmi2DoStep's fmi2Fatal the check called nothing more, not even "
             "fmi2FreeInstance") in r.stderr, r.stderr
     assert "FMU log: [ERROR] Fatal py exception encountered" in r.stderr, r.stderr
