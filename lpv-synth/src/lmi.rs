@@ -121,6 +121,21 @@ pub struct SolverOptions {
     /// stall near the optimal gamma of H-infinity problems, and gamma is backed off afterwards
     /// anyway, so 1e-5 is ample.
     pub gap_rel: f64,
+    /// The relative duality gap up to which a stage-1 solve that clarabel stops on numerical
+    /// trouble still counts as solved (its status is then AlmostSolved). Its gamma is then within
+    /// that gap of the optimum; the back-off and stage 2, whose margin is checked on the data,
+    /// make the certificate. Measured: the shipped loops' stage 1 stops at gaps of 1e-4 to 2e-3
+    /// with R, S <= 1e5 I, and the kernel (OpenBLAS's, which rounds differently) decides which;
+    /// with clarabel's default (5e-5) they were retried at a 10x tighter bound, 7-8 % above the
+    /// Riccati optimum for the outer and planar loops.
+    pub stalled_gap_rel: f64,
+    /// Stage 2's margin counts only if it is at least this times the Lyapunov bound of its
+    /// solve. clarabel resolves the margin only relative to the size of R and S (its feasibility
+    /// tolerance is relative to ||b|| + ||x|| + ||s||, about 10x the bound); measured across
+    /// OpenBLAS kernels the margin found at one bound spreads by up to 3e-10 x the bound (planar
+    /// loop at 1e4: -5.6e-7 to +2.3e-6, positive on one kernel only), while the margins the shipped
+    /// loops are certified with are 7.5e-9 (inner) to 8.5e-8 (planar) x their bound.
+    pub margin_resolution: f64,
 }
 
 impl Default for SolverOptions {
@@ -134,6 +149,8 @@ impl Default for SolverOptions {
             verbose: false,
             chordal_decomposition: true,
             gap_rel: 1e-5,
+            stalled_gap_rel: 5e-3,
+            margin_resolution: 1e-9,
         }
     }
 }
@@ -312,7 +329,20 @@ struct SdpBuilder {
     ncols: usize,
     cols: Vec<Vec<(usize, f64)>>,
     b: Vec<f64>,
-    cones: Vec<SupportedConeT<f64>>,
+    /// The side of every PSD cone, in order.
+    dims: Vec<usize>,
+    /// Per cone: whether it is one of the strict conditions a certificate needs (the synthesis
+    /// LMIs and, in stage 2, the coupling), as opposed to the box `R, S <= bound I`.
+    strict: Vec<bool>,
+}
+
+/// How a cone enters the certificate of a solution (see [`Sdp::strict_margin`]).
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Role {
+    /// A synthesis LMI or the coupling: its smallest eigenvalue is the certified margin.
+    Strict,
+    /// The bound on R and S: it only keeps the problem bounded.
+    Box,
 }
 
 impl SdpBuilder {
@@ -321,12 +351,18 @@ impl SdpBuilder {
             ncols,
             cols: vec![Vec::new(); ncols],
             b: Vec::new(),
-            cones: Vec::new(),
+            dims: Vec::new(),
+            strict: Vec::new(),
         }
     }
 
     /// Adds the cone `g0 + sum_k x_k G_k >= 0`; `terms` gives (column, G_k).
-    fn psd(&mut self, g0: &DMatrix<f64>, terms: impl Iterator<Item = (usize, DMatrix<f64>)>) {
+    fn psd(
+        &mut self,
+        g0: &DMatrix<f64>,
+        terms: impl Iterator<Item = (usize, DMatrix<f64>)>,
+        role: Role,
+    ) {
         let row0 = self.b.len();
         self.b.extend(svec(g0));
         for (col, g) in terms {
@@ -337,23 +373,18 @@ impl SdpBuilder {
                 }
             }
         }
-        self.cones
-            .push(SupportedConeT::PSDTriangleConeT(g0.nrows()));
+        self.dims.push(g0.nrows());
+        self.strict.push(role == Role::Strict);
     }
 
-    fn solve(
-        mut self,
-        q: Vec<f64>,
-        opts: &SolverOptions,
-        tol_ok: f64,
-        gap_rel: f64,
-    ) -> Result<(Vec<f64>, SdpInfo), SynthError> {
+    /// The assembled problem (clarabel's compressed columns).
+    fn finish(self) -> Sdp {
         let m = self.b.len();
         let mut colptr = Vec::with_capacity(self.ncols + 1);
         let mut rowval = Vec::new();
         let mut nzval = Vec::new();
         colptr.push(0);
-        for mut c in std::mem::take(&mut self.cols) {
+        for mut c in self.cols {
             c.sort_by_key(|e| e.0);
             for (r, v) in c {
                 rowval.push(r);
@@ -361,18 +392,61 @@ impl SdpBuilder {
             }
             colptr.push(rowval.len());
         }
-        let a = CscMatrix::new(m, self.ncols, colptr, rowval, nzval);
-        let p = CscMatrix::zeros((self.ncols, self.ncols));
+        Sdp {
+            a: CscMatrix::new(m, self.ncols, colptr, rowval, nzval),
+            b: self.b,
+            dims: self.dims,
+            strict: self.strict,
+        }
+    }
+}
+
+/// When a solve counts as finished.
+#[derive(Clone, Copy)]
+struct Stop {
+    /// clarabel's duality-gap tolerance (relative and absolute).
+    gap: f64,
+    /// The gap up to which an iterate at which clarabel stops on numerical trouble still counts
+    /// as solved (clarabel's reduced tolerance: status AlmostSolved).
+    stalled_gap: f64,
+    /// A stopped iterate outside that gap is still taken if every cone holds to `-feasible_tol`.
+    feasible_tol: f64,
+}
+
+/// An SDP `min q'x` s.t. `b - A x` in the PSD cones.
+struct Sdp {
+    a: CscMatrix<f64>,
+    b: Vec<f64>,
+    /// The side of every PSD cone, in order.
+    dims: Vec<usize>,
+    strict: Vec<bool>,
+}
+
+impl Sdp {
+    fn solve(
+        &self,
+        q: &[f64],
+        opts: &SolverOptions,
+        stop: Stop,
+    ) -> Result<(Vec<f64>, SdpInfo), SynthError> {
+        let p = CscMatrix::zeros((self.a.n, self.a.n));
         let settings: DefaultSettings<f64> = DefaultSettingsBuilder::default()
             .verbose(opts.verbose)
             .max_iter(opts.max_iter)
             .time_limit(opts.time_limit_s)
             .chordal_decomposition_enable(opts.chordal_decomposition)
-            .tol_gap_rel(gap_rel)
-            .tol_gap_abs(gap_rel)
+            .tol_gap_rel(stop.gap)
+            .tol_gap_abs(stop.gap)
+            .reduced_tol_gap_rel(stop.stalled_gap)
+            .reduced_tol_gap_abs(stop.stalled_gap)
             .build()
             .map_err(|e| SynthError::Config(format!("solver settings: {e:?}")))?;
-        let mut solver = DefaultSolver::new(&p, &q, &a, &self.b, &self.cones, settings)
+        let cones: Vec<SupportedConeT<f64>> = self
+            .dims
+            .iter()
+            .map(|&d| SupportedConeT::PSDTriangleConeT(d))
+            .collect();
+        let mut solver = DefaultSolver::new(&p, q, &self.a, &self.b, &cones, settings)
             .map_err(|e| SynthError::Numerical(format!("clarabel setup: {e:?}")))?;
         solver.solve();
         let sol = &solver.solution;
@@ -391,14 +465,18 @@ impl SdpBuilder {
         match sol.status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => Ok((sol.x.clone(), info)),
             // Near the optimal gamma of an H-infinity problem the interior-point iteration often
-            // stalls with a small duality gap. The last iterate is still usable if it is feasible:
-            // checked here on the unscaled data, with half the strictness margin as tolerance,
-            // so the LMIs still hold strictly. The status is reported as it was.
+            // stalls. Within `stalled_gap` clarabel itself reports AlmostSolved; a stopped iterate
+            // further out is still usable if it is feasible: checked here on the unscaled data.
+            // The status is reported as it was.
             status @ (SolverStatus::InsufficientProgress
             | SolverStatus::NumericalError
             | SolverStatus::MaxIterations
             | SolverStatus::MaxTime) => {
-                if self.feasible(&a, &sol.x, tol_ok) {
+                if self
+                    .min_eigs(&sol.x)
+                    .iter()
+                    .all(|&e| e >= -stop.feasible_tol)
+                {
                     Ok((sol.x.clone(), info))
                 } else {
                     Err(fail(status))
@@ -408,27 +486,41 @@ impl SdpBuilder {
         }
     }
 
-    /// Whether `s = b - A x` lies in every PSD cone up to `-tol`.
-    fn feasible(&self, a: &CscMatrix<f64>, x: &[f64], tol: f64) -> bool {
+    /// The smallest eigenvalue of `b - A x` in every cone.
+    fn min_eigs(&self, x: &[f64]) -> Vec<f64> {
         let mut s = self.b.clone();
         for (col, &xv) in x.iter().enumerate() {
-            for k in a.colptr[col]..a.colptr[col + 1] {
-                s[a.rowval[k]] -= a.nzval[k] * xv;
+            for k in self.a.colptr[col]..self.a.colptr[col + 1] {
+                s[self.a.rowval[k]] -= self.a.nzval[k] * xv;
             }
         }
         let mut off = 0;
-        for cone in &self.cones {
-            let SupportedConeT::PSDTriangleConeT(d) = *cone else {
-                return false;
-            };
+        let mut out = Vec::with_capacity(self.dims.len());
+        for &d in &self.dims {
             let len = d * (d + 1) / 2;
-            let m = unsvec(&s[off..off + len], d);
+            out.push(
+                unsvec(&s[off..off + len], d)
+                    .symmetric_eigen()
+                    .eigenvalues
+                    .min(),
+            );
             off += len;
-            if m.symmetric_eigen().eigenvalues.min() < -tol {
-                return false;
-            }
         }
-        true
+        out
+    }
+
+    /// The margin `x` certifies with its margin variable `t_col` set to zero: the smallest
+    /// eigenvalue of any strict cone, computed from the data (not the solver's own `t`, which
+    /// is only as accurate as its tolerances; see [`solve`]).
+    fn strict_margin(&self, x: &[f64], t_col: usize) -> f64 {
+        let mut x0 = x.to_vec();
+        x0[t_col] = 0.0;
+        self.min_eigs(&x0)
+            .into_iter()
+            .zip(&self.strict)
+            .filter(|(_, strict)| **strict)
+            .map(|(e, _)| e)
+            .fold(f64::INFINITY, f64::min)
     }
 }
 
@@ -506,12 +598,129 @@ pub struct LmiSolution {
     pub stage2: Option<SdpInfo>,
 }
 
+/// Iterations and solver time of the attempts so far (every report counts the whole cost).
+#[derive(Clone, Copy, Default)]
+struct Spent {
+    iterations: u32,
+    solve_time_s: f64,
+}
+
+impl Spent {
+    fn add(&mut self, info: &SdpInfo) {
+        self.iterations += info.iterations;
+        self.solve_time_s += info.solve_time_s;
+    }
+
+    fn add_failure(&mut self, e: &SynthError) {
+        if let SynthError::Solver { iterations, .. } = e {
+            self.iterations += iterations;
+        }
+        self.solve_time_s += last_solve_time(e);
+    }
+
+    /// `info` with the cost of the earlier attempts added.
+    fn charge(self, mut info: SdpInfo) -> SdpInfo {
+        info.iterations += self.iterations;
+        info.solve_time_s += self.solve_time_s;
+        info
+    }
+}
+
+/// The Lyapunov bounds `R, S <= b I` tried in turn: the configured one, then 10x and 100x
+/// tighter. Near gamma_opt the Lyapunov variables want to grow without bound in some directions
+/// (plant and weight poles near the imaginary axis), which is what makes the interior-point
+/// iteration stall; a tighter bound is a better-conditioned problem at some cost in gamma.
+fn bounds(opts: &SolverOptions) -> [f64; 3] {
+    [
+        opts.lyap_bound,
+        opts.lyap_bound * 0.1,
+        opts.lyap_bound * 0.01,
+    ]
+}
+
+/// "after 1 retry with a tighter Lyapunov bound, now 1e3" for the `attempt`-th bound.
+fn retried(status: &str, attempt: usize, bound: f64) -> String {
+    match attempt {
+        0 => status.to_string(),
+        1 => format!("{status} (after 1 retry with a tighter Lyapunov bound, now {bound:.0e})"),
+        k => format!("{status} (after {k} retries with a tighter Lyapunov bound, now {bound:.0e})"),
+    }
+}
+
+/// The Lyapunov matrices of a solution vector (R, then S, in basis coordinates).
+fn lyapunov_pair(x: &[f64], n: usize) -> (DMatrix<f64>, DMatrix<f64>) {
+    let nv = n * (n + 1) / 2;
+    (unpack_sym(&x[0..nv], n), unpack_sym(&x[nv..2 * nv], n))
+}
+
+/// A solved stage: R, S, its gamma and the solve's report.
+struct StageSolution {
+    r: DMatrix<f64>,
+    s: DMatrix<f64>,
+    gamma: f64,
+    info: SdpInfo,
+}
+
+/// Stage 1 at one Lyapunov bound: minimise gamma.
+fn stage1(
+    lmis: &[PointLmis],
+    n: usize,
+    bound: f64,
+    opts: &SolverOptions,
+) -> Result<StageSolution, SynthError> {
+    let nv = n * (n + 1) / 2;
+    let ig = 2 * nv;
+    let mut sdp = SdpBuilder::new(2 * nv + 1);
+    add_lmis(&mut sdp, lmis, n, Some(Gamma::Variable(ig)), opts.margin);
+    add_coupling(&mut sdp, n, None);
+    add_bounds(&mut sdp, n, bound);
+    let mut q = vec![0.0; 2 * nv + 1];
+    q[ig] = 1.0;
+    let stop = Stop {
+        gap: opts.gap_rel,
+        stalled_gap: opts.stalled_gap_rel,
+        feasible_tol: 0.5 * opts.margin,
+    };
+    let (x, mut info) = sdp.finish().solve(&q, opts, stop)?;
+    info.lyap_bound = Some(bound);
+    let (r, s) = lyapunov_pair(&x, n);
+    Ok(StageSolution {
+        r,
+        s,
+        gamma: x[ig],
+        info,
+    })
+}
+
 /// Stage 1 only: the minimal gamma over common (R, S) for the given grid plants.
 pub fn min_gamma(
     plants: &[Blocks],
     part: Partition,
     opts: &SolverOptions,
 ) -> Result<(DMatrix<f64>, DMatrix<f64>, f64, SdpInfo), SynthError> {
+    let (n, lmis) = point_lmis(plants, part)?;
+    // On a numerical failure retry with the bound lowered, twice, before giving up with the
+    // first error.
+    let mut first_err = None;
+    let mut spent = Spent::default();
+    for (attempt, bound) in bounds(opts).into_iter().enumerate() {
+        match stage1(&lmis, n, bound, opts) {
+            Ok(mut s1) => {
+                s1.info = spent.charge(s1.info);
+                s1.info.status = retried(&s1.info.status, attempt, bound);
+                return Ok((s1.r, s1.s, s1.gamma, s1.info));
+            }
+            Err(e @ SynthError::Solver { .. }) if is_numerical(&e) => {
+                spent.add_failure(&e);
+                first_err.get_or_insert(e);
+            }
+            Err(e) => return Err(e),
+        }
+    }
+    Err(first_err.unwrap_or_else(|| SynthError::Numerical("stage 1 failed".into())))
+}
+
+fn point_lmis(plants: &[Blocks], part: Partition) -> Result<(usize, Vec<PointLmis>), SynthError> {
     let n = plants
         .first()
         .ok_or_else(|| SynthError::Config("no grid points".into()))?
@@ -521,143 +730,136 @@ pub fn min_gamma(
         .iter()
         .map(|p| build_point(p, part))
         .collect::<Result<Vec<_>, _>>()?;
-    let nv = n * (n + 1) / 2;
-    let ig = 2 * nv;
-    // Near gamma_opt the Lyapunov variables want to grow without bound in some directions, which
-    // is what makes the interior-point iteration stall. A tighter bound costs little gamma (it
-    // only excludes near-singular certificates), so on a numerical failure retry with the bound
-    // lowered, twice, before giving up with the first error.
-    let mut first_err = None;
-    let mut bound = opts.lyap_bound;
-    let mut solved = None;
-    let (mut spent_it, mut spent_s) = (0, 0.0);
-    for attempt in 0..3 {
-        let mut sdp = SdpBuilder::new(2 * nv + 1);
-        add_lmis(&mut sdp, &lmis, n, Some(Gamma::Variable(ig)), opts.margin);
-        add_coupling(&mut sdp, n, None);
-        add_bounds(&mut sdp, n, bound);
-        let mut q = vec![0.0; 2 * nv + 1];
-        q[ig] = 1.0;
-        match sdp.solve(q, opts, 0.5 * opts.margin, opts.gap_rel) {
-            Ok((x, mut info)) => {
-                // Report the whole cost, and that retries happened.
-                info.iterations += spent_it;
-                info.solve_time_s += spent_s;
-                info.lyap_bound = Some(bound);
-                if attempt > 0 {
-                    info.status = format!(
-                        "{} (after {attempt} retr{} with a tighter Lyapunov bound, now {bound:.0e})",
-                        info.status,
-                        if attempt == 1 { "y" } else { "ies" }
-                    );
-                }
-                solved = Some((x, info));
-                break;
-            }
-            Err(e @ SynthError::Solver { .. }) if is_numerical(&e) => {
-                if let SynthError::Solver { iterations, .. } = &e {
-                    spent_it += iterations;
-                }
-                spent_s += last_solve_time(&e);
-                first_err.get_or_insert(e);
-                bound *= 0.1;
-            }
-            Err(e) => return Err(e),
-        }
-    }
-    let Some((x, info)) = solved else {
-        return Err(first_err.unwrap_or_else(|| SynthError::Numerical("stage 1 failed".into())));
-    };
-    Ok((
-        unpack_sym(&x[0..nv], n),
-        unpack_sym(&x[nv..2 * nv], n),
-        x[ig],
-        info,
-    ))
+    Ok((n, lmis))
 }
 
-/// Both stages: minimise gamma, back it off, then maximise the smallest eigenvalue of the
-/// coupling matrix with R, S no larger than in stage 1 (a bounded condition number for the
-/// reconstruction, which inverts I - R S).
-pub fn solve(
-    plants: &[Blocks],
-    part: Partition,
+/// Stage 2 after `s1`: at gamma_opt backed off, maximise one margin t of every (normalised)
+/// synthesis LMI and of the smallest eigenvalue of the coupling. That moves the solution to the
+/// middle of the feasible set that the back-off opened, which is what the reconstruction needs.
+/// The solution counts only if the margin it certifies, computed from the data, is at least
+/// `opts.margin` and resolved ([`SolverOptions::margin_resolution`]): clarabel's own t is only as
+/// accurate as its feasibility tolerance, and a margin below the resolution is a different
+/// answer on another BLAS kernel. If it does not, retry with a looser bound, then with 1.5x the
+/// back-off (still within 5-15 % for the default 0.1). `Ok(Err(t))`: no attempt certified a
+/// margin, `t` the last margin found.
+fn stage2(
+    lmis: &[PointLmis],
+    n: usize,
+    s1: &StageSolution,
     opts: &SolverOptions,
-) -> Result<LmiSolution, SynthError> {
-    let (r1, s1, gamma_opt, stage1) = min_gamma(plants, part, opts)?;
-    let n = r1.nrows();
-    let lmis = plants
-        .iter()
-        .map(|p| build_point(p, part))
-        .collect::<Result<Vec<_>, _>>()?;
+    spent: &mut Spent,
+) -> Result<Result<StageSolution, f64>, SynthError> {
     let nv = n * (n + 1) / 2;
     let it = 2 * nv;
-    let kappa1 = r1
-        .clone()
-        .symmetric_eigen()
-        .eigenvalues
-        .max()
-        .max(s1.clone().symmetric_eigen().eigenvalues.max())
-        .max(1.0);
-    // One variable t is the margin of every (normalised) synthesis LMI and the smallest
-    // eigenvalue of the coupling: maximising it moves the solution to the middle of the
-    // feasible set that the back-off opened, which is what the reconstruction needs. If no
-    // positive margin is found (stage 1 stopped inexactly, or the bound from stage 1 is too
-    // tight), retry with a looser bound, then with 1.5x the back-off (still within 5-15 % for
-    // the default 0.1).
+    let kappa1 =
+        s1.r.clone()
+            .symmetric_eigen()
+            .eigenvalues
+            .max()
+            .max(s1.s.clone().symmetric_eigen().eigenvalues.max())
+            .max(1.0);
     let attempts = [
         (opts.backoff, 1.0),
         (opts.backoff, 10.0),
         (opts.backoff * 1.5, 10.0),
     ];
-    let mut last_t = f64::NAN;
-    let mut found = None;
-    let (mut spent_it, mut spent_s) = (0, 0.0);
-    for &(backoff, kf) in &attempts {
-        let gamma = gamma_opt * (1.0 + backoff);
+    let stop = Stop {
+        gap: 1e-7,
+        stalled_gap: 5e-5,
+        feasible_tol: 0.0,
+    };
+    let mut last = f64::NAN;
+    for (backoff, kf) in attempts {
+        let gamma = s1.gamma * (1.0 + backoff);
+        let bound = kappa1 * kf;
         let mut sdp = SdpBuilder::new(2 * nv + 1);
-        add_lmis(&mut sdp, &lmis, n, Some(Gamma::Fixed(gamma, it)), 0.0);
+        add_lmis(&mut sdp, lmis, n, Some(Gamma::Fixed(gamma, it)), 0.0);
         add_coupling(&mut sdp, n, Some(it));
-        add_bounds(&mut sdp, n, kappa1 * kf);
+        add_bounds(&mut sdp, n, bound);
         let mut q = vec![0.0; 2 * nv + 1];
         q[it] = -1.0;
-        match sdp.solve(q, opts, 0.0, 1e-7) {
-            Ok((x, mut info)) => {
-                spent_it += info.iterations;
-                spent_s += info.solve_time_s;
-                last_t = x[it];
-                if x[it] > 0.0 {
-                    info.iterations = spent_it;
-                    info.solve_time_s = spent_s;
-                    found = Some((x, info, gamma));
-                    break;
+        let sdp = sdp.finish();
+        match sdp.solve(&q, opts, stop) {
+            Ok((x, info)) => {
+                spent.add(&info);
+                last = sdp.strict_margin(&x, it);
+                if last >= opts.margin.max(opts.margin_resolution * bound) {
+                    let (r, s) = lyapunov_pair(&x, n);
+                    let info = SdpInfo {
+                        iterations: spent.iterations,
+                        solve_time_s: spent.solve_time_s,
+                        ..info
+                    };
+                    return Ok(Ok(StageSolution { r, s, gamma, info }));
                 }
             }
-            Err(e) if is_numerical(&e) => {
-                spent_s += last_solve_time(&e);
-            }
+            Err(e) if is_numerical(&e) => spent.add_failure(&e),
             Err(e) => return Err(e),
         }
     }
-    let Some((x, stage2, gamma)) = found else {
-        return Err(SynthError::Numerical(format!(
-            "well-conditioning stage found no strict margin (t = {last_t:.3e}) up to gamma = \
-             {:.4}: increase the back-off",
+    Ok(Err(last))
+}
+
+/// Both stages: minimise gamma, back it off, then maximise the smallest eigenvalue of the
+/// coupling matrix with R, S no larger than in stage 1 (a bounded condition number for the
+/// reconstruction, which inverts I - R S). When stage 2 certifies no margin, both stages are
+/// solved again with the next tighter Lyapunov bound ([`bounds`]).
+pub fn solve(
+    plants: &[Blocks],
+    part: Partition,
+    opts: &SolverOptions,
+) -> Result<LmiSolution, SynthError> {
+    let (n, lmis) = point_lmis(plants, part)?;
+    let mut first_err = None;
+    let mut spent1 = Spent::default();
+    let mut last = None;
+    for (attempt, bound) in bounds(opts).into_iter().enumerate() {
+        let mut s1 = match stage1(&lmis, n, bound, opts) {
+            Ok(s1) => s1,
+            Err(e @ SynthError::Solver { .. }) if is_numerical(&e) => {
+                spent1.add_failure(&e);
+                first_err.get_or_insert(e);
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
+        let mut spent2 = Spent::default();
+        match stage2(&lmis, n, &s1, opts, &mut spent2)? {
+            Ok(s2) => {
+                s1.info = spent1.charge(s1.info);
+                s1.info.status = retried(&s1.info.status, attempt, bound);
+                let coupling_min_eig = coupling(&s2.r, &s2.s).symmetric_eigen().eigenvalues.min();
+                return Ok(LmiSolution {
+                    r: s2.r,
+                    s: s2.s,
+                    gamma_opt: s1.gamma,
+                    gamma: s2.gamma,
+                    coupling_min_eig,
+                    stage1: s1.info,
+                    stage2: Some(s2.info),
+                });
+            }
+            Err(t) => {
+                // Both stages' cost goes into the report of the bound that succeeds.
+                spent1.add(&s1.info);
+                spent1.iterations += spent2.iterations;
+                spent1.solve_time_s += spent2.solve_time_s;
+                last = Some((t, s1.gamma, bound));
+            }
+        }
+    }
+    match (last, first_err) {
+        (Some((t, gamma_opt, bound)), _) => Err(SynthError::Numerical(format!(
+            "well-conditioning stage certified no margin (last {t:.3e}, needed {:.0e} and \
+             {:.0e} x the Lyapunov bound) up to gamma = {:.4} with R, S <= {bound:.0e} I: \
+             increase the back-off",
+            opts.margin,
+            opts.margin_resolution,
             gamma_opt * (1.0 + opts.backoff * 1.5)
-        )));
-    };
-    let r = unpack_sym(&x[0..nv], n);
-    let s = unpack_sym(&x[nv..2 * nv], n);
-    let coupling_min_eig = coupling(&r, &s).symmetric_eigen().eigenvalues.min();
-    Ok(LmiSolution {
-        r,
-        s,
-        gamma_opt,
-        gamma,
-        coupling_min_eig,
-        stage1,
-        stage2: Some(stage2),
-    })
+        ))),
+        (None, Some(e)) => Err(e),
+        (None, None) => Err(SynthError::Numerical("stage 1 failed".into())),
+    }
 }
 
 /// The coupling matrix `[R I; I S]` (positive semidefinite exactly when a controller of the
@@ -702,7 +904,7 @@ fn add_lmis(sdp: &mut SdpBuilder, lmis: &[PointLmis], n: usize, gamma: Option<Ga
                 }
                 None => None,
             };
-            sdp.psd(&g0, lin.chain(extra));
+            sdp.psd(&g0, lin.chain(extra), Role::Strict);
         }
     }
 }
@@ -733,9 +935,10 @@ fn add_coupling(sdp: &mut SdpBuilder, n: usize, t_col: Option<usize>) {
     match t_col {
         Some(it) => {
             let t = std::iter::once((it, -DMatrix::<f64>::identity(2 * n, 2 * n)));
-            sdp.psd(&g0, terms_r.chain(terms_s).chain(t));
+            sdp.psd(&g0, terms_r.chain(terms_s).chain(t), Role::Strict);
         }
-        None => sdp.psd(&g0, terms_r.chain(terms_s)),
+        // Stage 1 asks only [R I; I S] >= 0 (a controller of the plant's order exists).
+        None => sdp.psd(&g0, terms_r.chain(terms_s), Role::Box),
     }
 }
 
@@ -751,7 +954,7 @@ fn add_bounds(sdp: &mut SdpBuilder, n: usize, bound: f64) {
             g[(j, i)] = -1.0;
             (off + k, g)
         });
-        sdp.psd(&g0, terms);
+        sdp.psd(&g0, terms, Role::Box);
     }
 }
 

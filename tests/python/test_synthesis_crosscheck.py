@@ -4,7 +4,9 @@ At three frozen grid points per loop, the Rust example `crosscheck` writes the a
 plant exactly as the LMIs see it and the LMI's minimal gamma; here hinfsyn solves the same plant
 and the two gammas must agree within 2 % (issue 4). Both sides use the same plants, including
 the small left shift of the plant poles that hinfsyn's imaginary-axis assumptions require
-(documented in hippocampus-design/examples/crosscheck.rs).
+(documented in hippocampus-design/examples/crosscheck.rs). Every test runs once per OpenBLAS kernel
+(blas_kernels.py): the LMI's interior-point path depends on the kernel's rounding, its answer
+must not.
 
 Runs the example through cargo (set LPV_SYNTH_CROSSCHECK to a prebuilt binary to skip that).
 """
@@ -17,14 +19,16 @@ import subprocess
 import numpy as np
 import pytest
 
+import blas_kernels
+
 control = pytest.importorskip("control")
 pytest.importorskip("slycot")
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
-@pytest.fixture(scope="module")
-def frozen_points(tmp_path_factory):
+@pytest.fixture(scope="module", params=blas_kernels.KERNELS)
+def frozen_points(request, tmp_path_factory):
     out = tmp_path_factory.mktemp("crosscheck") / "points.json"
     exe = os.environ.get("LPV_SYNTH_CROSSCHECK")
     cmd = (
@@ -32,10 +36,10 @@ def frozen_points(tmp_path_factory):
         if exe
         else ["cargo", "run", "--quiet", "--release", "-p", "hippocampus-design", "--example", "crosscheck", "--", str(out)]
     )
-    # One OpenBLAS thread, as `make` runs everything: the interior-point path of these SDPs
-    # depends on the BLAS's rounding (threaded, the outer loop's gamma at 0.4 m/s ends 8 % higher).
-    subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True,
-                   env={**os.environ, "OPENBLAS_NUM_THREADS": "1"})
+    run = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True,
+                         env=blas_kernels.env(request.param))
+    assert run.returncode == 0, run.stderr
+    blas_kernels.check(request.param, run.stderr)
     return json.loads(out.read_text())
 
 
@@ -104,11 +108,14 @@ def test_lmi_gamma_matches_the_riccati_optimum(frozen_points, loop):
     # shifted integrators at 0.001 rad/s) and the planar loop (behind its PI pre-compensator).
     # There hinfsyn's own gamma iteration returns closed loops that are not stable at some points
     # (outer 0.4 and 1.0 m/s, planar rho = 0), so the Riccati optimum is bisected with SB10AD's
-    # fixed-gamma mode, each candidate's closed loop checked. Measured (one OpenBLAS thread):
-    # outer LMI 1.6886 / 1.6807 / 1.5589 against 1.6819 / 1.6517 / 1.5465 at 0.1 / 0.4 / 1.0 m/s
-    # (+0.4 / +1.8 / +0.8 %); planar 0.9809 / 0.9834 / 0.9807 against 0.9725 / 0.9726 / 0.9726 at
-    # rho = -0.2 / 0.1 / 0.2 (+0.9 / +1.1 / +0.8 %). The LMI gamma is never below what a
-    # stabilising controller achieves (soundness) and within issue 4's 2 % of it.
+    # fixed-gamma mode, each candidate's closed loop checked. Measured on the three kernels: outer
+    # LMI 1.6832 / 1.6586-1.6588 / 1.5589-1.5597 against 1.6819 / 1.6517 / 1.5465 at 0.1 / 0.4 /
+    # 1.0 m/s (+0.1 / +0.4 / +0.8-0.9 %); planar 0.9805-0.9809 / 0.9836-0.9840 / 0.9807-0.9809
+    # against 0.9725 / 0.9726 / 0.9726 at rho = -0.2 / 0.1 / 0.2 (+0.8 to +1.2 %). Before
+    # lpv-synth took a stage 1 that stalls within 5e-3 of its duality gap, those stalls were
+    # retried at a 10x tighter Lyapunov bound on some kernels: up to +8.5 % (outer) and +7.5 %
+    # (planar). The LMI gamma is never below what a stabilising controller achieves (soundness)
+    # and within issue 4's 2 % of it.
     for p in (q for q in frozen_points if q["loop"] == loop):
         assert p["error"] is None, f"{loop} {p['rho']}: LMI failed: {p['error']}"
         opt = riccati_optimum(p, 1.05 * p["gamma_lmi"])
