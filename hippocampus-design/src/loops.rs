@@ -152,11 +152,17 @@ pub fn default_body(p: &HippoParams) -> LoopConfig {
         },
         grid: Some(body_grid()),
         pole_shift: 0.0,
-        // Without the decomposition and with R, S <= 1e5 I the SDP ends nearer the optimum for
-        // this loop (frozen at 0.4 / 1.0 m/s with pole_shift 1e-3: gamma_opt 1.68 / 1.56
-        // against 1.78 / 1.58 with the defaults; Riccati optimum 1.65 / 1.55).
+        // Without the decomposition the SDP ends nearer the optimum for this loop.
         chordal_decomposition: Some(false),
-        lyap_bound: Some(1e5),
+        // The shipped design's bound: R, S <= 1e3 I costs gamma (gamma_opt 1.783 against 1.660
+        // at 1e5; the frozen Riccati optimum at 0.4 m/s is 1.652), but it is the controller the
+        // vehicle-level tuning was made with (turn feedforward, curve tracking, station keeping;
+        // the 3D scenarios' pair distances). The 1e5 design (gamma 1.83, no unstable controller
+        // modes) tracks the helix with 0.86 cm RMS against 0.64 cm and brings two vehicles of the
+        // 3D scenario to 3.43 m (< 0.6 d). Before issue 21 the synthesis reached 1e3 only after
+        // two stalled attempts at 1e5 and 1e4 (which the BLAS kernel decided); the
+        // crosscheck (examples/crosscheck.rs) checks the LMI machinery at 1e5.
+        lyap_bound: Some(1e3),
     }
 }
 
