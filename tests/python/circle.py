@@ -7,11 +7,19 @@ import numpy as np
 from fmpy.fmi2 import FMU2Slave
 
 
+RADIUS, SPEED = 5.0, 0.5
+
+
+def reference(t):
+    """The circle's reference at t: position and velocity (N, E, D)."""
+    w = SPEED / RADIUS
+    return ([RADIUS * math.sin(w * t), RADIUS * (1 - math.cos(w * t)), 0.0],
+            [SPEED * math.cos(w * t), SPEED * math.sin(w * t), 0.0])
+
+
 def circle_rms(unzipped, md, name):
     """Runs the circle (centre (0, R), tangent start at rest, 63 s at a 10 ms
     communication step); returns (RMS, max) of the distance to the circle after 10 s, in m."""
-    radius, speed = 5.0, 0.5
-    w = speed / radius
     vr = {x.name: x.valueReference for x in md.modelVariables}
     s = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier="auv", instanceName=name)
     s.instantiate()
@@ -24,13 +32,14 @@ def circle_rms(unzipped, md, name):
     h, tail = 0.01, []
     for k in range(6300):
         t = k * h
-        s.setReal(q, [radius * math.sin(w * t), radius * (1 - math.cos(w * t)), 0.0,
-                      speed * math.cos(w * t), speed * math.sin(w * t), 0.0])
+        pos, vel = reference(t)
+        s.setReal(q, pos + vel)
         s.doStep(t, h)
         te = (k + 1) * h
         x, y = s.getReal(xy)
         if te >= 10.0:
-            tail.append(math.hypot(radius * math.sin(w * te) - x, radius * (1 - math.cos(w * te)) - y))
+            goal = reference(te)[0]
+            tail.append(math.hypot(goal[0] - x, goal[1] - y))
     s.terminate()
     s.freeInstance()
     tail = np.array(tail)

@@ -1,6 +1,7 @@
 """shoal's own controllers (controllers/*.json, built into `shoal export`): auv.fmu ships them by
-default, the issue's helix through the exported FMU in fmpy meets the bars, and the committed
-inner and outer files are what `shoal synthesize` regenerates."""
+default, and the issue's helix through the exported FMU in fmpy meets the bars. That the committed
+files behave as `shoal synthesize` makes them is test_controller_behaviour.py's (an H-infinity
+controller is not unique: comparing entries compared the CPUs' BLAS kernels)."""
 
 import json
 import math
@@ -11,15 +12,8 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
-from conftest import ROOT, export, shoal
-
-MATRICES = ("A", "B", "C", "D")
-
-
-def helix(t):
-    w = 2 * math.pi / 200
-    return ([3 * math.sin(w * t), 3 * math.cos(w * t), t / 100],
-            [3 * w * math.cos(w * t), -3 * w * math.sin(w * t), 0.01])
+from conftest import ROOT, export
+from controller_responses import helix
 
 
 def test_default_export_ships_shoals_controllers_and_tracks_the_helix(tmp_path):
@@ -67,34 +61,3 @@ def test_default_export_ships_shoals_controllers_and_tracks_the_helix(tmp_path):
     # steady 5.07 cm offset the loop had (RMS after 10 s 0.0495 m before).
     assert rms <= 0.02 and rms100 <= 0.005, (rms, rms100)
     assert worst <= 0.3 and saturated <= 0.01, (worst, saturated)
-
-
-def close(fresh, committed, rel=1e-6):
-    """Every grid point's A, B, C, D to `rel` of the committed matrix's largest entry."""
-    assert fresh["scheduling"] == committed["scheduling"] and fresh["grid"] == committed["grid"]
-    assert len(fresh["points"]) == len(committed["points"])
-    for a, b in zip(fresh["points"], committed["points"]):
-        assert a["index"] == b["index"]
-        for m in MATRICES:
-            x, y = np.array(a[m]), np.array(b[m])
-            assert x.shape == y.shape, (b["index"], m)
-            if y.size:
-                assert np.abs(x - y).max() <= rel * max(np.abs(y).max(), 1e-300), (b["index"], m)
-
-
-def test_committed_inner_and_outer_controllers_are_what_synthesize_regenerates(tmp_path, monkeypatch):
-    # One OpenBLAS thread, as `make` runs everything: the clarabel solve is then reproducible
-    # bit for bit; with threaded OpenBLAS the inner loop's interior-point path (AlmostSolved at
-    # gamma 9.04) ends on a different, equally certified, controller (entries 15 % apart).
-    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "1")
-    for loop in ("inner", "outer"):
-        out = tmp_path / f"{loop}.json"
-        run = shoal("synthesize", "--loop", loop, "-o", str(out))
-        assert "gamma" in run.stdout, run.stdout
-        with open(out) as f:
-            fresh = json.load(f)
-        with open(ROOT / "controllers" / f"{loop}.json") as f:
-            committed = json.load(f)
-        for key in set(committed) - {"points"}:
-            assert fresh[key] == committed[key], (loop, key)
-        close(fresh, committed)

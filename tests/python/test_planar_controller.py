@@ -1,7 +1,8 @@
 """shoal's own planar unicycle controller (controllers/planar.json, `shoal synthesize --loop planar`)
 against the published one (the reference file's `planar_unicycle`), through the exported auv.fmu in
 fmpy: the same FMU build, the same 5 m / 0.5 m/s circle, only resources/controller.json differs.
-And the committed file is what `shoal synthesize --loop planar` regenerates."""
+That the committed file behaves as `shoal synthesize --loop planar` makes it is
+test_controller_behaviour.py's."""
 
 import json
 
@@ -12,7 +13,6 @@ from circle import circle_rms
 from conftest import REFERENCE_CONTROLLERS, ROOT, shoal
 
 PLANAR = ROOT / "controllers" / "planar.json"
-MATRICES = ("A", "B", "C", "D")
 
 
 def unzip_with_planar(fmu, where, planar):
@@ -50,43 +50,6 @@ def test_shoal_planar_controller_tracks_the_circle_no_worse_than_the_published(f
     assert rms_pub < 5e-3, rms_pub
     assert rms_ours <= 2.0 * rms_pub, (rms_ours, rms_pub)
     assert rms_ours <= rms_pub, (rms_ours, rms_pub)
-
-
-def endpoints(k, rho):
-    """The discrete controller at rho: {A, B, C, D} of K0 + rho K1."""
-    return {m: np.array(k[m + "k0"]) + rho * np.array(k[m + "k1"]) for m in MATRICES}
-
-
-def test_committed_planar_controller_is_what_synthesize_regenerates(fmus20, tmp_path):
-    out = tmp_path / "planar.json"
-    run = shoal("synthesize", "--loop", "planar", "-o", str(out))
-    assert "gamma" in run.stdout and "sampled-data loop stable" in run.stdout, run.stdout
-    with open(out) as f:
-        fresh = json.load(f)
-    with open(PLANAR) as f:
-        committed = json.load(f)
-    assert set(fresh) == set(committed)
-    for key in ("Ts", "d", "m", "Iz"):
-        assert fresh[key] == committed[key], key
-    # Entries to 1e-6 relative to the largest entry of the same matrix, at both grid endpoints
-    # (rho = -0.2, 0.2: the exact discretised controllers the affine law interpolates). The
-    # clarabel solve is bit-reproducible with OPENBLAS_NUM_THREADS=1 on one machine; a different
-    # OpenBLAS threading or kernel moves entries by about 4e-7 of their matrix's scale. D and the
-    # rho part of C are numerical zeros (about 1e-11): the floor 1e-6 of the largest entry of the
-    # whole controller keeps their rounding noise from counting.
-    floor = 1e-6 * max(np.abs(v).max() for rho in (-0.2, 0.2) for v in endpoints(committed, rho).values())
-    for rho in (-0.2, 0.2):
-        a, b = endpoints(fresh, rho), endpoints(committed, rho)
-        for m in MATRICES:
-            scale = max(np.abs(b[m]).max(), floor)
-            err = np.abs(a[m] - b[m]).max()
-            assert err <= 1e-6 * scale, (m, rho, err, scale)
-    # And the behaviour: the circle RMS in the same FMU within 1 %.
-    fmu = str(fmus20 / "auv.fmu")
-    md = read_model_description(fmu)
-    r_fresh, _ = circle_rms(unzip_with_planar(fmu, tmp_path / "fresh", fresh), md, "fresh")
-    r_comm, _ = circle_rms(unzip_with_planar(fmu, tmp_path / "committed", committed), md, "committed")
-    assert abs(r_fresh - r_comm) <= 0.01 * r_comm, (r_fresh, r_comm)
 
 
 def test_planar_scenario_runs_from_zero_initial_inputs(tmp_path):

@@ -12,7 +12,6 @@ Runs the example through cargo (set LPV_SYNTH_CROSSCHECK to a prebuilt binary to
 """
 
 import json
-import os
 import pathlib
 import subprocess
 
@@ -20,6 +19,7 @@ import numpy as np
 import pytest
 
 import blas_kernels
+import design_examples
 
 control = pytest.importorskip("control")
 pytest.importorskip("slycot")
@@ -30,14 +30,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 @pytest.fixture(scope="module", params=blas_kernels.KERNELS)
 def frozen_points(request, tmp_path_factory):
     out = tmp_path_factory.mktemp("crosscheck") / "points.json"
-    exe = os.environ.get("LPV_SYNTH_CROSSCHECK")
-    cmd = (
-        [exe, str(out)]
-        if exe
-        else ["cargo", "run", "--quiet", "--release", "-p", "hippocampus-design", "--example", "crosscheck", "--", str(out)]
-    )
-    run = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True,
-                         env=blas_kernels.env(request.param))
+    run = subprocess.run([*design_examples.command("crosscheck", "LPV_SYNTH_CROSSCHECK"), str(out)],
+                         cwd=ROOT, capture_output=True, text=True, env=blas_kernels.env(request.param))
     assert run.returncode == 0, run.stderr
     blas_kernels.check(request.param, run.stderr)
     return json.loads(out.read_text())
@@ -105,7 +99,8 @@ def riccati_optimum(p, hi):
 @pytest.mark.parametrize("loop", ["outer", "planar"])
 def test_lmi_gamma_matches_the_riccati_optimum(frozen_points, loop):
     # shoal's outer loop (second-order sensitivity weight: a double pole at 0.055 rad/s beside the
-    # shifted integrators at 0.001 rad/s) and the planar loop (behind its PI pre-compensator).
+    # shifted integrators at 0.001 rad/s; with R, S <= 1e5 I, see crosscheck.rs) and the planar
+    # loop (behind its PI pre-compensator).
     # There hinfsyn's own gamma iteration returns closed loops that are not stable at some points
     # (outer 0.4 and 1.0 m/s, planar rho = 0), so the Riccati optimum is bisected with SB10AD's
     # fixed-gamma mode, each candidate's closed loop checked. Measured on the three kernels: outer
