@@ -199,8 +199,8 @@ pub fn auv_config(opts: &ExportOptions) -> ExportConfig<AuvFmu> {
 }
 
 /// shoal's own controllers, the output of `shoal synthesize --loop inner|outer|planar` with the
-/// defaults as committed in `controllers/` (tests/python/test_default_controllers.py regenerates
-/// them and compares), in the layout of the reference file.
+/// defaults as committed in `controllers/` (tests/python/test_controller_behaviour.py synthesises
+/// them again and compares what they do), in the layout of the reference file.
 pub fn default_controllers() -> CliResult<Vec<u8>> {
     let part = |name: &str, text: &str| -> CliResult<serde_json::Value> {
         serde_json::from_str(text)
