@@ -15,6 +15,8 @@ use model_description::ModelDescription;
 use crate::error::{CliError, CliResult};
 
 #[cfg(feature = "importer")]
+mod progress;
+#[cfg(feature = "importer")]
 mod run;
 #[cfg(feature = "importer")]
 mod run3;

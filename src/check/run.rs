@@ -2,8 +2,8 @@
 //! instantiate, set up, initialise, 10 steps, read the Real outputs, terminate, free.
 
 use std::path::PathBuf;
-use std::sync::{Arc, Mutex, mpsc};
-use std::time::Duration;
+use std::sync::{Arc, mpsc};
+use std::time::{Duration, Instant};
 
 use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
@@ -13,6 +13,7 @@ use fmu_core::host::StringFunction;
 use model_description::{Causality, ModelDescription, VariableKind};
 
 use super::Report;
+use super::progress::Progress;
 use crate::archive::Unpacked;
 use crate::master::{fatal, logs};
 
@@ -26,27 +27,27 @@ pub const INSTANCE: &str = "check";
 /// gives up on the thread, which ends with the process.
 pub fn short_run(unpacked: Unpacked, md: &ModelDescription, timeout: Duration, r: &mut Report) {
     let md = md.clone();
-    on_worker(
-        unpacked,
-        "loading the binary and fmi2Instantiate",
-        timeout,
-        r,
-        move |unpacked, at, r| call_fmu(unpacked, &md, at, r),
-    );
+    on_worker(unpacked, timeout, r, move |unpacked, at, r| {
+        call_fmu(unpacked, &md, at, r)
+    });
 }
 
-/// Runs `work` (every call of the FMU's code, either standard) on a worker thread that owns
-/// the unpacked folder. `work` names the call under way in its `Mutex` (`first` before it
-/// does), for the report of a panic in the importer or of a call that has not returned after
-/// `timeout`; then the check gives up on the thread, which ends with the process.
+/// How often the check looks whether the FMU's code has begun to run, while rust-fmi reads
+/// modelDescription.xml.
+const POLL: Duration = Duration::from_millis(100);
+
+/// Runs `work` (rust-fmi's reading of the description, then every call of the FMU's code,
+/// either standard) on a worker thread that owns the unpacked folder. `work` names the call
+/// under way in its [`Progress`] (first [`super::progress::READING`]), for the report of a panic in
+/// the importer or of a call that has not returned `timeout` after the FMU's code began to
+/// run; then the check gives up on the thread, which ends with the process.
 pub fn on_worker(
     unpacked: Unpacked,
-    first: &str,
     timeout: Duration,
     r: &mut Report,
-    work: impl FnOnce(Unpacked, &Mutex<String>, &mut Report) + Send + 'static,
+    work: impl FnOnce(Unpacked, &Progress, &mut Report) + Send + 'static,
 ) {
-    let call = Arc::new(Mutex::new(first.to_owned()));
+    let call = Arc::new(Progress::new());
     let (tx, rx) = mpsc::channel();
     // The worker owns the unpacked folder (rust-fmi's import keeps it) and removes it when it
     // ends; for a worker that never ends, this thread removes it (the mapped code stays valid
@@ -63,22 +64,35 @@ pub fn on_worker(
                 .map(|s| s.to_string())
                 .or_else(|| panic.downcast_ref::<String>().cloned())
                 .unwrap_or_default();
-            let call = at.lock().map(|c| c.clone()).unwrap_or_default();
             r.problems
-                .push(format!("the importer failed during {call}: {what}"));
+                .push(format!("the importer failed during {}: {what}", at.call()));
         }
         let _ = tx.send(r);
     });
-    match rx.recv_timeout(timeout) {
-        Ok(fmu_report) => {
+    let finished = loop {
+        let wait = match call.fmu_since() {
+            Some(t0) => (t0 + timeout).saturating_duration_since(Instant::now()),
+            None => POLL,
+        };
+        match rx.recv_timeout(wait) {
+            Ok(fmu_report) => break Some(fmu_report),
+            Err(mpsc::RecvTimeoutError::Timeout)
+                if call.fmu_since().is_none_or(|t0| t0.elapsed() < timeout) => {}
+            Err(_) => break None,
+        }
+    };
+    match finished {
+        Some(fmu_report) => {
             r.notes.extend(fmu_report.notes);
             r.problems.extend(fmu_report.problems);
         }
-        Err(_) => {
-            let call = call.lock().map(|c| c.clone()).unwrap_or_default();
+        None => {
             r.problems.push(format!(
-                "{call} did not return within {} s (--timeout): the check gave up on the FMU",
-                timeout.as_secs_f64()
+                "{} did not return within {} s (--timeout) of the FMU's code: the check gave up \
+                 on the FMU; the run so far: {}",
+                call.call(),
+                timeout.as_secs_f64(),
+                call.cost()
             ));
             let _ = std::fs::remove_dir_all(dir);
         }
@@ -100,10 +114,9 @@ pub fn chain(e: &dyn std::error::Error) -> String {
     text
 }
 
-pub fn enter(call: &Mutex<String>, name: String) {
-    if let Ok(mut c) = call.lock() {
-        *c = name;
-    }
+/// `name` is the FMU's call under way from now (see [`Progress`]).
+pub fn enter(call: &Progress, name: String) {
+    call.enter(name);
 }
 
 /// The FMU's own log lines at level Error, as problems (the others are chatter of a good run).
@@ -117,7 +130,7 @@ pub fn logged_errors(r: &mut Report) {
 
 /// Everything that runs the FMU's code; `call` names the function under way, for the timeout
 /// report.
-fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: &mut Report) {
+fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Progress, r: &mut Report) {
     logs::install(false);
     logs::clear(INSTANCE);
     let import = match Fmi2Import::new(unpacked.dir, &unpacked.xml) {
@@ -130,6 +143,7 @@ fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: 
             return;
         }
     };
+    enter(call, "loading the binary and fmi2Instantiate".into());
     let so = md
         .co_simulation
         .as_ref()
@@ -258,7 +272,7 @@ fn status_name(e: &Fmi2Error) -> String {
 
 /// Set up, initialise, 10 steps, read the Real outputs (all finite), terminate; whether a call
 /// returned fmi2Fatal (then the run stopped there).
-fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &mut Report) -> bool {
+fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Progress, r: &mut Report) -> bool {
     let de = md.default_experiment.clone().unwrap_or_default();
     let start = de.start_time.unwrap_or(0.0);
     let h = de.step_size.unwrap_or(DEFAULT_STEP);

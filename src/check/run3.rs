@@ -8,7 +8,6 @@
 //! runs with `importer` alone), they stop at the first bad status where the check reports
 //! every call's, and they unpack the FMU a second time.
 
-use std::sync::Mutex;
 use std::time::Duration;
 
 use fmi::fmi3::import::Fmi3Import;
@@ -19,6 +18,7 @@ use model_description::Causality;
 use model_description::fmi3::{ModelDescription, Variable};
 
 use super::Report;
+use super::progress::Progress;
 use super::run::{
     Calls, DEFAULT_STEP, INSTANCE, chain, enter, logged_errors, on_worker, unexpected_string,
 };
@@ -30,21 +30,15 @@ use fmu_core::host::StringFunction;
 /// Runs the FMU on a worker thread; after `timeout` the check reports the call under way.
 pub fn short_run(unpacked: Unpacked, md: &ModelDescription, timeout: Duration, r: &mut Report) {
     let md = md.clone();
-    on_worker(
-        unpacked,
-        "loading the binary and fmi3InstantiateCoSimulation",
-        timeout,
-        r,
-        move |unpacked, at, r| {
-            logs::install(false);
-            logs::clear(INSTANCE);
-            // rust-fmi's FMI 3.0 logger does not say which instance logged (see `logs`): every
-            // call of this thread is the check's instance's.
-            logs::within(logs::Caller::of(INSTANCE), || {
-                call_fmu(unpacked, &md, at, r)
-            })
-        },
-    );
+    on_worker(unpacked, timeout, r, move |unpacked, at, r| {
+        logs::install(false);
+        logs::clear(INSTANCE);
+        // rust-fmi's FMI 3.0 logger does not say which instance logged (see `logs`): every
+        // call of this thread is the check's instance's.
+        logs::within(logs::Caller::of(INSTANCE), || {
+            call_fmu(unpacked, &md, at, r)
+        })
+    });
 }
 
 fn status_name(e: &Fmi3Error) -> &'static str {
@@ -56,7 +50,7 @@ fn status_name(e: &Fmi3Error) -> &'static str {
 }
 
 /// Everything that runs the FMU's code; `call` names the function under way.
-fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: &mut Report) {
+fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Progress, r: &mut Report) {
     // (rust-fmi reads a copy without the elements inside <Annotation>s.)
     let for_rust_fmi = crate::fmi3_annotations::for_rust_fmi(&unpacked.xml);
     let import = match Fmi3Import::new(unpacked.dir, &for_rust_fmi) {
@@ -69,6 +63,10 @@ fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Mutex<String>, r: 
             return;
         }
     };
+    enter(
+        call,
+        "loading the binary and fmi3InstantiateCoSimulation".into(),
+    );
     let so = md
         .co_simulation
         .as_ref()
@@ -155,7 +153,7 @@ fn float64_outputs(md: &ModelDescription) -> Result<Vec<(u32, usize)>, String> {
 
 /// Initialise, 10 steps, read the Float64 outputs (all finite), terminate; whether a call
 /// returned fmi3Fatal (then the run stopped there).
-fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Mutex<String>, r: &mut Report) -> bool {
+fn run(inst: &mut InstanceCS, md: &ModelDescription, call: &Progress, r: &mut Report) -> bool {
     let de = md.default_experiment.clone().unwrap_or_default();
     let start = de.start_time.unwrap_or(0.0);
     let (h, step_from) = match de.step_size {

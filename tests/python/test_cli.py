@@ -6,12 +6,13 @@ import os
 import pathlib
 import re
 import shutil
+import sys
 import subprocess
 import zipfile
 
 import pytest
 
-from conftest import export, fmu_binaries, shoal, shoal_binary
+from conftest import ROOT, export, fmu_binaries, shoal, shoal_binary
 from fmi2_raw import SIGNATURES
 
 
@@ -212,3 +213,23 @@ def test_check_gives_up_on_a_step_that_never_returns(tmp_path):
         pytest.fail("shoal check hung on an FMU whose fmi2DoStep never returns")
     assert r.returncode == 1, (r.returncode, r.stdout, r.stderr)
     assert "fmi2DoStep (step 1 of 10" in r.stderr and "did not return within 2 s" in r.stderr, r.stderr
+
+
+def test_a_slow_fmu_runs_out_of_time_with_the_cost_of_the_run_so_far(tmp_path):
+    """Issue 21 (check's scaling): a slow FMU ran out of --timeout with no word on where the time
+    went (a 100,000-agent flock.fmu took 47 s to initialise here and about 45 s a step, against
+    the default 60 s). The report now says what each function's calls took; rust-fmi's reading
+    of modelDescription.xml is not the FMU's code and is not counted. Here every fmi2DoStep
+    sleeps 0.4 s."""
+    sys.path.insert(0, str(ROOT / "tests" / "fixtures" / "c-fmu"))
+    import build as cfmu
+    fmu = cfmu.build(tmp_path, defines=("STEP_SLEEP=0.4",))
+    r = shoal("check", str(fmu), "--timeout", "1", check=False, timeout=60)
+    assert r.returncode == 1, (r.returncode, r.stdout, r.stderr)
+    said = re.search(r"fmi2DoStep \(step (\d+) of 10, [^)]*\) did not return within 1 s \(--timeout\) "
+                     r"of the FMU's code: the check gave up on the FMU; the run so far: "
+                     r"fmi2DoStep(?: \((\d+) calls\))? ([0-9.]+) s; fmi2DoStep \(step \1 of 10, [^)]*\) "
+                     r"running for ([0-9.]+) s", r.stderr)
+    assert said, r.stderr
+    step, done, took, running = int(said[1]), int(said[2] or 1), float(said[3]), float(said[4])
+    assert done == step - 1 and took >= 0.4 * done - 0.05 and took + running >= 0.95, r.stderr
