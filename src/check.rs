@@ -23,6 +23,8 @@ use crate::error::{CliError, CliResult};
 #[cfg(feature = "importer")]
 mod outputs3;
 #[cfg(feature = "importer")]
+mod progress;
+#[cfg(feature = "importer")]
 mod run;
 #[cfg(feature = "importer")]
 mod run3;
