@@ -18,7 +18,7 @@ import pytest
 from conftest import ROOT, fmu_binaries, shoal_binary
 
 sys.path.insert(0, str(ROOT / "python"))
-from shoal_study import outcomes, report  # noqa: E402
+from shoal_study import outcomes, report, runner  # noqa: E402
 from shoal_study.errors import StudyError  # noqa: E402
 from shoal_study.study import load  # noqa: E402
 
@@ -72,6 +72,28 @@ def attempts(out) -> list[str]:
 TWELVE = "[seeds]\nfrom = 1\nto = 6\n[[axis]]\nkey = \"flock.k2\"\nvalues = [0.05, 0.1]\n"
 
 
+def kill_mid_run(worker, out, driver) -> str:
+    """Kills `worker` (a `dask worker --no-nanny` process) while it is running a run, whatever
+    the machine's load: once attempts.log names a run of its pid that has no outcome, the worker is
+    stopped (SIGSTOP: it can no longer finish the run, whose rename into runs/ is its own), the
+    outcome looked for again (it may have been renamed just before), and the worker killed, or let
+    go on to its next run. Returns the run cut off."""
+    deadline = time.monotonic() + 300
+    log = out / "attempts.log"
+    while True:
+        assert driver.poll() is None and time.monotonic() < deadline, driver.communicate()
+        # Whole lines only: the worker may be writing the last one.
+        lines = [line.split() for line in (log.read_text() if log.is_file() else "").split("\n")[:-1]]
+        mine = [line[1] for line in lines if int(line[3]) == worker.pid]
+        if mine and runner.read_outcome(out / "runs" / mine[-1]) is None:
+            worker.send_signal(signal.SIGSTOP)
+            if runner.read_outcome(out / "runs" / mine[-1]) is None:
+                worker.kill()
+                return mine[-1]
+            worker.send_signal(signal.SIGCONT)
+        time.sleep(0.05)  # polls the log; no assumption on how long anything takes
+
+
 def test_real_scheduler_two_workers_one_killed_equals_the_sequential_study(tmp_path):
     study = write_study(tmp_path, TWELVE)
     sched_file = tmp_path / "scheduler.json"
@@ -101,12 +123,7 @@ def test_real_scheduler_two_workers_one_killed_equals_the_sequential_study(tmp_p
         out = tmp_path / "dist"
         driver = subprocess.Popen(study_cmd(study, out, "--scheduler", address), env=env(),
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        # Kill one worker once two runs are done, while both are running one.
-        deadline = time.monotonic() + 300
-        while len(outcome_mtimes(out) if (out / "runs").is_dir() else {}) < 2:
-            assert driver.poll() is None and time.monotonic() < deadline, driver.communicate()
-            time.sleep(0.05)
-        workers[0].kill()
+        cut_off = kill_mid_run(workers[0], out, driver)
         _, err = driver.communicate(timeout=300)
         assert driver.returncode == 0, err
         assert "2 workers" in err, err
@@ -117,6 +134,7 @@ def test_real_scheduler_two_workers_one_killed_equals_the_sequential_study(tmp_p
     dist = table(out)
     assert len(dist) == 12 and all(r["status"] == "completed" for r in dist), dist
     # The killed worker's run was cut off and run again elsewhere.
+    assert attempts(out).count(cut_off) >= 2, (cut_off, attempts(out), err)
     assert len(attempts(out)) > 12, (attempts(out), err)
     assert sorted(set(attempts(out))) == sorted(r["run_id"] for r in dist)
     seq = tmp_path / "seq"
