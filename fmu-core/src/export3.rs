@@ -3,8 +3,8 @@
 
 /// Emits every `fmi3*` function for `$model`: the common and Co-Simulation functions over
 /// [`crate::abi3`], and the Model-Exchange, Scheduled-Execution, clock and event functions,
-/// which answer fmi3Error (or NULL) with a log line. Called by [`crate::export_fmu!`]; not
-/// meant to be invoked on its own.
+/// which answer fmi3Error (or NULL) with a log line. Called by [`crate::export_fmu!`] (and, for
+/// the FMI 3.0 fuzz target, by `fuzz3_entry_points!`); not meant to be invoked on its own.
 #[doc(hidden)]
 #[macro_export]
 macro_rules! export_fmi3 {

@@ -19,7 +19,7 @@ use crate::status::Func;
 use crate::table::Storage;
 
 /// Values near the edges of what a double, a period or a counter can hold.
-const INTERESTING: [f64; 14] = [
+pub(crate) const INTERESTING: [f64; 14] = [
     0.0,
     -0.0,
     1e-300,
@@ -49,6 +49,9 @@ pub enum Mutation {
     /// Overwrite 8 bytes at an offset with one of the interesting doubles (NaN, inf, huge,
     /// tiny), checksum recomputed.
     Double(usize, usize),
+    /// Overwrite one byte with a small number, checksum recomputed: an enum tag, an `Option`, a
+    /// bool or a length of the payload turned into another one that still decodes.
+    Byte(usize, u8),
     /// Replace the GUID with other bytes of the same length, checksum recomputed: a state of
     /// another model or export.
     Guid(Vec<u8>),
@@ -56,7 +59,7 @@ pub enum Mutation {
     Garbage(Vec<u8>),
 }
 
-fn mutation() -> impl Strategy<Value = Mutation> {
+pub(crate) fn mutation() -> impl Strategy<Value = Mutation> {
     prop_oneof![
         (
             prop::collection::vec((any::<usize>(), 0u8..8), 1..8),
@@ -67,10 +70,12 @@ fn mutation() -> impl Strategy<Value = Mutation> {
         (
             any::<usize>(),
             prop::sample::select(vec![1u8, 2, 4, 8]),
-            any::<u64>()
+            // Small words too: enum tags, lengths and flags are where a crafted state bites.
+            prop_oneof![any::<u64>(), 0..16u64]
         )
             .prop_map(|(at, w, v)| Mutation::Word(at, w, v)),
         (any::<usize>(), 0..INTERESTING.len()).prop_map(|(at, k)| Mutation::Double(at, k)),
+        (any::<usize>(), 0u8..8).prop_map(|(at, v)| Mutation::Byte(at, v)),
         prop::collection::vec(any::<u8>(), 38).prop_map(Mutation::Guid),
         prop::collection::vec(any::<u8>(), 0..256).prop_map(Mutation::Garbage),
     ]
@@ -109,6 +114,13 @@ pub fn apply(base: &[u8], m: &Mutation) -> Vec<u8> {
             if b.len() >= 16 {
                 let at = at % (b.len() - 16);
                 b[at..at + 8].copy_from_slice(&INTERESTING[*k].to_le_bytes());
+                rechecksum(&mut b);
+            }
+        }
+        Mutation::Byte(at, value) => {
+            if b.len() > 8 {
+                let at = at % (b.len() - 8);
+                b[at] = *value;
                 rechecksum(&mut b);
             }
         }
@@ -178,13 +190,18 @@ pub enum Op {
     Reset,
 }
 
-fn op(variables: u32) -> impl Strategy<Value = Op> {
-    let vr = 0..variables + 3;
-    let real = prop_oneof![
+/// A double: any bit pattern, an interesting one, or an everyday one.
+pub(crate) fn real() -> impl Strategy<Value = f64> {
+    prop_oneof![
         any::<f64>(),
         prop::sample::select(INTERESTING.to_vec()),
         -10.0..10.0f64
-    ];
+    ]
+}
+
+fn op(variables: u32) -> impl Strategy<Value = Op> {
+    let vr = 0..variables + 3;
+    let real = real();
     prop_oneof![
         6 => (vr.clone(), real).prop_map(|(v, x)| Op::Real(v, x)),
         2 => (vr.clone(), prop_oneof![any::<i32>(), -2..5i32]).prop_map(|(v, x)| Op::Integer(v, x)),
@@ -232,7 +249,7 @@ pub fn exercise_setters<M: Model>(i: &mut Instance<M>, ops: &[Op]) {
     drive(i);
 }
 
-fn cases() -> u32 {
+pub(crate) fn cases() -> u32 {
     std::env::var("SHOAL_FUZZ_CASES")
         .ok()
         .and_then(|s| s.parse().ok())

@@ -23,6 +23,8 @@ mod export3;
 pub mod fmi3;
 #[cfg(feature = "fuzz")]
 pub mod fuzz;
+#[cfg(feature = "fuzz")]
+pub mod fuzz3;
 pub mod guid;
 mod hash;
 pub mod instance;
