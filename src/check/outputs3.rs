@@ -157,7 +157,7 @@ impl Outputs {
                 })
                 .collect();
             if let Some(axes) = axes {
-                values.add(&c.name, &axes)?;
+                values.add(c.name, &axes)?;
             }
         }
         let outputs: Vec<&Variable> = md
