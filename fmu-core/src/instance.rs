@@ -508,7 +508,8 @@ impl<M: Model> Instance<M> {
         Ok(status)
     }
 
-    /// `fmi2SetReal` and friends: checks causality, the state and the value.
+    /// `fmi2SetReal` and friends: checks causality, the state and the value. Every value is
+    /// checked before any is written, so a refused call changes nothing.
     pub fn set<T: Scalar>(
         &mut self,
         func: Func,
@@ -520,15 +521,19 @@ impl<M: Model> Instance<M> {
         self.enter(func)?;
         for (&vr, value) in vrs.iter().zip(values) {
             let (b, j) = self.variable(func, vr, storage)?;
-            self.store(func, b, j, value, &check)?;
+            self.admissible(func, b, j, value, &check)?;
+        }
+        for (&vr, value) in vrs.iter().zip(values) {
+            let (b, j) = self.table.lookup(vr).expect("checked above");
+            self.store(b, j, value);
         }
         self.core.dirty = true;
         Ok(Status::Ok)
     }
 
-    /// Writes element `j` of block `b` after the checks of a setter: causality and state, then
-    /// `check` (range, NaN, enumeration items).
-    fn store<T: Scalar>(
+    /// The checks of a setter for element `j` of block `b`: causality and state, then `check`
+    /// (range, NaN, enumeration items).
+    fn admissible<T: Scalar>(
         &mut self,
         func: Func,
         b: usize,
@@ -557,12 +562,13 @@ impl<M: Model> Instance<M> {
         let checked = settable.and_then(|()| {
             check(block, &self.table, value).map_err(|e| format!("\"{}\": {e}", name()))
         });
-        if let Err(e) = checked {
-            return Err(self.fail(func, e));
-        }
-        let slot = block.slot + j;
+        checked.map_err(|e| self.fail(func, e))
+    }
+
+    /// Writes element `j` of block `b` (after [`Instance::admissible`]).
+    fn store<T: Scalar>(&mut self, b: usize, j: usize, value: &T) {
+        let slot = self.table.blocks[b].slot + j;
         T::storage_mut(&mut self.core.values)[slot] = value.clone();
-        Ok(())
     }
 
     /// Outputs up to date for a read, except in Instantiated, where FMI 3.0 getters return the
@@ -726,13 +732,20 @@ impl<M: Model> Instance<M> {
             );
             return Err(self.fail(func, msg));
         }
-        let mut k = 0;
-        for &vr in vrs {
-            let (b, _) = self.table.lookup(vr).expect("checked by check_arrays");
-            for j in 0..self.table.blocks[b].len() {
-                self.store(func, b, j, &values[k], &check)?;
-                k += 1;
-            }
+        // Every value is checked before any is written: a refused call changes nothing.
+        let table = &self.table;
+        let elements: Vec<(usize, usize)> = vrs
+            .iter()
+            .flat_map(|&vr| {
+                let (b, _) = table.lookup(vr).expect("checked by check_arrays");
+                (0..table.blocks[b].len()).map(move |j| (b, j))
+            })
+            .collect();
+        for (&(b, j), value) in elements.iter().zip(values) {
+            self.admissible(func, b, j, value, &check)?;
+        }
+        for (&(b, j), value) in elements.iter().zip(values) {
+            self.store(b, j, value);
         }
         self.core.dirty = true;
         Ok(Status::Ok)
