@@ -864,6 +864,16 @@ impl<M: Model> Instance<M> {
 
     /// A decoded state's core, with this instance's handles, if everything in it is in range.
     fn admit(&self, mut core: Core<M>) -> Result<Core<M>, String> {
+        // Only a state this standard's GetFMUState could have taken: never one in Fatal (where
+        // nothing but FreeInstance works, not even Reset), nor for FMI 2.0 one in Error.
+        let get = self.func(Func::GetFMUstate);
+        if !get.allowed_in(core.lifecycle) {
+            return Err(format!(
+                "the FMU state is in state {}, where {} is refused: it was not taken from an instance (corrupted or crafted)",
+                core.lifecycle.name(self.standard),
+                get.c_name()
+            ));
+        }
         core.model.rebind(&self.core.model);
         let (have, want) = (&core.values, &self.initial.values);
         let lengths = |v: &Values| {

@@ -12,8 +12,8 @@ use std::ptr::null;
 use fmu_core::instance::check_real;
 use fmu_core::table::Storage;
 use fmu_core::{
-    Context, Decl, Enum, ExportConfig, Func, Instance, Model, ModelInfo, Table, Values, Var,
-    guid::guid,
+    Context, Decl, Enum, ExportConfig, Func, Instance, Lifecycle, Model, ModelInfo, Table, Values,
+    Var, fuzz, guid::guid,
 };
 use serde::{Deserialize, Serialize};
 
@@ -231,5 +231,57 @@ fn a_refused_setter_writes_none_of_its_values() {
         i.values().real[..3],
         [0.0; 3],
         "u after the refused fmi2SetReal"
+    );
+}
+
+/// The bytes of a state of a new instance with its life-cycle state (the first byte of the
+/// payload, postcard's variant index: see state_format.rs) replaced by Fatal and the checksum
+/// recomputed: what the fuzz's `Byte` mutation made.
+fn fatal_state_bytes(c: *mut c_void) -> Vec<u8> {
+    let mut s = std::ptr::null_mut();
+    let mut size = 0usize;
+    // SAFETY: a live instance; out arguments writable; a buffer of the size asked.
+    let bytes = unsafe {
+        assert_eq!(fmi3GetFMUState(c, &mut s), OK);
+        assert_eq!(fmi3SerializedFMUStateSize(c, s, &mut size), OK);
+        let mut bytes = vec![0u8; size];
+        assert_eq!(fmi3SerializeFMUState(c, s, bytes.as_mut_ptr(), size), OK);
+        assert_eq!(fmi3FreeFMUState(c, &mut s), OK);
+        bytes
+    };
+    // Magic (8), version (2), GUID length (2), GUID, payload length (8), then the payload.
+    let lifecycle = 8 + 2 + 2 + token().len() + 8;
+    assert_eq!(bytes[lifecycle], Lifecycle::Instantiated as u8);
+    fuzz::apply(
+        &bytes,
+        &fuzz::Mutation::Byte(lifecycle, Lifecycle::Fatal as u8),
+    )
+}
+
+/// fuzz3 finding: fmi3DeserializeFMUState accepted a state whose life-cycle state is Fatal,
+/// which no fmi3GetFMUState hands out; set, it left the instance refusing everything but
+/// fmi3FreeInstance, fmi3Reset included, though nothing had panicked.
+#[test]
+fn a_state_in_fatal_is_refused() {
+    let c = instance();
+    let bytes = fatal_state_bytes(c);
+    let mut s = std::ptr::null_mut();
+    // SAFETY: `bytes.len()` readable bytes, `s` writable; the instance is freed once.
+    let status = unsafe {
+        let status = fmi3DeserializeFMUState(c, bytes.as_ptr(), bytes.len(), &mut s);
+        if status == OK {
+            fmi3SetFMUState(c, s);
+        }
+        let reset = fmi3Reset(c);
+        fmi3FreeInstance(c);
+        assert_eq!(reset, OK, "fmi3Reset after the refused state");
+        status
+    };
+    assert_eq!(status, ERROR, "fmi3DeserializeFMUState of a state in Fatal");
+    // FMI 2.0 reads the same format: its instances refuse the state too.
+    let mut i = Instance::<Every>::new("fmi2", &token(), None, false).unwrap();
+    assert!(
+        i.deserialize(&bytes).is_err(),
+        "FMI 2.0 accepted a state in Fatal"
     );
 }
