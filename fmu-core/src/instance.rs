@@ -303,11 +303,28 @@ impl<M: Model> Instance<M> {
             }
             m.outputs(v, ctx)
         })?;
+        if init {
+            self.reachable(func, || "initialisation".to_owned())?;
+        }
         if let Some(e) = self.non_finite_output() {
             return Err(self.fail(func, e));
         }
         self.core.dirty = false;
         Ok(status)
+    }
+
+    /// Refuses a model state that [`Model::check_state`] would refuse in a stored state: the call
+    /// that reached it (initialisation, a step) fails instead, so that every state
+    /// GetFMUState hands out can be restored (by this instance, or by another after
+    /// DeserializeFMUState).
+    fn reachable(&mut self, func: Func, what: impl FnOnce() -> String) -> CallResult<()> {
+        match self.core.model.check_state(&self.core.values) {
+            Ok(()) => Ok(()),
+            Err(e) => {
+                let message = format!("{} left a state this FMU cannot continue from: {e}", what());
+                Err(self.fail(func, message))
+            }
+        }
     }
 
     /// The first Real output that overflowed (NaN or infinite where the model did not declare
@@ -796,6 +813,7 @@ impl<M: Model> Instance<M> {
         if let Err(e) = result {
             return Err(self.fail(f, format!("step from t = {t} s by {h} s failed: {e}")));
         }
+        self.reachable(f, || format!("the step from t = {t} s by {h} s"))?;
         self.core.time = t + h;
         self.core.dirty = true;
         Ok(status)

@@ -348,8 +348,6 @@ def test_f8_outputs_that_overflow_from_finite_inputs_are_errors(unpacked):
     cases = {
         # F = w (x - s)^2 with x = 1e300.
         "field": ({"agent[1].x[1]": 1e300}, False, "agent[1].F"),
-        # |q_ref - x| with every component 1e300 (external control: the plant stays at rest).
-        "auv": ({"q_ref[1]": 1e300, "q_ref[2]": 1e300, "q_ref[3]": 1e300}, True, "track_error"),
         # E = V(q) + k2 sum F + p'p/2 after a step with a gradient of 1e300 (p' = -k2 grad in
         # either coupling; the measured velocity enters the default `reference` coupling only
         # through its tether, which is off by default).
@@ -372,6 +370,22 @@ def test_f8_outputs_that_overflow_from_finite_inputs_are_errors(unpacked):
         lines = f.lines_since(mark)
         assert any(f'"{output}"' in m and "overflow" in m for _, _, _, m in lines), (name, lines)
         f.FreeInstance(c)
+    # auv.fmu's |q_ref - x| with every component 1e300 (external control: the plant stays at rest)
+    # would overflow too, but the step keeps q_ref in the vehicle's state, beyond the 1e12 a state
+    # may hold: the step itself is the error, since fmu-core never steps into a state it could
+    # not restore (fmi2SetFMUstate, fmi2DeSerializeFMUstate).
+    f = unpacked("auv")
+    c = f.instantiate()
+    assert f.SetInteger(c, vrs(f.vr["control"]), 1, ints(2)) == OK
+    assert f.SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0) == OK
+    assert f.EnterInitializationMode(c) == OK and f.ExitInitializationMode(c) == OK
+    for k in (1, 2, 3):
+        assert f.SetReal(c, vrs(f.vr[f"q_ref[{k}]"]), 1, reals(1e300)) == OK
+    mark = len(f.log)
+    assert f.DoStep(c, 0.0, 0.01, 1) == ERROR
+    lines = f.lines_since(mark)
+    assert any("cannot continue from" in m and "1e300" in m for _, _, _, m in lines), lines
+    f.FreeInstance(c)
 
 
 PANIC = """
