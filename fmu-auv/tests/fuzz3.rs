@@ -1,8 +1,14 @@
-//! auv.fmu's regression tests of what the FMI 3.0 fuzz target of `fmu_core::fuzz3` found, with
-//! shoal's own controllers in its resources.
+//! auv.fmu's FMI 3.0 functions under the fuzz target of `fmu_core::fuzz3`, with shoal's own
+//! controllers in its resources: random call sequences through the C entry points return a
+//! valid status and keep the runtime's promises (cases: `SHOAL_FUZZ_CASES`, see README.md
+//! "Fuzzing"). Beside it, the regression tests of what the fuzz found on auv.fmu.
+
+// With the `export` feature the library itself defines the fmi3 symbols (those of the FMU
+// binary), and the ones the fuzz emits beside them would not link.
+#![cfg(not(feature = "export"))]
 
 use fmu_auv::fmu::{AuvFmu, CONTROLLER_FILE};
-use fmu_core::{ExportConfig, guid::guid};
+use fmu_core::{ExportConfig, fuzz3, guid::guid};
 
 /// A resources folder with the default configuration and shoal's controllers (the layout
 /// `shoal export` writes), as FMI 3.0's native resourcePath.
@@ -22,6 +28,19 @@ fn resources() -> String {
     std::fs::write(dir.join("config.json"), r#"{"model": {}, "start": {}}"#).unwrap();
     std::fs::write(dir.join(CONTROLLER_FILE), controllers.to_string()).unwrap();
     format!("{}/", dir.display())
+}
+
+fmu_core::fuzz3_entry_points!(AuvFmu);
+
+#[test]
+fn random_fmi3_call_sequences_keep_the_runtime_promises() {
+    let cfg = ExportConfig::<AuvFmu>::default();
+    let (table, _) = cfg.declare().unwrap();
+    let target = fuzz3::Target {
+        token: guid::<AuvFmu>(&cfg, &table),
+        resource_path: Some(resources()),
+    };
+    fuzz3::fuzz_abi(&fmi3_entry_points(), &target);
 }
 
 /// An instance of auv.fmu through the safe API, and the first value reference of a variable.

@@ -1,10 +1,11 @@
-//! A model with variables of every FMI 3.0 type shoal exports (Float64, Int32, enumerations as
-//! Int64, Boolean, String; scalars and arrays) and every causality a setter meets, with its fmi3
-//! functions as `fmu_core::fuzz3_entry_points!` emits them, for the regression tests of what the
-//! fuzz target of `fmu_core::fuzz3` found, through those C functions.
+//! The FMI 3.0 fuzz target of `fmu_core::fuzz3` on a model with variables of every FMI 3.0 type
+//! shoal exports (Float64, Int32, enumerations as Int64, Boolean, String; scalars and arrays)
+//! and every causality a setter meets: the three FMUs have no Boolean or String variable, so
+//! only this model's run sets and reads them. Beside it, the regression tests of what the fuzz
+//! found, through the same C functions.
 //!
 //! Needs the `fuzz` feature (a workspace test run has it): `cargo test -p fmu-core --features
-//! fuzz --test fuzz3`.
+//! fuzz --test fuzz3`; cases: `SHOAL_FUZZ_CASES` (README.md "Fuzzing").
 
 use std::ffi::{c_char, c_uint, c_void};
 use std::ptr::null;
@@ -13,7 +14,7 @@ use fmu_core::instance::check_real;
 use fmu_core::table::Storage;
 use fmu_core::{
     Context, Decl, Enum, ExportConfig, Func, Instance, Lifecycle, Model, ModelInfo, Table, Values,
-    Var, fuzz, guid::guid,
+    Var, fuzz, fuzz3, guid::guid,
 };
 use serde::{Deserialize, Serialize};
 
@@ -170,6 +171,15 @@ fn token() -> String {
     let cfg = ExportConfig::<Every>::default();
     let (table, _) = cfg.declare().unwrap();
     guid::<Every>(&cfg, &table)
+}
+
+#[test]
+fn random_fmi3_call_sequences_keep_the_runtime_promises() {
+    let target = fuzz3::Target {
+        token: token(),
+        resource_path: None,
+    };
+    fuzz3::fuzz_abi(&fmi3_entry_points(), &target);
 }
 
 // The regression tests of the fuzz's findings.
