@@ -303,11 +303,28 @@ impl<M: Model> Instance<M> {
             }
             m.outputs(v, ctx)
         })?;
+        if init {
+            self.reachable(func, || "initialisation".to_owned())?;
+        }
         if let Some(e) = self.non_finite_output() {
             return Err(self.fail(func, e));
         }
         self.core.dirty = false;
         Ok(status)
+    }
+
+    /// Refuses a model state that [`Model::check_state`] would refuse in a stored state: the call
+    /// that reached it (initialisation, a step) fails instead, so that every state
+    /// GetFMUState hands out can be restored (by this instance, or by another after
+    /// DeserializeFMUState).
+    fn reachable(&mut self, func: Func, what: impl FnOnce() -> String) -> CallResult<()> {
+        match self.core.model.check_state(&self.core.values) {
+            Ok(()) => Ok(()),
+            Err(e) => {
+                let message = format!("{} left a state this FMU cannot continue from: {e}", what());
+                Err(self.fail(func, message))
+            }
+        }
     }
 
     /// The first Real output that overflowed (NaN or infinite where the model did not declare
@@ -508,7 +525,8 @@ impl<M: Model> Instance<M> {
         Ok(status)
     }
 
-    /// `fmi2SetReal` and friends: checks causality, the state and the value.
+    /// `fmi2SetReal` and friends: checks causality, the state and the value. Every value is
+    /// checked before any is written, so a refused call changes nothing.
     pub fn set<T: Scalar>(
         &mut self,
         func: Func,
@@ -520,15 +538,19 @@ impl<M: Model> Instance<M> {
         self.enter(func)?;
         for (&vr, value) in vrs.iter().zip(values) {
             let (b, j) = self.variable(func, vr, storage)?;
-            self.store(func, b, j, value, &check)?;
+            self.admissible(func, b, j, value, &check)?;
+        }
+        for (&vr, value) in vrs.iter().zip(values) {
+            let (b, j) = self.table.lookup(vr).expect("checked above");
+            self.store(b, j, value);
         }
         self.core.dirty = true;
         Ok(Status::Ok)
     }
 
-    /// Writes element `j` of block `b` after the checks of a setter: causality and state, then
-    /// `check` (range, NaN, enumeration items).
-    fn store<T: Scalar>(
+    /// The checks of a setter for element `j` of block `b`: causality and state, then `check`
+    /// (range, NaN, enumeration items).
+    fn admissible<T: Scalar>(
         &mut self,
         func: Func,
         b: usize,
@@ -557,12 +579,13 @@ impl<M: Model> Instance<M> {
         let checked = settable.and_then(|()| {
             check(block, &self.table, value).map_err(|e| format!("\"{}\": {e}", name()))
         });
-        if let Err(e) = checked {
-            return Err(self.fail(func, e));
-        }
-        let slot = block.slot + j;
+        checked.map_err(|e| self.fail(func, e))
+    }
+
+    /// Writes element `j` of block `b` (after [`Instance::admissible`]).
+    fn store<T: Scalar>(&mut self, b: usize, j: usize, value: &T) {
+        let slot = self.table.blocks[b].slot + j;
         T::storage_mut(&mut self.core.values)[slot] = value.clone();
-        Ok(())
     }
 
     /// Outputs up to date for a read, except in Instantiated, where FMI 3.0 getters return the
@@ -726,13 +749,20 @@ impl<M: Model> Instance<M> {
             );
             return Err(self.fail(func, msg));
         }
-        let mut k = 0;
-        for &vr in vrs {
-            let (b, _) = self.table.lookup(vr).expect("checked by check_arrays");
-            for j in 0..self.table.blocks[b].len() {
-                self.store(func, b, j, &values[k], &check)?;
-                k += 1;
-            }
+        // Every value is checked before any is written: a refused call changes nothing.
+        let table = &self.table;
+        let elements: Vec<(usize, usize)> = vrs
+            .iter()
+            .flat_map(|&vr| {
+                let (b, _) = table.lookup(vr).expect("checked by check_arrays");
+                (0..table.blocks[b].len()).map(move |j| (b, j))
+            })
+            .collect();
+        for (&(b, j), value) in elements.iter().zip(values) {
+            self.admissible(func, b, j, value, &check)?;
+        }
+        for (&(b, j), value) in elements.iter().zip(values) {
+            self.store(b, j, value);
         }
         self.core.dirty = true;
         Ok(Status::Ok)
@@ -783,6 +813,7 @@ impl<M: Model> Instance<M> {
         if let Err(e) = result {
             return Err(self.fail(f, format!("step from t = {t} s by {h} s failed: {e}")));
         }
+        self.reachable(f, || format!("the step from t = {t} s by {h} s"))?;
         self.core.time = t + h;
         self.core.dirty = true;
         Ok(status)
@@ -851,6 +882,16 @@ impl<M: Model> Instance<M> {
 
     /// A decoded state's core, with this instance's handles, if everything in it is in range.
     fn admit(&self, mut core: Core<M>) -> Result<Core<M>, String> {
+        // Only a state this standard's GetFMUState could have taken: never one in Fatal (where
+        // nothing but FreeInstance works, not even Reset), nor for FMI 2.0 one in Error.
+        let get = self.func(Func::GetFMUstate);
+        if !get.allowed_in(core.lifecycle) {
+            return Err(format!(
+                "the FMU state is in state {}, where {} is refused: it was not taken from an instance (corrupted or crafted)",
+                core.lifecycle.name(self.standard),
+                get.c_name()
+            ));
+        }
         core.model.rebind(&self.core.model);
         let (have, want) = (&core.values, &self.initial.values);
         let lengths = |v: &Values| {
