@@ -13,6 +13,7 @@ import sys
 import time
 
 import numpy as np
+import psutil
 import pytest
 
 from conftest import ROOT, fmu_binaries, shoal_binary
@@ -142,6 +143,26 @@ def test_real_scheduler_two_workers_one_killed_equals_the_sequential_study(tmp_p
     assert without_wall_time(table(seq)) == without_wall_time(dist)
 
 
+def freeze(procs):
+    """SIGSTOPs each of `procs` that still runs; returns those held."""
+    held = []
+    for p in procs:
+        try:
+            p.suspend()
+            held.append(p)
+        except psutil.NoSuchProcess:
+            pass
+    return held
+
+
+def thaw(procs):
+    for p in procs:
+        try:
+            p.resume()
+        except psutil.NoSuchProcess:
+            pass
+
+
 def test_interrupt_and_resume_on_the_local_cluster_default(tmp_path):
     study = write_study(tmp_path, "[seeds]\nfrom = 1\nto = 10\n")
     out = tmp_path / "out"
@@ -151,7 +172,11 @@ def test_interrupt_and_resume_on_the_local_cluster_default(tmp_path):
     while len(outcome_mtimes(out) if (out / "runs").is_dir() else {}) < 3:
         assert driver.poll() is None and time.monotonic() < deadline, driver.communicate()
         time.sleep(0.05)
+    # The cluster's workers (and their shoal runs) are held while the interrupt is delivered:
+    # on a loaded machine the driver finished all 10 runs before a bare SIGINT took effect.
+    held = freeze(psutil.Process(driver.pid).children(recursive=True))
     driver.send_signal(signal.SIGINT)
+    thaw(held)
     _, err = driver.communicate(timeout=120)
     assert driver.returncode == 130, err
     # The default: a LocalCluster of one worker per core.
