@@ -164,7 +164,9 @@ def thaw(procs):
 
 
 def test_interrupt_and_resume_on_the_local_cluster_default(tmp_path):
-    study = write_study(tmp_path, "[seeds]\nfrom = 1\nto = 10\n")
+    # Runs enough that they cannot all end while the driver is being interrupted (10 short
+    # runs all ended before it, on a quiet machine too).
+    study = write_study(tmp_path, "[seeds]\nfrom = 1\nto = 40\n")
     out = tmp_path / "out"
     driver = subprocess.Popen(study_cmd(study, out), env=env(), stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True)
@@ -173,7 +175,7 @@ def test_interrupt_and_resume_on_the_local_cluster_default(tmp_path):
         assert driver.poll() is None and time.monotonic() < deadline, driver.communicate()
         time.sleep(0.05)
     # The cluster's workers (and their shoal runs) are held while the interrupt is delivered:
-    # on a loaded machine the driver finished all 10 runs before a bare SIGINT took effect.
+    # on a loaded machine the driver finished all its runs before a bare SIGINT took effect.
     held = freeze(psutil.Process(driver.pid).children(recursive=True))
     driver.send_signal(signal.SIGINT)
     thaw(held)
@@ -184,13 +186,13 @@ def test_interrupt_and_resume_on_the_local_cluster_default(tmp_path):
     assert "interrupted" in err and "resume" in err, err
     before = outcome_mtimes(out)
     written = table(out)
-    assert 3 <= len(written) < 10, written
+    assert 3 <= len(written) < 40, written
     assert {r["run_id"] for r in written} <= set(before)
     n_attempts = len(attempts(out))
     r = run_study(study, out)
     assert f"{len(before)} already done" in r.stderr, r.stderr
     final = table(out)
-    assert len(final) == 10 and all(r["status"] == "completed" for r in final)
+    assert len(final) == 40 and all(r["status"] == "completed" for r in final)
     # No run completed before the interrupt ran again.
     assert {k: v for k, v in outcome_mtimes(out).items() if k in before} == before
     assert not set(attempts(out)[n_attempts:]) & set(before)
