@@ -2,27 +2,15 @@
 //! serialised states and random setter sequences never panic or hang (cases:
 //! `SHOAL_FUZZ_CASES`, see README.md "Fuzzing").
 
-use fmu_auv::fmu::{AuvFmu, CONTROLLER_FILE};
+mod common;
+
+use fmu_auv::fmu::AuvFmu;
 use fmu_core::{ExportConfig, Instance, fuzz, guid::guid};
 
 /// A resources folder with the default configuration and shoal's controllers (the layout
 /// `shoal export` writes).
 fn resources() -> String {
-    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../controllers");
-    let part = |name: &str| -> serde_json::Value {
-        let text = std::fs::read_to_string(format!("{root}/{name}.json")).unwrap();
-        serde_json::from_str(&text).unwrap()
-    };
-    let controllers = serde_json::json!({
-        "inner": part("inner"),
-        "outer": part("outer"),
-        "planar_unicycle": part("planar"),
-    });
-    let dir = std::env::temp_dir().join(format!("fmu-auv-fuzz-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(dir.join("config.json"), r#"{"model": {}, "start": {}}"#).unwrap();
-    std::fs::write(dir.join(CONTROLLER_FILE), controllers.to_string()).unwrap();
-    format!("file://{}", dir.display())
+    format!("file://{}", common::resources_dir("fuzz").display())
 }
 
 fn maker() -> impl Fn() -> Instance<AuvFmu> {

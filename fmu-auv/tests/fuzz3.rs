@@ -7,27 +7,15 @@
 // binary), and the ones the fuzz emits beside them would not link.
 #![cfg(not(feature = "export"))]
 
-use fmu_auv::fmu::{AuvFmu, CONTROLLER_FILE};
+mod common;
+
+use fmu_auv::fmu::AuvFmu;
 use fmu_core::{ExportConfig, fuzz3, guid::guid};
 
 /// A resources folder with the default configuration and shoal's controllers (the layout
 /// `shoal export` writes), as FMI 3.0's native resourcePath.
 fn resources() -> String {
-    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../controllers");
-    let part = |name: &str| -> serde_json::Value {
-        let text = std::fs::read_to_string(format!("{root}/{name}.json")).unwrap();
-        serde_json::from_str(&text).unwrap()
-    };
-    let controllers = serde_json::json!({
-        "inner": part("inner"),
-        "outer": part("outer"),
-        "planar_unicycle": part("planar"),
-    });
-    let dir = std::env::temp_dir().join(format!("fmu-auv-fuzz3-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(dir.join("config.json"), r#"{"model": {}, "start": {}}"#).unwrap();
-    std::fs::write(dir.join(CONTROLLER_FILE), controllers.to_string()).unwrap();
-    format!("{}/", dir.display())
+    format!("{}/", common::resources_dir("fuzz3").display())
 }
 
 fmu_core::fuzz3_entry_points!(AuvFmu);
