@@ -174,7 +174,7 @@ fn check_flock(file: &Path, lines: &TomlLines, dim: usize, f: &FlockCfg) -> Resu
         dim,
         ..Default::default()
     };
-    let fields: [(&str, Option<f64>, &mut f64); 13] = [
+    let fields: [(&str, Option<f64>, &mut f64); 17] = [
         ("d", f.d, &mut p.d),
         ("r", f.r, &mut p.r),
         ("epsilon", f.epsilon, &mut p.epsilon),
@@ -188,6 +188,10 @@ fn check_flock(file: &Path, lines: &TomlLines, dim: usize, f: &FlockCfg) -> Resu
         ("vz_max", f.vz_max, &mut p.vz_max),
         ("tether_q", f.tether_q, &mut p.tether_q),
         ("tether_p", f.tether_p, &mut p.tether_p),
+        ("delta", f.delta, &mut p.delta),
+        ("d_safe", f.d_safe, &mut p.d_safe),
+        ("k_safe", f.k_safe, &mut p.k_safe),
+        ("reach", f.reach, &mut p.reach),
     ];
     for (name, value, slot) in fields {
         // `[flock.set]` reaches the same parameter, after the named keys.

@@ -165,6 +165,9 @@ fmu_core::variables! {
             .start(dp.coupling)
             .doc("reference (the default: the filter on its own q, p; stable with vehicles slower than the filter) or measured (the paper's eq. 9); both identical under perfect tracking; see the crate docs"),
         delta: Var<f64> = param("delta", "m", dp.delta, "reference coupling: dead-zone radius of the tethers, which act on q_ref - x (m) and p_ref - v (m/s) only beyond it; unused by measured"),
+        d_safe: Var<f64> = param("d_safe", "m", dp.d_safe, "safety distance the vehicles' short-range repulsion keeps, on their measured x, v in both couplings (acts within 2 d_safe; default 2.5 Hippocampus lengths); 0 = none (the paper)"),
+        k_safe: Var<f64> = param("k_safe", "1/s2", dp.k_safe, "stiffness k of that repulsion: k d_safe at d_safe, 4 k d_safe at coincidence, approach damped at 2 sqrt(k); a push below k d_safe per agent cannot hold a pair closer than d_safe"),
+        reach: Var<f64> = param("reach", "m", dp.reach, "lag |q_ref - x| beyond which a reference slows down to wait for its vehicle (q_ref' = sigma p_ref, sigma falling from 1 at reach to 0 at 2 reach); 0 = never (the paper)"),
         q0: Var<f64> = Decl::real("agent[{}].q0[{}]")
             .shape(&[n, 3])
             .parameter()
@@ -322,6 +325,9 @@ impl FlockFmu {
             tether_p: v.tether_p.get(values),
             coupling: v.coupling.get(values),
             delta: v.delta.get(values),
+            d_safe: v.d_safe.get(values),
+            k_safe: v.k_safe.get(values),
+            reach: v.reach.get(values),
             substep: Params::default().substep,
             dim: self.config.dim,
             obstacles,

@@ -73,6 +73,7 @@ pub mod fmu;
 pub mod graph;
 pub mod neighbors;
 pub mod network;
+pub mod safety;
 pub mod sigma;
 pub mod stability;
 pub mod theorem2;

@@ -81,6 +81,7 @@
 
 use crate::error::FlockError;
 use crate::neighbors::{CellGrid, diff};
+use crate::safety::Repulsion;
 use crate::sigma::{AlphaKernel, rho_h, sigma_norm, sigma_norm_sq, sigma1};
 use nalgebra::{Matrix2, Matrix4};
 use serde::{Deserialize, Serialize};
@@ -186,6 +187,19 @@ impl Coupling {
     /// The item name.
     pub fn name(self) -> &'static str {
         Self::ITEMS[self.item() as usize - 1].0
+    }
+}
+
+/// The progress `sigma` of a reference that lags its vehicle by `lag` [m]: 1 up to `reach`,
+/// falling linearly to 0 at `2 reach` (`reach = 0`: always 1, the paper's filter). The part of
+/// the reference velocity that leads away from the vehicle is scaled by it at the end of every
+/// step ([`finish_agent`]): a virtual target that slows while its vehicle lags, as in
+/// coordinated path following.
+pub fn progress(lag: f64, reach: f64) -> f64 {
+    if reach > 0.0 && lag > reach {
+        (2.0 - lag / reach).max(0.0)
+    } else {
+        1.0
     }
 }
 
@@ -295,6 +309,19 @@ pub struct Params {
     pub delta: f64,
     /// 2 (planar) or 3.
     pub dim: usize,
+    /// Safety distance d_safe [m] the vehicles' short-range repulsion keeps ([`crate::safety`]);
+    /// 0 = none (the paper's filter). The default 1 m is 2.5 Hippocampus lengths (0.4 m): two
+    /// hulls touch at 0.4 m between centres, the rest is the vehicles' tracking error.
+    #[serde(default)]
+    pub d_safe: f64,
+    /// Stiffness k [1/s^2] of that repulsion: an outside force of up to k d_safe per agent
+    /// cannot push a pair closer than d_safe.
+    #[serde(default)]
+    pub k_safe: f64,
+    /// Lag |q - x| [m] beyond which a reference slows down to wait for its vehicle, standing
+    /// still from twice it on (`progress`); 0 = never (the paper's filter).
+    #[serde(default)]
+    pub reach: f64,
     /// Beta-agent obstacles; none by default.
     pub obstacles: Vec<Obstacle>,
     /// Constants of the obstacle terms (unused when there are none).
@@ -320,6 +347,9 @@ impl Default for Params {
             tether_p: 0.0,
             coupling: Coupling::default(),
             delta: 0.0,
+            d_safe: 1.0,
+            k_safe: 1.0,
+            reach: 1.0,
             dim: 3,
             obstacles: Vec::new(),
             beta: BetaParams::default(),
@@ -406,6 +436,19 @@ impl Params {
             self.delta,
             self.delta >= 0.0,
             "must be >= 0 m (0 = the tethers act on every offset)",
+        )?;
+        check(
+            "d_safe",
+            self.d_safe,
+            self.d_safe >= 0.0,
+            "must be >= 0 m (0 = no repulsion)",
+        )?;
+        check("k_safe", self.k_safe, self.k_safe >= 0.0, "must be >= 0")?;
+        check(
+            "reach",
+            self.reach,
+            self.reach >= 0.0,
+            "must be >= 0 m (0 = the references never wait)",
         )?;
         check(
             "dim",
@@ -525,13 +568,39 @@ pub fn carried_value(f: f64, grad: &[f64; 3], hess: &[f64; 6], e: &[f64; 3]) -> 
     (0..3).fold(f, |acc, k| acc + e[k] * (grad[k] + 0.5 * he[k]))
 }
 
+fn norm(z: &[f64; 3]) -> f64 {
+    (z[0] * z[0] + z[1] * z[1] + z[2] * z[2]).sqrt()
+}
+
 /// The end of an agent's held step: `q` is advanced already, `next` is the new `p` before the
-/// speed limits; a cut velocity enters `q` by the trapezoid rule (with no tether, q advances by
-/// h (p + next) / 2).
-fn finish_agent(params: &Params, h: f64, q: &mut [f64; 3], p: &mut [f64; 3], mut next: [f64; 3]) {
+/// limits, `lag` is `q - x` at the step start. The part of `next` leading away from the vehicle
+/// is scaled by the [`progress`] of the lag, then the speed limits act; a cut velocity enters
+/// `q` by the trapezoid rule (with no tether, q advances by h (p + next) / 2).
+fn finish_agent(
+    params: &Params,
+    h: f64,
+    q: &mut [f64; 3],
+    p: &mut [f64; 3],
+    mut next: [f64; 3],
+    lag: &[f64; 3],
+) {
     let dims = if params.planar() { 2 } else { 3 };
     let free = next;
-    if params.limit_speed(&mut next) {
+    let mut cut = false;
+    let len = norm(lag);
+    let sigma = progress(len, params.reach);
+    if sigma < 1.0 {
+        let u = lag.map(|c| c / len);
+        let away = next[0] * u[0] + next[1] * u[1] + next[2] * u[2];
+        if away > 0.0 {
+            for k in 0..dims {
+                next[k] -= (1.0 - sigma) * away * u[k];
+            }
+            cut = true;
+        }
+    }
+    cut |= params.limit_speed(&mut next);
+    if cut {
         for k in 0..dims {
             q[k] += 0.5 * h * (next[k] - free[k]);
         }
@@ -560,6 +629,15 @@ impl Dynamics {
             params,
             kernel,
             d_beta_sigma,
+        })
+    }
+
+    /// The vehicles' short-range repulsion ([`crate::safety`]), if it is on.
+    pub fn repulsion(&self) -> Option<Repulsion> {
+        let p = &self.params;
+        (p.d_safe > 0.0 && p.k_safe > 0.0).then_some(Repulsion {
+            d_safe: p.d_safe,
+            gain: p.k_safe,
         })
     }
 
@@ -735,6 +813,9 @@ pub struct Network {
     flocked_v: Vec<[f64; 3]>,
     #[serde(skip)]
     grid: CellGrid,
+    /// The repulsion's neighbour grid, over the measured positions at its shorter range.
+    #[serde(skip)]
+    safety_grid: CellGrid,
     #[serde(skip)]
     acc: Vec<[f64; 3]>,
     #[serde(skip)]
@@ -760,6 +841,7 @@ impl Network {
             flocked_x: Vec::new(),
             flocked_v: Vec::new(),
             grid: CellGrid::new(),
+            safety_grid: CellGrid::new(),
             acc: vec![[0.0; 3]; n],
             scratch: Rk4Scratch::default(),
         })
@@ -873,14 +955,18 @@ impl Network {
                 self.flocked_x.extend_from_slice(m.x);
                 self.flocked_v.clear();
                 self.flocked_v.extend_from_slice(m.v);
+                if let Some(r) = self.dynamics.repulsion() {
+                    r.add(&mut self.safety_grid, m.x, m.v, planar, &mut self.acc);
+                }
                 let held = HeldStep::new(h, params.tether_q, params.tether_p);
                 let agents = self.q.iter_mut().zip(self.p.iter_mut()).zip(&self.acc);
                 for (((q, p), a), (x, v)) in agents.zip(m.x.iter().zip(m.v)) {
+                    let lag = diff(x, q, planar);
                     let mut next = [0.0; 3];
                     for k in 0..dims {
                         (q[k], next[k]) = held.advance(q[k], p[k], x[k], v[k], a[k]);
                     }
-                    finish_agent(params, h, q, p, next);
+                    finish_agent(params, h, q, p, next, &lag);
                 }
             }
             Coupling::Reference => {
@@ -899,20 +985,26 @@ impl Network {
                     m.hess,
                     &mut self.acc,
                 );
+                // The repulsion sees the vehicles, not the references: references apart do
+                // not keep lagging vehicles apart.
+                if let Some(r) = self.dynamics.repulsion() {
+                    r.add(&mut self.safety_grid, m.x, m.v, planar, &mut self.acc);
+                }
                 // The tether terms are held too (evaluated at the step start), so the step is
                 // the double integrator's under constant inputs.
                 let held = HeldStep::new(h, 0.0, 0.0);
                 let (tq, tp, delta) = (params.tether_q, params.tether_p, params.delta);
                 let agents = self.q.iter_mut().zip(self.p.iter_mut()).zip(&self.acc);
                 for (((q, p), a), (x, v)) in agents.zip(m.x.iter().zip(m.v)) {
-                    let eq = dead_zone(diff(x, q, planar), delta, planar);
+                    let lag = diff(x, q, planar);
+                    let eq = dead_zone(lag, delta, planar);
                     let ep = dead_zone(diff(v, p, planar), delta, planar);
                     let mut next = [0.0; 3];
                     for k in 0..dims {
                         (q[k], next[k]) =
                             held.advance_inputs(q[k], p[k], -tq * eq[k], a[k] - tp * ep[k]);
                     }
-                    finish_agent(params, h, q, p, next);
+                    finish_agent(params, h, q, p, next, &lag);
                 }
             }
         }
@@ -1006,6 +1098,16 @@ impl Network {
                 &s.hess,
                 &mut s.kp[stage],
             );
+            if let Some(r) = self.dynamics.repulsion() {
+                let planar = self.dynamics.params.planar();
+                r.add(
+                    &mut self.safety_grid,
+                    &s.qs,
+                    &s.ps,
+                    planar,
+                    &mut s.kp[stage],
+                );
+            }
         }
         for i in 0..n {
             for k in 0..dims {

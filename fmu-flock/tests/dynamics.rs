@@ -179,8 +179,11 @@ fn energy_never_increases_with_perfect_tracking_in_the_convex_field() {
 #[test]
 fn zero_order_hold_step_is_exact_and_converges_to_the_closed_loop() {
     // Eq. (9): with every force at the held inputs, one step of h equals ten of h/10.
+    // The held x lie anywhere in the box, metres from their references: waiting references
+    // (`reach`), a projection at each step end like the speed limits, are off here.
     let params = Params {
         coupling: Coupling::Measured,
+        reach: 0.0,
         ..Params::default()
     };
     let mut rng = common::rng(11);
@@ -524,6 +527,8 @@ fn the_tethers_hold_the_reference_of_a_vehicle_that_does_not_move() {
             tether_q,
             tether_p,
             coupling: Coupling::Measured,
+            // The tethers alone (the references' waiting is tests/safety.rs's).
+            reach: 0.0,
             ..Params::default()
         };
         let mut net = Network::new(params, vec![[0.0; 3]], vec![[0.0; 3]]).unwrap();

@@ -182,6 +182,9 @@ impl Loaded {
                 ("tether_q", flock.tether_q),
                 ("tether_p", flock.tether_p),
                 ("delta", flock.delta),
+                ("d_safe", flock.d_safe),
+                ("k_safe", flock.k_safe),
+                ("reach", flock.reach),
                 ("theorem2.gamma_out", flock.gamma_out),
                 ("theorem2.c_F", Some(field.c_f)),
             ] {

@@ -180,6 +180,14 @@ pub struct FlockCfg {
     pub coupling: Option<String>,
     /// Tether dead zone (m).
     pub delta: Option<f64>,
+    /// The vehicles' safety distance [m] and the stiffness [1/s^2] of its repulsion
+    /// (flock.fmu's `d_safe`, `k_safe`; absent: the FMU's defaults, 1 m and 1 1/s^2).
+    pub d_safe: Option<f64>,
+    /// Repulsion stiffness (1/s^2).
+    pub k_safe: Option<f64>,
+    /// Lag [m] beyond which a reference waits for its vehicle (flock.fmu's `reach`; absent:
+    /// its default, 1 m).
+    pub reach: Option<f64>,
     /// Tracking performance of the vehicles, for the Theorem 2 margin (paper: 4.06).
     pub gamma_out: Option<f64>,
     #[serde(default)]
