@@ -3,9 +3,13 @@
 //! maxima and sums for the summary, and a thinned history (every k-th row, k doubling as the
 //! run grows) for the plots.
 
-use crate::results::{groups, min_pairwise};
+use crate::results::{dist, groups, min_pairwise};
 use crate::scenario::Loaded;
-use crate::simulate::{position_columns, sources_at};
+use crate::scenario::VehicleModel;
+use crate::simulate::{flock_value, position_columns, sources_at};
+
+/// Distance [m] of a group's centroid from its source within which `time_to_0_5m` counts.
+const NEAR: f64 = 0.5;
 
 /// Values (f64) the plot history may hold: 16 MiB. The 20-agent scenarios keep every row of
 /// a 600 s run at 0.1 s (6001 rows of 62 values); 100,000 agents keep a few rows.
@@ -83,10 +87,30 @@ pub struct Digest {
     lambda2_col: Option<usize>,
     links_col: Option<usize>,
     track_col: Option<usize>,
+    /// Per agent: its reference position, its reference velocity, its vehicle's velocity.
+    ref_cols: Vec<[Option<usize>; 3]>,
+    p_ref_cols: Vec<[Option<usize>; 3]>,
+    velocity_cols: Vec<[Option<usize>; 3]>,
+    /// The flock's safety distance d_safe [m].
+    d_safe: f64,
+    /// The previous row's time (s).
+    t_prev: Option<f64>,
     /// Positions at the last row.
     pub last: Vec<[f64; 3]>,
     pub min_pair: f64,
+    pub min_pair_after_5s: f64,
     pub min_pair_after_20s: f64,
+    /// Time [s] some vehicle pair spent closer than d_safe.
+    pub below_d_safe_s: f64,
+    /// Largest distance [m] of a vehicle from its reference after the first 20 s.
+    pub max_lag_after_20s: f64,
+    /// The time [s] from which every group's centroid stayed within `NEAR` of its source,
+    /// up to the last row (None while it is not).
+    pub near_since: Option<f64>,
+    /// Per agent, from `t_half` on: sums of |p_ref|^2 and of the vehicle's |v|^2, and the rows.
+    ref_speed_sq: Vec<f64>,
+    speed_sq: Vec<f64>,
+    late_rows: u64,
     pub lambda2_last: Option<f64>,
     pub lambda2_min: Option<f64>,
     pub links_last: Option<f64>,
@@ -108,9 +132,21 @@ impl Digest {
             lambda2_col: None,
             links_col: None,
             track_col: None,
+            ref_cols: Vec::new(),
+            p_ref_cols: Vec::new(),
+            velocity_cols: Vec::new(),
+            d_safe: flock_value(loaded, "d_safe", |f| f.d_safe, |p| p.d_safe),
+            t_prev: None,
             last: Vec::new(),
             min_pair: f64::INFINITY,
+            min_pair_after_5s: f64::INFINITY,
             min_pair_after_20s: f64::INFINITY,
+            below_d_safe_s: 0.0,
+            max_lag_after_20s: 0.0,
+            near_since: None,
+            ref_speed_sq: vec![0.0; loaded.scenario.agents],
+            speed_sq: vec![0.0; loaded.scenario.agents],
+            late_rows: 0,
             lambda2_last: None,
             lambda2_min: None,
             links_last: None,
@@ -127,6 +163,19 @@ impl Digest {
             .iter()
             .map(|c| [col(&c[0]), col(&c[1]), col(&c[2])])
             .collect();
+        let triples = |name: &dyn Fn(usize, usize) -> String| -> Vec<[Option<usize>; 3]> {
+            (0..self.loaded.scenario.agents)
+                .map(|i| [1, 2, 3].map(|k| col(&name(i, k))))
+                .collect()
+        };
+        self.ref_cols = triples(&|i, k| format!("flock.agent[{}].q_ref[{k}]", i + 1));
+        self.p_ref_cols = triples(&|i, k| format!("flock.agent[{}].p_ref[{k}]", i + 1));
+        let vehicles = self.loaded.vehicle_names();
+        self.velocity_cols = if self.loaded.scenario.vehicles.model == VehicleModel::Perfect {
+            self.p_ref_cols.clone()
+        } else {
+            triples(&|i, k| format!("{}.v[{k}]", vehicles[i]))
+        };
         self.lambda2_col = col("flock.lambda2");
         self.links_col = col("flock.links");
         self.track_col = self.loaded.scenario.helix.as_ref().and_then(|_| {
@@ -150,8 +199,44 @@ impl Digest {
         let dim = s.dim;
         let pair = min_pairwise(&pos, dim);
         self.min_pair = self.min_pair.min(pair);
-        if t >= s.experiment.start + 20.0 {
+        let since = t - s.experiment.start;
+        if since >= 5.0 {
+            self.min_pair_after_5s = self.min_pair_after_5s.min(pair);
+        }
+        if pair < self.d_safe
+            && let Some(prev) = self.t_prev
+        {
+            self.below_d_safe_s += t - prev;
+        }
+        self.t_prev = Some(t);
+        let triple = |c: &[Option<usize>; 3]| c.map(|i| i.map_or(f64::NAN, |i| values[i]));
+        if since >= 20.0 {
             self.min_pair_after_20s = self.min_pair_after_20s.min(pair);
+            for (x, c) in pos.iter().zip(&self.ref_cols) {
+                let lag = dist(x, &triple(c), dim);
+                // NaN (no reference column: no flock) never counts.
+                self.max_lag_after_20s = self.max_lag_after_20s.max(lag);
+            }
+        }
+        let sources = sources_at(&self.loaded, t);
+        let (_, centroids, _) = groups(&pos, &sources, dim);
+        if !sources.is_empty() && centroids.iter().all(|c| *c <= NEAR) {
+            self.near_since.get_or_insert(t);
+        } else {
+            self.near_since = None;
+        }
+        if t >= self.t_half {
+            self.late_rows += 1;
+            let speed_sq = |c: &[Option<usize>; 3]| {
+                let v = triple(c);
+                (0..dim).map(|k| v[k] * v[k]).sum::<f64>()
+            };
+            for (sum, c) in self.ref_speed_sq.iter_mut().zip(&self.p_ref_cols) {
+                *sum += speed_sq(c);
+            }
+            for (sum, c) in self.speed_sq.iter_mut().zip(&self.velocity_cols) {
+                *sum += speed_sq(c);
+            }
         }
         let lambda2 = self.lambda2_col.map(|i| values[i]);
         if let Some(l) = lambda2 {
@@ -169,9 +254,8 @@ impl Digest {
             self.track_n += 1;
         }
         if t >= self.t_half {
-            let (_, c, _) = groups(&pos, &sources_at(&self.loaded, t), dim);
-            for (w, c) in self.worst_second_half.iter_mut().zip(c) {
-                *w = w.max(c);
+            for (w, c) in self.worst_second_half.iter_mut().zip(&centroids) {
+                *w = w.max(*c);
             }
         }
         self.history.push(Sample {
@@ -181,6 +265,29 @@ impl Digest {
             track_error: track.unwrap_or(f64::NAN),
         });
         self.last = pos;
+    }
+
+    /// The median over the agents of the RMS reference speed |p_ref| and of the RMS vehicle
+    /// speed over the second half (from `t_half` on) [m/s]; None without such rows.
+    pub fn median_rms_speeds_second_half(&self) -> (Option<f64>, Option<f64>) {
+        let median = |sums: &[f64]| -> Option<f64> {
+            let mut rms: Vec<f64> = sums
+                .iter()
+                .map(|s| (s / self.late_rows as f64).sqrt())
+                .filter(|v| v.is_finite())
+                .collect();
+            if self.late_rows == 0 || rms.is_empty() {
+                return None;
+            }
+            rms.sort_by(f64::total_cmp);
+            let n = rms.len();
+            Some(if n % 2 == 1 {
+                rms[n / 2]
+            } else {
+                0.5 * (rms[n / 2 - 1] + rms[n / 2])
+            })
+        };
+        (median(&self.ref_speed_sq), median(&self.speed_sq))
     }
 
     /// Whether the rows have flock.lambda2 / the first vehicle's track_error (helix).

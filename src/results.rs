@@ -365,8 +365,26 @@ pub struct Summary {
     pub group_sizes: Vec<usize>,
     /// Smallest distance between two agents over the run (m).
     pub min_pairwise_distance: f64,
-    /// The same after the first 20 s (the planar criterion).
+    /// The same after the first 5 s (m).
+    pub min_pairwise_distance_after_5s: f64,
+    /// The same after the first 20 s (m).
     pub min_pairwise_distance_after_20s: f64,
+    /// The flock's safety distance d_safe (m).
+    pub d_safe: f64,
+    /// The time some pair spent closer than d_safe (s).
+    pub time_below_d_safe_s: f64,
+    /// Largest distance of a vehicle from its reference after the first 20 s (m).
+    pub max_reference_lag_after_20s: f64,
+    /// The time from which every group's centroid stayed within 0.5 m of its source to the
+    /// end (s); null when it did not end there.
+    pub time_to_0_5m_s: Option<f64>,
+    /// Median over the agents of the RMS reference speed |p_ref| over the second half of the
+    /// run, from (start + stop) / 2 on (m/s).
+    pub median_rms_p_ref_second_half: Option<f64>,
+    /// The same of the vehicles' speeds (m/s).
+    pub median_rms_speed_second_half: Option<f64>,
+    /// Connected components of the final proximity graph (links shorter than r).
+    pub components_final: usize,
     /// Per source: the group of agents nearest to it at the end.
     pub groups: Vec<GroupReport>,
     /// Algebraic connectivity of the final proximity graph.
@@ -497,6 +515,27 @@ pub fn hull_margin(h: &[[f64; 2]], x: [f64; 2]) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// The connected components of the graph of `p` with links shorter than r (0 without agents).
+pub fn components(p: &[[f64; 3]], r: f64, dim: usize) -> usize {
+    let mut label: Vec<usize> = (0..p.len()).collect();
+    fn root(label: &mut [usize], mut i: usize) -> usize {
+        while label[i] != i {
+            label[i] = label[label[i]];
+            i = label[i];
+        }
+        i
+    }
+    for i in 0..p.len() {
+        for j in i + 1..p.len() {
+            if dist(&p[i], &p[j], dim) < r {
+                let (a, b) = (root(&mut label, i), root(&mut label, j));
+                label[a] = b;
+            }
+        }
+    }
+    (0..p.len()).filter(|&i| root(&mut label, i) == i).count()
+}
+
 /// Whether the agents `members` form a connected graph with links shorter than r.
 pub fn connected(p: &[[f64; 3]], members: &[usize], r: f64, dim: usize) -> bool {
     if members.is_empty() {
@@ -625,6 +664,9 @@ mod tests {
         assert!(centroid[0].abs() < 1e-12 && (centroid[1] - 1.0).abs() < 1e-12);
         assert_eq!(nearest, vec![1.0, 1.0, 1.0]);
         assert!(connected(&p, &[0, 1], 2.5, 3) && !connected(&p, &[0, 1, 2], 2.5, 3));
+        assert_eq!(components(&p, 2.5, 3), 2);
+        assert_eq!(components(&p, 1e9, 3), 1);
+        assert_eq!(components(&[], 2.5, 3), 0);
         // Planar distances ignore z.
         assert_eq!(dist(&[0.0, 0.0, 5.0], &[3.0, 4.0, -5.0], 2), 5.0);
         assert_eq!(min_pairwise(&p, 3), 2.0);

@@ -10,7 +10,7 @@ use crate::digest::Digest;
 use crate::error::{CliError, CliResult};
 use crate::master::{self, Coupling, InitialInputs, Observer, Options, Outcome, Status, interrupt};
 use crate::results::{Recorder, Summary, SummaryFile, groups};
-use crate::scenario::{self, FmuPaths, Loaded, VehicleModel};
+use crate::scenario::{self, FlockCfg, FmuPaths, Loaded, VehicleModel};
 
 /// What `shoal simulate` was asked.
 #[derive(Debug, Clone)]
@@ -122,12 +122,25 @@ fn theorem2(loaded: &Loaded) -> Option<fmu_flock::theorem2::Theorem2> {
 
 /// Interaction range r of the scenario's flock (links are pairs closer than r).
 pub fn flock_range(loaded: &Loaded) -> f64 {
-    loaded
-        .scenario
-        .flock
-        .as_ref()
-        .and_then(|f| f.r)
-        .unwrap_or(fmu_flock::Params::default().r)
+    flock_value(loaded, "r", |f| f.r, |p| p.r)
+}
+
+/// A real parameter of flock.fmu as the scenario sets it: `[flock.set] NAME`, else the named
+/// key `named` picks, else flock.fmu's default (`default` picks it from `fmu_flock::Params`).
+pub fn flock_value(
+    loaded: &Loaded,
+    name: &str,
+    named: impl Fn(&FlockCfg) -> Option<f64>,
+    default: impl Fn(&fmu_flock::Params) -> f64,
+) -> f64 {
+    let flock = loaded.scenario.flock.as_ref();
+    let set = flock.and_then(|f| match f.set.get(name) {
+        Some(toml::Value::Float(x)) => Some(*x),
+        Some(toml::Value::Integer(i)) => Some(*i as f64),
+        _ => None,
+    });
+    set.or_else(|| flock.and_then(named))
+        .unwrap_or_else(|| default(&fmu_flock::Params::default()))
 }
 
 /// What a run is, for its summary.
@@ -385,7 +398,15 @@ impl RunEnd {
             centroid_distance_max_second_half: Vec::new(),
             group_sizes: Vec::new(),
             min_pairwise_distance: f64::NAN,
+            min_pairwise_distance_after_5s: f64::NAN,
             min_pairwise_distance_after_20s: f64::NAN,
+            d_safe: f64::NAN,
+            time_below_d_safe_s: f64::NAN,
+            max_reference_lag_after_20s: f64::NAN,
+            time_to_0_5m_s: None,
+            median_rms_p_ref_second_half: None,
+            median_rms_speed_second_half: None,
+            components_final: 0,
             groups: Vec::new(),
             lambda2_final: None,
             lambda2_min: None,
@@ -447,7 +468,17 @@ fn scenario_summary(s: &mut Summary, loaded: &Loaded, d: &Digest, end: f64) {
     s.centroid_distance_max_second_half = d.worst_second_half.clone();
     s.group_sizes = sizes;
     s.min_pairwise_distance = d.min_pair;
+    s.min_pairwise_distance_after_5s = d.min_pair_after_5s;
     s.min_pairwise_distance_after_20s = d.min_pair_after_20s;
+    s.d_safe = flock_value(loaded, "d_safe", |f| f.d_safe, |p| p.d_safe);
+    s.time_below_d_safe_s = d.below_d_safe_s;
+    s.max_reference_lag_after_20s = d.max_lag_after_20s;
+    s.time_to_0_5m_s = d.near_since;
+    (
+        s.median_rms_p_ref_second_half,
+        s.median_rms_speed_second_half,
+    ) = d.median_rms_speeds_second_half();
+    s.components_final = crate::results::components(&s.final_positions, flock_range(loaded), dim);
     s.lambda2_final = d.lambda2_last;
     s.lambda2_min = d.lambda2_min;
     s.links_final = d.links_last;
