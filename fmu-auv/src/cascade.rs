@@ -42,7 +42,9 @@
 //!   more, and is bounded at 0.2 m.
 //!   Below `STATION_ENTER` of reference speed (until above `STATION_LEAVE`) the loop keeps
 //!   station instead ([`crate::station`]): outputs from the centre of gravity's error directly,
-//!   driving both ways, which the handle point cannot do at rest.
+//!   driving both ways, which the handle point cannot do at rest, and on a still reference in
+//!   still water settling by a plan of turns made at rest and straight legs, which comes to
+//!   rest on it.
 //!   The guide's rate of turn is estimated from its velocity through the water (`turn_rate`)
 //!   and fed forward: the trailer turns with it, the rates get it, the handle reference points
 //!   where the axis points in that steady turn (into it by the sideslip angle, `steady_turn`)
@@ -234,11 +236,11 @@ impl BodyAux {
         }
     }
 
-    /// The layout of `to_vec`: 23 numbers.
-    pub const LEN: usize = 23;
+    /// The layout of `to_vec`: the numbers of its parts.
+    pub const LEN: usize = 2 + 3 + 3 + 3 + Station::LEN + 3 + 3 + 1;
 
     /// The state as [`Self::LEN`] numbers for an FMU state snapshot: attitude_ref, direction,
-    /// guide, integral, the station's 5 (`Station::to_array`), water_prev, turn, curve as 0/1.
+    /// guide, integral, the station's (`Station::to_array`), water_prev, turn, curve as 0/1.
     pub fn to_vec(self) -> Vec<f64> {
         let mut v = Vec::with_capacity(Self::LEN);
         v.extend_from_slice(&self.attitude_ref);
@@ -258,15 +260,16 @@ impl BodyAux {
             return None;
         }
         let three = |i: usize| [v[i], v[i + 1], v[i + 2]];
+        let s = 11 + Station::LEN;
         Some(Self {
             attitude_ref: [v[0], v[1]],
             direction: three(2),
             guide: three(5),
             integral: three(8),
-            station: Station::from_array([v[11], v[12], v[13], v[14], v[15]]),
-            water_prev: three(16),
-            turn: three(19),
-            curve: v[22] != 0.0,
+            station: Station::from_array(v[11..s].try_into().ok()?),
+            water_prev: three(s),
+            turn: three(s + 3),
+            curve: v[s + 6] != 0.0,
         })
     }
 }
@@ -395,10 +398,9 @@ impl Cascade {
             }
             OuterFrame::Body { handle } => {
                 if self.station_keeps(x, p) {
-                    let y =
-                        self.aux
-                            .station
-                            .command(x, q, p, c, self.aux.attitude_ref, &self.limits);
+                    let station = &mut self.aux.station;
+                    station.tick(self.outer.model.period);
+                    let y = station.command(x, q, p, c, self.aux.attitude_ref, &self.limits);
                     // The rates change by at most `STATION_RATE_SLEW`: a yaw rate reversed at
                     // once saturated the rotors for a moment (measured: 0.05 s after 30 s).
                     let slew = STATION_RATE_SLEW * self.outer.model.period;

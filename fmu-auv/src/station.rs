@@ -20,6 +20,36 @@
 //!   (nose-up forward and nose-down in reverse both climb), instead of circling;
 //! - within `HOLD_IN` of the reference it holds: level, heading kept, surge to the reference's
 //!   speed, and damping acts; it re-approaches once `HOLD_OUT` away (hysteresis).
+//!
+//! # Settling on a still reference (`Station::settle`)
+//! That continuous approach does not come to rest on a still reference: it arrived within
+//! ~9 cm and then ran a limit cycle ~2 cm off (u ~ 0, v ~ -1.6 mm/s, r ~ 0.087 rad/s for
+//! good), the heading chasing the aim while the surge loop held u = 0, so its thrust was the
+//! centripetal force of a circle. Nor can a drift just be left to the damping: Table 1's is
+//! purely quadratic, so a sway v0 decays like 1/t and carries the vehicle
+//! (m22/d_v) ln(1 + d_v v0 t / m22) on without bound (m22/d_v = 0.24 m; 5e-5 m/s of heave
+//! moved a held vehicle 1.3 cm in 300 s). So once the reference and the water are still
+//! (below `STILL_ENTER`, until above `STILL_LEAVE`) the mode flies a small plan of discrete
+//! phases (`Phase`), each a simple loop, the next chosen only when one ends:
+//! - Brake: the surge braked to rest. While there is momentum to have a direction, the axis
+//!   (heading and pitch) follows its line: with the axis on it there is no sway or heave, so
+//!   nothing is left across the axis once the surge is stopped.
+//! - Align (a drift across the axis left at rest): turn in place, coasting (no thrust), to the
+//!   momentum's line, then brake again. Coasting, the momentum keeps its direction in the
+//!   water while the body turns under it; braking while turning holds the sway in body axes.
+//! - Turn: at rest, turn in place, coasting, to the attitude of the next leg (`plan_leg`):
+//!   straight at the reference ahead or astern, whichever turn is smaller (at most 90
+//!   degrees), or, steeper than the pitch the vehicle holds, the first of two legs at
+//!   +-pitch in the vertical plane of the horizontal error (ahead nose-up, then astern
+//!   nose-down: both climb). At rest a turn makes no sway: m22 v' = -m11 u r needs u.
+//! - Drive: the leg along the axis, a speed profile on the distance to its end, the attitude
+//!   on the momentum's line as in Brake (no turning to speak of, so no sway is made); a long
+//!   leg ends `FINAL_LEG` short, so the heading's error is taken out by a small turn.
+//! - Hold, once at rest within `SETTLE_HOLD_IN`: the attitude kept, no turn at all, only the
+//!   error along the axis regulated; left only beyond `SETTLE_HOLD_OUT`, for Brake and a new
+//!   plan.
+//! A reference creeping faster than `STILL_LEAVE`, or a current, is left to the continuous
+//! approach, which follows it smoothly (a plan would move in steps).
 
 use std::f64::consts::PI;
 
@@ -68,6 +98,88 @@ const ALIGNED: f64 = 0.1;
 /// fades in up to twice it.
 const LATERAL_HOLD: f64 = 0.01;
 
+/// Reference and current speeds [m/s] below which the mode settles by a plan (`settle`), and
+/// above which it approaches continuously again. A reference creeping faster is followed
+/// smoothly by the approach; one this slow moves under 2 cm in the time a correction takes.
+const STILL_ENTER: f64 = 5e-4;
+const STILL_LEAVE: f64 = 1e-3;
+/// Settling: distances [m] from the reference within which the vehicle holds, and beyond which
+/// it plans again (the bar is 5 cm).
+const SETTLE_HOLD_IN: f64 = 0.01;
+const SETTLE_HOLD_OUT: f64 = 0.025;
+/// Settling: largest surge speed [m/s] of the hold.
+const HOLD_SPEED: f64 = 0.02;
+/// Settling: surge [m/s] and horizontal speed across the axis [m/s] below which the vehicle
+/// counts as stopped, and body rates [rad/s] below which it counts as turned. Under quadratic
+/// damping a drift v0 across the axis carries the vehicle (m22/d_v) ln(1 + d_v v0 t / m22)
+/// on: 0.24 m ln(1 + 0.0033) = 0.8 mm over 800 s for 1e-6 m/s.
+const U_STOP: f64 = 2e-5;
+const ACROSS_STOP: f64 = 1e-5;
+const RATE_STOP: f64 = 3e-4;
+/// Settling: horizontal momentum [kg m/s] below which its direction is not followed (2 mm/s
+/// of surge).
+const MOMENTUM_MIN: f64 = 5e-3;
+/// Settling: attitude errors [rad] at which a turn ends.
+const PITCH_DONE: f64 = 2e-3;
+const YAW_DONE: f64 = 1e-3;
+/// Settling: the longest a brake or a turn lasts [s] before the plan moves on regardless.
+const BRAKE_TIME: f64 = 30.0;
+const TURN_TIME: f64 = 30.0;
+/// Settling: distance [m] short of its end at which a leg counts as done.
+const LEG_DONE: f64 = 0.002;
+/// Settling: horizontal distance [m] below which the reference's bearing is not used.
+const BEARING_MIN: f64 = 0.005;
+/// Settling: share of the pitch limit up to which a leg runs straight at the reference.
+const DIRECT_SHARE: f64 = 0.95;
+/// Settling: share of the pitch limit the two legs of a steep climb or dive fly at, far enough
+/// below `DIRECT_SHARE` that the pitch's error on the first cannot make the second steep.
+const LEG_CLIMB_SHARE: f64 = 0.8;
+/// Settling: legs longer than `LONG_LEG` [m] end `FINAL_LEG` [m] short of the reference.
+const LONG_LEG: f64 = 1.0;
+const FINAL_LEG: f64 = 0.3;
+
+/// The settling plan's phases (`Station::settle`), each a simple loop of its own; the plan
+/// moves on only when a phase ends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Phase {
+    /// Deciding what to do next from the state as it is (ends at once).
+    #[default]
+    Plan,
+    /// Surge braked to rest, the attitude held.
+    Brake,
+    /// Turning in place, coasting, to the axis the vehicle's momentum lies along.
+    Align,
+    /// Turning in place, coasting, to the attitude of the next leg.
+    Turn,
+    /// Driving the leg along the axis, the attitude held.
+    Drive,
+    /// At rest on the reference: the attitude held, the error along the axis regulated.
+    Hold,
+}
+
+impl Phase {
+    const ALL: [Phase; 6] = [
+        Phase::Plan,
+        Phase::Brake,
+        Phase::Align,
+        Phase::Turn,
+        Phase::Drive,
+        Phase::Hold,
+    ];
+
+    fn index(self) -> f64 {
+        Self::ALL.iter().position(|p| *p == self).unwrap_or(0) as f64
+    }
+
+    fn from_index(v: f64) -> Self {
+        Self::ALL
+            .get(v as usize)
+            .copied()
+            .filter(|_| v >= 0.0)
+            .unwrap_or_default()
+    }
+}
+
 /// The mode's state (a part of `cascade::BodyAux`).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Station {
@@ -82,12 +194,29 @@ pub struct Station {
     /// Bearing [rad] of the line the climb or dive is flown along, fixed while it lasts (a line
     /// turning with the heading put a reference astern abeam of it and turned the vehicle round).
     pub shuttle_bearing: f64,
+    /// Whether the reference is still and the water too, so the vehicle settles by a plan
+    /// (`settle`) instead of approaching continuously.
+    pub settling: bool,
+    /// The plan's phase.
+    pub phase: Phase,
+    /// The attitude (theta, psi) [rad] the phase turns to or holds.
+    pub goal: [f64; 2],
+    /// +1 when the leg is driven ahead, -1 astern.
+    pub sign: f64,
+    /// Where [m] (NED) the leg ends.
+    pub leg_end: [f64; 3],
+    /// Time [s] spent in the phase.
+    pub since: f64,
 }
 
 impl Station {
-    /// The state as 5 numbers for `BodyAux::to_vec`: engaged, reverse, holding, shuttle as 0/1,
-    /// then shuttle_bearing [rad].
-    pub fn to_array(self) -> [f64; 5] {
+    /// The number of values of [`Self::to_array`].
+    pub const LEN: usize = 14;
+
+    /// The state as [`Self::LEN`] numbers for `BodyAux::to_vec`: engaged, reverse, holding,
+    /// shuttle as 0/1, shuttle_bearing [rad], settling as 0/1, the phase's index, goal [rad],
+    /// sign, leg_end [m], since [s].
+    pub fn to_array(self) -> [f64; Self::LEN] {
         let flag = |b: bool| if b { 1.0 } else { 0.0 };
         [
             flag(self.engaged),
@@ -95,18 +224,39 @@ impl Station {
             flag(self.holding),
             flag(self.shuttle),
             self.shuttle_bearing,
+            flag(self.settling),
+            self.phase.index(),
+            self.goal[0],
+            self.goal[1],
+            self.sign,
+            self.leg_end[0],
+            self.leg_end[1],
+            self.leg_end[2],
+            self.since,
         ]
     }
 
     /// The inverse of [`Self::to_array`] (a flag is set when its number is not 0).
-    pub fn from_array(v: [f64; 5]) -> Self {
+    pub fn from_array(v: [f64; Self::LEN]) -> Self {
         Self {
             engaged: v[0] != 0.0,
             reverse: v[1] != 0.0,
             holding: v[2] != 0.0,
             shuttle: v[3] != 0.0,
             shuttle_bearing: v[4],
+            settling: v[5] != 0.0,
+            phase: Phase::from_index(v[6]),
+            goal: [v[7], v[8]],
+            sign: v[9],
+            leg_end: [v[10], v[11], v[12]],
+            since: v[13],
         }
+    }
+
+    /// Advances the clock of the settling plan's phase by `dt` [s], the time since the last
+    /// [`Self::command`].
+    pub fn tick(&mut self, dt: f64) {
+        self.since += dt;
     }
 
     /// Starts the mode afresh: driving ahead, not holding, no climb planned.
@@ -131,6 +281,23 @@ impl Station {
     ) -> [f64; 3] {
         let e: [f64; 3] = std::array::from_fn(|i| q[i] - x[i]);
         let dist = norm(&e);
+        let (speed, drift) = (norm(p), norm(c));
+        let settle = if self.settling {
+            speed <= STILL_LEAVE && drift <= STILL_LEAVE
+        } else {
+            speed < STILL_ENTER && drift < STILL_ENTER
+        };
+        if settle != self.settling {
+            // Either way the new loop starts from scratch where the vehicle is.
+            *self = Self {
+                engaged: true,
+                settling: settle,
+                ..Self::default()
+            };
+        }
+        if self.settling {
+            return self.settle(x, q, attitude_ref, limits);
+        }
         self.holding = if self.holding {
             dist <= HOLD_OUT
         } else {
@@ -215,6 +382,206 @@ impl Station {
             pitch_rate(theta_target),
             yaw_rate * theta_ref.cos(),
         ]
+    }
+
+    /// Settling on a still reference `q` in still water: (f [N], q_d, r_d [rad/s]) for state `x`
+    /// and the integrated attitude references, after `dt` [s] more in the phase. See the
+    /// module docs for the plan; every phase ends on a condition that the next phase does not
+    /// undo, so no decision can flip back at once.
+    fn settle(
+        &mut self,
+        x: &State,
+        q: &[f64; 3],
+        attitude_ref: [f64; 2],
+        limits: &BodyLimits,
+    ) -> [f64; 3] {
+        let e: [f64; 3] = std::array::from_fn(|i| q[i] - x[i]);
+        let dist = norm(&e);
+        let r = rotation(x[3], x[4], x[5]);
+        let axis: [f64; 3] = r.column(0).into_owned().into();
+        let nu = nalgebra::Vector3::new(x[6], x[7], x[8]);
+        let velocity = r * nu;
+        let (u, rates) = (x[6], [x[10], x[11]]);
+        // Speed across the axis, horizontal part (what a turn can bring onto the axis).
+        let (sp, cp) = x[5].sin_cos();
+        let across = -velocity[0] * sp + velocity[1] * cp;
+        let still_rates = rates[0].abs() < RATE_STOP && rates[1].abs() < RATE_STOP;
+        let [theta_ref, psi_ref] = attitude_ref;
+        // Rates that take the attitude references to `goal` and hold them there.
+        let steer = |goal: [f64; 2]| {
+            let q_d =
+                (ATTITUDE_GAIN * (goal[0] - theta_ref)).clamp(-STATION_RATE_MAX, STATION_RATE_MAX);
+            let r_d = (ATTITUDE_GAIN * wrap_angle(goal[1] - psi_ref))
+                .clamp(-STATION_RATE_MAX, STATION_RATE_MAX);
+            (q_d, r_d * theta_ref.cos())
+        };
+        let at_goal = |goal: [f64; 2]| {
+            (goal[0] - x[4]).abs() < PITCH_DONE && wrap_angle(goal[1] - x[5]).abs() < YAW_DONE
+        };
+        // The surge speed loop (still water: the drag is the state's own u).
+        let thrust = |u_d: f64| {
+            let f =
+                limits.surge_drag * u_d.abs() * u_d + limits.surge_mass * SPEED_GAIN * (u_d - u);
+            f.clamp(-limits.thrust_max, limits.thrust_max)
+        };
+        // Phase changes. Each phase ends on a condition of its own and the next is chosen then,
+        // once, from the state: Plan -> Brake; Brake (at rest, or after `BRAKE_TIME`) -> Align
+        // if a drift across the axis is left, else Hold within `SETTLE_HOLD_IN`, else Turn to
+        // a planned leg; Align and Turn (at the goal and at rest, or after `TURN_TIME`) ->
+        // Brake and Drive; Drive (at the leg's end) -> Brake; Hold (beyond `SETTLE_HOLD_OUT`)
+        // -> Brake. Nothing decides from a threshold the phase itself moves across, so no
+        // decision can flip back at once: Hold is left only 1.5 cm further out than it is
+        // entered, and a leg, once planned, is flown to its end.
+        let next = match self.phase {
+            Phase::Plan => Some(Phase::Brake),
+            Phase::Brake => {
+                let timed_out = self.since > BRAKE_TIME;
+                (u.abs() < U_STOP && still_rates || timed_out).then(|| {
+                    if across.abs() > ACROSS_STOP && !timed_out {
+                        // The momentum through the water, whose direction coasting keeps: its
+                        // line (either way along it, whichever is nearer the heading) is where
+                        // the axis must lie for the surge to brake it.
+                        let masses = [limits.surge_mass, limits.sway_mass, limits.sway_mass];
+                        let m = r * nalgebra::Vector3::from_fn(|i, _| masses[i] * nu[i]);
+                        let line = m[1].atan2(m[0]);
+                        let line = if wrap_angle(line - x[5]).abs() <= PI / 2.0 {
+                            line
+                        } else {
+                            line + PI
+                        };
+                        self.goal = [theta_ref, x[5] + wrap_angle(line - x[5])];
+                        Phase::Align
+                    } else if dist < SETTLE_HOLD_IN {
+                        self.goal = attitude_ref;
+                        Phase::Hold
+                    } else {
+                        self.plan_leg(&e, x[5], limits.pitch_max, [x[0], x[1], x[2]]);
+                        Phase::Turn
+                    }
+                })
+            }
+            Phase::Align => (at_goal(self.goal) && still_rates || self.since > TURN_TIME)
+                .then_some(Phase::Brake),
+            Phase::Turn => (at_goal(self.goal) && still_rates || self.since > TURN_TIME)
+                .then_some(Phase::Drive),
+            Phase::Drive => (self.remaining(x) < LEG_DONE).then(|| {
+                self.goal = attitude_ref;
+                Phase::Brake
+            }),
+            Phase::Hold => (dist > SETTLE_HOLD_OUT).then(|| {
+                self.goal = attitude_ref;
+                Phase::Brake
+            }),
+        };
+        if let Some(p) = next {
+            self.phase = p;
+            self.since = 0.0;
+            if p == Phase::Brake {
+                self.goal = attitude_ref;
+            }
+        }
+        // Driving and braking, the axis follows the line of the momentum through the water
+        // while there is enough of it to have a direction: with the axis on it there is no sway
+        // or heave, so nothing is left across the axis once the surge is braked. (Turning to it
+        // at rest instead cost up to 90 degrees of yaw; and a pitch drifting by 7 mrad while
+        // driving left 5e-5 m/s of heave that carried a held vehicle 1.3 cm in 300 s.)
+        if matches!(self.phase, Phase::Drive | Phase::Brake) {
+            let masses = [limits.surge_mass, limits.sway_mass, limits.sway_mass];
+            let m = r * nalgebra::Vector3::from_fn(|i, _| masses[i] * nu[i]);
+            let [theta_g, psi_g] = self.goal;
+            let goal_axis = [
+                psi_g.cos() * theta_g.cos(),
+                psi_g.sin() * theta_g.cos(),
+                -theta_g.sin(),
+            ];
+            let along = m[0] * goal_axis[0] + m[1] * goal_axis[1] + m[2] * goal_axis[2];
+            let d = if along >= 0.0 { m } else { -m };
+            let horizontal = d[0].hypot(d[1]);
+            if horizontal > MOMENTUM_MIN {
+                self.goal = [
+                    (-d[2])
+                        .atan2(horizontal)
+                        .clamp(-limits.pitch_max, limits.pitch_max),
+                    psi_g + wrap_angle(d[1].atan2(d[0]) - psi_g),
+                ];
+            }
+        }
+        let (q_d, r_d) = steer(self.goal);
+        match self.phase {
+            // Coasting: with no thrust the momentum keeps its direction in the water while the
+            // body turns under it (braking while turning made the brake the centripetal force of
+            // a circle). At rest a turn makes no sway (m22 v' = -m11 u r needs u).
+            Phase::Align | Phase::Turn => [0.0, q_d, r_d],
+            Phase::Brake | Phase::Plan => [thrust(0.0), q_d, r_d],
+            Phase::Drive => {
+                let remaining = self.remaining(x);
+                let u_d = self.sign * (POSITION_GAIN * remaining).clamp(0.0, SPEED_MAX);
+                [thrust(u_d), q_d, r_d]
+            }
+            Phase::Hold => {
+                // Only the error along the axis can be moved without a turn.
+                let u_d = (POSITION_GAIN * dot(&e, &axis)).clamp(-HOLD_SPEED, HOLD_SPEED);
+                [thrust(u_d), q_d, r_d]
+            }
+        }
+    }
+
+    /// The distance [m] still to go along the leg's direction to its end (negative past it).
+    fn remaining(&self, x: &State) -> f64 {
+        let [theta, psi] = self.goal;
+        let dir = [
+            self.sign * psi.cos() * theta.cos(),
+            self.sign * psi.sin() * theta.cos(),
+            -self.sign * theta.sin(),
+        ];
+        (0..3).map(|i| (self.leg_end[i] - x[i]) * dir[i]).sum()
+    }
+
+    /// Plans the next leg from rest at `position` with heading `psi`, the reference at `e`
+    /// from it: the attitude to turn to (`goal`), the drive's sign and where the leg ends.
+    /// - Within `DIRECT_SHARE` of `pitch_max` of elevation: straight at the reference, ahead or
+    ///   astern, whichever needs the smaller turn (at most 90 degrees). A leg longer than
+    ///   `LONG_LEG` ends `FINAL_LEG` short: the heading's error then costs a turn of a few
+    ///   degrees on the last leg, not a 90-degree turn for a few cm abeam at the end.
+    /// - Steeper: two legs in the vertical plane of the horizontal error (of the heading when
+    ///   that error is under `BEARING_MIN`), the heading kept along it, climbing (or diving) at
+    ///   `LEG_CLIMB_SHARE` of `pitch_max` both: ahead nose-up, then astern nose-down (both climb),
+    ///   s1 + s2 = |dz| / sin th, s1 - s2 = a / cos th. Only the first is planned here; after
+    ///   it the rest is at elevation th < `DIRECT_SHARE` pitch_max, a straight leg back.
+    fn plan_leg(&mut self, e: &[f64; 3], psi: f64, pitch_max: f64, position: [f64; 3]) {
+        let a = e[0].hypot(e[1]);
+        let up = -e[2];
+        let bearing = if a > BEARING_MIN {
+            e[1].atan2(e[0])
+        } else {
+            psi
+        };
+        let (heading, sign) = if wrap_angle(bearing - psi).abs() <= PI / 2.0 {
+            (psi + wrap_angle(bearing - psi), 1.0)
+        } else {
+            (psi + wrap_angle(bearing + PI - psi), -1.0)
+        };
+        let elevation = up.atan2(a);
+        let (theta, length) = if elevation.abs() <= DIRECT_SHARE * pitch_max {
+            let d = norm(e);
+            (
+                sign * elevation,
+                if d > LONG_LEG { d - FINAL_LEG } else { d },
+            )
+        } else {
+            let th = LEG_CLIMB_SHARE * pitch_max;
+            let s1 = 0.5 * (up.abs() / th.sin() + a / th.cos());
+            // Moving towards the bearing: up when climbing.
+            (sign * th * up.signum(), s1)
+        };
+        self.goal = [theta, heading];
+        self.sign = sign;
+        let dir = [
+            sign * heading.cos() * theta.cos(),
+            sign * heading.sin() * theta.cos(),
+            -sign * theta.sin(),
+        ];
+        self.leg_end = std::array::from_fn(|i| position[i] + length * dir[i]);
     }
 
     /// The point to drive at, relative to the vehicle: the error `e` itself while the vehicle

@@ -531,57 +531,125 @@ fn fly_in(
     }
 }
 
+/// A still reference at `q` flown at for 400 s from rest at the origin with heading `psi0`:
+/// (CG error [m] at the end, total yaw travel [rad], largest |r| [rad/s] over the last 100 s,
+/// rotor saturation [s] after the first 30 s).
+fn still_reference_from(set: &ControllerSet, psi0: f64, q: [f64; 3]) -> (f64, f64, f64, f64) {
+    use std::f64::consts::PI;
+    let duration: f64 = 400.0;
+    let cfg = VehicleConfig {
+        euler0: [0.0, 0.0, psi0],
+        ..VehicleConfig::default()
+    };
+    let mut veh = Vehicle::new(cfg, set, 0.0).unwrap();
+    let h = 0.1;
+    let (mut err, mut travel, mut psi_prev, mut late) = (0.0, 0.0, psi0, 0.0f64);
+    let mut saturated_at_30 = 0.0;
+    let steps = (duration / h).round() as usize;
+    for k in 1..=steps {
+        veh.step(
+            h,
+            &Inputs {
+                q_ref: q,
+                ..Inputs::default()
+            },
+        );
+        let t = k as f64 * h;
+        let o = veh.outputs();
+        // The yaw output is wrapped: its travel is the sum of the wrapped steps.
+        travel += ((o.euler[2] - psi_prev + PI).rem_euclid(2.0 * PI) - PI).abs();
+        psi_prev = o.euler[2];
+        if t > duration - 100.0 + 1e-9 {
+            late = late.max(o.nu[5].abs());
+        }
+        if k == 300 {
+            saturated_at_30 = o.saturated_time;
+        }
+        err = (0..3).map(|i| (q[i] - o.x[i]).powi(2)).sum::<f64>().sqrt();
+    }
+    (
+        err,
+        travel,
+        late,
+        veh.outputs().saturated_time - saturated_at_30,
+    )
+}
+
 #[test]
-fn a_still_reference_5m_away_is_reached_by_the_centre_of_gravity_without_circling() {
-    // Issue 11 item 2: a reference held still 5 m away from a vehicle at rest, in each of the
-    // 26 directions of the cube (faces, edges, corners; astern included): CG within 0.05 m
-    // after 90 s, total yaw travel under 3 pi, no rotor saturated after 30 s. Measured before
-    // station keeping (`fmu_auv::station`): the 8 horizontal ones 0.19-0.38 m off (the CG slid
-    // round the handle point), the 18 with a vertical part circled (yaw travel 6-60 rad,
-    // 0.20-0.84 m off). `examples/still_reference` flies one case and prints its history.
+fn a_still_reference_is_reached_and_the_vehicle_comes_to_rest() {
+    // Issue 20 item 3: a reference held still 2, 5 or 10 m away in each of the 26 directions of
+    // the cube (faces, edges, corners; astern, straight up and down included), and dead ahead
+    // with 1, 2 and 5 cm of sideways offset either way, from 4 start headings
+    // (k pi/2 + 0.3): after 400 s the CG is within 5 cm, the yaw travel over the 400 s is under
+    // 3 pi, the yaw rate over the last 100 s under 0.005 rad/s, and no rotor saturates after
+    // the first 30 s. Measured before settling by a plan (`fmu_auv::station`): 360 of these
+    // 384 failed, the vehicle circling 1.8 cm off the reference for good (yaw rate 0.087
+    // rad/s, up to 39 rad of yaw travel). `examples/station_scan` runs the same matrix (and
+    // others), `examples/still_reference` flies one case and prints its history.
     use std::f64::consts::PI;
     let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
-    let mut failures = vec![];
-    for dx in -1i32..=1 {
-        for dy in -1i32..=1 {
-            for dz in -1i32..=1 {
-                if (dx, dy, dz) == (0, 0, 0) {
-                    continue;
-                }
-                let d = [dx as f64, dy as f64, dz as f64];
-                let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                let q = d.map(|c| 5.0 * c / n);
-                let (mut err, mut yaw_travel, mut psi_prev) = (0.0, 0.0, 0.0);
-                let (mut saturated_at_30, mut saturated_end) = (0.0, 0.0);
-                fly_in(
-                    &set,
-                    90.0,
-                    [0.0; 3],
-                    |_| (q, [0.0; 3]),
-                    |t, o, e| {
-                        yaw_travel += (o.euler[2] - psi_prev).abs();
-                        psi_prev = o.euler[2];
-                        if (t - 30.0).abs() < 1e-6 {
-                            saturated_at_30 = o.saturated_time;
+    let mut cases = vec![];
+    for k in 0..4 {
+        let psi0 = k as f64 * PI / 2.0 + 0.3;
+        for dist in [2.0, 5.0, 10.0] {
+            for dx in -1i32..=1 {
+                for dy in -1i32..=1 {
+                    for dz in -1i32..=1 {
+                        if (dx, dy, dz) == (0, 0, 0) {
+                            continue;
                         }
-                        saturated_end = o.saturated_time;
-                        err = e;
-                    },
-                );
-                let late_saturation = saturated_end - saturated_at_30;
-                eprintln!(
-                    "still reference at {d:?}: CG {err:.4} m off after 90 s, yaw travel \
-                     {yaw_travel:.2} rad, saturated {late_saturation:.2} s after 30 s"
-                );
-                if !(err <= 0.05 && yaw_travel < 3.0 * PI && late_saturation == 0.0) {
-                    failures.push((d, err, yaw_travel, late_saturation));
+                        let d = [dx as f64, dy as f64, dz as f64];
+                        let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                        cases.push((psi0, d.map(|c| dist * c / n)));
+                    }
                 }
+            }
+            for side in [0.01, 0.02, 0.05, -0.01, -0.02, -0.05] {
+                let (s, c) = f64::sin_cos(psi0);
+                cases.push((psi0, [dist * c - side * s, dist * s + side * c, 0.0]));
             }
         }
     }
+    assert_eq!(cases.len(), 384);
+    // Two threads, each half of the cases.
+    let results: Vec<_> = std::thread::scope(|scope| {
+        let set = &set;
+        let handles: Vec<_> = cases
+            .chunks(cases.len().div_ceil(2))
+            .map(|chunk| {
+                scope.spawn(move || {
+                    chunk
+                        .iter()
+                        .map(|&(psi0, q)| (psi0, q, still_reference_from(set, psi0, q)))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap())
+            .collect()
+    });
+    let worst = |f: fn(&(f64, f64, f64, f64)) -> f64| {
+        results.iter().map(|r| f(&r.2)).fold(0.0f64, f64::max)
+    };
+    eprintln!(
+        "384 still references after 400 s: CG within {:.4} m, yaw travel up to {:.2} rad, late \
+         yaw rate up to {:.2e} rad/s, saturated up to {:.2} s after 30 s",
+        worst(|r| r.0),
+        worst(|r| r.1),
+        worst(|r| r.2),
+        worst(|r| r.3)
+    );
+    let failures: Vec<_> = results
+        .iter()
+        .filter(|(_, _, (err, travel, late, saturated))| {
+            !(*err <= 0.05 && *travel < 3.0 * PI && *late < 0.005 && *saturated == 0.0)
+        })
+        .collect();
     assert!(
         failures.is_empty(),
-        "{} of 26: {failures:?}",
+        "{} of 384: {failures:?}",
         failures.len()
     );
 }
