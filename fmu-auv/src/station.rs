@@ -32,8 +32,9 @@
 //! (below `STILL_ENTER`, until above `STILL_LEAVE`) the mode flies a small plan of discrete
 //! phases (`Phase`), each a simple loop, the next chosen only when one ends:
 //! - Brake: the surge braked to rest. While there is momentum to have a direction, the axis
-//!   (heading and pitch) follows its line: with the axis on it there is no sway or heave, so
-//!   nothing is left across the axis once the surge is stopped.
+//!   (heading and pitch) follows its line, coasting until it is on it (`BRAKE_ANGLE`): with
+//!   the axis on it there is no sway or heave, so nothing is left across the axis once the
+//!   surge is stopped.
 //! - Align (a drift across the axis left at rest): turn in place, coasting (no thrust), to the
 //!   momentum's line, then brake again. Coasting, the momentum keeps its direction in the
 //!   water while the body turns under it; braking while turning holds the sway in body axes.
@@ -48,6 +49,7 @@
 //! - Hold, once at rest within `SETTLE_HOLD_IN`: the attitude kept, no turn at all, only the
 //!   error along the axis regulated; left only beyond `SETTLE_HOLD_OUT`, for Brake and a new
 //!   plan.
+//!
 //! A reference creeping faster than `STILL_LEAVE`, or a current, is left to the continuous
 //! approach, which follows it smoothly (a plan would move in steps).
 
@@ -119,6 +121,13 @@ const RATE_STOP: f64 = 3e-4;
 /// Settling: horizontal momentum [kg m/s] below which its direction is not followed (2 mm/s
 /// of surge).
 const MOMENTUM_MIN: f64 = 5e-3;
+/// Settling: angle [rad] between the axis and the momentum's line (as far as the pitch limit
+/// lets the axis turn to it) beyond which the vehicle coasts instead of braking or driving
+/// (full thrust within half of it).
+const BRAKE_ANGLE: f64 = 0.2;
+/// Settling: elevation of the momentum's line, as a share of the pitch limit, beyond which the
+/// heading does not follow it.
+const STEEP_SHARE: f64 = 1.5;
 /// Settling: attitude errors [rad] at which a turn ends.
 const PITCH_DONE: f64 = 2e-3;
 const YAW_DONE: f64 = 1e-3;
@@ -485,9 +494,16 @@ impl Station {
         // or heave, so nothing is left across the axis once the surge is braked. (Turning to it
         // at rest instead cost up to 90 degrees of yaw; and a pitch drifting by 7 mrad while
         // driving left 5e-5 m/s of heave that carried a held vehicle 1.3 cm in 300 s.)
+        // Thrust, too, only once the axis is on that line (fading in from `BRAKE_ANGLE` to
+        // half of it): braking the surge while the axis is still turning onto the momentum
+        // removes the momentum's part along the axis and turns what is left away from it,
+        // and the axis chased it round (measured: 8 rad of turning after a reference moving
+        // at 0.1 m/s stopped).
+        let mut brake = 1.0;
         if matches!(self.phase, Phase::Drive | Phase::Brake) {
             let masses = [limits.surge_mass, limits.sway_mass, limits.sway_mass];
             let m = r * nalgebra::Vector3::from_fn(|i, _| masses[i] * nu[i]);
+            let follow = m.norm() > MOMENTUM_MIN;
             let [theta_g, psi_g] = self.goal;
             let goal_axis = [
                 psi_g.cos() * theta_g.cos(),
@@ -497,13 +513,33 @@ impl Station {
             let along = m[0] * goal_axis[0] + m[1] * goal_axis[1] + m[2] * goal_axis[2];
             let d = if along >= 0.0 { m } else { -m };
             let horizontal = d[0].hypot(d[1]);
-            if horizontal > MOMENTUM_MIN {
+            if follow {
+                let elevation = (-d[2]).atan2(horizontal);
+                // The heading only follows a line it can nearly point along: the bearing of a
+                // steep line is ill-defined, and the heading chased it round (8 rad in 30 s
+                // after a reference climbing at 0.3 m/s stopped).
+                let heading = if elevation.abs() <= STEEP_SHARE * limits.pitch_max {
+                    psi_g + wrap_angle(d[1].atan2(d[0]) - psi_g)
+                } else {
+                    psi_g
+                };
                 self.goal = [
-                    (-d[2])
-                        .atan2(horizontal)
-                        .clamp(-limits.pitch_max, limits.pitch_max),
-                    psi_g + wrap_angle(d[1].atan2(d[0]) - psi_g),
+                    elevation.clamp(-limits.pitch_max, limits.pitch_max),
+                    heading,
                 ];
+            }
+            if follow {
+                // How far the axis is from where it turns to (a line steeper than the pitch
+                // limit is turned to only as far as the limit: braking beyond that waits for
+                // nothing).
+                let [theta_g, psi_g] = self.goal;
+                let to = [
+                    psi_g.cos() * theta_g.cos(),
+                    psi_g.sin() * theta_g.cos(),
+                    -theta_g.sin(),
+                ];
+                let off = dot(&axis, &to).clamp(-1.0, 1.0).acos();
+                brake = (2.0 * (BRAKE_ANGLE - off) / BRAKE_ANGLE).clamp(0.0, 1.0);
             }
         }
         let (q_d, r_d) = steer(self.goal);
@@ -512,11 +548,11 @@ impl Station {
             // body turns under it (braking while turning made the brake the centripetal force of
             // a circle). At rest a turn makes no sway (m22 v' = -m11 u r needs u).
             Phase::Align | Phase::Turn => [0.0, q_d, r_d],
-            Phase::Brake | Phase::Plan => [thrust(0.0), q_d, r_d],
+            Phase::Brake | Phase::Plan => [brake * thrust(0.0), q_d, r_d],
             Phase::Drive => {
                 let remaining = self.remaining(x);
                 let u_d = self.sign * (POSITION_GAIN * remaining).clamp(0.0, SPEED_MAX);
-                [thrust(u_d), q_d, r_d]
+                [brake * thrust(u_d), q_d, r_d]
             }
             Phase::Hold => {
                 // Only the error along the axis can be moved without a turn.
