@@ -1,11 +1,11 @@
 //! Scans the directions a reference can leave a vehicle at rest in: the vehicle starts at the
 //! origin heading north, the reference starts on it and accelerates at ACCEL (m/s^2, `inf` for
 //! a jump) to SPEED (m/s) along a direction of the given elevation and azimuth. Prints the
-//! final position error after 120 s per direction; `TRACE=el,az` prints one run's history.
-//! (The test `body_frame_guidance_follows_a_reference_leaving_in_any_direction` is one such
-//! scan at 0.3 m/s and 0.1 m/s^2.)
+//! final position error after SECONDS (400 s by default) per direction; `TRACE=el,az` prints
+//! one run's history. (The test `body_frame_guidance_follows_a_reference_leaving_in_any_direction`
+//! is one such scan at 0.3 m/s and 0.1 m/s^2 over 120 s.)
 //!
-//! `cargo run --release -p fmu-auv --example direction_scan -- INNER.json OUTER.json [SPEED [ACCEL]]`
+//! `cargo run --release -p fmu-auv --example direction_scan -- INNER.json OUTER.json [SPEED [ACCEL [SECONDS]]]`
 
 use fmu_auv::vehicle::{ControllerSet, Inputs, Vehicle, VehicleConfig};
 
@@ -31,6 +31,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let doc = serde_json::json!({ "inner": part(0)?, "outer": part(1)? });
     let speed: f64 = args.get(2).map(|s| s.parse()).transpose()?.unwrap_or(0.3);
     let accel: f64 = args.get(3).map(|s| s.parse()).transpose()?.unwrap_or(0.1);
+    let duration: f64 = args.get(4).map(|s| s.parse()).transpose()?.unwrap_or(400.0);
     let cfg = VehicleConfig::default();
     let ctrl = ControllerSet::from_json_str(&doc.to_string(), cfg.inner_period, cfg.outer_period)?;
     let trace: Option<(f64, f64)> = match std::env::var("TRACE") {
@@ -46,7 +47,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let azs = trace.map_or(vec![0.0, 45.0, 90.0, 135.0, 180.0, -135.0, -90.0], |t| {
         vec![t.1]
     });
-    println!("final error [m] after 120 s at {speed} m/s (rows: elevation, columns: azimuth)");
+    println!(
+        "final error [m] after {duration} s at {speed} m/s (rows: elevation, columns: azimuth)"
+    );
     println!(
         "{:>6}{}",
         "",
@@ -60,7 +63,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let d = [e.cos() * a.cos(), e.cos() * a.sin(), -e.sin()];
             let mut veh = Vehicle::new(cfg, &ctrl, 0.0)?;
             let (h, mut t) = (0.1, 0.0);
-            while t < 120.0 - 1e-9 {
+            while t < duration - 1e-9 {
                 let (dist, s) = ramp(speed, accel, t);
                 veh.step(
                     h,
