@@ -118,9 +118,10 @@ const HOLD_SPEED: f64 = 0.02;
 const U_STOP: f64 = 2e-5;
 const ACROSS_STOP: f64 = 1e-5;
 const RATE_STOP: f64 = 3e-4;
-/// Settling: horizontal momentum [kg m/s] below which its direction is not followed (2 mm/s
-/// of surge).
-const MOMENTUM_MIN: f64 = 5e-3;
+/// Settling: momentum [kg m/s] below which its direction is not followed (0.08 mm/s of
+/// surge). What is left across the axis when following stops stays for good: at 5e-3 a held
+/// vehicle kept 2.2e-6 m/s of heave (2.5 cm in 3 hours), at 2e-4 about 1e-7 m/s.
+const MOMENTUM_MIN: f64 = 2e-4;
 /// Settling: angle [rad] between the axis and the momentum's line (as far as the pitch limit
 /// lets the axis turn to it) beyond which the vehicle coasts instead of braking or driving
 /// (full thrust within half of it).
