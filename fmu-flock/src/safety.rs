@@ -1,5 +1,5 @@
 //! The vehicles' short-range repulsion: a safety distance the filter keeps between the
-//! *vehicles*, whatever its lattice does (issue 20; docs/design.md §4).
+//! *vehicles*, whatever its lattice does (issue 20; docs/design.md §7).
 //!
 //! The alpha-lattice cannot keep vehicles apart on its own: its force is
 //! `phi_alpha(||z||_sigma) z / sqrt(1 + eps |z|^2)`, which vanishes as two agents coincide, so two

@@ -1,8 +1,6 @@
-"""A run's outcomes, from its summary.json and results.csv (src/results.rs, src/simulate.rs
-say what they hold), and the success criteria they are judged by.
-
-Groups are the agents nearest each source (at the end for the summary's figures; at each
-sample for the time series, as shoal's own `centroid_distance_max_second_half`).
+"""A run's outcomes, from its summary.json (src/results.rs says what it holds; shoal computes
+every figure a success criterion reads) and, for the speed-limit fraction only, results.csv;
+and the success criteria they are judged by.
 """
 
 import csv
@@ -12,8 +10,6 @@ from pathlib import Path
 
 import numpy as np
 
-# Distance [m] a group's centroid must stay within for `time_to_0_5m_s`.
-NEAR_M = 0.5
 # A reference counts as at its speed limit when within this relative margin of it (the limit
 # is a projection, so |p_ref| equals v_max there up to rounding).
 AT_LIMIT_REL = 1e-9
@@ -22,9 +18,16 @@ AT_LIMIT_REL = 1e-9
 CRITERIA = (
     "centroid_distance_m", "centroid_distance_max_second_half_m", "group_size_min",
     "source_hull_margin_min_m", "nearest_agent_distance_max_m", "time_to_0_5m_s",
-    "closest_pair_m", "closest_pair_after_20s_m", "lambda2_min", "lambda2_final",
-    "speed_limit_fraction", "rms_p_ref_second_half_m_s", "rms_speed_second_half_m_s",
+    "closest_pair_m", "closest_pair_after_5s_m", "closest_pair_after_20s_m", "lambda2_min",
+    "lambda2_final", "speed_limit_fraction", "median_rms_p_ref_second_half_m_s",
+    "median_rms_speed_second_half_m_s", "time_below_d_safe_s", "max_reference_lag_after_20s_m",
+    "components_final",
 )
+
+# The sides of a [success] table: the outcome must be below / above the bound (strictly), or at
+# most / at least it.
+SIDES = {"below": lambda v, b: v < b, "above": lambda v, b: v > b,
+         "at_most": lambda v, b: v <= b, "at_least": lambda v, b: v >= b}
 
 
 def default_success(scenario: dict) -> dict:
@@ -49,41 +52,31 @@ def default_success(scenario: dict) -> dict:
     return {"below": {}, "above": {}, "connected": False}
 
 
-def success(row: dict, criteria: dict) -> bool:
-    """Whether a run met every criterion (a failed run never does)."""
+def failed_criteria(row: dict, criteria: dict) -> list[str]:
+    """The criteria a run failed, each as `outcome = value, side bound` (a failed run fails
+    "status"; an outcome it does not have fails as missing)."""
     if row.get("status") != "completed":
-        return False
+        return [f"status = {row.get('status')}"]
 
     def values(name):
-        vals = [v for k, v in row.items() if k == name or re.fullmatch(re.escape(name) + r"_\d+", k)]
-        return [float(v) for v in vals]
+        vals = [(k, v) for k, v in row.items() if k == name or re.fullmatch(re.escape(name) + r"_\d+", k)]
+        return [(k, float(v)) for k, v in vals]
 
-    for name, bound in criteria["below"].items():
-        vals = values(name)
-        if not vals or not all(v < bound for v in vals):
-            return False
-    for name, bound in criteria["above"].items():
-        vals = values(name)
-        if not vals or not all(v > bound for v in vals):
-            return False
+    failed = []
+    for side, holds in SIDES.items():
+        for name, bound in criteria.get(side, {}).items():
+            vals = values(name)
+            if not vals:
+                failed.append(f"{name} missing")
+            failed += [f"{k} = {v:.4g}, not {side.replace('_', ' ')} {bound:g}" for k, v in vals if not holds(v, bound)]
     if criteria.get("connected") and row.get("groups_connected") != 1:
-        return False
-    return True
+        failed.append("a group not connected")
+    return failed
 
 
-def _sources(scenario: dict, times: np.ndarray) -> np.ndarray:
-    """Sources over time, shape (T, K, 3) (src/simulate.rs `sources_at`)."""
-    f = scenario.get("field") or {}
-    kind = f.get("kind")
-    if kind == "quadratic":
-        c = np.array([f.get("centre", [1.0, 8.0, 5.0])], dtype=float)
-        return np.broadcast_to(c, (len(times), 1, 3))
-    srcs = f.get("sources", [])
-    c = np.array([s["centre"] for s in srcs], dtype=float).reshape(-1, 3)
-    if kind == "gaussian":
-        return np.broadcast_to(c, (len(times), len(c), 3))
-    v = np.array([s.get("velocity", [0.0, 0.0, 0.0]) for s in srcs], dtype=float).reshape(-1, 3)
-    return c[None, :, :] + times[:, None, None] * v[None, :, :]
+def success(row: dict, criteria: dict) -> bool:
+    """Whether a run met every criterion (a failed run never does)."""
+    return not failed_criteria(row, criteria)
 
 
 def _columns(header: list[str], pattern: str) -> list[list[int]]:
@@ -97,57 +90,24 @@ def _columns(header: list[str], pattern: str) -> list[list[int]]:
 
 
 def from_series(scenario: dict, header: list[str], data: np.ndarray) -> dict:
-    """The outcomes that need the time series: time to 0.5 m, speed-limit fraction, RMS
-    reference and vehicle speeds over the second half."""
+    """The one outcome that needs the time series: the share of samples at which a reference
+    was at its speed limit."""
     dim = scenario.get("dim", 3)
-    times = data[:, 0]
     refs_p = _columns(header, r"flock\.agent\[(\d+)\]\.p_ref\[(\d)\]")
-    perfect = (scenario.get("vehicles") or {}).get("model") == "perfect"
-    if perfect:
-        pos_cols = _columns(header, r"flock\.agent\[(\d+)\]\.q_ref\[(\d)\]")
-        vel_cols = refs_p
-    else:
-        pos_cols = _columns(header, r"((?!flock\.|field\.)[^.]+)\.x\[(\d)\]")
-        vel_cols = _columns(header, r"((?!flock\.|field\.)[^.]+)\.v\[(\d)\]")
-    out = {"time_to_0_5m_s": math.nan, "speed_limit_fraction": math.nan,
-           "rms_p_ref_second_half_m_s": math.nan, "rms_speed_second_half_m_s": math.nan}
-    if len(times) == 0:
+    out = {"speed_limit_fraction": math.nan}
+    if len(data) == 0 or not refs_p:
         return out
-    second = times >= (times[0] + times[-1]) / 2.0
-
-    if pos_cols and scenario.get("field"):
-        pos = data[:, np.array(pos_cols)]                         # (T, N, 3)
-        src = _sources(scenario, times)                            # (T, K, 3)
-        diff = pos[:, :, None, :dim] - src[:, None, :, :dim]
-        nearest = np.argmin(np.sqrt((diff ** 2).sum(-1)), axis=2)  # (T, N)
-        within = np.ones(len(times), dtype=bool)
-        for k in range(src.shape[1]):
-            mask = nearest == k
-            n = mask.sum(1)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                cen = (pos * mask[:, :, None]).sum(1) / n[:, None]
-            dist = np.sqrt(((cen[:, :dim] - src[:, k, :dim]) ** 2).sum(-1))
-            within &= (n > 0) & (dist <= NEAR_M)
-        if within[-1]:
-            outside = np.nonzero(~within)[0]
-            out["time_to_0_5m_s"] = float(times[outside[-1] + 1] if len(outside) else times[0])
-
-    if refs_p:
-        p = data[:, np.array(refs_p)][:, :, :dim]                  # (T, N, dim)
-        speed = np.sqrt((p ** 2).sum(-1))
-        flock = scenario.get("flock") or {}
-        v_max, vz_max = flock.get("v_max", 0.0) or 0.0, flock.get("vz_max", 0.0) or 0.0
-        if v_max > 0 or (vz_max > 0 and dim == 3):
-            at = np.zeros(speed.shape, dtype=bool)
-            if v_max > 0:
-                at |= speed >= v_max * (1 - AT_LIMIT_REL)
-            if vz_max > 0 and dim == 3:
-                at |= np.abs(p[:, :, 2]) >= vz_max * (1 - AT_LIMIT_REL)
-            out["speed_limit_fraction"] = float(at.mean())
-        out["rms_p_ref_second_half_m_s"] = float(np.sqrt((speed[second] ** 2).mean()))
-    if vel_cols:
-        v = data[:, np.array(vel_cols)][:, :, :dim]
-        out["rms_speed_second_half_m_s"] = float(np.sqrt((v[second] ** 2).sum(-1).mean()))
+    p = data[:, np.array(refs_p)][:, :, :dim]                  # (T, N, dim)
+    speed = np.sqrt((p ** 2).sum(-1))
+    flock = scenario.get("flock") or {}
+    v_max, vz_max = flock.get("v_max", 0.0) or 0.0, flock.get("vz_max", 0.0) or 0.0
+    if v_max > 0 or (vz_max > 0 and dim == 3):
+        at = np.zeros(speed.shape, dtype=bool)
+        if v_max > 0:
+            at |= speed >= v_max * (1 - AT_LIMIT_REL)
+        if vz_max > 0 and dim == 3:
+            at |= np.abs(p[:, :, 2]) >= vz_max * (1 - AT_LIMIT_REL)
+        out["speed_limit_fraction"] = float(at.mean())
     return out
 
 
@@ -181,7 +141,14 @@ def from_summary(summary: dict) -> dict:
     out["nearest_agent_distance_max_m"] = max((num(g["nearest_agent_distance"]) for g in groups), default=math.nan)
     out["groups_connected"] = int(bool(groups) and all(g["connected"] for g in groups))
     out["closest_pair_m"] = num(summary.get("min_pairwise_distance"))
+    out["closest_pair_after_5s_m"] = num(summary.get("min_pairwise_distance_after_5s"))
     out["closest_pair_after_20s_m"] = num(summary.get("min_pairwise_distance_after_20s"))
+    out["time_below_d_safe_s"] = num(summary.get("time_below_d_safe_s"))
+    out["max_reference_lag_after_20s_m"] = num(summary.get("max_reference_lag_after_20s"))
+    out["time_to_0_5m_s"] = num(summary.get("time_to_0_5m_s"))
+    out["median_rms_p_ref_second_half_m_s"] = num(summary.get("median_rms_p_ref_second_half"))
+    out["median_rms_speed_second_half_m_s"] = num(summary.get("median_rms_speed_second_half"))
+    out["components_final"] = num(summary.get("components_final"))
     out["lambda2_min"] = num(summary.get("lambda2_min"))
     out["lambda2_final"] = num(summary.get("lambda2_final"))
     out["simulated_time_s"] = num(summary.get("simulated_time_s"))

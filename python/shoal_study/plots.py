@@ -11,7 +11,8 @@ import matplotlib.pyplot as plt  # noqa: E402  (after the backend)
 
 
 BOXED = ("centroid_distance_m_1", "time_to_0_5m_s", "closest_pair_after_20s_m", "lambda2_final",
-         "speed_limit_fraction", "rms_p_ref_second_half_m_s", "rms_speed_second_half_m_s", "wall_time_s")
+         "speed_limit_fraction", "median_rms_p_ref_second_half_m_s", "median_rms_speed_second_half_m_s",
+         "wall_time_s")
 
 
 def _save(fig, path: Path) -> None:

@@ -16,6 +16,7 @@ from .runner import json_text, write_atomic
 Z95 = 1.959963984540054  # the standard normal's 97.5 % quantile
 FIRST = ["index", "run_id"]
 STATUS = ["status", "reason", "wall_time_s"]
+VERDICT = ["success", "failed_criteria"]
 
 
 def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
@@ -46,7 +47,9 @@ def rows(study, done: dict) -> list[dict]:
             continue
         row = {"index": run.index, "run_id": run.run_id, **run.params}
         row.update({k: v for k, v in o.items() if k != "run_id"})
-        row["success"] = int(outcomes.success(o, study.success))
+        failed = outcomes.failed_criteria(o, study.success)
+        row["success"] = int(not failed)
+        row["failed_criteria"] = "; ".join(failed)
         out.append(row)
     return out
 
@@ -55,9 +58,9 @@ def write_csv(path: Path, study, table: list[dict]) -> None:
     outcome_cols = []
     for r in table:
         for k in r:
-            if k not in outcome_cols and k not in FIRST + STATUS + study.param_keys + ["success"]:
+            if k not in outcome_cols and k not in FIRST + STATUS + study.param_keys + VERDICT:
                 outcome_cols.append(k)
-    cols = FIRST + study.param_keys + ["success"] + STATUS + outcome_cols
+    cols = FIRST + study.param_keys + VERDICT + STATUS + outcome_cols
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(cols)
@@ -99,7 +102,10 @@ def cells(study, table: list[dict]) -> list[dict]:
         out.append({"cell": {a.key: json.loads(v) for a, v in zip(study.axes, key)},
                     "runs": len(rs), "failed": sum(r["status"] != "completed" for r in rs),
                     "successes": k, "success_rate": k / len(rs) if rs else None,
-                    "wilson95": [lo, hi] if rs else None, "outcomes": stats})
+                    "wilson95": [lo, hi] if rs else None, "outcomes": stats,
+                    # Each unsuccessful run: its parameters (the seed) and the criteria it failed.
+                    "unsuccessful": [{"params": {k: r[k] for k in study.param_keys if k in r},
+                                      "failed": r["failed_criteria"]} for r in rs if not r["success"]]})
     return out
 
 

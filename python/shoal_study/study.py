@@ -23,8 +23,8 @@ seed = 1
 box = { "flock.c" = [0.1, 0.5] }
 
 [success]             # default: the base scenario's own criteria (outcomes.default_success)
-below = { centroid_distance_m = 0.5 }
-above = { closest_pair_m = 1.0, lambda2_final = 0.0 }
+below = { centroid_distance_m = 0.5 }          # strictly below; at_most: below or equal
+above = { closest_pair_m = 1.0, lambda2_final = 0.0 }   # strictly above; at_least: or equal
 connected = false
 ```
 
@@ -54,7 +54,7 @@ TOP_KEYS = {"scenario", "name", "description", "stop", "timeout", "threads", "ke
 SEED_KEYS = {"key", "from", "to", "values"}
 AXIS_KEYS = {"key", "values", "linspace"}
 SAMPLE_KEYS = {"count", "seed", "box"}
-SUCCESS_KEYS = {"below", "above", "connected"}
+SUCCESS_KEYS = {"below", "above", "at_most", "at_least", "connected"}
 
 # Runs one study may derive (seeds x axis values x sample points): each is a `shoal simulate` of
 # seconds at least, so more is a typo (a range `to = 1000000000`), refused before any is derived.
@@ -307,8 +307,8 @@ def load(path: str | Path) -> Study:
         if not isinstance(s, dict):
             raise StudyError(f"{where(path, text, (), 'success')}: expected a table")
         _unknown(path, text, table, s, SUCCESS_KEYS)
-        success = {"below": {}, "above": {}, "connected": False}
-        for side in ("below", "above"):
+        success = {side: {} for side in outcomes.SIDES} | {"connected": False}
+        for side in outcomes.SIDES:
             if not isinstance(s.get(side, {}), dict):
                 raise StudyError(f"{where(path, text, table, side)}: expected a table OUTCOME = BOUND, got {s[side]!r}")
             for name, bound in s.get(side, {}).items():

@@ -277,31 +277,31 @@ def test_wilson_interval_solves_its_defining_equation():
     assert lo == 0.0 and hi == pytest.approx(0.27753279986, abs=1e-9)
 
 
-def test_outcomes_of_a_synthetic_series_match_the_analytic_values():
-    """Two agents closing on the source at 0.1 m/s with their references at v_max half the time."""
+def test_the_speed_limit_fraction_of_a_synthetic_series_is_the_analytic_value():
+    """Two agents, one reference at v_max all the time, the other below both limits (the other
+    outcomes are shoal's, in summary.json: src/digest.rs tests them)."""
     sc = {"dim": 3, "field": {"kind": "quadratic", "centre": [0.0, 0.0, 0.0]},
           "flock": {"v_max": 0.3, "vz_max": 0.1}, "vehicles": {"model": "hippocampus"}}
     t = np.arange(0.0, 30.0 + 1e-9, 1.0)
     header = ["time"]
     cols = []
-    for i, sign in [(1, 1.0), (2, -1.0)]:
+    for i in (1, 2):
         header += [f"flock.agent[{i}].p_ref[{k}]" for k in (1, 2, 3)]
-        header += [f"auv0{i}.x[{k}]" for k in (1, 2, 3)]
-        header += [f"auv0{i}.v[{k}]" for k in (1, 2, 3)]
-        # Centroid at (max(2 - 0.1 t, 0.2), 0, 0): within 0.5 m from t = 15 on.
-        x = np.stack([np.maximum(2.0 - 0.1 * t, 0.2), sign * np.ones_like(t), np.zeros_like(t)], 1)
-        v = np.tile([-0.1, 0.0, 0.0], (len(t), 1))
-        p = np.tile([0.3, 0.0, 0.0] if i == 1 else [0.0, 0.1, 0.05], (len(t), 1))
-        cols += [p, x, v]
+        cols.append(np.tile([0.3, 0.0, 0.0] if i == 1 else [0.0, 0.1, 0.05], (len(t), 1)))
     data = np.concatenate([t[:, None]] + cols, axis=1)
-    o = outcomes.from_series(sc, header, data)
-    assert o["time_to_0_5m_s"] == 15.0
-    assert o["speed_limit_fraction"] == 0.5  # agent 1 at v_max, agent 2 below both limits
-    assert o["rms_p_ref_second_half_m_s"] == pytest.approx(math.sqrt((0.09 + 0.0125) / 2), rel=1e-12)
-    assert o["rms_speed_second_half_m_s"] == pytest.approx(0.1, rel=1e-12)
-    # Never within 0.5 m at the end: no time.
-    data[-1, 4] = 9.0
-    assert math.isnan(outcomes.from_series(sc, header, data)["time_to_0_5m_s"])
+    assert outcomes.from_series(sc, header, data)["speed_limit_fraction"] == 0.5
+
+
+def test_failed_criteria_name_the_outcome_its_value_and_the_bound():
+    crit = {"below": {"centroid_distance_m": 0.5}, "at_least": {"closest_pair_after_20s_m": 3.5},
+            "at_most": {"time_to_0_5m_s": 120.0}, "above": {}, "connected": True}
+    row = {"status": "completed", "centroid_distance_m_1": 0.2, "centroid_distance_m_2": 0.7,
+           "closest_pair_after_20s_m": 3.5, "time_to_0_5m_s": math.nan, "groups_connected": 1}
+    assert outcomes.failed_criteria(row, crit) == [
+        "centroid_distance_m_2 = 0.7, not below 0.5", "time_to_0_5m_s = nan, not at most 120"]
+    assert outcomes.failed_criteria({"status": "failed"}, crit) == ["status = failed"]
+    row.update(centroid_distance_m_2=0.1, time_to_0_5m_s=119.0)
+    assert outcomes.success(row, crit)
 
 
 def test_study_rows_carry_each_runs_summary(tmp_path):
@@ -339,6 +339,52 @@ def test_shipped_studies_load_and_the_table_prints(tmp_path):
     assert "| flock.k2 = 0.05 | 4 | 3/4 [0.30, 0.95] | 0.2 (0.1-0.3) |" in text, text
 
 
+ROBUSTNESS = ["robustness-3d", "robustness-time-varying", "robustness-planar"]
+
+
+@pytest.mark.parametrize("name", ROBUSTNESS)
+def test_each_robustness_study_runs_on_three_seeds_and_reads_shoals_figures(tmp_path, name):
+    """The 40-seed studies (issue 20 item 4) on seeds 1-3 with a 30 s stop: each run's
+    summary.json holds every figure the criteria bound, the rows carry them under the study's
+    names, and the Markdown table lists the unsuccessful runs with the criteria they failed."""
+    shipped = ROOT / "examples" / "studies" / f"{name}.toml"
+    full = load(shipped)
+    assert len(full.runs) == 40 and full.seeds.values == list(range(1, 41))
+    text = shipped.read_text().replace("to = 40", "to = 3")
+    text = text.replace('scenario = "../scenarios/', f'stop = 30.0\nscenario = "{ROOT}/examples/scenarios/')
+    study = tmp_path / f"{name}.toml"
+    study.write_text(text)
+    out = tmp_path / "out"
+    run_study(study, out, "--sequential")
+    rows = table(out)
+    assert len(rows) == 3 and all(r["status"] == "completed" for r in rows), rows
+    bounded = [n for side in outcomes.SIDES for n in full.success[side]]
+    summary_names = {"closest_pair_after_5s_m": "min_pairwise_distance_after_5s",
+                     "closest_pair_after_20s_m": "min_pairwise_distance_after_20s",
+                     "centroid_distance_m": "centroid_distance_to_source",
+                     "centroid_distance_max_second_half_m": "centroid_distance_max_second_half",
+                     "median_rms_p_ref_second_half_m_s": "median_rms_p_ref_second_half",
+                     "median_rms_speed_second_half_m_s": "median_rms_speed_second_half",
+                     "time_to_0_5m_s": "time_to_0_5m_s", "components_final": "components_final"}
+    for r in rows:
+        s = json.loads((out / "runs" / r["run_id"] / "summary.json").read_text())
+        for n in bounded:
+            assert summary_names[n] in s, (n, sorted(s))
+            cols = [k for k in r if k == n or k.startswith(n + "_")]
+            assert cols, (n, sorted(r))
+            if n != "time_to_0_5m_s":  # null while the flock is not there yet
+                assert all(math.isfinite(float(r[c])) for c in cols), (n, r)
+        assert s["d_safe"] == 1.0 and s["time_below_d_safe_s"] >= 0.0
+        assert math.isfinite(s["max_reference_lag_after_20s"])
+        # The row's verdict is the criteria's on the row's own numbers.
+        assert r["success"] == str(int(not r["failed_criteria"]))
+    from shoal_study import markdown
+    md = markdown.table(json.loads((out / "summary.json").read_text()))
+    for r in rows:
+        if r["success"] == "0":
+            assert f"- initial.seed = {r['initial.seed']}: {r['failed_criteria']}" in md, md
+
+
 def test_success_rate_heatmap_over_two_axes(tmp_path):
     """summary.json cells and the heatmap of a 2 x 2 grid with 3 seeds, from outcome rows."""
     study = load(write_study(tmp_path, TWELVE.replace("to = 6", "to = 3")
@@ -372,7 +418,8 @@ def test_the_documented_study_file_loads(tmp_path):
     s = load(p)
     assert len(s.runs) == 20 * 2 * 10 and s.name == "k2-sweep"
     assert s.success == {"below": {"centroid_distance_m": 0.5},
-                         "above": {"closest_pair_m": 1.0, "lambda2_final": 0.0}, "connected": False}
+                         "above": {"closest_pair_m": 1.0, "lambda2_final": 0.0},
+                         "at_most": {}, "at_least": {}, "connected": False}
     assert all(0.1 <= r.params["flock.c"] <= 0.5 for r in s.runs)
 
 
@@ -505,3 +552,15 @@ def test_a_second_study_into_the_same_out_fails_at_once_and_the_first_completes(
     # Once the first has ended, the second runs into the same folder.
     run_study(second, out, "--sequential")
     assert {x["initial.seed"] for x in table(out)} == {"4", "5"}
+
+
+@pytest.mark.parametrize("name", ROBUSTNESS)
+def test_the_readme_tables_are_the_studies_own(name):
+    """No number of the README's swarm tables is typed by hand: each block is what
+    `python -m shoal_study.markdown --readme` writes from the study's summary.json, kept in
+    docs/studies (issue 20 item 4)."""
+    from shoal_study import markdown
+    summary = json.loads((ROOT / "docs" / "studies" / f"{name}.json").read_text())
+    assert summary["study"] == name and summary["runs_done"] == 40, summary["runs_done"]
+    readme = (ROOT / "README.md").read_text()
+    assert markdown.replace_block(readme, name, markdown.table(summary)) == readme
