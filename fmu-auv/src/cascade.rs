@@ -40,7 +40,8 @@
 //!   reference, the loop in its linear region, nothing saturated, the pitch away from its limit,
 //!   the axis within 26 degrees of `t` and the vehicle moving through the water at 0.07 m/s or
 //!   more, and is bounded at 0.2 m.
-//!   Below `STATION_ENTER` of reference speed (until above `STATION_LEAVE`) the loop keeps
+//!   Below `STATION_ENTER` of reference speed (until above `STATION_LEAVE`), counting of a climb
+//!   steeper than `pitch_max` only what the vehicle can fly (`flyable_speed`), the loop keeps
 //!   station instead ([`crate::station`]): outputs from the centre of gravity's error directly,
 //!   driving both ways, which the handle point cannot do at rest, and on a still reference in
 //!   still water settling by a plan of turns made at rest and straight legs, which comes to
@@ -517,7 +518,7 @@ impl Cascade {
     /// is: guide on the centre of gravity, direction on the axis, no integral action,
     /// controller state zero.
     fn station_keeps(&mut self, x: &State, p: &[f64; 3]) -> bool {
-        let speed = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+        let speed = flyable_speed(p, self.limits.pitch_max);
         let station = &mut self.aux.station;
         if !station.engaged && speed < STATION_ENTER {
             station.engage();
@@ -632,6 +633,18 @@ fn guide_step(prev: &[f64; 3], q: &[f64; 3], p: &[f64; 3], dt: f64) -> ([f64; 3]
         std::array::from_fn(|i| p[i] + GUIDE_SPEED * d[i] / dist),
         false,
     )
+}
+
+/// The part of a reference velocity `p` [m/s] the linear loop can fly: all of it up to a climb
+/// of `pitch_max` [rad], and of a steeper one only the speed along the steepest climb that has
+/// its horizontal part (`|p_h| / cos(pitch_max)`): a reference moving straight up or down has
+/// none. The linear loop cannot follow a climb steeper than the vehicle can pitch to: a vehicle
+/// whose reference sank straight below it at 0.07 m/s sat still beneath it for 200 s (a 3D
+/// swarm run, `source-seeking-3d` seed 23); station keeping flies such a climb in legs.
+fn flyable_speed(p: &[f64; 3], pitch_max: f64) -> f64 {
+    let horizontal = p[0].hypot(p[1]);
+    let speed = horizontal.hypot(p[2]);
+    speed.min(horizontal / pitch_max.cos())
 }
 
 /// The handle direction after one outer period `dt` of the guide moving at `w`: a trailer of
@@ -770,6 +783,22 @@ mod tests {
 
     fn norm(e: [f64; 3]) -> f64 {
         (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt()
+    }
+
+    #[test]
+    fn the_flyable_speed_is_all_of_a_climb_the_vehicle_can_pitch_to_and_none_of_a_vertical_one() {
+        let max = 0.43f64;
+        assert_eq!(flyable_speed(&[0.0, 0.0, 0.07], max), 0.0);
+        assert_eq!(flyable_speed(&[0.0, 0.0, -0.3], max), 0.0);
+        let (s, c) = (0.4f64).sin_cos();
+        let shallow = [0.1 * c, 0.0, 0.1 * s];
+        assert!((flyable_speed(&shallow, max) - 0.1).abs() < 1e-15);
+        // Continuous at the limit: just steeper, the speed along the limit climb.
+        let (s, c) = (max + 1e-9).sin_cos();
+        assert!((flyable_speed(&[0.06 * c, 0.08 * c, 0.1 * s], max) - 0.1).abs() < 1e-9);
+        let (s, c) = (1.2f64).sin_cos();
+        let steep = flyable_speed(&[0.1 * c, 0.0, -0.1 * s], max);
+        assert!((steep - 0.1 * c / max.cos()).abs() < 1e-15, "{steep}");
     }
 
     #[test]

@@ -531,6 +531,43 @@ fn fly_in(
     }
 }
 
+#[test]
+fn a_reference_moving_steeper_than_the_vehicle_can_climb_is_followed_in_legs() {
+    // Issue 20: in a 3D swarm run (source-seeking-3d, seed 23) one vehicle sat still for 200 s
+    // 1.4 m above its reference, which sank straight down (its p_ref 0.07 m/s, its position held
+    // by the tether to 0.005 m/s): the linear loop cannot follow a climb steeper than the pitch
+    // it holds, and above 0.04 m/s station keeping, which flies such a climb in legs, was off.
+    // Before station keeping took the steep part (`flyable_speed`): 1.93 m off and 68 rad of
+    // yaw travel (circling) for a reference sinking at 0.05 m/s, 0.78 m for the tethered one.
+    use std::f64::consts::PI;
+    let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
+    let cases: [(&str, f64, f64, [f64; 3], [f64; 3]); 3] = [
+        ("sinking at 0.05 m/s", 0.6, 3.0 * PI, [0.0, 0.0, 1.4], [0.0, 0.0, 0.05]),
+        ("rising at 0.05 m/s", 0.6, 3.0 * PI, [0.0, 0.0, -1.4], [0.0, 0.0, -0.05]),
+        ("tethered", 0.35, f64::INFINITY, [0.0, 0.1, 1.4], [0.0, 0.0, 0.005]),
+    ];
+    for (name, bound, travel_bound, q0, speed) in cases {
+        let p = if name == "tethered" { [0.0, 0.0, 0.07] } else { speed };
+        let (mut worst, mut travel, mut psi_prev) = (0.0f64, 0.0, 0.0);
+        fly_in(
+            &set,
+            400.0,
+            [0.0; 3],
+            |t| (std::array::from_fn(|i| q0[i] + speed[i] * t), p),
+            |t, o, e| {
+                if t >= 60.0 {
+                    worst = worst.max(e);
+                }
+                travel += ((o.euler[2] - psi_prev + PI).rem_euclid(2.0 * PI) - PI).abs();
+                psi_prev = o.euler[2];
+            },
+        );
+        eprintln!("{name}: CG at most {worst:.3} m off after 60 s, yaw travel {travel:.2} rad");
+        assert!(worst <= bound, "{name}: {worst} m");
+        assert!(travel < travel_bound, "{name}: {travel} rad of yaw travel");
+    }
+}
+
 /// A still reference at `q` flown at for 400 s from rest at the origin with heading `psi0`:
 /// (CG error [m] at the end, total yaw travel [rad], largest |r| [rad/s] over the last 100 s,
 /// rotor saturation [s] after the first 30 s).
