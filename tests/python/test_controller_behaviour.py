@@ -36,7 +36,8 @@ SOURCES = ("committed", *blas_kernels.KERNELS)
 # C and D scaled by 0.8 and 1.25 (regression): the tolerance lies between, with a factor of at
 # least 1.75 to either side.
 TOLERANCE = {
-    # Station keeping on the inner loop: spread 0.22 mm; inner gains scaled 1.75-2.2 mm.
+    # Station keeping on the inner loop (since issue 20 a plan of turns at rest and straight
+    # legs, 0.13 m short of the target at 20 s): inner gains scaled 0.36-0.44 mm.
     "cascade-hold": 1e-3,
     # Start from rest onto a path 0.5 m off at 0.3 m/s: spread 23 mm (the transient switches
     # from station keeping to the linear loop, at a moment the kernels move); inner or outer
@@ -48,10 +49,11 @@ TOLERANCE = {
     "planar-step": 1e-3,
     "planar-circle": 1e-3,
 }
-# Which runs a controller with scaled gains must fail: the Hippocampus' held reference is
-# station keeping on the inner loop only; the helix hardly depends on the inner loop's gains.
+# Which runs a controller with scaled gains must fail: the helix hardly depends on the inner
+# loop's gains, nor does the held reference, flown since issue 20 by station keeping's plan of
+# turns at rest and straight legs (inner gains x 0.8 or 1.25: 0.36-0.44 mm, within its 1 mm).
 AFFECTED = {
-    "inner": ("cascade-hold", "cascade-step"),
+    "inner": ("cascade-step",),
     "outer": ("cascade-step", "cascade-helix"),
     "planar_unicycle": ("planar-step", "planar-circle"),
 }
