@@ -376,3 +376,35 @@ def test_shoal_check_reports_a_status_that_is_no_fmi3_status(tmp_path):
     r = shoal("check", str(bad), check=False)
     assert r.returncode == 1, (r.returncode, r.stdout, r.stderr)
     assert "the importer failed during fmi3DoStep (step 1 of 10, t = 0 s, h = 0.1 s)" in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+@pytest.mark.parametrize("coupling", [1, 2])
+def test_flock_fmu_parts_two_coincident_vehicles_in_both_standards(pair, dim, coupling, tmp_path):
+    """Issue 20 item 1 through the FMUs: two agents started at one point under perfect tracking
+    (x = q_ref, v = p_ref fed back, a flat field), in either coupling, 2D and 3D, FMI 2.0 and
+    3.0: with flock.fmu's default d_safe (1 m) they part beyond it, bit for bit alike in both
+    standards; with d_safe = 0 (the paper's filter) the lattice cannot part them."""
+    apart = {}
+    for d_safe in (None, 0.0):
+        r2, r3, layout = both(pair, 2, dim, "flock", tmp_path / f"{d_safe}")
+        for r in (r2, r3):
+            r.set(layout, "coupling", [coupling])
+            r.set(layout, "agent.q0", [1.0, 2.0, 0.0] * 2)
+            if d_safe is not None:
+                r.set(layout, "d_safe", [d_safe])
+            r.initialized()
+        for _ in range(300):
+            for r in (r2, r3):
+                q, p = r.get(layout, "agent.q_ref"), r.get(layout, "agent.p_ref")
+                r.set(layout, "agent.x", q)
+                r.set(layout, "agent.v", p)
+                r.set(layout, "agent.grad", [0.0] * 6)
+                r.set(layout, "agent.hess", [0.0] * 12)
+                r.step(0.1)
+        q2, q3 = r2.get(layout, "agent.q_ref"), r3.get(layout, "agent.q_ref")
+        assert bits(q2) == bits(q3)
+        apart[d_safe] = math.dist(q3[:3], q3[3:])
+        for r in (r2, r3):
+            r.close()
+    assert apart[None] > 1.0 and apart[0.0] < 1e-9, apart
