@@ -442,6 +442,44 @@ def test_planar_two_sources_form_two_separate_lattices(runs_planar, model, seed)
     assert s["min_pairwise_distance_after_20s"] >= 0.6 * D_PLANAR, s["min_pairwise_distance_after_20s"]
 
 
+def gaussian_gradient_and_hessian(x, centre, width):
+    """grad and Hessian of F = -exp(-w |x - c|^2) (field.fmu's Gaussian source, amplitude 1) at
+    the rows of x (planar)."""
+    import numpy as np
+
+    dx = x - np.asarray(centre)[:2]
+    e = np.exp(-width * (dx * dx).sum(axis=1))
+    grad = (2 * width * e)[:, None] * dx
+    hess = 2 * width * e[:, None, None] * (np.eye(2)[None] - 2 * width * dx[:, :, None] * dx[:, None, :])
+    return grad, hess
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_planar_offset_is_the_other_sources_pull(runs_planar, seed):
+    """Issue 20 item 5 (docs/design.md §7): at rest the lattice forces cancel in a group's sum,
+    so over the group at (17, 5) sum grad F1 + sum grad F2 = 0; the offset of its centroid is
+    F1's pull over F2's summed stiffness, (sum H2)^-1 (-sum grad F1), pointing towards F1."""
+    import numpy as np
+
+    s = runs_planar[("perfect", seed)][0]
+    final = np.asarray(s["final_positions"])[:, :2]
+    (c1, w1), (c2, w2) = ((SOURCES_PLANAR[0], 0.01), (SOURCES_PLANAR[1], 0.02))
+    near2 = np.linalg.norm(final - np.asarray(c2[:2]), axis=1) < np.linalg.norm(final - np.asarray(c1[:2]), axis=1)
+    group = final[near2]
+    g1, _ = gaussian_gradient_and_hessian(group, c1, w1)
+    g2, _ = gaussian_gradient_and_hessian(group, c2, w2)
+    assert np.linalg.norm(g1.sum(0) + g2.sum(0)) < 1e-6 * np.linalg.norm(g1.sum(0))
+    offset = group.mean(axis=0) - np.asarray(c2[:2])
+    # The lattice's shape put on the source, and F2 linearised about it.
+    shape = np.asarray(c2[:2]) + group - group.mean(axis=0)
+    g2_shape, h2_shape = gaussian_gradient_and_hessian(shape, c2, w2)
+    predicted = np.linalg.solve(h2_shape.sum(0), -g1.sum(0) - g2_shape.sum(0))
+    assert np.linalg.norm(offset - predicted) <= 0.02 * np.linalg.norm(offset), (offset, predicted)
+    towards = (np.asarray(c1[:2]) - np.asarray(c2[:2])) / np.linalg.norm(np.asarray(c1[:2]) - np.asarray(c2[:2]))
+    assert offset @ towards >= 0.9 * np.linalg.norm(offset) and 0.2 < np.linalg.norm(offset) < 1.0, offset
+    print(f"planar seed {seed}: offset {np.linalg.norm(offset):.3f} m, predicted {np.linalg.norm(predicted):.3f} m")
+
+
 @pytest.mark.parametrize("seed", SEEDS)
 def test_planar_lattice_is_calm(runs_planar, seed):
     """Over t >= 300 s: median RMS |p_ref| <= 0.03 m/s, median RMS vehicle speed <= 0.05 m/s,
