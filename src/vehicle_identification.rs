@@ -1,9 +1,9 @@
 //! The vehicle model of summary.json's sampled-loop check, identified from auv.fmu's own model
 //! rather than assumed: the vehicle (fmu-auv's `Vehicle`, the model and cascade auv.fmu runs,
 //! with shoal's default controllers, which the shipped scenarios fly) starts at rest at the origin
-//! heading north, the reference steps by [`AMPLITUDE`] along one world axis (held, zero
-//! reference velocity), and the position along that axis is sampled at the communication step
-//! for [`DURATION`]. Per axis a second-order tracking loop (`fmu_flock::stability::VehicleLoop`,
+//! heading north, the reference steps by [`AMPLITUDE`] along one world axis and creeps on along
+//! it at [`CREEP`], and the position along that axis is sampled at the communication step for
+//! [`DURATION`]. Per axis a second-order tracking loop (`fmu_flock::stability::VehicleLoop`,
 //! `wb`, `zeta`) is fitted to that response by least squares; the RMS of what it misses is
 //! reported beside it (tests/identification below: the fit against the simulated response).
 //!
@@ -18,6 +18,13 @@ use serde::Serialize;
 /// The reference step (m): small against the lattice spacing, the size of the offsets the
 /// sampled-loop check linearises over, large against the vehicle's own jitter.
 pub const AMPLITUDE: f64 = 0.5;
+
+/// The reference's speed along the axis after its step (m/s). The check is about references
+/// that move, and a reference held still is not flown by a linear loop: station keeping
+/// settles on it by a plan of turns at rest and straight legs (fmu-auv's station.rs), which
+/// put a 0.5 m sideways step 15 % RMS off the best second-order fit. Above the plan's 1 mm/s the
+/// vehicle approaches continuously, as it does behind the flock's moving references.
+pub const CREEP: f64 = 2e-3;
 
 /// How long each step response is sampled (s): the slowest axis settles within it.
 pub const DURATION: f64 = 40.0;
@@ -40,8 +47,9 @@ pub struct Identified {
     pub model: &'static str,
     /// How the model was obtained.
     pub source: &'static str,
-    /// Step (m) and sampling (s) of the identification.
+    /// Step (m), creep after it (m/s) and sampling (s) of the identification.
     pub amplitude: f64,
+    pub creep: f64,
     pub h: f64,
     pub duration: f64,
     /// Per world axis x, y (, z): the fit.
@@ -68,24 +76,27 @@ fn vehicle(model: ModelKind) -> Result<Vehicle, String> {
 }
 
 /// The vehicle's position along `axis` at `h, 2h, ...` up to `duration` after the reference
-/// steps by `amplitude` along it.
+/// steps by `amplitude` along it and moves on at `creep` (`amplitude + creep t`).
 pub fn step_response(
     model: ModelKind,
     axis: usize,
     h: f64,
     amplitude: f64,
+    creep: f64,
     duration: f64,
 ) -> Result<Vec<f64>, String> {
     let mut veh = vehicle(model)?;
-    let mut q = [0.0; 3];
-    q[axis] = amplitude;
-    let input = Inputs {
-        q_ref: q,
-        ..Inputs::default()
-    };
     let n = (duration / h).round() as usize;
     Ok((0..n)
-        .map(|_| {
+        .map(|k| {
+            let (mut q, mut p) = ([0.0; 3], [0.0; 3]);
+            q[axis] = amplitude + creep * k as f64 * h;
+            p[axis] = creep;
+            let input = Inputs {
+                q_ref: q,
+                p_ref: p,
+                ..Inputs::default()
+            };
             veh.step(h, &input);
             veh.outputs().x[axis]
         })
@@ -96,14 +107,14 @@ pub fn step_response(
 pub fn identify(model: ModelKind, dims: usize, h: f64) -> Result<Identified, String> {
     let axes = (0..dims)
         .map(|axis| {
-            let samples = step_response(model, axis, h, AMPLITUDE, DURATION)?;
+            let samples = step_response(model, axis, h, AMPLITUDE, CREEP, DURATION)?;
             if samples.iter().any(|x| !x.is_finite()) {
                 return Err(format!(
                     "the step response along axis {} diverged",
                     axis + 1
                 ));
             }
-            let (fit, rms) = VehicleLoop::fit_step(h, AMPLITUDE, &samples);
+            let (fit, rms) = VehicleLoop::fit_ramp(h, AMPLITUDE, CREEP, &samples);
             Ok(AxisFit { fit, rms })
         })
         .collect::<Result<Vec<_>, String>>()?;
@@ -112,8 +123,9 @@ pub fn identify(model: ModelKind, dims: usize, h: f64) -> Result<Identified, Str
             ModelKind::Hippocampus => "hippocampus",
             ModelKind::Unicycle => "unicycle",
         },
-        source: "identified: auv.fmu's model and cascade with shoal's default controllers, a reference step along each world axis from rest heading north, a second-order loop (wb, zeta) fitted to the sampled response by least squares",
+        source: "identified: auv.fmu's model and cascade with shoal's default controllers, a reference step along each world axis creeping on at 2 mm/s, from rest heading north, a second-order loop (wb, zeta) fitted to the sampled response by least squares",
         amplitude: AMPLITUDE,
+        creep: CREEP,
         h,
         duration: DURATION,
         axes,
@@ -131,8 +143,8 @@ mod tests {
             for (axis, a) in id.axes.iter().enumerate() {
                 // The truth: the vehicle's own response, simulated again; the fitted model's
                 // response to the same step.
-                let truth = step_response(model, axis, 0.1, AMPLITUDE, DURATION).unwrap();
-                let model_x = a.fit.step_response(0.1, truth.len(), AMPLITUDE);
+                let truth = step_response(model, axis, 0.1, AMPLITUDE, CREEP, DURATION).unwrap();
+                let model_x = a.fit.ramp_response(0.1, truth.len(), AMPLITUDE, CREEP);
                 let rms = (truth
                     .iter()
                     .zip(&model_x)
@@ -147,15 +159,16 @@ mod tests {
                     a
                 );
                 assert!((rms - a.rms).abs() < 1e-12, "{rms} vs {}", a.rms);
-                // Within 6 % of the step on every axis (measured: 0.3 % forward, 5.2 % lateral
-                // and 2.7 % vertical for the Hippocampus).
+                // Within 6 % of the step on every axis (measured: 0.3 % forward, 5.6 % lateral
+                // and 2.1 % vertical for the Hippocampus; a still step, flown by station
+                // keeping's plan since issue 20, 15 % lateral).
                 assert!(rms < 0.06 * AMPLITUDE, "{rms}");
                 // The vehicle ends near where it was sent (the fit could not hide a drift);
-                // measured: the Hippocampus 0.5000, 0.5287 (lateral, still overshooting) and
-                // 0.5186 m, the unicycle 0.5000 m.
-                let end = *truth.last().unwrap();
-                eprintln!("  after {DURATION} s at {end:.4} m of {AMPLITUDE} m");
-                assert!((end - AMPLITUDE).abs() < 0.1 * AMPLITUDE, "{end}");
+                // measured: the Hippocampus 0.5800, 0.5983 (lateral, still overshooting) and
+                // 0.5840 m of 0.58 m, the unicycle 0.5800 m.
+                let (end, sent) = (*truth.last().unwrap(), AMPLITUDE + CREEP * DURATION);
+                eprintln!("  after {DURATION} s at {end:.4} m of {sent} m");
+                assert!((end - sent).abs() < 0.1 * AMPLITUDE, "{end}");
             }
         }
     }

@@ -167,7 +167,7 @@ fmu_core::variables! {
         delta: Var<f64> = param("delta", "m", dp.delta, "reference coupling: dead-zone radius of the tethers, which act on q_ref - x (m) and p_ref - v (m/s) only beyond it; unused by measured"),
         d_safe: Var<f64> = param("d_safe", "m", dp.d_safe, "safety distance the vehicles' short-range repulsion keeps, on their measured x, v in both couplings (acts within 2 d_safe; default 2.5 Hippocampus lengths); 0 = none (the paper)"),
         k_safe: Var<f64> = param("k_safe", "1/s2", dp.k_safe, "stiffness k of that repulsion: k d_safe at d_safe, 4 k d_safe at coincidence, approach damped at 2 sqrt(k); a push below k d_safe per agent cannot hold a pair closer than d_safe"),
-        reach: Var<f64> = param("reach", "m", dp.reach, "lag |q_ref - x| beyond which a reference slows down to wait for its vehicle (q_ref' = sigma p_ref, sigma falling from 1 at reach to 0 at 2 reach); 0 = never (the paper)"),
+        reach: Var<f64> = param("reach", "m", dp.reach, "lag |q_ref - x| beyond which a reference slows down to wait for its vehicle (the part of p_ref leading away from the vehicle scaled by sigma, falling from 1 at reach to 0 at 2 reach); 0 = never (the paper)"),
         q0: Var<f64> = Decl::real("agent[{}].q0[{}]")
             .shape(&[n, 3])
             .parameter()

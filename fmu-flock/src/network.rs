@@ -163,7 +163,7 @@ impl Coupling {
         ),
         (
             "reference",
-            "the filter on its own q, p, the gradient carried to q with the Hessian: grad F(x) + hess F(x) (q - x); x, v serve only that and the gated tether",
+            "the filter on its own q, p, the gradient carried to q with the Hessian: grad F(x) + hess F(x) (q - x); x, v serve that, the gated tether, the vehicles' repulsion (d_safe) and the references' wait (reach)",
         ),
     ];
 

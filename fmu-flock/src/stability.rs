@@ -61,13 +61,21 @@ impl VehicleLoop {
     /// The positions at `h, 2h, ..., n h` after the reference steps from 0 to `amplitude` (held,
     /// zero reference velocity) with the vehicle at rest at 0.
     pub fn step_response(&self, h: f64, n: usize, amplitude: f64) -> Vec<f64> {
+        self.ramp_response(h, n, amplitude, 0.0)
+    }
+
+    /// The positions at `h, 2h, ..., n h` after the reference steps from 0 to `amplitude` and
+    /// moves on at `speed` from there (`amplitude + speed t`, velocity `speed`), the vehicle at
+    /// rest at 0.
+    pub fn ramp_response(&self, h: f64, n: usize, amplitude: f64, speed: f64) -> Vec<f64> {
         let c = self.step(h);
         let (mut x, mut v) = (0.0, 0.0);
         (0..n)
-            .map(|_| {
+            .map(|k| {
+                let q = amplitude + speed * k as f64 * h;
                 (x, v) = (
-                    c[0][0] * x + c[0][1] * v + c[0][2] * amplitude,
-                    c[1][0] * x + c[1][1] * v + c[1][2] * amplitude,
+                    c[0][0] * x + c[0][1] * v + c[0][2] * q + c[0][3] * speed,
+                    c[1][0] * x + c[1][1] * v + c[1][2] * q + c[1][3] * speed,
                 );
                 x
             })
@@ -81,8 +89,13 @@ impl VehicleLoop {
     /// and no local minimum of a coarse start can trap it (nalgebra and the workspace have no
     /// bounded least-squares solver, so it is written here).
     pub fn fit_step(h: f64, amplitude: f64, samples: &[f64]) -> (VehicleLoop, f64) {
+        Self::fit_ramp(h, amplitude, 0.0, samples)
+    }
+
+    /// [`VehicleLoop::fit_step`] for the reference of [`VehicleLoop::ramp_response`].
+    pub fn fit_ramp(h: f64, amplitude: f64, speed: f64, samples: &[f64]) -> (VehicleLoop, f64) {
         let cost = |vl: VehicleLoop| -> f64 {
-            let model = vl.step_response(h, samples.len(), amplitude);
+            let model = vl.ramp_response(h, samples.len(), amplitude, speed);
             let sq: f64 = model
                 .iter()
                 .zip(samples)

@@ -109,12 +109,22 @@ def cells(study, table: list[dict]) -> list[dict]:
     return out
 
 
+def shown(path: Path) -> str:
+    """`path` relative to the working folder when it lies inside it (a summary kept in a
+    repository names no folder of the machine it ran on), else as it is."""
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
 def write_all(out: Path, study, done: dict, planned: int, plots: bool = True) -> dict:
     """study.csv, summary.json and (with `plots`) the PNGs from the runs done so far."""
     table = rows(study, done)
     write_csv(out / "study.csv", study, table)
     summary = {
-        "study": study.name, "description": study.description, "file": str(study.path), "scenario": str(study.base_path),
+        "study": study.name, "description": study.description, "file": str(study.path),
+        "scenario": shown(study.base_path),
         "runs_planned": planned, "runs_done": len(table),
         "runs_failed": sum(r["status"] != "completed" for r in table),
         "success_criteria": study.success, "axes": [a.key for a in study.axes],

@@ -379,7 +379,12 @@ def test_each_robustness_study_runs_on_three_seeds_and_reads_shoals_figures(tmp_
         # The row's verdict is the criteria's on the row's own numbers.
         assert r["success"] == str(int(not r["failed_criteria"]))
     from shoal_study import markdown
-    md = markdown.table(json.loads((out / "summary.json").read_text()))
+    summary = json.loads((out / "summary.json").read_text())
+    # A summary kept in the repository (docs/studies) names no folder of the machine it ran on.
+    here = pathlib.Path.cwd().resolve()
+    assert here not in pathlib.Path(summary["scenario"]).resolve().parents or \
+        not pathlib.Path(summary["scenario"]).is_absolute(), summary["scenario"]
+    md = markdown.table(summary)
     for r in rows:
         if r["success"] == "0":
             assert f"- initial.seed = {r['initial.seed']}: {r['failed_criteria']}" in md, md
@@ -554,13 +559,14 @@ def test_a_second_study_into_the_same_out_fails_at_once_and_the_first_completes(
     assert {x["initial.seed"] for x in table(out)} == {"4", "5"}
 
 
-@pytest.mark.parametrize("name", ROBUSTNESS)
+@pytest.mark.parametrize("name", ROBUSTNESS + ["coupling-3d"])
 def test_the_readme_tables_are_the_studies_own(name):
-    """No number of the README's swarm tables is typed by hand: each block is what
-    `python -m shoal_study.markdown --readme` writes from the study's summary.json, kept in
-    docs/studies (issue 20 item 4)."""
+    """No number of the README's study tables is typed by hand: each block is what
+    `python -m shoal_study.markdown --readme` writes from the whole study's summary.json, kept
+    in docs/studies (issue 20 item 4)."""
     from shoal_study import markdown
     summary = json.loads((ROOT / "docs" / "studies" / f"{name}.json").read_text())
-    assert summary["study"] == name and summary["runs_done"] == 40, summary["runs_done"]
+    runs = len(load(ROOT / "examples" / "studies" / f"{name}.toml").runs)
+    assert summary["study"] == name and summary["runs_done"] == runs, (summary["runs_done"], runs)
     readme = (ROOT / "README.md").read_text()
     assert markdown.replace_block(readme, name, markdown.table(summary)) == readme
