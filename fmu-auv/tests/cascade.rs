@@ -542,12 +542,34 @@ fn a_reference_moving_steeper_than_the_vehicle_can_climb_is_followed_in_legs() {
     use std::f64::consts::PI;
     let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
     let cases: [(&str, f64, f64, [f64; 3], [f64; 3]); 3] = [
-        ("sinking at 0.05 m/s", 0.6, 3.0 * PI, [0.0, 0.0, 1.4], [0.0, 0.0, 0.05]),
-        ("rising at 0.05 m/s", 0.6, 3.0 * PI, [0.0, 0.0, -1.4], [0.0, 0.0, -0.05]),
-        ("tethered", 0.35, f64::INFINITY, [0.0, 0.1, 1.4], [0.0, 0.0, 0.005]),
+        (
+            "sinking at 0.05 m/s",
+            0.6,
+            3.0 * PI,
+            [0.0, 0.0, 1.4],
+            [0.0, 0.0, 0.05],
+        ),
+        (
+            "rising at 0.05 m/s",
+            0.6,
+            3.0 * PI,
+            [0.0, 0.0, -1.4],
+            [0.0, 0.0, -0.05],
+        ),
+        (
+            "tethered",
+            0.35,
+            f64::INFINITY,
+            [0.0, 0.1, 1.4],
+            [0.0, 0.0, 0.005],
+        ),
     ];
     for (name, bound, travel_bound, q0, speed) in cases {
-        let p = if name == "tethered" { [0.0, 0.0, 0.07] } else { speed };
+        let p = if name == "tethered" {
+            [0.0, 0.0, 0.07]
+        } else {
+            speed
+        };
         let (mut worst, mut travel, mut psi_prev) = (0.0f64, 0.0, 0.0);
         fly_in(
             &set,
