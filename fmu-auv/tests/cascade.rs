@@ -541,35 +541,49 @@ fn a_reference_moving_steeper_than_the_vehicle_can_climb_is_followed_in_legs() {
     // yaw travel (circling) for a reference sinking at 0.05 m/s, 0.78 m for the tethered one.
     use std::f64::consts::PI;
     let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
-    let cases: [(&str, f64, f64, [f64; 3], [f64; 3]); 3] = [
-        (
-            "sinking at 0.05 m/s",
-            0.6,
-            3.0 * PI,
-            [0.0, 0.0, 1.4],
-            [0.0, 0.0, 0.05],
-        ),
-        (
-            "rising at 0.05 m/s",
-            0.6,
-            3.0 * PI,
-            [0.0, 0.0, -1.4],
-            [0.0, 0.0, -0.05],
-        ),
-        (
-            "tethered",
-            0.35,
-            f64::INFINITY,
-            [0.0, 0.1, 1.4],
-            [0.0, 0.0, 0.005],
-        ),
-    ];
-    for (name, bound, travel_bound, q0, speed) in cases {
-        let p = if name == "tethered" {
-            [0.0, 0.0, 0.07]
-        } else {
-            speed
-        };
+    // Each case: the reference starts at q0 [m] and moves at `speed` [m/s] with the p_ref `p`
+    // [m/s]; the bounds on the CG error after 60 s [m] and on the yaw travel [rad].
+    struct Case {
+        name: &'static str,
+        q0: [f64; 3],
+        speed: [f64; 3],
+        p: [f64; 3],
+        bound: f64,
+        travel_bound: f64,
+    }
+    let sinking = Case {
+        name: "sinking at 0.05 m/s",
+        q0: [0.0, 0.0, 1.4],
+        speed: [0.0, 0.0, 0.05],
+        p: [0.0, 0.0, 0.05],
+        bound: 0.6,
+        travel_bound: 3.0 * PI,
+    };
+    let rising = Case {
+        name: "rising at 0.05 m/s",
+        q0: [0.0, 0.0, -1.4],
+        speed: [0.0, 0.0, -0.05],
+        p: [0.0, 0.0, -0.05],
+        ..sinking
+    };
+    // Held by the tether: it moves at 0.005 m/s while its p_ref says 0.07 m/s.
+    let tethered = Case {
+        name: "tethered",
+        q0: [0.0, 0.1, 1.4],
+        speed: [0.0, 0.0, 0.005],
+        p: [0.0, 0.0, 0.07],
+        bound: 0.35,
+        travel_bound: f64::INFINITY,
+    };
+    for case in [sinking, rising, tethered] {
+        let Case {
+            name,
+            q0,
+            speed,
+            p,
+            bound,
+            travel_bound,
+        } = case;
         let (mut worst, mut travel, mut psi_prev) = (0.0f64, 0.0, 0.0);
         fly_in(
             &set,

@@ -63,7 +63,8 @@ impl Repulsion {
     pub fn pair(&self, z: &[f64; 3], dv: &[f64; 3], lower: bool) -> [f64; 3] {
         let s = (z[0] * z[0] + z[1] * z[1] + z[2] * z[2]).sqrt();
         let range = self.range();
-        if !(s < range) {
+        // A NaN distance (a NaN position) pushes nothing either.
+        if s.is_nan() || s >= range {
             return [0.0; 3];
         }
         let eps = TIE_RADIUS * self.d_safe;
