@@ -9,7 +9,9 @@ yields one run folder.
 
 import hashlib
 import os
+import signal
 import sys
+import threading
 import time
 import zipfile
 from pathlib import Path
@@ -94,8 +96,22 @@ def run_dask(tasks: list[dict], on_done, scheduler: str | None, workers: int | N
         where = hashlib.sha256(tasks[0]["runs_dir"].encode()).hexdigest()[:8] if tasks else ""
         futures = {client.submit(runner.execute, t, key=f"shoal-run-{where}-{t['run_id']}", pure=False,
                                  retries=RETRIES): t for t in tasks}
+        # Ctrl-C is taken by a handler of the driver's own and acted on between completions,
+        # polled every 0.1 s: Python raises KeyboardInterrupt only where the main thread runs
+        # Python code, and under load (two busy loops) a SIGINT was lost inside distributed's
+        # waits, the study running all 40 runs to the end and exiting 0.
+        stop = threading.Event()
+        main = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGINT, lambda *_: stop.set()) if main else None
         try:
-            for fut in as_completed(futures):
+            ready = as_completed(futures)
+            while not ready.is_empty():
+                if stop.is_set():
+                    raise KeyboardInterrupt
+                if not ready.has_ready():
+                    stop.wait(0.1)
+                    continue
+                fut = next(ready)
                 t = futures[fut]
                 try:
                     row = fut.result()
@@ -109,6 +125,9 @@ def run_dask(tasks: list[dict], on_done, scheduler: str | None, workers: int | N
         except KeyboardInterrupt:
             client.cancel(list(futures))
             raise
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, previous)
     finally:
         client.close()
         if cluster is not None:
