@@ -208,9 +208,9 @@ pub fn default_controllers() -> CliResult<Vec<u8>> {
     };
     let doc = serde_json::json!({
         "about": "shoal's own controllers (lpv-synth, `shoal synthesize` with the default configuration): inner = gridded LPV attitude loop over theta, p, q, r; outer = body-axes handle-point position loop (frame body); planar_unicycle = affine discrete LPV K0 + rho K1",
-        "inner": part("inner", include_str!("../controllers/inner.json"))?,
-        "outer": part("outer", include_str!("../controllers/outer.json"))?,
-        "planar_unicycle": part("planar", include_str!("../controllers/planar.json"))?,
+        "inner": part("inner", fmu_auv::shipped::INNER)?,
+        "outer": part("outer", fmu_auv::shipped::OUTER)?,
+        "planar_unicycle": part("planar", fmu_auv::shipped::PLANAR)?,
     });
     let text = serde_json::to_string_pretty(&doc)
         .map_err(|e| CliError::Failed(format!("controller JSON: {e}")))?;

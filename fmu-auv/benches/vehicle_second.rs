@@ -61,12 +61,7 @@ fn bench(c: &mut Criterion) {
     }
     // What the scenarios fly: shoal's own controllers (body-frame outer loop), a vehicle
     // starting at rest behind a reference that moves at 0.3 m/s.
-    let part = |name: &str| -> serde_json::Value {
-        let path = format!("{}/../controllers/{name}.json", env!("CARGO_MANIFEST_DIR"));
-        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
-    };
-    let doc = serde_json::json!({ "inner": part("inner"), "outer": part("outer") });
-    let set = ControllerSet::at_default_periods(&doc.to_string()).unwrap();
+    let set = ControllerSet::at_default_periods(&fmu_auv::shipped::controller_file(false)).unwrap();
     let inp = Inputs {
         q_ref: [1.0, 0.2, 0.1],
         p_ref: [0.3, 0.0, 0.0],

@@ -9,6 +9,7 @@
 //! heading. The last column is station keeping's phase (`fmu_auv::station::Phase`, in order
 //! from 0) while it settles, -1 otherwise.
 
+use fmu_auv::shipped;
 use fmu_auv::vehicle::{ControllerSet, Inputs, Vehicle, VehicleConfig};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -23,19 +24,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         args.get(5).copied().unwrap_or(0.0),
         args.get(6).copied().unwrap_or(0.0),
     ];
-    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../controllers/");
-    let part = |name: &str| -> Result<serde_json::Value, Box<dyn std::error::Error>> {
-        Ok(serde_json::from_str(&std::fs::read_to_string(format!(
-            "{root}{name}.json"
-        ))?)?)
-    };
-    let doc = serde_json::json!({ "inner": part("inner")?, "outer": part("outer")? });
     let psi0 = std::env::var("PSI0").map_or(Ok(0.0), |v| v.parse())?;
     let cfg = VehicleConfig {
         euler0: [0.0, 0.0, psi0],
         ..VehicleConfig::default()
     };
-    let set = ControllerSet::from_json_str(&doc.to_string(), cfg.inner_period, cfg.outer_period)?;
+    let set = ControllerSet::from_json_str(
+        &shipped::controller_file(false),
+        cfg.inner_period,
+        cfg.outer_period,
+    )?;
     let mut veh = Vehicle::new(cfg, &set, 0.0)?;
     println!("t,N,E,D,theta,psi,u,v,r,f,cg_error,saturated_time,phase");
     let h = 0.1;

@@ -13,6 +13,8 @@
 //! - [`vehicle`]: one vehicle = model + control mode + loops, stepped over communication steps
 //!   with sub-steps that end exactly on the communication point. This is what the FMU wraps.
 //! - [`fmu`]: auv.fmu on fmu-core (docs/design.md §3 interface, `resources/controller.json`).
+//! - [`shipped`] and [`still_scan`]: shoal's committed controllers and the station-keeping
+//!   matrix, shared by the CLI, the tests, the examples and the benchmarks.
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
@@ -26,7 +28,9 @@ pub mod guide;
 pub mod lpv_model;
 pub mod params;
 pub mod plant;
+pub mod shipped;
 pub mod station;
+pub mod still_scan;
 pub mod unicycle;
 pub mod vehicle;
 

@@ -5,6 +5,7 @@
 use fmu_auv::cascade::wrap_angle;
 use fmu_auv::params::HippoParams;
 use fmu_auv::plant::{Hippocampus, rotation, state};
+use fmu_auv::shipped;
 use fmu_auv::vehicle::{ControlMode, ControllerSet, Inputs, Vehicle, VehicleConfig};
 use nalgebra::{DMatrix, DVector, Vector3};
 use serde_json::Value;
@@ -321,17 +322,6 @@ fn cascade_refuses_controllers_on_the_wrong_loop() {
     assert!(err.to_string().contains("outer_period"), "{err}");
 }
 
-/// shoal's own controllers as committed (the output of `shoal synthesize`), assembled the way
-/// `shoal export` does.
-fn shoal_controllers() -> String {
-    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../controllers/");
-    let part = |name: &str| -> serde_json::Value {
-        serde_json::from_str(&std::fs::read_to_string(format!("{root}{name}.json")).unwrap())
-            .unwrap()
-    };
-    serde_json::json!({ "inner": part("inner"), "outer": part("outer") }).to_string()
-}
-
 /// Flies `veh` for `duration` seconds at communication step `h` along `reference(t) = (q, p)`
 /// (held over each step), calls `each(t, distance from q_ref(t))` after every step and returns
 /// the final time.
@@ -373,7 +363,7 @@ fn body_frame_outer_loop_tracks_the_helix() {
             [3.0 * w * (w * t).cos(), -3.0 * w * (w * t).sin(), 0.01],
         )
     };
-    let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
+    let set = ControllerSet::from_json_str(&shipped::controller_file(false), 1e-3, 0.033).unwrap();
     assert!(
         matches!(set.outer_frame, fmu_auv::cascade::OuterFrame::Body { handle } if handle > 0.0)
     );
@@ -413,7 +403,8 @@ fn body_frame_outer_loop_tracks_the_helix() {
 
 #[test]
 fn an_unknown_outer_frame_is_refused_naming_the_field() {
-    let mut doc: serde_json::Value = serde_json::from_str(&shoal_controllers()).unwrap();
+    let mut doc: serde_json::Value =
+        serde_json::from_str(&shipped::controller_file(false)).unwrap();
     doc["outer"]["frame"] = "sideways".into();
     let err = ControllerSet::from_json_str(&doc.to_string(), 1e-3, 0.033).unwrap_err();
     assert!(err.to_string().contains("\"frame\""), "{err}");
@@ -443,7 +434,7 @@ fn body_frame_guidance_follows_a_reference_leaving_in_any_direction() {
     // of `cascade::shaped_error` a reference astern drags the vehicle backwards and one above
     // pitches it until every rotor is saturated (measured without it: 33.6 m off after 120 s,
     // 20 degrees up, dead astern).
-    let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
+    let set = ControllerSet::from_json_str(&shipped::controller_file(false), 1e-3, 0.033).unwrap();
     let mut worst = (0.0f64, 0.0, 0.0);
     for el in [-20.0f64, -10.0, 0.0, 10.0, 20.0] {
         for az in [0.0f64, 45.0, 90.0, 135.0, 180.0, -135.0, -90.0] {
@@ -470,7 +461,7 @@ fn anti_windup_keeps_a_vehicle_on_a_reference_that_keeps_reversing() {
     // holds the yaw rate at its limit for seconds; without anti-windup (controller::LpvInstance
     // ::correct) the outer controller's unstable modes wind up until the vehicle spins and backs
     // away (measured without it: 36.5 m off; with it 1.57 m).
-    let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
+    let set = ControllerSet::from_json_str(&shipped::controller_file(false), 1e-3, 0.033).unwrap();
     let mut veh = Vehicle::new(VehicleConfig::default(), &set, 0.0).unwrap();
     let p_at = |t: f64| {
         let s = if (t / 10.0).floor() as i64 % 2 == 0 {
@@ -540,7 +531,7 @@ fn a_reference_moving_steeper_than_the_vehicle_can_climb_is_followed_in_legs() {
     // Before station keeping took the steep part (`flyable_speed`): 1.93 m off and 68 rad of
     // yaw travel (circling) for a reference sinking at 0.05 m/s, 0.78 m for the tethered one.
     use std::f64::consts::PI;
-    let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
+    let set = ControllerSet::from_json_str(&shipped::controller_file(false), 1e-3, 0.033).unwrap();
     // Each case: the reference starts at q0 [m] and moves at `speed` [m/s] with the p_ref `p`
     // [m/s]; the bounds on the CG error after 60 s [m] and on the yaw travel [rad].
     struct Case {
@@ -607,47 +598,6 @@ fn a_reference_moving_steeper_than_the_vehicle_can_climb_is_followed_in_legs() {
 /// A still reference at `q` flown at for 400 s from rest at the origin with heading `psi0`:
 /// (CG error [m] at the end, total yaw travel [rad], largest |r| [rad/s] over the last 100 s,
 /// rotor saturation [s] after the first 30 s).
-fn still_reference_from(set: &ControllerSet, psi0: f64, q: [f64; 3]) -> (f64, f64, f64, f64) {
-    use std::f64::consts::PI;
-    let duration: f64 = 400.0;
-    let cfg = VehicleConfig {
-        euler0: [0.0, 0.0, psi0],
-        ..VehicleConfig::default()
-    };
-    let mut veh = Vehicle::new(cfg, set, 0.0).unwrap();
-    let h = 0.1;
-    let (mut err, mut travel, mut psi_prev, mut late) = (0.0, 0.0, psi0, 0.0f64);
-    let mut saturated_at_30 = 0.0;
-    let steps = (duration / h).round() as usize;
-    for k in 1..=steps {
-        veh.step(
-            h,
-            &Inputs {
-                q_ref: q,
-                ..Inputs::default()
-            },
-        );
-        let t = k as f64 * h;
-        let o = veh.outputs();
-        // The yaw output is wrapped: its travel is the sum of the wrapped steps.
-        travel += ((o.euler[2] - psi_prev + PI).rem_euclid(2.0 * PI) - PI).abs();
-        psi_prev = o.euler[2];
-        if t > duration - 100.0 + 1e-9 {
-            late = late.max(o.nu[5].abs());
-        }
-        if k == 300 {
-            saturated_at_30 = o.saturated_time;
-        }
-        err = (0..3).map(|i| (q[i] - o.x[i]).powi(2)).sum::<f64>().sqrt();
-    }
-    (
-        err,
-        travel,
-        late,
-        veh.outputs().saturated_time - saturated_at_30,
-    )
-}
-
 #[test]
 fn a_still_reference_is_reached_and_the_vehicle_comes_to_rest() {
     // Issue 20 item 3: a reference held still 2, 5 or 10 m away in each of the 26 directions of
@@ -659,66 +609,24 @@ fn a_still_reference_is_reached_and_the_vehicle_comes_to_rest() {
     // 384 failed, the vehicle circling 1.8 cm off the reference for good (yaw rate 0.087
     // rad/s, up to 39 rad of yaw travel). `examples/station_scan` runs the same matrix (and
     // others), `examples/still_reference` flies one case and prints its history.
-    use std::f64::consts::PI;
-    let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
-    let mut cases = vec![];
-    for k in 0..4 {
-        let psi0 = k as f64 * PI / 2.0 + 0.3;
-        for dist in [2.0, 5.0, 10.0] {
-            for dx in -1i32..=1 {
-                for dy in -1i32..=1 {
-                    for dz in -1i32..=1 {
-                        if (dx, dy, dz) == (0, 0, 0) {
-                            continue;
-                        }
-                        let d = [dx as f64, dy as f64, dz as f64];
-                        let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                        cases.push((psi0, d.map(|c| dist * c / n)));
-                    }
-                }
-            }
-            for side in [0.01, 0.02, 0.05, -0.01, -0.02, -0.05] {
-                let (s, c) = f64::sin_cos(psi0);
-                cases.push((psi0, [dist * c - side * s, dist * s + side * c, 0.0]));
-            }
-        }
-    }
+    use fmu_auv::still_scan;
+    let set = ControllerSet::from_json_str(&shipped::controller_file(false), 1e-3, 0.033).unwrap();
+    let cases = still_scan::cases(4, 0.3, &[2.0, 5.0, 10.0], &[0.01, 0.02, 0.05]);
     assert_eq!(cases.len(), 384);
-    // Two threads, each half of the cases.
-    let results: Vec<_> = std::thread::scope(|scope| {
-        let set = &set;
-        let handles: Vec<_> = cases
-            .chunks(cases.len().div_ceil(2))
-            .map(|chunk| {
-                scope.spawn(move || {
-                    chunk
-                        .iter()
-                        .map(|&(psi0, q)| (psi0, q, still_reference_from(set, psi0, q)))
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().unwrap())
-            .collect()
-    });
-    let worst = |f: fn(&(f64, f64, f64, f64)) -> f64| {
-        results.iter().map(|r| f(&r.2)).fold(0.0f64, f64::max)
-    };
+    let results = still_scan::fly_all(&set, &cases, 400.0, 2);
+    let worst = |f: fn(&still_scan::Outcome) -> f64| results.iter().map(f).fold(0.0f64, f64::max);
     eprintln!(
         "384 still references after 400 s: CG within {:.4} m, yaw travel up to {:.2} rad, late \
          yaw rate up to {:.2e} rad/s, saturated up to {:.2} s after 30 s",
-        worst(|r| r.0),
-        worst(|r| r.1),
-        worst(|r| r.2),
-        worst(|r| r.3)
+        worst(|r| r.error),
+        worst(|r| r.yaw_travel),
+        worst(|r| r.late_yaw_rate),
+        worst(|r| r.saturated_after_30s)
     );
-    let failures: Vec<_> = results
+    let failures: Vec<_> = cases
         .iter()
-        .filter(|(_, _, (err, travel, late, saturated))| {
-            !(*err <= 0.05 && *travel < 3.0 * PI && *late < 0.005 && *saturated == 0.0)
-        })
+        .zip(&results)
+        .filter(|(_, r)| !r.holds())
         .collect();
     assert!(
         failures.is_empty(),
@@ -735,7 +643,7 @@ fn a_vehicle_holds_station_in_a_slow_current() {
     // direction stayed north while the vehicle faced the current). A vertical current is not
     // held: the vehicle swims up or down only pitched (at most 0.43 rad) and moving forwards,
     // so holding against one means circling.
-    let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
+    let set = ControllerSet::from_json_str(&shipped::controller_file(false), 1e-3, 0.033).unwrap();
     let c = 0.05;
     for current in [[-c, 0.0, 0.0], [0.0, c, 0.0], [0.0, -c, 0.0], [c, 0.0, 0.0]] {
         let mut worst = 0.0f64;
@@ -765,7 +673,7 @@ fn a_slow_small_circle_is_followed_without_orbiting() {
     // times, 3.3 mm.
     let (radius, speed) = (0.1, 0.05);
     let w = speed / radius;
-    let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
+    let set = ControllerSet::from_json_str(&shipped::controller_file(false), 1e-3, 0.033).unwrap();
     let (mut worst_speed, mut worst_err) = (0.0f64, 0.0f64);
     fly_in(
         &set,
@@ -800,7 +708,7 @@ fn tight_circles_either_way_are_followed_without_orbiting() {
     // The same bar (issue 11 item 2) on other tight circles: to port and to starboard, inside
     // curve tracking's radius (0.3 m) and beyond it, where the linear loop with the turn fed
     // forward follows (`fmu_auv::cascade`).
-    let set = ControllerSet::from_json_str(&shoal_controllers(), 1e-3, 0.033).unwrap();
+    let set = ControllerSet::from_json_str(&shipped::controller_file(false), 1e-3, 0.033).unwrap();
     let mut failures = vec![];
     for (radius, speed, side) in [
         (0.1, 0.05, -1.0),
