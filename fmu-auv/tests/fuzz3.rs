@@ -72,7 +72,7 @@ fn restorable(
 /// could not restore it. A step must not reach a state the instance would refuse.
 #[test]
 fn a_state_a_step_reaches_is_one_the_fmu_restores() {
-    use fmu_core::{Fmi3Func, Func, fmi3::Fmi3Type, instance::check_real};
+    use fmu_core::{Fmi3Func, Func, fmi3::Fmi3Type, table::check_real};
     let (new, vr) = safe();
     let mut i = new();
     i.enter_initialization_mode_at(0.0, None, None).unwrap();
@@ -99,7 +99,7 @@ fn a_state_a_step_reaches_is_one_the_fmu_restores() {
 /// bounds) initialised into a state the FMU refuses to restore.
 #[test]
 fn a_state_initialisation_reaches_is_one_the_fmu_restores() {
-    use fmu_core::{Fmi3Func, Func, fmi3::Fmi3Type, instance::check_real};
+    use fmu_core::{Fmi3Func, Func, fmi3::Fmi3Type, table::check_real};
     let (new, vr) = safe();
     let mut i = new();
     let set = Func::Fmi3(Fmi3Func::SetFloat64);

@@ -1,6 +1,6 @@
-//! The FMI 3.0 C ABI over [`Instance`], beside and built from the FMI 2.0 one ([`crate::abi`]:
-//! the instance pointer check, `call` with `catch_unwind` and the log forwarding, slices,
-//! strings and the FMU-state functions are shared; this module adds what FMI 3.0 changes).
+//! The FMI 3.0 C ABI over [`Instance`]: what FMI 3.0 changes from FMI 2.0 ([`crate::abi`]).
+//! The instance pointer check, `call` with `catch_unwind` and the log forwarding, slices,
+//! strings and the functions the standards share are in [`crate::ffi`].
 //!
 //! - Instantiation takes a native `resourcePath` and a non-variadic `fmi3LogMessageCallback`.
 //! - A value reference names a whole variable (a table block, by its `first_vr`), and every
@@ -8,46 +8,18 @@
 //! - Co-Simulation only, without Event Mode, clocks or structural parameters: every other
 //!   function exists and answers fmi3Error with a log line saying why.
 
-use std::ffi::{c_char, c_uint, c_void};
+use std::ffi::{c_char, c_void};
 
-use crate::abi::{self, Sink, c_text, call, null_argument, slice, slice_mut, text};
+use crate::ffi::{self, Sink, c_text, call, null_argument, slice, slice_mut, text};
 use crate::fmi3::Fmi3Type;
-use crate::instance::{self, CallResult, Instance};
+use crate::instance::{CallResult, Instance};
 use crate::log::Level;
 use crate::model::Model;
 use crate::quiet_panic;
 use crate::status::{Fmi3Func as F3, Func, Standard, Status};
-use crate::table::{Block, Scalar, Table};
+use crate::table::{self, Block, Scalar, Table};
 
-// The C types of fmi3PlatformTypes.h and fmi3FunctionTypes.h; tests/fmi3_signatures.rs checks
-// every exported function against the headers' types.
-/// `fmi3Status` (`fmi3OK` = 0 .. `fmi3Fatal` = 4), an `unsigned int` enum on GCC/Clang.
-pub type Fmi3Status = c_uint;
-/// `fmi3Instance`: a `Box` of the instance behind the pointer.
-pub type Fmi3Instance = *mut c_void;
-/// `fmi3InstanceEnvironment`: the importer's pointer, handed back to its callbacks.
-pub type Fmi3InstanceEnvironment = *mut c_void;
-/// `fmi3FMUState`: a state handle (see [`crate::states`]).
-pub type Fmi3FmuState = *mut c_void;
-/// `fmi3ValueReference`.
-pub type Fmi3ValueReference = u32;
-/// `fmi3String`.
-pub type Fmi3String = *const c_char;
-/// `fmi3Binary`.
-pub type Fmi3Binary = *const u8;
-/// `fmi3DependencyKind`.
-pub type Fmi3DependencyKind = c_uint;
-/// `fmi3IntervalQualifier`.
-pub type Fmi3IntervalQualifier = c_uint;
-/// `fmi3LogMessageCallback` (NULL: no logging).
-pub type Fmi3LogMessageCallback = Option<abi::Fmi3LogMessage>;
-/// `fmi3IntermediateUpdateCallback` (unused: providesIntermediateUpdate="false").
-pub type Fmi3IntermediateUpdateCallback =
-    Option<unsafe extern "C" fn(*mut c_void, f64, bool, bool, bool, bool, *mut bool, *mut f64)>;
-/// `fmi3ClockUpdateCallback` (Scheduled Execution, refused).
-pub type Fmi3ClockUpdateCallback = Option<unsafe extern "C" fn(*mut c_void)>;
-/// `fmi3LockPreemptionCallback` and `fmi3UnlockPreemptionCallback` (Scheduled Execution).
-pub type Fmi3PreemptionCallback = Option<unsafe extern "C" fn()>;
+pub use crate::c_types::fmi3::*;
 
 /// `fmi3GetVersion`: "3.0".
 pub fn version() -> *const c_char {
@@ -70,7 +42,7 @@ unsafe fn refuse_instance(
     };
     let line = format!("{}: {message}", func.c_name());
     // SAFETY: the callback comes from the importer.
-    unsafe { abi::emit(&sink, c"?", Level::Error, &line) };
+    unsafe { ffi::emit(&sink, c"?", Level::Error, &line) };
     std::ptr::null_mut()
 }
 
@@ -137,7 +109,7 @@ pub unsafe fn instantiate_co_simulation<M: Model>(
         log_message,
     };
     match built {
-        Ok(Ok(instance)) => abi::Slave::into_raw(sink, instance),
+        Ok(Ok(instance)) => ffi::Slave::into_raw(sink, instance),
         Ok(Err(message)) => fail(format!("instance \"{instance_name}\": {message}")),
         Err(message) => fail(format!(
             "instance \"{instance_name}\": the model panicked: {message}"
@@ -172,7 +144,7 @@ pub unsafe fn refuse_instantiation(
 /// NULL or an instance of this FMU.
 pub unsafe fn free_instance<M: Model>(c: Fmi3Instance) {
     // SAFETY: forwarded contract.
-    unsafe { abi::free_instance::<M>(c, Standard::Fmi3) }
+    unsafe { ffi::free_instance::<M>(c, Standard::Fmi3) }
 }
 
 /// `fmi3EnterInitializationMode`: FMI 2.0's experiment setup and the mode change in one call.
@@ -384,7 +356,7 @@ pub unsafe fn set_int64<M: Model>(
                     }
                 }
             }
-            i.set_arrays(f, Fmi3Type::Int64, vrs, &items, instance::check_integer)
+            i.set_arrays(f, Fmi3Type::Int64, vrs, &items, table::check_integer)
         })
     }
 }
@@ -410,7 +382,7 @@ pub unsafe fn set_boolean<M: Model>(
                 return Err(null_values(i, f));
             };
             let vals: Vec<bool> = bytes.iter().map(|&b| b != 0).collect();
-            i.set_arrays(f, Fmi3Type::Boolean, vrs, &vals, instance::check_nothing)
+            i.set_arrays(f, Fmi3Type::Boolean, vrs, &vals, table::check_nothing)
         })
     }
 }
@@ -443,7 +415,7 @@ pub unsafe fn set_string<M: Model>(
                     None => return Err(null_argument(i, f, "a string value")),
                 }
             }
-            i.set_arrays(f, Fmi3Type::String, vrs, &vals, instance::check_nothing)
+            i.set_arrays(f, Fmi3Type::String, vrs, &vals, table::check_nothing)
         })
     }
 }

@@ -14,11 +14,9 @@ use model_description::fmi3 as md3;
 use model_description::{Causality, Initial, Variability};
 
 use crate::config::ExportConfig;
+use crate::fmi3::{TIME, time_value_reference};
 use crate::model::Model;
 use crate::table::{Block, Kind, Table};
-
-/// The name of the independent variable of every shoal FMI 3.0 FMU.
-pub const TIME: &str = "time";
 
 /// The FMI 3.0 name of a block ([`crate::fmi3::variable_name`]), refused if a `{}` is left
 /// (a placeholder outside brackets would make names collide or lose their axis).
@@ -31,11 +29,6 @@ pub fn array_name(block: &Block) -> Result<String, String> {
         ));
     }
     Ok(name)
-}
-
-/// The value reference of [`TIME`] in a table's FMI 3.0 description.
-pub fn time_value_reference(table: &Table) -> u32 {
-    table.variable_count()
 }
 
 /// The table of `M` for `config`, and its FMI 3.0 model description.

@@ -13,6 +13,7 @@ macro_rules! export_fmu {
             use super::*;
             use std::ffi::{c_char, c_int};
             use $crate::abi::{self, *};
+            use $crate::ffi;
             use $crate::status::Func;
 
             #[unsafe(no_mangle)]
@@ -31,7 +32,7 @@ macro_rules! export_fmu {
                 cats: *const Fmi2String,
             ) -> Fmi2Status {
                 unsafe {
-                    abi::set_debug_logging::<$model>(c, Func::SetDebugLogging, on != 0, n, cats)
+                    ffi::set_debug_logging::<$model>(c, Func::SetDebugLogging, on != 0, n, cats)
                 }
             }
             #[unsafe(no_mangle)]
@@ -48,7 +49,7 @@ macro_rules! export_fmu {
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2FreeInstance(c: Fmi2Component) {
-                unsafe { abi::free_instance::<$model>(c, $crate::status::Standard::Fmi2) }
+                unsafe { ffi::free_instance::<$model>(c, $crate::status::Standard::Fmi2) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2SetupExperiment(
@@ -69,15 +70,15 @@ macro_rules! export_fmu {
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2ExitInitializationMode(c: Fmi2Component) -> Fmi2Status {
-                unsafe { abi::exit_initialization_mode::<$model>(c, Func::ExitInitializationMode) }
+                unsafe { ffi::exit_initialization_mode::<$model>(c, Func::ExitInitializationMode) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2Terminate(c: Fmi2Component) -> Fmi2Status {
-                unsafe { abi::terminate::<$model>(c, Func::Terminate) }
+                unsafe { ffi::terminate::<$model>(c, Func::Terminate) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2Reset(c: Fmi2Component) -> Fmi2Status {
-                unsafe { abi::reset::<$model>(c, Func::Reset) }
+                unsafe { ffi::reset::<$model>(c, Func::Reset) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2GetReal(
@@ -156,21 +157,21 @@ macro_rules! export_fmu {
                 c: Fmi2Component,
                 s: *mut Fmi2FmuState,
             ) -> Fmi2Status {
-                unsafe { abi::get_fmu_state::<$model>(c, Func::GetFMUstate, s) }
+                unsafe { ffi::get_fmu_state::<$model>(c, Func::GetFMUstate, s) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2SetFMUstate(
                 c: Fmi2Component,
                 s: Fmi2FmuState,
             ) -> Fmi2Status {
-                unsafe { abi::set_fmu_state::<$model>(c, Func::SetFMUstate, s) }
+                unsafe { ffi::set_fmu_state::<$model>(c, Func::SetFMUstate, s) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2FreeFMUstate(
                 c: Fmi2Component,
                 s: *mut Fmi2FmuState,
             ) -> Fmi2Status {
-                unsafe { abi::free_fmu_state::<$model>(c, Func::FreeFMUstate, s) }
+                unsafe { ffi::free_fmu_state::<$model>(c, Func::FreeFMUstate, s) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
@@ -179,7 +180,7 @@ macro_rules! export_fmu {
                 size: *mut usize,
             ) -> Fmi2Status {
                 unsafe {
-                    abi::serialized_fmu_state_size::<$model>(
+                    ffi::serialized_fmu_state_size::<$model>(
                         c,
                         Func::SerializedFMUstateSize,
                         s,
@@ -195,7 +196,7 @@ macro_rules! export_fmu {
                 size: usize,
             ) -> Fmi2Status {
                 unsafe {
-                    abi::serialize_fmu_state::<$model>(
+                    ffi::serialize_fmu_state::<$model>(
                         c,
                         Func::SerializeFMUstate,
                         s,
@@ -212,7 +213,7 @@ macro_rules! export_fmu {
                 s: *mut Fmi2FmuState,
             ) -> Fmi2Status {
                 unsafe {
-                    abi::deserialize_fmu_state::<$model>(
+                    ffi::deserialize_fmu_state::<$model>(
                         c,
                         Func::DeSerializeFMUstate,
                         bytes.cast(),

@@ -13,11 +13,11 @@ macro_rules! export_fmi3 {
             #![allow(clippy::missing_safety_doc, clippy::too_many_arguments)]
             use super::*;
             use std::ffi::c_char;
-            use $crate::abi;
             use $crate::abi3::{self, *};
+            use $crate::ffi;
             use $crate::fmi3::Fmi3Type;
-            use $crate::instance;
             use $crate::status::{Fmi3Func as F3, Func};
+            use $crate::table;
 
             #[unsafe(no_mangle)]
             pub extern "C" fn fmi3GetVersion() -> *const c_char {
@@ -31,7 +31,7 @@ macro_rules! export_fmi3 {
                 cats: *const Fmi3String,
             ) -> Fmi3Status {
                 unsafe {
-                    abi::set_debug_logging::<$model>(
+                    ffi::set_debug_logging::<$model>(
                         c,
                         Func::Fmi3(F3::SetDebugLogging),
                         on,
@@ -130,7 +130,7 @@ macro_rules! export_fmi3 {
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi3ExitInitializationMode(c: Fmi3Instance) -> Fmi3Status {
                 unsafe {
-                    abi::exit_initialization_mode::<$model>(
+                    ffi::exit_initialization_mode::<$model>(
                         c,
                         Func::Fmi3(F3::ExitInitializationMode),
                     )
@@ -142,11 +142,11 @@ macro_rules! export_fmi3 {
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi3Terminate(c: Fmi3Instance) -> Fmi3Status {
-                unsafe { abi::terminate::<$model>(c, Func::Fmi3(F3::Terminate)) }
+                unsafe { ffi::terminate::<$model>(c, Func::Fmi3(F3::Terminate)) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi3Reset(c: Fmi3Instance) -> Fmi3Status {
-                unsafe { abi::reset::<$model>(c, Func::Fmi3(F3::Reset)) }
+                unsafe { ffi::reset::<$model>(c, Func::Fmi3(F3::Reset)) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi3GetFloat32(
@@ -359,7 +359,7 @@ macro_rules! export_fmi3 {
                         nvr,
                         v,
                         nv,
-                        instance::check_real,
+                        table::check_real,
                     )
                 }
             }
@@ -420,7 +420,7 @@ macro_rules! export_fmi3 {
                         nvr,
                         v,
                         nv,
-                        instance::check_integer,
+                        table::check_integer,
                     )
                 }
             }
@@ -519,21 +519,21 @@ macro_rules! export_fmi3 {
                 c: Fmi3Instance,
                 s: *mut Fmi3FmuState,
             ) -> Fmi3Status {
-                unsafe { abi::get_fmu_state::<$model>(c, Func::Fmi3(F3::GetFMUState), s) }
+                unsafe { ffi::get_fmu_state::<$model>(c, Func::Fmi3(F3::GetFMUState), s) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi3SetFMUState(
                 c: Fmi3Instance,
                 s: Fmi3FmuState,
             ) -> Fmi3Status {
-                unsafe { abi::set_fmu_state::<$model>(c, Func::Fmi3(F3::SetFMUState), s) }
+                unsafe { ffi::set_fmu_state::<$model>(c, Func::Fmi3(F3::SetFMUState), s) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi3FreeFMUState(
                 c: Fmi3Instance,
                 s: *mut Fmi3FmuState,
             ) -> Fmi3Status {
-                unsafe { abi::free_fmu_state::<$model>(c, Func::Fmi3(F3::FreeFMUState), s) }
+                unsafe { ffi::free_fmu_state::<$model>(c, Func::Fmi3(F3::FreeFMUState), s) }
             }
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi3SerializedFMUStateSize(
@@ -542,7 +542,7 @@ macro_rules! export_fmi3 {
                 size: *mut usize,
             ) -> Fmi3Status {
                 unsafe {
-                    abi::serialized_fmu_state_size::<$model>(
+                    ffi::serialized_fmu_state_size::<$model>(
                         c,
                         Func::Fmi3(F3::SerializedFMUStateSize),
                         s,
@@ -558,7 +558,7 @@ macro_rules! export_fmi3 {
                 size: usize,
             ) -> Fmi3Status {
                 unsafe {
-                    abi::serialize_fmu_state::<$model>(
+                    ffi::serialize_fmu_state::<$model>(
                         c,
                         Func::Fmi3(F3::SerializeFMUState),
                         s,
@@ -575,7 +575,7 @@ macro_rules! export_fmi3 {
                 s: *mut Fmi3FmuState,
             ) -> Fmi3Status {
                 unsafe {
-                    abi::deserialize_fmu_state::<$model>(
+                    ffi::deserialize_fmu_state::<$model>(
                         c,
                         Func::Fmi3(F3::DeserializeFMUState),
                         bytes,

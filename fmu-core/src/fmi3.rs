@@ -2,7 +2,15 @@
 //! block, named by its pattern without the `[{}]` indices, addressed by the block's `first_vr`,
 //! its elements in row-major order, of the FMI 3.0 type its kind maps to.
 
-use crate::table::{Block, Kind};
+use crate::table::{Block, Kind, Table};
+
+/// The name of the independent variable of every shoal FMI 3.0 FMU.
+pub const TIME: &str = "time";
+
+/// The value reference of [`TIME`]: the one after the table's last variable.
+pub fn time_value_reference(table: &Table) -> u32 {
+    table.variable_count()
+}
 
 /// The FMI 3.0 type a block is read and written as.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

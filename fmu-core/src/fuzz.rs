@@ -13,10 +13,11 @@ use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
 
 use crate::hash::fnv1a64;
-use crate::instance::{Instance, check_integer, check_nothing, check_real};
+use crate::instance::Instance;
 use crate::model::Model;
 use crate::status::Func;
 use crate::table::Storage;
+use crate::table::{check_integer, check_nothing, check_real};
 
 /// Values near the edges of what a double, a period or a counter can hold.
 pub(crate) const INTERESTING: [f64; 14] = [

@@ -7,47 +7,15 @@ use std::ffi::CString;
 use std::path::PathBuf;
 
 use model_description::{Causality, Variability};
-use serde::{Deserialize, Serialize};
 
 use crate::config::ExportConfig;
-use crate::describe3;
 use crate::fmi3::{self, Fmi3Type};
 use crate::log::{Filter, Level};
 use crate::model::{Context, Model, Resources};
+use crate::snapshot::{Core, Snapshot};
 use crate::states::{Handle, Registry};
 use crate::status::{Func, Lifecycle, Standard, Status};
-use crate::table::{Block, Kind, Scalar, Storage, Table, Values};
-
-/// Everything that changes while an instance runs: what `fmi2GetFMUstate` captures.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-#[serde(bound = "M: Model")]
-pub struct Core<M: Model> {
-    /// Where the instance is in the FMI 2.0 state machine.
-    pub lifecycle: Lifecycle,
-    /// The current communication point (s).
-    pub time: f64,
-    /// `stopTime` of `fmi2SetupExperiment`, if defined.
-    pub stop_time: Option<f64>,
-    /// The current values of all variables.
-    pub values: Values,
-    /// Outputs must be recomputed before the next read.
-    pub dirty: bool,
-    /// The model (its internal state).
-    pub model: M,
-}
-
-/// A stored FMU state (`fmi2FMUstate` is the handle of one of these, see [`crate::states`]).
-#[derive(Debug, Clone)]
-pub struct Snapshot<M: Model> {
-    /// [`crate::states::magic`] of the model it belongs to.
-    pub magic: u64,
-    /// The GUID of the instance it came from: a snapshot only fits the same interface.
-    pub guid: String,
-    /// The instance that handed it out ([`Instance::id`]).
-    pub instance: u64,
-    /// The live state.
-    pub core: Core<M>,
-}
+use crate::table::{Block, Scalar, Storage, Table, Values, check_integer, check_real};
 
 /// What an FMI 3.0 value reference names.
 #[derive(Debug, Clone, Copy)]
@@ -601,11 +569,11 @@ impl<M: Model> Instance<M> {
     /// `first_vr` (the others address elements, which FMI 3.0 cannot), or the independent
     /// variable `time` that FMI 3.0 adds after the table's references.
     fn array(&mut self, func: Func, vr: u32, ty: Fmi3Type) -> CallResult<Fmi3Variable> {
-        if vr == describe3::time_value_reference(&self.table) {
+        if vr == fmi3::time_value_reference(&self.table) {
             if ty != Fmi3Type::Float64 {
                 let msg = format!(
                     "value reference {vr} is Float64 variable \"{}\" (the independent variable), not {}",
-                    describe3::TIME,
+                    fmi3::TIME,
                     ty.name()
                 );
                 return Err(self.fail(func, msg));
@@ -618,7 +586,7 @@ impl<M: Model> Instance<M> {
                 func,
                 format!(
                     "unknown value reference {vr} (this FMU's value references go up to {n}, that of \"{}\")",
-                    describe3::TIME
+                    fmi3::TIME
                 ),
             ));
         };
@@ -682,9 +650,9 @@ impl<M: Model> Instance<M> {
     /// Clock, ...): refused, naming what the reference is.
     pub fn refuse_type(&mut self, func: Func, vr: u32, wanted: &str) -> Status {
         let msg = match self.table.lookup(vr) {
-            _ if vr == describe3::time_value_reference(&self.table) => format!(
+            _ if vr == fmi3::time_value_reference(&self.table) => format!(
                 "value reference {vr} is Float64 variable \"{}\" (the independent variable), not {wanted} (this FMU has no {wanted} variables)",
-                describe3::TIME
+                fmi3::TIME
             ),
             Some((b, 0)) => {
                 let block = &self.table.blocks[b];
@@ -711,7 +679,7 @@ impl<M: Model> Instance<M> {
         self.enter(func)?;
         self.check_arrays(func, ty, vrs, out.len())?;
         let status = self.fresh(func)?;
-        let time_vr = describe3::time_value_reference(&self.table);
+        let time_vr = fmi3::time_value_reference(&self.table);
         let mut k = 0;
         for &vr in vrs {
             if vr == time_vr {
@@ -742,10 +710,10 @@ impl<M: Model> Instance<M> {
     ) -> CallResult<Status> {
         self.enter(func)?;
         self.check_arrays(func, ty, vrs, values.len())?;
-        if vrs.contains(&describe3::time_value_reference(&self.table)) {
+        if vrs.contains(&fmi3::time_value_reference(&self.table)) {
             let msg = format!(
                 "\"{}\" is the independent variable: FMI 3.0 forbids setting it (its value comes from fmi3EnterInitializationMode and fmi3DoStep)",
-                describe3::TIME
+                fmi3::TIME
             );
             return Err(self.fail(func, msg));
         }
@@ -997,11 +965,6 @@ impl<M: Model> Instance<M> {
         }
     }
 
-    /// How many FMU states this instance holds (handed out, not freed).
-    pub fn state_count(&self) -> usize {
-        self.states.len()
-    }
-
     /// `fmi2GetRealStatus(fmi2LastSuccessfulTime)`.
     pub fn last_successful_time(&mut self, func: Func) -> CallResult<f64> {
         self.enter(func)?;
@@ -1038,75 +1001,4 @@ impl<M: Model> Instance<M> {
             "not supported by this FMU (see the capability flags in modelDescription.xml)",
         )
     }
-}
-
-/// The value checks of `fmi2SetReal`: finite, within min/max.
-pub fn check_real(block: &Block, _: &Table, value: &f64) -> Result<(), String> {
-    if !value.is_finite() {
-        return Err(format!("{value} is not a finite number"));
-    }
-    match &block.kind {
-        Kind::Real { min, max, unit, .. } => check_range(*value, *min, *max, *unit),
-        _ => Ok(()),
-    }
-}
-
-/// A Real value against its declared min and max, the message in its unit: the one check of
-/// `fmi2SetReal`, deserialised states and the start values an export sets.
-pub fn check_range(
-    value: f64,
-    min: Option<f64>,
-    max: Option<f64>,
-    unit: Option<&str>,
-) -> Result<(), String> {
-    // Formatted only on failure: this runs for every value set (hundreds per step). Debug
-    // formatting writes 1e-12 rather than 0.000000000001.
-    let u = || unit.map(|u| format!(" {u}")).unwrap_or_default();
-    if let Some(lo) = min
-        && value < lo
-    {
-        let u = u();
-        return Err(format!("{value:?}{u} is below the minimum {lo:?}{u}"));
-    }
-    if let Some(hi) = max
-        && value > hi
-    {
-        let u = u();
-        return Err(format!("{value:?}{u} is above the maximum {hi:?}{u}"));
-    }
-    Ok(())
-}
-
-/// The value checks of `fmi2SetInteger`: min/max, and enumeration items.
-pub fn check_integer(block: &Block, table: &Table, value: &i32) -> Result<(), String> {
-    match &block.kind {
-        Kind::Integer { min, max, .. }
-            if min.is_some_and(|lo| *value < lo) || max.is_some_and(|hi| *value > hi) =>
-        {
-            return Err(format!("{value} is outside [{min:?}, {max:?}]"));
-        }
-        Kind::Enumeration { enumeration, .. } => {
-            let e = &table.enumerations[*enumeration];
-            if e.item_name(*value).is_none() {
-                let items: Vec<String> = e
-                    .items
-                    .iter()
-                    .enumerate()
-                    .map(|(i, (n, _))| format!("{} = {n}", i + 1))
-                    .collect();
-                return Err(format!(
-                    "{value} is not an item of {} ({})",
-                    e.name,
-                    items.join(", ")
-                ));
-            }
-        }
-        _ => {}
-    }
-    Ok(())
-}
-
-/// Booleans and strings need no check beyond their type.
-pub fn check_nothing<T>(_: &Block, _: &Table, _: &T) -> Result<(), String> {
-    Ok(())
 }

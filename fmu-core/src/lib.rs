@@ -12,6 +12,7 @@
 
 pub mod abi;
 pub mod abi3;
+pub mod c_types;
 pub mod config;
 pub mod declare;
 pub mod dependencies;
@@ -20,6 +21,7 @@ pub mod describe3;
 pub mod docs;
 mod export;
 mod export3;
+pub mod ffi;
 pub mod fmi3;
 #[cfg(feature = "fuzz")]
 pub mod fuzz;
@@ -32,8 +34,10 @@ pub mod host;
 pub mod instance;
 pub mod log;
 pub mod model;
+mod model_structure;
 mod quiet_panic;
 pub mod resources;
+pub mod snapshot;
 mod state_format;
 pub mod states;
 pub mod status;

@@ -12,8 +12,8 @@
 //! which check failed.
 
 use crate::hash::fnv1a64;
-use crate::instance::Core;
 use crate::model::Model;
+use crate::snapshot::Core;
 
 const MAGIC: &[u8; 8] = b"SHOALFMU";
 const VERSION: u16 = 1;

@@ -11,8 +11,8 @@ use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::hash::fnv1a64;
-use crate::instance::Snapshot;
 use crate::model::Model;
+use crate::snapshot::Snapshot;
 
 /// The state magic number of model `M`: differs between field, flock and auv.
 pub fn magic<M: Model>() -> u64 {

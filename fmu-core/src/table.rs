@@ -804,8 +804,7 @@ impl Table {
                     .as_f64()
                     .filter(|v| v.is_finite())
                     .ok_or_else(|| bad("a finite number"))?;
-                crate::instance::check_range(v, *min, *max, *unit)
-                    .map_err(|e| format!("{name}: {e}"))?;
+                check_range(v, *min, *max, *unit).map_err(|e| format!("{name}: {e}"))?;
                 put(start, len, j, v);
             }
             Kind::Integer { start, .. } => {
@@ -876,6 +875,77 @@ impl<T> Declaration for Decl<T> {
     fn declare_in(self, table: &mut Table) -> Var<T> {
         table.add(self)
     }
+}
+
+/// The value checks of `fmi2SetReal`: finite, within min/max.
+pub fn check_real(block: &Block, _: &Table, value: &f64) -> Result<(), String> {
+    if !value.is_finite() {
+        return Err(format!("{value} is not a finite number"));
+    }
+    match &block.kind {
+        Kind::Real { min, max, unit, .. } => check_range(*value, *min, *max, *unit),
+        _ => Ok(()),
+    }
+}
+
+/// A Real value against its declared min and max, the message in its unit: the one check of
+/// `fmi2SetReal`, deserialised states and the start values an export sets.
+pub fn check_range(
+    value: f64,
+    min: Option<f64>,
+    max: Option<f64>,
+    unit: Option<&str>,
+) -> Result<(), String> {
+    // Formatted only on failure: this runs for every value set (hundreds per step). Debug
+    // formatting writes 1e-12 rather than 0.000000000001.
+    let u = || unit.map(|u| format!(" {u}")).unwrap_or_default();
+    if let Some(lo) = min
+        && value < lo
+    {
+        let u = u();
+        return Err(format!("{value:?}{u} is below the minimum {lo:?}{u}"));
+    }
+    if let Some(hi) = max
+        && value > hi
+    {
+        let u = u();
+        return Err(format!("{value:?}{u} is above the maximum {hi:?}{u}"));
+    }
+    Ok(())
+}
+
+/// The value checks of `fmi2SetInteger`: min/max, and enumeration items.
+pub fn check_integer(block: &Block, table: &Table, value: &i32) -> Result<(), String> {
+    match &block.kind {
+        Kind::Integer { min, max, .. }
+            if min.is_some_and(|lo| *value < lo) || max.is_some_and(|hi| *value > hi) =>
+        {
+            return Err(format!("{value} is outside [{min:?}, {max:?}]"));
+        }
+        Kind::Enumeration { enumeration, .. } => {
+            let e = &table.enumerations[*enumeration];
+            if e.item_name(*value).is_none() {
+                let items: Vec<String> = e
+                    .items
+                    .iter()
+                    .enumerate()
+                    .map(|(i, (n, _))| format!("{} = {n}", i + 1))
+                    .collect();
+                return Err(format!(
+                    "{value} is not an item of {} ({})",
+                    e.name,
+                    items.join(", ")
+                ));
+            }
+        }
+        _ => {}
+    }
+    Ok(())
+}
+
+/// Booleans and strings need no check beyond their type.
+pub fn check_nothing<T>(_: &Block, _: &Table, _: &T) -> Result<(), String> {
+    Ok(())
 }
 
 #[cfg(test)]

@@ -10,8 +10,8 @@
 use std::ffi::{c_char, c_uint, c_void};
 use std::ptr::null;
 
-use fmu_core::instance::check_real;
 use fmu_core::table::Storage;
+use fmu_core::table::check_real;
 use fmu_core::{
     Context, Decl, Enum, ExportConfig, Func, Instance, Lifecycle, Model, ModelInfo, Table, Values,
     Var, fuzz, fuzz3, guid::guid,

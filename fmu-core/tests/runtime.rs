@@ -152,7 +152,7 @@ fn integrates_and_reads_every_type() {
         Storage::Real,
         &[U],
         &[0.5],
-        fmu_core::instance::check_real,
+        fmu_core::table::check_real,
     )
     .unwrap();
     for n in 0..10 {
@@ -237,7 +237,7 @@ fn every_function_is_refused_where_the_state_table_forbids_it() {
 #[test]
 fn bad_arguments_name_the_variable() {
     let mut i = running();
-    let check = fmu_core::instance::check_real;
+    let check = fmu_core::table::check_real;
     assert!(
         i.set(Func::SetReal, Storage::Real, &[U], &[f64::NAN], check)
             .is_err()
@@ -286,7 +286,7 @@ fn bad_arguments_name_the_variable() {
         Storage::Integer,
         &[MODE],
         &[3],
-        fmu_core::instance::check_integer,
+        fmu_core::table::check_integer,
     );
     assert!(r.is_err());
     assert!(last_error(&mut i).contains("1 = plus, 2 = minus"));
@@ -319,7 +319,7 @@ fn model_errors_and_warnings_reach_the_log() {
         Storage::Boolean,
         &[FLAG],
         &[true],
-        fmu_core::instance::check_nothing,
+        fmu_core::table::check_nothing,
     )
     .unwrap();
     assert_eq!(i.do_step(0.0, 0.1), Ok(Status::Warning));
@@ -344,7 +344,7 @@ fn a_failing_step_moves_to_error_and_a_snapshot_leads_back() {
         Storage::String,
         &[LABEL],
         &["fail".to_string()],
-        fmu_core::instance::check_nothing,
+        fmu_core::table::check_nothing,
     )
     .unwrap();
     i.enter_initialization_mode().unwrap();
@@ -371,7 +371,7 @@ fn snapshots_replay_bit_identically_and_serialize() {
                     Storage::Real,
                     &[U],
                     &[input(n)],
-                    fmu_core::instance::check_real,
+                    fmu_core::table::check_real,
                 )
                 .unwrap();
                 i.do_step(n as f64 * 0.1, 0.1).unwrap();

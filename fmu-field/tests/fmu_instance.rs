@@ -1,8 +1,8 @@
 //! field.fmu's model through the runtime's safe API: outputs equal the field formulas, the kind
 //! enumeration switches the field, parameters override, instances are independent.
 
-use fmu_core::instance::{check_integer, check_real};
 use fmu_core::table::Storage;
+use fmu_core::table::{check_integer, check_real};
 use fmu_core::{ExportConfig, Func, Instance, guid::guid};
 use fmu_field::{Field, FieldConfig, FieldFmu};
 

@@ -6,7 +6,7 @@ mod common;
 use common::{SOURCE_3D, centroid, dist, edge_lengths, min_pair, minmax, quadratic_3d};
 use fmu_core::table::Storage;
 use fmu_core::{
-    ExportConfig, Func, Instance, Level, Table, guid::guid, instance::check_real, model_description,
+    ExportConfig, Func, Instance, Level, Table, guid::guid, model_description, table::check_real,
 };
 use fmu_flock::FlockFmu;
 
@@ -241,7 +241,7 @@ fn coupling_is_an_enumeration_that_refuses_other_items_and_delta_is_checked() {
             Storage::Integer,
             &vr,
             &[v],
-            fmu_core::instance::check_integer,
+            fmu_core::table::check_integer,
         )
     };
     for bad in [3, 0] {

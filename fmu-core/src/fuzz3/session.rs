@@ -426,7 +426,7 @@ impl<'a, M: Model> Session<'a, M> {
         };
         let callback: Fmi3LogMessageCallback = a
             .callback
-            .then_some(sink::record as crate::abi::Fmi3LogMessage);
+            .then_some(sink::record as crate::abi3::Fmi3LogMessage);
         let f = F3::InstantiateCoSimulation;
         if !recorder.is_null() {
             // SAFETY: just allocated, no FMU knows it yet.
@@ -530,7 +530,7 @@ impl<'a, M: Model> Session<'a, M> {
     pub(super) fn instantiate_other(&mut self, model_exchange: bool, callback: bool) {
         let recorder = Recorder::into_raw();
         let cb: Fmi3LogMessageCallback =
-            callback.then_some(sink::record as crate::abi::Fmi3LogMessage);
+            callback.then_some(sink::record as crate::abi3::Fmi3LogMessage);
         let args = self.args;
         let (name, token) = (args.name.as_ptr(), args.token.as_ptr());
         let resources = args.resources.as_ref().map_or(null(), |r| r.as_ptr());

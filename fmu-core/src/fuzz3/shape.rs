@@ -58,7 +58,7 @@ impl Shape {
             })
             .collect();
         Shape {
-            time: crate::describe3::time_value_reference(&table),
+            time: crate::fmi3::time_value_reference(&table),
             start: table.start_values(),
             table,
             vars,

@@ -8,8 +8,8 @@ use super::shape::Cell;
 use super::{Experiment, MAX_LIVE, Room, StateRef, Stop, When};
 use crate::abi3::Fmi3FmuState;
 use crate::fuzz::{self, Mutation};
-use crate::instance::Core;
 use crate::model::Model;
+use crate::snapshot::Core;
 use crate::status::{Fmi3Func as F3, Lifecycle};
 
 impl<M: Model> Session<'_, M> {

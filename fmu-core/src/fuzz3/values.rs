@@ -11,9 +11,9 @@ use super::shape::{
 use super::{Access, HUGE, HUGE_ROOM, Values3, When};
 use crate::abi3::{Fmi3Instance, Fmi3Status};
 use crate::fmi3::Fmi3Type;
-use crate::instance::{check_integer, check_real};
 use crate::model::Model;
 use crate::status::{Fmi3Func as F3, Lifecycle, Status};
+use crate::table::{check_integer, check_real};
 
 impl<M: Model> Session<'_, M> {
     // --- Values ---
