@@ -5,7 +5,7 @@
 //! The crates below it: `fmu-field`, `fmu-flock` and `fmu-auv` (the models, as FMUs through
 //! `fmu-core`), `model-description` (modelDescription.xml and SSP types) and `lpv-synth` (the
 //! controller synthesis). ARCHITECTURE.md draws the graph.
-
+#![forbid(unsafe_code)]
 #![warn(missing_docs)]
 // A build without some features leaves helpers of the commands it omits unused.
 #![cfg_attr(

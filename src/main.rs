@@ -1,7 +1,7 @@
 //! `shoal`: the command-line front end of the shoal library. It exports the swarm's FMUs,
 //! checks FMUs, synthesises controllers, runs co-simulations and writes SSP archives; each
 //! command is a function of the library, this file only parses the arguments.
-
+#![forbid(unsafe_code)]
 #![warn(missing_docs)]
 // A build without some features leaves helpers of the commands it omits unused.
 #![cfg_attr(

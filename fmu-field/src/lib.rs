@@ -1,5 +1,5 @@
 //! The scalar field of the source-seeking problem, and field.fmu.
-
+#![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod field;

@@ -902,11 +902,6 @@ impl Network {
         &self.dynamics
     }
 
-    /// The reusable neighbour grid (for graph figures without reallocating).
-    pub fn grid_mut(&mut self) -> &mut CellGrid {
-        &mut self.grid
-    }
-
     /// Accelerations of the last step (the held right-hand side of `step_measured`).
     pub fn last_accelerations(&self) -> &[[f64; 3]] {
         &self.acc

@@ -3,7 +3,7 @@
 //! at the paper's bandwidths.
 
 use fmu_auv::lpv_model::{
-    BODY_SCHEDULING, BodyLoopModel, INNER_GRID, INNER_SCHEDULING, OUTER_GRID, OUTER_SCHEDULING,
+    BODY_SCHEDULING, BodyLoopModel, INNER_GRID, INNER_SCHEDULING, OUTER_SCHEDULING,
     body_plant_with, inner_plant_with, outer_plant_with,
 };
 use fmu_auv::params::HippoParams;
@@ -169,11 +169,6 @@ pub fn default_body(p: &HippoParams) -> LoopConfig {
 /// The inner loop's default grid (fmu-auv's `INNER_GRID`).
 pub fn inner_grid() -> Vec<Vec<f64>> {
     INNER_GRID.iter().map(|a| a.to_vec()).collect()
-}
-
-/// The paper's outer-loop grid (fmu-auv's `OUTER_GRID`).
-pub fn outer_grid() -> Vec<Vec<f64>> {
-    OUTER_GRID.iter().map(|a| a.to_vec()).collect()
 }
 
 /// Actuator scales from the rotor limits (docs/design.md §4): |tau_phi| <= 4 Cd f_max,

@@ -10,6 +10,7 @@
 //! point in closed form ([`reconstruct`]) → verify each frozen closed loop with an independent
 //! Hamiltonian H-infinity norm ([`synth`]).
 #![warn(missing_docs)]
+#![forbid(unsafe_code)]
 
 pub mod lmi;
 pub mod lpv;

@@ -5,7 +5,7 @@
 //! and [`validate3`] (FMI 3.0) apply the rules the standards state, naming the rule, the
 //! variable and the [`section`] of the standard of each problem; what the standard does not
 //! state is at most a warning ([`Severity`]).
-
+#![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 mod fmi2;

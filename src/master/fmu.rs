@@ -210,14 +210,6 @@ impl FmuFile {
         })
     }
 
-    /// The FMI major version the file was read as (2 or 3).
-    pub fn fmi_major(&self) -> u8 {
-        match self.import {
-            Import::Fmi2(_) => 2,
-            Import::Fmi3(_) => 3,
-        }
-    }
-
     fn view(&self) -> Option<&View> {
         match &self.import {
             Import::Fmi3(b) => Some(&b.1),
