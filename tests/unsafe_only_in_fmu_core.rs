@@ -68,5 +68,8 @@ fn no_source_outside_fmu_core_writes_unsafe() {
             })
         })
         .collect();
-    assert!(offenders.is_empty(), "unsafe outside fmu-core: {offenders:?}");
+    assert!(
+        offenders.is_empty(),
+        "unsafe outside fmu-core: {offenders:?}"
+    );
 }

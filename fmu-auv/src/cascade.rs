@@ -75,10 +75,10 @@
 use std::sync::Arc;
 
 use crate::AuvError;
+use crate::body_limits::BodyLimits;
 use crate::controller::{DiscreteLpv, LpvInstance};
 use crate::lpv_model::{BODY_SCHEDULING, INNER_SCHEDULING, OUTER_SCHEDULING};
-use crate::params::HippoParams;
-use crate::plant::{State, rotation};
+use crate::plant::{State, rotation, wrap_angle};
 use crate::station::Station;
 
 /// The frame the outer controller works in (see the module docs).
@@ -149,16 +149,9 @@ const STATION_LEAVE: f64 = 0.04;
 const STATION_RATE_SLEW: f64 = 0.5;
 /// Largest distance [rad] of an integrated attitude reference from the measured attitude.
 const ATTITUDE_LEAD_MAX: f64 = 0.5;
-/// Largest |theta_d| [rad] the body loop commands whatever the vehicle (Euler angles are
-/// singular at pi/2); the vehicle's own bound is usually lower (`BodyLimits::of`).
-const PITCH_MAX: f64 = 1.2;
 /// Largest body rate [rad/s] the body loop commands: the edge of the inner loop's grid (its
 /// controller is scheduled over |q|, |r| <= 1 rad/s and clamps outside).
 const RATE_MAX: f64 = 1.0;
-/// Share of the rotors' pitch torque that may go into holding a steady pitch against the
-/// restoring moment; the rest is left for thrust and for pitching itself. (0.5 left too little
-/// climb for a 20-degree path at 0.3 m/s; measured with `examples/direction_scan`.)
-const PITCH_TORQUE_SHARE: f64 = 0.65;
 /// Half-angle [rad] of the cone around the body axis that a large error is turned into.
 const ERROR_CONE: f64 = 80.0 * std::f64::consts::PI / 180.0;
 /// Largest error [m] the body loop sees: beyond it the loop would only saturate the rotors.
@@ -167,13 +160,6 @@ const ERROR_MAX: f64 = 1.0;
 /// this. (0.15 m let a reference dead astern drag the vehicle backwards into the unstable
 /// reversed handle dynamics; 0.4 m let it back up for too long before turning.)
 const ERROR_LINEAR: f64 = 0.3;
-
-/// Wraps an angle to (-pi, pi].
-pub fn wrap_angle(a: f64) -> f64 {
-    use std::f64::consts::PI;
-    let w = a.rem_euclid(2.0 * PI);
-    if w > PI { w - 2.0 * PI } else { w }
-}
 
 /// Refuses a controller whose interface does not fit the loop it is plugged into, naming it.
 fn check(c: &DiscreteLpv, scheduling: &[&str], role: &str) -> Result<(), AuvError> {
@@ -292,46 +278,6 @@ pub struct Cascade {
     pub aux: BodyAux,
     /// What the body frame knows of the vehicle.
     limits: BodyLimits,
-}
-
-/// The vehicle figures the body loop's guidance uses.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BodyLimits {
-    /// Quadratic surge drag d_u [kg/m] of the thrust feedforward.
-    pub surge_drag: f64,
-    /// Surge inertia m11 = m - X_udot [kg] (station keeping's speed loop, the steady turn).
-    pub surge_mass: f64,
-    /// Sway (= heave) inertia m22 = m - Y_vdot [kg] of the steady turn's sideslip
-    /// (`steady_turn`).
-    pub sway_mass: f64,
-    /// Quadratic sway (= heave) damping d_v [kg/m] of the steady turn's sideslip.
-    pub sway_drag: f64,
-    /// Largest |theta_d| [rad].
-    pub pitch_max: f64,
-    /// Largest |f| [N] the body loop commands: half of what the rotors give together, the
-    /// other half left for the torques of the inner loop.
-    pub thrust_max: f64,
-}
-
-impl BodyLimits {
-    /// The figures of a vehicle with parameters `p` (Table 1): surge and sway drag and inertia,
-    /// `pitch_max` where the restoring moment z_g W sin(theta) takes `PITCH_TORQUE_SHARE` of the
-    /// four rotors' pitch torque (at most `PITCH_MAX`), `thrust_max` = 2 rotor_max.
-    pub fn of(p: &HippoParams) -> Self {
-        // All four rotors at their limit give h (-w1 - w2 + w3 + w4) = 4 h w_max; the restoring
-        // moment z_g W sin(theta) must leave most of it for thrust and manoeuvre, or the vehicle
-        // pitches into a state where every rotor is saturated and nothing is left to move with.
-        let pitch_torque = 4.0 * p.arm * p.rotor_max;
-        let sin_max = (PITCH_TORQUE_SHARE * pitch_torque / p.z_g_weight()).min(1.0);
-        Self {
-            surge_drag: p.damping()[0],
-            surge_mass: p.m_total()[0],
-            sway_mass: p.m_total()[1],
-            sway_drag: p.damping()[1],
-            pitch_max: sin_max.asin().min(PITCH_MAX),
-            thrust_max: 0.5 * 4.0 * p.rotor_max,
-        }
-    }
 }
 
 impl Cascade {
@@ -780,6 +726,8 @@ fn cross(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::body_limits::PITCH_TORQUE_SHARE;
+    use crate::params::HippoParams;
 
     fn norm(e: [f64; 3]) -> f64 {
         (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt()

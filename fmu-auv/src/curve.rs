@@ -25,8 +25,8 @@
 //! the measured Coriolis force fed forward (the sideslip's `m22 r v`). The vertical is kept as
 //! station keeping keeps it: a pitch towards the climb the error asks for.
 
-use crate::cascade::{BodyLimits, wrap_angle};
-use crate::plant::{State, rotation};
+use crate::body_limits::BodyLimits;
+use crate::plant::{State, rotation, wrap_angle};
 
 /// Natural frequency a [rad/s] of the error dynamics: below the 1 rad/s of the inner loop's
 /// grid, above the fastest turn it is engaged for.

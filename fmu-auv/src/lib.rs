@@ -20,6 +20,7 @@
 
 pub mod anti_windup;
 mod blend;
+pub mod body_limits;
 pub mod cascade;
 pub mod controller;
 pub mod curve;

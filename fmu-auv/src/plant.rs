@@ -21,6 +21,13 @@ use nalgebra::{Matrix3, Matrix4, Matrix6, SVector, Vector3, Vector4, Vector6};
 
 use crate::params::HippoParams;
 
+/// Wraps an angle to (-pi, pi].
+pub fn wrap_angle(a: f64) -> f64 {
+    use std::f64::consts::PI;
+    let w = a.rem_euclid(2.0 * PI);
+    if w > PI { w - 2.0 * PI } else { w }
+}
+
 /// Plant state: eta = [N E D phi theta psi], nu = [u v w p q r] (absolute body velocity).
 pub type State = SVector<f64, 12>;
 

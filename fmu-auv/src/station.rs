@@ -55,8 +55,8 @@
 
 use std::f64::consts::PI;
 
-use crate::cascade::{BodyLimits, wrap_angle};
-use crate::plant::{State, rotation};
+use crate::body_limits::BodyLimits;
+use crate::plant::{State, rotation, wrap_angle};
 
 /// Largest speed [m/s] along the axis the mode commands (about the guide's 0.2 m/s plus the
 /// reference's; a 5 m climb needs about 13 m of path, and 0.25 m/s covers it well within 90 s).

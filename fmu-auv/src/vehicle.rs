@@ -26,7 +26,8 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use crate::AuvError;
-use crate::cascade::{BodyAux, BodyLimits, Cascade, OuterFrame};
+use crate::body_limits::BodyLimits;
+use crate::cascade::{BodyAux, Cascade, OuterFrame};
 use crate::controller::{AffineLpv, DiscreteLpv, GriddedLpv};
 use crate::params::HippoParams;
 use crate::plant::{Hippocampus, State, rotation, state, substeps};

@@ -2,8 +2,8 @@
 //! combination. docs/design.md §5: the published 6-DOF controllers do not stabilise the plant, so these
 //! tests check that the runtime runs them *exactly as specified*, never that they track.
 
-use fmu_auv::cascade::wrap_angle;
 use fmu_auv::params::HippoParams;
+use fmu_auv::plant::wrap_angle;
 use fmu_auv::plant::{Hippocampus, rotation, state};
 use fmu_auv::shipped;
 use fmu_auv::vehicle::{ControlMode, ControllerSet, Inputs, Vehicle, VehicleConfig};

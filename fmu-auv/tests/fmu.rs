@@ -1,8 +1,8 @@
 //! auv.fmu through fmu-core's safe instance API (the same code paths as the C ABI).
 
-use fmu_auv::cascade::wrap_angle;
 use fmu_auv::fmu::{AuvConfig, AuvFmu, CONTROLLER_FILE};
 use fmu_auv::params::HippoParams;
+use fmu_auv::plant::wrap_angle;
 use fmu_auv::plant::{Hippocampus, state};
 use fmu_auv::vehicle::{ControllerSet, Inputs, Vehicle, VehicleConfig};
 use fmu_core::table::Storage;
