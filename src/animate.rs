@@ -22,7 +22,6 @@ use plotters::prelude::*;
 use crate::digest::{Digest, Sample};
 use crate::plots::{palette, range};
 use crate::scenario::Loaded;
-use crate::simulate::{flock_range, sources_at};
 
 type AnimResult<T> = Result<T, Box<dyn std::error::Error>>;
 
@@ -216,13 +215,13 @@ impl Scene {
         let views = if planar { vec![PLANE] } else { vec![TOP, SIDE] };
         let size = if planar { SIZE_PLANAR } else { SIZE_3D };
         let mut points: Vec<[f64; 3]> = rows.0.iter().flat_map(|s| s.positions.clone()).collect();
-        points.extend(times.iter().flat_map(|t| sources_at(loaded, *t)));
+        points.extend(times.iter().flat_map(|t| loaded.sources_at(*t)));
         let x = range(points.iter().map(|p| p[0]));
         let vertical: Vec<(f64, f64)> = views
             .iter()
             .map(|v| range(points.iter().map(|p| v.at(p).1)))
             .collect();
-        let r = sc.flock.is_some().then(|| flock_range(loaded));
+        let r = sc.flock.is_some().then(|| loaded.flock_range());
         let title = format!(
             "{}: {} agents{}{}",
             sc.name,
@@ -230,7 +229,7 @@ impl Scene {
             r.map_or(String::new(), |r| format!(
                 ", links: pairs closer than r = {r} m"
             )),
-            if sources_at(loaded, 0.0).is_empty() {
+            if loaded.sources_at(0.0).is_empty() {
                 ""
             } else {
                 ", red x: source"
@@ -576,7 +575,7 @@ fn write_to(
             .map(|j| rows.at(times[j]))
             .collect();
         let t = times[k];
-        scene.frame(buf, t, last.t, &rows.at(t), &trail, &sources_at(loaded, t))
+        scene.frame(buf, t, last.t, &rows.at(t), &trail, &loaded.sources_at(t))
     };
     let empty = || vec![0u8; scene.background.len()];
     // The palette from the background and every 16th frame.
@@ -663,7 +662,7 @@ mod tests {
             let mut brute = Vec::new();
             for i in 0..pos.len() {
                 for j in i + 1..pos.len() {
-                    if crate::results::dist(&pos[i], &pos[j], dim) < 4.0 {
+                    if crate::swarm_geometry::dist(&pos[i], &pos[j], dim) < 4.0 {
                         brute.push((i, j));
                     }
                 }

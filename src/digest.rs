@@ -3,10 +3,9 @@
 //! maxima and sums for the summary, and a thinned history (every k-th row, k doubling as the
 //! run grows) for the plots.
 
-use crate::results::{dist, groups, min_pairwise};
 use crate::scenario::Loaded;
 use crate::scenario::VehicleModel;
-use crate::simulate::{flock_value, position_columns, sources_at};
+use crate::swarm_geometry::{dist, groups, min_pairwise};
 
 /// Distance [m] of a group's centroid from its source within which `time_to_0_5m` counts.
 const NEAR: f64 = 0.5;
@@ -135,7 +134,7 @@ impl Digest {
             ref_cols: Vec::new(),
             p_ref_cols: Vec::new(),
             velocity_cols: Vec::new(),
-            d_safe: flock_value(loaded, "d_safe", |f| f.d_safe, |p| p.d_safe),
+            d_safe: loaded.flock_value("d_safe", |f| f.d_safe, |p| p.d_safe),
             t_prev: None,
             last: Vec::new(),
             min_pair: f64::INFINITY,
@@ -152,14 +151,16 @@ impl Digest {
             links_last: None,
             track_sq: 0.0,
             track_n: 0,
-            worst_second_half: vec![0.0; sources_at(loaded, start).len()],
+            worst_second_half: vec![0.0; loaded.sources_at(start).len()],
             history: History::new(HISTORY_VALUES / per_row),
         }
     }
 
     pub fn columns(&mut self, names: &[String]) {
         let col = |n: &str| names.iter().position(|c| c == n);
-        self.pos_cols = position_columns(&self.loaded)
+        self.pos_cols = self
+            .loaded
+            .position_columns()
             .iter()
             .map(|c| [col(&c[0]), col(&c[1]), col(&c[2])])
             .collect();
@@ -218,7 +219,7 @@ impl Digest {
                 self.max_lag_after_20s = self.max_lag_after_20s.max(lag);
             }
         }
-        let sources = sources_at(&self.loaded, t);
+        let sources = self.loaded.sources_at(t);
         let (_, centroids, _) = groups(&pos, &sources, dim);
         if !sources.is_empty() && centroids.iter().all(|c| *c <= NEAR) {
             self.near_since.get_or_insert(t);

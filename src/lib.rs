@@ -63,6 +63,8 @@ pub mod simulate;
 pub mod ssp;
 #[cfg(feature = "simulate")]
 mod stability;
+#[cfg(feature = "simulate")]
+pub mod swarm_geometry;
 mod symbols;
 #[cfg(feature = "synthesize")]
 pub mod synthesize;

@@ -8,9 +8,8 @@ use std::path::{Path, PathBuf};
 use plotters::prelude::*;
 
 use crate::digest::Digest;
-use crate::results::dist;
 use crate::scenario::Loaded;
-use crate::simulate::sources_at;
+use crate::swarm_geometry::dist;
 
 type PlotResult<T> = Result<T, Box<dyn std::error::Error>>;
 
@@ -43,7 +42,7 @@ pub(crate) fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
 }
 
 fn link_range(loaded: &Loaded) -> f64 {
-    crate::simulate::flock_range(loaded)
+    loaded.flock_range()
 }
 
 /// The plotted rows (the digest's history): times, positions, and the series by name.
@@ -117,11 +116,11 @@ type Drift = ([f64; 3], [f64; 3]);
 /// The source positions to mark (at the start, and at the end where they drifted) and the
 /// drifting ones as (start, end) pairs.
 fn source_marks(loaded: &Loaded, t_end: f64) -> (Vec<[f64; 3]>, Vec<Drift>) {
-    let mut sources = sources_at(loaded, 0.0);
+    let mut sources = loaded.sources_at(0.0);
     let moved: Vec<Drift> = sources
         .iter()
         .copied()
-        .zip(sources_at(loaded, t_end))
+        .zip(loaded.sources_at(t_end))
         .filter(|(a, b)| a != b)
         .collect();
     sources.extend(moved.iter().map(|m| m.1));
@@ -371,7 +370,7 @@ fn distance_plot(
     pos: &[Vec<[f64; 3]>],
 ) -> PlotResult<PathBuf> {
     let dim = loaded.scenario.dim;
-    let n_src = sources_at(loaded, 0.0).len();
+    let n_src = loaded.sources_at(0.0).len();
     // Per source: the centroid distance of the agents nearest to that source at each time.
     let mut series: Vec<(String, Vec<f64>)> = (0..n_src)
         .map(|j| {
@@ -383,8 +382,8 @@ fn distance_plot(
         .collect();
     let mut nearest = vec![Vec::new(); pos.first().map_or(0, Vec::len)];
     for (t, p) in times.iter().zip(pos) {
-        let src = sources_at(loaded, *t);
-        let (_, centroid, near) = crate::results::groups(p, &src, dim);
+        let src = loaded.sources_at(*t);
+        let (_, centroid, near) = crate::swarm_geometry::groups(p, &src, dim);
         for (j, c) in centroid.into_iter().enumerate() {
             series[j].1.push(c);
         }

@@ -7,6 +7,7 @@
 //! its modelDescription name (checked against the FMU when the system is set up).
 
 mod builder;
+mod derived;
 mod schema;
 mod system_file;
 

@@ -9,8 +9,9 @@ use std::time::Instant;
 use crate::digest::Digest;
 use crate::error::{CliError, CliResult};
 use crate::master::{self, Coupling, InitialInputs, Observer, Options, Outcome, Status, interrupt};
-use crate::results::{Recorder, Summary, SummaryFile, groups};
-use crate::scenario::{self, FlockCfg, FmuPaths, Loaded, VehicleModel};
+use crate::results::{Recorder, Summary, SummaryFile};
+use crate::scenario::{self, FmuPaths, Loaded, VehicleModel};
+use crate::swarm_geometry::groups;
 
 /// What `shoal simulate` was asked.
 #[derive(Debug, Clone)]
@@ -71,31 +72,6 @@ fn export_scenario_fmus(loaded: &Loaded, dir: &Path, binaries: Option<&Path>) ->
     Ok(())
 }
 
-/// The sources at time t (the drifting ones moved), as fmu-field places them.
-pub fn sources_at(loaded: &Loaded, t: f64) -> Vec<[f64; 3]> {
-    loaded
-        .field()
-        .map(|f| f.source_positions(t))
-        .unwrap_or_default()
-}
-
-/// Column names of agent i's position.
-pub fn position_columns(loaded: &Loaded) -> Vec<[String; 3]> {
-    let names = loaded.vehicle_names();
-    (0..loaded.scenario.agents)
-        .map(|i| {
-            let col = |k: usize| {
-                if loaded.scenario.vehicles.model == VehicleModel::Perfect {
-                    format!("flock.agent[{}].q_ref[{k}]", i + 1)
-                } else {
-                    format!("{}.x[{k}]", names[i])
-                }
-            };
-            [col(1), col(2), col(3)]
-        })
-        .collect()
-}
-
 fn theorem2(loaded: &Loaded) -> Option<fmu_flock::theorem2::Theorem2> {
     let (Some(field), Some(f)) = (&loaded.scenario.field, &loaded.scenario.flock) else {
         return None;
@@ -118,29 +94,6 @@ fn theorem2(loaded: &Loaded) -> Option<fmu_flock::theorem2::Theorem2> {
         f.gamma_out.unwrap_or(4.06),
         loaded.scenario.dim,
     ))
-}
-
-/// Interaction range r of the scenario's flock (links are pairs closer than r).
-pub fn flock_range(loaded: &Loaded) -> f64 {
-    flock_value(loaded, "r", |f| f.r, |p| p.r)
-}
-
-/// A real parameter of flock.fmu as the scenario sets it: `[flock.set] NAME`, else the named
-/// key `named` picks, else flock.fmu's default (`default` picks it from `fmu_flock::Params`).
-pub fn flock_value(
-    loaded: &Loaded,
-    name: &str,
-    named: impl Fn(&FlockCfg) -> Option<f64>,
-    default: impl Fn(&fmu_flock::Params) -> f64,
-) -> f64 {
-    let flock = loaded.scenario.flock.as_ref();
-    let set = flock.and_then(|f| match f.set.get(name) {
-        Some(toml::Value::Float(x)) => Some(*x),
-        Some(toml::Value::Integer(i)) => Some(*i as f64),
-        _ => None,
-    });
-    set.or_else(|| flock.and_then(named))
-        .unwrap_or_else(|| default(&fmu_flock::Params::default()))
 }
 
 /// What a run is, for its summary.
@@ -456,11 +409,11 @@ fn scenario_summary(s: &mut Summary, loaded: &Loaded, d: &Digest, end: f64) {
     let sc = &loaded.scenario;
     let dim = sc.dim;
     let last = d.last.clone();
-    let sources = sources_at(loaded, end);
+    let sources = loaded.sources_at(end);
     let (sizes, centroid, nearest) = groups(&last, &sources, dim);
     let t2 = theorem2(loaded);
     s.vehicles = format!("{:?}", sc.vehicles.model).to_lowercase();
-    s.groups = crate::results::group_reports(&last, &sources, flock_range(loaded), dim);
+    s.groups = crate::swarm_geometry::group_reports(&last, &sources, loaded.flock_range(), dim);
     s.final_positions = last;
     s.sources = sources;
     s.distance_to_nearest_source = nearest;
@@ -470,7 +423,7 @@ fn scenario_summary(s: &mut Summary, loaded: &Loaded, d: &Digest, end: f64) {
     s.min_pairwise_distance = d.min_pair;
     s.min_pairwise_distance_after_5s = d.min_pair_after_5s;
     s.min_pairwise_distance_after_20s = d.min_pair_after_20s;
-    s.d_safe = flock_value(loaded, "d_safe", |f| f.d_safe, |p| p.d_safe);
+    s.d_safe = loaded.flock_value("d_safe", |f| f.d_safe, |p| p.d_safe);
     s.time_below_d_safe_s = d.below_d_safe_s;
     s.max_reference_lag_after_20s = d.max_lag_after_20s;
     s.time_to_0_5m_s = d.near_since;
@@ -478,7 +431,8 @@ fn scenario_summary(s: &mut Summary, loaded: &Loaded, d: &Digest, end: f64) {
         s.median_rms_p_ref_second_half,
         s.median_rms_speed_second_half,
     ) = d.median_rms_speeds_second_half();
-    s.components_final = crate::results::components(&s.final_positions, flock_range(loaded), dim);
+    s.components_final =
+        crate::swarm_geometry::components(&s.final_positions, loaded.flock_range(), dim);
     s.lambda2_final = d.lambda2_last;
     s.lambda2_min = d.lambda2_min;
     s.links_final = d.links_last;
