@@ -1,4 +1,4 @@
-"""What the pythonfmu support (src/master/python_host.rs) costs at start-up, side by side in one
+"""What the pythonfmu support (src/python_host.rs) costs at start-up, side by side in one
 run, alternating the commands, median of --runs wall times of one-step runs (start-up dominates):
 
 - a generic system file of shoal's own auv.fmu (nothing needs libpython): --baseline (a shoal

@@ -588,7 +588,7 @@ fn write_to(
     let colours = Colours::of(&samples);
     drop(samples);
     let tmp = tempfile::NamedTempFile::new_in(dir)?;
-    let _partial = crate::master::interrupt::Partial::new(tmp.path());
+    let _partial = crate::interrupt::Partial::new(tmp.path());
     let mut gif = Gif::new(std::io::BufWriter::new(tmp.as_file()), scene.size, colours)?;
     let mut buf = empty();
     for k in 0..FRAMES {

@@ -32,26 +32,23 @@ pub mod check;
 mod digest;
 pub mod error;
 pub mod export;
+#[cfg(feature = "importer")]
+pub mod fatal;
 #[cfg(feature = "simulate")]
 mod fit;
 #[cfg(feature = "importer")]
 mod fmi3_annotations;
 pub mod interface;
+pub mod interrupt;
+#[cfg(feature = "importer")]
+pub mod logs;
 #[cfg(feature = "simulate")]
 pub mod master;
-/// Without the co-simulation master (`simulate` feature), export still honours Ctrl-C, and
-/// check, with the importer, still captures the FMU's log lines.
-#[cfg(not(feature = "simulate"))]
-pub mod master {
-    #[cfg(feature = "importer")]
-    pub mod fatal;
-    pub mod interrupt;
-    #[cfg(feature = "importer")]
-    pub mod logs;
-}
 mod package;
 #[cfg(feature = "simulate")]
 mod plots;
+#[cfg(feature = "simulate")]
+pub mod python_host;
 mod regular_file;
 #[cfg(feature = "simulate")]
 pub mod results;
@@ -63,6 +60,7 @@ pub mod simulate;
 pub mod ssp;
 #[cfg(feature = "simulate")]
 mod stability;
+pub mod stop;
 #[cfg(feature = "simulate")]
 pub mod swarm_geometry;
 mod symbols;

@@ -18,9 +18,9 @@ use clap::{Parser, Subcommand};
 use shoal::error::{CliError, CliResult};
 #[cfg(feature = "synthesize")]
 use shoal::synthesize;
-use shoal::{check, export, interface, master, say};
+use shoal::{check, export, interface, say};
 #[cfg(feature = "simulate")]
-use shoal::{scenario, simulate, ssp};
+use shoal::{master, scenario, simulate, ssp};
 
 #[derive(Parser)]
 #[command(
@@ -374,13 +374,13 @@ fn main() -> ExitCode {
     // (A build without the master runs no FMU code in `check`: nothing to load.)
     #[cfg(feature = "simulate")]
     let python_fmus = match &cli.command {
-        Command::Simulate { scenario, .. } => master::python_host::system_file_fmus(scenario),
+        Command::Simulate { scenario, .. } => shoal::python_host::system_file_fmus(scenario),
         Command::Check { fmu, .. } => vec![fmu.clone()],
         _ => Vec::new(),
     };
     #[cfg(feature = "simulate")]
-    if let Err(e) = master::python_host::ensure_libpython(&python_fmus) {
-        master::interrupt::say_err(&format!("shoal: {e}"));
+    if let Err(e) = shoal::python_host::ensure_libpython(&python_fmus) {
+        shoal::interrupt::say_err(&format!("shoal: {e}"));
         // `check` goes on and reports the loader's own message; a run cannot.
         if !matches!(cli.command, Command::Check { .. }) {
             return ExitCode::from(CliError::Failed(e).exit_code());
@@ -393,13 +393,13 @@ fn main() -> ExitCode {
         cli.command,
         Command::Export { .. } | Command::Simulate { .. } | Command::Ssp { .. }
     ) {
-        master::interrupt::install();
+        shoal::interrupt::install();
     }
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             // Not `eprintln!`: a full or closed stderr must not turn the error into a panic.
-            master::interrupt::say_err(&format!("shoal: {e}"));
+            shoal::interrupt::say_err(&format!("shoal: {e}"));
             ExitCode::from(e.exit_code())
         }
     }

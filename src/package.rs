@@ -191,7 +191,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> CliResult<()> {
 
 /// Err after a Ctrl-C: an export stops before its next step, leaving no partial file.
 pub fn check_interrupt() -> CliResult<()> {
-    if crate::master::interrupt::stop_requested() {
+    if crate::interrupt::stop_requested() {
         return Err(CliError::Failed(
             "interrupted (Ctrl-C) during the export; no partial FMU is left".into(),
         ));

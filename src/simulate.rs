@@ -8,7 +8,8 @@ use std::time::Instant;
 
 use crate::digest::Digest;
 use crate::error::{CliError, CliResult};
-use crate::master::{self, Coupling, InitialInputs, Observer, Options, Outcome, Status, interrupt};
+use crate::interrupt;
+use crate::master::{self, Coupling, InitialInputs, Observer, Options, Outcome, Status};
 use crate::results::{Recorder, Summary, SummaryFile};
 use crate::scenario::{self, FmuPaths, Loaded, VehicleModel};
 use crate::swarm_geometry::groups;
@@ -460,6 +461,7 @@ fn simulate_system(args: &SimulateArgs) -> CliResult<Summary> {
         coupling: args.coupling.unwrap_or(ls.coupling),
         initial: args.initial.unwrap_or(ls.initial),
         threads: args.threads,
+        stop: interrupt::token().clone(),
     };
     let what = What::System {
         name: ls.name.clone(),
@@ -476,8 +478,8 @@ fn run_to_end(
     opts: Options,
     digest: Option<Digest>,
 ) -> CliResult<Summary> {
-    master::logs::install(true);
-    let end = RunEnd::new(args, what, opts, system.experiment, digest)?;
+    crate::logs::install(true);
+    let end = RunEnd::new(args, what, opts.clone(), system.experiment, digest)?;
     end.arm();
     let outcome = master::run(system, &opts, &mut Shared(&end.rec)).map_err(|e| {
         interrupt::disarm();
@@ -557,6 +559,7 @@ pub fn simulate(args: &SimulateArgs) -> CliResult<Summary> {
         coupling: args.coupling.unwrap_or(loaded.coupling()),
         initial: args.initial.unwrap_or(loaded.initial_inputs()),
         threads: args.threads,
+        stop: interrupt::token().clone(),
     };
     let fmu_dir = match &args.fmus {
         Some(d) => d.clone(),

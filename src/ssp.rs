@@ -25,8 +25,8 @@ use model_description::ssp::{
 };
 
 use crate::error::{CliError, CliResult};
+use crate::interrupt;
 use crate::master::fmu::{FmuFile, SetOp};
-use crate::master::interrupt;
 use crate::scenario::{self, FmuPaths, VehicleModel};
 
 /// Each FMU file's name in the archive, `resources/` and its file name; of two files that

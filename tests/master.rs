@@ -12,7 +12,7 @@ use common::export_fmus_as;
 use shoal::export::FmiVersion;
 use shoal::master::{
     self, ComponentSpec, Connection, Coupling, Experiment, InitialInputs, Observer, Options,
-    Signal, Status, System, VarRef,
+    Signal, Status, StopToken, System, VarRef,
 };
 use shoal::scenario::{self, FmuPaths};
 
@@ -93,6 +93,7 @@ fn jacobi_and_gauss_seidel_follow_their_exchange_order() {
             coupling,
             initial: InitialInputs::Outputs,
             threads: 1,
+            ..Options::default()
         };
         let out = master::run(&chain(&fmus, |t| t), &opts, &mut rows).unwrap();
         assert_eq!(out.status, Status::Completed, "{coupling:?}");
@@ -114,6 +115,76 @@ fn jacobi_and_gauss_seidel_follow_their_exchange_order() {
             assert_eq!(b[k], g(seen), "{coupling:?}: b at t = {}", t[k]);
         }
     }
+}
+
+/// Stops its run's token once `after` rows have come, from the observer's thread.
+struct StopAfter {
+    rows: Rows,
+    after: usize,
+    token: StopToken,
+}
+
+impl Observer for StopAfter {
+    fn columns(&mut self, names: &[String]) {
+        self.rows.columns(names);
+    }
+    fn sample(&mut self, time: f64, values: &[f64]) -> std::io::Result<()> {
+        self.rows.sample(time, values)?;
+        if self.rows.times.len() == self.after {
+            self.token.stop();
+        }
+        Ok(())
+    }
+}
+
+#[test]
+fn an_embedding_application_stops_a_run_with_its_token_and_reads_what_ran() {
+    // The master as a library, as an application embeds it: a system of two FMUs, run on the
+    // calling thread or on worker threads, stopped by its token mid-run (from the observer,
+    // then from another thread), with no signal handler and no process exit involved; the
+    // rows up to the stop are the completed run's rows, bit for bit.
+    let dir = tempfile::tempdir().unwrap();
+    let fmus = export_fmus(dir.path(), 1);
+    let system = chain(&fmus, |t| t);
+    let mut whole = Rows::default();
+    let done = master::run(&system, &Options::default(), &mut whole).unwrap();
+    assert_eq!(done.status, Status::Completed);
+    assert_eq!(whole.times.len(), 9, "the initial row and 8 steps");
+    for threads in [1, 2] {
+        let token = StopToken::new();
+        let opts = Options {
+            threads,
+            stop: token.clone(),
+            ..Options::default()
+        };
+        let mut obs = StopAfter {
+            rows: Rows::default(),
+            after: 4,
+            token,
+        };
+        let out = master::run(&system, &opts, &mut obs).unwrap();
+        assert_eq!(out.status, Status::Interrupted, "threads = {threads}");
+        assert_eq!(out.steps, 3, "the initial row and 3 steps were observed");
+        assert_eq!(obs.rows.times, whole.times[..4]);
+        assert_eq!(obs.rows.values, whole.values[..4]);
+        assert!(
+            opts.stop.hung_calls().is_empty(),
+            "no FMU call left in progress"
+        );
+    }
+    // Stopped before the run starts (from another thread that got there first): no step.
+    let token = StopToken::new();
+    std::thread::scope(|s| {
+        s.spawn(|| token.stop());
+    });
+    let opts = Options {
+        stop: token,
+        ..Options::default()
+    };
+    let mut rows = Rows::default();
+    let out = master::run(&system, &opts, &mut rows).unwrap();
+    assert_eq!(out.status, Status::Interrupted);
+    assert_eq!(out.steps, 0);
 }
 
 /// A 3-agent scenario of the quadratic field, flock and Hippocampus vehicles.
@@ -151,6 +222,7 @@ fn thread_counts_give_the_same_bits() {
             coupling: loaded.coupling(),
             initial: loaded.initial_inputs(),
             threads,
+            ..Options::default()
         };
         let out = master::run(&system, &opts, &mut rows).unwrap();
         assert_eq!(out.status, Status::Completed, "{threads} threads");
@@ -236,6 +308,7 @@ fn fmi3_and_mixed_fmi2_fmi3_systems_give_the_fmi2_bits() {
             coupling: loaded.coupling(),
             initial: loaded.initial_inputs(),
             threads,
+            ..Options::default()
         };
         let out = master::run(&system, &opts, &mut rows).unwrap();
         assert_eq!(out.status, Status::Completed);

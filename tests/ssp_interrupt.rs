@@ -7,7 +7,7 @@ mod common;
 
 use common::export_fmus_as;
 use shoal::export::FmiVersion;
-use shoal::master::interrupt;
+use shoal::interrupt;
 
 #[test]
 fn a_stop_request_leaves_no_archive_and_an_interrupted_error() {

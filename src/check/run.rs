@@ -19,7 +19,7 @@ use model_description::{Causality, ModelDescription, VariableKind};
 use super::Report;
 use super::progress::Progress;
 use crate::archive::Unpacked;
-use crate::master::{fatal, logs};
+use crate::{fatal, logs};
 
 /// The step of the short run without a DefaultExperiment stepSize (s), for both standards.
 pub const DEFAULT_STEP: f64 = 0.01;

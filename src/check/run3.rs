@@ -27,7 +27,7 @@ use super::run::{
     Calls, DEFAULT_STEP, INSTANCE, chain, enter, logged_errors, on_worker, unexpected_string,
 };
 use crate::archive::Unpacked;
-use crate::master::{fatal, logs};
+use crate::{fatal, logs};
 use fmu_core::host::StringFunction;
 
 /// Runs the FMU on a worker thread; after `timeout` the check reports the call under way.

@@ -7,12 +7,12 @@ use std::sync::mpsc;
 use std::time::Instant;
 
 use super::fmu::{FmuFile, Unit, UnitPlan};
-use super::interrupt;
 use super::plan::{Plan, open_files, plan};
 use super::{
     Coupling, Experiment, Failure, InitialInputs, Observer, Options, Outcome, SetupError, Status,
     System,
 };
+use crate::stop::StopToken;
 
 /// An operation on the units of one stage held by one lane.
 #[derive(Debug, Clone, Copy)]
@@ -37,6 +37,7 @@ struct Lane<'a> {
     units: Vec<Unit>,
     start: f64,
     stop: Option<f64>,
+    token: &'a StopToken,
 }
 
 impl Lane<'_> {
@@ -50,8 +51,13 @@ impl Lane<'_> {
         out.clear();
         if let Op::Start = op {
             for p in &self.plans {
-                self.units
-                    .push(Unit::start(p, &self.files[p.file], self.start, self.stop)?);
+                self.units.push(Unit::start(
+                    p,
+                    &self.files[p.file],
+                    self.start,
+                    self.stop,
+                    self.token,
+                )?);
             }
             return Ok(());
         }
@@ -195,6 +201,7 @@ pub fn run(
                 InitialInputs::Zero => None,
                 InitialInputs::Outputs => Some(e.stop),
             },
+            token: &opts.stop,
         }
     };
 
@@ -439,7 +446,7 @@ impl Exec<'_, '_, '_> {
                 if !more {
                     return Status::Completed;
                 }
-                if interrupt::stop_requested() {
+                if opts.stop.is_stopped() {
                     return Status::Interrupted;
                 }
                 let h = if opts.initial == InitialInputs::Outputs && steps + 1 == n {

@@ -23,8 +23,9 @@ use model_description::{
 };
 
 use super::fmu3::{Elem, Ty, View};
-use super::interrupt::{Busy, Call};
-use super::{Failure, ParamValue, SetupError, fatal, logs};
+use super::{Failure, ParamValue, SetupError};
+use crate::stop::{Busy, Call, StopToken};
+use crate::{fatal, logs};
 
 /// The folders rust-fmi unpacked FMUs into (`$TMPDIR/fmi-rs*`) that are still in use: each is
 /// removed when its [`FmuFile`] drops, and by [`remove_unpacked`] when a second Ctrl-C ends
@@ -454,8 +455,7 @@ impl<T: Clone> Arrays<T> {
 
 impl Drop for Unit {
     fn drop(&mut self) {
-        Busy::release(&self.busy);
-        // (Otherwise dropping the instance frees it, with fmi2FreeInstance / fmi3FreeInstance.)
+        // (Its `busy` record leaves the stop token's list with it. Otherwise dropping the instance frees it, with fmi2FreeInstance / fmi3FreeInstance.)
         if self.fatal.load(Ordering::SeqCst)
             && let Some(inst) = self.inst.take()
         {
@@ -640,10 +640,11 @@ impl Unit {
         file: &FmuFile,
         start: f64,
         stop: Option<f64>,
+        token: &StopToken,
     ) -> Result<Unit, Failure> {
         logs::clear(&plan.name);
         let fmi3 = matches!(file.import, Import::Fmi3(_));
-        let busy = Busy::register(&plan.name, fmi3);
+        let busy = token.register(&plan.name, fmi3);
         let instantiated = match &file.import {
             Import::Fmi2(import) => busy
                 .during(Call::Instantiate, start, || {
@@ -661,15 +662,12 @@ impl Unit {
                 .map_err(|e| e.to_string()),
             Import::Fmi3(b) => Self::instantiate3(plan, &b.0, &b.1, file, &busy, start),
         };
-        let inst = instantiated.map_err(|status| {
-            Busy::release(&busy);
-            Failure {
-                instance: plan.name.clone(),
-                function: Call::Instantiate.name_in(fmi3).into(),
-                time: start,
-                status,
-                log: logs::last_lines(&plan.name),
-            }
+        let inst = instantiated.map_err(|status| Failure {
+            instance: plan.name.clone(),
+            function: Call::Instantiate.name_in(fmi3).into(),
+            time: start,
+            status,
+            log: logs::last_lines(&plan.name),
         })?;
         let mut unit = Unit {
             name: plan.name.clone(),

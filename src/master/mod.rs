@@ -23,15 +23,12 @@
 //!   time and the FMU's last log lines. The observer has been given every completed step.
 
 mod executor;
-pub mod fatal;
 pub mod fmu;
 mod fmu3;
-pub mod interrupt;
-pub mod logs;
 mod plan;
-pub mod python_host;
 mod system;
 
+pub use crate::stop::StopToken;
 pub use executor::run;
 pub use system::{
     ComponentSpec, Connection, Coupling, Experiment, Failure, InitialInputs, Observer, Options,

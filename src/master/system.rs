@@ -143,7 +143,7 @@ pub enum InitialInputs {
     Zero,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone)]
 /// How the master runs a system.
 pub struct Options {
     /// Exchange order within a step.
@@ -152,6 +152,9 @@ pub struct Options {
     pub initial: InitialInputs,
     /// Threads stepping the parallel stages (1: everything on the calling thread).
     pub threads: usize,
+    /// Stops the run at its next communication point once stopped, from any thread (the
+    /// status is then [`Status::Interrupted`]); it also knows the FMU call each instance is in.
+    pub stop: crate::stop::StopToken,
 }
 
 impl Default for Options {
@@ -160,6 +163,7 @@ impl Default for Options {
             coupling: Coupling::Jacobi,
             initial: InitialInputs::Outputs,
             threads: 1,
+            stop: crate::stop::StopToken::new(),
         }
     }
 }
@@ -217,7 +221,7 @@ pub enum Status {
     Completed,
     /// A component call failed.
     Failed(Failure),
-    /// Stopped by Ctrl-C (or [`interrupt::request_stop`]).
+    /// Stopped by its [`Options::stop`] token (shoal: by Ctrl-C).
     Interrupted,
     /// The observer could not take a sample (e.g. the disk is full).
     ObserverFailed(String),

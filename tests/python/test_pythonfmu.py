@@ -2,7 +2,7 @@
 system files, run by `shoal simulate` and by a short fmpy master loop with shoal's conventions.
 
 pythonfmu's binary leaves libpython unlinked (pythonfmu issues #202 and #206): shoal finds the
-user's libpython and runs itself again with LD_PRELOAD (src/master/python_host.rs). Every run here
+user's libpython and runs itself again with LD_PRELOAD (src/python_host.rs). Every run here
 starts without LD_PRELOAD, as a user's shell would, unless the test is about LD_PRELOAD.
 """
 

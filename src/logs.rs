@@ -102,7 +102,7 @@ impl log::Log for Capture {
         {
             // Never `eprintln!`: this runs inside the FMU's logger callback, where a panic
             // (stderr full or a closed pipe) aborts the process and loses the results.
-            super::interrupt::say_err(&format!("{owner}: {line}"));
+            crate::interrupt::say_err(&format!("{owner}: {line}"));
         }
         let mut map = self.lines.lock().unwrap_or_else(|p| p.into_inner());
         let q = map.entry(owner).or_default();

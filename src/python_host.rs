@@ -95,7 +95,7 @@ pub fn ensure_libpython(fmus: &[PathBuf]) -> Result<(), String> {
             Scan::Needs(need) => Some(need),
             Scan::NoNeed => None,
             Scan::OverBudget(binary) => {
-                super::interrupt::say_err(&format!(
+                crate::interrupt::say_err(&format!(
                     "shoal: {}: {binary} was not read for its libpython need: it does not fit in \
                  what is left of the pre-scan's {} MiB",
                     f.display(),
@@ -154,7 +154,7 @@ pub fn ensure_libpython(fmus: &[PathBuf]) -> Result<(), String> {
             workaround()
         ));
     }
-    super::interrupt::say_err(&format!(
+    crate::interrupt::say_err(&format!(
         "shoal: {what}: running again with LD_PRELOAD={} (the library of {}, Python {})",
         lib.display(),
         cfg.executable,
