@@ -375,7 +375,7 @@ pub struct Unit {
     /// The instance name.
     pub name: String,
     /// The instance; `None` once it is abandoned after a fatal status of its FMU.
-    inst: Option<Inst>,
+    inst: Option<Box<dyn FmiInstance>>,
     /// Whether it is an FMI 3.0 instance (for the names of its functions).
     fmi3: bool,
     /// Its FMU file's [`FmuFile::fatal`].
@@ -384,11 +384,6 @@ pub struct Unit {
     pub time: f64,
     /// The call in progress, for the message of a second Ctrl-C when one hangs.
     busy: Arc<Busy>,
-}
-
-enum Inst {
-    Fmi2(Box<Inst2>),
-    Fmi3(Box<Inst3>),
 }
 
 /// An FMI 2.0 instance and the value references it exchanges.
@@ -467,10 +462,10 @@ impl Drop for Unit {
 /// The instance to call, or why it may not be called: an instance of its FMU returned a fatal
 /// status (then this one is abandoned, see [`fatal`]).
 fn live<'a>(
-    inst: &'a mut Option<Inst>,
+    inst: &'a mut Option<Box<dyn FmiInstance>>,
     fatal: &AtomicBool,
     call: Call,
-) -> Result<&'a mut Inst, Bad> {
+) -> Result<&'a mut Box<dyn FmiInstance>, Bad> {
     if fatal.load(Ordering::SeqCst)
         && let Some(i) = inst.take()
     {
@@ -650,14 +645,14 @@ impl Unit {
                 .during(Call::Instantiate, start, || {
                     import.instantiate_cs(&plan.name, false, true)
                 })
-                .map(|inst| {
-                    Inst::Fmi2(Box::new(Inst2 {
+                .map(|inst| -> Box<dyn FmiInstance> {
+                    Box::new(Inst2 {
                         inst,
                         in_vrs: plan.in_vrs.clone(),
                         out_real: plan.out_real.clone(),
                         out_int: plan.out_int.clone(),
                         int_buf: vec![0; plan.out_int.len()],
-                    }))
+                    })
                 })
                 .map_err(|e| e.to_string()),
             Import::Fmi3(b) => Self::instantiate3(plan, &b.0, &b.1, file, &busy, start),
@@ -690,7 +685,7 @@ impl Unit {
         file: &FmuFile,
         busy: &Busy,
         start: f64,
-    ) -> Result<Inst, String> {
+    ) -> Result<Box<dyn FmiInstance>, String> {
         let caller = logs::Caller::of(&plan.name);
         let r = busy.during(Call::Instantiate, start, || {
             logs::within(caller, || {
@@ -736,7 +731,7 @@ impl Unit {
             .collect();
         out_i32.pos.clear();
         out_i64.pos.clear();
-        Ok(Inst::Fmi3(Box::new(Inst3 {
+        Ok(Box::new(Inst3 {
             inst,
             caller,
             // Filled from the start values and parameters in `initialise`.
@@ -745,7 +740,7 @@ impl Unit {
             out_i32,
             out_i64,
             out_int,
-        })))
+        }))
     }
 
     fn initialise(
@@ -756,219 +751,31 @@ impl Unit {
         stop: Option<f64>,
     ) -> Result<(), Bad> {
         let (busy, t) = (&*self.busy, self.time);
-        match live(&mut self.inst, &self.fatal, Call::EnterInitializationMode)? {
-            Inst::Fmi2(i) => {
-                let i = &mut i.inst;
-                call2(busy, t, i, Call::SetupExperiment, |i| {
-                    Common::setup_experiment(i, None, start, stop)
-                })?;
-                for op in &plan.params {
-                    match op {
-                        SetOp::Real(vr, x) => call2(busy, t, i, Call::SetReal, |i| {
-                            Common::set_real(i, &[*vr], &[*x])
-                        }),
-                        SetOp::Integer(vr, n) => call2(busy, t, i, Call::SetInteger, |i| {
-                            Common::set_integer(i, &[*vr], &[*n])
-                        }),
-                        SetOp::Boolean(vr, b) => call2(busy, t, i, Call::SetBoolean, |i| {
-                            Common::set_boolean(i, &[*vr], &[i32::from(*b)])
-                        }),
-                        SetOp::String(vr, s) => call2(busy, t, i, Call::SetString, |i| {
-                            Common::set_string(i, &[*vr], std::slice::from_ref(s))
-                                .map(|()| Fmi2Res::OK)
-                        }),
-                    }?;
-                }
-                call2(busy, t, i, Call::EnterInitializationMode, |i| {
-                    Common::enter_initialization_mode(i)
-                })
-            }
-            Inst::Fmi3(i) => {
-                let i = &mut **i;
-                let Some(view) = file.view() else {
-                    return Err((Call::Instantiate, "not an FMI 3.0 file".into()));
-                };
-                let mut w = Written::default();
-                for op in &plan.params {
-                    let id = match op {
-                        SetOp::Real(id, _)
-                        | SetOp::Integer(id, _)
-                        | SetOp::Boolean(id, _)
-                        | SetOp::String(id, _) => *id as usize,
-                    };
-                    let e = view.elems[id];
-                    let (inst, caller) = (&mut i.inst, i.caller);
-                    match (op, e.ty) {
-                        (SetOp::Real(_, x), _) => {
-                            let img = image(&mut w.f64s, &e, |k| file.start_f64(k));
-                            img[e.offset] = *x;
-                            call3(busy, t, inst, caller, Call::SetReal, |i| {
-                                i.set_float64(&[e.vr], img)
-                            })
-                        }
-                        (SetOp::Integer(_, n), Ty::Int64) => {
-                            let img = image(&mut w.i64s, &e, |k| i64::from(file.start_int(k)));
-                            img[e.offset] = i64::from(*n);
-                            call3(busy, t, inst, caller, Call::SetInt64, |i| {
-                                i.set_int64(&[e.vr], img)
-                            })
-                        }
-                        (SetOp::Integer(_, n), _) => {
-                            let img = image(&mut w.i32s, &e, |k| file.start_int(k));
-                            img[e.offset] = *n;
-                            call3(busy, t, inst, caller, Call::SetInteger, |i| {
-                                i.set_int32(&[e.vr], img)
-                            })
-                        }
-                        (SetOp::Boolean(_, b), _) => {
-                            let img = image(&mut w.bools, &e, |k| file.start_bool(k));
-                            img[e.offset] = *b;
-                            call3(busy, t, inst, caller, Call::SetBoolean, |i| {
-                                i.set_boolean(&[e.vr], img)
-                            })
-                        }
-                        (SetOp::String(_, s), _) => {
-                            let img = image(&mut w.strings, &e, |k| file.start_string(k));
-                            img[e.offset] = s.clone();
-                            call3(busy, t, inst, caller, Call::SetString, |i| {
-                                i.set_string(&[e.vr], img).map(|()| Fmi3Res::OK)
-                            })
-                        }
-                    }?;
-                }
-                // Inputs in an array that a parameter wrote (an input array written before
-                // the run) start from what was written.
-                for (vr, &at) in i.inputs.vrs.iter().zip(&i.inputs.starts) {
-                    if let Some(img) = w.f64s.get(vr) {
-                        i.inputs.buf[at..at + img.len()].copy_from_slice(img);
-                    }
-                }
-                call3(
-                    busy,
-                    t,
-                    &mut i.inst,
-                    i.caller,
-                    Call::EnterInitializationMode,
-                    |i| fmi::fmi3::Common::enter_initialization_mode(i, None, start, stop),
-                )
-                .map(drop)
-            }
-        }
+        live(&mut self.inst, &self.fatal, Call::EnterInitializationMode)?
+            .initialise(busy, t, plan, file, start, stop)
     }
 
     /// Sets the connected inputs (in the order of the plan's `in_vrs`).
     pub fn set_inputs(&mut self, values: &[f64]) -> Result<(), Failure> {
         let (busy, t) = (&*self.busy, self.time);
-        let r = match live(&mut self.inst, &self.fatal, Call::SetReal) {
-            Err(bad) => Err(bad),
-            Ok(Inst::Fmi2(i)) => {
-                let i = &mut **i;
-                if i.in_vrs.is_empty() {
-                    return Ok(());
-                }
-                call2(busy, t, &mut i.inst, Call::SetReal, |x| {
-                    Common::set_real(x, &i.in_vrs, values)
-                })
-            }
-            Ok(Inst::Fmi3(i)) => {
-                let i = &mut **i;
-                if i.inputs.pos.is_empty() {
-                    return Ok(());
-                }
-                for (&p, &v) in i.inputs.pos.iter().zip(values) {
-                    i.inputs.buf[p] = v;
-                }
-                let a = &i.inputs;
-                call3(busy, t, &mut i.inst, i.caller, Call::SetReal, |x| {
-                    x.set_float64(&a.vrs, &a.buf)
-                })
-                .map(drop)
-            }
-        };
+        let r = live(&mut self.inst, &self.fatal, Call::SetReal)
+            .and_then(|i| i.set_inputs(busy, t, values));
         r.map_err(|bad| self.failure(bad))
     }
 
     /// Appends the outputs (Reals, then Integers as f64) to `out`.
     pub fn get_outputs(&mut self, out: &mut Vec<f64>) -> Result<(), Failure> {
-        let r = self.outputs(out);
-        r.map_err(|bad| self.failure(bad))
-    }
-
-    fn outputs(&mut self, out: &mut Vec<f64>) -> Result<(), Bad> {
         let (busy, t) = (&*self.busy, self.time);
-        match live(&mut self.inst, &self.fatal, Call::GetReal)? {
-            Inst::Fmi2(i) => {
-                let i = &mut **i;
-                if !i.out_real.is_empty() {
-                    let at = out.len();
-                    out.resize(at + i.out_real.len(), 0.0);
-                    call2(busy, t, &mut i.inst, Call::GetReal, |x| {
-                        Common::get_real(x, &i.out_real, &mut out[at..])
-                    })?;
-                }
-                if !i.out_int.is_empty() {
-                    call2(busy, t, &mut i.inst, Call::GetInteger, |x| {
-                        Common::get_integer(x, &i.out_int, &mut i.int_buf)
-                    })?;
-                    out.extend(i.int_buf.iter().map(|&n| f64::from(n)));
-                }
-            }
-            Inst::Fmi3(i) => {
-                let i = &mut **i;
-                let (inst, caller) = (&mut i.inst, i.caller);
-                if !i.out_real.vrs.is_empty() {
-                    let a = &mut i.out_real;
-                    call3(busy, t, inst, caller, Call::GetReal, |x| {
-                        x.get_float64(&a.vrs, &mut a.buf)
-                    })?;
-                    out.extend(a.pos.iter().map(|&p| a.buf[p]));
-                }
-                if !i.out_i32.vrs.is_empty() {
-                    let a = &mut i.out_i32;
-                    call3(busy, t, inst, caller, Call::GetInteger, |x| {
-                        x.get_int32(&a.vrs, &mut a.buf)
-                    })?;
-                }
-                if !i.out_i64.vrs.is_empty() {
-                    let a = &mut i.out_i64;
-                    call3(busy, t, inst, caller, Call::GetInt64, |x| {
-                        x.get_int64(&a.vrs, &mut a.buf)
-                    })?;
-                }
-                // (Enumeration items are i32 in FMI 2.0 and in the view: exact as f64.)
-                out.extend(i.out_int.iter().map(|&(is64, p)| {
-                    if is64 {
-                        i.out_i64.buf[p] as f64
-                    } else {
-                        f64::from(i.out_i32.buf[p])
-                    }
-                }));
-            }
-        }
-        Ok(())
+        let r =
+            live(&mut self.inst, &self.fatal, Call::GetReal).and_then(|i| i.outputs(busy, t, out));
+        r.map_err(|bad| self.failure(bad))
     }
 
     /// fmi2ExitInitializationMode (fmi3: the instance enters Step Mode, as without event mode).
     pub fn exit_init(&mut self) -> Result<(), Failure> {
         let (busy, t) = (&*self.busy, self.time);
-        let r = match live(&mut self.inst, &self.fatal, Call::ExitInitializationMode) {
-            Err(bad) => Err(bad),
-            Ok(Inst::Fmi2(i)) => call2(busy, t, &mut i.inst, Call::ExitInitializationMode, |x| {
-                Common::exit_initialization_mode(x)
-            }),
-            Ok(Inst::Fmi3(i)) => {
-                let i = &mut **i;
-                call3(
-                    busy,
-                    t,
-                    &mut i.inst,
-                    i.caller,
-                    Call::ExitInitializationMode,
-                    fmi::fmi3::Common::exit_initialization_mode,
-                )
-                .map(drop)
-            }
-        };
+        let r = live(&mut self.inst, &self.fatal, Call::ExitInitializationMode)
+            .and_then(|i| i.exit_init(busy, t));
         r.map_err(|bad| self.failure(bad))
     }
 
@@ -976,41 +783,7 @@ impl Unit {
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<(), Failure> {
         self.time = t;
         let busy = &*self.busy;
-        let r = match live(&mut self.inst, &self.fatal, Call::DoStep) {
-            Err(bad) => Err(bad),
-            Ok(Inst::Fmi2(i)) => call2(busy, t, &mut i.inst, Call::DoStep, |x| {
-                CoSimulation::do_step(x, t, h, true)
-            }),
-            Ok(Inst::Fmi3(i)) => {
-                let i = &mut **i;
-                let (mut event, mut terminate, mut early, mut last) = (false, false, false, t);
-                call3(busy, t, &mut i.inst, i.caller, Call::DoStep, |x| {
-                    fmi::fmi3::CoSimulation::do_step(
-                        x,
-                        t,
-                        h,
-                        true,
-                        &mut event,
-                        &mut terminate,
-                        &mut early,
-                        &mut last,
-                    )
-                })
-                .and_then(|_| {
-                    // A fixed-step master without event mode cannot honour these.
-                    if terminate {
-                        Err((Call::DoStep, "terminateSimulation = true".to_owned()))
-                    } else if early {
-                        Err((
-                            Call::DoStep,
-                            format!("earlyReturn at t = {last} s, which was not allowed"),
-                        ))
-                    } else {
-                        Ok(())
-                    }
-                })
-            }
-        };
+        let r = live(&mut self.inst, &self.fatal, Call::DoStep).and_then(|i| i.do_step(busy, t, h));
         r.map_err(|bad| self.failure(bad))?;
         self.time = t + h;
         Ok(())
@@ -1019,17 +792,287 @@ impl Unit {
     /// fmi2Terminate / fmi3Terminate.
     pub fn terminate(&mut self) -> Result<(), Failure> {
         let (busy, t) = (&*self.busy, self.time);
-        let r = match live(&mut self.inst, &self.fatal, Call::Terminate) {
-            Err(bad) => Err(bad),
-            Ok(Inst::Fmi2(i)) => call2(busy, t, &mut i.inst, Call::Terminate, Common::terminate),
-            Ok(Inst::Fmi3(i)) => {
-                let i = &mut **i;
-                call3(busy, t, &mut i.inst, i.caller, Call::Terminate, |x| {
-                    fmi::fmi3::Common::terminate(x)
-                })
-                .map(drop)
-            }
-        };
+        let r =
+            live(&mut self.inst, &self.fatal, Call::Terminate).and_then(|i| i.terminate(busy, t));
         r.map_err(|bad| self.failure(bad))
+    }
+}
+
+/// What the master does with an instance, whichever standard it follows: FMI 2.0's scalars
+/// ([`Inst2`]) and FMI 3.0's whole arrays ([`Inst3`]) behind one interface. Every call is
+/// marked in `busy` while it runs (at the instance's time `t`) and fails as the call and the
+/// status it returned.
+trait FmiInstance {
+    /// Sets up the experiment and the parameters, then enters Initialization Mode.
+    fn initialise(
+        &mut self,
+        busy: &Busy,
+        t: f64,
+        plan: &UnitPlan,
+        file: &FmuFile,
+        start: f64,
+        stop: Option<f64>,
+    ) -> Result<(), Bad>;
+    /// Sets the connected inputs, in the plan's order.
+    fn set_inputs(&mut self, busy: &Busy, t: f64, values: &[f64]) -> Result<(), Bad>;
+    /// Appends the outputs (Reals, then Integers as f64) to `out`.
+    fn outputs(&mut self, busy: &Busy, t: f64, out: &mut Vec<f64>) -> Result<(), Bad>;
+    /// Leaves Initialization Mode.
+    fn exit_init(&mut self, busy: &Busy, t: f64) -> Result<(), Bad>;
+    /// Steps from t over h [s].
+    fn do_step(&mut self, busy: &Busy, t: f64, h: f64) -> Result<(), Bad>;
+    /// Terminates.
+    fn terminate(&mut self, busy: &Busy, t: f64) -> Result<(), Bad>;
+}
+
+impl FmiInstance for Inst2 {
+    fn initialise(
+        &mut self,
+        busy: &Busy,
+        t: f64,
+        plan: &UnitPlan,
+        _: &FmuFile,
+        start: f64,
+        stop: Option<f64>,
+    ) -> Result<(), Bad> {
+        let i = &mut self.inst;
+        call2(busy, t, i, Call::SetupExperiment, |i| {
+            Common::setup_experiment(i, None, start, stop)
+        })?;
+        for op in &plan.params {
+            match op {
+                SetOp::Real(vr, x) => call2(busy, t, i, Call::SetReal, |i| {
+                    Common::set_real(i, &[*vr], &[*x])
+                }),
+                SetOp::Integer(vr, n) => call2(busy, t, i, Call::SetInteger, |i| {
+                    Common::set_integer(i, &[*vr], &[*n])
+                }),
+                SetOp::Boolean(vr, b) => call2(busy, t, i, Call::SetBoolean, |i| {
+                    Common::set_boolean(i, &[*vr], &[i32::from(*b)])
+                }),
+                SetOp::String(vr, s) => call2(busy, t, i, Call::SetString, |i| {
+                    Common::set_string(i, &[*vr], std::slice::from_ref(s)).map(|()| Fmi2Res::OK)
+                }),
+            }?;
+        }
+        call2(busy, t, i, Call::EnterInitializationMode, |i| {
+            Common::enter_initialization_mode(i)
+        })
+    }
+
+    fn set_inputs(&mut self, busy: &Busy, t: f64, values: &[f64]) -> Result<(), Bad> {
+        if self.in_vrs.is_empty() {
+            return Ok(());
+        }
+        call2(busy, t, &mut self.inst, Call::SetReal, |x| {
+            Common::set_real(x, &self.in_vrs, values)
+        })
+    }
+
+    fn outputs(&mut self, busy: &Busy, t: f64, out: &mut Vec<f64>) -> Result<(), Bad> {
+        if !self.out_real.is_empty() {
+            let at = out.len();
+            out.resize(at + self.out_real.len(), 0.0);
+            call2(busy, t, &mut self.inst, Call::GetReal, |x| {
+                Common::get_real(x, &self.out_real, &mut out[at..])
+            })?;
+        }
+        if !self.out_int.is_empty() {
+            call2(busy, t, &mut self.inst, Call::GetInteger, |x| {
+                Common::get_integer(x, &self.out_int, &mut self.int_buf)
+            })?;
+            out.extend(self.int_buf.iter().map(|&n| f64::from(n)));
+        }
+        Ok(())
+    }
+
+    fn exit_init(&mut self, busy: &Busy, t: f64) -> Result<(), Bad> {
+        call2(busy, t, &mut self.inst, Call::ExitInitializationMode, |x| {
+            Common::exit_initialization_mode(x)
+        })
+    }
+
+    fn do_step(&mut self, busy: &Busy, t: f64, h: f64) -> Result<(), Bad> {
+        call2(busy, t, &mut self.inst, Call::DoStep, |x| {
+            CoSimulation::do_step(x, t, h, true)
+        })
+    }
+
+    fn terminate(&mut self, busy: &Busy, t: f64) -> Result<(), Bad> {
+        call2(busy, t, &mut self.inst, Call::Terminate, Common::terminate)
+    }
+}
+
+impl FmiInstance for Inst3 {
+    fn initialise(
+        &mut self,
+        busy: &Busy,
+        t: f64,
+        plan: &UnitPlan,
+        file: &FmuFile,
+        start: f64,
+        stop: Option<f64>,
+    ) -> Result<(), Bad> {
+        let i = self;
+        let Some(view) = file.view() else {
+            return Err((Call::Instantiate, "not an FMI 3.0 file".into()));
+        };
+        let mut w = Written::default();
+        for op in &plan.params {
+            let id = match op {
+                SetOp::Real(id, _)
+                | SetOp::Integer(id, _)
+                | SetOp::Boolean(id, _)
+                | SetOp::String(id, _) => *id as usize,
+            };
+            let e = view.elems[id];
+            let (inst, caller) = (&mut i.inst, i.caller);
+            match (op, e.ty) {
+                (SetOp::Real(_, x), _) => {
+                    let img = image(&mut w.f64s, &e, |k| file.start_f64(k));
+                    img[e.offset] = *x;
+                    call3(busy, t, inst, caller, Call::SetReal, |i| {
+                        i.set_float64(&[e.vr], img)
+                    })
+                }
+                (SetOp::Integer(_, n), Ty::Int64) => {
+                    let img = image(&mut w.i64s, &e, |k| i64::from(file.start_int(k)));
+                    img[e.offset] = i64::from(*n);
+                    call3(busy, t, inst, caller, Call::SetInt64, |i| {
+                        i.set_int64(&[e.vr], img)
+                    })
+                }
+                (SetOp::Integer(_, n), _) => {
+                    let img = image(&mut w.i32s, &e, |k| file.start_int(k));
+                    img[e.offset] = *n;
+                    call3(busy, t, inst, caller, Call::SetInteger, |i| {
+                        i.set_int32(&[e.vr], img)
+                    })
+                }
+                (SetOp::Boolean(_, b), _) => {
+                    let img = image(&mut w.bools, &e, |k| file.start_bool(k));
+                    img[e.offset] = *b;
+                    call3(busy, t, inst, caller, Call::SetBoolean, |i| {
+                        i.set_boolean(&[e.vr], img)
+                    })
+                }
+                (SetOp::String(_, s), _) => {
+                    let img = image(&mut w.strings, &e, |k| file.start_string(k));
+                    img[e.offset] = s.clone();
+                    call3(busy, t, inst, caller, Call::SetString, |i| {
+                        i.set_string(&[e.vr], img).map(|()| Fmi3Res::OK)
+                    })
+                }
+            }?;
+        }
+        // Inputs in an array that a parameter wrote (an input array written before
+        // the run) start from what was written.
+        for (vr, &at) in i.inputs.vrs.iter().zip(&i.inputs.starts) {
+            if let Some(img) = w.f64s.get(vr) {
+                i.inputs.buf[at..at + img.len()].copy_from_slice(img);
+            }
+        }
+        call3(
+            busy,
+            t,
+            &mut i.inst,
+            i.caller,
+            Call::EnterInitializationMode,
+            |i| fmi::fmi3::Common::enter_initialization_mode(i, None, start, stop),
+        )
+        .map(drop)
+    }
+
+    fn set_inputs(&mut self, busy: &Busy, t: f64, values: &[f64]) -> Result<(), Bad> {
+        if self.inputs.pos.is_empty() {
+            return Ok(());
+        }
+        for (&p, &v) in self.inputs.pos.iter().zip(values) {
+            self.inputs.buf[p] = v;
+        }
+        let a = &self.inputs;
+        call3(busy, t, &mut self.inst, self.caller, Call::SetReal, |x| {
+            x.set_float64(&a.vrs, &a.buf)
+        })
+        .map(drop)
+    }
+
+    fn outputs(&mut self, busy: &Busy, t: f64, out: &mut Vec<f64>) -> Result<(), Bad> {
+        let i = self;
+        let (inst, caller) = (&mut i.inst, i.caller);
+        if !i.out_real.vrs.is_empty() {
+            let a = &mut i.out_real;
+            call3(busy, t, inst, caller, Call::GetReal, |x| {
+                x.get_float64(&a.vrs, &mut a.buf)
+            })?;
+            out.extend(a.pos.iter().map(|&p| a.buf[p]));
+        }
+        if !i.out_i32.vrs.is_empty() {
+            let a = &mut i.out_i32;
+            call3(busy, t, inst, caller, Call::GetInteger, |x| {
+                x.get_int32(&a.vrs, &mut a.buf)
+            })?;
+        }
+        if !i.out_i64.vrs.is_empty() {
+            let a = &mut i.out_i64;
+            call3(busy, t, inst, caller, Call::GetInt64, |x| {
+                x.get_int64(&a.vrs, &mut a.buf)
+            })?;
+        }
+        // (Enumeration items are i32 in FMI 2.0 and in the view: exact as f64.)
+        out.extend(i.out_int.iter().map(|&(is64, p)| {
+            if is64 {
+                i.out_i64.buf[p] as f64
+            } else {
+                f64::from(i.out_i32.buf[p])
+            }
+        }));
+        Ok(())
+    }
+
+    fn exit_init(&mut self, busy: &Busy, t: f64) -> Result<(), Bad> {
+        call3(
+            busy,
+            t,
+            &mut self.inst,
+            self.caller,
+            Call::ExitInitializationMode,
+            fmi::fmi3::Common::exit_initialization_mode,
+        )
+        .map(drop)
+    }
+
+    fn do_step(&mut self, busy: &Busy, t: f64, h: f64) -> Result<(), Bad> {
+        let (mut event, mut terminate, mut early, mut last) = (false, false, false, t);
+        call3(busy, t, &mut self.inst, self.caller, Call::DoStep, |x| {
+            fmi::fmi3::CoSimulation::do_step(
+                x,
+                t,
+                h,
+                true,
+                &mut event,
+                &mut terminate,
+                &mut early,
+                &mut last,
+            )
+        })?;
+        // A fixed-step master without event mode cannot honour these.
+        if terminate {
+            Err((Call::DoStep, "terminateSimulation = true".to_owned()))
+        } else if early {
+            Err((
+                Call::DoStep,
+                format!("earlyReturn at t = {last} s, which was not allowed"),
+            ))
+        } else {
+            Ok(())
+        }
+    }
+
+    fn terminate(&mut self, busy: &Busy, t: f64) -> Result<(), Bad> {
+        call3(busy, t, &mut self.inst, self.caller, Call::Terminate, |x| {
+            fmi::fmi3::Common::terminate(x)
+        })
+        .map(drop)
     }
 }
