@@ -10,6 +10,10 @@ use crate::swarm_geometry::{dist, groups, min_pairwise};
 /// Distance [m] of a group's centroid from its source within which `time_to_0_5m` counts.
 const NEAR: f64 = 0.5;
 
+/// A reference counts as at its speed limit within this relative margin of it: the limit is a
+/// projection, so |p_ref| equals v_max there up to rounding.
+const AT_LIMIT_REL: f64 = 1e-9;
+
 /// Values (f64) the plot history may hold: 16 MiB. The 20-agent scenarios keep every row of
 /// a 600 s run at 0.1 s (6001 rows of 62 values); 100,000 agents keep a few rows.
 const HISTORY_VALUES: usize = 1 << 21;
@@ -92,6 +96,12 @@ pub struct Digest {
     velocity_cols: Vec<[Option<usize>; 3]>,
     /// The flock's safety distance d_safe [m].
     d_safe: f64,
+    /// The flock's reference speed limits v_max and vz_max [m/s] (0: none).
+    v_max: f64,
+    vz_max: f64,
+    /// Reference samples (agent and row) at a speed limit, and all reference samples.
+    at_limit: u64,
+    limit_samples: u64,
     /// The previous row's time (s).
     t_prev: Option<f64>,
     /// Positions at the last row.
@@ -135,6 +145,10 @@ impl Digest {
             p_ref_cols: Vec::new(),
             velocity_cols: Vec::new(),
             d_safe: loaded.flock_value("d_safe", |f| f.d_safe, |p| p.d_safe),
+            v_max: loaded.flock_value("v_max", |f| f.v_max, |p| p.v_max),
+            vz_max: loaded.flock_value("vz_max", |f| f.vz_max, |p| p.vz_max),
+            at_limit: 0,
+            limit_samples: 0,
             t_prev: None,
             last: Vec::new(),
             min_pair: f64::INFINITY,
@@ -226,6 +240,21 @@ impl Digest {
         } else {
             self.near_since = None;
         }
+        let vz_limited = self.vz_max > 0.0 && dim == 3;
+        if self.v_max > 0.0 || vz_limited {
+            for c in self
+                .p_ref_cols
+                .iter()
+                .filter(|c| c.iter().all(Option::is_some))
+            {
+                let p = triple(c);
+                let speed = (0..dim).map(|k| p[k] * p[k]).sum::<f64>().sqrt();
+                let at = (self.v_max > 0.0 && speed >= self.v_max * (1.0 - AT_LIMIT_REL))
+                    || (vz_limited && p[2].abs() >= self.vz_max * (1.0 - AT_LIMIT_REL));
+                self.at_limit += u64::from(at);
+                self.limit_samples += 1;
+            }
+        }
         if t >= self.t_half {
             self.late_rows += 1;
             let speed_sq = |c: &[Option<usize>; 3]| {
@@ -291,6 +320,12 @@ impl Digest {
         (median(&self.ref_speed_sq), median(&self.speed_sq))
     }
 
+    /// The share of reference samples (every agent at every row) at a speed limit; None
+    /// without a limit or without reference columns.
+    pub fn speed_limit_fraction(&self) -> Option<f64> {
+        (self.limit_samples > 0).then(|| self.at_limit as f64 / self.limit_samples as f64)
+    }
+
     /// Whether the rows have flock.lambda2 / the first vehicle's track_error (helix).
     pub fn has_lambda2(&self) -> bool {
         self.lambda2_col.is_some()
@@ -317,6 +352,66 @@ mod tests {
             lambda2: f64::NAN,
             track_error: f64::NAN,
         }
+    }
+
+    #[test]
+    fn the_speed_limit_fraction_of_a_synthetic_series_is_the_analytic_value() {
+        // Two agents over 31 rows: one reference at v_max = 0.3 m/s throughout, the other
+        // below both limits (0.1 m/s sideways, 0.05 m/s down against vz_max = 0.1): half the
+        // samples are at a limit. Then the other agent climbs at vz_max for the last 10 rows.
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("s.toml");
+        std::fs::write(
+            &path,
+            r#"
+name = "limits"
+agents = 2
+[experiment]
+stop = 30.0
+step = 1.0
+[field]
+kind = "quadratic"
+c_f = 4.0
+[flock]
+v_max = 0.3
+vz_max = 0.1
+[vehicles]
+model = "perfect"
+[initial]
+seed = 3
+min = [0.0, 0.0, 0.0]
+max = [30.0, 30.0, 30.0]
+min_separation = 5.0
+"#,
+        )
+        .unwrap();
+        let loaded = crate::scenario::load(&path).unwrap();
+        let mut names = vec!["time".to_owned()];
+        for i in 1..=2 {
+            for what in ["q_ref", "p_ref"] {
+                names.extend((1..=3).map(|k| format!("flock.agent[{i}].{what}[{k}]")));
+            }
+        }
+        let run = |climb_from: usize| {
+            let mut d = Digest::new(&loaded, 0.0, 30.0);
+            d.columns(&names);
+            for r in 0..=30usize {
+                let second = if r >= climb_from {
+                    [0.0, 0.1, -0.1]
+                } else {
+                    [0.0, 0.1, 0.05]
+                };
+                let mut row = vec![r as f64];
+                for p in [[0.3, 0.0, 0.0], second] {
+                    row.extend([10.0, 10.0, 10.0]);
+                    row.extend(p);
+                }
+                d.row(r as f64, &row);
+            }
+            d.speed_limit_fraction()
+        };
+        assert_eq!(run(usize::MAX), Some(0.5));
+        assert_eq!(run(21), Some((31.0 + 10.0) / 62.0));
     }
 
     #[test]

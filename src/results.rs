@@ -384,6 +384,9 @@ pub struct Summary {
     pub median_rms_p_ref_second_half: Option<f64>,
     /// The same of the vehicles' speeds (m/s).
     pub median_rms_speed_second_half: Option<f64>,
+    /// The share of the references' samples (every agent at every row) at a speed limit
+    /// (|p_ref| at v_max, or |p_ref[3]| at vz_max in 3D); null without a limit.
+    pub speed_limit_fraction: Option<f64>,
     /// Connected components of the final proximity graph (links shorter than r).
     pub components_final: usize,
     /// Per source: the group of agents nearest to it at the end.

@@ -360,6 +360,7 @@ impl RunEnd {
             time_to_0_5m_s: None,
             median_rms_p_ref_second_half: None,
             median_rms_speed_second_half: None,
+            speed_limit_fraction: None,
             components_final: 0,
             groups: Vec::new(),
             lambda2_final: None,
@@ -432,6 +433,7 @@ fn scenario_summary(s: &mut Summary, loaded: &Loaded, d: &Digest, end: f64) {
         s.median_rms_p_ref_second_half,
         s.median_rms_speed_second_half,
     ) = d.median_rms_speeds_second_half();
+    s.speed_limit_fraction = d.speed_limit_fraction();
     s.components_final =
         crate::swarm_geometry::components(&s.final_positions, loaded.flock_range(), dim);
     s.lambda2_final = d.lambda2_last;

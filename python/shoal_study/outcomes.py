@@ -1,18 +1,10 @@
-"""A run's outcomes, from its summary.json (src/results.rs says what it holds; shoal computes
-every figure a success criterion reads) and, for the speed-limit fraction only, results.csv;
-and the success criteria they are judged by.
+"""A run's outcomes, read from its summary.json (src/results.rs says what it holds: shoal
+computes every figure a success criterion reads, the study only reads them), and the success
+criteria they are judged by.
 """
 
-import csv
 import math
 import re
-from pathlib import Path
-
-import numpy as np
-
-# A reference counts as at its speed limit when within this relative margin of it (the limit
-# is a projection, so |p_ref| equals v_max there up to rounding).
-AT_LIMIT_REL = 1e-9
 
 # Outcomes a success criterion may bound (list-valued ones bound every group).
 CRITERIA = (
@@ -79,50 +71,6 @@ def success(row: dict, criteria: dict) -> bool:
     return not failed_criteria(row, criteria)
 
 
-def _columns(header: list[str], pattern: str) -> list[list[int]]:
-    """Per component or agent (in CSV order), the column indices of x[1..3]-like triples."""
-    found: dict[str, dict[int, int]] = {}
-    for i, name in enumerate(header):
-        m = re.fullmatch(pattern, name)
-        if m:
-            found.setdefault(m.group(1), {})[int(m.group(2))] = i
-    return [[d[k] for k in (1, 2, 3)] for d in found.values() if all(k in d for k in (1, 2, 3))]
-
-
-def from_series(scenario: dict, header: list[str], data: np.ndarray) -> dict:
-    """The one outcome that needs the time series: the share of samples at which a reference
-    was at its speed limit."""
-    dim = scenario.get("dim", 3)
-    refs_p = _columns(header, r"flock\.agent\[(\d+)\]\.p_ref\[(\d)\]")
-    out = {"speed_limit_fraction": math.nan}
-    if len(data) == 0 or not refs_p:
-        return out
-    p = data[:, np.array(refs_p)][:, :, :dim]                  # (T, N, dim)
-    speed = np.sqrt((p ** 2).sum(-1))
-    flock = scenario.get("flock") or {}
-    v_max, vz_max = flock.get("v_max", 0.0) or 0.0, flock.get("vz_max", 0.0) or 0.0
-    if v_max > 0 or (vz_max > 0 and dim == 3):
-        at = np.zeros(speed.shape, dtype=bool)
-        if v_max > 0:
-            at |= speed >= v_max * (1 - AT_LIMIT_REL)
-        if vz_max > 0 and dim == 3:
-            at |= np.abs(p[:, :, 2]) >= vz_max * (1 - AT_LIMIT_REL)
-        out["speed_limit_fraction"] = float(at.mean())
-    return out
-
-
-def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
-    """results.csv's column names and rows. The header is RFC 4180 (a name with a comma, as
-    FMI 3.0's `g.agent.y[1,2]`, is quoted); the rows are plain numbers."""
-    with open(path, newline="") as f:
-        header = next(csv.reader(f), [])
-    # A quoted name may hold a line break: the header then takes more than one line.
-    data = np.loadtxt(path, delimiter=",", skiprows=1 + sum(n.count("\n") for n in header), ndmin=2)
-    if data.size and data.shape[1] != len(header):
-        raise ValueError(f"{len(header)} column names but {data.shape[1]} values a row")
-    return header, data
-
-
 def from_summary(summary: dict) -> dict:
     """The outcomes shoal's summary.json already holds, under the study's names."""
     def num(v):
@@ -148,6 +96,7 @@ def from_summary(summary: dict) -> dict:
     out["time_to_0_5m_s"] = num(summary.get("time_to_0_5m_s"))
     out["median_rms_p_ref_second_half_m_s"] = num(summary.get("median_rms_p_ref_second_half"))
     out["median_rms_speed_second_half_m_s"] = num(summary.get("median_rms_speed_second_half"))
+    out["speed_limit_fraction"] = num(summary.get("speed_limit_fraction"))
     out["components_final"] = num(summary.get("components_final"))
     out["lambda2_min"] = num(summary.get("lambda2_min"))
     out["lambda2_final"] = num(summary.get("lambda2_final"))

@@ -121,15 +121,8 @@ def _attempt(task: dict, partial: Path, final: Path) -> dict:
         row["status"] = summary.get("status", "failed")
         row.update(outcomes.from_summary(summary))
         csv = partial / "results.csv"
-        if csv.is_file():
-            try:
-                header, data = outcomes.read_csv(csv)
-                row.update(outcomes.from_series(task["scenario"], header, data))
-            except ValueError as e:
-                row["status"] = "failed"
-                row["reason"] = f"{csv}: cannot read: {e}"
-            if not task["keep_csv"]:
-                csv.unlink()
+        if csv.is_file() and not task["keep_csv"]:
+            csv.unlink()
         if summary.get("failure"):
             row["reason"] = summary["failure"].replace("\n", " | ")
     if row["status"] != "completed" and not row["reason"]:

@@ -1,7 +1,8 @@
 """The safe swarm's figures in summary.json (issue 20 items 2 and 4), recomputed independently
 from the same run's results.csv with numpy: the closest pair after 5 s, the time below d_safe,
 the largest reference lag after 20 s, the time to 0.5 m, the median RMS reference and vehicle
-speeds over the second half, and the components of the final graph."""
+speeds over the second half, the components of the final graph, and the share of reference
+samples at a speed limit."""
 
 import json
 import re
@@ -63,3 +64,19 @@ def test_the_summary_figures_are_what_the_rows_say(tmp_path):
     for _ in range(n):
         reach = reach | (reach.astype(int) @ linked.astype(int) > 0)
     assert s["components_final"] == len({tuple(row) for row in reach})
+
+
+def test_the_speed_limit_fraction_is_what_the_rows_say(tmp_path):
+    """The time-varying scenario's references are limited to v_max = 0.3 m/s and vz_max =
+    0.1 m/s: the share of (agent, row) samples with |p_ref| or |p_ref[3]| at its limit, from
+    results.csv, is summary.json's."""
+    sc = scenario_copy(tmp_path, "time-varying.toml", {"stop = 300.0": "stop = 60.0"})
+    out = tmp_path / "out"
+    shoal("simulate", str(sc), "--out", str(out), "--no-plots", timeout=900)
+    s = json.loads((out / "summary.json").read_text())
+    header = (out / "results.csv").read_text().split("\n", 1)[0].split(",")
+    data = np.loadtxt(out / "results.csv", delimiter=",", skiprows=1)
+    p = data[:, triples(header, r"flock\.agent\[(\d+)\]\.p_ref\[(\d)\]")]
+    at = (np.linalg.norm(p, axis=-1) >= 0.3 * (1 - 1e-9)) | (np.abs(p[:, :, 2]) >= 0.1 * (1 - 1e-9))
+    assert 0.0 < at.mean() < 1.0, "some references should be at the limit, some not"
+    assert s["speed_limit_fraction"] == at.mean(), (s["speed_limit_fraction"], at.mean())

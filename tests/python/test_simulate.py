@@ -639,12 +639,6 @@ params = {{ gain = 1.0, "rate[3]" = 5.0 }}
     _, by_fmi2 = run("fmi2", ["g.agent[1].y[2]", "g.agent[2].y[3]", "g.steps"])
     assert by_fmi2[0] == ["time", "g.agent[1].y[2]", "g.agent[2].y[3]", "g.steps"]
     assert rows[1:] == by_fmi2[1:] and len(rows) == 1 + 11
-    # The study reads it (python/shoal_study/outcomes.py).
-    sys.path.insert(0, str(ROOT / "python"))
-    from shoal_study import outcomes
-
-    names, data = outcomes.read_csv(tmp_path / "fmi3" / "results.csv")
-    assert names == rows[0] and data.shape == (11, 4)
 
 
 def test_the_summary_of_a_run_that_failed_early_skips_the_sampled_loop_check(tmp_path):

@@ -277,21 +277,6 @@ def test_wilson_interval_solves_its_defining_equation():
     assert lo == 0.0 and hi == pytest.approx(0.27753279986, abs=1e-9)
 
 
-def test_the_speed_limit_fraction_of_a_synthetic_series_is_the_analytic_value():
-    """Two agents, one reference at v_max all the time, the other below both limits (the other
-    outcomes are shoal's, in summary.json: src/digest.rs tests them)."""
-    sc = {"dim": 3, "field": {"kind": "quadratic", "centre": [0.0, 0.0, 0.0]},
-          "flock": {"v_max": 0.3, "vz_max": 0.1}, "vehicles": {"model": "hippocampus"}}
-    t = np.arange(0.0, 30.0 + 1e-9, 1.0)
-    header = ["time"]
-    cols = []
-    for i in (1, 2):
-        header += [f"flock.agent[{i}].p_ref[{k}]" for k in (1, 2, 3)]
-        cols.append(np.tile([0.3, 0.0, 0.0] if i == 1 else [0.0, 0.1, 0.05], (len(t), 1)))
-    data = np.concatenate([t[:, None]] + cols, axis=1)
-    assert outcomes.from_series(sc, header, data)["speed_limit_fraction"] == 0.5
-
-
 def test_failed_criteria_name_the_outcome_its_value_and_the_bound():
     crit = {"below": {"centroid_distance_m": 0.5}, "at_least": {"closest_pair_after_20s_m": 3.5},
             "at_most": {"time_to_0_5m_s": 120.0}, "above": {}, "connected": True}
