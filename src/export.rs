@@ -30,10 +30,12 @@ pub const FMUS: [&str; 3] = ["field", "flock", "auv"];
 /// Most agents an export accepts (each agent adds tens of variables to every FMU).
 pub const MAX_AGENTS: usize = 100_000;
 
-/// What to export.
-#[derive(Debug, Clone)]
+/// What to export. As JSON (`shoal export --for SCENARIO --describe`) without the folders:
+/// what makes two exports the same.
+#[derive(Debug, Clone, serde::Serialize)]
 pub struct ExportOptions {
     /// Output folder (created if missing).
+    #[serde(skip)]
     pub out: PathBuf,
     /// Number of agents N: query points of field.fmu, agents of flock.fmu.
     pub agents: usize,
@@ -46,6 +48,7 @@ pub struct ExportOptions {
     /// Start overrides per FMU identifier: `field` -> name -> value.
     pub starts: BTreeMap<String, BTreeMap<String, serde_json::Value>>,
     /// Folder holding the FMU shared libraries; None: the default folders beside shoal.
+    #[serde(skip)]
     pub binaries: Option<PathBuf>,
     /// Gridded LPV controller file for auv.fmu (the reference file's JSON layout).
     pub controller: Option<PathBuf>,

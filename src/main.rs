@@ -69,6 +69,16 @@ enum Command {
         /// variables); the same binaries either way.
         #[arg(long, default_value = "2", value_parser = export::FmiVersion::parse)]
         fmi: export::FmiVersion,
+        /// Export what this scenario needs, as `shoal simulate` exports it into OUT/fmu (its
+        /// agents, field, sources, dimension, start values, controller and standard), instead
+        /// of the options above.
+        #[arg(long = "for", value_name = "SCENARIO",
+              conflicts_with_all = ["agents", "field", "sources", "dim", "set", "controller", "fmi"])]
+        for_scenario: Option<PathBuf>,
+        /// With --for: print that export as JSON (what makes two exports the same) and write
+        /// nothing.
+        #[arg(long, requires = "for_scenario")]
+        describe: bool,
     },
     /// Synthesise one loop's gridded LPV H-infinity controller (LMIs, clarabel) and write it as
     /// controller JSON (the layout auv.fmu reads).
@@ -201,7 +211,12 @@ fn run(cli: Cli) -> CliResult<()> {
             binaries,
             controller,
             fmi,
+            for_scenario,
+            describe,
         } => {
+            if let Some(scenario) = for_scenario {
+                return export_for(&scenario, out, binaries, describe);
+            }
             let mut starts: BTreeMap<String, BTreeMap<String, serde_json::Value>> = BTreeMap::new();
             for s in &set {
                 let (fmu, name, value) = export::parse_set(s)?;
@@ -356,6 +371,37 @@ fn run(cli: Cli) -> CliResult<()> {
             Ok(())
         }
     }
+}
+
+/// `shoal export --for SCENARIO [--describe]`.
+#[cfg(feature = "simulate")]
+fn export_for(
+    scenario: &std::path::Path,
+    out: PathBuf,
+    binaries: Option<PathBuf>,
+    describe: bool,
+) -> CliResult<()> {
+    let loaded = scenario::load(scenario).map_err(CliError::input(scenario))?;
+    let opts = loaded.export_options(&out, binaries.as_deref());
+    if describe {
+        let text = serde_json::to_string(&opts)
+            .map_err(|e| CliError::Failed(format!("export options as JSON: {e}")))?;
+        say!("{text}");
+        return Ok(());
+    }
+    for path in export::export(&opts)? {
+        say!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "simulate"))]
+fn export_for(_: &std::path::Path, _: PathBuf, _: Option<PathBuf>, _: bool) -> CliResult<()> {
+    Err(CliError::Usage(
+        "`shoal export --for SCENARIO` reads scenarios, which this build leaves out: it needs \
+         the `simulate` feature (see the README's Install)"
+            .into(),
+    ))
 }
 
 /// The error of a command whose cargo feature this build left out.

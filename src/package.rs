@@ -12,13 +12,15 @@ use crate::error::{CliError, CliResult};
 /// `linux64`.
 pub const FMI3_PLATFORM: &str = "x86_64-linux";
 
-/// The standard an FMU is written for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// The standard an FMU is written for (in JSON: "2.0" or "3.0").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub enum FmiVersion {
     /// FMI 2.0 Co-Simulation: one scalar variable per array element.
     #[default]
+    #[serde(rename = "2.0")]
     Fmi2,
     /// FMI 3.0 Co-Simulation: one array variable per block (the FMI 3.0 contract).
+    #[serde(rename = "3.0")]
     Fmi3,
 }
 

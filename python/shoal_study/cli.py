@@ -13,6 +13,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import tomli_w
+
 from . import engine, report, runner
 from .errors import StudyError
 from .study import load
@@ -53,42 +55,46 @@ def shoal_binary(arg: Path | None) -> Path:
     return exe
 
 
-def export_config(scenario: dict) -> dict | None:
-    """What `shoal export` fixes for a scenario (src/simulate.rs `export_for`); None for a
-    system file, whose FMUs are its own."""
+def shoal_export(shoal: Path, scenario_path: Path, out: Path, *extra: str) -> str:
+    """`shoal export --for SCENARIO --out OUT [extra]`'s standard output."""
+    r = subprocess.run([str(shoal), "export", "--for", str(scenario_path), "--out", str(out), *extra],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        raise StudyError(f"shoal export --for {scenario_path} failed ({r.returncode}): {r.stderr.strip()}")
+    return r.stdout
+
+
+def export(shoal: Path, fmu_root: Path, scenario: dict) -> Path | None:
+    """The FMUs a run's scenario needs, as `shoal export --for` describes and writes them (the
+    study keeps no copy of what an export depends on), into fmu_root/<hash of the
+    description>/, each distinct export once; None for a system file, whose FMUs are its own."""
     if "component" in scenario:
         return None
-    field = scenario.get("field")
-    vehicles = scenario.get("vehicles") or {}
-    return {
-        "agents": scenario.get("agents"), "dim": scenario.get("dim", 3),
-        "field": field.get("kind") if field else None,
-        "sources": max(len(field.get("sources", [])), 1) if field else 1,
-        "controller": None if vehicles.get("model") == "perfect" else vehicles.get("controller"),
-    }
-
-
-def export(shoal: Path, fmu_root: Path, config: dict) -> Path:
-    """The FMUs of one export configuration, exported once into fmu_root/<hash>/."""
-    h = hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:12]
-    final = fmu_root / h
-    if (final / EXPORTED).is_file():
+    fmu_root.mkdir(parents=True, exist_ok=True)
+    fd, name = tempfile.mkstemp(suffix=".toml", prefix=".scenario-", dir=fmu_root)
+    with os.fdopen(fd, "w") as f:
+        f.write(tomli_w.dumps(scenario))
+    try:
+        described = shoal_export(shoal, Path(name), fmu_root, "--describe").strip()
+        h = hashlib.sha256(described.encode()).hexdigest()[:12]
+        final = fmu_root / h
+        if (final / EXPORTED).is_file():
+            return final
+        tmp = fmu_root / f".{h}.partial"
+        shutil.rmtree(tmp, ignore_errors=True)
+        shoal_export(shoal, Path(name), tmp)
+        (tmp / EXPORTED).write_text(described + "\n")
+        shutil.rmtree(final, ignore_errors=True)
+        os.rename(tmp, final)
         return final
-    tmp = fmu_root / f".{h}.partial"
-    shutil.rmtree(tmp, ignore_errors=True)
-    cmd = [str(shoal), "export", "--out", str(tmp), "--agents", str(config["agents"]),
-           "--dim", str(config["dim"]), "--sources", str(config["sources"])]
-    if config["field"]:
-        cmd += ["--field", config["field"]]
-    if config["controller"]:
-        cmd += ["--controller", config["controller"]]
-    r = subprocess.run(cmd, capture_output=True, text=True)
-    if r.returncode != 0:
-        raise StudyError(f"shoal export for {config} failed ({r.returncode}): {r.stderr.strip()}")
-    (tmp / EXPORTED).write_text(json.dumps(config, indent=1) + "\n")
-    shutil.rmtree(final, ignore_errors=True)
-    os.rename(tmp, final)
-    return final
+    finally:
+        os.unlink(name)
+
+
+def export_key(scenario: dict) -> str:
+    """Runs whose scenarios differ only in where the agents start share one export (the
+    initial placement is the master's, never an FMU's): they are described once."""
+    return json.dumps({k: v for k, v in scenario.items() if k != "initial"}, sort_keys=True)
 
 
 def lock_out(out: Path, study_path: Path):
@@ -165,11 +171,16 @@ def main(argv=None) -> int:
         fmus_by_config = {}
         for run in pending:
             fmus = a.fmus.resolve() if a.fmus else None
-            cfg = export_config(run.scenario)
-            if fmus is None and cfg is not None:
-                key = json.dumps(cfg, sort_keys=True)
+            if fmus is None:
+                key = export_key(run.scenario)
                 if key not in fmus_by_config:
-                    fmus_by_config[key] = export(shoal, out / "fmu", cfg)
+                    try:
+                        fmus_by_config[key] = export(shoal, out / "fmu", run.scenario)
+                    except StudyError:
+                        # A scenario shoal refuses (a run of a sweep into a bad value): its
+                        # runs fail with shoal's own message when they load it, and the
+                        # study goes on.
+                        fmus_by_config[key] = None
                 fmus = fmus_by_config[key]
             tasks.append({
                 "run_id": run.run_id, "runs_dir": str(runs), "scenario": run.scenario,

@@ -233,3 +233,26 @@ def test_a_slow_fmu_runs_out_of_time_with_the_cost_of_the_run_so_far(tmp_path):
     assert said, r.stderr
     step, done, took, running = int(said[1]), int(said[2] or 1), float(said[3]), float(said[4])
     assert done == step - 1 and took >= 0.4 * done - 0.05 and took + running >= 0.95, r.stderr
+
+
+def test_export_for_a_scenario_writes_what_simulate_runs_and_describes_it(tmp_path):
+    """`shoal export --for SCENARIO` exports what the scenario needs (issue 22 item 4: the study
+    runner keeps no copy of it): its description names the agents, the field, the sources, the
+    dimension, the start values and the standard; `shoal simulate --fmus` accepts the FMUs; the
+    per-FMU options cannot be mixed in."""
+    import json
+    scenario = ROOT / "examples" / "scenarios" / "planar-two-sources.toml"
+    r = shoal("export", "--for", str(scenario), "--out", str(tmp_path / "none"), "--describe")
+    d = json.loads(r.stdout)
+    assert d == {"agents": 27, "field_kind": "gaussian", "sources": 2, "dim": 2,
+                 "starts": {"flock": {"coupling": "reference"}}, "controller": None, "fmi": "2.0"}, d
+    assert not (tmp_path / "none").exists(), "--describe writes nothing"
+    fmus = tmp_path / "fmus"
+    shoal("export", "--for", str(scenario), "--out", str(fmus), "--binaries", str(fmu_binaries()))
+    assert sorted(p.name for p in fmus.iterdir()) == ["auv.fmu", "field.fmu", "flock.fmu"]
+    out = tmp_path / "run"
+    shoal("simulate", str(scenario), "--out", str(out), "--fmus", str(fmus), "--stop", "1",
+          "--no-plots", "--quiet")
+    assert (out / "summary.json").is_file()
+    r = shoal("export", "--for", str(scenario), "--out", str(fmus), "--agents", "3", check=False)
+    assert r.returncode == 2 and "--agents" in r.stderr, r.stderr
