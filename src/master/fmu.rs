@@ -450,7 +450,8 @@ impl<T: Clone> Arrays<T> {
 
 impl Drop for Unit {
     fn drop(&mut self) {
-        // (Its `busy` record leaves the stop token's list with it. Otherwise dropping the instance frees it, with fmi2FreeInstance / fmi3FreeInstance.)
+        // Its `busy` record leaves the stop token's list with it. (Otherwise dropping the
+        // instance frees it, with fmi2FreeInstance / fmi3FreeInstance.)
         if self.fatal.load(Ordering::SeqCst)
             && let Some(inst) = self.inst.take()
         {
