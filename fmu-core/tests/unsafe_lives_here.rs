@@ -1,21 +1,26 @@
-//! All hand-written `unsafe` lives in fmu-core: every other crate of the workspace forbids it
-//! at its roots, so the compiler refuses an `unsafe` block anywhere else, and no source file
-//! outside fmu-core/src spells the keyword (a root without the attribute would otherwise pass).
+//! All hand-written `unsafe` of the workspace lives in fmu-core, so the check of that rule lives
+//! here too: every other crate forbids it at its roots, so the compiler refuses an `unsafe`
+//! block anywhere else, and no source file outside fmu-core/src spells the keyword (a root
+//! without the attribute would otherwise pass).
 
 use std::path::{Path, PathBuf};
 
+/// The workspace root, above this crate.
 fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
 }
 
+/// The workspace members, from the root Cargo.toml's one-line `members = [...]`.
 fn members() -> Vec<String> {
     let text = std::fs::read_to_string(root().join("Cargo.toml")).unwrap();
-    let doc: toml::Table = text.parse().unwrap();
-    doc["workspace"]["members"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|m| m.as_str().unwrap().to_owned())
+    let line = text
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("members = ["))
+        .expect("a one-line `members = [...]` in the workspace Cargo.toml");
+    let list = line.trim_end().strip_suffix(']').unwrap();
+    list.split(',')
+        .map(|m| m.trim().trim_matches('"').to_owned())
+        .filter(|m| !m.is_empty())
         .collect()
 }
 
