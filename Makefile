@@ -12,7 +12,8 @@ PY := $(VENV)/bin/python
 # target folder, so that the shoal binary (which links the model crates as plain libraries)
 # and the FMU binaries never overwrite each other.
 FMU_TARGET := target/fmu
-FMU_CRATES := fmu-field fmu-flock fmu-auv
+# The model crates built as FMUs: the root Cargo.toml's `fmu-crates` list.
+FMU_CRATES := $(shell scripts/fmu-crates.sh)
 FMU_FEATURES := $(foreach c,$(FMU_CRATES),$(c)/export)
 SHOAL := target/release/shoal
 DEB_PACKAGES := pkg-config libclang-dev libopenblas-dev libgfortran-12-dev python3-venv \

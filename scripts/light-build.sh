@@ -65,11 +65,15 @@ work="$(mktemp -d "${TMPDIR:-/tmp}/shoal-light.XXXXXX")"
 trap 'rm -rf "$work"' EXIT
 "$light" export --out "$work/fmu" --agents 3 --binaries "$bins" >/dev/null
 "$light" export --out "$work/fmu/fmu3" --agents 3 --fmi 3 --binaries "$bins" >/dev/null
-for fmu in field flock auv fmu3/field fmu3/flock fmu3/auv; do
-  out="$("$light" check "$work/fmu/$fmu.fmu")" || fail "check of $fmu.fmu: $out"
-  grep -q "no problems found" <<<"$out" || fail "check of $fmu.fmu: $out"
+# Every FMU the export wrote (as many as the registry of models has, in each standard).
+exported=("$work"/fmu/*.fmu "$work"/fmu/fmu3/*.fmu)
+[ "${#exported[@]}" -eq "$((2 * $(scripts/fmu-crates.sh | wc -l)))" ] \
+  || fail "the export wrote ${#exported[@]} FMUs, not two for each of: $(scripts/fmu-crates.sh | tr '\n' ' ')"
+for fmu in "${exported[@]}"; do
+  out="$("$light" check "$fmu")" || fail "check of $fmu: $out"
+  grep -q "no problems found" <<<"$out" || fail "check of $fmu: $out"
   grep -q "the short run (instantiate, 10 steps) was skipped" <<<"$out" \
-    || fail "check of $fmu.fmu does not say that the run was skipped: $out"
+    || fail "check of $fmu does not say that the run was skipped: $out"
 done
 printf 'not an fmu' >"$work/bad.fmu"
 if "$light" check "$work/bad.fmu" 2>"$work/err"; then fail "check passed a file that is not an FMU"; fi

@@ -3,12 +3,11 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use fmu_auv::fmu::{AuvConfig, AuvFmu, CONTROLLER_FILE};
 use fmu_core::ExportConfig;
-use fmu_field::{FieldConfig, FieldFmu};
-use fmu_flock::{FlockConfig, FlockFmu};
 
 use crate::error::{CliError, CliResult};
+use crate::models;
+pub use crate::models::{auv_config, default_controllers, field_config, flock_config};
 pub use crate::package::FmiVersion;
 use crate::package::{binary_dirs, check_interrupt, find_binary, fmu_files, write_fmu};
 
@@ -23,9 +22,6 @@ pub fn parse_field_kind(name: &str) -> Result<FieldKind, String> {
         format!("{name:?}: one of {}", items.join(", "))
     })
 }
-
-/// The FMUs an export writes, by model identifier.
-pub const FMUS: [&str; 3] = ["field", "flock", "auv"];
 
 /// Most agents an export accepts (each agent adds tens of variables to every FMU).
 pub const MAX_AGENTS: usize = 100_000;
@@ -54,18 +50,6 @@ pub struct ExportOptions {
     pub controller: Option<PathBuf>,
     /// The standard of the FMUs (`--fmi 2|3`).
     pub fmi: FmiVersion,
-}
-
-/// Reads and validates a controller file; the error names the file and what is wrong in it.
-fn read_controller(path: &Path) -> CliResult<Vec<u8>> {
-    let bad = |e: &dyn std::fmt::Display| CliError::Input {
-        file: path.to_owned(),
-        message: format!("--controller {}: {e}", path.display()),
-    };
-    let bytes = crate::regular_file::read(path).map_err(|e| bad(&e))?;
-    let text = std::str::from_utf8(&bytes).map_err(|_| bad(&"not UTF-8 text"))?;
-    fmu_auv::vehicle::ControllerSet::at_default_periods(text).map_err(|e| bad(&e))?;
-    Ok(bytes)
 }
 
 /// Parses `fmu:name=value` (value as JSON, or as a plain string when it is not JSON).
@@ -113,40 +97,31 @@ pub fn export(opts: &ExportOptions) -> CliResult<Vec<PathBuf>> {
         ));
     }
     for fmu in opts.starts.keys() {
-        if !FMUS.contains(&fmu.as_str()) {
+        if models::find(fmu).is_none() {
             return Err(CliError::option(
                 "--set",
                 format!("{fmu}:..."),
-                format!("unknown FMU {fmu:?} (one of {})", FMUS.join(", ")),
+                format!(
+                    "unknown FMU {fmu:?} (one of {})",
+                    models::identifiers().join(", ")
+                ),
             ));
         }
     }
     check_out_dir(&opts.out)?;
     let dirs = binary_dirs(opts.binaries.as_deref());
 
-    let field = field_config(opts);
-    let flock = flock_config(opts);
     // Every FMU is prepared (start values checked, binaries found) before any is written, so a
     // bad argument leaves the folder as it was. field.fmu and flock.fmu grow with the agents
-    // (about 1 GB of XML and documentation each at 100,000): they are built side by side.
-    let (field_files, flock_files) = std::thread::scope(|s| {
-        let field = s.spawn(|| prepare(&field, "fmu_field", &dirs, vec![], opts.fmi));
-        let flock = prepare(&flock, "fmu_flock", &dirs, vec![], opts.fmi);
-        (joined(field), flock)
+    // (about 1 GB of XML and documentation each at 100,000): the models are built side by side.
+    let prepared: Vec<CliResult<crate::package::FmuFiles>> = std::thread::scope(|s| {
+        let builders: Vec<_> = models::MODELS
+            .iter()
+            .map(|m| s.spawn(|| m.prepare(opts, &dirs)))
+            .collect();
+        builders.into_iter().map(joined).collect()
     });
-    let mut packages = vec![field_files?, flock_files?];
-    let controller = match &opts.controller {
-        Some(path) => read_controller(path)?,
-        None => default_controllers()?,
-    };
-    let auv = auv_config(opts);
-    packages.push(prepare(
-        &auv,
-        "fmu_auv",
-        &dirs,
-        vec![(CONTROLLER_FILE.to_owned(), controller)],
-        opts.fmi,
-    )?);
+    let packages = prepared.into_iter().collect::<CliResult<Vec<_>>>()?;
     std::thread::scope(|s| {
         let writers: Vec<_> = packages
             .iter()
@@ -163,66 +138,8 @@ fn joined<T>(handle: std::thread::ScopedJoinHandle<'_, T>) -> T {
         .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
 }
 
-/// What field.fmu's `resources/config.json` holds for `opts`.
-pub fn field_config(opts: &ExportOptions) -> ExportConfig<FieldFmu> {
-    let mut field = ExportConfig::<FieldFmu> {
-        model: FieldConfig {
-            agents: opts.agents,
-            sources: opts.sources,
-        },
-        start: opts.starts.get("field").cloned().unwrap_or_default(),
-    };
-    if let Some(kind) = &opts.field_kind {
-        field.start.insert(
-            "kind".into(),
-            serde_json::Value::String(fmu_core::Item::name(*kind).into()),
-        );
-    }
-    field
-}
-
-/// What flock.fmu's `resources/config.json` holds for `opts`.
-pub fn flock_config(opts: &ExportOptions) -> ExportConfig<FlockFmu> {
-    ExportConfig::<FlockFmu> {
-        model: FlockConfig {
-            agents: opts.agents,
-            dim: opts.dim,
-            ..FlockConfig::default()
-        },
-        start: opts.starts.get("flock").cloned().unwrap_or_default(),
-    }
-}
-
-/// What auv.fmu's `resources/config.json` holds for `opts`.
-pub fn auv_config(opts: &ExportOptions) -> ExportConfig<AuvFmu> {
-    ExportConfig::<AuvFmu> {
-        model: AuvConfig {},
-        start: opts.starts.get("auv").cloned().unwrap_or_default(),
-    }
-}
-
-/// shoal's own controllers, the output of `shoal synthesize --loop inner|outer|planar` with the
-/// defaults as committed in `controllers/` (tests/python/test_controller_behaviour.py synthesises
-/// them again and compares what they do), in the layout of the reference file.
-pub fn default_controllers() -> CliResult<Vec<u8>> {
-    let part = |name: &str, text: &str| -> CliResult<serde_json::Value> {
-        serde_json::from_str(text)
-            .map_err(|e| CliError::Failed(format!("built-in controllers/{name}.json: {e}")))
-    };
-    let doc = serde_json::json!({
-        "about": "shoal's own controllers (lpv-synth, `shoal synthesize` with the default configuration): inner = gridded LPV attitude loop over theta, p, q, r; outer = body-axes handle-point position loop (frame body); planar_unicycle = affine discrete LPV K0 + rho K1",
-        "inner": part("inner", fmu_auv::shipped::INNER)?,
-        "outer": part("outer", fmu_auv::shipped::OUTER)?,
-        "planar_unicycle": part("planar", fmu_auv::shipped::PLANAR)?,
-    });
-    let text = serde_json::to_string_pretty(&doc)
-        .map_err(|e| CliError::Failed(format!("controller JSON: {e}")))?;
-    fmu_auv::vehicle::ControllerSet::at_default_periods(&text)
-        .map_err(|e| CliError::Failed(format!("built-in controllers: {e}")))?;
-    Ok(text.into_bytes())
-}
-
-fn prepare<M: fmu_core::Model>(
+/// One FMU's files for `config`, checked but not written.
+pub(crate) fn prepare<M: fmu_core::Model>(
     config: &ExportConfig<M>,
     library: &str,
     dirs: &[PathBuf],

@@ -11,60 +11,28 @@ use serde_json::Value;
 
 use crate::archive::{Archive, MAX_CONFIG_BYTES};
 use crate::error::{CliError, CliResult};
-use crate::export::{auv_config, field_config, flock_config};
 use crate::master::System;
-use crate::scenario::{FieldKind, FmuPaths, Loaded, VehicleModel};
+use crate::models;
+use crate::scenario::{FmuPaths, Loaded};
 
 /// Refuses the first FMU of `paths` that the scenario uses and that does not fit it.
 pub fn check(loaded: &Loaded, system: &System, paths: &FmuPaths) -> CliResult<()> {
-    let s = &loaded.scenario;
     let opts = loaded.export_options(Path::new("."), None);
-    let json = |v: Result<Value, serde_json::Error>| {
-        v.map_err(|e| CliError::Failed(format!("export configuration: {e}")))
-    };
-    let mut wanted: Vec<(&Path, String, Value, BTreeSet<&str>)> = Vec::new();
-    if let Some(field) = &s.field {
-        // Gaussian sources are parameters of every kind, but only the Gaussian kinds add them
-        // to the field: a quadratic scenario runs on a field.fmu of any number of sources.
-        let mut ignore = BTreeSet::new();
-        if field.kind == FieldKind::Quadratic {
-            ignore.insert("sources");
-        }
-        wanted.push((
-            &paths.field,
-            "field".into(),
-            json(serde_json::to_value(field_config(&opts)))?,
-            ignore,
-        ));
-        wanted.push((
-            &paths.flock,
-            "flock".into(),
-            json(serde_json::to_value(flock_config(&opts)))?,
-            BTreeSet::new(),
-        ));
-    }
-    if s.vehicles.model != VehicleModel::Perfect {
-        let first = loaded
-            .vehicle_names()
-            .into_iter()
-            .next()
-            .unwrap_or_default();
-        wanted.push((
-            &paths.auv,
-            first,
-            json(serde_json::to_value(auv_config(&opts)))?,
-            BTreeSet::new(),
-        ));
-    }
-    for (fmu, component, want, ignore) in wanted {
+    for model in &models::MODELS {
+        let Some(fit) = model.fit(loaded) else {
+            continue;
+        };
+        let want = model.config_json(&opts)?;
+        let ignore: BTreeSet<&str> = fit.ignore.iter().copied().collect();
         let set: BTreeSet<&str> = system
             .components
             .iter()
-            .filter(|c| c.name == component)
+            .filter(|c| c.name == fit.component)
             .flat_map(|c| c.params.iter().map(|(n, _)| n.as_str()))
             .collect();
-        let found = read_config(fmu)?;
-        compare(fmu, &found, &want, &ignore, &set)?;
+        let fmu = paths.get(model.identifier());
+        let found = read_config(&fmu)?;
+        compare(&fmu, &found, &want, &ignore, &set)?;
     }
     Ok(())
 }

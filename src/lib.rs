@@ -44,6 +44,7 @@ pub mod interrupt;
 pub mod logs;
 #[cfg(feature = "simulate")]
 pub mod master;
+pub mod models;
 mod package;
 #[cfg(feature = "simulate")]
 mod plots;

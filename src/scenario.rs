@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 use crate::master::ParamValue;
 use crate::toml_lines::TomlLines;
 
-pub use builder::FmuPaths;
+pub use builder::{FmuPaths, connect};
 pub use schema::{
     ExperimentCfg, FieldCfg, FieldKind, FlockCfg, HelixCfg, InitialCfg, Scenario, SourceCfg,
     VehicleModel, VehiclesCfg,

@@ -10,6 +10,7 @@ use crate::digest::Digest;
 use crate::error::{CliError, CliResult};
 use crate::interrupt;
 use crate::master::{self, Coupling, InitialInputs, Observer, Options, Outcome, Status};
+use crate::models;
 use crate::results::{Recorder, Summary, SummaryFile};
 use crate::scenario::{self, FmuPaths, Loaded, VehicleModel};
 use crate::swarm_geometry::groups;
@@ -592,14 +593,16 @@ pub fn simulate(args: &SimulateArgs) -> CliResult<Summary> {
         }
     };
     let paths = FmuPaths::in_dir(&fmu_dir);
-    if loaded.scenario.vehicles.model != VehicleModel::Perfect && !paths.auv.is_file() {
+    if loaded.scenario.vehicles.model != VehicleModel::Perfect
+        && !paths.get(models::AUV_ID).is_file()
+    {
         return Err(CliError::Input {
             file: args.scenario.clone(),
             message: format!(
                 "{}: vehicles.model = {:?} needs {} (not exported yet?); vehicles.model = \"perfect\" runs the flock with perfect tracking",
                 args.scenario.display(),
                 loaded.scenario.vehicles.model,
-                paths.auv.display()
+                paths.get(models::AUV_ID).display()
             ),
         });
     }

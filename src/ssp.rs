@@ -27,6 +27,7 @@ use model_description::ssp::{
 use crate::error::{CliError, CliResult};
 use crate::interrupt;
 use crate::master::fmu::{FmuFile, SetOp};
+use crate::models;
 use crate::scenario::{self, FmuPaths, VehicleModel};
 
 /// Each FMU file's name in the archive, `resources/` and its file name; of two files that
@@ -242,13 +243,15 @@ pub fn write_ssp(
             }
         };
         let paths = FmuPaths::in_dir(&dir);
-        if loaded.scenario.vehicles.model != VehicleModel::Perfect && !paths.auv.is_file() {
+        if loaded.scenario.vehicles.model != VehicleModel::Perfect
+            && !paths.get(models::AUV_ID).is_file()
+        {
             return Err(CliError::Input {
                 file: scenario_path.to_owned(),
                 message: format!(
                     "{}: vehicles need {}",
                     scenario_path.display(),
-                    paths.auv.display()
+                    paths.get(models::AUV_ID).display()
                 ),
             });
         }

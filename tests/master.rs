@@ -64,7 +64,10 @@ fn field(name: &str, fmu: &Path) -> ComponentSpec {
 /// dF/dx feeds b's x.
 fn chain(fmus: &FmuPaths, ramp: impl Fn(f64) -> f64 + Send + Sync + 'static) -> System {
     System {
-        components: vec![field("a", &fmus.field), field("b", &fmus.field)],
+        components: vec![
+            field("a", &fmus.get("field")),
+            field("b", &fmus.get("field")),
+        ],
         connections: vec![Connection {
             from: VarRef::new("a", "agent[1].grad[1]"),
             to: VarRef::new("b", "agent[1].x[1]"),
@@ -320,37 +323,36 @@ fn fmi3_and_mixed_fmi2_fmi3_systems_give_the_fmi2_bits() {
     let mixes = [
         (
             "all FMI 3.0",
-            v3.field.clone(),
-            v3.flock.clone(),
-            v3.auv.clone(),
+            v3.get("field"),
+            v3.get("flock"),
+            v3.get("auv"),
         ),
         (
             "field FMI 3.0",
-            v3.field.clone(),
-            v2.flock.clone(),
-            v2.auv.clone(),
+            v3.get("field"),
+            v2.get("flock"),
+            v2.get("auv"),
         ),
         (
             "flock FMI 3.0",
-            v2.field.clone(),
-            v3.flock.clone(),
-            v2.auv.clone(),
+            v2.get("field"),
+            v3.get("flock"),
+            v2.get("auv"),
         ),
         (
             "vehicles FMI 3.0",
-            v2.field.clone(),
-            v2.flock.clone(),
-            v3.auv.clone(),
+            v2.get("field"),
+            v2.get("flock"),
+            v3.get("auv"),
         ),
     ];
     for (what, field, flock, auv) in mixes {
         for threads in [1, 2] {
             let rows = run(
-                &FmuPaths {
-                    field: field.clone(),
-                    flock: flock.clone(),
-                    auv: auv.clone(),
-                },
+                &FmuPaths::default()
+                    .with("field", field.clone())
+                    .with("flock", flock.clone())
+                    .with("auv", auv.clone()),
                 threads,
             );
             assert_eq!(rows.columns, base.columns, "{what}");

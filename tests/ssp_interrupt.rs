@@ -19,7 +19,7 @@ fn a_stop_request_leaves_no_archive_and_an_interrupted_error() {
         format!(
             "name = \"two-fields\"\n[experiment]\nstop = 1.0\nstep = 0.1\n\n[[component]]\n\
              name = \"f\"\nfmu = \"{}\"\ncopies = 2\n",
-            fmus.field.display()
+            fmus.get("field").display()
         ),
     )
     .unwrap();

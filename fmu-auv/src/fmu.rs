@@ -52,6 +52,7 @@ fmu_core::variables! {
     /// [`HippoParams`]).
     #[derive(Debug, Clone, Serialize, Deserialize)]
     struct Vars;
+    names VarNames;
     fn declare(t);
     {
         q_ref: Var<f64> = Decl::real("q_ref[{}]")

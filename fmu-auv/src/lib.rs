@@ -25,6 +25,9 @@ pub mod cascade;
 pub mod controller;
 pub mod curve;
 pub mod fmu;
+
+/// This crate's name, for shoal's registry of models (which builds and finds its FMU binary by it).
+pub const CRATE: &str = env!("CARGO_PKG_NAME");
 pub mod guide;
 pub mod lpv_model;
 pub mod params;

@@ -23,6 +23,7 @@
 ///     /// Handles of a tiny model.
 ///     #[derive(Debug, Clone)]
 ///     struct Vars;
+///     names VarNames;
 ///     fn declare(table, n: usize);
 ///     {
 ///         /// The input.
@@ -34,6 +35,7 @@
 /// let mut t = Table::new();
 /// let v = Vars::declare(&mut t, 2);
 /// assert_eq!((v.u.len(), t.blocks[1].name(1)), (2, "y[2]".to_owned()));
+/// assert_eq!(VarNames::declared().y.at(&[2]), "y[2]");
 /// ```
 ///
 /// Each field is declared, in order, by [`crate::table::Declaration::declare_in`] of its
@@ -44,9 +46,12 @@ macro_rules! variables {
     (
         $(#[$meta:meta])*
         $vis:vis struct $name:ident;
+        names $names:ident;
         fn $declare:ident($table:ident $(, $arg:ident : $argty:ty)* $(,)?);
         {
-            $( $(#[$fmeta:meta])* $fvis:vis $field:ident : $fty:ty = $decl:expr ),* $(,)?
+            $( $(#[$fmeta:meta])* $fvis:vis $field:ident : $fty:ty =
+                $head:ident $(:: $tail:ident)* ( $($args:tt)* ) $(. $method:ident ( $($margs:tt)* ))*
+            ),* $(,)?
         }
     ) => {
         $(#[$meta])*
@@ -54,13 +59,37 @@ macro_rules! variables {
             $( $(#[$fmeta])* $fvis $field: $fty, )*
         }
 
+        /// The name of every variable, as its declaration spells it (see [`crate::names`]);
+        /// each field is documented by its declaration's `.doc(...)`.
+        #[derive(Debug, Clone, Copy)]
+        #[allow(dead_code, missing_docs)]
+        pub struct $names {
+            $( $(#[$fmeta])* pub $field: <$fty as $crate::names::Named>::Name, )*
+        }
+
         impl $name {
             /// Declares every variable into the table, in field order (which fixes the value
             /// references), and returns the handles.
             #[allow(clippy::too_many_arguments)]
             $vis fn $declare($table: &mut $crate::Table $(, $arg: $argty)*) -> Self {
-                $( let $field: $fty = $crate::table::Declaration::declare_in($decl, $table); )*
+                $( let $field: $fty = $crate::table::Declaration::declare_in(
+                    $head $(:: $tail)* ( $($args)* ) $(. $method ( $($margs)* ))*,
+                    $table,
+                ); )*
                 $name { $( $field, )* }
+            }
+
+        }
+
+        impl $names {
+            /// The variables' names, as declared (without declaring them).
+            #[allow(dead_code)]
+            pub fn declared() -> Self {
+                $names {
+                    $( $field: <$fty as $crate::names::Named>::named(
+                        $crate::__first_literal!($($args)*),
+                    ), )*
+                }
             }
         }
     };
@@ -135,6 +164,11 @@ macro_rules! parameters {
             pub fn get(&self, values: &$crate::Values) -> $name {
                 $name { $( $field: self.$field.get(values), )* }
             }
+        }
+
+        impl $crate::names::Named for $handles {
+            type Name = ();
+            fn named(_: Option<&'static str>) {}
         }
 
         impl $crate::table::Declaration for $name {

@@ -35,6 +35,7 @@ pub mod instance;
 pub mod log;
 pub mod model;
 mod model_structure;
+pub mod names;
 mod quiet_panic;
 pub mod resources;
 pub mod snapshot;

@@ -30,6 +30,7 @@ fmu_core::variables! {
     /// Handles on every variable of field.fmu, each declared here once.
     #[derive(Debug, Clone, Serialize, Deserialize)]
     struct Vars;
+    names VarNames;
     fn declare(t, n: usize, k: usize, defaults: &[Source]);
     {
         x: Var<f64> = Decl::real("agent[{}].x[{}]")

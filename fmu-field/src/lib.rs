@@ -5,6 +5,9 @@
 pub mod field;
 pub mod fmu;
 
+/// This crate's name, for shoal's registry of models (which builds and finds its FMU binary by it).
+pub const CRATE: &str = env!("CARGO_PKG_NAME");
+
 pub use field::{Eval, Field, FieldKind, Quadratic, Source};
 pub use fmu::{FieldConfig, FieldFmu};
 

@@ -85,6 +85,7 @@ fmu_core::variables! {
     /// Handles on every variable of flock.fmu, each declared here once.
     #[derive(Debug, Clone, Serialize, Deserialize)]
     struct Vars;
+    names VarNames;
     fn declare(t, n: usize, start: &[f64], dp: &Params, bp: &BetaParams, ns: usize, np: usize);
     {
         x: Var<f64> = Decl::real("agent[{}].x[{}]")

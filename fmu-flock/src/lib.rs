@@ -70,6 +70,9 @@
 pub mod energy;
 pub mod error;
 pub mod fmu;
+
+/// This crate's name, for shoal's registry of models (which builds and finds its FMU binary by it).
+pub const CRATE: &str = env!("CARGO_PKG_NAME");
 pub mod graph;
 pub mod neighbors;
 pub mod network;

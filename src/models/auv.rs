@@ -1,0 +1,170 @@
+//! auv.fmu in the registry: one instance per vehicle, its controllers packed as a resource.
+
+use std::path::Path;
+
+use fmu_auv::fmu::{AuvConfig, AuvFmu, CONTROLLER_FILE};
+use fmu_core::ExportConfig;
+
+use super::Entry;
+use crate::error::{CliError, CliResult};
+use crate::export::ExportOptions;
+
+/// auv.fmu.
+pub static AUV: Entry<AuvFmu> = Entry {
+    crate_name: fmu_auv::CRATE,
+    config: auv_config,
+    resources: controllers,
+    #[cfg(feature = "simulate")]
+    fit: scenario::fit,
+    #[cfg(feature = "simulate")]
+    wire: scenario::wire,
+};
+
+/// The model identifier (each vehicle is its own component, `auv01`..).
+pub const AUV_ID: &str = <AuvFmu as fmu_core::Model>::INFO.identifier;
+
+/// What auv.fmu's `resources/config.json` holds for `opts`.
+pub fn auv_config(opts: &ExportOptions) -> ExportConfig<AuvFmu> {
+    ExportConfig::<AuvFmu> {
+        model: AuvConfig {},
+        start: opts.starts.get(AUV_ID).cloned().unwrap_or_default(),
+    }
+}
+
+/// The controller file packed as `resources/controller.json`: `--controller`'s, or shoal's own.
+fn controllers(opts: &ExportOptions) -> CliResult<super::Resources> {
+    let controller = match &opts.controller {
+        Some(path) => read_controller(path)?,
+        None => default_controllers()?,
+    };
+    Ok(vec![(CONTROLLER_FILE.to_owned(), controller)])
+}
+
+/// Reads and validates a controller file; the error names the file and what is wrong in it.
+fn read_controller(path: &Path) -> CliResult<Vec<u8>> {
+    let bad = |e: &dyn std::fmt::Display| CliError::Input {
+        file: path.to_owned(),
+        message: format!("--controller {}: {e}", path.display()),
+    };
+    let bytes = crate::regular_file::read(path).map_err(|e| bad(&e))?;
+    let text = std::str::from_utf8(&bytes).map_err(|_| bad(&"not UTF-8 text"))?;
+    fmu_auv::vehicle::ControllerSet::at_default_periods(text).map_err(|e| bad(&e))?;
+    Ok(bytes)
+}
+
+/// shoal's own controllers, the output of `shoal synthesize --loop inner|outer|planar` with the
+/// defaults as committed in `controllers/` (tests/python/test_controller_behaviour.py synthesises
+/// them again and compares what they do), in the layout of the reference file.
+pub fn default_controllers() -> CliResult<Vec<u8>> {
+    let part = |name: &str, text: &str| -> CliResult<serde_json::Value> {
+        serde_json::from_str(text)
+            .map_err(|e| CliError::Failed(format!("built-in controllers/{name}.json: {e}")))
+    };
+    let doc = serde_json::json!({
+        "about": "shoal's own controllers (lpv-synth, `shoal synthesize` with the default configuration): inner = gridded LPV attitude loop over theta, p, q, r; outer = body-axes handle-point position loop (frame body); planar_unicycle = affine discrete LPV K0 + rho K1",
+        "inner": part("inner", fmu_auv::shipped::INNER)?,
+        "outer": part("outer", fmu_auv::shipped::OUTER)?,
+        "planar_unicycle": part("planar", fmu_auv::shipped::PLANAR)?,
+    });
+    let text = serde_json::to_string_pretty(&doc)
+        .map_err(|e| CliError::Failed(format!("controller JSON: {e}")))?;
+    fmu_auv::vehicle::ControllerSet::at_default_periods(&text)
+        .map_err(|e| CliError::Failed(format!("built-in controllers: {e}")))?;
+    Ok(text.into_bytes())
+}
+
+/// The scenario side: the fit check and the wiring.
+#[cfg(feature = "simulate")]
+mod scenario {
+    use super::*;
+    use crate::master::{ComponentSpec, ParamValue, System, VarRef};
+    use crate::models::FIELD_ID;
+    use crate::models::FLOCK_ID;
+    use crate::models::Fit;
+    use crate::scenario::{FmuPaths, Loaded, VehicleModel, connect};
+    use fmu_auv::fmu::VarNames;
+    use fmu_auv::vehicle::ModelKind;
+
+    /// The first vehicle stands for all: they share one FMU and its configuration.
+    pub(super) fn fit(loaded: &Loaded) -> Option<Fit> {
+        if loaded.scenario.vehicles.model == VehicleModel::Perfect {
+            return None;
+        }
+        Some(Fit {
+            component: loaded.vehicle_names().into_iter().next()?,
+            ignore: &[],
+        })
+    }
+
+    /// The vehicles (none under perfect tracking, where the flock's references stand in for
+    /// them), and what connects them to the field and the flock: their measured positions and
+    /// velocities in, the flock's references out.
+    pub(super) fn wire(
+        loaded: &Loaded,
+        fmus: &FmuPaths,
+        system: &mut System,
+    ) -> Result<(), String> {
+        let s = &loaded.scenario;
+        let names = loaded.vehicle_names();
+        let v = VarNames::declared();
+        let perfect = s.vehicles.model == VehicleModel::Perfect;
+        if !perfect {
+            let kind = match s.vehicles.model {
+                VehicleModel::Unicycle => ModelKind::Unicycle,
+                _ => ModelKind::Hippocampus,
+            };
+            for (i, name) in names.iter().enumerate() {
+                let mut vp = vec![(
+                    v.model.scalar().to_string(),
+                    ParamValue::String(fmu_core::Item::name(kind).into()),
+                )];
+                for k in 0..3 {
+                    vp.push((v.x0.at(&[k + 1]), ParamValue::Real(loaded.positions[i][k])));
+                }
+                loaded.set_params(&s.vehicles.set, "vehicles", &mut vp)?;
+                system.components.push(ComponentSpec {
+                    name: name.clone(),
+                    fmu: fmus.get(AUV_ID),
+                    params: vp,
+                });
+                system
+                    .record
+                    .push(VarRef::new(name, v.track_error.scalar()));
+            }
+        }
+        if s.flock.is_none() {
+            return Ok(());
+        }
+        let f = fmu_field::fmu::VarNames::declared();
+        let q = fmu_flock::fmu::VarNames::declared();
+        for (i, name) in names.iter().enumerate() {
+            let a = i + 1;
+            for k in 1..=3 {
+                let (from, x, vel) = if perfect {
+                    (FLOCK_ID, q.q_ref.at(&[a, k]), q.p_ref.at(&[a, k]))
+                } else {
+                    (name.as_str(), v.x.at(&[k]), v.v.at(&[k]))
+                };
+                let c = &mut system.connections;
+                c.push(connect(from, x.clone(), FIELD_ID, f.x.at(&[a, k])));
+                c.push(connect(from, x, FLOCK_ID, q.x.at(&[a, k])));
+                c.push(connect(from, vel, FLOCK_ID, q.v.at(&[a, k])));
+                if !perfect {
+                    c.push(connect(
+                        FLOCK_ID,
+                        q.q_ref.at(&[a, k]),
+                        name,
+                        v.q_ref.at(&[k]),
+                    ));
+                    c.push(connect(
+                        FLOCK_ID,
+                        q.p_ref.at(&[a, k]),
+                        name,
+                        v.p_ref.at(&[k]),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
