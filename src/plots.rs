@@ -20,6 +20,17 @@ pub(crate) fn palette(i: usize) -> RGBColor {
     RGBColor(c.0, c.1, c.2)
 }
 
+/// The communication links at the end: grey, under the paths.
+const LINK: RGBColor = RGBColor(110, 110, 110);
+
+/// A vehicle's colour for its path: the palette's, darkened so that its light entries (pink,
+/// pale cyan) still show as a line on white and on the field's shading.
+fn path_colour(i: usize) -> RGBColor {
+    let RGBColor(r, g, b) = palette(i);
+    let dark = |x: u8| (f64::from(x) * 0.75) as u8;
+    RGBColor(dark(r), dark(g), dark(b))
+}
+
 fn raw_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in values.filter(|v| v.is_finite()) {
@@ -144,7 +155,7 @@ fn trajectories_3d(
     let mut chart = ChartBuilder::on(&root)
         .caption(
             format!(
-                "{}: {} agents, trajectories (dashed) and links at the end",
+                "{}: {} agents, trajectories and links at the end",
                 loaded.scenario.name, loaded.scenario.agents
             ),
             ("sans-serif", 24),
@@ -163,37 +174,33 @@ fn trajectories_3d(
         .y_labels(6)
         .z_labels(6)
         .draw()?;
-    let n = pos.first().map_or(0, Vec::len);
-    for i in 0..n {
-        let c = palette(i);
-        // Every other sample segment drawn: a dashed trajectory.
-        let pts: Vec<(f64, f64, f64)> = pos.iter().map(|p| (p[i][0], p[i][2], p[i][1])).collect();
-        let stride = (pts.len() / 60).max(1);
-        for (k, w) in pts.chunks(stride).enumerate() {
-            if k % 2 == 0 {
-                chart.draw_series(LineSeries::new(w.iter().copied(), c.stroke_width(1)))?;
-            }
-        }
-        if let Some(p) = pos.first() {
-            chart.draw_series(std::iter::once(Circle::new(
-                (p[i][0], p[i][2], p[i][1]),
-                3,
-                c.filled(),
-            )))?;
-        }
-    }
+    // Paper Fig. 7: the lattice at the end under each vehicle's path, drawn as one solid line
+    // from its start (a square) to its place in the lattice (a ringed dot), so a reader can
+    // follow every vehicle; thin grey links, so the paths stay visible through the lattice.
     if let Some(last) = pos.last() {
         for (i, j) in links(last, link_range(loaded), 3) {
             let (a, b) = (last[i], last[j]);
             chart.draw_series(LineSeries::new(
                 [(a[0], a[2], a[1]), (b[0], b[2], b[1])],
-                BLACK.stroke_width(2),
+                LINK.stroke_width(1),
             ))?;
         }
-        chart.draw_series(
-            last.iter()
-                .map(|p| Circle::new((p[0], p[2], p[1]), 5, BLUE.filled())),
-        )?;
+    }
+    let n = pos.first().map_or(0, Vec::len);
+    for i in 0..n {
+        let c = path_colour(i);
+        let pts: Vec<(f64, f64, f64)> = pos.iter().map(|p| (p[i][0], p[i][2], p[i][1])).collect();
+        chart.draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))?;
+        if let (Some(&first), Some(&last)) = (pts.first(), pts.last()) {
+            chart.draw_series(std::iter::once(
+                EmptyElement::at(first) + Rectangle::new([(-4, -4), (4, 4)], c.filled()),
+            ))?;
+            chart.draw_series(std::iter::once(
+                EmptyElement::at(last)
+                    + Circle::new((0, 0), 6, c.filled())
+                    + Circle::new((0, 0), 6, BLACK.stroke_width(2)),
+            ))?;
+        }
     }
     for (a, b) in &moved {
         chart.draw_series(LineSeries::new(
@@ -207,7 +214,7 @@ fn trajectories_3d(
             .map(|s| Cross::new((s[0], s[2], s[1]), 10, RED.stroke_width(3))),
     )?;
     root.draw(&Text::new(
-        "axes: x (N), z (D, depth), y (E); small dots: start, large: end; x: source (start, end)",
+        "axes: x (N), z (D, depth), y (E); square: start, ringed dot: end; x: source (start, end)",
         (20, 50),
         ("sans-serif", 16),
     ))?;
@@ -232,7 +239,7 @@ fn trajectories_planar(
     let mut chart = ChartBuilder::on(&root)
         .caption(
             format!(
-                "{}: {} agents over the field F, trajectories (dashed), links at the end",
+                "{}: {} agents over the field F, trajectories, links at the end",
                 loaded.scenario.name, loaded.scenario.agents
             ),
             ("sans-serif", 22),
@@ -279,23 +286,31 @@ fn trajectories_planar(
                 )
             }),
     )?;
-    let n = pos.first().map_or(0, Vec::len);
-    for i in 0..n {
-        let c = palette(i);
-        let pts: Vec<(f64, f64)> = pos.iter().map(|p| (p[i][0], p[i][1])).collect();
-        chart.draw_series(DashedLineSeries::new(pts, 6, 4, c.stroke_width(1)))?;
-    }
+    // As in 3D (paper Fig. 9): the links at the end, then each path solid from its square to
+    // its ringed dot.
     if let Some(last) = pos.last() {
         for (i, j) in links(last, link_range(loaded), 2) {
             chart.draw_series(LineSeries::new(
                 [(last[i][0], last[i][1]), (last[j][0], last[j][1])],
-                BLACK.stroke_width(2),
+                LINK.stroke_width(1),
             ))?;
         }
-        chart.draw_series(
-            last.iter()
-                .map(|p| Circle::new((p[0], p[1]), 5, BLACK.filled())),
-        )?;
+    }
+    let n = pos.first().map_or(0, Vec::len);
+    for i in 0..n {
+        let c = path_colour(i);
+        let pts: Vec<(f64, f64)> = pos.iter().map(|p| (p[i][0], p[i][1])).collect();
+        chart.draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))?;
+        if let (Some(&first), Some(&last)) = (pts.first(), pts.last()) {
+            chart.draw_series(std::iter::once(
+                EmptyElement::at(first) + Rectangle::new([(-4, -4), (4, 4)], c.filled()),
+            ))?;
+            chart.draw_series(std::iter::once(
+                EmptyElement::at(last)
+                    + Circle::new((0, 0), 6, c.filled())
+                    + Circle::new((0, 0), 6, BLACK.stroke_width(2)),
+            ))?;
+        }
     }
     for (a, b) in &moved {
         chart.draw_series(LineSeries::new(
