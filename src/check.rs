@@ -1,4 +1,4 @@
-//! `shoal check`: our own validation of any FMI 2.0 CS FMU: the archive, the XML against the
+//! `shoal check`: our own validation of any FMI 2.0 or 3.0 CS FMU: the archive, the XML against the
 //! standard's rules, the binary's exported functions (read from its ELF symbols, without
 //! loading it), and, in a build with the `importer` feature, a short run through rust-fmi, the
 //! master's importer. An FMI 3.0 FMU gets the same, by the FMI 3.0 rules and calls (see

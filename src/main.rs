@@ -26,7 +26,7 @@ use shoal::{master, scenario, simulate, ssp};
 #[command(
     name = "shoal",
     version,
-    about = "Source-seeking swarm of Hippocampus AUVs as FMI 2.0 Co-Simulation FMUs"
+    about = "Source-seeking swarm of Hippocampus AUVs as FMI 2.0 and FMI 3.0 Co-Simulation FMUs"
 )]
 struct Cli {
     #[command(subcommand)]

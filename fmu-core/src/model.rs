@@ -1,4 +1,4 @@
-//! The safe interface a model implements; the runtime turns it into an FMI 2.0 CS slave.
+//! The safe interface a model implements; the runtime turns it into an FMI 2.0 and 3.0 CS slave.
 
 use std::path::{Path, PathBuf};
 

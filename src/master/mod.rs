@@ -1,5 +1,5 @@
-//! The co-simulation master: loads FMI 2.0 CS FMUs with rust-fmi, connects outputs to inputs by
-//! name and steps them with a fixed macro step, by Jacobi or Gauss-Seidel coupling.
+//! The co-simulation master: loads FMI 2.0 and FMI 3.0 CS FMUs with rust-fmi, connects outputs
+//! to inputs by name and steps them with a fixed macro step, by Jacobi or Gauss-Seidel coupling.
 //!
 //! * **Stages.** Components step in the order they are listed; consecutive components of the
 //!   same FMU file form one *stage* (the N vehicles). A stage's members are independent of each
