@@ -1,4 +1,4 @@
-"""A tidal current as a pythonfmu FMU: the ocean model of examples/pythonfmu (README,
+"""A tidal current as a pythonfmu FMU: the ocean model of examples/pythonfmu (docs/tools.md,
 "pythonfmu FMUs").
 
 The depth-averaged current of one tidal constituent (M2 by default, 12.42 h) is an ellipse:

@@ -7,7 +7,7 @@
 //! runs through the safe [`Instance`] API, where a panic is not caught and fails the case.
 //!
 //! The number of cases comes from `SHOAL_FUZZ_CASES` (default 32, so `cargo test` stays fast);
-//! README.md ("Fuzzing") gives the long run.
+//! docs/reliability.md ("Fuzzing") gives the long run.
 
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};

@@ -27,7 +27,7 @@
 //! - a state that is accepted can be set and stepped, and a serialised state continues in a new
 //!   instance exactly (bit for bit) as in the instance it came from.
 //!
-//! The number of cases comes from `SHOAL_FUZZ_CASES` (default 32); README.md ("Fuzzing") gives
+//! The number of cases comes from `SHOAL_FUZZ_CASES` (default 32); docs/reliability.md ("Fuzzing") gives
 //! the long run.
 
 mod api;

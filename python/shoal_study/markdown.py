@@ -1,5 +1,5 @@
-"""`python -m shoal_study.markdown DIR`: a study's summary.json as the Markdown table the README
-shows (per cell: success rate with its 95 % Wilson interval, median and 10-90 % range of the
+"""`python -m shoal_study.markdown DIR`: a study's summary.json as the Markdown table the guide
+shows (docs/studies.md, docs/swarm.md) (per cell: success rate with its 95 % Wilson interval, median and 10-90 % range of the
 outcomes its success criteria bound, or of the main outcomes without criteria), followed by
 every unsuccessful run and the criteria it failed."""
 
@@ -84,7 +84,7 @@ def main(argv: list[str]) -> None:
         print(f"wrote the table of {out} into {path} ({name})")
         return
     sys.exit("usage: python -m shoal_study.markdown STUDY_OUT_DIR\n"
-             "       python -m shoal_study.markdown --readme README.md NAME STUDY_OUT_DIR")
+             "       python -m shoal_study.markdown --readme docs/studies.md NAME STUDY_OUT_DIR")
 
 
 if __name__ == "__main__":

@@ -1,7 +1,8 @@
-"""The README's "Using shoal from other tools": its fmpy and libcosim blocks run as they stand
-(shell lines with `target/release/shoal` taken as this build's binary, Python blocks in this
-venv's interpreter), in a scratch folder holding only `examples/` beside them, so what the README
-shows a user is what works."""
+"""The guide's "Using shoal from other tools" (docs/tools.md): its fmpy and libcosim blocks run as
+they stand (shell lines with `target/release/shoal` taken as this build's binary, Python blocks in
+this venv's interpreter), in a scratch folder holding only `examples/` beside them, so what the
+guide shows a user is what works. (tests/python/test_guide.py runs every shell block of every
+page; this test adds the Python blocks of these two sections.)"""
 
 import os
 import pathlib
@@ -18,12 +19,9 @@ RUN = ("fmpy, FMI 2.0 and FMI 3.0", "OSP libcosim")
 
 
 def section(title: str) -> str:
-    text = (ROOT / "README.md").read_text()
-    start = text.index("## Using shoal from other tools")
-    end = text.index("\n## ", start + 3)
-    body = text[start:end]
-    sub = body.index(f"### {title}\n")
-    nxt = body.find("\n### ", sub + 4)
+    body = (ROOT / "docs" / "tools.md").read_text()
+    sub = body.index(f"\n## {title}\n")
+    nxt = body.find("\n## ", sub + 4)
     return body[sub : nxt if nxt >= 0 else len(body)]
 
 

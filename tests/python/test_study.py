@@ -545,13 +545,16 @@ def test_a_second_study_into_the_same_out_fails_at_once_and_the_first_completes(
 
 
 @pytest.mark.parametrize("name", ROBUSTNESS + ["coupling-3d"])
-def test_the_readme_tables_are_the_studies_own(name):
-    """No number of the README's study tables is typed by hand: each block is what
+def test_the_guides_tables_are_the_studies_own(name):
+    """No number of the guide's study tables is typed by hand: each block is what
     `python -m shoal_study.markdown --readme` writes from the whole study's summary.json, kept
-    in docs/studies (issue 20 item 4)."""
+    in docs/studies (issue 20 item 4). Each table stands on exactly one page of docs/."""
     from shoal_study import markdown
     summary = json.loads((ROOT / "docs" / "studies" / f"{name}.json").read_text())
     runs = len(load(ROOT / "examples" / "studies" / f"{name}.toml").runs)
     assert summary["study"] == name and summary["runs_done"] == runs, (summary["runs_done"], runs)
-    readme = (ROOT / "README.md").read_text()
-    assert markdown.replace_block(readme, name, markdown.table(summary)) == readme
+    pages = [p for p in sorted((ROOT / "docs").glob("*.md"))
+             if markdown.BEGIN.format(name) in p.read_text()]
+    assert len(pages) == 1, (name, pages)
+    text = pages[0].read_text()
+    assert markdown.replace_block(text, name, markdown.table(summary)) == text
