@@ -98,8 +98,8 @@ def runs(example) -> dict:
 
 
 def fmpy_run(system: pathlib.Path, columns: list[str], tmp: pathlib.Path) -> dict:
-    """The system file run by fmpy's FMU2Slave with shoal's conventions (README, "The master"):
-    Jacobi coupling; parameters set after fmi2SetupExperiment; connected inputs given the
+    """The system file run by fmpy's FMU2Slave with shoal's conventions (docs/scenarios.md, "The
+    master"): Jacobi coupling; parameters set after fmi2SetupExperiment; connected inputs given the
     outputs' initial values in initialisation mode (one pass per component: here every
     component is its own stage); communication points start + k h; rows at the time the values
     hold."""

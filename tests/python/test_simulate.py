@@ -608,7 +608,7 @@ def test_helix_scenario_with_shoals_controllers_meets_issue_4s_figure(tmp_path):
 
 
 def test_a_column_name_with_a_comma_is_quoted_and_the_columns_stay_aligned(tmp_path):
-    """Issue 21 F21: FMI 3.0's element names (`g.agent.y[1,2]`, the README's form) went into
+    """Issue 21 F21: FMI 3.0's element names (`g.agent.y[1,2]`, the guide's form) went into
     results.csv's header bare: one field more than the rows, every later column shifted. The
     header is RFC 4180 now: csv readers get the names, and each column the values of the same
     variable recorded by its FMI 2.0 name."""

@@ -8,8 +8,8 @@ OMSimulator itself cannot be installed here (its wheel downloads binaries at ins
 what it reads is checked as its sources read it (ComRef::isValidIdent, Model::getSystemType,
 SystemWC::importFromSSD_SimulationInformation).
 
-The tools differ in one convention (README, "Co-simulation"): fmpy starts every connected input
-at 0.0 in the first step and labels each row with the time the step started; libcosim, like
+The tools differ in one convention (docs/tools.md, "The conventions of the tools"): fmpy starts
+every connected input at 0.0 in the first step and labels each row with the time the step started; libcosim, like
 shoal's default, exchanges the outputs' initial values during initialisation. shoal's
 `--initial-inputs zero` mode reproduces fmpy's convention.
 """
