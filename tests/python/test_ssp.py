@@ -9,8 +9,9 @@ what it reads is checked as its sources read it (ComRef::isValidIdent, Model::ge
 SystemWC::importFromSSD_SimulationInformation).
 
 The tools differ in one convention (docs/tools.md, "The conventions of the tools"): fmpy starts
-every connected input at 0.0 in the first step and labels each row with the time the step started; libcosim, like
-shoal's default, exchanges the outputs' initial values during initialisation. shoal's
+every connected input at 0.0 in the first step and labels each row with the time the step
+started; libcosim, like shoal's default, exchanges the outputs' initial values during
+initialisation. shoal's
 `--initial-inputs zero` mode reproduces fmpy's convention.
 """
 
