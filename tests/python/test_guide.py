@@ -184,3 +184,32 @@ def test_the_readme_is_short_and_a_fresh_machine_needs_two_commands():
                 [b for b in blocks(ROOT / "README.md") if b[1] in section] for line in code.splitlines()]
     assert [c for c in commands if c] == ["make demo", "make test"]
     assert (ROOT / "docs" / "flock.png").stat().st_size < 100_000
+
+
+def test_the_design_notes_derived_figures():
+    """docs/design.md's figures that are derived rather than measured, computed again from the
+    formulas it gives and the files it names (§5, §7)."""
+    import json
+    import math
+    import tomllib
+
+    text = (ROOT / "docs" / "design.md").read_text()
+    ref = json.loads((ROOT / "controllers" / "reference" / "hippocampus-lpvtools-controllers.json").read_text())
+    assert (len(ref["inner"]["points"]), len(ref["outer"]["points"])) == (16, 675)
+    assert "inner: 16 points" in text and "outer: 675 points" in text
+    # §7: two agents s = 0.5 d apart, a = b, eps = 0.1, d = 7: a |sigma1(||s||_s - d_alpha)| s / sqrt(1 + eps s^2).
+    eps, d = 0.1, 7.0
+    sigma = lambda z: (math.sqrt(1 + eps * z * z) - 1) / eps  # noqa: E731
+    s = 0.5 * d
+    z = sigma(s) - sigma(d)
+    push = abs(z / math.sqrt(1 + z * z)) * s / math.sqrt(1 + eps * s * s)
+    assert f"{push:.2f} a m/s^2" in text
+    tv = tomllib.loads((ROOT / "examples" / "scenarios" / "time-varying.toml").read_text())
+    w = tv["field"]["sources"][0]["width"][0]
+    pull = tv["flock"]["k2"] * math.sqrt(2 * w / math.e)
+    assert f"{pull:.2f} m/s^2" in text
+    assert f"holds {tv['flock']['a'] * push / pull:.1f}" in text
+    planar = tomllib.loads((ROOT / "examples" / "scenarios" / "planar-two-sources.toml").read_text())
+    w1, w2 = (src["width"][0] for src in planar["field"]["sources"])
+    assert f"1 / sqrt(2 w1) = {1 / math.sqrt(2 * w1):.1f} m" in text
+    assert f"1 / sqrt(2 w2) = {1 / math.sqrt(2 * w2):.0f} m" in text
