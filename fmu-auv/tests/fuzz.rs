@@ -1,6 +1,6 @@
 //! auv.fmu under the fuzz target of `fmu_core::fuzz`, with shoal's own controllers: damaged
 //! serialised states and random setter sequences never panic or hang (cases:
-//! `SHOAL_FUZZ_CASES`, see README.md "Fuzzing").
+//! `SHOAL_FUZZ_CASES`, see docs/reliability.md "Fuzzing").
 
 mod common;
 

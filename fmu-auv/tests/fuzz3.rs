@@ -1,7 +1,7 @@
 //! auv.fmu's FMI 3.0 functions under the fuzz target of `fmu_core::fuzz3`, with shoal's own
 //! controllers in its resources: random call sequences through the C entry points return a
-//! valid status and keep the runtime's promises (cases: `SHOAL_FUZZ_CASES`, see README.md
-//! "Fuzzing"). Beside it, the regression tests of what the fuzz found on auv.fmu.
+//! valid status and keep the runtime's promises (cases: `SHOAL_FUZZ_CASES`, see
+//! docs/reliability.md, "Fuzzing"). Beside it, the regression tests of what the fuzz found on auv.fmu.
 
 // With the `export` feature the library itself defines the fmi3 symbols (those of the FMU
 // binary), and the ones the fuzz emits beside them would not link.

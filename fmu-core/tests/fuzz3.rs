@@ -5,7 +5,7 @@
 //! found, through the same C functions.
 //!
 //! Needs the `fuzz` feature (a workspace test run has it): `cargo test -p fmu-core --features
-//! fuzz --test fuzz3`; cases: `SHOAL_FUZZ_CASES` (README.md "Fuzzing").
+//! fuzz --test fuzz3`; cases: `SHOAL_FUZZ_CASES` (docs/reliability.md "Fuzzing").
 
 use std::ffi::{c_char, c_uint, c_void};
 use std::ptr::null;

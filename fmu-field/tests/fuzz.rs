@@ -1,5 +1,6 @@
 //! field.fmu under the fuzz target of `fmu_core::fuzz`: damaged serialised states and random
-//! setter sequences never panic or hang (cases: `SHOAL_FUZZ_CASES`, see README.md "Fuzzing").
+//! setter sequences never panic or hang (cases: `SHOAL_FUZZ_CASES`, see docs/reliability.md,
+//! "Fuzzing").
 
 use fmu_core::{ExportConfig, Instance, fuzz, guid::guid};
 use fmu_field::FieldFmu;

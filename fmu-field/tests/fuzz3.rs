@@ -1,6 +1,6 @@
 //! field.fmu's FMI 3.0 functions under the fuzz target of `fmu_core::fuzz3`: random call
 //! sequences through the C entry points return a valid status and keep the runtime's promises
-//! (cases: `SHOAL_FUZZ_CASES`, see README.md "Fuzzing").
+//! (cases: `SHOAL_FUZZ_CASES`, see docs/reliability.md "Fuzzing").
 
 // With the `export` feature the library itself defines the fmi3 symbols (those of the FMU
 // binary), and the ones the fuzz emits beside them would not link.
