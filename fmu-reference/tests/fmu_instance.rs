@@ -13,7 +13,8 @@ use serde_json::json;
 const SCENARIO: [(&str, f64); 7] = [
     ("helix.radius", 3.0),
     ("helix.omega", -0.031415926535897934),
-    ("helix.phase", 1.5707963267948966),
+    // The file spells pi/2 as 1.5707963267948966, the same double.
+    ("helix.phase", std::f64::consts::FRAC_PI_2),
     ("helix.climb", 0.01),
     ("helix.centre[1]", 0.5),
     ("helix.centre[2]", -1.25),
