@@ -157,12 +157,16 @@ enum Command {
         #[arg(long)]
         animate: bool,
     },
-    /// Write the interface contract of field.fmu, flock.fmu and auv.fmu (every variable, from
-    /// the same tables as their modelDescription.xml) as Markdown: docs/interface.md.
+    /// Write the interface contract of every FMU (every variable, from the same tables as
+    /// their modelDescription.xml) as Markdown: docs/interface.md.
     Docs {
         /// The Markdown file to write.
-        #[arg(long)]
-        out: PathBuf,
+        #[arg(long, required_unless_present = "models")]
+        out: Option<PathBuf>,
+        /// Print the registry of models instead, one per line: identifier, crate, library
+        /// (what scripts and tests read rather than a list of their own).
+        #[arg(long, conflicts_with = "out")]
+        models: bool,
     },
     /// Write a scenario as an SSP 1.0 archive (SystemStructure.ssd + resources/*.fmu) for
     /// fmpy, OSP libcosim or OMSimulator.
@@ -349,7 +353,15 @@ fn run(cli: Cli) -> CliResult<()> {
             say!("  wrote {}", out.display());
             Ok(())
         }
-        Command::Docs { out } => {
+        Command::Docs { models: true, .. } => {
+            for m in &shoal::models::MODELS {
+                println!("{} {} {}", m.identifier(), m.crate_name(), m.library());
+            }
+            Ok(())
+        }
+        Command::Docs { out, .. } => {
+            // clap requires --out without --models.
+            let out = out.unwrap_or_else(|| PathBuf::from("interface.md"));
             interface::write(&out)?;
             say!("wrote {}", out.display());
             Ok(())

@@ -19,16 +19,22 @@ use crate::package::FmuFiles;
 use crate::scenario::{FmuPaths, Loaded};
 
 mod auv;
+mod current;
 mod field;
 mod flock;
+mod reference;
 
 pub use auv::{AUV, AUV_ID, auv_config, default_controllers};
+#[cfg(feature = "simulate")]
+pub use current::CurrentCfg;
+pub use current::{CURRENT, CURRENT_ID};
 pub use field::{FIELD, FIELD_ID, field_config};
 pub use flock::{FLOCK, FLOCK_ID, flock_config};
+pub use reference::{REFERENCE, REFERENCE_ID};
 
 /// Every model shoal exports, in the order of the Cargo.toml list (and of an export folder's
 /// FMUs, a system's components and the interface page's sections).
-pub static MODELS: [&dyn Registered; 3] = [&FIELD, &FLOCK, &AUV];
+pub static MODELS: [&dyn Registered; 5] = [&FIELD, &FLOCK, &AUV, &REFERENCE, &CURRENT];
 
 /// Files packed into an FMU's `resources/` besides config.json: (name, bytes).
 pub type Resources = Vec<(String, Vec<u8>)>;

@@ -364,3 +364,24 @@ fn fmi3_and_mixed_fmi2_fmi3_systems_give_the_fmi2_bits() {
         }
     }
 }
+
+/// A master signal (what an embedding application may drive an input with) has no SSP 1.0
+/// form: the SSD writer refuses the system, naming the input. No shipped scenario has one
+/// (the helix is reference.fmu): tests/python/test_models.py writes each of them as SSP.
+#[test]
+fn a_system_driven_by_a_master_signal_is_refused_by_ssp() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmus = export_fmus(dir.path(), 1);
+    let system = chain(&fmus, |t| t);
+    let open = |p: &Path| {
+        shoal::master::fmu::FmuFile::open(p)
+            .map(Arc::new)
+            .map_err(|e| e.to_string())
+    };
+    let source = |p: &Path| p.display().to_string();
+    let err = shoal::ssp::ssd_of("chain", &system, &open, &source).unwrap_err();
+    assert!(
+        err.contains("a.agent[1].x[1] is driven by a master signal"),
+        "{err}"
+    );
+}

@@ -23,6 +23,7 @@ fmu_core::variables! {
     /// Handles on every variable of current.fmu, each declared here once.
     #[derive(Debug, Clone, Serialize, Deserialize)]
     struct Vars;
+    names VarNames;
     fn declare(t, n: usize);
     {
         x: Var<f64> = Decl::real("agent[{}].x[{}]")

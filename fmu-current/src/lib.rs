@@ -9,6 +9,9 @@
 pub mod current;
 pub mod fmu;
 
+/// This crate's name, for shoal's registry of models (which builds and finds its FMU binary by it).
+pub const CRATE: &str = env!("CARGO_PKG_NAME");
+
 pub use current::{Current, CurrentError, CurrentKind, Tide};
 pub use fmu::{CurrentConfig, CurrentFmu};
 

@@ -15,6 +15,7 @@ fmu_core::variables! {
     /// Handles on every variable of reference.fmu, each declared here once.
     #[derive(Debug, Clone, Serialize, Deserialize)]
     struct Vars;
+    names VarNames;
     fn declare(t, helix: Helix);
     {
         q_ref: Var<f64> = Decl::real("q_ref[{}]")
@@ -33,10 +34,10 @@ fmu_core::variables! {
             .doc("trajectory shape: helix (from helix.*)"),
         centre: Var<f64> = Decl::real("helix.centre[{}]")
             .shape(&[3])
-            .parameter()
+            .tunable()
             .unit("m")
             .starts(helix.centre.to_vec())
-            .doc("centre of the helix at t = 0 (N, E, D; m)"),
+            .doc("centre of the helix at t = 0 (N, E, D; m); tunable: moving it between steps moves the whole trajectory (a supervisor's new waypoint)"),
         radius: Var<f64> = Decl::real("helix.radius")
             .parameter()
             .unit("m")

@@ -8,6 +8,9 @@
 #![warn(missing_docs)]
 
 pub mod fmu;
+
+/// This crate's name, for shoal's registry of models (which builds and finds its FMU binary by it).
+pub const CRATE: &str = env!("CARGO_PKG_NAME");
 pub mod trajectory;
 
 pub use fmu::{ReferenceConfig, ReferenceFmu};

@@ -296,3 +296,24 @@ fn the_descriptions_are_valid_and_the_outputs_depend_on_no_input() {
     let (md3, _) = fmu_core::model_description3::<ReferenceFmu>(&cfg).unwrap();
     assert_eq!(fmu_core::md::validate3(&md3), vec![]);
 }
+
+/// The centre is tunable: moved between steps, the whole trajectory moves with it, its
+/// velocity unchanged (the radius, rate, phase and climb stay fixed).
+#[test]
+fn moving_the_centre_between_steps_moves_the_trajectory() {
+    let (mut a, t) = scenario_instance(0.0);
+    let (mut b, _) = scenario_instance(0.0);
+    for i in [&mut a, &mut b] {
+        i.do_step(0.0, 0.5).unwrap();
+    }
+    let (q0, _) = outputs(&mut a, &t).unwrap();
+    set(&mut b, &t, "helix.centre[2]", -1.25 + 3.0).unwrap();
+    for i in [&mut a, &mut b] {
+        i.do_step(0.5, 0.5).unwrap();
+    }
+    let ((qa, pa), (qb, pb)) = (outputs(&mut a, &t).unwrap(), outputs(&mut b, &t).unwrap());
+    assert_ne!(qa, q0);
+    assert_eq!(pa, pb);
+    assert_eq!((qa[0], qa[2]), (qb[0], qb[2]));
+    assert!((qb[1] - qa[1] - 3.0).abs() < 1e-12, "{qa:?} {qb:?}");
+}

@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::export::ExportOptions;
-use crate::master::{Connection, Coupling, InitialInputs, ParamValue, Signal, System, VarRef};
+use crate::master::{Connection, Coupling, InitialInputs, ParamValue, System, VarRef};
 use crate::models;
 
 use super::{HelixCfg, Loaded, VehicleModel, param, vehicle_name};
@@ -151,25 +151,6 @@ impl Loaded {
         for model in &models::MODELS {
             model.wire(self, fmus, &mut system)?;
         }
-        let names = self.vehicle_names();
-        if let Some(h) = &s.helix {
-            for k in 1..=3 {
-                system
-                    .record
-                    .push(VarRef::new(&names[0], &format!("x[{k}]")));
-                for (var, velocity) in [("q_ref", false), ("p_ref", true)] {
-                    let h = h.clone();
-                    let axis = k - 1;
-                    system.signals.push(Signal {
-                        to: VarRef::new(&names[0], &format!("{var}[{k}]")),
-                        at: std::sync::Arc::new(move |t| {
-                            let (q, p) = Loaded::helix_at(&h, t);
-                            if velocity { p[axis] } else { q[axis] }
-                        }),
-                    });
-                }
-            }
-        }
         Ok(system)
     }
 
@@ -204,16 +185,8 @@ impl Loaded {
         })
     }
 
-    /// The helix reference at t: (q, p).
+    /// The helix reference at t: (q, p), as reference.fmu computes it.
     pub fn helix_at(h: &HelixCfg, t: f64) -> ([f64; 3], [f64; 3]) {
-        let (s, c) = (h.omega * t + h.phase).sin_cos();
-        (
-            [
-                h.centre[0] + h.radius * c,
-                h.centre[1] + h.radius * s,
-                h.centre[2] + h.climb * t,
-            ],
-            [-h.radius * h.omega * s, h.radius * h.omega * c, h.climb],
-        )
+        h.helix().at(t)
     }
 }

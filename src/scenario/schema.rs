@@ -34,6 +34,8 @@ pub struct Scenario {
     pub initial: InitialCfg,
     /// The helix reference for a single vehicle (instead of field + flock).
     pub helix: Option<HelixCfg>,
+    /// The ocean current around the vehicles (current.fmu); absent: still water.
+    pub current: Option<crate::models::CurrentCfg>,
     /// How `shoal simulate` exports the scenario's FMUs (`[export]`); absent: FMI 2.0.
     #[serde(default)]
     pub export: ExportCfg,
@@ -259,4 +261,17 @@ pub struct HelixCfg {
     #[serde(default)]
     /// Centre c (m).
     pub centre: [f64; 3],
+}
+
+impl HelixCfg {
+    /// The helix as reference.fmu's parameters.
+    pub fn helix(&self) -> fmu_reference::Helix {
+        fmu_reference::Helix {
+            centre: self.centre,
+            radius: self.radius,
+            omega: self.omega,
+            phase: self.phase,
+            climb: self.climb,
+        }
+    }
 }

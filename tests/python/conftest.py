@@ -35,6 +35,14 @@ def fmu_binaries() -> pathlib.Path:
     return pathlib.Path(os.environ.get("SHOAL_FMU_BINARIES", ROOT / "target" / "fmu" / "release"))
 
 
+def registry() -> list[str]:
+    """The model identifiers of shoal's registry of models, in export order (`shoal docs
+    --models`): the tests that cover every FMU read the list, they keep none of their own."""
+    out = subprocess.run([str(shoal_binary()), "docs", "--models"], capture_output=True, text=True,
+                         check=True).stdout
+    return [line.split()[0] for line in out.splitlines()]
+
+
 def test_hook_binaries() -> pathlib.Path:
     """The tests' own build of the FMU binaries with their test hooks (`make fmus`)."""
     return pathlib.Path(os.environ.get("SHOAL_TEST_FMU_BINARIES", ROOT / "target" / "fmu-test" / "release"))

@@ -7,10 +7,12 @@ import zipfile
 
 import pytest
 
+from conftest import registry
+
 ALLOWED = {"libc.so.6", "libm.so.6", "libgcc_s.so.1", "ld-linux-x86-64.so.2"}
 
 
-@pytest.mark.parametrize("name", ["field", "flock", "auv"])
+@pytest.mark.parametrize("name", registry())
 def test_needed_libraries_and_nodelete(fmus20, tmp_path, name):
     so = tmp_path / f"{name}.so"
     so.write_bytes(zipfile.ZipFile(fmus20 / f"{name}.fmu").read(f"binaries/linux64/{name}.so"))

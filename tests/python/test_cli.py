@@ -12,7 +12,7 @@ import zipfile
 
 import pytest
 
-from conftest import ROOT, export, fmu_binaries, shoal, shoal_binary
+from conftest import ROOT, export, fmu_binaries, shoal, shoal_binary, registry
 from fmi2_raw import SIGNATURES
 
 
@@ -71,7 +71,7 @@ def rewrite(src: pathlib.Path, dst: pathlib.Path, edit) -> pathlib.Path:
 
 
 def test_check_passes_a_good_fmu(fmus20):
-    for name in ("field", "flock", "auv"):
+    for name in registry():
         r = shoal("check", str(fmus20 / f"{name}.fmu"))
         assert "no problems found" in r.stdout and "10 DoSteps" in r.stdout
 
@@ -249,7 +249,7 @@ def test_export_for_a_scenario_writes_what_simulate_runs_and_describes_it(tmp_pa
     assert not (tmp_path / "none").exists(), "--describe writes nothing"
     fmus = tmp_path / "fmus"
     shoal("export", "--for", str(scenario), "--out", str(fmus), "--binaries", str(fmu_binaries()))
-    assert sorted(p.name for p in fmus.iterdir()) == ["auv.fmu", "field.fmu", "flock.fmu"]
+    assert sorted(p.name for p in fmus.iterdir()) == sorted(f"{m}.fmu" for m in registry())
     out = tmp_path / "run"
     shoal("simulate", str(scenario), "--out", str(out), "--fmus", str(fmus), "--stop", "1",
           "--no-plots", "--quiet")

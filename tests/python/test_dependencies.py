@@ -22,7 +22,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
-from conftest import export
+from conftest import export, registry
 
 N = 2
 
@@ -245,5 +245,5 @@ def test_auv_dependencies(exports):
 
 @pytest.mark.parametrize("kind", ["quadratic", "gaussian"])
 def test_fmpy_still_validates(exports, kind):
-    for name in ("field", "flock", "auv"):
+    for name in registry():
         assert validate_fmu(str(exports[kind] / f"{name}.fmu")) == [], name

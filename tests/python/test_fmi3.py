@@ -17,9 +17,9 @@ from fmpy.fmi3 import FMU3Slave
 from fmpy.model_description import read_model_description
 from fmpy.validation import validate_fmu
 
-from conftest import export, shoal
+from conftest import export, shoal, registry
 
-FMUS = ("field", "flock", "auv")
+FMUS = tuple(registry())
 FIXTURES = pathlib.Path(__file__).resolve().parents[1] / "fixtures"
 
 

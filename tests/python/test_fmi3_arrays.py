@@ -10,11 +10,13 @@ from ctypes import byref, c_char_p, c_double, c_int, c_void_p
 
 import pytest
 
+from conftest import registry
+
 import fmi2_raw
 from fmi3_raw import OK, WARNING, RawFmu3, TYPES, fmus20_fmi3, variables_from_fmi2  # noqa: F401
 
 
-@pytest.mark.parametrize("name", ["field", "flock", "auv"])
+@pytest.mark.parametrize("name", registry())
 def test_arrays_hold_what_the_scalars_hold(fmus20, fmus20_fmi3, tmp_path, name):
     f2 = fmi2_raw.RawFmu(fmus20 / f"{name}.fmu", tmp_path / "fmi2")
     f3 = RawFmu3(fmus20_fmi3 / f"{name}.fmu", tmp_path / "fmi3")
@@ -33,7 +35,8 @@ def test_arrays_hold_what_the_scalars_hold(fmus20, fmus20_fmi3, tmp_path, name):
     assert f3.EnterInitializationMode(c3, False, 0.0, 0.0, True, 100.0) == OK
     assert f2.ExitInitializationMode(c2) in (OK, WARNING) and f3.ExitInitializationMode(c3) in (OK, WARNING)
     inputs = [v for v in f3.variables if v.causality == "input" and v.type == "Real"]
-    assert inputs
+    # reference.fmu has no input: its outputs are a function of time, compared all the same.
+    assert inputs or not [v for v in f3.variables if v.causality == "input"], name
     compared = 0
     for step in range(5):
         # Perturb every Real input a little, differently per element, through both interfaces.

@@ -15,10 +15,10 @@ from ctypes import addressof, byref, c_char, c_char_p, c_double, c_int, c_size_t
 
 import pytest
 
-from conftest import ROOT, shoal
+from conftest import ROOT, shoal, registry
 from fmi2_raw import ERROR, FATAL, OK, RawFmu, ints, reals, vrs
 
-FMUS = ["field", "flock", "auv"]
+FMUS = registry()
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
@@ -320,14 +320,19 @@ def test_f12_a_start_at_1e9_s_computes_what_a_start_at_0_does(unpacked, name):
     f = unpacked(name)
     inputs = {"auv": {f.vr.get("q_ref[1]"): 1.5, f.vr.get("q_ref[2]"): -0.5, f.vr.get("q_ref[3]"): 0.3},
               "flock": {f.vr.get("agent[1].grad[1]"): 0.7, f.vr.get("agent[2].v[2]"): 0.2},
-              "field": {f.vr.get("agent[1].x[1]"): 2.0}}[name]
+              "field": {f.vr.get("agent[1].x[1]"): 2.0},
+              "current": {f.vr.get("agent[1].x[3]"): 2.0},
+              "reference": {}}[name]
     n = 300 if name == "auv" else 50
-    runs = {}
-    for start in (0.0, 1e9):
-        c = started(f, start)
-        runs[start] = outputs_after(f, c, start, 0.01, n, inputs)
-        f.FreeInstance(c)
-    assert runs[1e9] == runs[0.0]
+    # reference.fmu's outputs are a function of absolute time (the helix at t): a start at 1e9 s
+    # is another point of its trajectory, so only the error below applies to it.
+    if name != "reference":
+        runs = {}
+        for start in (0.0, 1e9):
+            c = started(f, start)
+            runs[start] = outputs_after(f, c, start, 0.01, n, inputs)
+            f.FreeInstance(c)
+        assert runs[1e9] == runs[0.0]
     # Far enough from 0 that 0.01 s cannot be told apart: a clear error, not a vehicle standing still.
     for start in (1e15, 1e20):
         c = started(f, start)
@@ -335,13 +340,14 @@ def test_f12_a_start_at_1e9_s_computes_what_a_start_at_0_does(unpacked, name):
         assert f.DoStep(c, start, 0.01, 1) == ERROR
         assert any("cannot be resolved" in m for _, _, _, m in f.lines_since(mark))
         f.FreeInstance(c)
-    # At 1e15 s a step of 1/8 s is exact, and so are the results.
-    exact = {}
-    for start in (0.0, 1e15):
-        c = started(f, start)
-        exact[start] = outputs_after(f, c, start, 0.125, 8, inputs)
-        f.FreeInstance(c)
-    assert exact[1e15] == exact[0.0]
+    if name != "reference":
+        # At 1e15 s a step of 1/8 s is exact, and so are the results.
+        exact = {}
+        for start in (0.0, 1e15):
+            c = started(f, start)
+            exact[start] = outputs_after(f, c, start, 0.125, 8, inputs)
+            f.FreeInstance(c)
+        assert exact[1e15] == exact[0.0]
 
 
 def test_f8_outputs_that_overflow_from_finite_inputs_are_errors(unpacked):

@@ -9,6 +9,8 @@ from ctypes import byref, c_char, c_char_p, c_double, c_int, c_size_t, c_void_p
 
 import pytest
 
+from conftest import registry
+
 from fmi2_raw import DISCARD, ERROR, FATAL, OK, PANIC_ON_STEP, RawFmu, ints, panic_on_step, reals, vrs
 
 STATES = ["instantiated", "initialization", "stepComplete", "terminated", "error", "fatal"]
@@ -39,7 +41,7 @@ LEGAL = {
 
 
 # field-hooks: field.fmu built with its test hook, which can panic (for the fatal state).
-FMUS = ["field", "flock", "auv", "field-hooks"]
+FMUS = [*registry(), "field-hooks"]
 
 
 @pytest.fixture(scope="session")
@@ -78,6 +80,13 @@ def pick(f, causality, types=("Real",), variability=None):
     return None
 
 
+def settable_real(f):
+    """A Real input, else a tunable Real parameter (reference.fmu has no input): settable in
+    every state where setting is legal."""
+    vr = pick(f, "input")
+    return vr if vr is not None else pick(f, "parameter", variability="tunable")
+
+
 def states_of(f):
     return STATES if f.test_hooks else [s for s in STATES if s != "fatal"]
 
@@ -109,7 +118,7 @@ def reach(f, state):
 
 def call(f, name, c, snap, buf):
     """Calls fmi2<name> with arguments that are valid apart from the state."""
-    x1 = vrs(pick(f, "input"))
+    x1 = vrs(settable_real(f))
     F1 = vrs(pick(f, "output"))
     int_vr, bool_vr = pick(f, "parameter", ("Integer", "Enumeration")), pick(f, "input", ("Boolean",))
     bool_vr = bool_vr if bool_vr is not None else pick(f, "parameter", ("Boolean",), "tunable")
@@ -196,7 +205,7 @@ def test_null_component_is_an_error_not_a_crash(any_fmu):
 
 def test_null_arrays_unknown_references_nan_and_bad_steps(any_fmu):
     fmu = any_fmu
-    x_in, y_out = pick(fmu, "input"), pick(fmu, "output")
+    x_in, y_out = settable_real(fmu), pick(fmu, "output")
     x_name = next(v.name for v in fmu.md.modelVariables if v.valueReference == x_in)
     fixed = pick(fmu, "parameter", ("Real", "Integer", "Enumeration"), "fixed")
     fixed_v = next(v for v in fmu.md.modelVariables if v.valueReference == fixed)

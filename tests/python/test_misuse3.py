@@ -11,6 +11,8 @@ from ctypes import byref, c_bool, c_char_p, c_double, c_int32, c_size_t, c_uint,
 
 import pytest
 
+from conftest import registry
+
 import fmi2_raw
 from fmi3_raw import (ERROR, FATAL, LOGGER, OK, TYPES, WARNING, ClockUpdate, IntermediateUpdate, LogMessage,
                       Preemption, RawFmu3, array, field_fmi3_with_test_hooks, fmus20_fmi3, reals, vrs)  # noqa: F401
@@ -51,7 +53,7 @@ NEVER = [
 # Every function taking an instance: the 75 less GetVersion and the three instantiations.
 assert len(SUPPORTED) + len(REFUSED_VALUES) + len(NEVER) + 1 == 75 - 4
 
-FMUS = ["field", "flock", "auv", "field-hooks"]
+FMUS = [*registry(), "field-hooks"]
 
 
 @pytest.fixture(scope="session")

@@ -243,7 +243,7 @@ def test_calm_water_python_helix_equals_shoals_helix_scenario(example, runs, tmp
     a, b = read_csv(tmp_path / "calm" / "results.csv"), read_csv(tmp_path / "own" / "results.csv")
     assert np.array_equal(a["time"], b["time"])
     for k in (1, 2, 3):
-        assert np.max(np.abs(a[f"helix.q_ref[{k}]"] - b[f"auv1.q_ref[{k}]"])) < 1e-12
+        assert np.max(np.abs(a[f"helix.q_ref[{k}]"] - b[f"reference.q_ref[{k}]"])) < 1e-12
         assert np.max(np.abs(a[f"auv.x[{k}]"] - b[f"auv1.x[{k}]"])) < 1e-12
     _, tidal, _ = runs["helix"]
     drift = max(float(np.max(np.abs(tidal[f"auv.x[{k}]"] - a[f"auv.x[{k}]"]))) for k in (1, 2))

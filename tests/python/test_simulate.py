@@ -539,17 +539,6 @@ def test_time_varying_source_is_followed_by_the_hippocampus_flock(runs_time_vary
     assert s["centroid_distance_max_second_half"][0] <= 0.5
 
 
-def test_helix_is_refused_by_ssp(tmp_path):
-    """The helix reference is a master signal, which SSP 1.0 cannot express."""
-    ref = ROOT / "controllers" / "reference" / "hippocampus-lpvtools-controllers.json"
-    sc = scenario_copy(tmp_path, "helix.toml",
-                       {'# controller = "path/to/controller.json"': f'controller = "{ref}"'})
-    r = shoal("ssp", str(sc), "-o", str(tmp_path / "h.ssp"), check=False)
-    assert r.returncode == 2
-    assert "auv1.q_ref[1] is driven by a master signal" in r.stderr, r.stderr
-    assert not (tmp_path / "h.ssp").exists()
-
-
 def test_vehicle_threads_bit_identical(tmp_path):
     """20 auv.fmu instances (shoal's controllers) stepped on 1, 2 and 8 threads give
     byte-identical results."""
@@ -570,8 +559,8 @@ def test_vehicle_threads_bit_identical(tmp_path):
 
 
 def test_helix_reference_reaches_the_vehicle(tmp_path):
-    """The master drives auv1's q_ref/p_ref with the helix (held over each step); the CSV shows
-    them at each row's time, and the summary carries the RMS tracking error after 10 s. (The
+    """reference.fmu drives auv1's q_ref/p_ref with the helix (held over each step); the CSV
+    shows its outputs at each row's time, and the summary carries the RMS tracking error after 10 s. (The
     published controller does not move the vehicle, docs/design.md §5: no outcome is asserted.)"""
     ref = ROOT / "controllers" / "reference" / "hippocampus-lpvtools-controllers.json"
     out = tmp_path / "hx"
@@ -583,10 +572,10 @@ def test_helix_reference_reaches_the_vehicle(tmp_path):
     w = 2 * math.pi / 200
     for row in rows[:: 10]:
         t = row[0]
-        assert row[col["auv1.q_ref[1]"]] == pytest.approx(3 * math.sin(w * t), abs=1e-12)
-        assert row[col["auv1.q_ref[2]"]] == pytest.approx(3 * math.cos(w * t), abs=1e-12)
-        assert row[col["auv1.q_ref[3]"]] == pytest.approx(t / 100, abs=1e-12)
-        assert row[col["auv1.p_ref[2]"]] == pytest.approx(-3 * w * math.sin(w * t), abs=1e-12)
+        assert row[col["reference.q_ref[1]"]] == pytest.approx(3 * math.sin(w * t), abs=1e-12)
+        assert row[col["reference.q_ref[2]"]] == pytest.approx(3 * math.cos(w * t), abs=1e-12)
+        assert row[col["reference.q_ref[3]"]] == pytest.approx(t / 100, abs=1e-12)
+        assert row[col["reference.p_ref[2]"]] == pytest.approx(-3 * w * math.sin(w * t), abs=1e-12)
     s = json.loads((out / "summary.json").read_text())
     errs = [row[col["auv1.track_error"]] for row in rows if row[0] >= 10.0]
     assert s["rms_tracking_error_after_10s"] == pytest.approx(math.sqrt(sum(e * e for e in errs) / len(errs)))

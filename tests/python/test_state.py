@@ -4,12 +4,14 @@ uninterrupted run; foreign, truncated or corrupted buffers are refused."""
 
 import numpy as np
 import pytest
+
+from conftest import registry
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
 
-@pytest.fixture(params=["field", "flock", "auv"])
+@pytest.fixture(params=registry())
 def env(request, fmus20, tmp_path):
     fmu = str(fmus20 / f"{request.param}.fmu")
     md = read_model_description(fmu)
@@ -27,10 +29,15 @@ def new(env, name="s"):
     s.instantiate()
     s.setupExperiment(startTime=0.0)
     s.enterInitializationMode()
-    if "kind" in vr:
+    if "source[1].velocity[1]" in vr:
         # field.fmu: the time-varying kind, so that the outputs depend on the time state.
         s.setInteger([vr["kind"]], [3])
         s.setReal([vr["source[1].velocity[1]"], vr["source[2].amplitude_rate"]], [0.3, -0.004])
+    if "tide.period" in vr:
+        # current.fmu: a tide (kind 2) of 10 s with shear, so that the outputs depend on the time
+        # and the inputs.
+        s.setInteger([vr["kind"]], [2])
+        s.setReal([vr["tide.amplitude[1]"], vr["tide.period"], vr["shear[1]"]], [0.2, 10.0, 0.01])
     s.exitInitializationMode()
     return s
 

@@ -22,10 +22,10 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from conftest import ROOT, shoal
+from conftest import ROOT, shoal, registry
 from field_formulas import PAPER_3D, quadratic
 
-FMUS = ("field", "flock", "auv")
+FMUS = tuple(registry())
 FMU_LIBS = {f"libfmu_{m}.so" for m in FMUS}
 # What a binary in the wheel may link: the C runtime, nothing a user would have to install.
 C_RUNTIME = {"libc.so.6", "libm.so.6", "libgcc_s.so.1", "libpthread.so.0", "libdl.so.2",

@@ -1,0 +1,163 @@
+//! current.fmu in the registry: the ocean current at each vehicle, from a scenario's
+//! `[current]` table into the vehicles' `current` inputs.
+
+use fmu_core::ExportConfig;
+use fmu_current::{CurrentConfig, CurrentFmu};
+
+use super::{Entry, no_resources};
+use crate::export::ExportOptions;
+
+/// current.fmu.
+pub static CURRENT: Entry<CurrentFmu> = Entry {
+    crate_name: fmu_current::CRATE,
+    config: current_config,
+    resources: no_resources,
+    #[cfg(feature = "simulate")]
+    fit: scenario::fit,
+    #[cfg(feature = "simulate")]
+    wire: scenario::wire,
+};
+
+/// The model identifier, also the name of its one component in a scenario's system.
+pub const CURRENT_ID: &str = <CurrentFmu as fmu_core::Model>::INFO.identifier;
+
+/// What current.fmu's `resources/config.json` holds for `opts`: one query point per agent.
+fn current_config(opts: &ExportOptions) -> ExportConfig<CurrentFmu> {
+    ExportConfig::<CurrentFmu> {
+        model: CurrentConfig {
+            agents: opts.agents,
+        },
+        start: opts.starts.get(CURRENT_ID).cloned().unwrap_or_default(),
+    }
+}
+
+#[cfg(feature = "simulate")]
+pub use scenario::CurrentCfg;
+
+/// The scenario side: the `[current]` table, the fit check and the wiring.
+#[cfg(feature = "simulate")]
+mod scenario {
+    use std::collections::BTreeMap;
+
+    use fmu_current::fmu::VarNames;
+    use fmu_current::{Current, CurrentKind};
+    use serde::Deserialize;
+
+    use super::*;
+    use crate::master::{ComponentSpec, ParamValue, System};
+    use crate::models::Fit;
+    use crate::scenario::{FmuPaths, Loaded, VehicleModel, connect};
+
+    /// A scenario's `[current]`: the water the vehicles move in (absent keys keep current.fmu's
+    /// start values: no current, an M2 tide of zero amplitude).
+    #[derive(Debug, Clone, Default, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct CurrentCfg {
+        /// `uniform` (steady) or `tidal`.
+        pub kind: Option<CurrentKind>,
+        /// Mean current at depth 0 (m/s, NED).
+        pub velocity: Option<[f64; 3]>,
+        /// Growth of each component per metre of depth (1/s).
+        pub shear: Option<[f64; 3]>,
+        /// The tide (`kind = "tidal"`).
+        #[serde(default)]
+        pub tide: TideCfg,
+        /// Any other parameter of current.fmu by its variable name.
+        #[serde(default)]
+        pub set: BTreeMap<String, toml::Value>,
+    }
+
+    /// `[current.tide]`.
+    #[derive(Debug, Clone, Default, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    pub struct TideCfg {
+        /// Amplitude of each NED component (m/s).
+        pub amplitude: Option<[f64; 3]>,
+        /// Period (s), > 0.
+        pub period: Option<f64>,
+        /// Phase at t = 0 (rad).
+        pub phase: Option<f64>,
+    }
+
+    impl CurrentCfg {
+        /// The current as current.fmu's parameters.
+        pub fn current(&self) -> Current {
+            let mut c = Current::default();
+            c.kind = self.kind.unwrap_or(c.kind);
+            c.velocity = self.velocity.unwrap_or(c.velocity);
+            c.shear = self.shear.unwrap_or(c.shear);
+            c.tide.amplitude = self.tide.amplitude.unwrap_or(c.tide.amplitude);
+            c.tide.period = self.tide.period.unwrap_or(c.tide.period);
+            c.tide.phase = self.tide.phase.unwrap_or(c.tide.phase);
+            c
+        }
+    }
+
+    pub(super) fn fit(loaded: &Loaded) -> Option<Fit> {
+        loaded.scenario.current.as_ref().map(|_| Fit {
+            component: CURRENT_ID.into(),
+            ignore: &[],
+        })
+    }
+
+    /// The current component, its query points the vehicles' positions, its outputs their
+    /// `current` inputs.
+    pub(super) fn wire(
+        loaded: &Loaded,
+        fmus: &FmuPaths,
+        system: &mut System,
+    ) -> Result<(), String> {
+        let Some(cfg) = &loaded.scenario.current else {
+            return Ok(());
+        };
+        let file = loaded.path.display();
+        if loaded.scenario.vehicles.model == VehicleModel::Perfect {
+            return Err(format!(
+                "{file}: [current] acts on vehicles, and vehicles.model = \"perfect\" has none"
+            ));
+        }
+        let current = cfg.current();
+        current
+            .validate()
+            .map_err(|e| format!("{file}: [current]: {e}"))?;
+        let c = VarNames::declared();
+        let mut params = vec![(
+            c.kind.scalar().to_string(),
+            ParamValue::String(fmu_core::Item::name(current.kind).into()),
+        )];
+        for k in 0..3 {
+            params.push((
+                c.velocity.at(&[k + 1]),
+                ParamValue::Real(current.velocity[k]),
+            ));
+            params.push((c.shear.at(&[k + 1]), ParamValue::Real(current.shear[k])));
+            let amplitude = current.tide.amplitude[k];
+            params.push((c.amplitude.at(&[k + 1]), ParamValue::Real(amplitude)));
+        }
+        params.push((
+            c.period.scalar().into(),
+            ParamValue::Real(current.tide.period),
+        ));
+        params.push((
+            c.phase.scalar().into(),
+            ParamValue::Real(current.tide.phase),
+        ));
+        loaded.set_params(&cfg.set, "current", &mut params)?;
+        system.components.push(ComponentSpec {
+            name: CURRENT_ID.into(),
+            fmu: fmus.get(CURRENT_ID),
+            params,
+        });
+        let v = fmu_auv::fmu::VarNames::declared();
+        for (i, vehicle) in loaded.vehicle_names().iter().enumerate() {
+            let a = i + 1;
+            for k in 1..=3 {
+                let conns = &mut system.connections;
+                conns.push(connect(vehicle, v.x.at(&[k]), CURRENT_ID, c.x.at(&[a, k])));
+                let water = c.current.at(&[a, k]);
+                conns.push(connect(CURRENT_ID, water, vehicle, v.current.at(&[k])));
+            }
+        }
+        Ok(())
+    }
+}
