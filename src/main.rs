@@ -126,7 +126,8 @@ enum Command {
         /// Threads stepping the vehicles (results do not depend on it).
         #[arg(long, default_value_t = 1)]
         threads: usize,
-        /// Coupling: jacobi or gauss-seidel (default: the scenario's).
+        /// Coupling: jacobi, gauss-seidel or step-then-propagate (OMSimulator's order; default:
+        /// the scenario's).
         #[arg(long, value_enum)]
         coupling: Option<master::Coupling>,
         /// Initial connected inputs: outputs (libcosim's convention) or zero (fmpy's).

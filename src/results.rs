@@ -342,7 +342,7 @@ pub struct Summary {
     /// Every error of the run and of writing its results, first first.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub errors: Vec<String>,
-    /// jacobi or gauss-seidel.
+    /// jacobi, gauss-seidel or step-then-propagate.
     pub coupling: String,
     /// outputs or zero.
     pub initial_inputs: String,

@@ -497,6 +497,7 @@ fn coupling_word(c: Coupling) -> &'static str {
     match c {
         Coupling::Jacobi => "jacobi",
         Coupling::GaussSeidel => "gauss-seidel",
+        Coupling::StepThenPropagate => "step-then-propagate",
     }
 }
 

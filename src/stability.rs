@@ -186,6 +186,9 @@ pub fn report(loaded: &Loaded, coupling: Coupling) -> Option<serde_json::Value> 
         }
     };
     let h = loaded.scenario.experiment.step;
+    // Step-then-propagate is the model's Jacobi ordering (the vehicles get q_k, the field's
+    // gradient is taken at x_k), exactly: the gradient's extra step of lag that the model leaves
+    // out of Jacobi is what its update removes.
     let gauss_seidel = coupling == Coupling::GaussSeidel;
     // The vehicle the scenario flies (perfect tracking has none: the Hippocampus then, the
     // vehicle its references are made for).

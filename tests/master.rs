@@ -87,7 +87,11 @@ fn jacobi_and_gauss_seidel_follow_their_exchange_order() {
     let dir = tempfile::tempdir().unwrap();
     let fmus = export_fmus(dir.path(), 1);
     let g = |x: f64| 2.0 * (x - 1.0);
-    for coupling in [Coupling::Jacobi, Coupling::GaussSeidel] {
+    for coupling in [
+        Coupling::Jacobi,
+        Coupling::GaussSeidel,
+        Coupling::StepThenPropagate,
+    ] {
         let mut rows = Rows::default();
         let opts = Options {
             coupling,
@@ -105,16 +109,62 @@ fn jacobi_and_gauss_seidel_follow_their_exchange_order() {
         let t = &rows.times;
         // The row at t_k+1 holds the outputs of the step from t_k, whose inputs were held over
         // it: a saw x = t_k. Jacobi hands b the a of the row before (t_k-1), Gauss-Seidel the a
-        // of the same step (t_k).
-        for k in 2..t.len() {
-            assert_eq!(a[k], g(t[k - 1]), "{coupling:?}: a at t = {}", t[k]);
-            let seen = match coupling {
-                Coupling::Jacobi => g(t[k - 2]),
-                Coupling::GaussSeidel => g(t[k - 1]),
+        // of the same step (t_k). Step-then-propagate sets a's x to t_k+1 after the step and
+        // reads a's gradient again (a feed-through output), then b's likewise: every row holds
+        // the gradients of its own time, from the first row on.
+        let first = match coupling {
+            Coupling::StepThenPropagate => 0,
+            _ => 2,
+        };
+        for k in first..t.len() {
+            let (seen_a, seen_b) = match coupling {
+                Coupling::Jacobi => (t[k - 1], g(t[k - 2])),
+                Coupling::GaussSeidel => (t[k - 1], g(t[k - 1])),
+                Coupling::StepThenPropagate => (t[k], g(t[k])),
             };
-            assert_eq!(b[k], g(seen), "{coupling:?}: b at t = {}", t[k]);
+            assert_eq!(a[k], g(seen_a), "{coupling:?}: a at t = {}", t[k]);
+            assert_eq!(b[k], g(seen_b), "{coupling:?}: b at t = {}", t[k]);
         }
     }
+}
+
+#[test]
+fn step_then_propagate_refuses_an_algebraic_loop() {
+    // a's dF/dx feeds b's x and b's feeds a's: x = g(g(x)) = 4 x - 6, a loop that set-and-read
+    // passes never settle (they diverge); Jacobi and Gauss-Seidel step it with their lag.
+    let dir = tempfile::tempdir().unwrap();
+    let fmus = export_fmus(dir.path(), 1);
+    let mut system = chain(&fmus, |t| t);
+    system.signals.clear();
+    system.connections.push(Connection {
+        from: VarRef::new("b", "agent[1].grad[1]"),
+        to: VarRef::new("a", "agent[1].x[1]"),
+    });
+    for coupling in [Coupling::Jacobi, Coupling::GaussSeidel] {
+        let opts = Options {
+            coupling,
+            ..Options::default()
+        };
+        let out = master::run(&system, &opts, &mut Rows::default()).unwrap();
+        assert_eq!(out.status, Status::Completed, "{coupling:?}");
+    }
+    let opts = Options {
+        coupling: Coupling::StepThenPropagate,
+        ..Options::default()
+    };
+    let mut rows = Rows::default();
+    let out = master::run(&system, &opts, &mut rows).unwrap();
+    let Status::Failed(f) = out.status else {
+        panic!("an algebraic loop ran: {:?}", out.status)
+    };
+    // Found in initialisation (the gradients depend on x there too): nothing was stepped.
+    assert_eq!((f.time, out.steps, rows.times.len()), (0.0, 0, 0), "{f}");
+    assert_eq!(f.function, "the step-then-propagate update", "{f}");
+    assert!(
+        f.status.contains("3 passes") && f.status.contains("algebraic loop"),
+        "{f}"
+    );
+    assert!(["a", "b"].contains(&f.instance.as_str()), "{f}");
 }
 
 /// Stops its run's token once `after` rows have come, from the observer's thread.
@@ -216,30 +266,37 @@ fn thread_counts_give_the_same_bits() {
     std::fs::write(&file, THREE_AGENTS).unwrap();
     let loaded = scenario::load(&file).unwrap();
     let system = loaded.system(&fmus).unwrap();
-    let run = |threads| {
-        let mut rows = Rows::default();
-        let opts = Options {
-            coupling: loaded.coupling(),
-            initial: loaded.initial_inputs(),
-            threads,
-            ..Options::default()
+    // The scenario's coupling, and step-then-propagate, whose update runs on the lanes too.
+    for coupling in [loaded.coupling(), Coupling::StepThenPropagate] {
+        let run = |threads| {
+            let mut rows = Rows::default();
+            let opts = Options {
+                coupling,
+                initial: loaded.initial_inputs(),
+                threads,
+                ..Options::default()
+            };
+            let out = master::run(&system, &opts, &mut rows).unwrap();
+            assert_eq!(
+                out.status,
+                Status::Completed,
+                "{coupling:?}, {threads} threads"
+            );
+            rows
         };
-        let out = master::run(&system, &opts, &mut rows).unwrap();
-        assert_eq!(out.status, Status::Completed, "{threads} threads");
-        rows
-    };
-    let one = run(1);
-    assert_eq!(one.times.len(), 21);
-    // The vehicles moved: the comparison is of a run that did something.
-    let x = one.column("auv1.x[1]");
-    assert_ne!(x[0], x[20]);
-    for threads in [2, 3, 8] {
-        let many = run(threads);
-        assert_eq!(many.columns, one.columns);
-        assert_eq!(many.times, one.times);
-        for (k, (r1, rn)) in one.values.iter().zip(&many.values).enumerate() {
-            let same = r1.iter().zip(rn).all(|(a, b)| a.to_bits() == b.to_bits());
-            assert!(same, "{threads} threads: row {k} differs");
+        let one = run(1);
+        assert_eq!(one.times.len(), 21);
+        // The vehicles moved: the comparison is of a run that did something.
+        let x = one.column("auv1.x[1]");
+        assert_ne!(x[0], x[20]);
+        for threads in [2, 3, 8] {
+            let many = run(threads);
+            assert_eq!(many.columns, one.columns);
+            assert_eq!(many.times, one.times);
+            for (k, (r1, rn)) in one.values.iter().zip(&many.values).enumerate() {
+                let same = r1.iter().zip(rn).all(|(a, b)| a.to_bits() == b.to_bits());
+                assert!(same, "{coupling:?}, {threads} threads: row {k} differs");
+            }
         }
     }
 }

@@ -1,6 +1,6 @@
 //! The threaded executor: lanes of units (one per thread, each instance created, used and freed
-//! on its own thread), the commands they take, and the stepping loop for Jacobi and
-//! Gauss-Seidel coupling.
+//! on its own thread), the commands they take, and the stepping loop for Jacobi, Gauss-Seidel
+//! and step-then-propagate coupling.
 
 use std::collections::HashMap;
 use std::sync::mpsc;
@@ -411,11 +411,19 @@ impl Exec<'_, '_, '_> {
             if let Err(f) = self.all(Op::Get) {
                 return Status::Failed(f);
             }
+            let propagating = opts.coupling == Coupling::StepThenPropagate;
             if opts.initial == InitialInputs::Outputs {
-                // One pass per stage: a feed-through chain through every stage settles.
-                for _ in 0..plan.stages.len() {
-                    if let Err(f) = self.all(Op::SetGet) {
+                if propagating {
+                    // OMSimulator's initialisation update: every feed-through chain settles.
+                    if let Err(f) = self.propagate(plan, time) {
                         return Status::Failed(f);
+                    }
+                } else {
+                    // One pass per stage: a feed-through chain through every stage settles.
+                    for _ in 0..plan.stages.len() {
+                        if let Err(f) = self.all(Op::SetGet) {
+                            return Status::Failed(f);
+                        }
                     }
                 }
             }
@@ -424,6 +432,11 @@ impl Exec<'_, '_, '_> {
             }
             // Outputs may change when initialisation ends (parameters are final then).
             if let Err(f) = self.all(Op::Get) {
+                return Status::Failed(f);
+            }
+            // OMSimulator updates the inputs once more before its first step
+            // (SystemWC::stepUntil), from the outputs initialisation ended with.
+            if propagating && let Err(f) = self.propagate(plan, time) {
                 return Status::Failed(f);
             }
             setup_s = wall.elapsed().as_secs_f64();
@@ -461,7 +474,8 @@ impl Exec<'_, '_, '_> {
                 let stepped = match opts.coupling {
                     // Every stage reads the bus as it was at t: the workers' stages (the
                     // vehicles) run while this thread steps its own (field, flock).
-                    Coupling::Jacobi => (0..self.routes.len())
+                    // (Step-then-propagate steps so too; its update follows below.)
+                    Coupling::Jacobi | Coupling::StepThenPropagate => (0..self.routes.len())
                         .try_for_each(|s| self.send(step, s))
                         .and_then(|()| {
                             // After a failure the calling thread steps nothing more, but every
@@ -486,16 +500,22 @@ impl Exec<'_, '_, '_> {
                 for &(s, v) in &self.pending {
                     self.bus[s] = v;
                 }
-                steps += 1;
-                time = match opts.initial {
+                let mut next = match opts.initial {
                     InitialInputs::Zero => t + h,
-                    InitialInputs::Outputs => e.start + steps as f64 * e.step,
+                    InitialInputs::Outputs => e.start + (steps + 1) as f64 * e.step,
                 };
-                if steps == n && opts.initial == InitialInputs::Outputs {
-                    time = e.stop;
+                if steps + 1 == n && opts.initial == InitialInputs::Outputs {
+                    next = e.stop;
                 }
                 // The row shows the signals at its own time (the next step starts from them).
-                self.drive(plan, time);
+                self.drive(plan, next);
+                // The inputs of the next step, from the outputs at `next` (the row then shows
+                // the feed-through outputs the next step reads).
+                if propagating && let Err(f) = self.propagate(plan, next) {
+                    return Status::Failed(f);
+                }
+                steps += 1;
+                time = next;
                 if let Err(err) = observer.sample(time, &self.bus) {
                     return Status::ObserverFailed(err.to_string());
                 }
@@ -516,6 +536,45 @@ impl Exec<'_, '_, '_> {
             wall_s: wall.elapsed().as_secs_f64(),
             setup_s,
         }
+    }
+
+    /// Step-then-propagate's update: passes of set-inputs-and-read-outputs, stage by stage, until
+    /// no output on the bus changes (bit for bit), so that every feed-through output holds the
+    /// value of the inputs it is fed. A chain through every unit settles within one pass per
+    /// unit, so a bus still changing after one pass more is an algebraic loop, which this
+    /// coupling does not solve (OMSimulator solves it iteratively): a failure naming an output
+    /// still changing.
+    fn propagate(&mut self, plan: &Plan, time: f64) -> Result<(), Failure> {
+        let passes = plan.units.len() + 1;
+        let mut before = Vec::with_capacity(self.bus.len());
+        for _ in 0..passes {
+            before.clear();
+            before.extend_from_slice(&self.bus);
+            self.all(Op::SetGet)?;
+            if self
+                .bus
+                .iter()
+                .zip(&before)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+            {
+                return Ok(());
+            }
+        }
+        let slot = (0..self.bus.len())
+            .find(|&s| self.bus[s].to_bits() != before[s].to_bits())
+            .expect("the last pass changed a slot");
+        let column = &plan.columns[slot];
+        Err(Failure {
+            instance: column.split('.').next().unwrap_or(column).to_owned(),
+            function: "the step-then-propagate update".into(),
+            time,
+            status: format!(
+                "{column} still changes after {passes} passes of setting inputs and reading \
+                 outputs: an algebraic loop through the connections, which this coupling does not \
+                 solve; use jacobi or gauss-seidel"
+            ),
+            log: Vec::new(),
+        })
     }
 
     /// Writes the master-driven inputs for time t.

@@ -1,5 +1,6 @@
 //! The co-simulation master: loads FMI 2.0 CS FMUs with rust-fmi, connects outputs to inputs by
-//! name and steps them with a fixed macro step, by Jacobi or Gauss-Seidel coupling.
+//! name and steps them with a fixed macro step, by Jacobi, Gauss-Seidel or step-then-propagate
+//! coupling.
 //!
 //! * **Stages.** Components step in the order they are listed; consecutive components of the
 //!   same FMU file form one *stage* (the N vehicles). A stage's members are independent of each
@@ -13,7 +14,10 @@
 //! * **Jacobi**: all components step from t with inputs from the outputs at t, then all outputs
 //!   are exchanged. Every worker gets its step first, so the workers (the vehicles) step while
 //!   the calling thread steps its own components (field, flock). **Gauss-Seidel**: stage by
-//!   stage, each stage reads the freshest outputs.
+//!   stage, each stage reads the freshest outputs. **Step-then-propagate** (OMSimulator's
+//!   order): every component steps as in Jacobi, then the inputs are updated until the
+//!   feed-through outputs settle (set-and-read passes), so a component reads at t the
+//!   feed-through outputs of t ([`Coupling::StepThenPropagate`]).
 //! * **Initial inputs**: [`InitialInputs::Outputs`] exchanges outputs during initialisation
 //!   (iterated once per stage, so feed-through chains settle, as OSP libcosim does);
 //!   [`InitialInputs::Zero`] feeds 0.0 to every connected input in the first step, as fmpy's

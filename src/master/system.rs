@@ -129,6 +129,19 @@ pub enum Coupling {
     Jacobi,
     /// Component by component (stage by stage), each reading the freshest outputs.
     GaussSeidel,
+    /// OMSimulator's order: every component steps as in Jacobi, then the inputs are updated from
+    /// the new outputs, feed-through outputs read after the inputs they depend on.
+    ///
+    /// OMSimulator's fixed-step `oms-ma` master (SystemWC::doStep) steps every component from t
+    /// with the inputs it holds, then walks the dependency-sorted connections once, setting each
+    /// input from its output at t + h; an output that depends directly on an input (field.fmu's
+    /// samples on the vehicle's `x`) is so read after that input was set. shoal repeats passes
+    /// of set-and-read, stage by stage, until no output changes: the same values for any system
+    /// without an algebraic loop (one is refused at run time). The same update follows
+    /// initialisation, as OMSimulator's does before its first step. Without feed-through this
+    /// is Jacobi; with it, a component reads at t the feed-through outputs of t, where Jacobi
+    /// hands it those of t - h.
+    StepThenPropagate,
 }
 
 /// What the connected inputs hold in the first step. One enum for the scenario files

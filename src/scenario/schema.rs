@@ -82,7 +82,7 @@ pub struct ExperimentCfg {
     /// Macro step (s).
     pub step: f64,
     #[serde(default)]
-    /// jacobi (default) or gauss-seidel.
+    /// jacobi (default), gauss-seidel or step-then-propagate (OMSimulator's order).
     pub coupling: Coupling,
     #[serde(default)]
     /// outputs (default) or zero.

@@ -1,9 +1,10 @@
 """shoal's co-simulation master, driven through `shoal simulate`.
 
 On a C FMU that shoal's runtime did not build (tests/fixtures/c-fmu, compiled here with cc):
-Jacobi and Gauss-Seidel coupling against their closed forms, failure reports, Ctrl-C, thread
-independence. On the exported FMUs: the paper's 3D scenario and the time-varying one for 5
-seeds (the calm lattice of issue 11), and the scenario file's error messages.
+Jacobi, Gauss-Seidel and step-then-propagate coupling against their closed forms, failure
+reports, Ctrl-C, thread independence. On the exported FMUs: the paper's 3D scenario and the
+time-varying one for 5 seeds (the calm lattice of issue 11), and the scenario file's error
+messages.
 """
 
 import csv
@@ -50,7 +51,7 @@ def two_counters(dir: pathlib.Path, fmu: pathlib.Path, coupling: str, extra_b: s
     return cfmu.two_counters(dir / f"two-{coupling}.toml", fmu, coupling=coupling, b_params=extra_b)
 
 
-@pytest.mark.parametrize("coupling", ["jacobi", "gauss-seidel"])
+@pytest.mark.parametrize("coupling", ["jacobi", "gauss-seidel", "step-then-propagate"])
 def test_c_fmu_coupling_matches_closed_form(tmp_path, counter, coupling):
     system = two_counters(tmp_path, counter, coupling)
     out = tmp_path / coupling
@@ -63,8 +64,9 @@ def test_c_fmu_coupling_matches_closed_form(tmp_path, counter, coupling):
     expect_b = [0.0]
     for k in range(10):
         # Jacobi: b integrates a's output at the start of the step; Gauss-Seidel: a's output
-        # after a has stepped (the end of the step).
-        ua = 1.0 + 2.0 * (k * h if coupling == "jacobi" else (k + 1) * h)
+        # after a has stepped (the end of the step). Step-then-propagate is Jacobi here: a's y
+        # does not feed through from an input (tests/master.rs has a chain where it does).
+        ua = 1.0 + 2.0 * (k * h if coupling != "gauss-seidel" else (k + 1) * h)
         expect_b.append(expect_b[-1] + h * ua)
     assert max(abs(a - b) for a, b in zip(yb, expect_b)) < 1e-12, (yb, expect_b)
     assert max(abs(y - (1.0 + 2.0 * tt)) for y, tt in zip(ya, t)) < 1e-12
