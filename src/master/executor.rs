@@ -252,6 +252,31 @@ pub fn run(
     Ok(outcome)
 }
 
+/// How the communication points advance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Clock {
+    /// shoal's (and libcosim's, in nanoseconds): t_k = start + k h, the last step ending exactly
+    /// at stop.
+    Grid,
+    /// fmpy's (`--initial-inputs zero`): `while time < stop: step(time, h); time += h`.
+    Added,
+    /// OMSimulator's (step-then-propagate; SystemWC::doStep): t_k+1 = min(t_k + h, stop), each
+    /// step t_k+1 - t_k (which differs from h in its last bits), while t_k < stop. Its rounding
+    /// moves the vehicles of the 3D scenario by 2e-8 m in 20 s against the grid's: reproducing
+    /// OMSimulator's run bit for bit needs its clock too.
+    AddedClipped,
+}
+
+impl Clock {
+    fn of(opts: &Options) -> Clock {
+        match (opts.initial, opts.coupling) {
+            (InitialInputs::Zero, _) => Clock::Added,
+            (InitialInputs::Outputs, Coupling::StepThenPropagate) => Clock::AddedClipped,
+            (InitialInputs::Outputs, _) => Clock::Grid,
+        }
+    }
+}
+
 struct Exec<'r, 'l, 'f> {
     routes: &'r [Route],
     workers: Vec<Worker>,
@@ -448,13 +473,12 @@ impl Exec<'_, '_, '_> {
             }
             // (Signals are functions of time, not connections: driven in every mode.)
             let n = ((e.stop - e.start) / e.step - 1e-9).ceil().max(0.0) as u64;
+            let clock = Clock::of(opts);
             loop {
-                let h = e.step;
                 let t = time;
-                let more = match opts.initial {
-                    // fmpy: `while time < stop_time: ...; time += step_size`
-                    InitialInputs::Zero => t < e.stop,
-                    InitialInputs::Outputs => steps < n,
+                let more = match clock {
+                    Clock::Grid => steps < n,
+                    Clock::Added | Clock::AddedClipped => t < e.stop,
                 };
                 if !more {
                     return Status::Completed;
@@ -462,11 +486,11 @@ impl Exec<'_, '_, '_> {
                 if opts.stop.is_stopped() {
                     return Status::Interrupted;
                 }
-                let h = if opts.initial == InitialInputs::Outputs && steps + 1 == n {
+                let h = match clock {
                     // The last step ends exactly at stop.
-                    e.stop - t
-                } else {
-                    h
+                    Clock::Grid if steps + 1 == n => e.stop - t,
+                    Clock::Grid | Clock::Added => e.step,
+                    Clock::AddedClipped => (t + e.step).min(e.stop) - t,
                 };
                 self.drive(plan, t);
                 self.pending.clear();
@@ -500,13 +524,12 @@ impl Exec<'_, '_, '_> {
                 for &(s, v) in &self.pending {
                     self.bus[s] = v;
                 }
-                let mut next = match opts.initial {
-                    InitialInputs::Zero => t + h,
-                    InitialInputs::Outputs => e.start + (steps + 1) as f64 * e.step,
+                let next = match clock {
+                    Clock::Grid if steps + 1 == n => e.stop,
+                    Clock::Grid => e.start + (steps + 1) as f64 * e.step,
+                    Clock::Added => t + h,
+                    Clock::AddedClipped => (t + e.step).min(e.stop),
                 };
-                if steps + 1 == n && opts.initial == InitialInputs::Outputs {
-                    next = e.stop;
-                }
                 // The row shows the signals at its own time (the next step starts from them).
                 self.drive(plan, next);
                 // The inputs of the next step, from the outputs at `next` (the row then shows

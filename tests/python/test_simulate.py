@@ -59,20 +59,29 @@ def test_c_fmu_coupling_matches_closed_form(tmp_path, counter, coupling):
     t, yb = column(out / "results.csv", "b.y")
     _, ya = column(out / "results.csv", "a.y")
     _, steps = column(out / "results.csv", "b.steps")
-    assert len(t) == 11 and t[-1] == 1.0
     h = 0.1
+    if coupling == "step-then-propagate":
+        # OMSimulator's clock: t += h clipped at the stop time, while t < stop. Ten additions
+        # of 0.1 make 0.9999999999999999, so an eleventh step of 1.1e-16 s ends at 1.0.
+        clock = [0.0]
+        while clock[-1] < 1.0:
+            clock.append(min(clock[-1] + h, 1.0))
+        assert len(clock) == 12 and clock[-2] < 1.0
+    else:
+        clock = [k * h for k in range(10)] + [1.0]
+    assert t == clock
     expect_b = [0.0]
-    for k in range(10):
+    for k in range(len(clock) - 1):
         # Jacobi: b integrates a's output at the start of the step; Gauss-Seidel: a's output
         # after a has stepped (the end of the step). Step-then-propagate is Jacobi here: a's y
         # does not feed through from an input (tests/master.rs has a chain where it does).
-        ua = 1.0 + 2.0 * (k * h if coupling != "gauss-seidel" else (k + 1) * h)
-        expect_b.append(expect_b[-1] + h * ua)
+        ua = 1.0 + 2.0 * (clock[k] if coupling != "gauss-seidel" else clock[k + 1])
+        expect_b.append(expect_b[-1] + (clock[k + 1] - clock[k]) * ua)
     assert max(abs(a - b) for a, b in zip(yb, expect_b)) < 1e-12, (yb, expect_b)
     assert max(abs(y - (1.0 + 2.0 * tt)) for y, tt in zip(ya, t)) < 1e-12
-    assert steps == [float(k) for k in range(11)]
+    assert steps == [float(k) for k in range(len(clock))]
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["status"] == "completed" and summary["steps"] == 10
+    assert summary["status"] == "completed" and summary["steps"] == len(clock) - 1
     assert summary["coupling"] == coupling
 
 
