@@ -17,7 +17,7 @@
 //!   stage, each stage reads the freshest outputs. **Step-then-propagate** (OMSimulator's
 //!   order): every component steps as in Jacobi, then the inputs are updated until the
 //!   feed-through outputs settle (set-and-read passes), so a component reads at t the
-//!   feed-through outputs of t ([`Coupling::StepThenPropagate`]).
+//!   feed-through outputs of t, on OMSimulator's clock ([`Coupling::StepThenPropagate`]).
 //! * **Initial inputs**: [`InitialInputs::Outputs`] exchanges outputs during initialisation
 //!   (iterated once per stage, so feed-through chains settle, as OSP libcosim does);
 //!   [`InitialInputs::Zero`] feeds 0.0 to every connected input in the first step, as fmpy's

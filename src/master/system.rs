@@ -140,7 +140,9 @@ pub enum Coupling {
     /// without an algebraic loop (one is refused at run time). The same update follows
     /// initialisation, as OMSimulator's does before its first step. Without feed-through this
     /// is Jacobi; with it, a component reads at t the feed-through outputs of t, where Jacobi
-    /// hands it those of t - h.
+    /// hands it those of t - h. Its communication points are OMSimulator's too,
+    /// t = min(t + h, stop) while t < stop (with [`InitialInputs::Zero`], fmpy's), so that a run
+    /// reproduces OMSimulator's to the bit.
     StepThenPropagate,
 }
 
