@@ -1,6 +1,6 @@
 //! The threaded executor: lanes of units (one per thread, each instance created, used and freed
-//! on its own thread), the commands they take, and the stepping loop for Jacobi and
-//! Gauss-Seidel coupling.
+//! on its own thread), the commands they take, and the stepping loop for Jacobi, Gauss-Seidel
+//! and step-then-propagate coupling.
 
 use std::collections::HashMap;
 use std::sync::mpsc;
@@ -252,6 +252,31 @@ pub fn run(
     Ok(outcome)
 }
 
+/// How the communication points advance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Clock {
+    /// shoal's (and libcosim's, in nanoseconds): t_k = start + k h, the last step ending exactly
+    /// at stop.
+    Grid,
+    /// fmpy's (`--initial-inputs zero`): `while time < stop: step(time, h); time += h`.
+    Added,
+    /// OMSimulator's (step-then-propagate; SystemWC::doStep): t_k+1 = min(t_k + h, stop), each
+    /// step t_k+1 - t_k (which differs from h in its last bits), while t_k < stop. Its rounding
+    /// moves the vehicles of the 3D scenario by 2e-8 m in 20 s against the grid's: reproducing
+    /// OMSimulator's run bit for bit needs its clock too.
+    AddedClipped,
+}
+
+impl Clock {
+    fn of(opts: &Options) -> Clock {
+        match (opts.initial, opts.coupling) {
+            (InitialInputs::Zero, _) => Clock::Added,
+            (InitialInputs::Outputs, Coupling::StepThenPropagate) => Clock::AddedClipped,
+            (InitialInputs::Outputs, _) => Clock::Grid,
+        }
+    }
+}
+
 struct Exec<'r, 'l, 'f> {
     routes: &'r [Route],
     workers: Vec<Worker>,
@@ -411,11 +436,19 @@ impl Exec<'_, '_, '_> {
             if let Err(f) = self.all(Op::Get) {
                 return Status::Failed(f);
             }
+            let propagating = opts.coupling == Coupling::StepThenPropagate;
             if opts.initial == InitialInputs::Outputs {
-                // One pass per stage: a feed-through chain through every stage settles.
-                for _ in 0..plan.stages.len() {
-                    if let Err(f) = self.all(Op::SetGet) {
+                if propagating {
+                    // OMSimulator's initialisation update: every feed-through chain settles.
+                    if let Err(f) = self.propagate(plan, time) {
                         return Status::Failed(f);
+                    }
+                } else {
+                    // One pass per stage: a feed-through chain through every stage settles.
+                    for _ in 0..plan.stages.len() {
+                        if let Err(f) = self.all(Op::SetGet) {
+                            return Status::Failed(f);
+                        }
                     }
                 }
             }
@@ -424,6 +457,11 @@ impl Exec<'_, '_, '_> {
             }
             // Outputs may change when initialisation ends (parameters are final then).
             if let Err(f) = self.all(Op::Get) {
+                return Status::Failed(f);
+            }
+            // OMSimulator updates the inputs once more before its first step
+            // (SystemWC::stepUntil), from the outputs initialisation ended with.
+            if propagating && let Err(f) = self.propagate(plan, time) {
                 return Status::Failed(f);
             }
             setup_s = wall.elapsed().as_secs_f64();
@@ -435,13 +473,12 @@ impl Exec<'_, '_, '_> {
             }
             // (Signals are functions of time, not connections: driven in every mode.)
             let n = ((e.stop - e.start) / e.step - 1e-9).ceil().max(0.0) as u64;
+            let clock = Clock::of(opts);
             loop {
-                let h = e.step;
                 let t = time;
-                let more = match opts.initial {
-                    // fmpy: `while time < stop_time: ...; time += step_size`
-                    InitialInputs::Zero => t < e.stop,
-                    InitialInputs::Outputs => steps < n,
+                let more = match clock {
+                    Clock::Grid => steps < n,
+                    Clock::Added | Clock::AddedClipped => t < e.stop,
                 };
                 if !more {
                     return Status::Completed;
@@ -449,11 +486,11 @@ impl Exec<'_, '_, '_> {
                 if opts.stop.is_stopped() {
                     return Status::Interrupted;
                 }
-                let h = if opts.initial == InitialInputs::Outputs && steps + 1 == n {
+                let h = match clock {
                     // The last step ends exactly at stop.
-                    e.stop - t
-                } else {
-                    h
+                    Clock::Grid if steps + 1 == n => e.stop - t,
+                    Clock::Grid | Clock::Added => e.step,
+                    Clock::AddedClipped => (t + e.step).min(e.stop) - t,
                 };
                 self.drive(plan, t);
                 self.pending.clear();
@@ -461,7 +498,8 @@ impl Exec<'_, '_, '_> {
                 let stepped = match opts.coupling {
                     // Every stage reads the bus as it was at t: the workers' stages (the
                     // vehicles) run while this thread steps its own (field, flock).
-                    Coupling::Jacobi => (0..self.routes.len())
+                    // (Step-then-propagate steps so too; its update follows below.)
+                    Coupling::Jacobi | Coupling::StepThenPropagate => (0..self.routes.len())
                         .try_for_each(|s| self.send(step, s))
                         .and_then(|()| {
                             // After a failure the calling thread steps nothing more, but every
@@ -486,16 +524,21 @@ impl Exec<'_, '_, '_> {
                 for &(s, v) in &self.pending {
                     self.bus[s] = v;
                 }
-                steps += 1;
-                time = match opts.initial {
-                    InitialInputs::Zero => t + h,
-                    InitialInputs::Outputs => e.start + steps as f64 * e.step,
+                let next = match clock {
+                    Clock::Grid if steps + 1 == n => e.stop,
+                    Clock::Grid => e.start + (steps + 1) as f64 * e.step,
+                    Clock::Added => t + h,
+                    Clock::AddedClipped => (t + e.step).min(e.stop),
                 };
-                if steps == n && opts.initial == InitialInputs::Outputs {
-                    time = e.stop;
-                }
                 // The row shows the signals at its own time (the next step starts from them).
-                self.drive(plan, time);
+                self.drive(plan, next);
+                // The inputs of the next step, from the outputs at `next` (the row then shows
+                // the feed-through outputs the next step reads).
+                if propagating && let Err(f) = self.propagate(plan, next) {
+                    return Status::Failed(f);
+                }
+                steps += 1;
+                time = next;
                 if let Err(err) = observer.sample(time, &self.bus) {
                     return Status::ObserverFailed(err.to_string());
                 }
@@ -516,6 +559,45 @@ impl Exec<'_, '_, '_> {
             wall_s: wall.elapsed().as_secs_f64(),
             setup_s,
         }
+    }
+
+    /// Step-then-propagate's update: passes of set-inputs-and-read-outputs, stage by stage, until
+    /// no output on the bus changes (bit for bit), so that every feed-through output holds the
+    /// value of the inputs it is fed. A chain through every unit settles within one pass per
+    /// unit, so a bus still changing after one pass more is an algebraic loop, which this
+    /// coupling does not solve (OMSimulator solves it iteratively): a failure naming an output
+    /// still changing.
+    fn propagate(&mut self, plan: &Plan, time: f64) -> Result<(), Failure> {
+        let passes = plan.units.len() + 1;
+        let mut before = Vec::with_capacity(self.bus.len());
+        for _ in 0..passes {
+            before.clear();
+            before.extend_from_slice(&self.bus);
+            self.all(Op::SetGet)?;
+            if self
+                .bus
+                .iter()
+                .zip(&before)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
+            {
+                return Ok(());
+            }
+        }
+        let slot = (0..self.bus.len())
+            .find(|&s| self.bus[s].to_bits() != before[s].to_bits())
+            .expect("the last pass changed a slot");
+        let column = &plan.columns[slot];
+        Err(Failure {
+            instance: column.split('.').next().unwrap_or(column).to_owned(),
+            function: "the step-then-propagate update".into(),
+            time,
+            status: format!(
+                "{column} still changes after {passes} passes of setting inputs and reading \
+                 outputs: an algebraic loop through the connections, which this coupling does not \
+                 solve; use jacobi or gauss-seidel"
+            ),
+            log: Vec::new(),
+        })
     }
 
     /// Writes the master-driven inputs for time t.
