@@ -3,6 +3,7 @@
 //! maxima and sums for the summary, and a thinned history (every k-th row, k doubling as the
 //! run grows) for the plots.
 
+use crate::models::FLOCK_ID;
 use crate::scenario::Loaded;
 use crate::scenario::VehicleModel;
 use crate::swarm_geometry::{dist, groups, min_pairwise};
@@ -183,21 +184,22 @@ impl Digest {
                 .map(|i| [1, 2, 3].map(|k| col(&name(i, k))))
                 .collect()
         };
-        self.ref_cols = triples(&|i, k| format!("flock.agent[{}].q_ref[{k}]", i + 1));
-        self.p_ref_cols = triples(&|i, k| format!("flock.agent[{}].p_ref[{k}]", i + 1));
+        let q = fmu_flock::fmu::VarNames::declared();
+        let v = fmu_auv::fmu::VarNames::declared();
+        let flock = |name: String| format!("{FLOCK_ID}.{name}");
+        self.ref_cols = triples(&|i, k| flock(q.q_ref.at(&[i + 1, k])));
+        self.p_ref_cols = triples(&|i, k| flock(q.p_ref.at(&[i + 1, k])));
         let vehicles = self.loaded.vehicle_names();
         self.velocity_cols = if self.loaded.scenario.vehicles.model == VehicleModel::Perfect {
             self.p_ref_cols.clone()
         } else {
-            triples(&|i, k| format!("{}.v[{k}]", vehicles[i]))
+            triples(&|i, k| format!("{}.{}", vehicles[i], v.v.at(&[k])))
         };
-        self.lambda2_col = col("flock.lambda2");
-        self.links_col = col("flock.links");
+        self.lambda2_col = col(&flock(q.lambda2.scalar().into()));
+        self.links_col = col(&flock(q.links.scalar().into()));
         self.track_col = self.loaded.scenario.helix.as_ref().and_then(|_| {
-            col(&format!(
-                "{}.track_error",
-                self.loaded.vehicle_names().first()?
-            ))
+            let first = self.loaded.vehicle_names().into_iter().next()?;
+            col(&format!("{first}.{}", v.track_error.scalar()))
         });
     }
 

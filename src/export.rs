@@ -1,15 +1,13 @@
 //! `shoal export`: writes the FMUs of docs/design.md §3 into a folder.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use fmu_core::ExportConfig;
-
 use crate::error::{CliError, CliResult};
+pub use crate::export_options::ExportOptions;
 use crate::models;
 pub use crate::models::{auv_config, default_controllers, field_config, flock_config};
 pub use crate::package::FmiVersion;
-use crate::package::{binary_dirs, check_interrupt, find_binary, fmu_files, write_fmu};
+use crate::package::{binary_dirs, write_fmu};
 
 /// field.fmu's kind: its item names are written once, in fmu-field's enumeration.
 pub use fmu_field::FieldKind;
@@ -25,32 +23,6 @@ pub fn parse_field_kind(name: &str) -> Result<FieldKind, String> {
 
 /// Most agents an export accepts (each agent adds tens of variables to every FMU).
 pub const MAX_AGENTS: usize = 100_000;
-
-/// What to export. As JSON (`shoal export --for SCENARIO --describe`) without the folders:
-/// what makes two exports the same.
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct ExportOptions {
-    /// Output folder (created if missing).
-    #[serde(skip)]
-    pub out: PathBuf,
-    /// Number of agents N: query points of field.fmu, agents of flock.fmu.
-    pub agents: usize,
-    /// Default kind of field.fmu (its `kind` start value); None keeps the FMU's (quadratic).
-    pub field_kind: Option<FieldKind>,
-    /// Number of Gaussian sources in field.fmu.
-    pub sources: usize,
-    /// 3, or 2 for the planar scenario (flock.fmu ignores z).
-    pub dim: usize,
-    /// Start overrides per FMU identifier: `field` -> name -> value.
-    pub starts: BTreeMap<String, BTreeMap<String, serde_json::Value>>,
-    /// Folder holding the FMU shared libraries; None: the default folders beside shoal.
-    #[serde(skip)]
-    pub binaries: Option<PathBuf>,
-    /// Gridded LPV controller file for auv.fmu (the reference file's JSON layout).
-    pub controller: Option<PathBuf>,
-    /// The standard of the FMUs (`--fmi 2|3`).
-    pub fmi: FmiVersion,
-}
 
 /// Parses `fmu:name=value` (value as JSON, or as a plain string when it is not JSON).
 pub fn parse_set(text: &str) -> CliResult<(String, String, serde_json::Value)> {
@@ -136,20 +108,4 @@ fn joined<T>(handle: std::thread::ScopedJoinHandle<'_, T>) -> T {
     handle
         .join()
         .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
-}
-
-/// One FMU's files for `config`, checked but not written.
-pub(crate) fn prepare<M: fmu_core::Model>(
-    config: &ExportConfig<M>,
-    library: &str,
-    dirs: &[PathBuf],
-    resources: Vec<(String, Vec<u8>)>,
-    fmi: FmiVersion,
-) -> CliResult<crate::package::FmuFiles> {
-    let id = M::INFO.identifier;
-    check_interrupt()?;
-    config
-        .declare()
-        .map_err(|e| CliError::Usage(format!("{id}.fmu: {e}")))?;
-    fmu_files(config, find_binary(library, dirs, fmi)?, resources, fmi)
 }

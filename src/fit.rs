@@ -13,7 +13,8 @@ use crate::archive::{Archive, MAX_CONFIG_BYTES};
 use crate::error::{CliError, CliResult};
 use crate::master::System;
 use crate::models;
-use crate::scenario::{FmuPaths, Loaded};
+use crate::models::FmuPaths;
+use crate::scenario::Loaded;
 
 /// Refuses the first FMU of `paths` that the scenario uses and that does not fit it.
 pub fn check(loaded: &Loaded, system: &System, paths: &FmuPaths) -> CliResult<()> {

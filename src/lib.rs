@@ -32,6 +32,7 @@ pub mod check;
 mod digest;
 pub mod error;
 pub mod export;
+mod export_options;
 #[cfg(feature = "importer")]
 pub mod fatal;
 #[cfg(feature = "simulate")]
@@ -39,6 +40,7 @@ mod fit;
 #[cfg(feature = "importer")]
 mod fmi3_annotations;
 pub mod interface;
+mod interface_section;
 pub mod interrupt;
 #[cfg(feature = "importer")]
 pub mod logs;

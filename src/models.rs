@@ -6,28 +6,26 @@
 //! `fmu-crates` (a test here keeps the two equal). ARCHITECTURE.md has the recipe for a new
 //! model.
 
-use std::path::PathBuf;
+#[cfg(feature = "simulate")]
+use std::path::Path;
 
-use fmu_core::{ExportConfig, Model};
-
-use crate::error::{CliError, CliResult};
-use crate::export::ExportOptions;
 #[cfg(feature = "simulate")]
 use crate::master::System;
-use crate::package::FmuFiles;
 #[cfg(feature = "simulate")]
-use crate::scenario::{FmuPaths, Loaded};
+use crate::scenario::Loaded;
 
 mod auv;
 mod current;
+mod entry;
 mod field;
 mod flock;
 mod reference;
 
 pub use auv::{AUV, AUV_ID, auv_config, default_controllers};
-#[cfg(feature = "simulate")]
-pub use current::CurrentCfg;
 pub use current::{CURRENT, CURRENT_ID};
+pub use entry::{Entry, Registered, Resources};
+#[cfg(feature = "simulate")]
+pub use entry::{Fit, FmuPaths};
 pub use field::{FIELD, FIELD_ID, field_config};
 pub use flock::{FLOCK, FLOCK_ID, flock_config};
 pub use reference::{REFERENCE, REFERENCE_ID};
@@ -36,103 +34,41 @@ pub use reference::{REFERENCE, REFERENCE_ID};
 /// FMUs, a system's components and the interface page's sections).
 pub static MODELS: [&dyn Registered; 5] = [&FIELD, &FLOCK, &AUV, &REFERENCE, &CURRENT];
 
-/// Files packed into an FMU's `resources/` besides config.json: (name, bytes).
-pub type Resources = Vec<(String, Vec<u8>)>;
-
-/// What the fit check compares for one model of a scenario.
 #[cfg(feature = "simulate")]
-pub struct Fit {
-    /// The component of the scenario's system that runs the FMU (its parameters set there are
-    /// not required to match the FMU's start values).
-    pub component: String,
-    /// Keys of the export configuration's `model` that this scenario does not depend on.
-    pub ignore: &'static [&'static str],
-}
-
-/// One model, whatever its Rust type: what the registry's users call.
-pub trait Registered: Sync {
-    /// The model identifier (`field`): the FMU's file stem, its component's name in a scenario
-    /// and the FMU of `--set field:NAME=VALUE`.
-    fn identifier(&self) -> &'static str;
-    /// The crate (`fmu-field`).
-    fn crate_name(&self) -> &'static str;
-    /// The shared library's stem (`fmu_field`: `libfmu_field.so`).
-    fn library(&self) -> String {
-        self.crate_name().replace('-', "_")
-    }
-    /// What the FMU's `resources/config.json` holds for `opts`, as JSON.
-    fn config_json(&self, opts: &ExportOptions) -> CliResult<serde_json::Value>;
-    /// The FMU's files for `opts`, checked (start values, binary, resources) but not written.
-    fn prepare(&self, opts: &ExportOptions, dirs: &[PathBuf]) -> CliResult<FmuFiles>;
-    /// Appends the model's section of the interface page (`shoal docs`).
-    fn interface_section(&self, out: &mut String, opts: &ExportOptions) -> CliResult<()>;
-    /// What the fit check compares, when the scenario uses this model.
-    #[cfg(feature = "simulate")]
-    fn fit(&self, loaded: &Loaded) -> Option<Fit>;
-    /// Adds the model's components, connections and recorded outputs to the scenario's system
-    /// (the components in registry order, so a later model may connect to an earlier one).
-    #[cfg(feature = "simulate")]
-    fn wire(&self, loaded: &Loaded, fmus: &FmuPaths, system: &mut System) -> Result<(), String>;
-}
-
-/// A registry entry for the model type `M`: its crate and the functions that differ between
-/// models.
-pub struct Entry<M: Model> {
-    /// The crate's name (each model crate's `CRATE`).
-    pub crate_name: &'static str,
-    /// The export configuration for the options.
-    pub config: fn(&ExportOptions) -> ExportConfig<M>,
-    /// Files packed into `resources/` besides config.json (auv.fmu's controllers).
-    pub resources: fn(&ExportOptions) -> CliResult<Resources>,
-    /// See [`Registered::fit`].
-    #[cfg(feature = "simulate")]
-    pub fit: fn(&Loaded) -> Option<Fit>,
-    /// See [`Registered::wire`].
-    #[cfg(feature = "simulate")]
-    pub wire: fn(&Loaded, &FmuPaths, &mut System) -> Result<(), String>,
-}
-
-impl<M: Model> Registered for Entry<M> {
-    fn identifier(&self) -> &'static str {
-        M::INFO.identifier
-    }
-
-    fn crate_name(&self) -> &'static str {
-        self.crate_name
-    }
-
-    fn config_json(&self, opts: &ExportOptions) -> CliResult<serde_json::Value> {
-        serde_json::to_value((self.config)(opts)).map_err(|e| {
-            CliError::Failed(format!(
-                "{}.fmu: export configuration: {e}",
-                self.identifier()
-            ))
-        })
-    }
-
-    fn prepare(&self, opts: &ExportOptions, dirs: &[PathBuf]) -> CliResult<FmuFiles> {
-        let resources = (self.resources)(opts)?;
-        crate::export::prepare(
-            &(self.config)(opts),
-            &self.library(),
-            dirs,
-            resources,
-            opts.fmi,
+impl FmuPaths {
+    /// Every model's FMU as `shoal export` writes them into `dir` (`dir/field.fmu`, ...).
+    pub fn in_dir(dir: &Path) -> Self {
+        FmuPaths(
+            MODELS
+                .iter()
+                .map(|m| {
+                    (
+                        m.identifier().to_owned(),
+                        dir.join(format!("{}.fmu", m.identifier())),
+                    )
+                })
+                .collect(),
         )
     }
+}
 
-    fn interface_section(&self, out: &mut String, opts: &ExportOptions) -> CliResult<()> {
-        crate::interface::section(out, &(self.config)(opts))
-    }
-
-    #[cfg(feature = "simulate")]
-    fn fit(&self, loaded: &Loaded) -> Option<Fit> {
-        (self.fit)(loaded)
-    }
-
-    #[cfg(feature = "simulate")]
-    fn wire(&self, loaded: &Loaded, fmus: &FmuPaths, system: &mut System) -> Result<(), String> {
-        (self.wire)(loaded, fmus, system)
+#[cfg(feature = "simulate")]
+impl Loaded {
+    /// The components, connections and experiment of the scenario: each model of the
+    /// registry wires its own part, in registry order.
+    pub fn system(&self, fmus: &FmuPaths) -> Result<System, String> {
+        let s = &self.scenario;
+        let mut system = System {
+            components: Vec::new(),
+            connections: Vec::new(),
+            experiment: s.experiment.experiment(),
+            record: Vec::new(),
+            signals: Vec::new(),
+        };
+        for model in &MODELS {
+            model.wire(self, fmus, &mut system)?;
+        }
+        Ok(system)
     }
 }
 
@@ -146,14 +82,29 @@ pub fn identifiers() -> Vec<&'static str> {
     MODELS.iter().map(|m| m.identifier()).collect()
 }
 
-/// No resources besides config.json.
-fn no_resources(_: &ExportOptions) -> CliResult<Resources> {
-    Ok(Vec::new())
-}
-
 #[cfg(test)]
 mod tests {
     use super::MODELS;
+
+    #[test]
+    fn perfect_tracking_system_connects_flock_to_itself_and_the_field() {
+        use super::FmuPaths;
+        use crate::master::ParamValue;
+        use crate::scenario::tests::{MINIMAL, write};
+        let d = tempfile::tempdir().unwrap();
+        let p = write(d.path(), "s.toml", MINIMAL);
+        let l = crate::scenario::load(&p).unwrap();
+        let sys = l.system(&FmuPaths::in_dir(d.path())).unwrap();
+        assert_eq!(sys.components.len(), 2);
+        // Per agent: field -> flock 10, flock -> field x 3, flock -> flock x 3 and v 3.
+        assert_eq!(sys.connections.len(), 4 * 19);
+        let q0 = sys.components[1]
+            .params
+            .iter()
+            .find(|(n, _)| n == "agent[4].q0[3]")
+            .unwrap();
+        assert_eq!(q0.1, ParamValue::Real(l.positions[3][2]));
+    }
 
     /// The Makefile builds the crates of the root Cargo.toml's `fmu-crates`; shoal exports
     /// the registry's: they are the same list, in the same order.

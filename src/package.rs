@@ -248,3 +248,19 @@ pub fn write_fmu(dir: &Path, fmu: &FmuFiles) -> CliResult<PathBuf> {
     }
     Ok(target)
 }
+
+/// One FMU's files for `config`, checked but not written.
+pub(crate) fn prepare<M: Model>(
+    config: &ExportConfig<M>,
+    library: &str,
+    dirs: &[PathBuf],
+    resources: Vec<(String, Vec<u8>)>,
+    fmi: FmiVersion,
+) -> CliResult<FmuFiles> {
+    let id = M::INFO.identifier;
+    check_interrupt()?;
+    config
+        .declare()
+        .map_err(|e| CliError::Usage(format!("{id}.fmu: {e}")))?;
+    fmu_files(config, find_binary(library, dirs, fmi)?, resources, fmi)
+}

@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 use crate::master::ParamValue;
 use crate::toml_lines::TomlLines;
 
-pub use builder::{FmuPaths, connect};
+pub use builder::connect;
 pub use schema::{
     ExperimentCfg, FieldCfg, FieldKind, FlockCfg, HelixCfg, InitialCfg, Scenario, SourceCfg,
     VehicleModel, VehiclesCfg,
@@ -426,16 +426,16 @@ pub fn vehicle_name(i: usize, n: usize) -> String {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    pub(crate) fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
         let p = dir.join(name);
         std::fs::write(&p, text).unwrap();
         p
     }
 
-    const MINIMAL: &str = r#"
+    pub(crate) const MINIMAL: &str = r#"
 name = "t"
 agents = 4
 [experiment]
@@ -619,23 +619,6 @@ min_separation = 5.0
         }
         let other = write(d.path(), "o.toml", &MINIMAL.replace("seed = 3", "seed = 4"));
         assert_ne!(load(&other).unwrap().positions, a);
-    }
-
-    #[test]
-    fn perfect_tracking_system_connects_flock_to_itself_and_the_field() {
-        let d = tempfile::tempdir().unwrap();
-        let p = write(d.path(), "s.toml", MINIMAL);
-        let l = load(&p).unwrap();
-        let sys = l.system(&FmuPaths::in_dir(d.path())).unwrap();
-        assert_eq!(sys.components.len(), 2);
-        // Per agent: field -> flock 10, flock -> field x 3, flock -> flock x 3 and v 3.
-        assert_eq!(sys.connections.len(), 4 * 19);
-        let q0 = sys.components[1]
-            .params
-            .iter()
-            .find(|(n, _)| n == "agent[4].q0[3]")
-            .unwrap();
-        assert_eq!(q0.1, ParamValue::Real(l.positions[3][2]));
     }
 
     #[test]

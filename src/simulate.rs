@@ -11,8 +11,9 @@ use crate::error::{CliError, CliResult};
 use crate::interrupt;
 use crate::master::{self, Coupling, InitialInputs, Observer, Options, Outcome, Status};
 use crate::models;
+use crate::models::FmuPaths;
 use crate::results::{Recorder, Summary, SummaryFile};
-use crate::scenario::{self, FmuPaths, Loaded, VehicleModel};
+use crate::scenario::{self, Loaded, VehicleModel};
 use crate::swarm_geometry::groups;
 
 /// What `shoal simulate` was asked.

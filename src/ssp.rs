@@ -28,7 +28,8 @@ use crate::error::{CliError, CliResult};
 use crate::interrupt;
 use crate::master::fmu::{FmuFile, SetOp};
 use crate::models;
-use crate::scenario::{self, FmuPaths, VehicleModel};
+use crate::models::FmuPaths;
+use crate::scenario::{self, VehicleModel};
 
 /// Each FMU file's name in the archive, `resources/` and its file name; of two files that
 /// share a file name (`a/field.fmu`, `b/field.fmu`) the later, in the order the components

@@ -14,7 +14,8 @@ use shoal::master::{
     self, ComponentSpec, Connection, Coupling, Experiment, InitialInputs, Observer, Options,
     Signal, Status, StopToken, System, VarRef,
 };
-use shoal::scenario::{self, FmuPaths};
+use shoal::models::FmuPaths;
+use shoal::scenario;
 
 /// Exports field.fmu, flock.fmu and auv.fmu for `agents` agents into `dir`.
 fn export_fmus(dir: &Path, agents: usize) -> FmuPaths {

@@ -5,9 +5,9 @@ use std::path::Path;
 use fmu_auv::fmu::{AuvConfig, AuvFmu, CONTROLLER_FILE};
 use fmu_core::ExportConfig;
 
-use super::Entry;
+use super::entry::{Entry, Resources};
 use crate::error::{CliError, CliResult};
-use crate::export::ExportOptions;
+use crate::export_options::ExportOptions;
 
 /// auv.fmu.
 pub static AUV: Entry<AuvFmu> = Entry {
@@ -32,7 +32,7 @@ pub fn auv_config(opts: &ExportOptions) -> ExportConfig<AuvFmu> {
 }
 
 /// The controller file packed as `resources/controller.json`: `--controller`'s, or shoal's own.
-fn controllers(opts: &ExportOptions) -> CliResult<super::Resources> {
+fn controllers(opts: &ExportOptions) -> CliResult<Resources> {
     let controller = match &opts.controller {
         Some(path) => read_controller(path)?,
         None => default_controllers()?,
@@ -78,12 +78,14 @@ pub fn default_controllers() -> CliResult<Vec<u8>> {
 mod scenario {
     use super::*;
     use crate::master::{ComponentSpec, ParamValue, System, VarRef};
-    use crate::models::FIELD_ID;
-    use crate::models::FLOCK_ID;
-    use crate::models::Fit;
-    use crate::scenario::{FmuPaths, Loaded, VehicleModel, connect};
+    use crate::models::entry::{Fit, FmuPaths};
+    use crate::scenario::{Loaded, VehicleModel, connect};
     use fmu_auv::fmu::VarNames;
     use fmu_auv::vehicle::ModelKind;
+
+    // The other models' identifiers, as their crates declare them.
+    const FIELD_ID: &str = <fmu_field::FieldFmu as fmu_core::Model>::INFO.identifier;
+    const FLOCK_ID: &str = <fmu_flock::FlockFmu as fmu_core::Model>::INFO.identifier;
 
     /// The first vehicle stands for all: they share one FMU and its configuration.
     pub(super) fn fit(loaded: &Loaded) -> Option<Fit> {

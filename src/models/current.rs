@@ -4,8 +4,8 @@
 use fmu_core::ExportConfig;
 use fmu_current::{CurrentConfig, CurrentFmu};
 
-use super::{Entry, no_resources};
-use crate::export::ExportOptions;
+use super::entry::{Entry, no_resources};
+use crate::export_options::ExportOptions;
 
 /// current.fmu.
 pub static CURRENT: Entry<CurrentFmu> = Entry {
@@ -31,67 +31,15 @@ fn current_config(opts: &ExportOptions) -> ExportConfig<CurrentFmu> {
     }
 }
 
-#[cfg(feature = "simulate")]
-pub use scenario::CurrentCfg;
-
-/// The scenario side: the `[current]` table, the fit check and the wiring.
+/// The scenario side: the fit check and the wiring of a scenario's `[current]`.
 #[cfg(feature = "simulate")]
 mod scenario {
-    use std::collections::BTreeMap;
-
     use fmu_current::fmu::VarNames;
-    use fmu_current::{Current, CurrentKind};
-    use serde::Deserialize;
 
     use super::*;
     use crate::master::{ComponentSpec, ParamValue, System};
-    use crate::models::Fit;
-    use crate::scenario::{FmuPaths, Loaded, VehicleModel, connect};
-
-    /// A scenario's `[current]`: the water the vehicles move in (absent keys keep current.fmu's
-    /// start values: no current, an M2 tide of zero amplitude).
-    #[derive(Debug, Clone, Default, Deserialize)]
-    #[serde(deny_unknown_fields)]
-    pub struct CurrentCfg {
-        /// `uniform` (steady) or `tidal`.
-        pub kind: Option<CurrentKind>,
-        /// Mean current at depth 0 (m/s, NED).
-        pub velocity: Option<[f64; 3]>,
-        /// Growth of each component per metre of depth (1/s).
-        pub shear: Option<[f64; 3]>,
-        /// The tide (`kind = "tidal"`).
-        #[serde(default)]
-        pub tide: TideCfg,
-        /// Any other parameter of current.fmu by its variable name.
-        #[serde(default)]
-        pub set: BTreeMap<String, toml::Value>,
-    }
-
-    /// `[current.tide]`.
-    #[derive(Debug, Clone, Default, Deserialize)]
-    #[serde(deny_unknown_fields)]
-    pub struct TideCfg {
-        /// Amplitude of each NED component (m/s).
-        pub amplitude: Option<[f64; 3]>,
-        /// Period (s), > 0.
-        pub period: Option<f64>,
-        /// Phase at t = 0 (rad).
-        pub phase: Option<f64>,
-    }
-
-    impl CurrentCfg {
-        /// The current as current.fmu's parameters.
-        pub fn current(&self) -> Current {
-            let mut c = Current::default();
-            c.kind = self.kind.unwrap_or(c.kind);
-            c.velocity = self.velocity.unwrap_or(c.velocity);
-            c.shear = self.shear.unwrap_or(c.shear);
-            c.tide.amplitude = self.tide.amplitude.unwrap_or(c.tide.amplitude);
-            c.tide.period = self.tide.period.unwrap_or(c.tide.period);
-            c.tide.phase = self.tide.phase.unwrap_or(c.tide.phase);
-            c
-        }
-    }
+    use crate::models::entry::{Fit, FmuPaths};
+    use crate::scenario::{Loaded, VehicleModel, connect};
 
     pub(super) fn fit(loaded: &Loaded) -> Option<Fit> {
         loaded.scenario.current.as_ref().map(|_| Fit {

@@ -3,8 +3,8 @@
 use fmu_field::fmu::VarNames;
 use fmu_field::{FieldConfig, FieldFmu};
 
-use super::{Entry, no_resources};
-use crate::export::ExportOptions;
+use super::entry::{Entry, no_resources};
+use crate::export_options::ExportOptions;
 use fmu_core::ExportConfig;
 
 /// field.fmu.
@@ -44,8 +44,8 @@ pub const FIELD_ID: &str = <FieldFmu as fmu_core::Model>::INFO.identifier;
 mod scenario {
     use super::*;
     use crate::master::{ComponentSpec, ParamValue, System};
-    use crate::models::Fit;
-    use crate::scenario::{FmuPaths, Loaded};
+    use crate::models::entry::{Fit, FmuPaths};
+    use crate::scenario::Loaded;
     use fmu_field::FieldKind;
 
     pub(super) fn fit(loaded: &Loaded) -> Option<Fit> {

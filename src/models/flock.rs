@@ -3,8 +3,8 @@
 use fmu_core::ExportConfig;
 use fmu_flock::{FlockConfig, FlockFmu};
 
-use super::{Entry, no_resources};
-use crate::export::ExportOptions;
+use super::entry::{Entry, no_resources};
+use crate::export_options::ExportOptions;
 
 /// flock.fmu.
 pub static FLOCK: Entry<FlockFmu> = Entry {
@@ -37,10 +37,12 @@ pub fn flock_config(opts: &ExportOptions) -> ExportConfig<FlockFmu> {
 mod scenario {
     use super::*;
     use crate::master::{ComponentSpec, ParamValue, System, VarRef};
-    use crate::models::FIELD_ID;
-    use crate::models::Fit;
-    use crate::scenario::{FmuPaths, Loaded, connect};
+    use crate::models::entry::{Fit, FmuPaths};
+    use crate::scenario::{Loaded, connect};
     use fmu_flock::fmu::VarNames;
+
+    // field.fmu's identifier, as its crate declares it.
+    const FIELD_ID: &str = <fmu_field::FieldFmu as fmu_core::Model>::INFO.identifier;
 
     pub(super) fn fit(loaded: &Loaded) -> Option<Fit> {
         loaded.scenario.flock.as_ref().map(|_| Fit {

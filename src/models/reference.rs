@@ -4,8 +4,8 @@
 use fmu_core::ExportConfig;
 use fmu_reference::{ReferenceConfig, ReferenceFmu};
 
-use super::{Entry, no_resources};
-use crate::export::ExportOptions;
+use super::entry::{Entry, no_resources};
+use crate::export_options::ExportOptions;
 
 /// reference.fmu.
 pub static REFERENCE: Entry<ReferenceFmu> = Entry {
@@ -35,8 +35,8 @@ fn reference_config(opts: &ExportOptions) -> ExportConfig<ReferenceFmu> {
 mod scenario {
     use super::*;
     use crate::master::{ComponentSpec, ParamValue, System, VarRef};
-    use crate::models::Fit;
-    use crate::scenario::{FmuPaths, Loaded, connect};
+    use crate::models::entry::{Fit, FmuPaths};
+    use crate::scenario::{Loaded, connect};
     use fmu_reference::fmu::VarNames;
 
     pub(super) fn fit(loaded: &Loaded) -> Option<Fit> {

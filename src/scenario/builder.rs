@@ -3,48 +3,12 @@
 //! field it describes as fmu-field models it.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use crate::export::ExportOptions;
-use crate::master::{Connection, Coupling, InitialInputs, ParamValue, System, VarRef};
-use crate::models;
+use crate::master::{Connection, Coupling, InitialInputs, ParamValue, VarRef};
 
 use super::{HelixCfg, Loaded, VehicleModel, param, vehicle_name};
-
-/// Where the FMUs of a system are, by model identifier.
-#[derive(Debug, Clone, Default)]
-pub struct FmuPaths(BTreeMap<String, PathBuf>);
-
-impl FmuPaths {
-    /// Every model's FMU as `shoal export` writes them into `dir` (`dir/field.fmu`, ...).
-    pub fn in_dir(dir: &Path) -> Self {
-        FmuPaths(
-            models::MODELS
-                .iter()
-                .map(|m| {
-                    (
-                        m.identifier().to_owned(),
-                        dir.join(format!("{}.fmu", m.identifier())),
-                    )
-                })
-                .collect(),
-        )
-    }
-
-    /// The same, with the FMU of `identifier` at `path` instead.
-    pub fn with(mut self, identifier: &str, path: PathBuf) -> Self {
-        self.0.insert(identifier.to_owned(), path);
-        self
-    }
-
-    /// The FMU of the model `identifier` (`dir/identifier.fmu` for a model of no folder).
-    pub fn get(&self, identifier: &str) -> PathBuf {
-        self.0
-            .get(identifier)
-            .cloned()
-            .unwrap_or_else(|| PathBuf::from(format!("{identifier}.fmu")))
-    }
-}
 
 /// A connection from `a.av` to `b.bv`.
 pub fn connect(a: &str, av: String, b: &str, bv: String) -> Connection {
@@ -99,7 +63,9 @@ impl Loaded {
         {
             let coupling = fmu_flock::fmu::VarNames::declared().coupling.scalar();
             starts.insert(
-                models::FLOCK_ID.to_string(),
+                <fmu_flock::FlockFmu as fmu_core::Model>::INFO
+                    .identifier
+                    .to_string(),
                 BTreeMap::from([(coupling.to_string(), serde_json::Value::String(c.clone()))]),
             );
         }
@@ -135,23 +101,6 @@ impl Loaded {
             ));
         }
         Ok(())
-    }
-
-    /// The components, connections and experiment of the scenario: each model of the
-    /// registry wires its own part, in registry order.
-    pub fn system(&self, fmus: &FmuPaths) -> Result<System, String> {
-        let s = &self.scenario;
-        let mut system = System {
-            components: Vec::new(),
-            connections: Vec::new(),
-            experiment: s.experiment.experiment(),
-            record: Vec::new(),
-            signals: Vec::new(),
-        };
-        for model in &models::MODELS {
-            model.wire(self, fmus, &mut system)?;
-        }
-        Ok(system)
     }
 
     /// The scenario's field as fmu-field models it (what field.fmu computes with these

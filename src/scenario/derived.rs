@@ -4,6 +4,9 @@
 
 use super::{FlockCfg, Loaded, VehicleModel};
 
+/// flock.fmu's identifier, the prefix of its columns.
+const FLOCK_ID: &str = <fmu_flock::FlockFmu as fmu_core::Model>::INFO.identifier;
+
 impl Loaded {
     /// The sources at time t (the drifting ones moved), as fmu-field places them.
     pub fn sources_at(&self, t: f64) -> Vec<[f64; 3]> {
@@ -15,13 +18,15 @@ impl Loaded {
     /// Column names of agent i's position.
     pub fn position_columns(&self) -> Vec<[String; 3]> {
         let names = self.vehicle_names();
+        let q = fmu_flock::fmu::VarNames::declared();
+        let v = fmu_auv::fmu::VarNames::declared();
         (0..self.scenario.agents)
             .map(|i| {
                 let col = |k: usize| {
                     if self.scenario.vehicles.model == VehicleModel::Perfect {
-                        format!("flock.agent[{}].q_ref[{k}]", i + 1)
+                        format!("{}.{}", FLOCK_ID, q.q_ref.at(&[i + 1, k]))
                     } else {
-                        format!("{}.x[{k}]", names[i])
+                        format!("{}.{}", names[i], v.x.at(&[k]))
                     }
                 };
                 [col(1), col(2), col(3)]

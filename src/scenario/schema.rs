@@ -3,10 +3,11 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
+use fmu_current::{Current, CurrentKind};
 use serde::Deserialize;
 
-use crate::export::FmiVersion;
 use crate::master::{Coupling, Experiment, InitialInputs};
+use crate::package::FmiVersion;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -35,7 +36,7 @@ pub struct Scenario {
     /// The helix reference for a single vehicle (instead of field + flock).
     pub helix: Option<HelixCfg>,
     /// The ocean current around the vehicles (current.fmu); absent: still water.
-    pub current: Option<crate::models::CurrentCfg>,
+    pub current: Option<CurrentCfg>,
     /// How `shoal simulate` exports the scenario's FMUs (`[export]`); absent: FMI 2.0.
     #[serde(default)]
     pub export: ExportCfg,
@@ -273,5 +274,50 @@ impl HelixCfg {
             phase: self.phase,
             climb: self.climb,
         }
+    }
+}
+
+/// A scenario's `[current]`: the water the vehicles move in (absent keys keep current.fmu's
+/// start values: no current, an M2 tide of zero amplitude).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CurrentCfg {
+    /// `uniform` (steady) or `tidal`.
+    pub kind: Option<CurrentKind>,
+    /// Mean current at depth 0 (m/s, NED).
+    pub velocity: Option<[f64; 3]>,
+    /// Growth of each component per metre of depth (1/s).
+    pub shear: Option<[f64; 3]>,
+    /// The tide (`kind = "tidal"`).
+    #[serde(default)]
+    pub tide: TideCfg,
+    /// Any other parameter of current.fmu by its variable name.
+    #[serde(default)]
+    pub set: BTreeMap<String, toml::Value>,
+}
+
+/// `[current.tide]`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TideCfg {
+    /// Amplitude of each NED component (m/s).
+    pub amplitude: Option<[f64; 3]>,
+    /// Period (s), > 0.
+    pub period: Option<f64>,
+    /// Phase at t = 0 (rad).
+    pub phase: Option<f64>,
+}
+
+impl CurrentCfg {
+    /// The current as current.fmu's parameters.
+    pub fn current(&self) -> Current {
+        let mut c = Current::default();
+        c.kind = self.kind.unwrap_or(c.kind);
+        c.velocity = self.velocity.unwrap_or(c.velocity);
+        c.shear = self.shear.unwrap_or(c.shear);
+        c.tide.amplitude = self.tide.amplitude.unwrap_or(c.tide.amplitude);
+        c.tide.period = self.tide.period.unwrap_or(c.tide.period);
+        c.tide.phase = self.tide.phase.unwrap_or(c.tide.phase);
+        c
     }
 }

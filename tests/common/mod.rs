@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use shoal::export::{ExportOptions, FmiVersion, export};
-use shoal::scenario::FmuPaths;
+use shoal::models::FmuPaths;
 
 /// The FMU shared libraries (`make fmus`): SHOAL_FMU_BINARIES, as the Makefile exports it, or
 /// target/fmu/release.

@@ -1,0 +1,34 @@
+//! What an export writes (`shoal export`'s options, a scenario's export): the input of every
+//! model's export configuration in the registry (src/models.rs).
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use crate::package::FmiVersion;
+use fmu_field::FieldKind;
+
+/// What to export. As JSON (`shoal export --for SCENARIO --describe`) without the folders:
+/// what makes two exports the same.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ExportOptions {
+    /// Output folder (created if missing).
+    #[serde(skip)]
+    pub out: PathBuf,
+    /// Number of agents N: query points of field.fmu, agents of flock.fmu.
+    pub agents: usize,
+    /// Default kind of field.fmu (its `kind` start value); None keeps the FMU's (quadratic).
+    pub field_kind: Option<FieldKind>,
+    /// Number of Gaussian sources in field.fmu.
+    pub sources: usize,
+    /// 3, or 2 for the planar scenario (flock.fmu ignores z).
+    pub dim: usize,
+    /// Start overrides per FMU identifier: `field` -> name -> value.
+    pub starts: BTreeMap<String, BTreeMap<String, serde_json::Value>>,
+    /// Folder holding the FMU shared libraries; None: the default folders beside shoal.
+    #[serde(skip)]
+    pub binaries: Option<PathBuf>,
+    /// Gridded LPV controller file for auv.fmu (the reference file's JSON layout).
+    pub controller: Option<PathBuf>,
+    /// The standard of the FMUs (`--fmi 2|3`).
+    pub fmi: FmiVersion,
+}
