@@ -140,7 +140,7 @@ pub enum FmuError {
         /// Time of the communication point (s).
         t: f64,
         /// The panic's message.
-        panic: String,
+        panic: fmu_core::Panic,
     },
     /// The vehicle state is no longer finite after a step.
     #[error("the vehicle state is no longer finite at t = {t} s (a diverging controller?)")]

@@ -56,7 +56,7 @@ struct Fmu {
 }
 
 impl Fmu {
-    fn new(tag: &str, controller: &str) -> Result<Self, String> {
+    fn new(tag: &str, controller: &str) -> Result<Self, fmu_core::instance::InstanceError> {
         let (t, g) = table();
         let uri = resources(tag, controller);
         Ok(Fmu {
@@ -235,6 +235,12 @@ fn malformed_controller_fails_instantiation_naming_matrix_and_point() {
     let err = Fmu::new("bad", &doc.to_string())
         .err()
         .expect("must be refused");
+    // The model's own refusal of its controllers, with the key and the value.
+    assert!(
+        matches!(err, fmu_core::instance::InstanceError::Load { .. }),
+        "{err:?}"
+    );
+    let err = err.to_string();
     assert!(
         err.contains("outer.points[17].C[1]: has 2 entries") && err.contains("#17"),
         "{err}"
@@ -244,6 +250,12 @@ fn malformed_controller_fails_instantiation_naming_matrix_and_point() {
     let err = Fmu::new("bad2", &doc.to_string())
         .err()
         .expect("must be refused");
+    // The model's own refusal of its controllers, with the key and the value.
+    assert!(
+        matches!(err, fmu_core::instance::InstanceError::Load { .. }),
+        "{err:?}"
+    );
+    let err = err.to_string();
     assert!(
         err.contains("inner.points[3].A[2][5]: ") && err.contains("\"Infinity\""),
         "{err}"

@@ -115,7 +115,7 @@ pub unsafe fn instantiate<M: Model>(
     });
     match built {
         Ok(Ok(instance)) => Slave::into_raw(Sink::Fmi2(callbacks), instance),
-        Ok(Err(message)) => fail(&cname, message),
+        Ok(Err(e)) => fail(&cname, e.to_string()),
         Err(message) => fail(&cname, format!("the model panicked: {message}")),
     }
 }

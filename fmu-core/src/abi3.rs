@@ -306,7 +306,7 @@ pub unsafe fn set_direct<M: Model, T: Scalar>(
     nvr: usize,
     values: *const T,
     n_values: usize,
-    check: fn(&Block, &Table, &T) -> Result<(), String>,
+    check: fn(&Block, &Table, &T) -> Result<(), table::ValueError>,
 ) -> Fmi3Status {
     let f = Func::Fmi3(func);
     // SAFETY: per contract.

@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use crate::model::Model;
-use crate::table::Table;
+use crate::table::{Table, TableError};
 
 /// What an export fixes for model `M`: its configuration and parameter start overrides, stored in `resources/config.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -31,7 +31,7 @@ impl<M: Model> Default for ExportConfig<M> {
 
 impl<M: Model> ExportConfig<M> {
     /// Declares the model's table and applies the start overrides.
-    pub fn declare(&self) -> Result<(Table, M), String> {
+    pub fn declare(&self) -> Result<(Table, M), TableError> {
         let mut table = Table::new();
         let model = M::declare(&self.model, &mut table);
         for (name, value) in &self.start {

@@ -7,12 +7,12 @@ use model_description::{Causality, Initial};
 
 use crate::config::ExportConfig;
 use crate::model::Model;
-use crate::table::{Kind, Table};
+use crate::table::{Kind, Table, TableError};
 
 /// The table of `M` for `config`, and the model description written from it.
 pub fn model_description<M: Model>(
     config: &ExportConfig<M>,
-) -> Result<(md::ModelDescription, Table), String> {
+) -> Result<(md::ModelDescription, Table), TableError> {
     let (table, _) = config.declare()?;
     Ok((describe::<M>(config, &table)?, table))
 }
@@ -21,7 +21,7 @@ pub fn model_description<M: Model>(
 pub fn describe<M: Model>(
     config: &ExportConfig<M>,
     table: &Table,
-) -> Result<md::ModelDescription, String> {
+) -> Result<md::ModelDescription, TableError> {
     let info = M::INFO;
     let mut variables = Vec::with_capacity(table.variable_count() as usize);
     let mut units = BTreeSet::new();
@@ -42,10 +42,10 @@ pub fn describe<M: Model>(
                 } => {
                     if let Some(u) = unit {
                         if !crate::units::is_known(u) {
-                            return Err(format!(
-                                "variable {}: unit {u:?} is not in fmu-core's unit catalogue",
-                                block.name(j)
-                            ));
+                            return Err(TableError::UnknownUnit {
+                                variable: block.name(j),
+                                unit: (*u).into(),
+                            });
                         }
                         units.insert(*u);
                     }

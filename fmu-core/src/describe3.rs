@@ -16,17 +16,16 @@ use model_description::{Causality, Initial, Variability};
 use crate::config::ExportConfig;
 use crate::fmi3::{TIME, time_value_reference};
 use crate::model::Model;
-use crate::table::{Block, Kind, Table};
+use crate::table::{Block, Kind, Table, TableError};
 
 /// The FMI 3.0 name of a block ([`crate::fmi3::variable_name`]), refused if a `{}` is left
 /// (a placeholder outside brackets would make names collide or lose their axis).
-pub fn array_name(block: &Block) -> Result<String, String> {
+pub fn array_name(block: &Block) -> Result<String, TableError> {
     let name = crate::fmi3::variable_name(block);
     if name.contains("{}") {
-        return Err(format!(
-            "variable pattern {:?}: an FMI 3.0 array name needs every {{}} inside [{{}}]",
-            block.pattern
-        ));
+        return Err(TableError::ArrayName {
+            pattern: block.pattern.clone(),
+        });
     }
     Ok(name)
 }
@@ -34,7 +33,7 @@ pub fn array_name(block: &Block) -> Result<String, String> {
 /// The table of `M` for `config`, and its FMI 3.0 model description.
 pub fn model_description3<M: Model>(
     config: &ExportConfig<M>,
-) -> Result<(md3::ModelDescription, Table), String> {
+) -> Result<(md3::ModelDescription, Table), TableError> {
     let (table, _) = config.declare()?;
     Ok((describe3::<M>(config, &table)?, table))
 }
@@ -43,7 +42,7 @@ pub fn model_description3<M: Model>(
 pub fn describe3<M: Model>(
     config: &ExportConfig<M>,
     table: &Table,
-) -> Result<md3::ModelDescription, String> {
+) -> Result<md3::ModelDescription, TableError> {
     let info = M::INFO;
     table.check_dependencies()?;
     let mut names: BTreeMap<String, &str> = BTreeMap::new();
@@ -71,10 +70,11 @@ pub fn describe3<M: Model>(
         }
         let name = array_name(block)?;
         if let Some(other) = names.insert(name.clone(), &block.pattern) {
-            return Err(format!(
-                "variable pattern {:?}: its FMI 3.0 name {name:?} is also that of {other}",
-                block.pattern
-            ));
+            return Err(TableError::SameName {
+                pattern: block.pattern.clone(),
+                name,
+                other: other.to_owned(),
+            });
         }
         let dimensions: Vec<md3::Dimension> = block
             .shape
@@ -118,9 +118,10 @@ pub fn describe3<M: Model>(
             } => {
                 if let Some(u) = unit {
                     if !crate::units::is_known(u) {
-                        return Err(format!(
-                            "variable {name}: unit {u:?} is not in fmu-core's unit catalogue"
-                        ));
+                        return Err(TableError::UnknownUnit {
+                            variable: name,
+                            unit: (*u).into(),
+                        });
                     }
                     units.insert(*u);
                 }

@@ -135,7 +135,7 @@ pub(crate) unsafe fn call<M: Model>(
     };
     let status = match quiet_panic::catch(|| f(&mut s.instance)) {
         Ok(Ok(status) | Err(status)) => status,
-        Err(message) => s.instance.fatal(func, &message),
+        Err(panic) => s.instance.fatal(func, &panic.to_string()),
     };
     for (level, message) in s.instance.drain_log() {
         // SAFETY: callbacks were checked at instantiation.

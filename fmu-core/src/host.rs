@@ -102,19 +102,46 @@ impl StringFunction {
     }
 }
 
+/// Why [`string_function`] could not call a library's function.
+#[derive(Debug, thiserror::Error)]
+pub enum HostError {
+    /// The library is not loaded in this process.
+    #[error("{} is not loaded: {source}", library.display())]
+    NotLoaded {
+        /// The library's path.
+        library: std::path::PathBuf,
+        /// The loader's reason.
+        source: libloading::Error,
+    },
+    /// The library exports no such function.
+    #[error("{function}: {source}")]
+    NoFunction {
+        /// The function's name.
+        function: &'static str,
+        /// The loader's reason.
+        source: libloading::Error,
+    },
+}
+
 /// What `f` of the FMU library at `library` returns, copied (`None`: NULL; not UTF-8: lossy).
 /// The library must be loaded already (by rust-fmi, with this very path): it is not loaded a
 /// second time, so none of its initialisers runs again.
-pub fn string_function(library: &Path, f: StringFunction) -> Result<Option<String>, String> {
+pub fn string_function(library: &Path, f: StringFunction) -> Result<Option<String>, HostError> {
     use libloading::os::unix::{Library, Symbol};
     // SAFETY: RTLD_NOLOAD only looks the loaded library up: no code of it runs.
     let lib = unsafe { Library::open(Some(library), libc::RTLD_LAZY | libc::RTLD_NOLOAD) }
-        .map_err(|e| format!("{} is not loaded: {e}", library.display()))?;
+        .map_err(|source| HostError::NotLoaded {
+            library: library.to_owned(),
+            source,
+        })?;
     let name = format!("{}\0", f.name());
     // SAFETY: the FMI headers declare these functions `const char* f(void)`; an FMU that
     // exports the name with another type breaks the standard the whole import relies on.
-    let func: Symbol<unsafe extern "C" fn() -> *const c_char> =
-        unsafe { lib.get(name.as_bytes()) }.map_err(|e| format!("{}: {e}", f.name()))?;
+    let func: Symbol<unsafe extern "C" fn() -> *const c_char> = unsafe { lib.get(name.as_bytes()) }
+        .map_err(|source| HostError::NoFunction {
+            function: f.name(),
+            source,
+        })?;
     // SAFETY: as above; what it returns is NULL or a string that lives with the library,
     // which `lib` keeps loaded until the copy is made.
     let text = unsafe {
@@ -190,6 +217,13 @@ mod tests {
             StringFunction::Fmi3GetVersion,
         )
         .unwrap_err();
-        assert!(e.starts_with("/nonexistent/grid.so is not loaded"), "{e}");
+        assert!(
+            matches!(&e, HostError::NotLoaded { library, .. } if library == Path::new("/nonexistent/grid.so"))
+        );
+        assert!(
+            e.to_string()
+                .starts_with("/nonexistent/grid.so is not loaded"),
+            "{e}"
+        );
     }
 }

@@ -11,11 +11,73 @@ use model_description::{Causality, Variability};
 use crate::config::ExportConfig;
 use crate::fmi3::{self, Fmi3Type};
 use crate::log::{Filter, Level};
+use crate::model::ResourceError;
 use crate::model::{Context, Model, Resources};
 use crate::snapshot::{Core, Snapshot};
+use crate::state_format::StateError;
 use crate::states::{Handle, Registry};
 use crate::status::{Func, Lifecycle, Standard, Status};
-use crate::table::{Block, Scalar, Storage, Table, Values, check_integer, check_real};
+use crate::table::{
+    Block, Scalar, Storage, Table, TableError, ValueError, Values, check_integer, check_real,
+};
+
+/// Why `fmi2Instantiate` or `fmi3InstantiateCoSimulation` refuses: the resource location, the
+/// configuration file, or a GUID of another export, with the values compared.
+#[derive(Debug, thiserror::Error)]
+pub enum InstanceError {
+    /// The resource location or a resource file.
+    #[error(transparent)]
+    Resource(#[from] ResourceError),
+    /// `resources/config.json` is not a configuration of this model.
+    #[error("resources/{}: {source}", crate::resources::CONFIG_FILE)]
+    Config {
+        /// The parser's reason, with the line and column.
+        source: serde_json::Error,
+    },
+    /// A start value of `resources/config.json` the table refuses.
+    #[error("resources/{}: {source}", crate::resources::CONFIG_FILE)]
+    Declare {
+        /// The start value's variable and why.
+        #[from]
+        source: TableError,
+    },
+    /// No resource location, and a GUID that is not the default configuration's.
+    #[error(
+        "{guid_name} mismatch: {location_arg} is NULL, so this binary assumed its default configuration {config} ({guid_name} {expected}), but the importer passed {passed}: pass the FMU's resources location"
+    )]
+    DefaultGuid {
+        /// `GUID` or `instantiationToken`.
+        guid_name: &'static str,
+        /// `fmuResourceLocation` or `resourcePath`.
+        location_arg: &'static str,
+        /// The default configuration, as JSON.
+        config: String,
+        /// Its GUID.
+        expected: String,
+        /// The importer's.
+        passed: String,
+    },
+    /// A GUID that is not the configuration's.
+    #[error(
+        "{guid_name} mismatch: the importer passed {passed}, but this binary with configuration {config} expects {expected} (is modelDescription.xml from another export?)"
+    )]
+    Guid {
+        /// `GUID` or `instantiationToken`.
+        guid_name: &'static str,
+        /// The configuration, as JSON.
+        config: String,
+        /// Its GUID.
+        expected: String,
+        /// The importer's.
+        passed: String,
+    },
+    /// The model could not load its resources.
+    #[error("{message}")]
+    Load {
+        /// The model's message.
+        message: String,
+    },
+}
 
 /// What an FMI 3.0 value reference names.
 #[derive(Debug, Clone, Copy)]
@@ -66,7 +128,7 @@ impl<M: Model> Instance<M> {
         guid: &str,
         resource_location: Option<&str>,
         logging_on: bool,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, InstanceError> {
         let dir = match resource_location {
             Some(uri) => Some(crate::resources::uri_to_path(uri)?),
             None => None,
@@ -81,7 +143,7 @@ impl<M: Model> Instance<M> {
         instantiation_token: &str,
         resource_path: Option<&str>,
         logging_on: bool,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, InstanceError> {
         let dir = resource_path.map(PathBuf::from);
         Self::open(name, instantiation_token, dir, logging_on, Standard::Fmi3)
     }
@@ -92,7 +154,7 @@ impl<M: Model> Instance<M> {
         dir: Option<PathBuf>,
         logging_on: bool,
         standard: Standard,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, InstanceError> {
         let (location_arg, guid_name) = match standard {
             Standard::Fmi2 => ("fmuResourceLocation", "GUID"),
             Standard::Fmi3 => ("resourcePath", "instantiationToken"),
@@ -100,31 +162,33 @@ impl<M: Model> Instance<M> {
         let resources = Resources { dir };
         let config: ExportConfig<M> = match resources.dir() {
             Some(_) => {
-                let bytes = resources
-                    .read(crate::resources::CONFIG_FILE)
-                    .map_err(|e| e.to_string())?;
-                serde_json::from_slice(&bytes)
-                    .map_err(|e| format!("resources/{}: {e}", crate::resources::CONFIG_FILE))?
+                let bytes = resources.read(crate::resources::CONFIG_FILE)?;
+                serde_json::from_slice(&bytes).map_err(|source| InstanceError::Config { source })?
             }
             None => ExportConfig::default(),
         };
-        let (table, mut model) = config
-            .declare()
-            .map_err(|e| format!("resources/{}: {e}", crate::resources::CONFIG_FILE))?;
+        let (table, mut model) = config.declare()?;
         let expected = crate::guid::guid::<M>(&config, &table);
         if guid != expected && resources.dir().is_none() {
-            return Err(format!(
-                "{guid_name} mismatch: {location_arg} is NULL, so this binary assumed its default configuration {} ({guid_name} {expected}), but the importer passed {guid}: pass the FMU's resources location",
-                serde_json::to_string(&config).unwrap_or_default()
-            ));
+            return Err(InstanceError::DefaultGuid {
+                guid_name,
+                location_arg,
+                config: serde_json::to_string(&config).unwrap_or_default(),
+                expected,
+                passed: guid.to_owned(),
+            });
         }
         if guid != expected {
-            return Err(format!(
-                "{guid_name} mismatch: the importer passed {guid}, but this binary with configuration {} expects {expected} (is modelDescription.xml from another export?)",
-                serde_json::to_string(&config).unwrap_or_default()
-            ));
+            return Err(InstanceError::Guid {
+                guid_name,
+                config: serde_json::to_string(&config).unwrap_or_default(),
+                expected,
+                passed: guid.to_owned(),
+            });
         }
-        model.load(&resources).map_err(|e| e.to_string())?;
+        model.load(&resources).map_err(|e| InstanceError::Load {
+            message: e.to_string(),
+        })?;
         let core = Core {
             lifecycle: Lifecycle::Instantiated,
             time: 0.0,
@@ -322,7 +386,7 @@ impl<M: Model> Instance<M> {
         self.enter(Func::SetDebugLogging)?;
         match self.filter.set(on, categories) {
             Ok(()) => Ok(Status::Ok),
-            Err(e) => Err(self.fail(Func::SetDebugLogging, e)),
+            Err(e) => Err(self.fail(Func::SetDebugLogging, e.to_string())),
         }
     }
 
@@ -501,7 +565,7 @@ impl<M: Model> Instance<M> {
         storage: Storage,
         vrs: &[u32],
         values: &[T],
-        check: impl Fn(&Block, &Table, &T) -> Result<(), String>,
+        check: impl Fn(&Block, &Table, &T) -> Result<(), ValueError>,
     ) -> CallResult<Status> {
         self.enter(func)?;
         for (&vr, value) in vrs.iter().zip(values) {
@@ -524,7 +588,7 @@ impl<M: Model> Instance<M> {
         b: usize,
         j: usize,
         value: &T,
-        check: &impl Fn(&Block, &Table, &T) -> Result<(), String>,
+        check: &impl Fn(&Block, &Table, &T) -> Result<(), ValueError>,
     ) -> CallResult<()> {
         let state = self.core.lifecycle;
         let block = &self.table.blocks[b];
@@ -706,7 +770,7 @@ impl<M: Model> Instance<M> {
         ty: Fmi3Type,
         vrs: &[u32],
         values: &[T],
-        check: impl Fn(&Block, &Table, &T) -> Result<(), String>,
+        check: impl Fn(&Block, &Table, &T) -> Result<(), ValueError>,
     ) -> CallResult<Status> {
         self.enter(func)?;
         self.check_arrays(func, ty, vrs, values.len())?;
@@ -825,7 +889,7 @@ impl<M: Model> Instance<M> {
         }
         match crate::state_format::encode(&snapshot.guid, &snapshot.core) {
             Ok(bytes) => Ok(bytes),
-            Err(e) => Err(self.fail(func, e)),
+            Err(e) => Err(self.fail(func, e.to_string())),
         }
     }
 
@@ -844,21 +908,20 @@ impl<M: Model> Instance<M> {
                 instance: self.id,
                 core,
             }),
-            Err(e) => Err(self.fail(f, e)),
+            Err(e) => Err(self.fail(f, e.to_string())),
         }
     }
 
     /// A decoded state's core, with this instance's handles, if everything in it is in range.
-    fn admit(&self, mut core: Core<M>) -> Result<Core<M>, String> {
+    fn admit(&self, mut core: Core<M>) -> Result<Core<M>, StateError> {
         // Only a state this standard's GetFMUState could have taken: never one in Fatal (where
         // nothing but FreeInstance works, not even Reset), nor for FMI 2.0 one in Error.
         let get = self.func(Func::GetFMUstate);
         if !get.allowed_in(core.lifecycle) {
-            return Err(format!(
-                "the FMU state is in state {}, where {} is refused: it was not taken from an instance (corrupted or crafted)",
-                core.lifecycle.name(self.standard),
-                get.c_name()
-            ));
+            return Err(StateError::Lifecycle {
+                state: core.lifecycle.name(self.standard),
+                get: get.c_name(),
+            });
         }
         core.model.rebind(&self.core.model);
         let (have, want) = (&core.values, &self.initial.values);
@@ -871,17 +934,16 @@ impl<M: Model> Instance<M> {
             ]
         };
         if lengths(have) != lengths(want) {
-            return Err(format!(
-                "the FMU state holds {:?} (Real, Integer, Boolean, String) values, this FMU has {:?}",
-                lengths(have),
-                lengths(want)
-            ));
+            return Err(StateError::Counts {
+                theirs: lengths(have),
+                ours: lengths(want),
+            });
         }
         if !core.time.is_finite() || core.stop_time.is_some_and(|t| !t.is_finite()) {
-            return Err(format!(
-                "the FMU state's time {} s or stop time {:?} s is not finite",
-                core.time, core.stop_time
-            ));
+            return Err(StateError::Time {
+                time: core.time,
+                stop_time: core.stop_time,
+            });
         }
         for block in &self.table.blocks {
             if !matches!(block.causality, Causality::Parameter | Causality::Input) {
@@ -894,12 +956,17 @@ impl<M: Model> Instance<M> {
                     Storage::Integer => check_integer(block, &self.table, &have.integer[slot]),
                     Storage::Boolean | Storage::String => Ok(()),
                 };
-                checked.map_err(|e| format!("the FMU state's \"{}\": {e}", block.name(j)))?;
+                checked.map_err(|source| StateError::Value {
+                    variable: block.name(j),
+                    source,
+                })?;
             }
         }
         core.model
             .check_state(&core.values)
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| StateError::Model {
+                message: e.to_string(),
+            })?;
         Ok(core)
     }
 

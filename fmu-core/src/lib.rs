@@ -55,6 +55,6 @@ pub use model::{
 };
 /// The typed modelDescription crate, for models and tests that inspect the XML.
 pub use model_description as md;
-pub use quiet_panic::catch as catch_panic;
+pub use quiet_panic::{Panic, catch as catch_panic};
 pub use status::{Fmi3Func, Func, Lifecycle, Standard, Status};
 pub use table::{Decl, Declaration, Enum, Item, Table, Values, Var};

@@ -90,7 +90,7 @@ impl Filter {
 
     /// Applies `fmi2SetDebugLogging`: with no categories, switches all; otherwise the listed
     /// ones. An unknown category is an error naming it.
-    pub fn set(&mut self, on: bool, categories: &[&str]) -> Result<(), String> {
+    pub fn set(&mut self, on: bool, categories: &[&str]) -> Result<(), UnknownCategory> {
         if categories.is_empty() {
             self.enabled = [on; 4];
             return Ok(());
@@ -103,14 +103,26 @@ impl Filter {
                 "logStatusError" => self.enabled[2] = on,
                 "logStatusFatal" => self.enabled[3] = on,
                 other => {
-                    let known: Vec<&str> = CATEGORIES.iter().map(|c| c.0).collect();
-                    return Err(format!(
-                        "unknown log category {other:?} (this FMU declares {})",
-                        known.join(", ")
-                    ));
+                    return Err(UnknownCategory {
+                        category: other.to_owned(),
+                    });
                 }
             }
         }
         Ok(())
     }
+}
+
+/// A category `fmi2SetDebugLogging` names that this FMU does not declare.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("unknown log category {category:?} (this FMU declares {})", declared())]
+pub struct UnknownCategory {
+    /// The category as passed.
+    pub category: String,
+}
+
+/// The declared categories, comma-separated.
+fn declared() -> String {
+    let known: Vec<&str> = CATEGORIES.iter().map(|c| c.0).collect();
+    known.join(", ")
 }

@@ -37,7 +37,8 @@ pub struct TooMuchWork {
     pub what: &'static str,
 }
 
-/// A resource file that could not be read ([`Resources::read`]).
+/// A resource location or file that could not be read ([`Resources::read`],
+/// [`crate::resources::uri_to_path`]).
 #[derive(Debug, thiserror::Error)]
 pub enum ResourceError {
     /// The importer passed no resource location.
@@ -50,6 +51,24 @@ pub enum ResourceError {
         path: PathBuf,
         /// Why.
         source: std::io::Error,
+    },
+    /// An `fmuResourceLocation` that is not a `file:` URI.
+    #[error("fmuResourceLocation {uri:?} is not a file: URI")]
+    NotFileUri {
+        /// The URI.
+        uri: String,
+    },
+    /// An `fmuResourceLocation` with a `%` not followed by two hex digits.
+    #[error("fmuResourceLocation {uri:?} has a bad %-escape")]
+    BadEscape {
+        /// The URI.
+        uri: String,
+    },
+    /// An `fmuResourceLocation` whose decoded bytes are not UTF-8.
+    #[error("fmuResourceLocation {uri:?} is not UTF-8 after decoding")]
+    NotUtf8 {
+        /// The URI.
+        uri: String,
     },
 }
 

@@ -5,7 +5,7 @@
 use model_description::{Causality, Initial as FmiInitial};
 
 use crate::dependencies::{Dependencies, Initial, On};
-use crate::table::{Block, Table, Var};
+use crate::table::{Block, Table, TableError, Var};
 
 impl Table {
     /// Declares that, at initialisation, `output` depends row by row on these parameter
@@ -77,15 +77,14 @@ impl Table {
 
     /// Checks every output's dependencies: step ones on inputs, initial ones on parameters,
     /// rows only between arrays over the same first axis. The error names both variables.
-    pub fn check_dependencies(&self) -> Result<(), String> {
+    pub fn check_dependencies(&self) -> Result<(), TableError> {
         for block in &self.blocks {
             let d = &block.dependencies;
             if block.causality != Causality::Output {
                 if *d != Dependencies::default() {
-                    return Err(format!(
-                        "variable {}: dependencies declared, but it is not an output",
-                        block.pattern
-                    ));
+                    return Err(TableError::NotAnOutput {
+                        variable: block.pattern.clone(),
+                    });
                 }
                 continue;
             }
@@ -104,25 +103,27 @@ impl Table {
                 )
             {
                 let Some(dep) = self.blocks.get(on.block()) else {
-                    return Err(format!(
-                        "variable {}: depends on block {}, which does not exist",
-                        block.pattern,
-                        on.block()
-                    ));
+                    return Err(TableError::NoBlock {
+                        variable: block.pattern.clone(),
+                        block: on.block(),
+                    });
                 };
                 if dep.causality != want || (want == Causality::Parameter && !is_parameter(dep)) {
-                    return Err(format!(
-                        "variable {} depends on {}, which is not {what}",
-                        block.pattern, dep.pattern
-                    ));
+                    return Err(TableError::WrongCausality {
+                        variable: block.pattern.clone(),
+                        on: dep.pattern.clone(),
+                        what,
+                    });
                 }
                 if matches!(on, On::Row(_))
                     && (block.shape.is_empty() || block.shape.first() != dep.shape.first())
                 {
-                    return Err(format!(
-                        "variable {} (shape {:?}) depends row by row on {} (shape {:?}): both must be arrays over the same first axis",
-                        block.pattern, block.shape, dep.pattern, dep.shape
-                    ));
+                    return Err(TableError::RowShape {
+                        variable: block.pattern.clone(),
+                        shape: block.shape.clone(),
+                        on: dep.pattern.clone(),
+                        on_shape: dep.shape.clone(),
+                    });
                 }
             }
         }
@@ -148,7 +149,7 @@ fn is_parameter(b: &Block) -> bool {
 
 #[cfg(test)]
 mod tests {
-    use crate::table::{Decl, Table};
+    use crate::table::{Decl, Table, TableError};
 
     /// A small table: inputs u[i][k], a parameter p[i], a scalar parameter g, and outputs of
     /// every kind of declaration.
@@ -206,7 +207,12 @@ mod tests {
         t.add(Decl::real("y").output().depends_on(&[p]));
         let e = t.check_dependencies().unwrap_err();
         assert!(
-            e.contains("variable y depends on p, which is not an input"),
+            matches!(&e, TableError::WrongCausality { variable, on, what: "an input" } if variable == "y" && on == "p"),
+            "{e:?}"
+        );
+        assert!(
+            e.to_string()
+                .contains("variable y depends on p, which is not an input"),
             "{e}"
         );
 
@@ -214,13 +220,14 @@ mod tests {
         let u = t.add(Decl::real("u[{}]").shape(&[3]).input().start(0.0));
         t.add(Decl::real("y").output().depends_on_row(&[u]));
         let e = t.check_dependencies().unwrap_err();
-        assert!(e.contains("same first axis"), "{e}");
+        assert!(matches!(e, TableError::RowShape { .. }), "{e:?}");
+        assert!(e.to_string().contains("same first axis"), "{e}");
 
         let mut t = Table::default();
         let u = t.add(Decl::real("u").input().start(0.0));
         let y = t.add(Decl::real("y").output());
         t.initially_on_row(&y, &[&u]);
         let e = t.check_dependencies().unwrap_err();
-        assert!(e.contains("which is not a parameter"), "{e}");
+        assert!(e.to_string().contains("which is not a parameter"), "{e}");
     }
 }

@@ -48,17 +48,24 @@ pub fn text(payload: &(dyn Any + Send)) -> String {
         .unwrap_or_else(|| "unknown panic payload".to_owned())
 }
 
+/// A panic [`catch`] caught: its message and where it happened.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{message}{}", at.as_ref().map(|at| format!(" (at {at})")).unwrap_or_default())]
+pub struct Panic {
+    /// The panic message.
+    pub message: String,
+    /// `file:line:column`, when the hook saw it.
+    pub at: Option<String>,
+}
+
 /// Runs `f`; a panic is returned as its message (with where it happened), printed nowhere.
-pub fn catch<R>(f: impl FnOnce() -> R) -> Result<R, String> {
+pub fn catch<R>(f: impl FnOnce() -> R) -> Result<R, Panic> {
     install();
     let outer = INSIDE.replace(true);
     let result = catch_unwind(AssertUnwindSafe(f));
     INSIDE.set(outer);
-    result.map_err(|payload| {
-        let message = text(payload.as_ref());
-        match LOCATION.with(|c| c.borrow_mut().take()) {
-            Some(at) => format!("{message} (at {at})"),
-            None => message,
-        }
+    result.map_err(|payload| Panic {
+        message: text(payload.as_ref()),
+        at: LOCATION.with(|c| c.borrow_mut().take()),
     })
 }

@@ -2,17 +2,19 @@
 
 use std::path::PathBuf;
 
+use crate::model::ResourceError;
+
 /// The file in `resources/` that holds the model's export configuration (JSON).
 pub const CONFIG_FILE: &str = "config.json";
 
 /// Turns `file:///dir`, `file://localhost/dir` or `file:/dir` (percent-encoded) into a path.
-pub fn uri_to_path(uri: &str) -> Result<PathBuf, String> {
+pub fn uri_to_path(uri: &str) -> Result<PathBuf, ResourceError> {
     let rest = uri
         .strip_prefix("file://localhost/")
         .map(|r| format!("/{r}"))
         .or_else(|| uri.strip_prefix("file:///").map(|r| format!("/{r}")))
         .or_else(|| uri.strip_prefix("file:/").map(|r| format!("/{r}")))
-        .ok_or_else(|| format!("fmuResourceLocation {uri:?} is not a file: URI"))?;
+        .ok_or_else(|| ResourceError::NotFileUri { uri: uri.into() })?;
     let bytes = rest.as_bytes();
     let mut out = Vec::with_capacity(bytes.len());
     let mut i = 0;
@@ -22,7 +24,7 @@ pub fn uri_to_path(uri: &str) -> Result<PathBuf, String> {
                 .get(i + 1..i + 3)
                 .and_then(|h| std::str::from_utf8(h).ok())
                 .and_then(|h| u8::from_str_radix(h, 16).ok())
-                .ok_or_else(|| format!("fmuResourceLocation {uri:?} has a bad %-escape"))?;
+                .ok_or_else(|| ResourceError::BadEscape { uri: uri.into() })?;
             out.push(hex);
             i += 3;
         } else {
@@ -30,8 +32,7 @@ pub fn uri_to_path(uri: &str) -> Result<PathBuf, String> {
             i += 1;
         }
     }
-    let text = String::from_utf8(out)
-        .map_err(|_| format!("fmuResourceLocation {uri:?} is not UTF-8 after decoding"))?;
+    let text = String::from_utf8(out).map_err(|_| ResourceError::NotUtf8 { uri: uri.into() })?;
     Ok(PathBuf::from(text))
 }
 
@@ -39,6 +40,8 @@ pub fn uri_to_path(uri: &str) -> Result<PathBuf, String> {
 mod tests {
     use super::uri_to_path;
     use std::path::PathBuf;
+
+    use crate::model::ResourceError;
 
     #[test]
     fn uri_forms() {
@@ -50,7 +53,13 @@ mod tests {
         ] {
             assert_eq!(uri_to_path(uri).unwrap(), PathBuf::from(path), "{uri}");
         }
-        assert!(uri_to_path("http://x").is_err());
-        assert!(uri_to_path("file:///a%zz").is_err());
+        assert!(matches!(
+            uri_to_path("http://x"),
+            Err(ResourceError::NotFileUri { uri }) if uri == "http://x"
+        ));
+        assert!(matches!(
+            uri_to_path("file:///a%zz"),
+            Err(ResourceError::BadEscape { .. })
+        ));
     }
 }

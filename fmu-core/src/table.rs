@@ -764,23 +764,27 @@ impl Table {
     /// Replaces the start value of one element, named as in the XML (`quadratic.centre[2]`),
     /// by a JSON value of its type (an enumeration also takes an item name). This is how an
     /// export sets parameter defaults; the binary applies the same overrides at instantiation.
-    pub fn override_start(&mut self, name: &str, value: &serde_json::Value) -> Result<(), String> {
+    pub fn override_start(
+        &mut self,
+        name: &str,
+        value: &serde_json::Value,
+    ) -> Result<(), TableError> {
         let found = self.blocks.iter().enumerate().find_map(|(b, block)| {
             (0..block.len())
                 .find(|&j| block.name(j) == name)
                 .map(|j| (b, j))
         });
         let Some((b, j)) = found else {
-            return Err(format!("no variable named {name:?}"));
+            return Err(TableError::NoVariable { name: name.into() });
         };
         let enumerations = &self.enumerations;
         let block = &mut self.blocks[b];
         let len = block.len();
         if !matches!(block.causality, Causality::Parameter | Causality::Input) {
-            return Err(format!(
-                "{name} has causality {}: only parameters and inputs have a start to set",
-                block.causality
-            ));
+            return Err(TableError::NoStart {
+                name: name.into(),
+                causality: block.causality,
+            });
         }
         fn put<T: Clone>(start: &mut Option<Vec<T>>, len: usize, j: usize, v: T) {
             let mut all = match start.take() {
@@ -791,7 +795,11 @@ impl Table {
             all[j] = v;
             *start = Some(all);
         }
-        let bad = |what: &str| format!("{name}: {value} is not {what}");
+        let bad = |what: &str| TableError::NotA {
+            name: name.into(),
+            value: value.clone(),
+            what: what.into(),
+        };
         match &mut block.kind {
             Kind::Real {
                 start,
@@ -804,7 +812,10 @@ impl Table {
                     .as_f64()
                     .filter(|v| v.is_finite())
                     .ok_or_else(|| bad("a finite number"))?;
-                check_range(v, *min, *max, *unit).map_err(|e| format!("{name}: {e}"))?;
+                check_range(v, *min, *max, *unit).map_err(|source| TableError::Start {
+                    name: name.into(),
+                    source,
+                })?;
                 put(start, len, j, v);
             }
             Kind::Integer { start, .. } => {
@@ -878,9 +889,9 @@ impl<T> Declaration for Decl<T> {
 }
 
 /// The value checks of `fmi2SetReal`: finite, within min/max.
-pub fn check_real(block: &Block, _: &Table, value: &f64) -> Result<(), String> {
+pub fn check_real(block: &Block, _: &Table, value: &f64) -> Result<(), ValueError> {
     if !value.is_finite() {
-        return Err(format!("{value} is not a finite number"));
+        return Err(ValueError::NotFinite { value: *value });
     }
     match &block.kind {
         Kind::Real { min, max, unit, .. } => check_range(*value, *min, *max, *unit),
@@ -895,32 +906,41 @@ pub fn check_range(
     min: Option<f64>,
     max: Option<f64>,
     unit: Option<&str>,
-) -> Result<(), String> {
-    // Formatted only on failure: this runs for every value set (hundreds per step). Debug
-    // formatting writes 1e-12 rather than 0.000000000001.
-    let u = || unit.map(|u| format!(" {u}")).unwrap_or_default();
-    if let Some(lo) = min
-        && value < lo
+) -> Result<(), ValueError> {
+    // The unit is copied only on failure: this runs for every value set (hundreds per step).
+    let unit = || unit.map(str::to_owned);
+    if let Some(min) = min
+        && value < min
     {
-        let u = u();
-        return Err(format!("{value:?}{u} is below the minimum {lo:?}{u}"));
+        return Err(ValueError::Below {
+            value,
+            min,
+            unit: unit(),
+        });
     }
-    if let Some(hi) = max
-        && value > hi
+    if let Some(max) = max
+        && value > max
     {
-        let u = u();
-        return Err(format!("{value:?}{u} is above the maximum {hi:?}{u}"));
+        return Err(ValueError::Above {
+            value,
+            max,
+            unit: unit(),
+        });
     }
     Ok(())
 }
 
 /// The value checks of `fmi2SetInteger`: min/max, and enumeration items.
-pub fn check_integer(block: &Block, table: &Table, value: &i32) -> Result<(), String> {
+pub fn check_integer(block: &Block, table: &Table, value: &i32) -> Result<(), ValueError> {
     match &block.kind {
         Kind::Integer { min, max, .. }
             if min.is_some_and(|lo| *value < lo) || max.is_some_and(|hi| *value > hi) =>
         {
-            return Err(format!("{value} is outside [{min:?}, {max:?}]"));
+            return Err(ValueError::Outside {
+                value: *value,
+                min: *min,
+                max: *max,
+            });
         }
         Kind::Enumeration { enumeration, .. } => {
             let e = &table.enumerations[*enumeration];
@@ -931,11 +951,11 @@ pub fn check_integer(block: &Block, table: &Table, value: &i32) -> Result<(), St
                     .enumerate()
                     .map(|(i, (n, _))| format!("{} = {n}", i + 1))
                     .collect();
-                return Err(format!(
-                    "{value} is not an item of {} ({})",
-                    e.name,
-                    items.join(", ")
-                ));
+                return Err(ValueError::NotAnItem {
+                    value: *value,
+                    enumeration: e.name.to_string(),
+                    items: items.join(", "),
+                });
             }
         }
         _ => {}
@@ -944,8 +964,173 @@ pub fn check_integer(block: &Block, table: &Table, value: &i32) -> Result<(), St
 }
 
 /// Booleans and strings need no check beyond their type.
-pub fn check_nothing<T>(_: &Block, _: &Table, _: &T) -> Result<(), String> {
+pub fn check_nothing<T>(_: &Block, _: &Table, _: &T) -> Result<(), ValueError> {
     Ok(())
+}
+
+/// A value a setter, a deserialised state or a start override refuses: the value and the bound
+/// it breaks (the caller adds the variable's name).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ValueError {
+    /// A Real that is NaN or infinite.
+    #[error("{value} is not a finite number")]
+    NotFinite {
+        /// The value.
+        value: f64,
+    },
+    /// A Real below its declared minimum (Debug formatting writes 1e-12, not 0.000000000001).
+    #[error(
+        "{value:?}{} is below the minimum {min:?}{}",
+        in_unit(unit),
+        in_unit(unit)
+    )]
+    Below {
+        /// The value.
+        value: f64,
+        /// The declared minimum.
+        min: f64,
+        /// The declared unit, if any.
+        unit: Option<String>,
+    },
+    /// A Real above its declared maximum.
+    #[error(
+        "{value:?}{} is above the maximum {max:?}{}",
+        in_unit(unit),
+        in_unit(unit)
+    )]
+    Above {
+        /// The value.
+        value: f64,
+        /// The declared maximum.
+        max: f64,
+        /// The declared unit, if any.
+        unit: Option<String>,
+    },
+    /// An Integer outside its declared min and max.
+    #[error("{value} is outside [{min:?}, {max:?}]")]
+    Outside {
+        /// The value.
+        value: i32,
+        /// The declared minimum.
+        min: Option<i32>,
+        /// The declared maximum.
+        max: Option<i32>,
+    },
+    /// An enumeration value that is no item's.
+    #[error("{value} is not an item of {enumeration} ({items})")]
+    NotAnItem {
+        /// The value.
+        value: i32,
+        /// The enumeration type's name.
+        enumeration: String,
+        /// Its items, as `1 = name, 2 = name`.
+        items: String,
+    },
+}
+
+/// ` unit`, or nothing for a unitless value.
+fn in_unit(unit: &Option<String>) -> String {
+    unit.as_deref().map(|u| format!(" {u}")).unwrap_or_default()
+}
+
+/// A declaration the table refuses: a start override of an export, or a model's declared
+/// dependencies and names (the variable is named in every variant).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TableError {
+    /// A start override names no variable.
+    #[error("no variable named {name:?}")]
+    NoVariable {
+        /// The name, as in the XML.
+        name: String,
+    },
+    /// A start override of a variable that has no settable start.
+    #[error("{name} has causality {causality}: only parameters and inputs have a start to set")]
+    NoStart {
+        /// The variable.
+        name: String,
+        /// Its causality.
+        causality: Causality,
+    },
+    /// A start override whose JSON value has the wrong type.
+    #[error("{name}: {value} is not {what}")]
+    NotA {
+        /// The variable.
+        name: String,
+        /// The value given.
+        value: serde_json::Value,
+        /// What it must be (`a finite number`, `one of a, b`).
+        what: String,
+    },
+    /// A start override out of the variable's range.
+    #[error("{name}: {source}")]
+    Start {
+        /// The variable.
+        name: String,
+        /// The bound it breaks.
+        source: ValueError,
+    },
+    /// Dependencies declared on a variable that is not an output.
+    #[error("variable {variable}: dependencies declared, but it is not an output")]
+    NotAnOutput {
+        /// The variable's pattern.
+        variable: String,
+    },
+    /// A dependency on a block index the table does not have.
+    #[error("variable {variable}: depends on block {block}, which does not exist")]
+    NoBlock {
+        /// The variable's pattern.
+        variable: String,
+        /// The block index.
+        block: usize,
+    },
+    /// A dependency on a variable of the wrong causality.
+    #[error("variable {variable} depends on {on}, which is not {what}")]
+    WrongCausality {
+        /// The output's pattern.
+        variable: String,
+        /// The variable it depends on.
+        on: String,
+        /// What it must be: `an input`, `a parameter`.
+        what: &'static str,
+    },
+    /// A row-by-row dependency between arrays of different first axes.
+    #[error(
+        "variable {variable} (shape {shape:?}) depends row by row on {on} (shape {on_shape:?}): both must be arrays over the same first axis"
+    )]
+    RowShape {
+        /// The output's pattern.
+        variable: String,
+        /// Its shape.
+        shape: Vec<usize>,
+        /// The variable it depends on.
+        on: String,
+        /// That variable's shape.
+        on_shape: Vec<usize>,
+    },
+    /// A unit the catalogue does not know.
+    #[error("variable {variable}: unit {unit:?} is not in fmu-core's unit catalogue")]
+    UnknownUnit {
+        /// The variable.
+        variable: String,
+        /// The unit.
+        unit: String,
+    },
+    /// An FMI 3.0 array name with a `{}` outside brackets.
+    #[error("variable pattern {pattern:?}: an FMI 3.0 array name needs every {{}} inside [{{}}]")]
+    ArrayName {
+        /// The variable's pattern.
+        pattern: String,
+    },
+    /// Two patterns with one FMI 3.0 name.
+    #[error("variable pattern {pattern:?}: its FMI 3.0 name {name:?} is also that of {other}")]
+    SameName {
+        /// The variable's pattern.
+        pattern: String,
+        /// The FMI 3.0 name.
+        name: String,
+        /// The other pattern.
+        other: String,
+    },
 }
 
 #[cfg(test)]

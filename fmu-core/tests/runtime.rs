@@ -418,12 +418,14 @@ fn snapshots_replay_bit_identically_and_serialize() {
 
 #[test]
 fn guid_is_checked_and_depends_on_the_configuration() {
+    let e = Instance::<Integrator>::new("i", "{wrong}", None, true)
+        .err()
+        .unwrap();
     assert!(
-        Instance::<Integrator>::new("i", "{wrong}", None, true)
-            .err()
-            .unwrap()
-            .contains("GUID mismatch")
+        matches!(&e, fmu_core::instance::InstanceError::DefaultGuid { passed, .. } if passed == "{wrong}"),
+        "{e:?}"
     );
+    assert!(e.to_string().contains("GUID mismatch"), "{e}");
     let a = ExportConfig::<Integrator>::default();
     let mut b = a.clone();
     b.model.n = 3;
@@ -459,15 +461,24 @@ fn the_generated_description_is_valid_and_matches_the_table() {
     assert_eq!(table.start_values().integer[0], 2);
     let mut bad = ExportConfig::<Integrator>::default();
     bad.start.insert("y".into(), serde_json::json!(1.0));
-    assert!(bad.declare().err().unwrap().contains("causality output"));
+    let e = bad.declare().err().unwrap();
+    assert!(e.to_string().contains("causality output"), "{e}");
+    assert!(matches!(&e, fmu_core::table::TableError::NoStart { name, .. } if name == "y"));
     bad.start.clear();
     bad.start.insert("k".into(), serde_json::json!(99.0));
+    let e = bad.declare().err().unwrap();
     assert!(
-        bad.declare()
-            .err()
-            .unwrap()
-            .contains("k: 99.0 1 is above the maximum 10.0 1")
+        e.to_string()
+            .contains("k: 99.0 1 is above the maximum 10.0 1"),
+        "{e}"
     );
+    assert!(matches!(
+        e,
+        fmu_core::table::TableError::Start {
+            source: fmu_core::table::ValueError::Above { max: 10.0, .. },
+            ..
+        }
+    ));
 }
 
 #[test]

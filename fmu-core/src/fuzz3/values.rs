@@ -253,19 +253,23 @@ impl<M: Model> Session<'_, M> {
                 Fmi3Type::Float64 => {
                     let v = real_value(seed(i), block, start_real(i));
                     reals.push(v);
-                    block.map_or(Ok(()), |b| check_real(b, table, &v))
+                    block.map_or(Ok(()), |b| check_real(b, table, &v).map_err(Refused::Value))
                 }
                 Fmi3Type::Int32 => {
                     let v = integer_value(seed(i), block, table, start_int(i));
                     ints.push(v);
-                    block.map_or(Ok(()), |b| check_integer(b, table, &v))
+                    block.map_or(Ok(()), |b| {
+                        check_integer(b, table, &v).map_err(Refused::Value)
+                    })
                 }
                 Fmi3Type::Int64 => {
                     let v = int64_value(seed(i), block, table, start_int(i));
                     longs.push(v);
                     match i32::try_from(v) {
-                        Ok(item) => block.map_or(Ok(()), |b| check_integer(b, table, &item)),
-                        Err(_) => Err(format!("{v} does not fit the Int32 items are stored in")),
+                        Ok(item) => block.map_or(Ok(()), |b| {
+                            check_integer(b, table, &item).map_err(Refused::Value)
+                        }),
+                        Err(_) => Err(Refused::Int64 { value: v }),
                     }
                 }
                 Fmi3Type::Boolean => {
@@ -281,10 +285,8 @@ impl<M: Model> Session<'_, M> {
                 Fmi3Type::String => {
                     let s = string_value(seed(i));
                     let check = match &s {
-                        None => Err("a string value is NULL".to_owned()),
-                        Some(t) if t.to_str().is_err() => {
-                            Err("a string value is not UTF-8".to_owned())
-                        }
+                        None => Err(Refused::NullString),
+                        Some(t) if t.to_str().is_err() => Err(Refused::NotUtf8),
                         Some(_) => Ok(()),
                     };
                     strings.push(s);
@@ -504,4 +506,24 @@ impl<M: Model> Session<'_, M> {
         }
         status
     }
+}
+
+/// Why a setter must refuse one value of a fuzzed call: the log line names it.
+#[derive(Debug, thiserror::Error)]
+enum Refused {
+    /// The table's value check.
+    #[error(transparent)]
+    Value(crate::table::ValueError),
+    /// An Int64 enumeration value beyond Int32.
+    #[error("{value} does not fit the Int32 items are stored in")]
+    Int64 {
+        /// The value.
+        value: i64,
+    },
+    /// A NULL string.
+    #[error("a string value is NULL")]
+    NullString,
+    /// A string that is not UTF-8.
+    #[error("a string value is not UTF-8")]
+    NotUtf8,
 }
