@@ -39,6 +39,50 @@ impl Axis {
     }
 }
 
+/// A variable whose values, or the FMU's with it, exceed [`MAX_VALUES`]: the variable, its
+/// `<Dimension>` attributes and the counts.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum TooManyValues {
+    /// One variable holds too many (`values` is `None` past 2^64).
+    #[error(
+        "{variable}: {}: {} values; shoal reads at most {MAX_VALUES} of one FMU",
+        dimension_tags(dimensions),
+        values.map_or("more than 2^64".to_owned(), |n| n.to_string())
+    )]
+    Variable {
+        /// The variable.
+        variable: String,
+        /// Where each axis's size was read ([`Axis::from`]).
+        dimensions: Vec<String>,
+        /// Its number of values.
+        values: Option<u64>,
+    },
+    /// With the variables before it, the FMU holds too many.
+    #[error(
+        "{variable}: {}: {values} values, {total} with the variables before it; shoal reads at most {MAX_VALUES} of one FMU",
+        dimension_tags(dimensions)
+    )]
+    Total {
+        /// The variable.
+        variable: String,
+        /// Where each axis's size was read.
+        dimensions: Vec<String>,
+        /// Its number of values.
+        values: u64,
+        /// The FMU's, with it.
+        total: u64,
+    },
+}
+
+/// `<Dimension start="3"> <Dimension ...>`, as the XML has them.
+fn dimension_tags(dimensions: &[String]) -> String {
+    let tags: Vec<String> = dimensions
+        .iter()
+        .map(|d| format!("<Dimension {d}>"))
+        .collect();
+    tags.join(" ")
+}
+
 /// The values counted so far of one FMU's variables.
 #[derive(Debug, Default)]
 pub struct Values {
@@ -49,28 +93,24 @@ impl Values {
     /// The number of values of `variable` (1 for a scalar), counted in; an error naming the
     /// variable, its dimensions and the bound when it, or the FMU's total with it, exceeds
     /// [`MAX_VALUES`].
-    pub fn add(&mut self, variable: &str, axes: &[Axis]) -> Result<usize, String> {
-        let dims = || {
-            axes.iter()
-                .map(|a| format!("<Dimension {}>", a.from))
-                .collect::<Vec<_>>()
-                .join(" ")
-        };
+    pub fn add(&mut self, variable: &str, axes: &[Axis]) -> Result<usize, TooManyValues> {
+        let dims = || axes.iter().map(|a| a.from.clone()).collect();
         let product = axes.iter().try_fold(1u64, |n, a| n.checked_mul(a.size));
         let Some(n) = product.filter(|&n| n <= MAX_VALUES) else {
-            let n = product.map_or("more than 2^64".to_owned(), |n| n.to_string());
-            return Err(format!(
-                "{variable}: {}: {n} values; shoal reads at most {MAX_VALUES} of one FMU",
-                dims()
-            ));
+            return Err(TooManyValues::Variable {
+                variable: variable.to_owned(),
+                dimensions: dims(),
+                values: product,
+            });
         };
         let total = self.total + n;
         if total > MAX_VALUES {
-            return Err(format!(
-                "{variable}: {}: {n} values, {total} with the variables before it; shoal \
-                 reads at most {MAX_VALUES} of one FMU",
-                dims()
-            ));
+            return Err(TooManyValues::Total {
+                variable: variable.to_owned(),
+                dimensions: dims(),
+                values: n,
+                total,
+            });
         }
         self.total = total;
         // (Within MAX_VALUES, so within usize.)
@@ -95,6 +135,14 @@ mod tests {
             .unwrap_err();
         assert_eq!(
             e,
+            TooManyValues::Variable {
+                variable: "agent.y".into(),
+                dimensions: vec!["start=\"1000000000000\"".into()],
+                values: Some(1_000_000_000_000),
+            }
+        );
+        assert_eq!(
+            e.to_string(),
             "agent.y: <Dimension start=\"1000000000000\">: 1000000000000 values; shoal reads \
              at most 16777216 of one FMU"
         );
@@ -102,6 +150,8 @@ mod tests {
         let e = v
             .add("w", &[Axis::fixed(u64::MAX), Axis::parameter(70, 3)])
             .unwrap_err();
+        assert!(matches!(e, TooManyValues::Variable { values: None, .. }));
+        let e = e.to_string();
         assert!(
             e.starts_with(
                 "w: <Dimension start=\"18446744073709551615\"> <Dimension valueReference=\"70\" \
@@ -111,6 +161,14 @@ mod tests {
         );
         // The total: what fits alone does not fit after the others.
         let e = v.add("big", &[Axis::fixed(MAX_VALUES)]).unwrap_err();
+        assert!(matches!(
+            e,
+            TooManyValues::Total {
+                total: 17_377_217,
+                ..
+            }
+        ));
+        let e = e.to_string();
         assert!(
             e.contains("16777216 values, 17377217 with the variables before it"),
             "{e}"

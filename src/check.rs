@@ -109,17 +109,17 @@ fn no_co_simulation(r: &mut Report, section: &str) {
 pub fn check(fmu: &Path, timeout: Duration) -> CliResult<Report> {
     let mut r = Report::default();
     // A FIFO, directory or device is refused before it is read (a FIFO would block).
-    if let Err(e) = crate::regular_file::open(fmu) {
-        return Err(CliError::Usage(format!(
-            "cannot open {}: {e}",
-            fmu.display()
-        )));
+    if let Err(source) = crate::regular_file::open(fmu) {
+        return Err(CliError::Unopenable {
+            path: fmu.to_owned(),
+            source,
+        });
     }
     // The same reader and rules as `simulate`: an archive one refuses, the other refuses too.
     let unpacked = match crate::archive::Archive::open(fmu).and_then(|mut a| a.unpack()) {
         Ok(u) => u,
         Err(e) => {
-            r.problems.push(e);
+            r.problems.push(e.to_string());
             return Ok(r);
         }
     };
@@ -145,7 +145,7 @@ pub fn check(fmu: &Path, timeout: Duration) -> CliResult<Report> {
         return Ok(r);
     }
     let missing = std::fs::read(unpacked.dir.path().join(&inside))
-        .map_err(|e| format!("cannot read it: {e}"))
+        .map_err(crate::symbols::BinaryError::Read)
         .and_then(|bytes| crate::symbols::missing_fmi2_functions(&bytes));
     match missing {
         Err(e) => {
@@ -207,7 +207,7 @@ fn check_fmi3(unpacked: crate::archive::Unpacked, timeout: Duration, r: &mut Rep
         return;
     }
     let missing = std::fs::read(unpacked.dir.path().join(&inside))
-        .map_err(|e| format!("cannot read it: {e}"))
+        .map_err(crate::symbols::BinaryError::Read)
         .and_then(|bytes| crate::symbols::missing_fmi3_functions(&bytes));
     match missing {
         Err(e) => {

@@ -2,8 +2,9 @@
 //!
 //! Each variant carries the parts a user needs to act (the option or file, the field, the value
 //! and what it must be) as fields, so that a caller of the library can match on them instead of
-//! parsing text. The two text variants remain for commands whose errors are still written as
-//! sentences (`check`, the FMU packaging, `synthesize`).
+//! parsing text; the loaders' own errors (scenario, archive) are carried whole. Two text variants
+//! remain: [`CliError::Input`] for the checks of a scenario against its FMUs that simulate and
+//! ssp write in place, and [`CliError::Failed`] for a run's joined messages.
 
 use std::path::PathBuf;
 
@@ -70,21 +71,279 @@ pub enum CliError {
         /// The value the scenario needs.
         wanted: String,
     },
+    /// The file an option names cannot be read: exit code 2.
+    #[error("{option} {}: {source}", path.display())]
+    OptionFile {
+        /// The option, e.g. `--config`.
+        option: &'static str,
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The JSON file an option names does not parse: exit code 2.
+    #[error(
+        "{option} {}: line {}, column {}: {source}",
+        path.display(),
+        source.line(),
+        source.column()
+    )]
+    OptionJson {
+        /// The option, e.g. `--config`.
+        option: &'static str,
+        /// The file.
+        path: PathBuf,
+        /// The parser's reason.
+        source: serde_json::Error,
+    },
+    /// A scenario or system file that cannot be read or is refused: exit code 2.
+    #[cfg(feature = "simulate")]
+    #[error(transparent)]
+    Scenario(Box<crate::scenario::ScenarioError>),
+    /// A system `shoal ssp` cannot describe: exit code 2.
+    #[cfg(feature = "simulate")]
+    #[error("{}: {source}", file.display())]
+    Ssp {
+        /// The scenario or system file.
+        file: PathBuf,
+        /// Why.
+        source: crate::ssp::SspError,
+    },
+    /// An FMU archive that cannot be opened or unpacked: exit code 2.
+    #[error(transparent)]
+    Archive(#[from] crate::archive::ArchiveError),
+    /// A file `check` cannot open (a FIFO, a folder, no such file): exit code 2.
+    #[error("cannot open {}: {source}", path.display())]
+    Unopenable {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A command whose cargo feature this build left out: exit code 2.
+    #[error(
+        "`shoal {command}` is not in this build: it needs the `{feature}` feature (cargo install --path . --features {feature}; see the README's Install)"
+    )]
+    NotBuilt {
+        /// The command.
+        command: &'static str,
+        /// The feature.
+        feature: &'static str,
+    },
+    /// `export --for` in a build without scenarios: exit code 2.
+    #[error(
+        "`shoal export --for SCENARIO` reads scenarios, which this build leaves out: it needs the `simulate` feature (see the README's Install)"
+    )]
+    NoScenarios,
+    /// An export configuration the model's table refuses (a start value): exit code 2.
+    #[error("{fmu}.fmu: {source}")]
+    Declaration {
+        /// The model identifier.
+        fmu: &'static str,
+        /// The variable and why.
+        source: fmu_core::table::TableError,
+    },
+    /// No FMU shared library in the folders searched: exit code 2.
+    #[error(
+        "{file} not found in {}; build the FMU binaries first (`make fmus`) or pass --binaries DIR",
+        searched.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", ")
+    )]
+    NoBinary {
+        /// The library's file name.
+        file: String,
+        /// The folders searched.
+        searched: Vec<PathBuf>,
+    },
+    /// An FMU shared library that cannot be read: exit code 2.
+    #[error("cannot read {}: {source}", path.display())]
+    BinaryRead {
+        /// The library.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// An FMU shared library whose symbols cannot be read: exit code 2.
+    #[error("{}: {source}", path.display())]
+    Binary {
+        /// The library.
+        path: PathBuf,
+        /// Why.
+        source: crate::symbols::BinaryError,
+    },
+    /// An FMU shared library without every function of its standard: exit code 2.
+    #[error(
+        "{} lacks {} of the {all} {fmi} functions ({}): was it built without the `export` feature? (`make fmus`)",
+        path.display(),
+        missing.len(),
+        missing.join(", ")
+    )]
+    BinaryIncomplete {
+        /// The library.
+        path: PathBuf,
+        /// The number of functions of the standard.
+        all: usize,
+        /// The standard.
+        fmi: crate::package::FmiVersion,
+        /// The functions it lacks.
+        missing: Vec<String>,
+    },
+    /// A file that cannot be written (created, zipped, renamed into place): exit code 2.
+    #[error("cannot write {}: {source}", path.display())]
+    Unwritable {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: WriteFailure,
+    },
+    /// `check` found problems (listed on stderr): exit code 1.
+    #[error("{}: {problems} problem(s)", fmu.display())]
+    Problems {
+        /// The FMU.
+        fmu: PathBuf,
+        /// How many.
+        problems: usize,
+    },
+    /// An FMU needs libpython, and shoal cannot load it: exit code 1.
+    #[cfg(feature = "simulate")]
+    #[error(transparent)]
+    PythonHost(Box<crate::python_host::PythonHostError>),
+    /// The synthesis of a loop failed: exit code 1.
+    #[cfg(feature = "synthesize")]
+    #[error("{loop_name} loop: {source}")]
+    Synthesis {
+        /// `inner`, `outer` or `planar`.
+        loop_name: String,
+        /// lpv-synth's reason.
+        source: lpv_synth::SynthError,
+    },
+    /// Something shoal made cannot be written as JSON (a bug in shoal): exit code 1.
+    #[error("{what}: {source}")]
+    Json {
+        /// What was serialised, e.g. `controller JSON`.
+        what: String,
+        /// serde_json's reason.
+        source: serde_json::Error,
+    },
+    /// Something shoal made cannot be written as XML (a bug in shoal): exit code 1.
+    #[error("{what}: {source}")]
+    Xml {
+        /// The file, e.g. `SystemStructure.ssd`.
+        what: String,
+        /// The writer's reason.
+        source: model_description::Error,
+    },
+    /// A generated modelDescription.xml that its validator refuses (a bug in shoal): exit
+    /// code 1.
+    #[error(
+        "{fmu}.fmu: the generated {fmi} modelDescription.xml is invalid (a bug in shoal):\n  {}",
+        problems.iter().map(ToString::to_string).collect::<Vec<_>>().join("\n  ")
+    )]
+    InvalidDescription {
+        /// The model identifier.
+        fmu: &'static str,
+        /// The standard.
+        fmi: crate::package::FmiVersion,
+        /// The validator's findings.
+        problems: Vec<model_description::Problem>,
+    },
+    /// The model's default table refuses itself (a bug in shoal): exit code 1.
+    #[error("{fmu}.fmu: {source}")]
+    Interface {
+        /// The model identifier.
+        fmu: &'static str,
+        /// The variable and why.
+        source: fmu_core::table::TableError,
+    },
+    /// shoal's built-in controllers are not JSON (a bug in shoal): exit code 1.
+    #[error("built-in controllers/{name}.json: {source}")]
+    BuiltInJson {
+        /// The controller's name.
+        name: String,
+        /// serde_json's reason.
+        source: serde_json::Error,
+    },
+    /// shoal's built-in controllers are refused by the vehicle (a bug in shoal): exit code 1.
+    #[error("built-in controllers: {0}")]
+    BuiltIn(fmu_auv::AuvError),
+    /// A Ctrl-C stopped the writing of a file: exit code 1.
+    #[error("interrupted (Ctrl-C) while writing {}; no partial file is left", path.display())]
+    InterruptedWriting {
+        /// The file.
+        path: PathBuf,
+    },
+    /// A Ctrl-C stopped an export: exit code 1.
+    #[error("interrupted (Ctrl-C) during the export; no partial FMU is left")]
+    InterruptedExport,
     /// Bad arguments or an unusable input, as a sentence: exit code 2.
     #[error("{0}")]
     Usage(String),
-    /// The work itself failed (a check found problems, a run failed): exit code 1.
+    /// A run that failed, its messages (the failure, the files not written) joined: exit
+    /// code 1.
     #[error("{0}")]
     Failed(String),
+}
+
+// Boxed: they are the largest variants, and every command returns a `CliResult`.
+#[cfg(feature = "simulate")]
+impl From<crate::scenario::ScenarioError> for CliError {
+    fn from(e: crate::scenario::ScenarioError) -> Self {
+        CliError::Scenario(Box::new(e))
+    }
+}
+
+#[cfg(feature = "simulate")]
+impl From<crate::python_host::PythonHostError> for CliError {
+    fn from(e: crate::python_host::PythonHostError) -> Self {
+        CliError::PythonHost(Box::new(e))
+    }
+}
+
+/// Why a file could not be written ([`CliError::Unwritable`]).
+#[derive(Debug, thiserror::Error)]
+pub enum WriteFailure {
+    /// The file system's reason.
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+    /// The zip writer's reason.
+    #[error("{0}")]
+    Zip(#[from] zip::result::ZipError),
 }
 
 impl CliError {
     /// The process exit code: 1 when the work failed, 2 when it could not start.
     pub fn exit_code(&self) -> u8 {
         match self {
-            CliError::Failed(_) => 1,
+            CliError::Problems { .. }
+            | CliError::Json { .. }
+            | CliError::Xml { .. }
+            | CliError::InvalidDescription { .. }
+            | CliError::Interface { .. }
+            | CliError::BuiltInJson { .. }
+            | CliError::BuiltIn(_)
+            | CliError::InterruptedWriting { .. }
+            | CliError::InterruptedExport
+            | CliError::Failed(_) => 1,
+            #[cfg(feature = "simulate")]
+            CliError::PythonHost(_) => 1,
+            #[cfg(feature = "synthesize")]
+            CliError::Synthesis { .. } => 1,
             _ => 2,
         }
+    }
+
+    /// An [`Input`](CliError::Input) error whose message (from the loader) names the file.
+    pub fn input<E: std::fmt::Display>(file: impl Into<PathBuf>) -> impl FnOnce(E) -> Self {
+        let file = file.into();
+        move |e| CliError::Input {
+            file,
+            message: e.to_string(),
+        }
+    }
+
+    /// An [`Unwritable`](CliError::Unwritable) error about `path`.
+    pub fn unwritable(path: impl Into<PathBuf>) -> impl FnOnce(WriteFailure) -> Self {
+        let path = path.into();
+        move |source| CliError::Unwritable { path, source }
     }
 
     /// An [`Io`](CliError::Io) error about `path`.
@@ -103,12 +362,6 @@ impl CliError {
             value: value.to_string(),
             expected: expected.into(),
         }
-    }
-
-    /// An [`Input`](CliError::Input) error whose message (from the loader) names the file.
-    pub fn input(file: impl Into<PathBuf>) -> impl FnOnce(String) -> Self {
-        let file = file.into();
-        move |message| CliError::Input { file, message }
     }
 }
 

@@ -266,11 +266,10 @@ fn run(cli: Cli) -> CliResult<()> {
                 for p in &report.problems {
                     eprintln!("{}: {p}", fmu.display());
                 }
-                Err(CliError::Failed(format!(
-                    "{}: {} problem(s)",
-                    fmu.display(),
-                    report.problems.len()
-                )))
+                Err(CliError::Problems {
+                    fmu: fmu.clone(),
+                    problems: report.problems.len(),
+                })
             }
         }
         #[cfg(feature = "simulate")]
@@ -381,11 +380,13 @@ fn export_for(
     binaries: Option<PathBuf>,
     describe: bool,
 ) -> CliResult<()> {
-    let loaded = scenario::load(scenario).map_err(CliError::input(scenario))?;
+    let loaded = scenario::load(scenario).map_err(CliError::from)?;
     let opts = loaded.export_options(&out, binaries.as_deref());
     if describe {
-        let text = serde_json::to_string(&opts)
-            .map_err(|e| CliError::Failed(format!("export options as JSON: {e}")))?;
+        let text = serde_json::to_string(&opts).map_err(|source| CliError::Json {
+            what: "export options as JSON".into(),
+            source,
+        })?;
         say!("{text}");
         return Ok(());
     }
@@ -397,20 +398,13 @@ fn export_for(
 
 #[cfg(not(feature = "simulate"))]
 fn export_for(_: &std::path::Path, _: PathBuf, _: Option<PathBuf>, _: bool) -> CliResult<()> {
-    Err(CliError::Usage(
-        "`shoal export --for SCENARIO` reads scenarios, which this build leaves out: it needs \
-         the `simulate` feature (see the README's Install)"
-            .into(),
-    ))
+    Err(CliError::NoScenarios)
 }
 
 /// The error of a command whose cargo feature this build left out.
 #[cfg(not(all(feature = "simulate", feature = "synthesize")))]
-fn not_built(command: &str, feature: &str) -> CliError {
-    CliError::Usage(format!(
-        "`shoal {command}` is not in this build: it needs the `{feature}` feature \
-         (cargo install --path . --features {feature}; see the README's Install)"
-    ))
+fn not_built(command: &'static str, feature: &'static str) -> CliError {
+    CliError::NotBuilt { command, feature }
 }
 
 fn main() -> ExitCode {
@@ -429,7 +423,7 @@ fn main() -> ExitCode {
         shoal::interrupt::say_err(&format!("shoal: {e}"));
         // `check` goes on and reports the loader's own message; a run cannot.
         if !matches!(cli.command, Command::Check { .. }) {
-            return ExitCode::from(CliError::Failed(e).exit_code());
+            return ExitCode::from(CliError::from(e).exit_code());
         }
     }
     // Ctrl-C is honoured from here on by the commands that write results or FMUs: they stop

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use fmu_core::{ExportConfig, Model};
 
-use crate::error::{CliError, CliResult};
+use crate::error::{CliError, CliResult, WriteFailure};
 
 /// The FMI 3.0 platform tuple of shoal's binaries (FMI 3.0 §2.5.1: `<arch>-<sys>`), FMI 2.0's
 /// `linux64`.
@@ -26,13 +26,23 @@ pub enum FmiVersion {
 
 impl FmiVersion {
     /// Parses `--fmi`'s value: 2 or 3 (2.0 and 3.0 also).
-    pub fn parse(text: &str) -> Result<Self, String> {
+    pub fn parse(text: &str) -> Result<Self, UnknownFmiVersion> {
         match text.trim() {
             "2" | "2.0" => Ok(FmiVersion::Fmi2),
             "3" | "3.0" => Ok(FmiVersion::Fmi3),
-            other => Err(format!("{other:?}: must be 2 or 3 (FMI 2.0 or FMI 3.0)")),
+            other => Err(UnknownFmiVersion {
+                text: other.to_owned(),
+            }),
         }
     }
+}
+
+/// A `--fmi` or `[export] fmi` value that names no FMI version shoal writes.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{text:?}: must be 2 or 3 (FMI 2.0 or FMI 3.0)")]
+pub struct UnknownFmiVersion {
+    /// The value given (trimmed).
+    pub text: String,
 }
 
 impl std::fmt::Display for FmiVersion {
@@ -83,14 +93,15 @@ pub fn binary_dirs(explicit: Option<&Path>) -> Vec<PathBuf> {
 pub fn find_binary(crate_lib: &str, dirs: &[PathBuf], fmi: FmiVersion) -> CliResult<Vec<u8>> {
     let file = format!("lib{crate_lib}.so");
     let Some(path) = dirs.iter().map(|d| d.join(&file)).find(|p| p.is_file()) else {
-        let searched: Vec<String> = dirs.iter().map(|d| d.display().to_string()).collect();
-        return Err(CliError::Usage(format!(
-            "{file} not found in {}; build the FMU binaries first (`make fmus`) or pass --binaries DIR",
-            searched.join(", ")
-        )));
+        return Err(CliError::NoBinary {
+            file,
+            searched: dirs.to_vec(),
+        });
     };
-    let bytes = crate::regular_file::read(&path)
-        .map_err(|e| CliError::Usage(format!("cannot read {}: {e}", path.display())))?;
+    let bytes = crate::regular_file::read(&path).map_err(|source| CliError::BinaryRead {
+        path: path.clone(),
+        source,
+    })?;
     let (missing, all) = match fmi {
         FmiVersion::Fmi2 => (crate::symbols::missing_fmi2_functions(&bytes), 34),
         FmiVersion::Fmi3 => (
@@ -98,14 +109,17 @@ pub fn find_binary(crate_lib: &str, dirs: &[PathBuf], fmi: FmiVersion) -> CliRes
             fmu_core::Fmi3Func::ALL.len(),
         ),
     };
-    let missing = missing.map_err(|e| CliError::Usage(format!("{}: {e}", path.display())))?;
+    let missing = missing.map_err(|source| CliError::Binary {
+        path: path.clone(),
+        source,
+    })?;
     if !missing.is_empty() {
-        return Err(CliError::Usage(format!(
-            "{} lacks {} of the {all} {fmi} functions ({}): was it built without the `export` feature? (`make fmus`)",
-            path.display(),
-            missing.len(),
-            missing.join(", ")
-        )));
+        return Err(CliError::BinaryIncomplete {
+            path,
+            all,
+            fmi,
+            missing,
+        });
     }
     Ok(bytes)
 }
@@ -121,14 +135,12 @@ pub fn fmu_files<M: Model>(
     fmi: FmiVersion,
 ) -> CliResult<FmuFiles> {
     let id = M::INFO.identifier;
-    let (md, table) = fmu_core::model_description::<M>(config)
-        .map_err(|e| CliError::Usage(format!("{id}.fmu: {e}")))?;
-    let invalid = |problems: Vec<model_description::Problem>| {
-        let list: Vec<String> = problems.iter().map(ToString::to_string).collect();
-        CliError::Failed(format!(
-            "{id}.fmu: the generated {fmi} modelDescription.xml is invalid (a bug in shoal):\n  {}",
-            list.join("\n  ")
-        ))
+    let refused = |source| CliError::Declaration { fmu: id, source };
+    let (md, table) = fmu_core::model_description::<M>(config).map_err(refused)?;
+    let invalid = |problems: Vec<model_description::Problem>| CliError::InvalidDescription {
+        fmu: id,
+        fmi,
+        problems,
     };
     let (xml, binary_path) = match fmi {
         FmiVersion::Fmi2 => {
@@ -140,8 +152,7 @@ pub fn fmu_files<M: Model>(
             (xml, format!("binaries/linux64/{id}.so"))
         }
         FmiVersion::Fmi3 => {
-            let md3 = fmu_core::describe3::<M>(config, &table)
-                .map_err(|e| CliError::Usage(format!("{id}.fmu: {e}")))?;
+            let md3 = fmu_core::describe3::<M>(config, &table).map_err(refused)?;
             let problems = model_description::validate3(&md3);
             if !problems.is_empty() {
                 return Err(invalid(problems));
@@ -150,9 +161,14 @@ pub fn fmu_files<M: Model>(
             (xml, format!("binaries/{FMI3_PLATFORM}/{id}.so"))
         }
     };
-    let xml = xml.map_err(|e| CliError::Failed(format!("{id}.fmu: {e}")))?;
-    let config_json = serde_json::to_vec_pretty(config)
-        .map_err(|e| CliError::Failed(format!("{id}.fmu: config: {e}")))?;
+    let xml = xml.map_err(|source| CliError::Xml {
+        what: format!("{id}.fmu"),
+        source,
+    })?;
+    let config_json = serde_json::to_vec_pretty(config).map_err(|source| CliError::Json {
+        what: format!("{id}.fmu: config"),
+        source,
+    })?;
     let mut files = vec![
         ("modelDescription.xml".to_owned(), xml.into_bytes()),
         (binary_path, binary),
@@ -178,25 +194,21 @@ pub fn fmu_files<M: Model>(
 
 /// Writes `bytes` to `path` atomically (temporary file in the same folder, then rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> CliResult<()> {
-    let fail = |e: &dyn std::fmt::Display| {
-        CliError::Usage(format!("cannot write {}: {e}", path.display()))
-    };
+    let fail = |e: std::io::Error| CliError::unwritable(path)(e.into());
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(|e| fail(&e))?;
-    tmp.write_all(bytes).map_err(|e| fail(&e))?;
-    tmp.persist(path).map_err(|e| fail(&e.error))?;
+    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(fail)?;
+    tmp.write_all(bytes).map_err(fail)?;
+    tmp.persist(path).map_err(|e| fail(e.error))?;
     Ok(())
 }
 
 /// Err after a Ctrl-C: an export stops before its next step, leaving no partial file.
 pub fn check_interrupt() -> CliResult<()> {
     if crate::interrupt::stop_requested() {
-        return Err(CliError::Failed(
-            "interrupted (Ctrl-C) during the export; no partial FMU is left".into(),
-        ));
+        return Err(CliError::InterruptedExport);
     }
     Ok(())
 }
@@ -207,13 +219,11 @@ const FAST_DEFLATE_ABOVE: usize = 8 << 20;
 /// Writes the archive to `dir/<identifier>.fmu` atomically: an error leaves no partial file.
 pub fn write_fmu(dir: &Path, fmu: &FmuFiles) -> CliResult<PathBuf> {
     let target = dir.join(format!("{}.fmu", fmu.identifier));
-    let unwritable = |e: &dyn std::fmt::Display| {
-        CliError::Usage(format!("cannot write {}: {e}", target.display()))
-    };
+    let unwritable = |e: WriteFailure| CliError::unwritable(&target)(e);
     let tmp = tempfile::Builder::new()
         .prefix(&format!(".{}.fmu.", fmu.identifier))
         .tempfile_in(dir)
-        .map_err(|e| unwritable(&e))?;
+        .map_err(|e| unwritable(e.into()))?;
     let mut zip = zip::ZipWriter::new(tmp);
     let options = zip::write::SimpleFileOptions::default()
         .compression_method(zip::CompressionMethod::Deflated)
@@ -234,12 +244,13 @@ pub fn write_fmu(dir: &Path, fmu: &FmuFiles) -> CliResult<PathBuf> {
             opts
         };
         zip.start_file(name.as_str(), opts)
-            .map_err(|e| unwritable(&e))?;
-        zip.write_all(bytes).map_err(|e| unwritable(&e))?;
+            .map_err(|e| unwritable(e.into()))?;
+        zip.write_all(bytes).map_err(|e| unwritable(e.into()))?;
     }
-    let tmp = zip.finish().map_err(|e| unwritable(&e))?;
-    tmp.as_file().sync_all().map_err(|e| unwritable(&e))?;
-    tmp.persist(&target).map_err(|e| unwritable(&e.error))?;
+    let tmp = zip.finish().map_err(|e| unwritable(e.into()))?;
+    tmp.as_file().sync_all().map_err(|e| unwritable(e.into()))?;
+    tmp.persist(&target)
+        .map_err(|e| unwritable(e.error.into()))?;
     // tempfile creates 0600; an FMU is an ordinary file others may read.
     #[cfg(unix)]
     {

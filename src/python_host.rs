@@ -67,6 +67,27 @@ pub struct Need {
     pub linked: Option<String>,
 }
 
+impl std::fmt::Display for Need {
+    /// `FMU: binary needs libpython (...)`: the start of every message about it.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{}: {} needs libpython ({} undefined Py symbols such as {}; ",
+            self.fmu.display(),
+            self.binary,
+            self.symbols,
+            self.example
+        )?;
+        match &self.linked {
+            None => f.write_str("pythonfmu does not link it)"),
+            Some(l) => write!(
+                f,
+                "it links {l}, which dlopen keeps from the modules Python loads)"
+            ),
+        }
+    }
+}
+
 /// The FMU files a generic system file names: none for a scenario (its FMUs are shoal's own)
 /// or for a file that does not parse (`simulate` reports that itself, with the line).
 pub fn system_file_fmus(path: &Path) -> Vec<PathBuf> {
@@ -84,15 +105,137 @@ pub fn system_file_fmus(path: &Path) -> Vec<PathBuf> {
     unique.into_iter().collect()
 }
 
+/// Why shoal cannot load the libpython an FMU needs: the FMU and binary ([`Need`]), the Python
+/// asked, the library and what to do instead.
+#[derive(Debug, thiserror::Error)]
+pub enum PythonHostError {
+    /// Run again with `LD_PRELOAD`, the library is still not loaded.
+    #[error(
+        "{need}, and it is still not loaded after running again with LD_PRELOAD={}: the dynamic loader did not take it (it says why above); run with LD_PRELOAD set to a shared libpython that loads: {workaround}",
+        preload.display()
+    )]
+    StillNotLoaded {
+        /// The FMU's need (boxed: the largest part).
+        need: Box<Need>,
+        /// The library preloaded.
+        preload: PathBuf,
+        /// How to run shoal instead.
+        workaround: String,
+    },
+    /// The Python on PATH cannot say where its shared libpython is.
+    #[error("{need}: {source}; {workaround}")]
+    Python {
+        /// The FMU's need (boxed: the largest part).
+        need: Box<Need>,
+        /// Why.
+        source: PyConfigError,
+        /// How to run shoal instead.
+        workaround: String,
+    },
+    /// The Python on PATH has another libpython than the one the FMU links.
+    #[error(
+        "{need}, but {python} (Python {version}) has {}: preloading another libpython than the one the FMU links would put two interpreters in one process; {workaround}",
+        lib.display()
+    )]
+    OtherLibpython {
+        /// The FMU's need (boxed: the largest part).
+        need: Box<Need>,
+        /// The interpreter.
+        python: String,
+        /// Its version.
+        version: String,
+        /// Its shared libpython.
+        lib: PathBuf,
+        /// How to run shoal instead.
+        workaround: String,
+    },
+    /// shoal cannot find its own executable to run again.
+    #[error("{need}: cannot find shoal's own executable to run it again: {source}")]
+    NoExecutable {
+        /// The FMU's need (boxed: the largest part).
+        need: Box<Need>,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Running shoal again failed.
+    #[error(
+        "{need}: cannot run {} again with LD_PRELOAD={}: {source}",
+        exe.display(),
+        lib.display()
+    )]
+    Exec {
+        /// The FMU's need (boxed: the largest part).
+        need: Box<Need>,
+        /// shoal's executable.
+        exe: PathBuf,
+        /// The library to preload.
+        lib: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+}
+
+/// Why a Python cannot name its shared libpython.
+#[derive(Debug, thiserror::Error)]
+pub enum PyConfigError {
+    /// The interpreter cannot be run.
+    #[error(
+        "cannot run {} to find its libpython: {source} (activate the venv the FMU was built in, or put a python3 on PATH)",
+        python.display()
+    )]
+    Run {
+        /// The interpreter.
+        python: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Its sysconfig query failed.
+    #[error("{} -c (sysconfig query) failed with {status}: {stderr}", python.display())]
+    Query {
+        /// The interpreter.
+        python: PathBuf,
+        /// How it exited.
+        status: std::process::ExitStatus,
+        /// What it wrote to stderr (trimmed).
+        stderr: String,
+    },
+    /// A static-only build.
+    #[error(
+        "{who} has no shared libpython (Py_ENABLE_SHARED = {}, LDLIBRARY = {ldlibrary:?}): it was built static-only, and a pythonfmu FMU needs the shared library (a Python built with --enable-shared, e.g. Debian's libpython3.X package or pyenv with PYTHON_CONFIGURE_OPTS=--enable-shared)",
+        u8::from(*shared)
+    )]
+    StaticOnly {
+        /// The interpreter and its version.
+        who: String,
+        /// `Py_ENABLE_SHARED`.
+        shared: bool,
+        /// `LDLIBRARY`.
+        ldlibrary: String,
+    },
+    /// The shared library it names is in none of its folders.
+    #[error(
+        "{who} names its shared libpython {name:?}, but it is in none of {}",
+        tried.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+    )]
+    NotFound {
+        /// The interpreter and its version.
+        who: String,
+        /// The library's name.
+        name: String,
+        /// The paths tried.
+        tried: Vec<PathBuf>,
+    },
+}
+
 /// Makes sure libpython is loaded when one of `fmus` needs it: returns at once when none does
 /// or the process has it, else runs shoal again with `LD_PRELOAD` (and does not return), or
 /// says why it cannot.
-pub fn ensure_libpython(fmus: &[PathBuf]) -> Result<(), String> {
+pub fn ensure_libpython(fmus: &[PathBuf]) -> Result<(), PythonHostError> {
     let mut budget = SCAN_BUDGET_BYTES;
     let Some(need) = fmus
         .iter()
         .find_map(|f| match needs_libpython(f, &mut budget) {
-            Scan::Needs(need) => Some(need),
+            Scan::Needs(need) => Some(Box::new(need)),
             Scan::NoNeed => None,
             Scan::OverBudget(binary) => {
                 crate::interrupt::say_err(&format!(
@@ -111,48 +254,42 @@ pub fn ensure_libpython(fmus: &[PathBuf]) -> Result<(), String> {
     if loaded == Some(true) {
         return Ok(());
     }
-    let what = format!(
-        "{}: {} needs libpython ({} undefined Py symbols such as {}; {})",
-        need.fmu.display(),
-        need.binary,
-        need.symbols,
-        need.example,
-        match &need.linked {
-            None => "pythonfmu does not link it".to_owned(),
-            Some(l) => format!("it links {l}, which dlopen keeps from the modules Python loads"),
-        }
-    );
+    let what = need.to_string();
     if let Some(lib) = std::env::var_os(GUARD) {
         if loaded.is_none() {
             // No /proc to look in: trust the preload made for this very purpose.
             return Ok(());
         }
-        return Err(format!(
-            "{what}, and it is still not loaded after running again with LD_PRELOAD={}: \
-             the dynamic loader did not take it (it says why above); run with LD_PRELOAD set \
-             to a shared libpython that loads: {}",
-            Path::new(&lib).display(),
-            workaround()
-        ));
+        return Err(PythonHostError::StillNotLoaded {
+            need,
+            preload: PathBuf::from(lib),
+            workaround: workaround(),
+        });
     }
     let python = python();
-    let cfg = PyConfig::query(&python).map_err(|why| format!("{what}: {why}; {}", workaround()))?;
-    let lib = cfg
-        .libpython()
-        .map_err(|why| format!("{what}: {why}; {}", workaround()))?;
+    let cfg = PyConfig::query(&python).and_then(|cfg| Ok((cfg.libpython()?, cfg)));
+    let (lib, cfg) = match cfg {
+        Ok(found) => found,
+        Err(source) => {
+            return Err(PythonHostError::Python {
+                need,
+                source,
+                workaround: workaround(),
+            });
+        }
+    };
     if let Some(linked) = &need.linked
         && lib
             .file_name()
             .is_none_or(|f| f.to_string_lossy() != *linked)
     {
-        return Err(format!(
-            "{what}, but {} (Python {}) has {}: preloading another libpython than the one the \
-             FMU links would put two interpreters in one process; {}",
-            cfg.executable,
-            cfg.version,
-            lib.display(),
-            workaround()
-        ));
+        return Err(PythonHostError::OtherLibpython {
+            need,
+            python: cfg.executable,
+            version: cfg.version,
+            lib,
+            workaround: workaround(),
+        });
     }
     crate::interrupt::say_err(&format!(
         "shoal: {what}: running again with LD_PRELOAD={} (the library of {}, Python {})",
@@ -165,8 +302,10 @@ pub fn ensure_libpython(fmus: &[PathBuf]) -> Result<(), String> {
         preload.push(":");
         preload.push(old);
     }
-    let exe = std::env::current_exe()
-        .map_err(|e| format!("{what}: cannot find shoal's own executable to run it again: {e}"))?;
+    let exe = match std::env::current_exe() {
+        Ok(exe) => exe,
+        Err(source) => return Err(PythonHostError::NoExecutable { need, source }),
+    };
     let mut args = std::env::args_os();
     let mut cmd = Command::new(&exe);
     if let Some(arg0) = args.next() {
@@ -182,12 +321,13 @@ pub fn ensure_libpython(fmus: &[PathBuf]) -> Result<(), String> {
         cmd.env("PYTHONPATH", path);
     }
     // `exec` returns only when it failed.
-    let e = cmd.exec();
-    Err(format!(
-        "{what}: cannot run {} again with LD_PRELOAD={}: {e}",
-        exe.display(),
-        lib.display()
-    ))
+    let source = cmd.exec();
+    Err(PythonHostError::Exec {
+        need,
+        exe,
+        lib,
+        source,
+    })
 }
 
 /// What the pre-scan found in one FMU.
@@ -377,24 +517,20 @@ pub struct PyConfig {
 }
 
 impl PyConfig {
-    fn query(python: &Path) -> Result<Self, String> {
+    fn query(python: &Path) -> Result<Self, PyConfigError> {
         let out = Command::new(python)
             .args(["-I", "-c", QUERY])
             .output()
-            .map_err(|e| {
-                format!(
-                    "cannot run {} to find its libpython: {e} (activate the venv the FMU was \
-                     built in, or put a python3 on PATH)",
-                    python.display()
-                )
+            .map_err(|source| PyConfigError::Run {
+                python: python.to_owned(),
+                source,
             })?;
         if !out.status.success() {
-            return Err(format!(
-                "{} -c (sysconfig query) failed with {}: {}",
-                python.display(),
-                out.status,
-                String::from_utf8_lossy(&out.stderr).trim()
-            ));
+            return Err(PyConfigError::Query {
+                python: python.to_owned(),
+                status: out.status,
+                stderr: String::from_utf8_lossy(&out.stderr).trim().to_owned(),
+            });
         }
         Ok(Self::parse(&String::from_utf8_lossy(&out.stdout)))
     }
@@ -421,7 +557,7 @@ impl PyConfig {
 
     /// The shared libpython file: `INSTSONAME` (the name the loader wants), else `LDLIBRARY`,
     /// in `LIBDIR`, `LIBDIR/MULTIARCH` (Debian) or `LIBPL`.
-    pub fn libpython(&self) -> Result<PathBuf, String> {
+    pub fn libpython(&self) -> Result<PathBuf, PyConfigError> {
         let who = format!("{} (Python {})", self.executable, self.version);
         let names: Vec<&str> = [&self.instsoname, &self.ldlibrary]
             .into_iter()
@@ -429,14 +565,11 @@ impl PyConfig {
             .filter(|n| is_libpython(n.as_bytes()))
             .collect();
         if names.is_empty() {
-            return Err(format!(
-                "{who} has no shared libpython (Py_ENABLE_SHARED = {}, LDLIBRARY = {:?}): it was \
-                 built static-only, and a pythonfmu FMU needs the shared library (a Python built \
-                 with --enable-shared, e.g. Debian's libpython3.X package or pyenv with \
-                 PYTHON_CONFIGURE_OPTS=--enable-shared)",
-                u8::from(self.shared),
-                self.ldlibrary
-            ));
+            return Err(PyConfigError::StaticOnly {
+                who,
+                shared: self.shared,
+                ldlibrary: self.ldlibrary.clone(),
+            });
         }
         let dirs: Vec<PathBuf> = [
             PathBuf::from(&self.libdir),
@@ -450,17 +583,14 @@ impl PyConfig {
             .iter()
             .flat_map(|n| dirs.iter().map(move |d| d.join(n)))
             .collect();
-        tried.iter().find(|p| p.is_file()).cloned().ok_or_else(|| {
-            format!(
-                "{who} names its shared libpython {:?}, but it is in none of {}",
-                names[0],
-                tried
-                    .iter()
-                    .map(|p| p.display().to_string())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )
-        })
+        match tried.iter().find(|p| p.is_file()) {
+            Some(found) => Ok(found.clone()),
+            None => Err(PyConfigError::NotFound {
+                who,
+                name: names[0].to_owned(),
+                tried,
+            }),
+        }
     }
 }
 
@@ -487,6 +617,8 @@ mod tests {
         let tmp = tempfile::tempdir().unwrap();
         let c = config(tmp.path(), "libpython3.11.so.1.0", "libpython3.11.so");
         let e = c.libpython().unwrap_err();
+        assert!(matches!(&e, PyConfigError::NotFound { tried, .. } if tried.len() == 3));
+        let e = e.to_string();
         assert!(
             e.contains("in none of") && e.contains("x86_64-linux-gnu"),
             "{e}"
@@ -509,6 +641,11 @@ mod tests {
         let tmp = tempfile::tempdir().unwrap();
         let c = config(tmp.path(), "libpython3.11.a", "libpython3.11.a");
         let e = c.libpython().unwrap_err();
+        assert!(matches!(
+            &e,
+            PyConfigError::StaticOnly { shared: false, .. }
+        ));
+        let e = e.to_string();
         assert!(
             e.contains("/opt/py/bin/python3 (Python 3.11.7) has no shared libpython")
                 && e.contains("Py_ENABLE_SHARED = 0")

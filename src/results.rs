@@ -6,6 +6,7 @@
 use std::fs::File;
 use std::io::{Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
@@ -22,6 +23,46 @@ pub const FLUSH_EVERY_S: f64 = 1.0;
 const CHUNK: usize = 1 << 18;
 
 /// `results.csv`, written in whole rows only: the file always ends at the end of a row.
+/// results.csv or summary.json that cannot be written: the file, the error, and for the CSV
+/// the rows it holds (the sources are shared: the CSV's first error is returned again by every
+/// later flush).
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum ResultsError {
+    /// results.csv: a write failed; the file was cut back to its last whole row.
+    #[error(
+        "{}: cannot write: {source}; {}{}",
+        path.display(),
+        rows_until.map_or("it holds no row".to_owned(), |t| format!("it holds the rows up to t = {t} s")),
+        cut.as_ref().map(|c| format!(" (and cutting off the partial row failed: {c})")).unwrap_or_default()
+    )]
+    Csv {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: Arc<std::io::Error>,
+        /// Time of the last row on disk (s), if any.
+        rows_until: Option<f64>,
+        /// Why cutting off the partial row failed, if it did.
+        cut: Option<Arc<std::io::Error>>,
+    },
+    /// summary.json: the summary cannot be serialised.
+    #[error("{}: cannot serialise: {source}", path.display())]
+    Serialise {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: Arc<serde_json::Error>,
+    },
+    /// summary.json: a write failed.
+    #[error("{}: cannot write: {source}", path.display())]
+    Summary {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: Arc<std::io::Error>,
+    },
+}
+
 struct CsvFile {
     path: PathBuf,
     file: File,
@@ -33,7 +74,7 @@ struct CsvFile {
     disk_t: Option<f64>,
     buf_t: Option<f64>,
     /// The first write error (later rows are not written after it).
-    failed: Option<String>,
+    failed: Option<ResultsError>,
 }
 
 impl CsvFile {
@@ -51,7 +92,7 @@ impl CsvFile {
 
     /// Writes the buffered rows. On an error (a full disk) the file is cut back to its last
     /// whole row, and the error names the file and the rows that are in it.
-    fn flush(&mut self) -> Result<(), String> {
+    fn flush(&mut self) -> Result<(), ResultsError> {
         if let Some(e) = &self.failed {
             return Err(e.clone());
         }
@@ -71,17 +112,15 @@ impl CsvFile {
                     .file
                     .set_len(self.written)
                     .and_then(|()| self.file.seek(SeekFrom::Start(self.written)).map(drop));
-                let held = match self.disk_t {
-                    Some(t) => format!("it holds the rows up to t = {t} s"),
-                    None => "it holds no row".to_owned(),
+                let e = ResultsError::Csv {
+                    path: self.path.clone(),
+                    source: Arc::new(e),
+                    rows_until: self.disk_t,
+                    cut: cut.err().map(Arc::new),
                 };
-                let mut msg = format!("{}: cannot write: {e}; {held}", self.path.display());
-                if let Err(c) = cut {
-                    msg.push_str(&format!(" (and cutting off the partial row failed: {c})"));
-                }
                 self.buf.clear();
-                self.failed = Some(msg.clone());
-                Err(msg)
+                self.failed = Some(e.clone());
+                Err(e)
             }
         }
     }
@@ -164,7 +203,7 @@ impl Recorder {
     }
 
     /// Writes the rows still buffered and closes the bar; the error names results.csv.
-    pub fn finish(&mut self) -> Result<(), String> {
+    pub fn finish(&mut self) -> Result<(), ResultsError> {
         if let Some(b) = self.bar.take() {
             // Cleared: the summary printed next says where the run ended.
             b.finish_and_clear();
@@ -268,11 +307,16 @@ impl SummaryFile {
     }
 
     /// Writes `summary` (JSON); the error names the file.
-    pub fn write<T: Serialize>(&mut self, summary: &T) -> Result<(), String> {
-        let mut json = serde_json::to_vec_pretty(summary)
-            .map_err(|e| format!("{}: cannot serialise: {e}", self.path.display()))?;
+    pub fn write<T: Serialize>(&mut self, summary: &T) -> Result<(), ResultsError> {
+        let mut json = serde_json::to_vec_pretty(summary).map_err(|e| ResultsError::Serialise {
+            path: self.path.clone(),
+            source: Arc::new(e),
+        })?;
         json.push(b'\n');
-        let fail = |e: std::io::Error| format!("{}: cannot write: {e}", self.path.display());
+        let fail = |e: std::io::Error| ResultsError::Summary {
+            path: self.path.clone(),
+            source: Arc::new(e),
+        };
         let (tmp, mut file) = match self.reserved.take() {
             Some((tmp, mut file, size)) if json.len() as u64 <= size => {
                 // Over the reserved bytes: no new space is needed.

@@ -8,15 +8,17 @@
 
 mod builder;
 mod derived;
+mod error;
 mod schema;
 mod system_file;
 
 use std::path::{Path, PathBuf};
 
 use crate::master::ParamValue;
-use crate::toml_lines::TomlLines;
+use crate::toml_lines::{KeyAt, TomlLines};
 
 pub use builder::FmuPaths;
+pub use error::{Rule, ScenarioError};
 pub use schema::{
     ExperimentCfg, FieldCfg, FieldKind, FlockCfg, HelixCfg, InitialCfg, Scenario, SourceCfg,
     VehicleModel, VehiclesCfg,
@@ -84,46 +86,47 @@ fn check_experiment(
     lines: &TomlLines,
     e: &mut ExperimentCfg,
     limits: &RunLimits,
-) -> Result<(), String> {
+) -> Result<(), ScenarioError> {
     let stop_key = match limits.stop {
         Some(stop) => {
             e.stop = stop;
-            "experiment.stop (--stop)".to_string()
+            KeyAt::unlined("experiment.stop (--stop)")
         }
-        None => lines.at("experiment.stop"),
+        None => lines.key_at("experiment.stop"),
     };
-    let bad = |key: String, why: String| Err(format!("{}: {key}: {why}", file.display()));
+    let bad = |at: KeyAt, rule: Rule| {
+        Err(ScenarioError::Invalid {
+            file: file.to_owned(),
+            at,
+            rule: Box::new(rule),
+        })
+    };
     if !e.start.is_finite() || e.start.abs() > 1e15 {
         return bad(
-            lines.at("experiment.start"),
-            format!("{} s must be finite and within 1e15 s", e.start),
+            lines.key_at("experiment.start"),
+            Rule::Start { start: e.start },
         );
     }
     if !(e.stop.is_finite() && e.stop > e.start) {
         return bad(
             stop_key,
-            format!(
-                "{} s must be finite and after start = {} s",
-                e.stop, e.start
-            ),
+            Rule::Stop {
+                stop: e.stop,
+                start: e.start,
+            },
         );
     }
     let span = e.stop - e.start;
-    if !(e.step.is_finite() && e.step > 0.0) {
-        return bad(
-            lines.at("experiment.step"),
-            format!("step = {} s must be finite and > 0", e.step),
-        );
+    let step = e.step;
+    if !(step.is_finite() && step > 0.0) {
+        return bad(lines.key_at("experiment.step"), Rule::Step { step });
     }
-    let steps = (span / e.step).ceil();
+    let steps = (span / step).ceil();
     let Some(max_steps) = limits.max_steps else {
         if steps > MAX_WRITTEN_STEPS {
             return bad(
-                lines.at("experiment.step"),
-                format!(
-                    "{span} s in steps of {} s is {steps} steps, more than the 2^53 a double counts exactly",
-                    e.step
-                ),
+                lines.key_at("experiment.step"),
+                Rule::Uncountable { span, step, steps },
             );
         }
         return Ok(());
@@ -135,42 +138,50 @@ fn check_experiment(
     } else {
         1e-6
     };
-    if e.step < min_ratio * span {
+    if step < min_ratio * span {
         return bad(
-            lines.at("experiment.step"),
-            format!(
-                "step = {} s must be > 0 and at least {min_ratio:e} of stop - start = {span} s \
-                 (more steps need --max-steps)",
-                e.step
-            ),
+            lines.key_at("experiment.step"),
+            Rule::StepTooSmall {
+                step,
+                min_ratio,
+                span,
+            },
         );
     }
     if steps > max_steps as f64 {
         return bad(
-            lines.at("experiment.step"),
-            format!(
-                "{span} s in steps of {} s is {steps} steps, more than --max-steps {max_steps}",
-                e.step
-            ),
+            lines.key_at("experiment.step"),
+            Rule::TooManySteps {
+                span,
+                step,
+                steps,
+                max_steps,
+            },
         );
     }
     Ok(())
 }
 
 /// Refuses NaN and infinities anywhere in the file, naming the line and the key.
-fn check_finite(file: &Path, lines: &TomlLines) -> Result<(), String> {
+fn check_finite(file: &Path, lines: &TomlLines) -> Result<(), ScenarioError> {
     match lines.first_non_finite() {
-        Some((at, text)) => Err(format!(
-            "{}: {at} = {text}: must be a finite number",
-            file.display()
-        )),
+        Some((at, text)) => Err(ScenarioError::NotFinite {
+            file: file.to_owned(),
+            at,
+            text,
+        }),
         None => Ok(()),
     }
 }
 
 /// The flock's gains as flock.fmu will check them (its own `Params::validate`, so the rules
 /// are written once), but here, before any FMU runs, naming the line and the key.
-fn check_flock(file: &Path, lines: &TomlLines, dim: usize, f: &FlockCfg) -> Result<(), String> {
+fn check_flock(
+    file: &Path,
+    lines: &TomlLines,
+    dim: usize,
+    f: &FlockCfg,
+) -> Result<(), ScenarioError> {
     let mut p = fmu_flock::Params {
         dim,
         ..Default::default()
@@ -216,99 +227,96 @@ fn check_flock(file: &Path, lines: &TomlLines, dim: usize, f: &FlockCfg) -> Resu
             } else {
                 format!("flock.{name}")
             };
-            let origin = if lines.line(&key).is_some() {
-                ""
-            } else {
-                " (flock.fmu's default)"
-            };
-            Err(format!(
-                "{}: {}: {value}{origin} {reason}",
-                file.display(),
-                lines.at(&key)
-            ))
+            let at = lines.key_at(&key);
+            Err(ScenarioError::Flock {
+                file: file.to_owned(),
+                default: at.line.is_none(),
+                at,
+                value,
+                reason,
+            })
         }
-        Err(e) => Err(format!("{}: [flock]: {e}", file.display())),
+        Err(source) => Err(ScenarioError::FlockParameters {
+            file: file.to_owned(),
+            source,
+        }),
         Ok(()) => Ok(()),
     }
 }
 
 /// Reads and checks a scenario file; errors name the file, the line and the key.
-pub fn load(path: &Path) -> Result<Loaded, String> {
+pub fn load(path: &Path) -> Result<Loaded, ScenarioError> {
     load_with(path, &RunLimits::default())
 }
 
 /// [`load`] with the command line's stop time and step limit.
-pub fn load_with(path: &Path, limits: &RunLimits) -> Result<Loaded, String> {
-    let text = crate::regular_file::read_to_string(path)
-        .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-    let mut scenario: Scenario =
-        toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+pub fn load_with(path: &Path, limits: &RunLimits) -> Result<Loaded, ScenarioError> {
+    let text = read(path)?;
+    let mut scenario: Scenario = toml::from_str(&text).map_err(|source| ScenarioError::Parse {
+        file: path.to_owned(),
+        source,
+    })?;
     let lines = TomlLines::new(&text);
     check_finite(path, &lines)?;
     check_experiment(path, &lines, &mut scenario.experiment, limits)?;
-    let bad = |key: &str, why: String| format!("{}: {}: {why}", path.display(), lines.at(key));
+    let bad = |key: &str, rule: Rule| ScenarioError::Invalid {
+        file: path.to_owned(),
+        at: lines.key_at(key),
+        rule: Box::new(rule),
+    };
     let s = &scenario;
     if s.agents == 0 || s.agents > 10_000 {
-        return Err(bad("agents", format!("{} must be 1..=10000", s.agents)));
+        return Err(bad("agents", Rule::Agents { agents: s.agents }));
     }
     if s.dim != 2 && s.dim != 3 {
-        return Err(bad("dim", format!("{} must be 2 or 3", s.dim)));
+        return Err(bad("dim", Rule::Dim { dim: s.dim }));
     }
     match (&s.helix, &s.field, &s.flock) {
         (Some(_), None, None) => {
             if s.agents != 1 || s.vehicles.model == VehicleModel::Perfect {
-                return Err(bad(
-                    "helix",
-                    "a helix scenario has one real vehicle (agents = 1, model hippocampus)".into(),
-                ));
+                return Err(bad("helix", Rule::Helix));
             }
         }
         (None, Some(f), Some(flock)) => {
             check_flock(path, &lines, s.dim, flock)?;
             // NaN and infinities were refused above (check_finite): plain comparisons suffice.
             if f.c_f < 0.0 {
-                return Err(bad("field.c_f", format!("{} must be >= 0", f.c_f)));
+                return Err(bad("field.c_f", Rule::FieldGain { c_f: f.c_f }));
             }
             for (j, src) in f.sources.iter().enumerate() {
                 // 0 is a flat axis (the planar field); a negative width grows without bound.
                 if src.width.iter().any(|w| *w < 0.0) {
                     return Err(bad(
                         "field.sources",
-                        format!(
-                            "source {}: width {:?} [1/m^2] must be >= 0",
-                            j + 1,
-                            src.width
-                        ),
+                        Rule::SourceWidth {
+                            number: j + 1,
+                            width: src.width,
+                        },
                     ));
                 }
             }
             if f.kind != FieldKind::Quadratic && f.sources.is_empty() {
                 return Err(bad(
                     "field.sources",
-                    format!(
-                        "kind {} needs at least one source",
-                        fmu_core::Item::name(f.kind)
-                    ),
+                    Rule::NoSource {
+                        kind: fmu_core::Item::name(f.kind),
+                    },
                 ));
             }
             if f.kind == FieldKind::Quadratic && !f.sources.is_empty() {
-                return Err(bad(
-                    "field.sources",
-                    "a quadratic field has no Gaussian sources (use centre, weight)".into(),
-                ));
+                return Err(bad("field.sources", Rule::QuadraticSources));
             }
         }
         _ => {
-            return Err(bad(
-                "helix / field / flock",
-                "give either [helix], or both [field] and [flock]".into(),
-            ));
+            return Err(bad("helix / field / flock", Rule::Layout));
         }
     }
     if s.initial.min_separation < 0.0 {
         return Err(bad(
             "initial.min_separation",
-            format!("{} m must be >= 0", s.initial.min_separation),
+            Rule::Separation {
+                separation: s.initial.min_separation,
+            },
         ));
     }
     for (key, corner) in [
@@ -318,10 +326,7 @@ pub fn load_with(path: &Path, limits: &RunLimits) -> Result<Loaded, String> {
         if let Some(c) = corner
             && c.iter().any(|x| x.abs() > MAX_BOX_M)
         {
-            return Err(bad(
-                key,
-                format!("{c:?} m: the box of random positions must lie within +-{MAX_BOX_M:e} m"),
-            ));
+            return Err(bad(key, Rule::BoxBound { corner: c }));
         }
     }
     let positions = initial_positions(s).map_err(|why| bad("initial", why))?;
@@ -355,24 +360,23 @@ impl SplitMix {
     }
 }
 
-fn initial_positions(s: &Scenario) -> Result<Vec<[f64; 3]>, String> {
+fn initial_positions(s: &Scenario) -> Result<Vec<[f64; 3]>, Rule> {
     let i = &s.initial;
     if let Some(p) = &i.positions {
         if p.len() != s.agents {
-            return Err(format!(
-                "positions has {} entries for {} agents",
-                p.len(),
-                s.agents
-            ));
+            return Err(Rule::Positions {
+                entries: p.len(),
+                agents: s.agents,
+            });
         }
         return Ok(p.clone());
     }
     let (Some(lo), Some(hi)) = (i.min, i.max) else {
-        return Err("give positions, or min and max of the box to draw them from".into());
+        return Err(Rule::NoBox);
     };
     let dims = if s.dim == 2 { 2 } else { 3 };
     if (0..dims).any(|k| hi[k] <= lo[k] || hi[k].is_nan() || lo[k].is_nan()) {
-        return Err(format!("max {hi:?} must exceed min {lo:?}"));
+        return Err(Rule::EmptyBox { min: lo, max: hi });
     }
     let mut rng = SplitMix(i.seed);
     let mut out: Vec<[f64; 3]> = Vec::with_capacity(s.agents);
@@ -380,10 +384,12 @@ fn initial_positions(s: &Scenario) -> Result<Vec<[f64; 3]>, String> {
     while out.len() < s.agents {
         tries += 1;
         if tries > 1_000_000 {
-            return Err(format!(
-                "cannot place {} agents {} m apart in the box {lo:?}..{hi:?}",
-                s.agents, i.min_separation
-            ));
+            return Err(Rule::NoRoom {
+                agents: s.agents,
+                separation: i.min_separation,
+                min: lo,
+                max: hi,
+            });
         }
         let mut p = [0.0; 3];
         for k in 0..3 {
@@ -403,17 +409,26 @@ fn initial_positions(s: &Scenario) -> Result<Vec<[f64; 3]>, String> {
     Ok(out)
 }
 
-fn param(v: &toml::Value, file: &Path, key: &str) -> Result<ParamValue, String> {
+/// The text of a scenario or system file.
+fn read(path: &Path) -> Result<String, ScenarioError> {
+    crate::regular_file::read_to_string(path).map_err(|source| ScenarioError::Read {
+        file: path.to_owned(),
+        source,
+    })
+}
+
+fn param(v: &toml::Value, file: &Path, key: &str) -> Result<ParamValue, ScenarioError> {
     Ok(match v {
         toml::Value::Float(x) => ParamValue::Real(*x),
         toml::Value::Integer(i) => ParamValue::Integer(*i),
         toml::Value::Boolean(b) => ParamValue::Boolean(*b),
         toml::Value::String(s) => ParamValue::String(s.clone()),
         other => {
-            return Err(format!(
-                "{}: {key} = {other}: a parameter value is a number, boolean or string",
-                file.display()
-            ));
+            return Err(ScenarioError::Parameter {
+                file: file.to_owned(),
+                key: key.to_owned(),
+                value: other.clone(),
+            });
         }
     })
 }
@@ -492,7 +507,7 @@ min_separation = 5.0
             "s.toml",
             &MINIMAL.replace("k2 = 0.1", "k2 = 0.1\nkk = 1"),
         );
-        let e = load(&p).unwrap_err();
+        let e = load(&p).unwrap_err().to_string();
         assert!(
             e.contains("s.toml") && e.contains("line 12") && e.contains("kk"),
             "{e}"
@@ -511,12 +526,12 @@ min_separation = 5.0
         assert_eq!(fmi("[export]\nfmi = 3").unwrap(), FmiVersion::Fmi3);
         assert_eq!(fmi("[export]\nfmi = 3.0").unwrap(), FmiVersion::Fmi3);
         assert_eq!(fmi("[export]\nfmi = \"2.0\"").unwrap(), FmiVersion::Fmi2);
-        let e = fmi("[export]\nfmi = 4").unwrap_err();
+        let e = fmi("[export]\nfmi = 4").unwrap_err().to_string();
         assert!(
             e.contains("s.toml") && e.contains("fmi") && e.contains("\"4\": must be 2 or 3"),
             "{e}"
         );
-        let e = fmi("[export]\nfmu = 3").unwrap_err();
+        let e = fmi("[export]\nfmu = 3").unwrap_err().to_string();
         assert!(e.contains("fmu"), "{e}");
     }
 
@@ -529,19 +544,24 @@ min_separation = 5.0
             &MINIMAL.replace("agents = 4", "agents = 0"),
         );
         let e = load(&p).unwrap_err();
+        assert!(
+            matches!(&e, ScenarioError::Invalid { at, rule, .. } if at.key == "agents" && **rule == Rule::Agents { agents: 0 }),
+            "{e:?}"
+        );
+        let e = e.to_string();
         assert!(e.contains("agents") && e.contains('0'), "{e}");
         let p = write(
             d.path(),
             "s.toml",
             &MINIMAL.replace("step = 0.1", "step = -0.1"),
         );
-        assert!(load(&p).unwrap_err().contains("step = -0.1"));
+        assert!(load(&p).unwrap_err().to_string().contains("step = -0.1"));
         let p = write(
             d.path(),
             "s.toml",
             &MINIMAL.replace("\"perfect\"", "\"boat\""),
         );
-        let e = load(&p).unwrap_err();
+        let e = load(&p).unwrap_err().to_string();
         assert!(e.contains("boat") && e.contains("line"), "{e}");
     }
 
@@ -551,7 +571,9 @@ min_separation = 5.0
         let huge = MINIMAL
             .replace("min = [0.0, 0.0, 0.0]", "min = [-1.7e308, 0.0, 0.0]")
             .replace("max = [30.0, 30.0, 30.0]", "max = [1.7e308, 30.0, 30.0]");
-        let e = load(&write(d.path(), "s.toml", &huge)).unwrap_err();
+        let e = load(&write(d.path(), "s.toml", &huge))
+            .unwrap_err()
+            .to_string();
         // It said "cannot place 4 agents 5 m apart" (the box's width overflowed).
         assert!(
             e.contains("s.toml: line 16: initial.min: [-1.7e308, 0.0, 0.0] m")
@@ -567,7 +589,9 @@ min_separation = 5.0
             4
         );
         let past = MINIMAL.replace("max = [30.0, 30.0, 30.0]", "max = [30.0, 30.0, 2e9]");
-        let e = load(&write(d.path(), "s.toml", &past)).unwrap_err();
+        let e = load(&write(d.path(), "s.toml", &past))
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("line 17: initial.max: [30.0, 30.0, 2000000000.0] m"),
             "{e}"
@@ -587,6 +611,15 @@ min_separation = 5.0
             ..Default::default()
         };
         let e = load_with(&p, &run).unwrap_err();
+        assert!(
+            matches!(
+                &e,
+                ScenarioError::Invalid { rule, .. }
+                    if matches!(**rule, Rule::StepTooSmall { .. } | Rule::TooManySteps { .. })
+            ),
+            "{e:?}"
+        );
+        let e = e.to_string();
         assert!(e.contains("--max-steps"), "{e}");
         // A step beyond what a double counts is still refused, without naming --max-steps.
         let tiny = write(
@@ -594,7 +627,9 @@ min_separation = 5.0
             "t.toml",
             &MINIMAL.replace("step = 0.1", "step = 1e-300"),
         );
-        let e = load_with(&tiny, &RunLimits::written(None)).unwrap_err();
+        let e = load_with(&tiny, &RunLimits::written(None))
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("line 6: experiment.step") && e.contains("2^53"),
             "{e}"

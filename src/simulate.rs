@@ -217,7 +217,7 @@ impl RunEnd {
         let stopped = || interrupt::signals() > mark;
         let mut errors: Vec<String> = run_error(outcome).into_iter().collect();
         let mut rec = lock(&self.rec);
-        if let Err(e) = rec.finish()
+        if let Err(e) = rec.finish().map_err(|e| e.to_string())
             && !errors.iter().any(|x| x.contains(&e))
         {
             errors.push(e);
@@ -297,7 +297,7 @@ impl RunEnd {
         if let Err(e) = written {
             match &mut msg {
                 Some(m) => m.push_str(&format!("\nand no summary: {e}")),
-                None => msg = Some(e),
+                None => msg = Some(e.to_string()),
             }
         }
         match msg {
@@ -456,8 +456,7 @@ fn run_error(outcome: &Outcome) -> Option<String> {
 
 /// Runs a generic system file (`[[component]]`, `[[connection]]`): CSV and summary only.
 fn simulate_system(args: &SimulateArgs) -> CliResult<Summary> {
-    let ls = scenario::load_system_with(&args.scenario, &args.limits())
-        .map_err(CliError::input(&args.scenario))?;
+    let ls = scenario::load_system_with(&args.scenario, &args.limits()).map_err(CliError::from)?;
     std::fs::create_dir_all(&args.out).map_err(|e| CliError::io(&args.out, "cannot create", e))?;
     let opts = Options {
         coupling: args.coupling.unwrap_or(ls.coupling),
@@ -539,8 +538,7 @@ pub fn simulate(args: &SimulateArgs) -> CliResult<Summary> {
         }
         return simulate_system(args);
     }
-    let mut loaded = scenario::load_with(&args.scenario, &args.limits())
-        .map_err(CliError::input(&args.scenario))?;
+    let mut loaded = scenario::load_with(&args.scenario, &args.limits()).map_err(CliError::from)?;
     if let Some(c) = &args.controller {
         loaded.scenario.vehicles.controller = Some(c.clone());
     }
@@ -603,9 +601,7 @@ pub fn simulate(args: &SimulateArgs) -> CliResult<Summary> {
             ),
         });
     }
-    let system = loaded
-        .system(&paths)
-        .map_err(CliError::input(&args.scenario))?;
+    let system = loaded.system(&paths).map_err(CliError::from)?;
     if args.fmus.is_some() {
         crate::fit::check(&loaded, &system, &paths)?;
     }

@@ -61,19 +61,58 @@ fn archive_names<'a>(fmus: impl IntoIterator<Item = &'a Path>) -> BTreeMap<PathB
     names
 }
 
+/// A system SSP 1.0 cannot describe, or an FMU of it that cannot be read: the component,
+/// variable or FMU.
+#[derive(Debug, thiserror::Error)]
+pub enum SspError {
+    /// An input a master signal drives.
+    #[error(
+        "{input} is driven by a master signal (e.g. the helix reference), which SSP 1.0 cannot express"
+    )]
+    Signal {
+        /// The input, `component.variable`.
+        input: String,
+    },
+    /// A connection to a component the system does not have.
+    #[error("{component}: no such component")]
+    NoComponent {
+        /// The component.
+        component: String,
+    },
+    /// A connector of a type SSP's connectors here do not write.
+    #[error("{component}.{variable}: only Real and Integer connectors are written")]
+    ConnectorType {
+        /// The component.
+        component: String,
+        /// The variable.
+        variable: String,
+    },
+    /// An FMI 3.0 FMU.
+    #[error(
+        "{}: an FMI 3.0 FMU; SSP 1.0 connectors name FMI 2.0 scalar variables, so shoal ssp packs FMI 2.0 FMUs (export them without --fmi 3)",
+        fmu.display()
+    )]
+    Fmi3 {
+        /// The FMU.
+        fmu: PathBuf,
+    },
+    /// An FMU, variable or parameter value the master refuses.
+    #[error(transparent)]
+    Setup(#[from] crate::master::SetupError),
+}
+
 /// Builds the SSD of a system whose FMU files are opened; `source` maps an FMU path to its
 /// name inside the archive.
 pub fn ssd_of(
     name: &str,
     system: &crate::master::System,
-    open: &dyn Fn(&Path) -> Result<std::sync::Arc<FmuFile>, String>,
+    open: &dyn Fn(&Path) -> Result<std::sync::Arc<FmuFile>, SspError>,
     source: &dyn Fn(&Path) -> String,
-) -> Result<SystemStructureDescription, String> {
+) -> Result<SystemStructureDescription, SspError> {
     if let Some(sig) = system.signals.first() {
-        return Err(format!(
-            "{} is driven by a master signal (e.g. the helix reference), which SSP 1.0 cannot express",
-            sig.to
-        ));
+        return Err(SspError::Signal {
+            input: sig.to.to_string(),
+        });
     }
     // Connectors: per component, its connected inputs and outputs and its recorded outputs,
     // in model-description order.
@@ -98,26 +137,28 @@ pub fn ssd_of(
         .copied()
         .zip(ids.iter().map(String::as_str))
         .collect();
-    let id = |component: &str| -> Result<String, String> {
+    let id = |component: &str| -> Result<String, SspError> {
         id_of
             .get(component)
             .map(|s| (*s).to_owned())
-            .ok_or_else(|| format!("{component}: no such component"))
+            .ok_or_else(|| SspError::NoComponent {
+                component: component.to_owned(),
+            })
     };
     let mut components = Vec::new();
     for (spec, id) in system.components.iter().zip(&ids) {
         let file = open(&spec.fmu)?;
         let mut connectors: Vec<(usize, Connector)> = Vec::new();
         for (var, kind) in used.get(spec.name.as_str()).into_iter().flatten() {
-            let v = file.variable(&spec.name, var).map_err(|e| e.to_string())?;
+            let v = file.variable(&spec.name, var)?;
             let connector = match v.kind {
                 VariableKind::Real(_) => Connector::real(var, *kind),
                 VariableKind::Integer(_) => Connector::integer(var, *kind),
                 _ => {
-                    return Err(format!(
-                        "{}.{var}: only Real and Integer connectors are written",
-                        spec.name
-                    ));
+                    return Err(SspError::ConnectorType {
+                        component: spec.name.clone(),
+                        variable: (*var).to_owned(),
+                    });
                 }
             };
             connectors.push((file.index_of(var).unwrap_or(usize::MAX), connector));
@@ -125,19 +166,13 @@ pub fn ssd_of(
         connectors.sort_by_key(|(i, _)| *i);
         let mut parameters = Vec::new();
         for (pname, value) in &spec.params {
-            let op = file
-                .compile(&spec.name, pname, value)
-                .map_err(|e| e.to_string())?;
+            let op = file.compile(&spec.name, pname, value)?;
             // libcosim ignores FMI 2.0 Enumeration variables (with a warning); where the value is
             // the FMU's start value anyway (shoal exports the scenario's field kind as the start),
             // leaving it out keeps every tool on the same, explicit footing.
-            if let (VariableKind::Enumeration(e), SetOp::Integer(_, i)) = (
-                &file
-                    .variable(&spec.name, pname)
-                    .map_err(|e| e.to_string())?
-                    .kind,
-                &op,
-            ) && e.start == Some(*i)
+            if let (VariableKind::Enumeration(e), SetOp::Integer(_, i)) =
+                (&file.variable(&spec.name, pname)?.kind, &op)
+                && e.start == Some(*i)
             {
                 continue;
             }
@@ -187,7 +222,7 @@ pub fn ssd_of(
                 end_connector: c.to.variable.clone(),
             })
         })
-        .collect::<Result<Vec<_>, String>>()?;
+        .collect::<Result<Vec<_>, SspError>>()?;
     let e = system.experiment;
     let system_id = identifiers(&[name]).remove(0);
     let description = (system_id != name).then(|| name.to_owned());
@@ -221,12 +256,10 @@ pub fn write_ssp(
     let limits = scenario::RunLimits::written(stop);
     let tmp_fmus;
     let (name, system) = if scenario::is_system_file(&text) {
-        let ls = scenario::load_system_with(scenario_path, &limits)
-            .map_err(CliError::input(scenario_path))?;
+        let ls = scenario::load_system_with(scenario_path, &limits).map_err(CliError::from)?;
         (ls.name, ls.system)
     } else {
-        let loaded =
-            scenario::load_with(scenario_path, &limits).map_err(CliError::input(scenario_path))?;
+        let loaded = scenario::load_with(scenario_path, &limits).map_err(CliError::from)?;
         let dir = match fmus {
             Some(d) => d.to_owned(),
             None => {
@@ -252,38 +285,34 @@ pub fn write_ssp(
                 ),
             });
         }
-        let system = loaded
-            .system(&paths)
-            .map_err(CliError::input(scenario_path))?;
+        let system = loaded.system(&paths).map_err(CliError::from)?;
         (loaded.scenario.name.clone(), system)
     };
     let cache: std::cell::RefCell<BTreeMap<std::path::PathBuf, std::sync::Arc<FmuFile>>> =
         Default::default();
-    let open = |p: &Path| -> Result<std::sync::Arc<FmuFile>, String> {
+    let open = |p: &Path| -> Result<std::sync::Arc<FmuFile>, SspError> {
         if let Some(f) = cache.borrow().get(p) {
             return Ok(f.clone());
         }
-        let f = std::sync::Arc::new(FmuFile::open(p).map_err(|e| e.to_string())?);
+        let f = std::sync::Arc::new(FmuFile::open(p)?);
         if f.is_fmi3() {
             // The SSD's connectors name scalars (`agent[1].x[1]`), which an FMI 3.0 FMU's
             // array variables do not have: another tool would not find them.
-            return Err(format!(
-                "{}: an FMI 3.0 FMU; SSP 1.0 connectors name FMI 2.0 scalar variables, so shoal ssp packs FMI 2.0 FMUs (export them without --fmi 3)",
-                p.display()
-            ));
+            return Err(SspError::Fmi3 { fmu: p.to_owned() });
         }
         cache.borrow_mut().insert(p.to_owned(), f.clone());
         Ok(f)
     };
     let names = archive_names(system.components.iter().map(|c| c.fmu.as_path()));
     let source = |p: &Path| names.get(p).cloned().unwrap_or_default();
-    let ssd = ssd_of(&name, &system, &open, &source).map_err(|e| CliError::Input {
+    let ssd = ssd_of(&name, &system, &open, &source).map_err(|source| CliError::Ssp {
         file: scenario_path.to_owned(),
-        message: format!("{}: {e}", scenario_path.display()),
+        source,
     })?;
-    let xml = ssd
-        .to_xml()
-        .map_err(|e| CliError::Failed(format!("SystemStructure.ssd: {e}")))?;
+    let xml = ssd.to_xml().map_err(|source| CliError::Xml {
+        what: "SystemStructure.ssd".into(),
+        source,
+    })?;
     // Each archive entry once, from the first path that names it.
     let mut files: BTreeMap<&str, &Path> = BTreeMap::new();
     for (path, name) in &names {
@@ -304,11 +333,8 @@ pub fn write_ssp(
     let _partial = interrupt::Partial::new(tmp.path());
     // Ctrl-C stops the writing before the next entry and before the rename: returning drops
     // `tmp`, which removes the partial archive.
-    let interrupted = || {
-        CliError::Failed(format!(
-            "interrupted (Ctrl-C) while writing {}; no partial file is left",
-            out.display()
-        ))
+    let interrupted = || CliError::InterruptedWriting {
+        path: out.to_owned(),
     };
     let mut zip = zip::ZipWriter::new(tmp);
     let options = zip::write::SimpleFileOptions::default()

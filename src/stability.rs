@@ -70,7 +70,8 @@ pub fn after_run(
         )));
     }
     let loaded = loaded.clone();
-    Some(within(budget, stop, move || report(&loaded, coupling)).unwrap_or_else(skipped))
+    let checked = within(budget, stop, move || report(&loaded, coupling));
+    Some(checked.unwrap_or_else(|why| skipped(why.to_string())))
 }
 
 fn skipped(why: String) -> Value {
@@ -89,6 +90,29 @@ pub fn was_interrupted(entry: &Option<Value>) -> bool {
         == Some(INTERRUPTED)
 }
 
+/// Why [`within`] has no result: the reason the summary's `skipped` gives.
+#[derive(Debug, thiserror::Error)]
+enum NotChecked {
+    /// No thread for the work.
+    #[error("cannot start the check's thread: {0}")]
+    Thread(std::io::Error),
+    /// The work found nothing to check.
+    #[error("nothing to check")]
+    Nothing,
+    /// The work panicked.
+    #[error("the check panicked (see stderr)")]
+    Panicked,
+    /// A Ctrl-C came first.
+    #[error("{INTERRUPTED}")]
+    Interrupted,
+    /// The work took more CPU time than its budget.
+    #[error("took more than its budget of {budget_s} s of CPU time")]
+    OverBudget {
+        /// The budget (s of CPU time).
+        budget_s: f64,
+    },
+}
+
 /// `work`'s result if it comes within `budget` of the CPU time of its own thread (wall time
 /// where Linux's /proc does not say: a budget of wall time ran out at 64 agents on a machine
 /// with four runs to a core, for a check of 3.6 s of CPU) and before `stop()`; else why not.
@@ -99,7 +123,7 @@ fn within<T: Send + 'static>(
     budget: Duration,
     stop: &dyn Fn() -> bool,
     work: impl FnOnce() -> Option<T> + Send + 'static,
-) -> Result<T, String> {
+) -> Result<T, NotChecked> {
     let (tx, rx) = mpsc::channel();
     let (at_tx, at_rx) = mpsc::channel();
     let spawned = std::thread::Builder::new()
@@ -109,7 +133,7 @@ fn within<T: Send + 'static>(
             let _ = tx.send(work());
         });
     if let Err(e) = spawned {
-        return Err(format!("cannot start the check's thread: {e}"));
+        return Err(NotChecked::Thread(e));
     }
     let clock = at_rx.recv().ok().flatten();
     let start = Instant::now();
@@ -123,20 +147,17 @@ fn within<T: Send + 'static>(
         // Short waits: a Ctrl-C is answered within a tenth of a second.
         match rx.recv_timeout(Duration::from_millis(100)) {
             Ok(Some(v)) => return Ok(v),
-            Ok(None) => return Err("nothing to check".into()),
-            Err(mpsc::RecvTimeoutError::Disconnected) => {
-                return Err("the check panicked (see stderr)".into());
-            }
+            Ok(None) => return Err(NotChecked::Nothing),
+            Err(mpsc::RecvTimeoutError::Disconnected) => return Err(NotChecked::Panicked),
             Err(mpsc::RecvTimeoutError::Timeout) => {}
         }
         if stop() {
-            return Err(INTERRUPTED.into());
+            return Err(NotChecked::Interrupted);
         }
         if used() >= budget.as_secs_f64() {
-            return Err(format!(
-                "took more than its budget of {} s of CPU time",
-                budget.as_secs_f64()
-            ));
+            return Err(NotChecked::OverBudget {
+                budget_s: budget.as_secs_f64(),
+            });
         }
     }
 }
@@ -240,30 +261,39 @@ mod tests {
     #[test]
     fn within_gives_the_result_in_time_and_says_why_not_otherwise() {
         let never = || false;
-        assert_eq!(within(Duration::from_secs(10), &never, || Some(7)), Ok(7));
+        assert_eq!(
+            within(Duration::from_secs(10), &never, || Some(7)).ok(),
+            Some(7)
+        );
         let done = Arc::new(AtomicBool::new(false));
         // Work that burns CPU past the budget is given up on once it has.
         let t = Instant::now();
         let late = within(Duration::from_millis(300), &never, spin(&done)).unwrap_err();
-        assert!(late.contains("budget of 0.3 s of CPU time"), "{late}");
+        assert!(matches!(late, NotChecked::OverBudget { budget_s: 0.3 }));
+        assert!(
+            late.to_string().contains("budget of 0.3 s of CPU time"),
+            "{late}"
+        );
         assert!(t.elapsed() < Duration::from_secs(15), "{:?}", t.elapsed());
         // Waiting is no CPU time: a check that sleeps past the budget is not late.
         let nap = || {
             std::thread::sleep(Duration::from_millis(600));
             Some(8)
         };
-        assert_eq!(within(Duration::from_millis(300), &never, nap), Ok(8));
+        assert_eq!(
+            within(Duration::from_millis(300), &never, nap).ok(),
+            Some(8)
+        );
         let t = Instant::now();
         let asked = within(Duration::from_secs(10), &|| true, spin(&done)).unwrap_err();
-        assert!(asked.contains("Ctrl-C"), "{asked}");
+        assert!(asked.to_string().contains("Ctrl-C"), "{asked}");
+        assert!(matches!(asked, NotChecked::Interrupted));
         assert!(t.elapsed() < Duration::from_secs(2), "{:?}", t.elapsed());
         done.store(true, Ordering::Relaxed);
         let panics = || -> Option<u8> { panic!("on purpose") };
-        assert!(
-            within(Duration::from_secs(10), &never, panics)
-                .unwrap_err()
-                .contains("panicked")
-        );
+        let e = within(Duration::from_secs(10), &never, panics).unwrap_err();
+        assert!(matches!(e, NotChecked::Panicked), "{e}");
+        assert!(e.to_string().contains("panicked"), "{e}");
     }
 
     #[test]

@@ -6,19 +6,29 @@
 
 use object::{Object, ObjectSymbol, SymbolKind};
 
+/// A binary whose symbols cannot be read: unreadable, or not an ELF shared library.
+#[derive(Debug, thiserror::Error)]
+pub enum BinaryError {
+    /// The file cannot be read.
+    #[error("cannot read it: {0}")]
+    Read(std::io::Error),
+    /// `object` cannot parse it.
+    #[error("not an ELF shared library ({0})")]
+    Unreadable(object::Error),
+    /// An object file of another format.
+    #[error("not an ELF shared library (a {0:?} file)")]
+    Format(object::BinaryFormat),
+}
+
 /// The names of `wanted` that `binary` does not export as defined, global functions; an error
 /// if it is not an ELF shared library.
 fn missing_functions<S: AsRef<str>>(
     binary: &[u8],
     wanted: impl IntoIterator<Item = S>,
-) -> Result<Vec<String>, String> {
-    let file =
-        object::File::parse(binary).map_err(|e| format!("not an ELF shared library ({e})"))?;
+) -> Result<Vec<String>, BinaryError> {
+    let file = object::File::parse(binary).map_err(BinaryError::Unreadable)?;
     if file.format() != object::BinaryFormat::Elf {
-        return Err(format!(
-            "not an ELF shared library (a {:?} file)",
-            file.format()
-        ));
+        return Err(BinaryError::Format(file.format()));
     }
     let exported: std::collections::BTreeSet<&[u8]> = file
         .dynamic_symbols()
@@ -34,7 +44,7 @@ fn missing_functions<S: AsRef<str>>(
 
 /// The 34 FMI 2.0 Co-Simulation functions `binary` does not export as defined, global
 /// functions, in the standard's order; an error if it is not an ELF shared library.
-pub fn missing_fmi2_functions(binary: &[u8]) -> Result<Vec<String>, String> {
+pub fn missing_fmi2_functions(binary: &[u8]) -> Result<Vec<String>, BinaryError> {
     missing_functions(
         binary,
         fmu_core::status::Func::ALL.iter().map(|f| f.c_name()),
@@ -44,7 +54,7 @@ pub fn missing_fmi2_functions(binary: &[u8]) -> Result<Vec<String>, String> {
 /// The 75 functions of `fmi3Functions.h` ([`fmu_core::Fmi3Func::ALL`]) `binary` does not
 /// export, in the header's order: the FMI 3.0 contract is one binary for both standards with
 /// every entry point present (Model Exchange and Scheduled Execution ones refuse).
-pub fn missing_fmi3_functions(binary: &[u8]) -> Result<Vec<String>, String> {
+pub fn missing_fmi3_functions(binary: &[u8]) -> Result<Vec<String>, BinaryError> {
     missing_functions(binary, fmu_core::Fmi3Func::ALL.iter().map(|f| f.c_name()))
 }
 
@@ -55,7 +65,11 @@ mod tests {
     #[test]
     fn text_that_is_not_elf_is_named_as_such() {
         let e = missing_fmi2_functions(b"hello").unwrap_err();
-        assert!(e.starts_with("not an ELF shared library"), "{e}");
+        assert!(matches!(e, BinaryError::Unreadable(_)));
+        assert!(
+            e.to_string().starts_with("not an ELF shared library"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -14,19 +14,21 @@ use crate::error::{CliError, CliResult};
 pub fn synthesize(loop_name: &str, config: Option<&Path>, out: &Path) -> CliResult<()> {
     let lp: Loop = loop_name
         .parse()
-        .map_err(|e: SynthError| CliError::Usage(format!("--loop {loop_name}: {e}")))?;
+        .map_err(|e: SynthError| CliError::option("--loop", loop_name, e.to_string()))?;
     let config: Config = match config {
         None => Config::default(),
         Some(path) => {
-            let text = crate::regular_file::read_to_string(path)
-                .map_err(|e| CliError::Usage(format!("--config {}: {e}", path.display())))?;
-            serde_json::from_str(&text).map_err(|e| {
-                CliError::Usage(format!(
-                    "--config {}: line {}, column {}: {e}",
-                    path.display(),
-                    e.line(),
-                    e.column()
-                ))
+            let text = crate::regular_file::read_to_string(path).map_err(|source| {
+                CliError::OptionFile {
+                    option: "--config",
+                    path: path.to_owned(),
+                    source,
+                }
+            })?;
+            serde_json::from_str(&text).map_err(|source| CliError::OptionJson {
+                option: "--config",
+                path: path.to_owned(),
+                source,
             })?
         }
     };
@@ -42,9 +44,15 @@ pub fn synthesize(loop_name: &str, config: Option<&Path>, out: &Path) -> CliResu
     };
     let result = hippocampus_design::synthesize(lp, &config, &mut progress);
     bar.finish_and_clear();
-    let report = result.map_err(|e| CliError::Failed(format!("{loop_name} loop: {e}")))?;
-    let json = serde_json::to_string_pretty(&report.controller)
-        .map_err(|e| CliError::Failed(format!("controller JSON: {e}")))?;
+    let report = result.map_err(|source| CliError::Synthesis {
+        loop_name: loop_name.to_owned(),
+        source,
+    })?;
+    let json =
+        serde_json::to_string_pretty(&report.controller).map_err(|source| CliError::Json {
+            what: "controller JSON".into(),
+            source,
+        })?;
     crate::package::write_atomic(out, json.as_bytes())?;
     say!(
         "{} loop: gamma {:.4} (minimised {:.4}, backed off for a well-conditioned coupling, min eig {:.2e}); solver {}, {} iterations, solve {:.2} s, wall {:.2} s",

@@ -52,11 +52,11 @@ impl<'a> TomlLines<'a> {
         None
     }
 
-    /// `line N: key` when the key is in the file, else `key`.
-    pub fn at(&self, key: &str) -> String {
-        match self.line(key) {
-            Some(n) => format!("line {n}: {key}"),
-            None => key.to_owned(),
+    /// `key` with its line (written `line N: key` when the key is in the file, else `key`).
+    pub fn key_at(&self, key: &str) -> KeyAt {
+        KeyAt {
+            line: self.line(key),
+            key: key.to_owned(),
         }
     }
 
@@ -113,6 +113,34 @@ impl<'a> TomlLines<'a> {
     }
 }
 
+/// A key of a TOML file and its line, if the file has it: written `line N: key`, or `key`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct KeyAt {
+    /// The 1-based line, if the key is in the file (else the value is a default).
+    pub line: Option<usize>,
+    /// The dotted key, e.g. `experiment.step`.
+    pub key: String,
+}
+
+impl KeyAt {
+    /// A key that is no line's (e.g. `experiment.stop (--stop)`).
+    pub fn unlined(key: impl Into<String>) -> Self {
+        KeyAt {
+            line: None,
+            key: key.into(),
+        }
+    }
+}
+
+impl std::fmt::Display for KeyAt {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.line {
+            Some(n) => write!(f, "line {n}: {}", self.key),
+            None => f.write_str(&self.key),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -126,7 +154,8 @@ mod tests {
         assert_eq!(l.line("experiment.stop"), Some(3));
         assert_eq!(l.line("flock.set.d"), Some(6));
         assert_eq!(l.line("flock.r"), None);
-        assert_eq!(l.at("flock.r"), "flock.r");
+        assert_eq!(l.key_at("flock.r").to_string(), "flock.r");
+        assert_eq!(l.key_at("flock.r").line, None);
         // Arrays (of tables too) by 1-based index.
         assert_eq!(l.line("field.sources[2].centre"), Some(10));
         // A table of an array starts at its header.
@@ -134,7 +163,7 @@ mod tests {
         assert_eq!(l.line("field.sources[3].centre"), None);
         assert_eq!(l.line("field.sources[0].centre"), None);
         assert_eq!(
-            l.at("field.sources[2].centre"),
+            l.key_at("field.sources[2].centre").to_string(),
             "line 10: field.sources[2].centre"
         );
     }

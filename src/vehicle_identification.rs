@@ -64,15 +64,38 @@ impl Identified {
 }
 
 /// The vehicle of `model` with shoal's default controllers at rest at the origin.
-fn vehicle(model: ModelKind) -> Result<Vehicle, String> {
-    let text = crate::export::default_controllers().map_err(|e| e.to_string())?;
-    let text = String::from_utf8(text).map_err(|e| e.to_string())?;
-    let set = ControllerSet::at_default_periods(&text).map_err(|e| e.to_string())?;
+fn vehicle(model: ModelKind) -> Result<Vehicle, IdentificationError> {
+    let text = crate::export::default_controllers().map_err(Box::new)?;
+    let text = String::from_utf8(text)?;
+    let set = ControllerSet::at_default_periods(&text).map_err(IdentificationError::Controllers)?;
     let config = VehicleConfig {
         model,
         ..VehicleConfig::default()
     };
-    Vehicle::new(config, &set, 0.0).map_err(|e| e.to_string())
+    Vehicle::new(config, &set, 0.0).map_err(IdentificationError::Vehicle)
+}
+
+/// Why a vehicle's loops could not be identified.
+#[derive(Debug, thiserror::Error)]
+pub enum IdentificationError {
+    /// The built-in controllers cannot be assembled.
+    #[error(transparent)]
+    BuiltIn(#[from] Box<crate::error::CliError>),
+    /// The built-in controllers are not UTF-8.
+    #[error(transparent)]
+    NotUtf8(#[from] std::string::FromUtf8Error),
+    /// fmu-auv refuses the controllers.
+    #[error("{0}")]
+    Controllers(fmu_auv::AuvError),
+    /// fmu-auv refuses the vehicle.
+    #[error("{0}")]
+    Vehicle(fmu_auv::AuvError),
+    /// The simulated step response stopped being finite.
+    #[error("the step response along axis {axis} diverged")]
+    Diverged {
+        /// The world axis, 1-based.
+        axis: usize,
+    },
 }
 
 /// The vehicle's position along `axis` at `h, 2h, ...` up to `duration` after the reference
@@ -84,7 +107,7 @@ pub fn step_response(
     amplitude: f64,
     creep: f64,
     duration: f64,
-) -> Result<Vec<f64>, String> {
+) -> Result<Vec<f64>, IdentificationError> {
     let mut veh = vehicle(model)?;
     let n = (duration / h).round() as usize;
     Ok((0..n)
@@ -104,20 +127,17 @@ pub fn step_response(
 }
 
 /// Identifies `model`'s loops along the `dims` world axes at the communication step `h`.
-pub fn identify(model: ModelKind, dims: usize, h: f64) -> Result<Identified, String> {
+pub fn identify(model: ModelKind, dims: usize, h: f64) -> Result<Identified, IdentificationError> {
     let axes = (0..dims)
         .map(|axis| {
             let samples = step_response(model, axis, h, AMPLITUDE, CREEP, DURATION)?;
             if samples.iter().any(|x| !x.is_finite()) {
-                return Err(format!(
-                    "the step response along axis {} diverged",
-                    axis + 1
-                ));
+                return Err(IdentificationError::Diverged { axis: axis + 1 });
             }
             let (fit, rms) = VehicleLoop::fit_ramp(h, AMPLITUDE, CREEP, &samples);
             Ok(AxisFit { fit, rms })
         })
-        .collect::<Result<Vec<_>, String>>()?;
+        .collect::<Result<Vec<_>, IdentificationError>>()?;
     Ok(Identified {
         model: match model {
             ModelKind::Hippocampus => "hippocampus",

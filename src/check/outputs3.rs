@@ -128,6 +128,20 @@ pub struct Outputs {
     clocks: usize,
 }
 
+/// Outputs whose buffers cannot be sized: the variable and its count.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputsError {
+    /// More values than shoal reads of one FMU.
+    #[error(transparent)]
+    TooManyValues(#[from] crate::array_size::TooManyValues),
+    /// An output array whose `<Dimension>` size cannot be read.
+    #[error("output {output} has a <Dimension> whose size cannot be read ({FMI3_ARRAYS})")]
+    UnknownSize {
+        /// The output.
+        output: String,
+    },
+}
+
 /// What reading them found.
 pub struct Reading {
     /// Each getter called and what it returned.
@@ -139,7 +153,7 @@ pub struct Reading {
 impl Outputs {
     /// The outputs of `md`; `Err` names one whose size cannot be read (an invalid description,
     /// which the rules report too).
-    pub fn of(md: &ModelDescription) -> Result<Self, String> {
+    pub fn of(md: &ModelDescription) -> Result<Self, OutputsError> {
         // Every variable's values are counted within `crate::array_size`'s bound, as the
         // master counts them, before a buffer of that size is made.
         let mut values = Values::default();
@@ -169,11 +183,8 @@ impl Outputs {
         let size = |v: &Variable| {
             md.element_count(v)
                 .and_then(|n| usize::try_from(n).ok())
-                .ok_or_else(|| {
-                    format!(
-                        "output {} has a <Dimension> whose size cannot be read ({FMI3_ARRAYS})",
-                        v.common().name
-                    )
+                .ok_or_else(|| OutputsError::UnknownSize {
+                    output: v.common().name.to_owned(),
                 })
         };
         let groups = Getter::ALL
@@ -183,10 +194,10 @@ impl Outputs {
                     .iter()
                     .filter(|v| getter.reads(v))
                     .map(|v| Ok((v.common().value_reference, size(v)?)))
-                    .collect::<Result<_, String>>()?;
+                    .collect::<Result<_, OutputsError>>()?;
                 Ok(Group { getter, outputs })
             })
-            .collect::<Result<Vec<_>, String>>()?;
+            .collect::<Result<Vec<_>, OutputsError>>()?;
         let binary_sizes = outputs
             .iter()
             .filter_map(|v| match v {

@@ -123,7 +123,7 @@ impl FmuFile {
         let bad = |what: String| SetupError(format!("{}: {what}", path.display()));
         // The same reader and rules as `shoal check` (crate::archive), not rust-fmi's own.
         let files = crate::archive::Archive::open(path).and_then(|mut a| a.unpack());
-        let files = files.map_err(SetupError)?;
+        let files = files.map_err(|e| SetupError(e.to_string()))?;
         let version = fmi_version(&files.xml);
         let (import, vars, enum_items) = match version.as_deref() {
             // Without a readable fmiVersion, the FMI 2.0 reader says what is wrong.
@@ -596,6 +596,19 @@ impl FmuFile {
 
 /// The images of the FMI 3.0 arrays a unit has written (parameters), so that setting one
 /// element sends the others unchanged and the inputs start from what was set.
+/// Why an instance could not be made (the run reports it as the status of the instantiation).
+#[derive(Debug, thiserror::Error)]
+enum InstantiateError {
+    /// rust-fmi's or the FMU's refusal.
+    #[error("{0}")]
+    Fmi(fmi::Error),
+    /// rust-fmi panicked on a string with a NUL.
+    #[error(
+        "rust-fmi could not pass the instance name, instantiationToken or resource path as C strings"
+    )]
+    CStrings,
+}
+
 #[derive(Default)]
 struct Written {
     f64s: HashMap<u32, Vec<f64>>,
@@ -655,14 +668,14 @@ impl Unit {
                         int_buf: vec![0; plan.out_int.len()],
                     })
                 })
-                .map_err(|e| e.to_string()),
+                .map_err(InstantiateError::Fmi),
             Import::Fmi3(b) => Self::instantiate3(plan, &b.0, &b.1, file, &busy, start),
         };
-        let inst = instantiated.map_err(|status| Failure {
+        let inst = instantiated.map_err(|e| Failure {
             instance: plan.name.clone(),
             function: Call::Instantiate.name_in(fmi3).into(),
             time: start,
-            status,
+            status: e.to_string(),
             log: logs::last_lines(&plan.name),
         })?;
         let mut unit = Unit {
@@ -686,7 +699,7 @@ impl Unit {
         file: &FmuFile,
         busy: &Busy,
         start: f64,
-    ) -> Result<Box<dyn FmiInstance>, String> {
+    ) -> Result<Box<dyn FmiInstance>, InstantiateError> {
         let caller = logs::Caller::of(&plan.name);
         let r = busy.during(Call::Instantiate, start, || {
             logs::within(caller, || {
@@ -699,13 +712,8 @@ impl Unit {
         });
         let inst = match r {
             Ok(Ok(inst)) => inst,
-            Ok(Err(e)) => return Err(e.to_string()),
-            Err(_) => {
-                return Err(
-                    "rust-fmi could not pass the instance name, instantiationToken or resource path as C strings"
-                        .into(),
-                );
-            }
+            Ok(Err(e)) => return Err(InstantiateError::Fmi(e)),
+            Err(_) => return Err(InstantiateError::CStrings),
         };
         let elems = &view.elems;
         let (ints64, ints32): (Vec<u32>, Vec<u32>) = plan

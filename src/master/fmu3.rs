@@ -150,15 +150,80 @@ struct Enum3 {
     dims: Vec<Dimension>,
 }
 
+/// A modelDescription.xml of FMI 3.0 the master cannot read: the element, attribute and value.
+#[derive(Debug, thiserror::Error)]
+pub enum Fmi3XmlError {
+    /// Not well-formed XML.
+    #[error("modelDescription.xml: {0}")]
+    Xml(#[from] quick_xml::Error),
+    /// An attribute that is not well-formed.
+    #[error("modelDescription.xml: {0}")]
+    Attribute(#[from] quick_xml::events::attributes::AttrError),
+    /// An `<Enumeration>` attribute of the wrong form.
+    #[error("<Enumeration>: {attribute} = {value:?}")]
+    Enumeration {
+        /// The attribute.
+        attribute: &'static str,
+        /// Its value.
+        value: String,
+    },
+    /// A `<Dimension>` attribute that is no unsigned integer.
+    #[error("{variable}: <Dimension {attribute}={value:?}>")]
+    Dimension {
+        /// The array variable.
+        variable: String,
+        /// `start` or `valueReference`.
+        attribute: &'static str,
+        /// Its value.
+        value: String,
+    },
+    /// A `<Dimension>` with neither a size nor a parameter.
+    #[error("{variable}: <Dimension> needs start or valueReference")]
+    NoSize {
+        /// The array variable.
+        variable: String,
+    },
+    /// A `<Dimension valueReference>` that names no UInt64 with a start.
+    #[error(
+        "{variable}: its <Dimension valueReference=\"{vr}\"> names no UInt64 variable with a start value"
+    )]
+    NoParameter {
+        /// The array variable.
+        variable: String,
+        /// The value reference.
+        vr: u32,
+    },
+    /// An enumeration item whose value is outside Int32.
+    #[error("{enumeration}.{item}: value {value} out of range")]
+    ItemValue {
+        /// The enumeration type.
+        enumeration: String,
+        /// The item.
+        item: String,
+        /// Its value.
+        value: i64,
+    },
+    /// A variable this reader saw and rust-fmi's schema did not.
+    #[error("ModelVariables: <{tag}> was not read by rust-fmi's FMI 3.0 schema")]
+    Unread {
+        /// The element.
+        tag: String,
+    },
+    /// Variables rust-fmi's schema read and this reader did not see.
+    #[error("ModelVariables: rust-fmi read variables this reader did not see")]
+    Unseen,
+    /// More values than shoal reads of one FMU.
+    #[error(transparent)]
+    TooManyValues(#[from] crate::array_size::TooManyValues),
+}
+
 /// The tag of every child of `<ModelVariables>` in order, with the parsed `<Enumeration>`s.
-fn model_variable_tags(xml: &str) -> Result<Vec<(String, Option<Enum3>)>, String> {
+fn model_variable_tags(xml: &str) -> Result<Vec<(String, Option<Enum3>)>, Fmi3XmlError> {
     use quick_xml::events::Event;
     let mut r = quick_xml::Reader::from_str(xml);
     let (mut depth, mut in_mv, mut out) = (0usize, false, Vec::<(String, Option<Enum3>)>::new());
     loop {
-        let ev = r
-            .read_event()
-            .map_err(|e| format!("modelDescription.xml: {e}"))?;
+        let ev = r.read_event()?;
         let (start, empty) = match &ev {
             Event::Start(s) => (Some(s), false),
             Event::Empty(s) => (Some(s), true),
@@ -174,13 +239,11 @@ fn model_variable_tags(xml: &str) -> Result<Vec<(String, Option<Enum3>)>, String
         };
         let Some(s) = start else { continue };
         let tag = AsRef::<str>::as_ref(&s.name()).to_owned();
-        let attr = |key: &str| -> Result<Option<String>, String> {
+        let attr = |key: &str| -> Result<Option<String>, Fmi3XmlError> {
             for a in s.attributes() {
-                let a = a.map_err(|e| format!("modelDescription.xml: {e}"))?;
+                let a = a?;
                 if AsRef::<str>::as_ref(&a.key) == key {
-                    let v = a
-                        .normalized_value(quick_xml::XmlVersion::Implicit1_0)
-                        .map_err(|e| format!("modelDescription.xml: {e}"))?;
+                    let v = a.normalized_value(quick_xml::XmlVersion::Implicit1_0)?;
                     return Ok(Some(v.into_owned()));
                 }
             }
@@ -190,10 +253,13 @@ fn model_variable_tags(xml: &str) -> Result<Vec<(String, Option<Enum3>)>, String
             in_mv = true;
         } else if in_mv && depth == 2 {
             let e = if tag == "Enumeration" {
-                let bad = |what: &str, v: &str| format!("<Enumeration>: {what} = {v:?}");
+                let bad = |attribute: &'static str, v: &str| Fmi3XmlError::Enumeration {
+                    attribute,
+                    value: v.to_owned(),
+                };
                 let name = attr("name")?.unwrap_or_default();
                 let vr = attr("valueReference")?.unwrap_or_default();
-                let parse_enum = |key: &str| -> Result<Option<String>, String> { attr(key) };
+                let parse_enum = |key: &str| -> Result<Option<String>, Fmi3XmlError> { attr(key) };
                 Some(Enum3 {
                     vr: vr.parse().map_err(|_| bad("valueReference", &vr))?,
                     causality: parse_enum("causality")?
@@ -223,19 +289,24 @@ fn model_variable_tags(xml: &str) -> Result<Vec<(String, Option<Enum3>)>, String
             && let Some((_, Some(e))) = out.last_mut()
         {
             let d = match (attr("start")?, attr("valueReference")?) {
-                (Some(n), None) => Dimension::Fixed(
-                    n.parse()
-                        .map_err(|_| format!("{}: <Dimension start={n:?}>", e.name))?,
-                ),
-                (None, Some(v)) => Dimension::Variable(
-                    v.parse()
-                        .map_err(|_| format!("{}: <Dimension valueReference={v:?}>", e.name))?,
-                ),
+                (Some(n), None) => {
+                    Dimension::Fixed(n.parse().map_err(|_| Fmi3XmlError::Dimension {
+                        variable: e.name.clone(),
+                        attribute: "start",
+                        value: n.clone(),
+                    })?)
+                }
+                (None, Some(v)) => {
+                    Dimension::Variable(v.parse().map_err(|_| Fmi3XmlError::Dimension {
+                        variable: e.name.clone(),
+                        attribute: "valueReference",
+                        value: v.clone(),
+                    })?)
+                }
                 _ => {
-                    return Err(format!(
-                        "{}: <Dimension> needs start or valueReference",
-                        e.name
-                    ));
+                    return Err(Fmi3XmlError::NoSize {
+                        variable: e.name.clone(),
+                    });
                 }
             };
             e.dims.push(d);
@@ -248,7 +319,7 @@ fn model_variable_tags(xml: &str) -> Result<Vec<(String, Option<Enum3>)>, String
 
 impl View {
     /// The view of `md` (rust-fmi's reading of `xml`) and of the Enumerations in `xml`.
-    pub fn read(xml: &str, md: &Fmi3ModelDescription) -> Result<View, String> {
+    pub fn read(xml: &str, md: &Fmi3ModelDescription) -> Result<View, Fmi3XmlError> {
         let tags = model_variable_tags(xml)?;
         let mut view = View {
             vars: Vec::new(),
@@ -266,8 +337,10 @@ impl View {
                     .map(|i| {
                         i32::try_from(i.value)
                             .map(|v| (i.name.clone(), v))
-                            .map_err(|_| {
-                                format!("{}.{}: value {} out of range", e.name, i.name, i.value)
+                            .map_err(|_| Fmi3XmlError::ItemValue {
+                                enumeration: e.name.clone(),
+                                item: i.name.clone(),
+                                value: i.value,
                             })
                     })
                     .collect::<Result<_, _>>()?;
@@ -298,13 +371,13 @@ impl View {
                 view.push(&e.name, e.vr, c, v, &dims, Ty::Int64, kind);
                 continue;
             }
-            let v = rust_fmi_vars.next().ok_or_else(|| {
-                format!("ModelVariables: <{tag}> was not read by rust-fmi's FMI 3.0 schema")
-            })?;
+            let v = rust_fmi_vars
+                .next()
+                .ok_or_else(|| Fmi3XmlError::Unread { tag: tag.clone() })?;
             view.add(v, &uint64_start)?;
         }
         if rust_fmi_vars.next().is_some() {
-            return Err("ModelVariables: rust-fmi read variables this reader did not see".into());
+            return Err(Fmi3XmlError::Unseen);
         }
         Ok(view)
     }
@@ -316,17 +389,16 @@ impl View {
         name: &str,
         dims: &[Dimension],
         uint64_start: &dyn Fn(u32) -> Option<u64>,
-    ) -> Result<Vec<usize>, String> {
+    ) -> Result<Vec<usize>, Fmi3XmlError> {
         let axes = dims
             .iter()
             .map(|d| match d {
                 Dimension::Fixed(n) => Ok(Axis::fixed(*n)),
                 Dimension::Variable(vr) => uint64_start(*vr)
                     .map(|n| Axis::parameter(*vr, n))
-                    .ok_or_else(|| {
-                        format!(
-                            "{name}: its <Dimension valueReference=\"{vr}\"> names no UInt64 variable with a start value"
-                        )
+                    .ok_or_else(|| Fmi3XmlError::NoParameter {
+                        variable: name.to_owned(),
+                        vr: *vr,
                     }),
             })
             .collect::<Result<Vec<_>, _>>()?;
@@ -339,7 +411,7 @@ impl View {
         &mut self,
         v: &Variable,
         uint64_start: &dyn Fn(u32) -> Option<u64>,
-    ) -> Result<(), String> {
+    ) -> Result<(), Fmi3XmlError> {
         macro_rules! push {
             ($x:expr, $ty:expr, |$k:ident, $start:ident| $kind:expr) => {{
                 let x = $x;

@@ -101,7 +101,7 @@ impl Loaded {
     }
 
     /// The components, connections and experiment of the scenario (docs/design.md §3 names).
-    pub fn system(&self, fmus: &FmuPaths) -> Result<System, String> {
+    pub fn system(&self, fmus: &FmuPaths) -> Result<System, super::ScenarioError> {
         let s = &self.scenario;
         let n = s.agents;
         let mut components = Vec::new();
@@ -114,7 +114,7 @@ impl Loaded {
         let set_params = |set: &BTreeMap<String, toml::Value>,
                           table: &str,
                           params: &mut Vec<(String, ParamValue)>|
-         -> Result<(), String> {
+         -> Result<(), super::ScenarioError> {
             for (k, v) in set {
                 params.push((
                     k.clone(),

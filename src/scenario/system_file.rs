@@ -9,7 +9,9 @@ use serde::Deserialize;
 use crate::master::{ComponentSpec, Connection, Coupling, InitialInputs, System, VarRef};
 use crate::toml_lines::TomlLines;
 
-use super::{ExperimentCfg, RunLimits, check_experiment, check_finite, param};
+use super::{
+    ExperimentCfg, Rule, RunLimits, ScenarioError, check_experiment, check_finite, param, read,
+};
 
 /// Components a system file may make, copies included: as many as the vehicles of the largest
 /// flock shoal exports ([`crate::export::MAX_AGENTS`]) and a few more. Counted before any is
@@ -66,14 +68,13 @@ pub fn is_system_file(text: &str) -> bool {
         .unwrap_or(false)
 }
 
-fn split_ref(s: &str, file: &Path, key: &str) -> Result<VarRef, String> {
+fn split_ref(s: &str, file: &Path, key: &'static str) -> Result<VarRef, ScenarioError> {
     s.split_once('.')
         .map(|(c, v)| VarRef::new(c, v))
-        .ok_or_else(|| {
-            format!(
-                "{}: {key} = {s:?}: expected component.variable",
-                file.display()
-            )
+        .ok_or_else(|| ScenarioError::Reference {
+            file: file.to_owned(),
+            key,
+            value: s.to_owned(),
         })
 }
 
@@ -91,16 +92,17 @@ pub struct LoadedSystem {
 }
 
 /// Reads a generic system file; errors name the file, the line and the key.
-pub fn load_system(path: &Path) -> Result<LoadedSystem, String> {
+pub fn load_system(path: &Path) -> Result<LoadedSystem, ScenarioError> {
     load_system_with(path, &RunLimits::default())
 }
 
 /// [`load_system`] with the command line's stop time and step limit.
-pub fn load_system_with(path: &Path, limits: &RunLimits) -> Result<LoadedSystem, String> {
-    let text = crate::regular_file::read_to_string(path)
-        .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-    let mut f: SystemFile =
-        toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+pub fn load_system_with(path: &Path, limits: &RunLimits) -> Result<LoadedSystem, ScenarioError> {
+    let text = read(path)?;
+    let mut f: SystemFile = toml::from_str(&text).map_err(|source| ScenarioError::Parse {
+        file: path.to_owned(),
+        source,
+    })?;
     let lines = TomlLines::new(&text);
     check_finite(path, &lines)?;
     check_experiment(path, &lines, &mut f.experiment, limits)?;
@@ -110,12 +112,13 @@ pub fn load_system_with(path: &Path, limits: &RunLimits) -> Result<LoadedSystem,
         let key = format!("component[{}].copies", i + 1);
         let copies = match c.copies {
             Some(0) => {
-                return Err(format!(
-                    "{}: {}: 0 (component {}): give at least 1, or leave copies out",
-                    path.display(),
-                    lines.at(&key),
-                    c.name
-                ));
+                return Err(ScenarioError::Invalid {
+                    file: path.to_owned(),
+                    at: lines.key_at(&key),
+                    rule: Box::new(Rule::NoCopies {
+                        component: c.name.clone(),
+                    }),
+                });
             }
             Some(k) => k,
             None => 1,
@@ -123,14 +126,18 @@ pub fn load_system_with(path: &Path, limits: &RunLimits) -> Result<LoadedSystem,
         total = total.saturating_add(copies);
         if total > MAX_COMPONENTS {
             let at = match c.copies {
-                Some(_) => lines.at(&key),
-                None => lines.at(&format!("component[{}].name", i + 1)),
+                Some(_) => lines.key_at(&key),
+                None => lines.key_at(&format!("component[{}].name", i + 1)),
             };
-            return Err(format!(
-                "{}: {at}: {copies} (component {}) makes {total} components, more than the {MAX_COMPONENTS} a system may have",
-                path.display(),
-                c.name
-            ));
+            return Err(ScenarioError::Invalid {
+                file: path.to_owned(),
+                at,
+                rule: Box::new(Rule::TooManyComponents {
+                    copies,
+                    component: c.name.clone(),
+                    total,
+                }),
+            });
         }
     }
     let mut components = Vec::with_capacity(total);
@@ -171,7 +178,7 @@ pub fn load_system_with(path: &Path, limits: &RunLimits) -> Result<LoadedSystem,
                 to: split_ref(&c.to, path, "connection.to")?,
             })
         })
-        .collect::<Result<Vec<_>, String>>()?;
+        .collect::<Result<Vec<_>, ScenarioError>>()?;
     let record = f
         .record
         .iter()
@@ -213,12 +220,18 @@ mod tests {
         let t = std::time::Instant::now();
         let e = load_system(&system(d.path(), "1000000000")).unwrap_err();
         assert!(t.elapsed().as_secs_f64() < 1.0, "{:?}", t.elapsed());
+        assert!(matches!(
+            &e,
+            ScenarioError::Invalid { rule, .. }
+                if matches!(**rule, Rule::TooManyComponents { copies: 1_000_000_000, .. })
+        ));
+        let e = e.to_string();
         assert!(
             e.contains("s.toml: line 13: component[2].copies: 1000000000 (component c) makes 1000000001 components")
                 && e.contains(&format!("more than the {MAX_COMPONENTS}")),
             "{e}"
         );
-        let e = load_system(&system(d.path(), "0")).unwrap_err();
+        let e = load_system(&system(d.path(), "0")).unwrap_err().to_string();
         assert!(
             e.contains("line 13: component[2].copies: 0 (component c)"),
             "{e}"
