@@ -274,9 +274,6 @@ pub enum CliError {
     /// A Ctrl-C stopped an export: exit code 1.
     #[error("interrupted (Ctrl-C) during the export; no partial FMU is left")]
     InterruptedExport,
-    /// Bad arguments or an unusable input, as a sentence: exit code 2.
-    #[error("{0}")]
-    Usage(String),
     /// A run that failed, its messages (the failure, the files not written) joined: exit
     /// code 1.
     #[error("{0}")]
@@ -328,15 +325,6 @@ impl CliError {
             #[cfg(feature = "synthesize")]
             CliError::Synthesis { .. } => 1,
             _ => 2,
-        }
-    }
-
-    /// An [`Input`](CliError::Input) error whose message (from the loader) names the file.
-    pub fn input<E: std::fmt::Display>(file: impl Into<PathBuf>) -> impl FnOnce(E) -> Self {
-        let file = file.into();
-        move |e| CliError::Input {
-            file,
-            message: e.to_string(),
         }
     }
 

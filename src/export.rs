@@ -16,12 +16,9 @@ use crate::package::{binary_dirs, check_interrupt, find_binary, fmu_files, write
 pub use fmu_field::FieldKind;
 
 /// Parses a field kind by its item name (`--field gaussian`).
-pub fn parse_field_kind(name: &str) -> Result<FieldKind, String> {
+pub fn parse_field_kind(name: &str) -> Result<FieldKind, crate::package::UnknownFieldKind> {
     use fmu_core::Item as _;
-    FieldKind::from_name(name).ok_or_else(|| {
-        let items: Vec<&str> = FieldKind::ITEMS.iter().map(|(n, _)| *n).collect();
-        format!("{name:?}: one of {}", items.join(", "))
-    })
+    FieldKind::from_name(name).ok_or_else(|| crate::package::UnknownFieldKind { name: name.into() })
 }
 
 /// The FMUs an export writes, by model identifier.
@@ -206,8 +203,10 @@ pub fn auv_config(opts: &ExportOptions) -> ExportConfig<AuvFmu> {
 /// them again and compares what they do), in the layout of the reference file.
 pub fn default_controllers() -> CliResult<Vec<u8>> {
     let part = |name: &str, text: &str| -> CliResult<serde_json::Value> {
-        serde_json::from_str(text)
-            .map_err(|e| CliError::Failed(format!("built-in controllers/{name}.json: {e}")))
+        serde_json::from_str(text).map_err(|source| CliError::BuiltInJson {
+            name: name.into(),
+            source,
+        })
     };
     let doc = serde_json::json!({
         "about": "shoal's own controllers (lpv-synth, `shoal synthesize` with the default configuration): inner = gridded LPV attitude loop over theta, p, q, r; outer = body-axes handle-point position loop (frame body); planar_unicycle = affine discrete LPV K0 + rho K1",
@@ -215,10 +214,11 @@ pub fn default_controllers() -> CliResult<Vec<u8>> {
         "outer": part("outer", fmu_auv::shipped::OUTER)?,
         "planar_unicycle": part("planar", fmu_auv::shipped::PLANAR)?,
     });
-    let text = serde_json::to_string_pretty(&doc)
-        .map_err(|e| CliError::Failed(format!("controller JSON: {e}")))?;
-    fmu_auv::vehicle::ControllerSet::at_default_periods(&text)
-        .map_err(|e| CliError::Failed(format!("built-in controllers: {e}")))?;
+    let text = serde_json::to_string_pretty(&doc).map_err(|source| CliError::Json {
+        what: "controller JSON".into(),
+        source,
+    })?;
+    fmu_auv::vehicle::ControllerSet::at_default_periods(&text).map_err(CliError::BuiltIn)?;
     Ok(text.into_bytes())
 }
 
@@ -233,6 +233,6 @@ fn prepare<M: fmu_core::Model>(
     check_interrupt()?;
     config
         .declare()
-        .map_err(|e| CliError::Usage(format!("{id}.fmu: {e}")))?;
+        .map_err(|source| CliError::Declaration { fmu: id, source })?;
     fmu_files(config, find_binary(library, dirs, fmi)?, resources, fmi)
 }

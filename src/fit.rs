@@ -20,7 +20,10 @@ pub fn check(loaded: &Loaded, system: &System, paths: &FmuPaths) -> CliResult<()
     let s = &loaded.scenario;
     let opts = loaded.export_options(Path::new("."), None);
     let json = |v: Result<Value, serde_json::Error>| {
-        v.map_err(|e| CliError::Failed(format!("export configuration: {e}")))
+        v.map_err(|source| CliError::Json {
+            what: "export configuration".into(),
+            source,
+        })
     };
     let mut wanted: Vec<(&Path, String, Value, BTreeSet<&str>)> = Vec::new();
     if let Some(field) = &s.field {
@@ -73,7 +76,7 @@ fn read_config(fmu: &Path) -> CliResult<Value> {
     let file = format!("resources/{}", fmu_core::resources::CONFIG_FILE);
     let bytes = Archive::open(fmu)
         .and_then(|mut a| a.read(&file, MAX_CONFIG_BYTES))
-        .map_err(CliError::input(fmu))?
+        .map_err(CliError::from)?
         .ok_or_else(|| CliError::Input {
             file: fmu.to_owned(),
             message: format!(

@@ -69,7 +69,7 @@ fn start(block: &Block, table: &Table) -> String {
 fn section<M: Model>(out: &mut String, config: &ExportConfig<M>) -> CliResult<()> {
     let id = M::INFO.identifier;
     let (md, table) = fmu_core::model_description::<M>(config)
-        .map_err(|e| CliError::Failed(format!("{id}.fmu: {e}")))?;
+        .map_err(|source| CliError::Interface { fmu: id, source })?;
     let _ = writeln!(out, "## {id}.fmu\n");
     let _ = writeln!(
         out,

@@ -37,6 +37,24 @@ impl FmiVersion {
     }
 }
 
+/// A `--field` value that names no kind of field.fmu.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{name:?}: one of {}", field_kinds())]
+pub struct UnknownFieldKind {
+    /// The value given.
+    pub name: String,
+}
+
+/// field.fmu's kinds, comma-separated.
+fn field_kinds() -> String {
+    use fmu_core::Item as _;
+    let items: Vec<&str> = fmu_field::FieldKind::ITEMS
+        .iter()
+        .map(|(n, _)| *n)
+        .collect();
+    items.join(", ")
+}
+
 /// A `--fmi` or `[export] fmi` value that names no FMI version shoal writes.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("{text:?}: must be 2 or 3 (FMI 2.0 or FMI 3.0)")]
