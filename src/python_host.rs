@@ -617,7 +617,12 @@ mod tests {
         let tmp = tempfile::tempdir().unwrap();
         let c = config(tmp.path(), "libpython3.11.so.1.0", "libpython3.11.so");
         let e = c.libpython().unwrap_err();
-        assert!(matches!(&e, PyConfigError::NotFound { tried, .. } if tried.len() == 3));
+        // Both names (INSTSONAME, LDLIBRARY) in LIBDIR, LIBDIR/MULTIARCH and LIBPL.
+        assert!(
+            matches!(&e, PyConfigError::NotFound { name, tried, .. }
+                if name == "libpython3.11.so.1.0" && tried.len() == 6),
+            "{e:?}"
+        );
         let e = e.to_string();
         assert!(
             e.contains("in none of") && e.contains("x86_64-linux-gnu"),
