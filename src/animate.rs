@@ -23,7 +23,36 @@ use crate::digest::{Digest, Sample};
 use crate::plots::{palette, range};
 use crate::scenario::Loaded;
 
-type AnimResult<T> = Result<T, Box<dyn std::error::Error>>;
+type AnimResult<T> = Result<T, AnimError>;
+
+/// Why flock.gif could not be made: nothing to draw, a Ctrl-C, or the drawing, encoding or file
+/// system's error.
+#[derive(Debug, thiserror::Error)]
+pub enum AnimError {
+    /// The run recorded no rows.
+    #[error("no rows recorded")]
+    NoRows,
+    /// A Ctrl-C before a frame.
+    #[error("interrupted (Ctrl-C)")]
+    Interrupted,
+    /// plotters could not draw a frame.
+    #[error("{0}")]
+    Draw(#[from] DrawingAreaErrorKind<<BitMapBackend<'static> as DrawingBackend>::ErrorType>),
+    /// The GIF encoder's error.
+    #[error("{0}")]
+    Gif(#[from] gif::EncodingError),
+    /// The temporary file or the rename.
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+    /// Any of them, with the file.
+    #[error("{}: {source}", path.display())]
+    File {
+        /// flock.gif.
+        path: PathBuf,
+        /// Why.
+        source: Box<AnimError>,
+    },
+}
 
 /// Frames per second: 10, a delay of exactly 10 hundredths of a second (GIF's unit).
 pub const FPS: u32 = 10;
@@ -548,7 +577,10 @@ pub fn write(
     let path = dir.join("flock.gif");
     match write_to(&path, dir, loaded, digest, stop) {
         Ok(()) => Ok(path),
-        Err(e) => Err(format!("{}: {e}", path.display()).into()),
+        Err(e) => Err(AnimError::File {
+            path,
+            source: Box::new(e),
+        }),
     }
 }
 
@@ -563,13 +595,13 @@ fn write_to(
 ) -> AnimResult<()> {
     let rows = Rows(digest.history.samples().collect());
     let (Some(first), Some(last)) = (rows.0.first(), rows.0.last()) else {
-        return Err("no rows recorded".into());
+        return Err(AnimError::NoRows);
     };
     let times = frame_times(first.t, last.t);
     let scene = Scene::new(loaded, &rows, &times)?;
     let render = |k: usize, buf: &mut Vec<u8>| -> AnimResult<()> {
         if stop() {
-            return Err("interrupted (Ctrl-C)".into());
+            return Err(AnimError::Interrupted);
         }
         let trail: Vec<Vec<[f64; 3]>> = (k.saturating_sub(TRAIL)..k)
             .map(|j| rows.at(times[j]))
