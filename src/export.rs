@@ -13,12 +13,9 @@ use crate::package::{binary_dirs, write_fmu};
 pub use fmu_field::FieldKind;
 
 /// Parses a field kind by its item name (`--field gaussian`).
-pub fn parse_field_kind(name: &str) -> Result<FieldKind, String> {
+pub fn parse_field_kind(name: &str) -> Result<FieldKind, crate::package::UnknownFieldKind> {
     use fmu_core::Item as _;
-    FieldKind::from_name(name).ok_or_else(|| {
-        let items: Vec<&str> = FieldKind::ITEMS.iter().map(|(n, _)| *n).collect();
-        format!("{name:?}: one of {}", items.join(", "))
-    })
+    FieldKind::from_name(name).ok_or_else(|| crate::package::UnknownFieldKind { name: name.into() })
 }
 
 /// Most agents an export accepts (each agent adds tens of variables to every FMU).

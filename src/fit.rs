@@ -42,7 +42,7 @@ fn read_config(fmu: &Path) -> CliResult<Value> {
     let file = format!("resources/{}", fmu_core::resources::CONFIG_FILE);
     let bytes = Archive::open(fmu)
         .and_then(|mut a| a.read(&file, MAX_CONFIG_BYTES))
-        .map_err(CliError::input(fmu))?
+        .map_err(CliError::from)?
         .ok_or_else(|| CliError::Input {
             file: fmu.to_owned(),
             message: format!(

@@ -12,7 +12,7 @@ use std::path::Path;
 #[cfg(feature = "simulate")]
 use crate::master::System;
 #[cfg(feature = "simulate")]
-use crate::scenario::Loaded;
+use crate::scenario::{Loaded, ScenarioError};
 
 mod auv;
 mod current;
@@ -56,7 +56,7 @@ impl FmuPaths {
 impl Loaded {
     /// The components, connections and experiment of the scenario: each model of the
     /// registry wires its own part, in registry order.
-    pub fn system(&self, fmus: &FmuPaths) -> Result<System, String> {
+    pub fn system(&self, fmus: &FmuPaths) -> Result<System, ScenarioError> {
         let s = &self.scenario;
         let mut system = System {
             components: Vec::new(),

@@ -16,6 +16,7 @@ use shoal::master::{
 };
 use shoal::models::FmuPaths;
 use shoal::scenario;
+use shoal::ssp::SspError;
 
 /// Exports field.fmu, flock.fmu and auv.fmu for `agents` agents into `dir`.
 fn export_fmus(dir: &Path, agents: usize) -> FmuPaths {
@@ -431,15 +432,14 @@ fn a_system_driven_by_a_master_signal_is_refused_by_ssp() {
     let dir = tempfile::tempdir().unwrap();
     let fmus = export_fmus(dir.path(), 1);
     let system = chain(&fmus, |t| t);
-    let open = |p: &Path| {
-        shoal::master::fmu::FmuFile::open(p)
-            .map(Arc::new)
-            .map_err(|e| e.to_string())
+    // The signal is refused before any FMU is opened.
+    let open = |p: &Path| -> Result<Arc<shoal::master::fmu::FmuFile>, SspError> {
+        panic!("{} opened", p.display())
     };
     let source = |p: &Path| p.display().to_string();
     let err = shoal::ssp::ssd_of("chain", &system, &open, &source).unwrap_err();
     assert!(
-        err.contains("a.agent[1].x[1] is driven by a master signal"),
+        matches!(&err, SspError::Signal { input } if input == "a.agent[1].x[1]"),
         "{err}"
     );
 }

@@ -222,7 +222,7 @@ fn bad_parameters_are_errors_naming_them() {
         start: BTreeMap::from([("helix.radius".to_owned(), json!(-3.0))]),
     };
     let e = cfg.declare().unwrap_err();
-    assert!(e.contains("helix.radius"), "{e}");
+    assert!(e.to_string().contains("helix.radius"), "{e}");
     // The model's own check, for what reaches it without those (a stored state): names and values.
     let bad = Helix {
         radius: -0.5,

@@ -57,8 +57,10 @@ fn read_controller(path: &Path) -> CliResult<Vec<u8>> {
 /// them again and compares what they do), in the layout of the reference file.
 pub fn default_controllers() -> CliResult<Vec<u8>> {
     let part = |name: &str, text: &str| -> CliResult<serde_json::Value> {
-        serde_json::from_str(text)
-            .map_err(|e| CliError::Failed(format!("built-in controllers/{name}.json: {e}")))
+        serde_json::from_str(text).map_err(|source| CliError::BuiltInJson {
+            name: name.into(),
+            source,
+        })
     };
     let doc = serde_json::json!({
         "about": "shoal's own controllers (lpv-synth, `shoal synthesize` with the default configuration): inner = gridded LPV attitude loop over theta, p, q, r; outer = body-axes handle-point position loop (frame body); planar_unicycle = affine discrete LPV K0 + rho K1",
@@ -66,10 +68,11 @@ pub fn default_controllers() -> CliResult<Vec<u8>> {
         "outer": part("outer", fmu_auv::shipped::OUTER)?,
         "planar_unicycle": part("planar", fmu_auv::shipped::PLANAR)?,
     });
-    let text = serde_json::to_string_pretty(&doc)
-        .map_err(|e| CliError::Failed(format!("controller JSON: {e}")))?;
-    fmu_auv::vehicle::ControllerSet::at_default_periods(&text)
-        .map_err(|e| CliError::Failed(format!("built-in controllers: {e}")))?;
+    let text = serde_json::to_string_pretty(&doc).map_err(|source| CliError::Json {
+        what: "controller JSON".into(),
+        source,
+    })?;
+    fmu_auv::vehicle::ControllerSet::at_default_periods(&text).map_err(CliError::BuiltIn)?;
     Ok(text.into_bytes())
 }
 
@@ -79,7 +82,7 @@ mod scenario {
     use super::*;
     use crate::master::{ComponentSpec, ParamValue, System, VarRef};
     use crate::models::entry::{Fit, FmuPaths};
-    use crate::scenario::{Loaded, VehicleModel, connect};
+    use crate::scenario::{Loaded, ScenarioError, VehicleModel, connect};
     use fmu_auv::fmu::VarNames;
     use fmu_auv::vehicle::ModelKind;
 
@@ -105,7 +108,7 @@ mod scenario {
         loaded: &Loaded,
         fmus: &FmuPaths,
         system: &mut System,
-    ) -> Result<(), String> {
+    ) -> Result<(), ScenarioError> {
         let s = &loaded.scenario;
         let names = loaded.vehicle_names();
         let v = VarNames::declared();

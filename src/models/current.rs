@@ -39,7 +39,7 @@ mod scenario {
     use super::*;
     use crate::master::{ComponentSpec, ParamValue, System};
     use crate::models::entry::{Fit, FmuPaths};
-    use crate::scenario::{Loaded, VehicleModel, connect};
+    use crate::scenario::{Loaded, ScenarioError, VehicleModel, connect};
 
     pub(super) fn fit(loaded: &Loaded) -> Option<Fit> {
         loaded.scenario.current.as_ref().map(|_| Fit {
@@ -54,20 +54,21 @@ mod scenario {
         loaded: &Loaded,
         fmus: &FmuPaths,
         system: &mut System,
-    ) -> Result<(), String> {
+    ) -> Result<(), ScenarioError> {
         let Some(cfg) = &loaded.scenario.current else {
             return Ok(());
         };
-        let file = loaded.path.display();
+        let file = || loaded.path.clone();
         if loaded.scenario.vehicles.model == VehicleModel::Perfect {
-            return Err(format!(
-                "{file}: [current] acts on vehicles, and vehicles.model = \"perfect\" has none"
-            ));
+            return Err(ScenarioError::CurrentWithoutVehicles { file: file() });
         }
         let current = cfg.current();
         current
             .validate()
-            .map_err(|e| format!("{file}: [current]: {e}"))?;
+            .map_err(|source| ScenarioError::Current {
+                file: file(),
+                source,
+            })?;
         let c = VarNames::declared();
         let mut params = vec![(
             c.kind.scalar().to_string(),

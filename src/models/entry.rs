@@ -13,7 +13,7 @@ use crate::export_options::ExportOptions;
 use crate::master::System;
 use crate::package::FmuFiles;
 #[cfg(feature = "simulate")]
-use crate::scenario::Loaded;
+use crate::scenario::{Loaded, ScenarioError};
 
 /// Files packed into an FMU's `resources/` besides config.json: (name, bytes).
 pub type Resources = Vec<(String, Vec<u8>)>;
@@ -51,7 +51,12 @@ pub trait Registered: Sync {
     /// Adds the model's components, connections and recorded outputs to the scenario's system
     /// (the components in registry order, so a later model may connect to an earlier one).
     #[cfg(feature = "simulate")]
-    fn wire(&self, loaded: &Loaded, fmus: &FmuPaths, system: &mut System) -> Result<(), String>;
+    fn wire(
+        &self,
+        loaded: &Loaded,
+        fmus: &FmuPaths,
+        system: &mut System,
+    ) -> Result<(), ScenarioError>;
 }
 
 /// A registry entry for the model type `M`: its crate and the functions that differ between
@@ -68,7 +73,7 @@ pub struct Entry<M: Model> {
     pub fit: fn(&Loaded) -> Option<Fit>,
     /// See [`Registered::wire`].
     #[cfg(feature = "simulate")]
-    pub wire: fn(&Loaded, &FmuPaths, &mut System) -> Result<(), String>,
+    pub wire: fn(&Loaded, &FmuPaths, &mut System) -> Result<(), ScenarioError>,
 }
 
 impl<M: Model> Registered for Entry<M> {
@@ -81,11 +86,9 @@ impl<M: Model> Registered for Entry<M> {
     }
 
     fn config_json(&self, opts: &ExportOptions) -> CliResult<serde_json::Value> {
-        serde_json::to_value((self.config)(opts)).map_err(|e| {
-            CliError::Failed(format!(
-                "{}.fmu: export configuration: {e}",
-                self.identifier()
-            ))
+        serde_json::to_value((self.config)(opts)).map_err(|source| CliError::Json {
+            what: format!("{}.fmu: export configuration", self.identifier()),
+            source,
         })
     }
 
@@ -110,7 +113,12 @@ impl<M: Model> Registered for Entry<M> {
     }
 
     #[cfg(feature = "simulate")]
-    fn wire(&self, loaded: &Loaded, fmus: &FmuPaths, system: &mut System) -> Result<(), String> {
+    fn wire(
+        &self,
+        loaded: &Loaded,
+        fmus: &FmuPaths,
+        system: &mut System,
+    ) -> Result<(), ScenarioError> {
         (self.wire)(loaded, fmus, system)
     }
 }

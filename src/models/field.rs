@@ -45,7 +45,7 @@ mod scenario {
     use super::*;
     use crate::master::{ComponentSpec, ParamValue, System};
     use crate::models::entry::{Fit, FmuPaths};
-    use crate::scenario::Loaded;
+    use crate::scenario::{Loaded, ScenarioError};
     use fmu_field::FieldKind;
 
     pub(super) fn fit(loaded: &Loaded) -> Option<Fit> {
@@ -67,7 +67,7 @@ mod scenario {
         loaded: &Loaded,
         fmus: &FmuPaths,
         system: &mut System,
-    ) -> Result<(), String> {
+    ) -> Result<(), ScenarioError> {
         let Some(field) = &loaded.scenario.field else {
             return Ok(());
         };

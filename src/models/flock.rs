@@ -38,7 +38,7 @@ mod scenario {
     use super::*;
     use crate::master::{ComponentSpec, ParamValue, System, VarRef};
     use crate::models::entry::{Fit, FmuPaths};
-    use crate::scenario::{Loaded, connect};
+    use crate::scenario::{Loaded, ScenarioError, connect};
     use fmu_flock::fmu::VarNames;
 
     // field.fmu's identifier, as its crate declares it.
@@ -57,7 +57,7 @@ mod scenario {
         loaded: &Loaded,
         fmus: &FmuPaths,
         system: &mut System,
-    ) -> Result<(), String> {
+    ) -> Result<(), ScenarioError> {
         let s = &loaded.scenario;
         let (Some(field), Some(flock)) = (&s.field, &s.flock) else {
             return Ok(());

@@ -36,7 +36,7 @@ mod scenario {
     use super::*;
     use crate::master::{ComponentSpec, ParamValue, System, VarRef};
     use crate::models::entry::{Fit, FmuPaths};
-    use crate::scenario::{Loaded, connect};
+    use crate::scenario::{Loaded, ScenarioError, connect};
     use fmu_reference::fmu::VarNames;
 
     pub(super) fn fit(loaded: &Loaded) -> Option<Fit> {
@@ -52,7 +52,7 @@ mod scenario {
         loaded: &Loaded,
         fmus: &FmuPaths,
         system: &mut System,
-    ) -> Result<(), String> {
+    ) -> Result<(), ScenarioError> {
         let Some(h) = &loaded.scenario.helix else {
             return Ok(());
         };
@@ -75,11 +75,11 @@ mod scenario {
             fmu: fmus.get(REFERENCE_ID),
             params,
         });
-        let vehicle = loaded
-            .vehicle_names()
-            .into_iter()
-            .next()
-            .ok_or("a helix scenario has one vehicle")?;
+        let vehicle = loaded.vehicle_names().into_iter().next().ok_or_else(|| {
+            ScenarioError::HelixVehicle {
+                file: loaded.path.clone(),
+            }
+        })?;
         let v = fmu_auv::fmu::VarNames::declared();
         for k in 1..=3 {
             system.record.push(VarRef::new(&vehicle, &v.x.at(&[k])));

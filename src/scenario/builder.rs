@@ -93,7 +93,7 @@ impl Loaded {
         set: &BTreeMap<String, toml::Value>,
         table: &str,
         params: &mut Vec<(String, ParamValue)>,
-    ) -> Result<(), String> {
+    ) -> Result<(), super::ScenarioError> {
         for (k, v) in set {
             params.push((
                 k.clone(),
