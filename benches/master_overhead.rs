@@ -87,6 +87,7 @@ fn bench(c: &mut Criterion) {
     for (fmi, tag) in [(FmiVersion::Fmi2, "fmi2"), (FmiVersion::Fmi3, "fmi3")] {
         let out = dir.path().join(tag);
         export(&ExportOptions {
+            models: None,
             out: out.clone(),
             agents: 1,
             field_kind: None,

@@ -86,6 +86,11 @@ pub fn export(opts: &ExportOptions) -> CliResult<Vec<PathBuf>> {
     let prepared: Vec<CliResult<crate::package::FmuFiles>> = std::thread::scope(|s| {
         let builders: Vec<_> = models::MODELS
             .iter()
+            .filter(|m| {
+                opts.models
+                    .as_ref()
+                    .is_none_or(|ms| ms.contains(&m.identifier()))
+            })
             .map(|m| s.spawn(|| m.prepare(opts, &dirs)))
             .collect();
         builders.into_iter().map(joined).collect()

@@ -14,6 +14,10 @@ pub struct ExportOptions {
     /// Output folder (created if missing).
     #[serde(skip)]
     pub out: PathBuf,
+    /// The FMUs to write, by model identifier (a scenario's export: the models it uses); None:
+    /// every model of the registry (`shoal export`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub models: Option<Vec<&'static str>>,
     /// Number of agents N: query points of field.fmu, agents of flock.fmu.
     pub agents: usize,
     /// Default kind of field.fmu (its `kind` start value); None keeps the FMU's (quadratic).

@@ -11,6 +11,7 @@ use crate::models;
 /// The configuration the page describes: `shoal export`'s defaults (20 agents, 2 sources, 3D).
 fn default_export() -> ExportOptions {
     ExportOptions {
+        models: None,
         out: Default::default(),
         agents: 20,
         field_kind: None,

@@ -228,6 +228,7 @@ fn run(cli: Cli) -> CliResult<()> {
                 starts.entry(fmu).or_default().insert(name, value);
             }
             let written = export::export(&export::ExportOptions {
+                models: None,
                 out,
                 agents,
                 field_kind: field,

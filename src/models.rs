@@ -10,9 +10,12 @@
 use std::path::Path;
 
 #[cfg(feature = "simulate")]
+use crate::export_options::ExportOptions;
+
+#[cfg(feature = "simulate")]
 use crate::master::System;
 #[cfg(feature = "simulate")]
-use crate::scenario::{Loaded, ScenarioError};
+use crate::scenario::{Loaded, ScenarioError, VehicleModel};
 
 mod auv;
 mod current;
@@ -54,6 +57,35 @@ impl FmuPaths {
 
 #[cfg(feature = "simulate")]
 impl Loaded {
+    /// The export this scenario needs: the models it uses (what `shoal simulate` writes into
+    /// OUT/fmu, and what `--fmus DIR` must match).
+    pub fn export_options(&self, out: &Path, binaries: Option<&Path>) -> ExportOptions {
+        let s = &self.scenario;
+        ExportOptions {
+            out: out.to_owned(),
+            models: Some(
+                MODELS
+                    .iter()
+                    .filter(|m| m.fit(self).is_some())
+                    .map(|m| m.identifier())
+                    .collect(),
+            ),
+            agents: s.agents,
+            field_kind: s.field.as_ref().map(|f| f.kind),
+            sources: self.field_sources(),
+            dim: s.dim,
+            starts: self.export_starts(),
+            binaries: binaries.map(Path::to_owned),
+            // Perfect tracking has no vehicles: no controller to validate and pack.
+            controller: if s.vehicles.model == VehicleModel::Perfect {
+                None
+            } else {
+                s.vehicles.controller.clone()
+            },
+            fmi: s.export.fmi,
+        }
+    }
+
     /// The components, connections and experiment of the scenario: each model of the
     /// registry wires its own part, in registry order.
     pub fn system(&self, fmus: &FmuPaths) -> Result<System, ScenarioError> {

@@ -11,6 +11,7 @@ use shoal::export::{ExportOptions, FmiVersion, auv_config, field_config, flock_c
 
 fn options(agents: usize, dim: usize) -> ExportOptions {
     ExportOptions {
+        models: None,
         out: PathBuf::new(),
         agents,
         field_kind: None,

@@ -1,14 +1,12 @@
-//! The system builder: a loaded scenario turned into the master's [`System`] (components,
-//! parameters, connections, recorded outputs, the helix signals), the export it needs, and the
-//! field it describes as fmu-field models it.
+//! What a loaded scenario hands the models' wiring (src/models.rs): the connection helper,
+//! `[TABLE.set]` parameters, the start values and sources its export fixes, the coupling, the
+//! field as fmu-field models it, and the helix.
 
 use std::collections::BTreeMap;
-use std::path::Path;
 
-use crate::export::ExportOptions;
 use crate::master::{Connection, Coupling, InitialInputs, ParamValue, VarRef};
 
-use super::{HelixCfg, Loaded, VehicleModel, param, vehicle_name};
+use super::{HelixCfg, Loaded, param, vehicle_name};
 
 /// A connection from `a.av` to `b.bv`.
 pub fn connect(a: &str, av: String, b: &str, bv: String) -> Connection {
@@ -19,28 +17,6 @@ pub fn connect(a: &str, av: String, b: &str, bv: String) -> Connection {
 }
 
 impl Loaded {
-    /// The export this scenario needs (what `shoal simulate` writes into OUT/fmu, and what
-    /// `--fmus DIR` must match).
-    pub fn export_options(&self, out: &Path, binaries: Option<&Path>) -> ExportOptions {
-        let s = &self.scenario;
-        ExportOptions {
-            out: out.to_owned(),
-            agents: s.agents,
-            field_kind: s.field.as_ref().map(|f| f.kind),
-            sources: self.field_sources(),
-            dim: s.dim,
-            starts: self.export_starts(),
-            binaries: binaries.map(Path::to_owned),
-            // Perfect tracking has no vehicles: no controller to validate and pack.
-            controller: if s.vehicles.model == VehicleModel::Perfect {
-                None
-            } else {
-                s.vehicles.controller.clone()
-            },
-            fmi: s.export.fmi,
-        }
-    }
-
     /// The scenario's coupling.
     pub fn coupling(&self) -> Coupling {
         self.scenario.experiment.coupling

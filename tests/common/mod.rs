@@ -22,6 +22,7 @@ pub fn binaries() -> PathBuf {
 /// Exports the three FMUs as FMI 2.0 or FMI 3.0.
 pub fn export_fmus_as(dir: &Path, agents: usize, fmi: FmiVersion) -> FmuPaths {
     export(&ExportOptions {
+        models: None,
         out: dir.to_owned(),
         agents,
         field_kind: None,

@@ -244,12 +244,12 @@ def test_export_for_a_scenario_writes_what_simulate_runs_and_describes_it(tmp_pa
     scenario = ROOT / "examples" / "scenarios" / "planar-two-sources.toml"
     r = shoal("export", "--for", str(scenario), "--out", str(tmp_path / "none"), "--describe")
     d = json.loads(r.stdout)
-    assert d == {"agents": 27, "field_kind": "gaussian", "sources": 2, "dim": 2,
+    assert d == {"models": ["field", "flock", "auv"], "agents": 27, "field_kind": "gaussian", "sources": 2, "dim": 2,
                  "starts": {"flock": {"coupling": "reference"}}, "controller": None, "fmi": "2.0"}, d
     assert not (tmp_path / "none").exists(), "--describe writes nothing"
     fmus = tmp_path / "fmus"
     shoal("export", "--for", str(scenario), "--out", str(fmus), "--binaries", str(fmu_binaries()))
-    assert sorted(p.name for p in fmus.iterdir()) == sorted(f"{m}.fmu" for m in registry())
+    assert sorted(p.name for p in fmus.iterdir()) == ["auv.fmu", "field.fmu", "flock.fmu"]
     out = tmp_path / "run"
     shoal("simulate", str(scenario), "--out", str(out), "--fmus", str(fmus), "--stop", "1",
           "--no-plots", "--quiet")

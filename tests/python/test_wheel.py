@@ -1,7 +1,7 @@
 """The wheel of `make wheel` (pyproject.toml, maturin with bindings = "bin"): `pip install` of the
 file into a fresh venv, with no Rust toolchain on PATH, no CARGO_HOME, no package index and no
 build step, gives a `shoal` command that finds the FMU binaries the wheel installed beside it
-(<prefix>/share/shoal/fmu, no environment variable) and exports the three FMUs, which fmpy
+(<prefix>/share/shoal/fmu, no environment variable) and exports every FMU of the registry, which fmpy
 validates and runs. Every ELF file in the wheel links only the C runtime, with glibc symbol
 versions no newer than its manylinux tag says.
 
@@ -109,7 +109,7 @@ def test_the_install_needs_no_rust_no_index_and_no_build(installed, wheel):
     assert wheel.suffix == ".whl"
 
 
-def test_the_wheel_holds_shoal_and_the_three_fmu_binaries_linking_only_the_c_runtime(
+def test_the_wheel_holds_shoal_and_every_fmu_binary_linking_only_the_c_runtime(
         installed, wheel, tmp_path):
     venv, _, _ = installed
     with zipfile.ZipFile(wheel) as z:
@@ -117,9 +117,9 @@ def test_the_wheel_holds_shoal_and_the_three_fmu_binaries_linking_only_the_c_run
         z.extractall(tmp_path)
     payload = sorted(n for n in names if ".dist-info/" not in n)
     data = re.escape(wheel.name.split("-")[0] + "-" + wheel.name.split("-")[1]) + r"\.data"
-    assert len(payload) == 4, payload
+    assert len(payload) == len(FMU_LIBS) + 1, payload
     assert re.fullmatch(data + "/scripts/shoal", payload[-1]), payload
-    assert {re.sub(data + "/data/share/shoal/fmu/", "", n) for n in payload[:3]} == FMU_LIBS, payload
+    assert {re.sub(data + "/data/share/shoal/fmu/", "", n) for n in payload[:-1]} == FMU_LIBS, payload
     # Installed where the installed shoal looks for them, byte for byte the wheel's files.
     for n in payload:
         where = venv / "bin" / "shoal" if n.endswith("/shoal") else venv / "share" / "shoal" / "fmu" / Path(n).name
