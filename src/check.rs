@@ -200,7 +200,7 @@ fn check_fmi3(unpacked: crate::archive::Unpacked, timeout: Duration, r: &mut Rep
     };
     let inside = format!(
         "binaries/{}/{}.so",
-        crate::package::FMI3_PLATFORM,
+        crate::fmi_version::FMI3_PLATFORM,
         cs.model_identifier
     );
     if !r.binary_present(&unpacked, &inside, FMI3_BINARIES) {

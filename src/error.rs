@@ -107,7 +107,7 @@ pub enum CliError {
         /// The scenario or system file.
         file: PathBuf,
         /// Why.
-        source: crate::ssp::SspError,
+        source: crate::ssp_error::SspError,
     },
     /// An FMU archive that cannot be opened or unpacked: exit code 2.
     #[error(transparent)]
@@ -183,7 +183,7 @@ pub enum CliError {
         /// The number of functions of the standard.
         all: usize,
         /// The standard.
-        fmi: crate::package::FmiVersion,
+        fmi: crate::fmi_version::FmiVersion,
         /// The functions it lacks.
         missing: Vec<String>,
     },
@@ -242,7 +242,7 @@ pub enum CliError {
         /// The model identifier.
         fmu: &'static str,
         /// The standard.
-        fmi: crate::package::FmiVersion,
+        fmi: crate::fmi_version::FmiVersion,
         /// The validator's findings.
         problems: Vec<model_description::Problem>,
     },

@@ -3,10 +3,10 @@
 use std::path::{Path, PathBuf};
 
 use crate::error::{CliError, CliResult};
-pub use crate::export_options::ExportOptions;
+pub use crate::export_options::{ExportOptions, MAX_AGENTS};
+pub use crate::fmi_version::FmiVersion;
 use crate::models;
 pub use crate::models::{auv_config, default_controllers, field_config, flock_config};
-pub use crate::package::FmiVersion;
 use crate::package::{binary_dirs, write_fmu};
 
 /// field.fmu's kind: its item names are written once, in fmu-field's enumeration.
@@ -17,9 +17,6 @@ pub fn parse_field_kind(name: &str) -> Result<FieldKind, crate::package::Unknown
     use fmu_core::Item as _;
     FieldKind::from_name(name).ok_or_else(|| crate::package::UnknownFieldKind { name: name.into() })
 }
-
-/// Most agents an export accepts (each agent adds tens of variables to every FMU).
-pub const MAX_AGENTS: usize = 100_000;
 
 /// Parses `fmu:name=value` (value as JSON, or as a plain string when it is not JSON).
 pub fn parse_set(text: &str) -> CliResult<(String, String, serde_json::Value)> {

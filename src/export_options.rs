@@ -4,8 +4,11 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use crate::package::FmiVersion;
+use crate::fmi_version::FmiVersion;
 use fmu_field::FieldKind;
+
+/// Most agents an export accepts (each agent adds tens of variables to every FMU).
+pub const MAX_AGENTS: usize = 100_000;
 
 /// What to export. As JSON (`shoal export --for SCENARIO --describe`) without the folders:
 /// what makes two exports the same.

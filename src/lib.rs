@@ -39,6 +39,7 @@ pub mod fatal;
 mod fit;
 #[cfg(feature = "importer")]
 mod fmi3_annotations;
+mod fmi_version;
 pub mod interface;
 mod interface_section;
 pub mod interrupt;
@@ -61,6 +62,8 @@ pub mod scenario;
 pub mod simulate;
 #[cfg(feature = "simulate")]
 pub mod ssp;
+#[cfg(feature = "simulate")]
+mod ssp_error;
 #[cfg(feature = "simulate")]
 mod stability;
 pub mod stop;

@@ -403,7 +403,7 @@ fn co_simulation_binary(head: &[u8]) -> Option<String> {
             (None, _) => {
                 let v = attr("fmiVersion")?;
                 platform = Some(if v.starts_with("3.") {
-                    crate::package::FMI3_PLATFORM
+                    crate::fmi_version::FMI3_PLATFORM
                 } else {
                     "linux64"
                 });

@@ -30,6 +30,7 @@ use crate::master::fmu::{FmuFile, SetOp};
 use crate::models;
 use crate::models::FmuPaths;
 use crate::scenario::{self, VehicleModel};
+pub use crate::ssp_error::SspError;
 
 /// Each FMU file's name in the archive, `resources/` and its file name; of two files that
 /// share a file name (`a/field.fmu`, `b/field.fmu`) the later, in the order the components
@@ -61,46 +62,6 @@ fn archive_names<'a>(fmus: impl IntoIterator<Item = &'a Path>) -> BTreeMap<PathB
         names.insert(path.to_owned(), name.clone());
     }
     names
-}
-
-/// A system SSP 1.0 cannot describe, or an FMU of it that cannot be read: the component,
-/// variable or FMU.
-#[derive(Debug, thiserror::Error)]
-pub enum SspError {
-    /// An input a master signal drives.
-    #[error(
-        "{input} is driven by a master signal (e.g. the helix reference), which SSP 1.0 cannot express"
-    )]
-    Signal {
-        /// The input, `component.variable`.
-        input: String,
-    },
-    /// A connection to a component the system does not have.
-    #[error("{component}: no such component")]
-    NoComponent {
-        /// The component.
-        component: String,
-    },
-    /// A connector of a type SSP's connectors here do not write.
-    #[error("{component}.{variable}: only Real and Integer connectors are written")]
-    ConnectorType {
-        /// The component.
-        component: String,
-        /// The variable.
-        variable: String,
-    },
-    /// An FMI 3.0 FMU.
-    #[error(
-        "{}: an FMI 3.0 FMU; SSP 1.0 connectors name FMI 2.0 scalar variables, so shoal ssp packs FMI 2.0 FMUs (export them without --fmi 3)",
-        fmu.display()
-    )]
-    Fmi3 {
-        /// The FMU.
-        fmu: PathBuf,
-    },
-    /// An FMU, variable or parameter value the master refuses.
-    #[error(transparent)]
-    Setup(#[from] crate::master::SetupError),
 }
 
 /// Builds the SSD of a system whose FMU files are opened; `source` maps an FMU path to its

@@ -80,7 +80,7 @@ fn call_fmu(unpacked: Unpacked, md: &ModelDescription, call: &Progress, r: &mut 
         .map(|cs| {
             format!(
                 "binaries/{}/{}.so",
-                crate::package::FMI3_PLATFORM,
+                crate::fmi_version::FMI3_PLATFORM,
                 cs.model_identifier
             )
         })

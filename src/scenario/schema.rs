@@ -6,8 +6,8 @@ use std::path::PathBuf;
 use fmu_current::{Current, CurrentKind};
 use serde::Deserialize;
 
+use crate::fmi_version::FmiVersion;
 use crate::master::{Coupling, Experiment, InitialInputs};
-use crate::package::FmiVersion;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]

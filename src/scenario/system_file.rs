@@ -14,9 +14,9 @@ use super::{
 };
 
 /// Components a system file may make, copies included: as many as the vehicles of the largest
-/// flock shoal exports ([`crate::export::MAX_AGENTS`]) and a few more. Counted before any is
+/// flock shoal exports ([`crate::export_options::MAX_AGENTS`]) and a few more. Counted before any is
 /// built: `copies = 1000000000` built component records until the memory ran out.
-pub const MAX_COMPONENTS: usize = crate::export::MAX_AGENTS + 100;
+pub const MAX_COMPONENTS: usize = crate::export_options::MAX_AGENTS + 100;
 
 /// A generic system file: any FMUs, connected by name (`[[component]]`, `[[connection]]`).
 #[derive(Debug, Clone, Deserialize)]
