@@ -557,6 +557,9 @@ pub fn simulate(args: &SimulateArgs) -> CliResult<Summary> {
         }
         loaded.scenario.export.fmi = v;
     }
+    // The models' wiring checks what they take from the scenario (a `[current]` or `[helix]`
+    // the FMU would refuse) before anything is written: the paths do not matter for that.
+    loaded.system(&FmuPaths::in_dir(&args.out.join("fmu")))?;
     std::fs::create_dir_all(&args.out).map_err(|e| CliError::io(&args.out, "cannot create", e))?;
     let opts = Options {
         coupling: args.coupling.unwrap_or(loaded.coupling()),

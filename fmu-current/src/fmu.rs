@@ -63,6 +63,8 @@ fmu_core::variables! {
         period: Var<f64> = Decl::real("tide.period")
             .parameter()
             .unit("s")
+            // > 0 as FMI's inclusive min says it: an export or a setter refuses 0 and below.
+            .min(f64::MIN_POSITIVE)
             .nominal(M2_PERIOD)
             .start(M2_PERIOD)
             .doc("period of the tide (s, > 0; kind tidal); default 44712 s = 12.42 h, the M2 semidiurnal tide"),

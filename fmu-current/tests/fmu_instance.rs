@@ -236,22 +236,34 @@ fn the_default_tide_is_m2() {
 
 #[test]
 fn a_bad_period_is_an_error_naming_it() {
+    // tide.period declares min = the smallest positive double: the setter refuses 0 and
+    // below, naming the variable.
     for bad in [0.0, -44712.0] {
         let (mut i, t, _dir) = instance(1, &[("kind", json!("tidal"))]);
         i.enter_initialization_mode().unwrap();
-        set(&mut i, &t, "tide.period", bad).unwrap();
-        assert!(i.exit_initialization_mode().is_err(), "period {bad}");
-        let line = last_error(&mut i);
-        assert!(
-            line.contains(&format!("tide.period = {bad:?} s")) && line.contains("> 0"),
-            "{line}"
-        );
+        let line = set(&mut i, &t, "tide.period", bad).unwrap_err();
+        assert!(line.contains("tide.period"), "period {bad}: {line}");
     }
-    // A start value set at export: refused at initialisation, also for the uniform kind.
-    let (mut i, _t, _dir) = instance(1, &[("tide.period", json!(0.0))]);
-    i.enter_initialization_mode().unwrap();
-    assert!(i.exit_initialization_mode().is_err());
-    assert!(last_error(&mut i).contains("tide.period = 0.0 s"));
+    // A start value at export is refused when the export declares its table.
+    let cfg = ExportConfig::<CurrentFmu> {
+        model: CurrentConfig { agents: 1 },
+        start: BTreeMap::from([("tide.period".to_owned(), json!(0.0))]),
+    };
+    let e = cfg.declare().unwrap_err().to_string();
+    assert!(e.contains("tide.period"), "{e}");
+    // The model's own rule, for what reaches it without those (a stored state): named.
+    let bad = fmu_current::Current {
+        tide: fmu_current::Tide {
+            period: 0.0,
+            ..fmu_current::Current::default().tide
+        },
+        ..fmu_current::Current::default()
+    };
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("tide.period = 0.0 s") && e.contains("> 0"),
+        "{e}"
+    );
     // Non-finite values never reach the model: fmi2SetReal refuses them.
     let (mut i, t, _dir) = instance(1, &[]);
     i.enter_initialization_mode().unwrap();

@@ -57,6 +57,10 @@ mod scenario {
             return Ok(());
         };
         let helix = h.helix();
+        helix.validate().map_err(|source| ScenarioError::Helix {
+            file: loaded.path.clone(),
+            source,
+        })?;
         let r = VarNames::declared();
         let mut params = Vec::new();
         for (k, c) in helix.centre.iter().enumerate() {

@@ -44,6 +44,14 @@ pub enum ScenarioError {
         /// current.fmu's reason, naming the variable and value.
         source: fmu_current::CurrentError,
     },
+    /// A `[helix]` reference.fmu would refuse (its own rule, checked before any FMU runs).
+    #[error("{}: [helix]: {source}", file.display())]
+    Helix {
+        /// The file.
+        file: PathBuf,
+        /// reference.fmu's reason, naming the variable and value.
+        source: fmu_reference::ReferenceError,
+    },
     /// A `[helix]` without its one vehicle.
     #[error("{}: [helix] needs its one vehicle (agents = 1)", file.display())]
     HelixVehicle {

@@ -113,8 +113,10 @@ pub struct FieldCfg {
     /// Its kind.
     pub kind: FieldKind,
     /// Quadratic field: source and diagonal weights (F = sum_k w_k (x_k - s_k)^2).
+    #[serde(default, deserialize_with = "three::option")]
     pub centre: Option<[f64; 3]>,
     /// Diagonal weights of the quadratic field (1/m^2).
+    #[serde(default, deserialize_with = "three::option")]
     pub weight: Option<[f64; 3]>,
     /// Gaussian sources (gaussian and time_varying kinds).
     #[serde(default)]
@@ -131,13 +133,15 @@ pub struct FieldCfg {
 /// One Gaussian source.
 pub struct SourceCfg {
     /// Centre at t = 0 (m).
+    #[serde(deserialize_with = "three::exactly")]
     pub centre: [f64; 3],
     /// Inverse squared widths c_k (1/m^2).
+    #[serde(deserialize_with = "three::exactly")]
     pub width: [f64; 3],
     #[serde(default = "one")]
     /// Peak concentration (default 1).
     pub amplitude: f64,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "three::exactly")]
     /// Drift of the centre (m/s; time_varying kind).
     pub velocity: [f64; 3],
 }
@@ -229,13 +233,16 @@ pub struct VehiclesCfg {
 /// The `[initial]` table: explicit positions, or random ones in a box.
 pub struct InitialCfg {
     /// Explicit positions (one per agent), or a random draw:
+    #[serde(default, deserialize_with = "three::option_list")]
     pub positions: Option<Vec<[f64; 3]>>,
     #[serde(default)]
     /// Seed of the random positions.
     pub seed: u64,
     /// Lower corner of the box (m).
+    #[serde(default, deserialize_with = "three::option")]
     pub min: Option<[f64; 3]>,
     /// Upper corner of the box (m).
+    #[serde(default, deserialize_with = "three::option")]
     pub max: Option<[f64; 3]>,
     #[serde(default)]
     /// Least distance between two random positions (m).
@@ -259,7 +266,7 @@ pub struct HelixCfg {
     /// [rad]
     #[serde(default)]
     pub phase: f64,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "three::exactly")]
     /// Centre c (m).
     pub centre: [f64; 3],
 }
@@ -285,8 +292,10 @@ pub struct CurrentCfg {
     /// `uniform` (steady) or `tidal`.
     pub kind: Option<CurrentKind>,
     /// Mean current at depth 0 (m/s, NED).
+    #[serde(default, deserialize_with = "three::option")]
     pub velocity: Option<[f64; 3]>,
     /// Growth of each component per metre of depth (1/s).
+    #[serde(default, deserialize_with = "three::option")]
     pub shear: Option<[f64; 3]>,
     /// The tide (`kind = "tidal"`).
     #[serde(default)]
@@ -301,6 +310,7 @@ pub struct CurrentCfg {
 #[serde(deny_unknown_fields)]
 pub struct TideCfg {
     /// Amplitude of each NED component (m/s).
+    #[serde(default, deserialize_with = "three::option")]
     pub amplitude: Option<[f64; 3]>,
     /// Period (s), > 0.
     pub period: Option<f64>,
@@ -319,5 +329,32 @@ impl CurrentCfg {
         c.tide.period = self.tide.period.unwrap_or(c.tide.period);
         c.tide.phase = self.tide.phase.unwrap_or(c.tide.phase);
         c
+    }
+}
+
+/// Triples (`[x, y, z]`) of exactly three numbers: serde's fixed-size arrays take the first three
+/// of a longer TOML array and drop the rest without a word, so a fourth value a user wrote would
+/// be lost. These read the whole array and refuse any other length (the TOML error names the
+/// line and key).
+mod three {
+    use serde::de::{Deserialize, Deserializer, Error};
+
+    fn triple<E: Error>(v: Vec<f64>) -> Result<[f64; 3], E> {
+        <[f64; 3]>::try_from(v.as_slice())
+            .map_err(|_| E::invalid_length(v.len(), &"exactly 3 numbers [x, y, z]"))
+    }
+
+    pub fn exactly<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+        triple(Vec::<f64>::deserialize(d)?)
+    }
+
+    pub fn option<'de, D: Deserializer<'de>>(d: D) -> Result<Option<[f64; 3]>, D::Error> {
+        Option::<Vec<f64>>::deserialize(d)?.map(triple).transpose()
+    }
+
+    pub fn option_list<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<[f64; 3]>>, D::Error> {
+        Option::<Vec<Vec<f64>>>::deserialize(d)?
+            .map(|list| list.into_iter().map(triple).collect())
+            .transpose()
     }
 }

@@ -132,5 +132,32 @@ def test_a_current_needs_vehicles_and_a_positive_period(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(TIDE.read_text().replace("period = 100.0", "period = -5.0"))
     r = shoal("simulate", str(bad), "--out", str(tmp_path / "b"), check=False)
-    assert r.returncode != 0 and "tide.period = -5.0 s: must be finite and > 0" in r.stderr, r.stderr
+    assert r.returncode == 2 and "tide.period = -5.0 s: must be finite and > 0" in r.stderr, r.stderr
     assert str(bad) in r.stderr
+    assert not (tmp_path / "b").exists(), "refused before anything is written"
+
+
+def test_a_helix_reference_fmu_would_refuse_is_refused_before_anything_is_written(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text((SCENARIOS / "helix.toml").read_text().replace("radius = 3.0", "radius = -2.0"))
+    r = shoal("simulate", str(bad), "--out", str(tmp_path / "out"), check=False)
+    assert r.returncode == 2, r.stderr
+    assert f"{bad}: [helix]: parameter helix.radius = -2.0 m: must be finite and >= 0" in r.stderr, r.stderr
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("table,old,new", [
+    ("[current]", "velocity = [0.02, 0.0, 0.0]", "velocity = [0.02, 0.0, 0.0, 0.4]"),
+    ("[helix]", "centre = [0.0, 0.0, 0.0]", "centre = [0.0, 0.0, 0.0, 9.0]"),
+    ("[initial]", "positions = [[0.0, 3.0, 0.0]]", "positions = [[0.0, 3.0]]"),
+])
+def test_a_triple_of_another_length_is_refused_naming_its_line(tmp_path, table, old, new):
+    """A fourth number is not dropped, a missing third not invented: the loader names the line."""
+    text = TIDE.read_text()
+    assert old in text, old
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace(old, new))
+    line = next(i for i, l in enumerate(bad.read_text().splitlines(), 1) if l.startswith(new.split(" =")[0]))
+    r = shoal("simulate", str(bad), "--out", str(tmp_path / "out"), check=False)
+    assert r.returncode == 2 and f"line {line}" in r.stderr and "exactly 3 numbers" in r.stderr, (table, r.stderr)
+    assert not (tmp_path / "out").exists()
