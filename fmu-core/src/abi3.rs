@@ -10,9 +10,11 @@
 
 use std::ffi::{c_char, c_void};
 
-use crate::ffi::{self, Sink, c_text, call, null_argument, slice, slice_mut, text};
+use crate::ffi::{
+    self, Sink, c_text, call, null_argument, null_values, references, slice, slice_mut, text,
+};
 use crate::fmi3::Fmi3Type;
-use crate::instance::{CallResult, Instance};
+use crate::instance::Instance;
 use crate::log::Level;
 use crate::model::Model;
 use crate::quiet_panic;
@@ -169,36 +171,6 @@ pub unsafe fn enter_initialization_mode<M: Model>(
             )
         })
     }
-}
-
-/// The value references of an FMI 3.0 getter or setter, after the checks that come before
-/// anything is allocated or a value read: the state, bounded counts, NULL arrays.
-///
-/// # Safety
-/// A non-NULL `vr` must point at `nvr` valid elements.
-unsafe fn references<'a, M: Model, T>(
-    i: &mut Instance<M>,
-    f: Func,
-    vr: *const Fmi3ValueReference,
-    nvr: usize,
-    values: *const T,
-    n_values: usize,
-) -> CallResult<&'a [Fmi3ValueReference]> {
-    i.check_count_of(f, "nValueReferences", nvr)?;
-    i.check_count_of(f, "nValues", n_values)?;
-    // SAFETY: per contract; nvr is bounded now, so the slice fits the address space.
-    let (Some(vrs), false) = (unsafe { slice(vr, nvr) }, n_values > 0 && values.is_null()) else {
-        return Err(null_argument(
-            i,
-            f,
-            "valueReferences or values (with nValueReferences or nValues > 0)",
-        ));
-    };
-    Ok(vrs)
-}
-
-fn null_values<M: Model>(i: &mut Instance<M>, f: Func) -> Status {
-    null_argument(i, f, "values (with nValues > 0)")
 }
 
 /// A getter whose C type is the storage type (Float64, Int32): values are copied straight into

@@ -11,7 +11,7 @@ use std::ffi::{CStr, CString, c_uint, c_void};
 use crate::c_types::fmi2::{
     CallbackFunctions, Fmi2Component, Fmi2FmuState, Fmi2Status, Fmi2String,
 };
-use crate::c_types::fmi3::Fmi3LogMessage;
+use crate::c_types::fmi3::{Fmi3LogMessage, Fmi3ValueReference};
 use crate::instance::{CallResult, Instance};
 use crate::log::Level;
 use crate::model::Model;
@@ -413,4 +413,35 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
             Ok(Status::Ok)
         })
     }
+}
+
+/// The value references of an FMI 3.0 getter or setter (here beside [`call`], which runs the
+/// function they serve, so that an array passes through one room), after the checks that come before
+/// anything is allocated or a value read: the state, bounded counts, NULL arrays.
+///
+/// # Safety
+/// A non-NULL `vr` must point at `nvr` valid elements.
+pub(crate) unsafe fn references<'a, M: Model, T>(
+    i: &mut Instance<M>,
+    f: Func,
+    vr: *const Fmi3ValueReference,
+    nvr: usize,
+    values: *const T,
+    n_values: usize,
+) -> CallResult<&'a [Fmi3ValueReference]> {
+    i.check_count_of(f, "nValueReferences", nvr)?;
+    i.check_count_of(f, "nValues", n_values)?;
+    // SAFETY: per contract; nvr is bounded now, so the slice fits the address space.
+    let (Some(vrs), false) = (unsafe { slice(vr, nvr) }, n_values > 0 && values.is_null()) else {
+        return Err(null_argument(
+            i,
+            f,
+            "valueReferences or values (with nValueReferences or nValues > 0)",
+        ));
+    };
+    Ok(vrs)
+}
+
+pub(crate) fn null_values<M: Model>(i: &mut Instance<M>, f: Func) -> Status {
+    null_argument(i, f, "values (with nValues > 0)")
 }
