@@ -141,7 +141,8 @@ impl FmuPaths {
         self
     }
 
-    /// The FMU of the model `identifier` (`dir/identifier.fmu` for a model of no folder).
+    /// The FMU of the model `identifier` (a relative `identifier.fmu` for a model it was not
+    /// given).
     pub fn get(&self, identifier: &str) -> PathBuf {
         self.0
             .get(identifier)
