@@ -102,9 +102,10 @@ impl Helix {
 
     /// The reference at time `t` (s): (position q (m), velocity p (m/s)).
     ///
-    /// The same floating-point expressions, in the same order, as the signal the master
-    /// drives for a `[helix]` scenario (src/scenario/builder.rs, `Loaded::helix_at`), so that a
-    /// run through reference.fmu gets the same doubles.
+    /// The one formula of the helix: reference.fmu's outputs, and what shoal's helix plot draws
+    /// (`Loaded::helix_at` calls this). Its expressions, in their order, are those of the master
+    /// signal that drove the helix before this FMU did, so a run gives the same doubles at the
+    /// same times.
     pub fn at(&self, t: f64) -> ([f64; 3], [f64; 3]) {
         let (s, c) = (self.omega * t + self.phase).sin_cos();
         (

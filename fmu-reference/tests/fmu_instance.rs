@@ -21,8 +21,9 @@ const SCENARIO: [(&str, f64); 7] = [
     ("helix.centre[3]", 2.0),
 ];
 
-/// The signal the master drives for a `[helix]` scenario, as src/scenario/builder.rs
-/// (`Loaded::helix_at`) writes it, with the scenario's parameters in the order of SCENARIO.
+/// The helix as the master signal wrote it before reference.fmu (the closed form, written out
+/// here independently of fmu-reference), with the scenario's parameters in the order of
+/// SCENARIO.
 fn master_helix_at(p: &[f64; 7], t: f64) -> ([f64; 3], [f64; 3]) {
     let (radius, omega, phase, climb) = (p[0], p[1], p[2], p[3]);
     let centre = [p[4], p[5], p[6]];

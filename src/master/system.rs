@@ -96,7 +96,8 @@ pub struct System {
     /// Outputs recorded besides the connected ones (e.g. `flock.lambda2`).
     pub record: Vec<VarRef>,
     /// Inputs the master drives with a function of time (held over each step, like any
-    /// input), e.g. the helix reference of a single vehicle.
+    /// input), for an embedding application or a test (SSP 1.0 cannot express them: a
+    /// scenario's references are FMUs).
     pub signals: Vec<Signal>,
 }
 
@@ -104,7 +105,7 @@ pub struct System {
 pub type SignalFn = std::sync::Arc<dyn Fn(f64) -> f64 + Send + Sync>;
 
 /// A master-driven input: the master knows no particular signal, the layer that builds the
-/// system (a scenario's helix reference, a test's ramp) supplies the function.
+/// system (an embedding application, a test's ramp) supplies the function.
 #[derive(Clone)]
 pub struct Signal {
     /// The Real input it drives.
