@@ -39,3 +39,10 @@ pub struct ExportOptions {
     /// The standard of the FMUs (`--fmi 2|3`).
     pub fmi: FmiVersion,
 }
+
+impl ExportOptions {
+    /// The start overrides of the model `identifier` (none: its declared starts).
+    pub fn starts_of(&self, identifier: &str) -> BTreeMap<String, serde_json::Value> {
+        self.starts.get(identifier).cloned().unwrap_or_default()
+    }
+}

@@ -27,7 +27,7 @@ pub const AUV_ID: &str = <AuvFmu as fmu_core::Model>::INFO.identifier;
 pub fn auv_config(opts: &ExportOptions) -> ExportConfig<AuvFmu> {
     ExportConfig::<AuvFmu> {
         model: AuvConfig {},
-        start: opts.starts.get(AUV_ID).cloned().unwrap_or_default(),
+        start: opts.starts_of(AUV_ID),
     }
 }
 

@@ -27,7 +27,7 @@ fn current_config(opts: &ExportOptions) -> ExportConfig<CurrentFmu> {
         model: CurrentConfig {
             agents: opts.agents,
         },
-        start: opts.starts.get(CURRENT_ID).cloned().unwrap_or_default(),
+        start: opts.starts_of(CURRENT_ID),
     }
 }
 

@@ -25,7 +25,7 @@ pub fn field_config(opts: &ExportOptions) -> ExportConfig<FieldFmu> {
             agents: opts.agents,
             sources: opts.sources,
         },
-        start: opts.starts.get(FIELD_ID).cloned().unwrap_or_default(),
+        start: opts.starts_of(FIELD_ID),
     };
     if let Some(kind) = &opts.field_kind {
         field.start.insert(

@@ -28,7 +28,7 @@ pub fn flock_config(opts: &ExportOptions) -> ExportConfig<FlockFmu> {
             dim: opts.dim,
             ..FlockConfig::default()
         },
-        start: opts.starts.get(FLOCK_ID).cloned().unwrap_or_default(),
+        start: opts.starts_of(FLOCK_ID),
     }
 }
 

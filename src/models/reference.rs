@@ -26,7 +26,7 @@ pub const REFERENCE_ID: &str = <ReferenceFmu as fmu_core::Model>::INFO.identifie
 fn reference_config(opts: &ExportOptions) -> ExportConfig<ReferenceFmu> {
     ExportConfig::<ReferenceFmu> {
         model: ReferenceConfig {},
-        start: opts.starts.get(REFERENCE_ID).cloned().unwrap_or_default(),
+        start: opts.starts_of(REFERENCE_ID),
     }
 }
 
