@@ -12,6 +12,7 @@
 //! - [`unicycle`]: the planar dynamic unicycle and its loop.
 //! - [`vehicle`]: one vehicle = model + control mode + loops, stepped over communication steps
 //!   with sub-steps that end exactly on the communication point. This is what the FMU wraps.
+//! - [`fleet`]: N vehicles of one configuration stepped together (auv.fmu is a fleet of one).
 //! - [`fmu`]: auv.fmu on fmu-core (docs/design.md §3 interface, `resources/controller.json`).
 //! - [`shipped`] and [`still_scan`]: shoal's committed controllers and the station-keeping
 //!   matrix, shared by the CLI, the tests, the examples and the benchmarks.
@@ -24,6 +25,7 @@ pub mod body_limits;
 pub mod cascade;
 pub mod controller;
 pub mod curve;
+pub mod fleet;
 pub mod fmu;
 
 /// This crate's name, for shoal's registry of models (which builds and finds its FMU binary by it).

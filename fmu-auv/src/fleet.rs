@@ -1,0 +1,126 @@
+//! A fleet: N vehicles of one configuration, which differ only in their start poses, stepped
+//! together over the same communication steps. This is what auv.fmu (a fleet of one) and
+//! swarm.fmu (a fleet of N) wrap.
+//!
+//! Every vehicle of a fleet has the same periods, the same start time and sees the same steps,
+//! so its controller updates fall on the same instants as every other's: the fleet can run one
+//! update of all its vehicles at once. Each vehicle's arithmetic is its own [`Vehicle`]'s, in
+//! the same order, so a vehicle of a fleet gives the bits of the same vehicle alone.
+
+use crate::AuvError;
+use crate::vehicle::{ControllerSet, Inputs, Outputs, Vehicle, VehicleConfig, VehicleState};
+
+/// The start pose of one vehicle of a fleet: position [m] (NED) and roll, pitch, yaw [rad].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Pose {
+    /// Initial position [m] (NED).
+    pub x0: [f64; 3],
+    /// Initial roll, pitch, yaw [rad].
+    pub euler0: [f64; 3],
+}
+
+/// A vehicle of a fleet could not be built or restored.
+#[derive(Debug, thiserror::Error)]
+#[error("vehicle {index}: {source}")]
+pub struct FleetError {
+    /// The vehicle's 1-based index in the fleet.
+    pub index: usize,
+    /// Why.
+    pub source: AuvError,
+}
+
+/// N vehicles stepped together (module docs).
+#[derive(Debug, Clone)]
+pub struct Fleet {
+    vehicles: Vec<Vehicle>,
+}
+
+impl Fleet {
+    /// One vehicle per pose, each with `config` except its start pose, at rest at time `t0` [s].
+    /// A vehicle that cannot be built ([`Vehicle::new`]) is named by its 1-based index.
+    pub fn new(
+        config: VehicleConfig,
+        poses: &[Pose],
+        ctrl: &ControllerSet,
+        t0: f64,
+    ) -> Result<Self, FleetError> {
+        let vehicles = poses
+            .iter()
+            .enumerate()
+            .map(|(i, pose)| {
+                let cfg = VehicleConfig {
+                    x0: pose.x0,
+                    euler0: pose.euler0,
+                    ..config
+                };
+                Vehicle::new(cfg, ctrl, t0).map_err(|source| FleetError {
+                    index: i + 1,
+                    source,
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Self { vehicles })
+    }
+
+    /// The number of vehicles.
+    pub fn len(&self) -> usize {
+        self.vehicles.len()
+    }
+
+    /// Whether the fleet has no vehicle.
+    pub fn is_empty(&self) -> bool {
+        self.vehicles.is_empty()
+    }
+
+    /// Vehicle `i` (0-based).
+    pub fn vehicle(&self, i: usize) -> &Vehicle {
+        &self.vehicles[i]
+    }
+
+    /// Advances every vehicle from the current time by `h` [s], vehicle `i` with `inputs[i]`
+    /// (held over the step, as [`Vehicle::step`]).
+    ///
+    /// # Panics
+    /// When `inputs` has not one entry per vehicle (a programming error), and where
+    /// [`Vehicle::step`] panics.
+    pub fn step(&mut self, h: f64, inputs: &[Inputs]) {
+        assert_eq!(inputs.len(), self.vehicles.len(), "one input per vehicle");
+        for (veh, inp) in self.vehicles.iter_mut().zip(inputs) {
+            veh.step(h, inp);
+        }
+    }
+
+    /// Vehicle `i`'s outputs at the current time.
+    pub fn outputs(&self, i: usize) -> Outputs {
+        self.vehicles[i].outputs()
+    }
+
+    /// Every vehicle's dynamic state, in order (for FMU get/set state).
+    pub fn snapshot(&self) -> Vec<VehicleState> {
+        self.vehicles.iter().map(Vehicle::snapshot).collect()
+    }
+
+    /// Restores a snapshot of a fleet of the same configuration and size.
+    pub fn restore(&mut self, states: &[VehicleState]) -> Result<(), FleetError> {
+        if states.len() != self.vehicles.len() {
+            return Err(FleetError {
+                index: states.len().min(self.vehicles.len()) + 1,
+                source: AuvError::Json {
+                    context: "FMU state".into(),
+                    message: format!(
+                        "holds {} vehicles, this fleet has {}",
+                        states.len(),
+                        self.vehicles.len()
+                    ),
+                },
+            });
+        }
+        for (i, (veh, s)) in self.vehicles.iter_mut().zip(states).enumerate() {
+            veh.restore(s).map_err(|source| FleetError {
+                index: i + 1,
+                source,
+            })?;
+        }
+        Ok(())
+    }
+}
