@@ -50,6 +50,13 @@ impl VarName {
         out
     }
 
+    /// The name of member `member`'s element at `index` of a block declared with
+    /// [`crate::Decl::repeated`] over `group`: `in_group("vehicle", 2, &[1])` of `x[{}]` is
+    /// `vehicle[2].x[1]`, the name the repeated declaration gives that element (1-based).
+    pub fn in_group(self, group: &str, member: usize, index: &[usize]) -> String {
+        format!("{group}[{member}].{}", self.at(index))
+    }
+
     /// The name of a scalar.
     ///
     /// # Panics
@@ -101,6 +108,41 @@ mod tests {
         assert_eq!(grad.at(&[3, 1]), "agent[3].grad[1]");
         assert_eq!(VarName::new("lambda2").scalar(), "lambda2");
         assert_eq!(VarName::new("f").at(&[]), "f");
+    }
+
+    #[test]
+    fn a_repeated_block_is_named_as_in_group_spells_it() {
+        let mut t = crate::Table::new();
+        let x = t.add(
+            crate::Decl::real("x[{}]")
+                .shape(&[3])
+                .starts(vec![1.0, 2.0, 3.0])
+                .repeated(Some(("vehicle", 2))),
+        );
+        let single = t.add(
+            crate::Decl::real("f")
+                .start(4.0)
+                .repeated(Some(("vehicle", 2))),
+        );
+        let kept = t.add(crate::Decl::real("g").start(5.0).repeated(None));
+        let block = &t.blocks[0];
+        assert_eq!(block.shape, [2, 3]);
+        let name = VarName::new("x[{}]");
+        for (j, (m, k)) in [(1, 1), (1, 2), (1, 3), (2, 1), (2, 2), (2, 3)]
+            .into_iter()
+            .enumerate()
+        {
+            assert_eq!(block.name(j), name.in_group("vehicle", m, &[k]));
+        }
+        assert_eq!(
+            t.blocks[1].name(1),
+            VarName::new("f").in_group("vehicle", 2, &[])
+        );
+        assert_eq!(t.blocks[2].name(0), "g");
+        let values = t.start_values();
+        assert_eq!(x.of(&values), [1.0, 2.0, 3.0, 1.0, 2.0, 3.0]);
+        assert_eq!(single.of(&values), [4.0, 4.0]);
+        assert_eq!(kept.of(&values), [5.0]);
     }
 
     #[test]

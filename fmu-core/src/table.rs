@@ -429,6 +429,35 @@ impl<T> Decl<T> {
         self
     }
 
+    /// One copy of this block per member of a group of `n` (`Some(("vehicle", n))`): the
+    /// pattern `x[{}]` becomes `vehicle[{}].x[{}]`, the shape gains a leading axis of `n`, and
+    /// per-element start values repeat for every member. `None` leaves the block as it is, so
+    /// one declaration serves a model of one member and a model of many (auv.fmu and
+    /// swarm.fmu). Call it after the start values.
+    pub fn repeated(mut self, group: Option<(&str, usize)>) -> Self {
+        let Some((name, n)) = group else {
+            return self;
+        };
+        self.block.pattern = format!("{name}[{{}}].{}", self.block.pattern);
+        self.block.shape.insert(0, n);
+        fn repeat<V: Clone>(start: &mut Option<Vec<V>>, n: usize) {
+            if let Some(v) = start
+                && v.len() > 1
+            {
+                *v = std::iter::repeat_n(v.iter().cloned(), n)
+                    .flatten()
+                    .collect();
+            }
+        }
+        match &mut self.block.kind {
+            Kind::Real { start, .. } => repeat(start, n),
+            Kind::Integer { start, .. } | Kind::Enumeration { start, .. } => repeat(start, n),
+            Kind::Boolean { start } => repeat(start, n),
+            Kind::String { start } => repeat(start, n),
+        }
+        self
+    }
+
     /// A parameter fixed at initialisation.
     pub fn parameter(mut self) -> Self {
         self.block.causality = Causality::Parameter;
