@@ -14,7 +14,6 @@ PY := $(VENV)/bin/python
 FMU_TARGET := target/fmu
 # The model crates built as FMUs: the root Cargo.toml's `fmu-crates` list.
 FMU_CRATES := $(shell scripts/fmu-crates.sh)
-FMU_FEATURES := $(foreach c,$(FMU_CRATES),$(c)/export)
 SHOAL := target/release/shoal
 DEB_PACKAGES := pkg-config libclang-dev libopenblas-dev libgfortran-12-dev python3-venv \
 	libfontconfig1-dev fonts-dejavu-core gcc binutils
@@ -51,7 +50,11 @@ build: deps
 	$(CARGO) build --release -p fmu-auv --example open_loop
 
 fmus: deps
-	$(CARGO) build --release --target-dir $(FMU_TARGET) $(foreach c,$(FMU_CRATES),-p $(c)) --features "$(FMU_FEATURES)"
+	@# One build per crate: swarm.fmu links fmu-auv as a plain library, which one build with
+	@# every crate's `export` on would give auv.fmu's C symbols too.
+	@for c in $(FMU_CRATES); do \
+	  $(CARGO) build --release --target-dir $(FMU_TARGET) -p $$c --features $$c/export || exit 1; \
+	done
 	@# The tests' own field.fmu binary with its test hook (a panic on request, for the fmi2Fatal
 	@# path), in a folder of its own so that it never replaces the product's.
 	$(CARGO) build --release --target-dir target/fmu-test -p fmu-field --features "fmu-field/export fmu-field/test-hooks"
@@ -86,7 +89,9 @@ test-light: fmus
 lint: deps
 	$(CARGO) fmt --all -- --check
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
-	$(CARGO) clippy --target-dir $(FMU_TARGET) $(foreach c,$(FMU_CRATES),-p $(c)) --features "$(FMU_FEATURES)" --lib -- -D warnings
+	@for c in $(FMU_CRATES); do \
+	  $(CARGO) clippy --target-dir $(FMU_TARGET) -p $$c --features $$c/export --lib -- -D warnings || exit 1; \
+	done
 	$(CARGO) clippy --target-dir target/light -p shoal --no-default-features -- -D warnings
 
 # test-light before test-python: its build of target/light, with the libraries hidden, is the one

@@ -189,17 +189,17 @@ impl Digest {
         let flock = |name: String| format!("{FLOCK_ID}.{name}");
         self.ref_cols = triples(&|i, k| flock(q.q_ref.at(&[i + 1, k])));
         self.p_ref_cols = triples(&|i, k| flock(q.p_ref.at(&[i + 1, k])));
-        let vehicles = self.loaded.vehicle_names();
         self.velocity_cols = if self.loaded.scenario.vehicles.model == VehicleModel::Perfect {
             self.p_ref_cols.clone()
         } else {
-            triples(&|i, k| format!("{}.{}", vehicles[i], v.v.at(&[k])))
+            triples(&|i, k| self.loaded.vehicle_column(i, v.v, &[k]))
         };
         self.lambda2_col = col(&flock(q.lambda2.scalar().into()));
         self.links_col = col(&flock(q.links.scalar().into()));
         self.track_col = self.loaded.scenario.helix.as_ref().and_then(|_| {
-            let first = self.loaded.vehicle_names().into_iter().next()?;
-            col(&format!("{first}.{}", v.track_error.scalar()))
+            (self.loaded.scenario.agents > 0)
+                .then(|| col(&self.loaded.vehicle_column(0, v.track_error, &[])))
+                .flatten()
         });
     }
 

@@ -123,6 +123,10 @@ enum Command {
         /// Controller file for auv.fmu (instead of the scenario's `vehicles.controller`).
         #[arg(long)]
         controller: Option<PathBuf>,
+        /// The vehicles as separate auv.fmu instances or one swarm.fmu (instead of the
+        /// scenario's `vehicles.packaging`; the same results).
+        #[arg(long, value_enum)]
+        packaging: Option<scenario::Packaging>,
         /// Threads stepping the vehicles (results do not depend on it).
         #[arg(long, default_value_t = 1)]
         threads: usize,
@@ -285,6 +289,7 @@ fn run(cli: Cli) -> CliResult<()> {
             fmus,
             binaries,
             controller,
+            packaging,
             threads,
             coupling,
             initial_inputs,
@@ -301,6 +306,7 @@ fn run(cli: Cli) -> CliResult<()> {
                 fmus,
                 binaries,
                 controller,
+                packaging,
                 threads,
                 coupling,
                 initial: initial_inputs,

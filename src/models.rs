@@ -23,6 +23,7 @@ mod entry;
 mod field;
 mod flock;
 mod reference;
+mod swarm;
 
 pub use auv::{AUV, AUV_ID, auv_config, default_controllers};
 pub use current::{CURRENT, CURRENT_ID};
@@ -32,10 +33,11 @@ pub use entry::{Fit, FmuPaths};
 pub use field::{FIELD, FIELD_ID, field_config};
 pub use flock::{FLOCK, FLOCK_ID, flock_config};
 pub use reference::{REFERENCE, REFERENCE_ID};
+pub use swarm::{SWARM, SWARM_ID, swarm_config};
 
 /// Every model shoal exports, in the order of the Cargo.toml list (and of an export folder's
 /// FMUs, a system's components and the interface page's sections).
-pub static MODELS: [&dyn Registered; 5] = [&FIELD, &FLOCK, &AUV, &REFERENCE, &CURRENT];
+pub static MODELS: [&dyn Registered; 6] = [&FIELD, &FLOCK, &AUV, &REFERENCE, &CURRENT, &SWARM];
 
 #[cfg(feature = "simulate")]
 impl FmuPaths {
@@ -84,6 +86,15 @@ impl Loaded {
             },
             fmi: s.export.fmi,
         }
+    }
+
+    /// The FMU of the first model this scenario uses that is not in `fmus`, if one is missing.
+    pub fn missing_fmu(&self, fmus: &FmuPaths) -> Option<std::path::PathBuf> {
+        MODELS
+            .iter()
+            .filter(|m| m.fit(self).is_some())
+            .map(|m| fmus.get(m.identifier()))
+            .find(|p| !p.is_file())
     }
 
     /// The components, connections and experiment of the scenario: each model of the

@@ -17,11 +17,11 @@ use std::path::{Path, PathBuf};
 use crate::master::ParamValue;
 use crate::toml_lines::{KeyAt, TomlLines};
 
-pub use builder::connect;
+pub use builder::{SWARM_ID, connect};
 pub use error::{Rule, ScenarioError};
 pub use schema::{
-    ExperimentCfg, FieldCfg, FieldKind, FlockCfg, HelixCfg, InitialCfg, Scenario, SourceCfg,
-    VehicleModel, VehiclesCfg,
+    ExperimentCfg, FieldCfg, FieldKind, FlockCfg, HelixCfg, InitialCfg, Packaging, Scenario,
+    SourceCfg, VehicleModel, VehiclesCfg,
 };
 pub use system_file::{
     ComponentCfg, ConnectionCfg, LoadedSystem, SystemFile, is_system_file, load_system,

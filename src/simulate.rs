@@ -10,10 +10,9 @@ use crate::digest::Digest;
 use crate::error::{CliError, CliResult};
 use crate::interrupt;
 use crate::master::{self, Coupling, InitialInputs, Observer, Options, Outcome, Status};
-use crate::models;
 use crate::models::FmuPaths;
 use crate::results::{Recorder, Summary, SummaryFile};
-use crate::scenario::{self, Loaded, VehicleModel};
+use crate::scenario::{self, Loaded};
 use crate::swarm_geometry::groups;
 
 /// What `shoal simulate` was asked.
@@ -29,6 +28,8 @@ pub struct SimulateArgs {
     pub binaries: Option<PathBuf>,
     /// Overrides the scenario's `vehicles.controller`.
     pub controller: Option<PathBuf>,
+    /// Overrides the scenario's `vehicles.packaging`.
+    pub packaging: Option<scenario::Packaging>,
     /// Threads stepping the vehicles.
     pub threads: usize,
     /// Overrides the scenario's coupling.
@@ -545,6 +546,9 @@ pub fn simulate(args: &SimulateArgs) -> CliResult<Summary> {
     if let Some(c) = &args.controller {
         loaded.scenario.vehicles.controller = Some(c.clone());
     }
+    if let Some(p) = args.packaging {
+        loaded.scenario.vehicles.packaging = p;
+    }
     if let Some(v) = args.fmi {
         if args.fmus.is_some() {
             return Err(CliError::Input {
@@ -596,16 +600,14 @@ pub fn simulate(args: &SimulateArgs) -> CliResult<Summary> {
         }
     };
     let paths = FmuPaths::in_dir(&fmu_dir);
-    if loaded.scenario.vehicles.model != VehicleModel::Perfect
-        && !paths.get(models::AUV_ID).is_file()
-    {
+    if let Some(missing) = loaded.missing_fmu(&paths) {
         return Err(CliError::Input {
             file: args.scenario.clone(),
             message: format!(
                 "{}: vehicles.model = {:?} needs {} (not exported yet?); vehicles.model = \"perfect\" runs the flock with perfect tracking",
                 args.scenario.display(),
                 loaded.scenario.vehicles.model,
-                paths.get(models::AUV_ID).display()
+                missing.display()
             ),
         });
     }

@@ -27,9 +27,8 @@ use model_description::ssp::{
 use crate::error::{CliError, CliResult};
 use crate::interrupt;
 use crate::master::fmu::{FmuFile, SetOp};
-use crate::models;
 use crate::models::FmuPaths;
-use crate::scenario::{self, VehicleModel};
+use crate::scenario;
 pub use crate::ssp_error::SspError;
 
 /// Each FMU file's name in the archive, `resources/` and its file name; of two files that
@@ -238,16 +237,10 @@ pub fn write_ssp(
             }
         };
         let paths = FmuPaths::in_dir(&dir);
-        if loaded.scenario.vehicles.model != VehicleModel::Perfect
-            && !paths.get(models::AUV_ID).is_file()
-        {
+        if let Some(missing) = loaded.missing_fmu(&paths) {
             return Err(CliError::Input {
                 file: scenario_path.to_owned(),
-                message: format!(
-                    "{}: vehicles need {}",
-                    scenario_path.display(),
-                    paths.get(models::AUV_ID).display()
-                ),
+                message: format!("{}: needs {}", scenario_path.display(), missing.display()),
             });
         }
         let system = loaded.system(&paths).map_err(CliError::from)?;

@@ -142,6 +142,22 @@ pub enum FmuError {
         /// The panic's message.
         panic: fmu_core::Panic,
     },
+    /// A stored FMU state of another number of vehicles (swarm.fmu).
+    #[error("the FMU state holds {state} vehicles, this FMU {fmu}")]
+    StateVehicles {
+        /// Vehicles in the state.
+        state: usize,
+        /// Vehicles in this FMU.
+        fmu: usize,
+    },
+    /// What failed for one vehicle of swarm.fmu.
+    #[error("vehicle {index}: {source}")]
+    InVehicle {
+        /// The vehicle's 1-based index.
+        index: usize,
+        /// What failed.
+        source: Box<FmuError>,
+    },
     /// The vehicle state is no longer finite after a step.
     #[error("the vehicle state is no longer finite at t = {t} s (a diverging controller?)")]
     NotFinite {

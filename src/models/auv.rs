@@ -31,8 +31,9 @@ pub fn auv_config(opts: &ExportOptions) -> ExportConfig<AuvFmu> {
     }
 }
 
-/// The controller file packed as `resources/controller.json`: `--controller`'s, or shoal's own.
-fn controllers(opts: &ExportOptions) -> CliResult<Resources> {
+/// The controller file packed as `resources/controller.json`: `--controller`'s, or shoal's own
+/// (auv.fmu's and swarm.fmu's).
+pub(super) fn controllers(opts: &ExportOptions) -> CliResult<Resources> {
     let controller = match &opts.controller {
         Some(path) => read_controller(path)?,
         None => default_controllers()?,
@@ -78,11 +79,11 @@ pub fn default_controllers() -> CliResult<Vec<u8>> {
 
 /// The scenario side: the fit check and the wiring.
 #[cfg(feature = "simulate")]
-mod scenario {
+pub(super) mod scenario {
     use super::*;
     use crate::master::{ComponentSpec, ParamValue, System, VarRef};
     use crate::models::entry::{Fit, FmuPaths};
-    use crate::scenario::{Loaded, ScenarioError, VehicleModel, connect};
+    use crate::scenario::{Loaded, Packaging, ScenarioError, VehicleModel, connect};
     use fmu_auv::fmu::VarNames;
     use fmu_auv::vehicle::ModelKind;
 
@@ -92,7 +93,9 @@ mod scenario {
 
     /// The first vehicle stands for all: they share one FMU and its configuration.
     pub(super) fn fit(loaded: &Loaded) -> Option<Fit> {
-        if loaded.scenario.vehicles.model == VehicleModel::Perfect {
+        if loaded.scenario.vehicles.model == VehicleModel::Perfect
+            || loaded.scenario.vehicles.packaging != Packaging::Separate
+        {
             return None;
         }
         Some(Fit {
@@ -101,28 +104,23 @@ mod scenario {
         })
     }
 
-    /// The vehicles (none under perfect tracking, where the flock's references stand in for
-    /// them), and what connects them to the field and the flock: their measured positions and
-    /// velocities in, the flock's references out.
+    /// The vehicles packaged separately, one auv.fmu each (none under perfect tracking, where
+    /// the flock's references stand in for them), and what connects them to the field and the
+    /// flock.
     pub(super) fn wire(
         loaded: &Loaded,
         fmus: &FmuPaths,
         system: &mut System,
     ) -> Result<(), ScenarioError> {
         let s = &loaded.scenario;
-        let names = loaded.vehicle_names();
+        if s.vehicles.packaging != Packaging::Separate && s.vehicles.model != VehicleModel::Perfect
+        {
+            return Ok(());
+        }
         let v = VarNames::declared();
-        let perfect = s.vehicles.model == VehicleModel::Perfect;
-        if !perfect {
-            let kind = match s.vehicles.model {
-                VehicleModel::Unicycle => ModelKind::Unicycle,
-                _ => ModelKind::Hippocampus,
-            };
-            for (i, name) in names.iter().enumerate() {
-                let mut vp = vec![(
-                    v.model.scalar().to_string(),
-                    ParamValue::String(fmu_core::Item::name(kind).into()),
-                )];
+        if s.vehicles.model != VehicleModel::Perfect {
+            for (i, name) in loaded.vehicle_names().iter().enumerate() {
+                let mut vp = vec![vehicle_model(loaded, v)];
                 for k in 0..3 {
                     vp.push((v.x0.at(&[k + 1]), ParamValue::Real(loaded.positions[i][k])));
                 }
@@ -137,39 +135,58 @@ mod scenario {
                     .push(VarRef::new(name, v.track_error.scalar()));
             }
         }
-        if s.flock.is_none() {
-            return Ok(());
+        wire_to_flock(loaded, system);
+        Ok(())
+    }
+
+    /// The `model` parameter of every vehicle: hippocampus or unicycle.
+    pub(crate) fn vehicle_model(loaded: &Loaded, v: VarNames) -> (String, ParamValue) {
+        let kind = match loaded.scenario.vehicles.model {
+            VehicleModel::Unicycle => ModelKind::Unicycle,
+            _ => ModelKind::Hippocampus,
+        };
+        (
+            v.model.scalar().to_string(),
+            ParamValue::String(fmu_core::Item::name(kind).into()),
+        )
+    }
+
+    /// What connects the vehicles to the field and the flock, whatever their packaging: their
+    /// measured positions and velocities in, the flock's references out (under perfect
+    /// tracking, the flock's references stand in for the measured states).
+    pub(crate) fn wire_to_flock(loaded: &Loaded, system: &mut System) {
+        if loaded.scenario.flock.is_none() {
+            return;
         }
+        let perfect = loaded.scenario.vehicles.model == VehicleModel::Perfect;
+        let v = VarNames::declared();
         let f = fmu_field::fmu::VarNames::declared();
         let q = fmu_flock::fmu::VarNames::declared();
-        for (i, name) in names.iter().enumerate() {
+        for i in 0..loaded.scenario.agents {
             let a = i + 1;
             for k in 1..=3 {
-                let (from, x, vel) = if perfect {
-                    (FLOCK_ID, q.q_ref.at(&[a, k]), q.p_ref.at(&[a, k]))
+                let ((from, x), (_, vel)) = if perfect {
+                    (
+                        (FLOCK_ID.to_owned(), q.q_ref.at(&[a, k])),
+                        (FLOCK_ID.to_owned(), q.p_ref.at(&[a, k])),
+                    )
                 } else {
-                    (name.as_str(), v.x.at(&[k]), v.v.at(&[k]))
+                    (
+                        loaded.vehicle_var(i, v.x, &[k]),
+                        loaded.vehicle_var(i, v.v, &[k]),
+                    )
                 };
                 let c = &mut system.connections;
-                c.push(connect(from, x.clone(), FIELD_ID, f.x.at(&[a, k])));
-                c.push(connect(from, x, FLOCK_ID, q.x.at(&[a, k])));
-                c.push(connect(from, vel, FLOCK_ID, q.v.at(&[a, k])));
+                c.push(connect(&from, x.clone(), FIELD_ID, f.x.at(&[a, k])));
+                c.push(connect(&from, x, FLOCK_ID, q.x.at(&[a, k])));
+                c.push(connect(&from, vel, FLOCK_ID, q.v.at(&[a, k])));
                 if !perfect {
-                    c.push(connect(
-                        FLOCK_ID,
-                        q.q_ref.at(&[a, k]),
-                        name,
-                        v.q_ref.at(&[k]),
-                    ));
-                    c.push(connect(
-                        FLOCK_ID,
-                        q.p_ref.at(&[a, k]),
-                        name,
-                        v.p_ref.at(&[k]),
-                    ));
+                    let (vehicle, q_ref) = loaded.vehicle_var(i, v.q_ref, &[k]);
+                    c.push(connect(FLOCK_ID, q.q_ref.at(&[a, k]), &vehicle, q_ref));
+                    let (vehicle, p_ref) = loaded.vehicle_var(i, v.p_ref, &[k]);
+                    c.push(connect(FLOCK_ID, q.p_ref.at(&[a, k]), &vehicle, p_ref));
                 }
             }
         }
-        Ok(())
     }
 }

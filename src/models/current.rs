@@ -98,13 +98,14 @@ mod scenario {
             params,
         });
         let v = fmu_auv::fmu::VarNames::declared();
-        for (i, vehicle) in loaded.vehicle_names().iter().enumerate() {
+        for i in 0..loaded.scenario.agents {
             let a = i + 1;
             for k in 1..=3 {
                 let conns = &mut system.connections;
-                conns.push(connect(vehicle, v.x.at(&[k]), CURRENT_ID, c.x.at(&[a, k])));
-                let water = c.current.at(&[a, k]);
-                conns.push(connect(CURRENT_ID, water, vehicle, v.current.at(&[k])));
+                let (vehicle, x) = loaded.vehicle_var(i, v.x, &[k]);
+                conns.push(connect(&vehicle, x, CURRENT_ID, c.x.at(&[a, k])));
+                let (vehicle, water) = loaded.vehicle_var(i, v.current, &[k]);
+                conns.push(connect(CURRENT_ID, c.current.at(&[a, k]), &vehicle, water));
             }
         }
         Ok(())

@@ -79,27 +79,20 @@ mod scenario {
             fmu: fmus.get(REFERENCE_ID),
             params,
         });
-        let vehicle = loaded.vehicle_names().into_iter().next().ok_or_else(|| {
-            ScenarioError::HelixVehicle {
+        if loaded.scenario.agents == 0 {
+            return Err(ScenarioError::HelixVehicle {
                 file: loaded.path.clone(),
-            }
-        })?;
+            });
+        }
         let v = fmu_auv::fmu::VarNames::declared();
         for k in 1..=3 {
-            system.record.push(VarRef::new(&vehicle, &v.x.at(&[k])));
+            let (vehicle, x) = loaded.vehicle_var(0, v.x, &[k]);
+            system.record.push(VarRef::new(&vehicle, &x));
             let c = &mut system.connections;
-            c.push(connect(
-                REFERENCE_ID,
-                r.q_ref.at(&[k]),
-                &vehicle,
-                v.q_ref.at(&[k]),
-            ));
-            c.push(connect(
-                REFERENCE_ID,
-                r.p_ref.at(&[k]),
-                &vehicle,
-                v.p_ref.at(&[k]),
-            ));
+            let (vehicle, q) = loaded.vehicle_var(0, v.q_ref, &[k]);
+            c.push(connect(REFERENCE_ID, r.q_ref.at(&[k]), &vehicle, q));
+            let (vehicle, p) = loaded.vehicle_var(0, v.p_ref, &[k]);
+            c.push(connect(REFERENCE_ID, r.p_ref.at(&[k]), &vehicle, p));
         }
         Ok(())
     }

@@ -4,9 +4,15 @@
 
 use std::collections::BTreeMap;
 
+use fmu_core::names::VarName;
+
 use crate::master::{Connection, Coupling, InitialInputs, ParamValue, VarRef};
 
+use super::schema::Packaging;
 use super::{HelixCfg, Loaded, param, vehicle_name};
+
+/// swarm.fmu's identifier: the one component that holds every vehicle of a swarm packaging.
+pub const SWARM_ID: &str = <fmu_swarm::SwarmFmu as fmu_core::Model>::INFO.identifier;
 
 /// A connection from `a.av` to `b.bv`.
 pub fn connect(a: &str, av: String, b: &str, bv: String) -> Connection {
@@ -61,6 +67,26 @@ impl Loaded {
     pub fn vehicle_names(&self) -> Vec<String> {
         let n = self.scenario.agents;
         (0..n).map(|i| vehicle_name(i, n)).collect()
+    }
+
+    /// Where vehicle `i`'s (0-based) variable `name` at `index` lives, as (component,
+    /// variable): `auv03` and `x[1]` when the vehicles are separate FMUs, `swarm` and
+    /// `vehicle[3].x[1]` in one swarm.fmu. Every connection to a vehicle and every vehicle
+    /// column is named through here, so the two packagings differ in nothing else.
+    pub fn vehicle_var(&self, i: usize, name: VarName, index: &[usize]) -> (String, String) {
+        match self.scenario.vehicles.packaging {
+            Packaging::Separate => (vehicle_name(i, self.scenario.agents), name.at(index)),
+            Packaging::Swarm => (
+                SWARM_ID.to_owned(),
+                name.in_group(fmu_auv::fmu::VEHICLE_GROUP, i + 1, index),
+            ),
+        }
+    }
+
+    /// [`Self::vehicle_var`] as a results column, `component.variable`.
+    pub fn vehicle_column(&self, i: usize, name: VarName, index: &[usize]) -> String {
+        let (component, var) = self.vehicle_var(i, name, index);
+        format!("{component}.{var}")
     }
 
     /// `[TABLE.set]`'s parameters, appended to `params` (after the named keys, so they win).

@@ -17,7 +17,6 @@ impl Loaded {
 
     /// Column names of agent i's position.
     pub fn position_columns(&self) -> Vec<[String; 3]> {
-        let names = self.vehicle_names();
         let q = fmu_flock::fmu::VarNames::declared();
         let v = fmu_auv::fmu::VarNames::declared();
         (0..self.scenario.agents)
@@ -26,7 +25,7 @@ impl Loaded {
                     if self.scenario.vehicles.model == VehicleModel::Perfect {
                         format!("{}.{}", FLOCK_ID, q.q_ref.at(&[i + 1, k]))
                     } else {
-                        format!("{}.{}", names[i], v.x.at(&[k]))
+                        self.vehicle_column(i, v.x, &[k])
                     }
                 };
                 [col(1), col(2), col(3)]

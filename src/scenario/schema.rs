@@ -214,12 +214,26 @@ pub enum VehicleModel {
     Unicycle,
 }
 
+/// How a scenario's vehicles are packaged into FMUs.
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Packaging {
+    /// One auv.fmu instance per vehicle (`auv01`, `auv02`, ...).
+    #[default]
+    Separate,
+    /// One swarm.fmu instance holding every vehicle (`swarm`, its variables `vehicle[i].x[k]`).
+    Swarm,
+}
+
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 /// The `[vehicles]` table.
 pub struct VehiclesCfg {
     /// Their model.
     pub model: VehicleModel,
+    /// Their packaging: separate auv.fmu instances or one swarm.fmu; the same results.
+    #[serde(default)]
+    pub packaging: Packaging,
     /// Controller file exported into auv.fmu (relative to the scenario file); default: the
     /// export's own.
     pub controller: Option<PathBuf>,
