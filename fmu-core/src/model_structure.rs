@@ -38,7 +38,13 @@ impl Table {
         match &block.dependencies.initial {
             Initial::Parameters => {
                 for p in self.blocks.iter().filter(|p| is_parameter(p)) {
-                    vrs.extend(p.first_vr..p.first_vr + p.len() as u32);
+                    // A member of a group reads its own row of the group's parameters only.
+                    let elements = if block.group.is_some() && p.group == block.group {
+                        p.row_elements(block.row(j))
+                    } else {
+                        0..p.len()
+                    };
+                    vrs.extend(elements.map(|k| p.first_vr + k as u32));
                 }
             }
             Initial::Only(on) => self.push_on(&mut vrs, block, j, on),
@@ -187,6 +193,32 @@ mod tests {
         assert_eq!(t.initial_dependencies(q, 1), vec![5]);
         assert_eq!(t.step_dependencies(state, 0), Vec::<u32>::new());
         assert_eq!(t.initial_dependencies(state, 0), vec![4, 5, 6]);
+    }
+
+    #[test]
+    fn a_member_of_a_group_depends_on_its_own_row_and_the_shared_parameters() {
+        let group = Some(("vehicle", 3));
+        let mut t = Table::default();
+        let p = t.add(
+            Decl::real("x0[{}]")
+                .shape(&[2])
+                .parameter()
+                .start(0.0)
+                .repeated(group),
+        ); // 0..6
+        let _g = t.add(Decl::real("g").parameter().start(1.0)); // 6
+        let y = t.add(Decl::real("y[{}]").shape(&[2]).output().repeated(group)); // 7..13
+        let alone = t.add(Decl::real("s").output()); // 13
+        t.check_dependencies().unwrap();
+        assert_eq!(p.block(), 0);
+        // vehicle[2].y[1] (element 2) on vehicle[2].x0[1..2] and g.
+        assert_eq!(t.initial_dependencies(y.block(), 2), vec![2, 3, 6]);
+        assert_eq!(t.initial_dependencies(y.block(), 5), vec![4, 5, 6]);
+        // An output outside the group still depends on every parameter.
+        assert_eq!(
+            t.initial_dependencies(alone.block(), 0),
+            (0..7).collect::<Vec<u32>>()
+        );
     }
 
     #[test]

@@ -229,6 +229,9 @@ pub struct Block {
     /// A Real output that may legitimately be +-infinite (a minimum over no pairs): the runtime
     /// refuses every other non-finite output as an overflow.
     pub may_be_infinite: bool,
+    /// The group the block is repeated over ([`Decl::repeated`]): its first axis is the
+    /// group's members, which are independent of each other.
+    pub group: Option<String>,
 }
 
 impl Block {
@@ -417,6 +420,7 @@ impl<T> Decl<T> {
                 first_vr: 0,
                 slot: 0,
                 may_be_infinite: false,
+                group: None,
             },
             enumeration: None,
             _type: PhantomData,
@@ -434,10 +438,15 @@ impl<T> Decl<T> {
     /// per-element start values repeat for every member. `None` leaves the block as it is, so
     /// one declaration serves a model of one member and a model of many (auv.fmu and
     /// swarm.fmu). Call it after the start values.
+    ///
+    /// The members are independent: an output of member i that depends on "every parameter"
+    /// (the default) depends on member i's repeated parameters and on the parameters that are
+    /// not repeated, not on the other members'.
     pub fn repeated(mut self, group: Option<(&str, usize)>) -> Self {
         let Some((name, n)) = group else {
             return self;
         };
+        self.block.group = Some(name.to_owned());
         self.block.pattern = format!("{name}[{{}}].{}", self.block.pattern);
         self.block.shape.insert(0, n);
         fn repeat<V: Clone>(start: &mut Option<Vec<V>>, n: usize) {

@@ -322,8 +322,9 @@ def test_f12_a_start_at_1e9_s_computes_what_a_start_at_0_does(unpacked, name):
               "flock": {f.vr.get("agent[1].grad[1]"): 0.7, f.vr.get("agent[2].v[2]"): 0.2},
               "field": {f.vr.get("agent[1].x[1]"): 2.0},
               "current": {f.vr.get("agent[1].x[3]"): 2.0},
-              "reference": {}}[name]
-    n = 300 if name == "auv" else 50
+              "reference": {},
+              "swarm": {f.vr.get("vehicle[1].q_ref[1]"): 1.5, f.vr.get("vehicle[2].q_ref[2]"): -0.5}}[name]
+    n = 300 if name in ("auv", "swarm") else 50
     # reference.fmu's outputs are a function of absolute time (the helix at t): a start at 1e9 s
     # is another point of its trajectory, so only the error below applies to it.
     if name != "reference":

@@ -53,16 +53,20 @@ def read_csv(path):
     return {n: data[:, i] for i, n in enumerate(head)}
 
 
-@pytest.fixture(scope="module", params=["perfect", "auv"])
+@pytest.fixture(scope="module", params=["perfect", "auv", "swarm"])
 def setup(request, tmp_path_factory):
     """The scenario with 20 auv.fmu instances in the loop (shoal's own controllers, the
-    scenario's default), and with perfect tracking."""
+    scenario's default), with one swarm.fmu of 20 instead, and with perfect tracking."""
     d = tmp_path_factory.mktemp("ssp")
     fmus = d / "fmu"
     scenario = SCENARIO
+    text = SCENARIO.read_text()
+    assert 'packaging = "separate"' in text
     if request.param == "perfect":
-        scenario = d / "s.toml"
-        scenario.write_text(SCENARIO.read_text().replace('model = "hippocampus"', 'model = "perfect"'))
+        text = text.replace('model = "hippocampus"', 'model = "perfect"')
+    text = text.replace('packaging = "separate"', f'packaging = "{"swarm" if request.param == "swarm" else "separate"}"')
+    scenario = d / "s.toml"
+    scenario.write_text(text)
     shoal("export", "--out", str(fmus), "--agents", "20")
     ssp = d / "system.ssp"
     shoal("ssp", str(scenario), "-o", str(ssp), "--fmus", str(fmus))
@@ -82,13 +86,19 @@ def rel_err(a, b):
     return float(np.max(np.abs(a - b) / np.maximum(np.abs(a), 1.0)))
 
 
+def vehicle(runs, i, var):
+    """Vehicle i's (1-based) variable `var` as its packaging names it."""
+    return {"auv": f"auv{i:02d}.{var}", "swarm": f"swarm.vehicle[{i}].{var}"}[runs["vehicles"]]
+
+
 def test_ssp_archive_structure(setup):
     ssp, runs = setup
-    auv = runs["vehicles"] == "auv"
+    auv = runs["vehicles"] != "perfect"
     with zipfile.ZipFile(ssp) as z:
         names = set(z.namelist())
         expect = {"SystemStructure.ssd", "resources/field.fmu", "resources/flock.fmu"}
-        assert names == (expect | {"resources/auv.fmu"} if auv else expect)
+        packed = {"perfect": set(), "auv": {"resources/auv.fmu"}, "swarm": {"resources/swarm.fmu"}}
+        assert names == expect | packed[runs["vehicles"]]
         ssd = z.read("SystemStructure.ssd").decode()
     assert '<osp:FixedStepAlgorithm baseStepSize="0.1"/>' in ssd
     assert '<ssd:DefaultExperiment startTime="0" stopTime="600">' in ssd
@@ -98,11 +108,16 @@ def test_ssp_archive_structure(setup):
     # The recorded outputs are connectors too (fmpy's simulate_ssp returns connectors only).
     for name in ("lambda2", "links", "energy", "min_distance"):
         assert f'<ssd:Connector name="{name}" kind="output">' in ssd, name
-    assert ssd.count('<ssd:Connector name="track_error" kind="output">') == (20 if auv else 0)
+    tracks = sum(ssd.count(f'<ssd:Connector name="{vehicle(runs, i, "track_error").split(".", 1)[1]}" kind="output">')
+                 for i in range(1, 21)) if auv else ssd.count('name="track_error"')
+    assert tracks == (20 if auv else 0)
     assert '<ssv:Parameter name="delta">' in ssd and '<ssv:Parameter name="agent[20].q0[3]">' in ssd
-    if auv:
+    if runs["vehicles"] == "auv":
         assert ssd.count('<ssd:Component name="auv') == 20
         assert '<ssv:Parameter name="x0[3]">' in ssd
+    if runs["vehicles"] == "swarm":
+        assert ssd.count('<ssd:Component name="swarm"') == 1
+        assert '<ssv:Parameter name="vehicle[20].x0[3]">' in ssd
 
 
 def fmpy_parameters(ssp):
@@ -145,10 +160,10 @@ def test_fmpy_matches_shoal_zero_mode(setup):
         compared += 1
     assert compared >= 20 * 3 * 2 + 20 * 10, compared
     # The vehicles' positions and the recorded outputs are among fmpy's results.
-    auv = runs["vehicles"] == "auv"
-    positions = [f"auv{i:02d}.x[{k}]" if auv else f"flock.agent[{i}].q_ref[{k}]"
+    auv = runs["vehicles"] != "perfect"
+    positions = [vehicle(runs, i, f"x[{k}]") if auv else f"flock.agent[{i}].q_ref[{k}]"
                  for i in range(1, 21) for k in range(1, 4)]
-    recorded = RECORDED + ([f"auv{i:02d}.track_error" for i in range(1, 21)] if auv else [])
+    recorded = RECORDED + ([vehicle(runs, i, "track_error") for i in range(1, 21)] if auv else [])
     missing = [n for n in positions + recorded if n not in r.dtype.names or n not in shoal_zero]
     assert not missing, missing
     assert len(r) >= 100

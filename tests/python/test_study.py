@@ -375,6 +375,30 @@ def test_each_robustness_study_runs_on_three_seeds_and_reads_shoals_figures(tmp_
             assert f"- initial.seed = {r['initial.seed']}: {r['failed_criteria']}" in md, md
 
 
+def test_both_packagings_give_each_seed_the_same_outcome(tmp_path):
+    """examples/studies/packaging-3d.toml on two seeds and 20 s: the runs of a seed under
+    `vehicles.packaging = separate` and `swarm` have the same figures, to the last digit."""
+    shipped = ROOT / "examples" / "studies" / "packaging-3d.toml"
+    assert len(load(shipped).runs) == 10
+    text = shipped.read_text().replace("to = 5", "to = 2")
+    text = text.replace('scenario = "../scenarios/', f'stop = 20.0\nscenario = "{ROOT}/examples/scenarios/')
+    study = tmp_path / "packaging.toml"
+    study.write_text(text)
+    out = tmp_path / "out"
+    run_study(study, out, "--sequential")
+    rows = table(out)
+    assert len(rows) == 4 and all(r["status"] == "completed" for r in rows), rows
+    figures = [k for k in rows[0] if k not in ("index", "run_id", "vehicles.packaging", "wall_time_s",
+                                                "real_time_factor", "setup_time_s")]
+    for seed in ("1", "2"):
+        a, b = [r for r in rows if r["initial.seed"] == seed]
+        assert {a["vehicles.packaging"], b["vehicles.packaging"]} == {"separate", "swarm"}
+        assert [a[k] for k in figures] == [b[k] for k in figures], seed
+    # The figures are a run's, not empty columns: the centroid and the closest pair are there.
+    assert {"centroid_distance_m_1", "closest_pair_m"} <= set(figures)
+    assert all(math.isfinite(float(r["closest_pair_m"])) for r in rows)
+
+
 def test_success_rate_heatmap_over_two_axes(tmp_path):
     """summary.json cells and the heatmap of a 2 x 2 grid with 3 seeds, from outcome rows."""
     study = load(write_study(tmp_path, TWELVE.replace("to = 6", "to = 3")
