@@ -838,10 +838,14 @@ impl<M: Model> Instance<M> {
                 format!("a step from {t} by {h} s would pass the stopTime {stop}"),
             ));
         }
-        let mut status = self.refresh(f)?;
+        // No refresh of the outputs first: a step never reads what Model::outputs writes
+        // (Model::step), and the step makes any outputs computed now stale.
+        // Computing them here would double the output cost of every importer that sets
+        // inputs, steps and then reads (flock.fmu's lambda2 alone is ~47 ms at 1000 agents):
+        // the next read computes the step's outputs once, whatever was set before the step.
         let mut ctx = Context::new(t);
         let result = self.core.model.step(&mut self.core.values, h, &mut ctx);
-        status = status.max(self.absorb(ctx));
+        let status = self.absorb(ctx);
         if let Err(e) = result {
             return Err(self.fail(f, format!("step from t = {t} s by {h} s failed: {e}")));
         }
@@ -967,6 +971,9 @@ impl<M: Model> Instance<M> {
             .map_err(|e| StateError::Model {
                 message: e.to_string(),
             })?;
+        // The outputs the bytes carry are not checked, so they are not trusted either: the
+        // first read computes them from the checked state and inputs, once.
+        core.dirty = true;
         Ok(core)
     }
 

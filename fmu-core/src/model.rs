@@ -194,10 +194,13 @@ pub trait Model: Sized + Send + Clone + Serialize + DeserializeOwned + 'static {
     /// variable and the value.
     fn initialize(&mut self, values: &mut Values, ctx: &mut Context) -> Result<(), Self::Error>;
 
-    /// Writes the outputs from the state and current inputs. Called lazily before values are
-    /// read after anything changed.
+    /// Writes the outputs from the state and current inputs. Called lazily, once before values
+    /// are read after anything changed (a set, a step, initialisation, a restored FMU state):
+    /// reads in between return what it wrote, so each output is computed once per step.
     fn outputs(&mut self, values: &mut Values, ctx: &mut Context) -> Result<(), Self::Error>;
 
-    /// Advances the state from `ctx.time` to `ctx.time + h` (h > 0, finite), inputs held.
+    /// Advances the state from `ctx.time` to `ctx.time + h` (h > 0, finite), inputs held. The
+    /// outputs in `values` may be stale here ([`Model::outputs`] is not called before a step):
+    /// a step must not read what `outputs` writes.
     fn step(&mut self, values: &mut Values, h: f64, ctx: &mut Context) -> Result<(), Self::Error>;
 }
