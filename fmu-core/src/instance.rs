@@ -971,9 +971,6 @@ impl<M: Model> Instance<M> {
             .map_err(|e| StateError::Model {
                 message: e.to_string(),
             })?;
-        // The outputs the bytes carry are not checked, so they are not trusted either: the
-        // first read computes them from the checked state and inputs, once.
-        core.dirty = true;
         Ok(core)
     }
 

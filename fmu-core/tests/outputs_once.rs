@@ -1,8 +1,9 @@
 //! The runtime computes a model's outputs once per change, on the first read: a model whose
 //! `outputs` counts its calls, stepped as an importer steps it (set the inputs, doStep, get the
 //! outputs, get them again), through the FMI 2.0 scalar and the FMI 3.0 array paths, with the
-//! values checked against the closed form; a set input, a tunable parameter, an FMU state
-//! restored or deserialised, and a reset each lead to one fresh evaluation, never to a stale read.
+//! values checked against the closed form; a set input, a tunable parameter, an FMU state taken
+//! before a read and restored (or deserialised), and a reset each lead to one fresh evaluation,
+//! never to a stale read.
 
 use std::cell::Cell;
 
@@ -313,12 +314,19 @@ fn states_and_reset(f: &mut dyn Importer, get_state: Func, serialize: Func) {
     assert_eq!(f.get(), [s[0] + 3.0, s[1], s[0] + s[1]]);
     assert_eq!(evaluations() - before, 1);
 
-    // Deserialised bytes come from outside: their outputs are recomputed, once.
+    // Deserialised bytes are the same state, up-to-date outputs included (serialising it again
+    // gives the same bytes): read as they were.
     let restored = f.instance().deserialize(&bytes).unwrap();
     let before = evaluations();
     f.instance().restore(&restored).unwrap();
     assert_eq!(f.get(), at_snapshot);
-    assert_eq!(f.get(), at_snapshot);
+    assert_eq!(evaluations() - before, 0);
+    // The same bytes of the pending state: its read evaluates, once.
+    let bytes = f.instance().serialize(serialize, &pending).unwrap();
+    let restored = f.instance().deserialize(&bytes).unwrap();
+    f.instance().restore(&restored).unwrap();
+    assert_eq!(f.get(), [s[0] + 3.0, s[1], s[0] + s[1]]);
+    assert_eq!(f.get(), [s[0] + 3.0, s[1], s[0] + s[1]]);
     assert_eq!(evaluations() - before, 1);
 
     // Reset: back to before initialisation, where the model does not run; initialised again,
