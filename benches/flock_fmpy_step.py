@@ -70,6 +70,13 @@ def inputs_of(n: int) -> dict:
     return values
 
 
+def bits(outputs) -> tuple:
+    """Outputs compared bit for bit: the Reals by their hex form, so that a NaN, which equals
+    nothing, would not pass either way."""
+    reals, integers = outputs
+    return [x.hex() for x in reals], list(integers)
+
+
 def bench(n: int, steps: int, folders: dict, tmp: pathlib.Path) -> dict:
     """Median seconds per whole step (set, doStep, get) of each build's flock.fmu."""
     slaves, md = {}, None
@@ -100,10 +107,8 @@ def bench(n: int, steps: int, folders: dict, tmp: pathlib.Path) -> dict:
         for key in order:
             got[key], dt = step(slaves[key])
             times[key].append(dt)
-        first, *rest = got.values()
-        # Bit for bit: floats compared by their bits, so that a NaN would not pass either way.
-        bits = lambda o: ([x.hex() for x in o[0]], list(o[1]))  # noqa: E731
-        assert all(bits(o) == bits(first) for o in rest), f"the builds disagree at step {k}"
+        first, *rest = (bits(o) for o in got.values())
+        assert all(o == first for o in rest), f"the builds disagree at step {k}"
         t += h
     for s in slaves.values():
         s.terminate()
