@@ -5,6 +5,8 @@
 //! Layers, from the bottom up:
 //! - [`params`]: Table 1 plus the facts of docs/design.md §4 (positive inertias, z_g, rotor geometry).
 //! - [`plant`]: the nonlinear 6-DOF model with ocean current, rotor allocation and RK4.
+//! - [`plant_lanes`]: the same plant for four vehicles at once, one per SIMD lane, with the
+//!   scalar plant's bits.
 //! - [`lpv_model`]: the quasi-LPV models G_out and G_in that the synthesis crate consumes.
 //! - [`controller`]: gridded continuous-time LPV controllers (JSON), exact ZOH discretisation,
 //!   multilinear interpolation; the planar discrete LPV controller K0 + rho K1.
@@ -32,6 +34,7 @@ pub mod guide;
 pub mod lpv_model;
 pub mod params;
 pub mod plant;
+pub mod plant_lanes;
 pub mod shipped;
 pub mod station;
 pub mod still_scan;

@@ -206,10 +206,11 @@ impl Allocation {
 pub struct Hippocampus {
     /// The parameters (Table 1), validated.
     pub params: HippoParams,
-    m_rb: [f64; 6],
-    m_a: [f64; 6],
-    m_inv: [f64; 6],
-    damping: [f64; 6],
+    // pub(crate): crate::plant_lanes steps several vehicles with the same diagonals.
+    pub(crate) m_rb: [f64; 6],
+    pub(crate) m_a: [f64; 6],
+    pub(crate) m_inv: [f64; 6],
+    pub(crate) damping: [f64; 6],
     /// The rotor allocation of these parameters.
     pub allocation: Allocation,
 }
