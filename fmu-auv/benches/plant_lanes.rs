@@ -1,7 +1,7 @@
 //! Cost of one simulated second of four Hippocampus plants (RK4 at 1 ms, held forces and
 //! currents, 100 communication steps of 10 ms as auv.fmu takes them): four scalar
 //! `Hippocampus::integrate` calls per step against one `integrate_lanes` call, which gives the
-//! same bits. Results in BENCH_NOTES.md.
+//! same bits, and the sines and cosines that both call one by one. Results in BENCH_NOTES.md.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use fmu_auv::params::HippoParams;
@@ -75,6 +75,18 @@ fn bench(c: &mut Criterion) {
                 integrate_lanes(&p, black_box(&mut x), h, sub, &tau, &vc);
             }
             black_box(x)
+        })
+    });
+    // The floor of both: the 4 vehicles x 1000 sub-steps x 4 stages x 3 angles of `sin_cos`
+    // that each side calls one at a time (vectorising them would need a sine with glibc's bits).
+    g.bench_function("the 48 000 sin_cos calls of both", |b| {
+        b.iter(|| {
+            let mut acc = 0.0;
+            for i in 0..48_000 {
+                let (s, c) = black_box(0.3 + i as f64 * 1e-5).sin_cos();
+                acc += s + c;
+            }
+            black_box(acc)
         })
     });
     g.finish();

@@ -498,6 +498,77 @@ mod tests {
         }
     }
 
+    /// Edge lanes: at rest (every force term an exact zero), with negative zeros (0 * -0 and
+    /// -0 + 0 decide the sign of zero), upside down (theta = pi, phi = -pi) and at angles of
+    /// hundreds of radians (another argument reduction in the sine).
+    #[test]
+    fn edge_lanes_have_the_bits_of_the_scalar_plant() {
+        let p = &plants()[0];
+        let lanes: [[f64; 12]; 8] = [
+            [0.0; 12],
+            [-0.0; 12],
+            [
+                1.0, -0.0, 2.0, -0.0, 0.0, -0.0, -0.0, 0.0, -0.0, 0.0, -0.0, -0.0,
+            ],
+            [
+                0.0,
+                0.0,
+                0.0,
+                -std::f64::consts::PI,
+                std::f64::consts::PI,
+                0.0,
+                0.2,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.3,
+            ],
+            [
+                0.0, 0.0, 0.0, 300.0, -250.5, 1234.5, 1.0, -0.5, 0.2, 2.0, -3.0, 1.5,
+            ],
+            [0.0, 0.0, 0.0, 0.0, 1.5, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -3.0, 0.0, 0.0, -4.0, 0.0, 0.0],
+            [
+                -1.0, 1.0, 0.0, 0.1, -0.1, 3.1, 0.0, -0.0, 0.0, 0.0, -0.0, 0.0,
+            ],
+        ];
+        let forces = [[0.0; 6], [-0.0; 6], [2.0, 0.0, 0.0, -0.0, 0.01, 0.0]];
+        let currents = [[0.0; 3], [-0.0; 3], [0.3, -0.0, 0.0]];
+        let mut compared = 0;
+        for group in lanes.chunks_exact(LANES) {
+            for fi in 0..forces.len() {
+                for ci in 0..currents.len() {
+                    let mut x0 = [[0.0; LANES]; 12];
+                    let (mut tau, mut vc) = ([[0.0; LANES]; 6], [[0.0; LANES]; 3]);
+                    for (l, s) in group.iter().enumerate() {
+                        set_lane(&mut x0, l, s);
+                        // Each lane its own force and current of the lists.
+                        set_lane(&mut tau, l, &forces[(fi + l) % forces.len()]);
+                        set_lane(&mut vc, l, &currents[(ci + l) % currents.len()]);
+                    }
+                    for h in STEPS {
+                        for (name, integrate) in VERSIONS {
+                            let mut x = x0;
+                            integrate(p, &mut x, h, 1e-3, &tau, &vc);
+                            for l in 0..LANES {
+                                let want = scalar(p, &x0, h, 1e-3, &tau, &vc, l);
+                                assert_eq!(
+                                    bits(&lane(&x, l)),
+                                    bits(&want),
+                                    "{name}, h = {h} s, lane {l} from {:?}",
+                                    lane(&x0, l)
+                                );
+                                compared += 1;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert_eq!(compared, 2 * 9 * STEPS.len() * VERSIONS.len() * LANES);
+    }
+
     #[test]
     fn lane_and_set_lane_are_inverse() {
         let mut soa = [[0.0; LANES]; 3];
