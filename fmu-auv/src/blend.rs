@@ -45,6 +45,89 @@ fn blend_columns_baseline<const R: usize>(
     acc
 }
 
+/// Vehicles blended at once by [`blend_lanes`]: one per 64-bit lane of a 256-bit AVX vector.
+pub const LANES: usize = 4;
+
+/// One corner slot of a lane-batched blend: lane `l` adds `w[l]` times grid point `pt[l]`'s
+/// block. A slot that a lane's [`lpv_file::Grid::weights`] does not have carries weight 0.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LaneSlot {
+    /// Grid point of each lane.
+    pub pt: [usize; LANES],
+    /// Weight of each lane (0: the lane has no such corner).
+    pub w: [f64; LANES],
+}
+
+/// Rows `row0..row0 + H` of `sum_i w_i M_i z` for [`LANES`] lanes at once: lane `l` sums
+/// `slots[i].w[l]` times the block of point `slots[i].pt[l]` (column-major, `stride` rows a
+/// column, `block` entries a point) times its own `z[j][l]`.
+///
+/// Each lane does exactly the scalar kernel's operations in its order (slot by slot, within a
+/// slot column by column, `acc += (w z_j) c`), so a lane's bits are those of
+/// [`blend_columns`] over its own weights, provided a zero-weight slot adds a zero: `(0 z_j) c`
+/// is ±0 for finite `z_j` and `c`, and an accumulator that starts at +0 never becomes -0 (in
+/// round-to-nearest `a + b = -0` needs `a = b = -0`), so adding ±0 leaves its bits unchanged.
+/// A non-finite `z_j` would make it NaN: the caller runs such lanes through the scalar kernel.
+///
+/// Rows are vectors of the lanes: one row of a point's column is broadcast to all lanes when
+/// every lane has the same point in a slot (one cell of the grid, the shipped inner
+/// controller), and gathered from each lane's point otherwise. `H` <= 8 keeps the `H`
+/// accumulators (one 256-bit register each with AVX) and the products in the 16 registers.
+#[multiversion(targets("x86_64+avx"))]
+pub fn blend_lanes<const H: usize>(
+    packed: &[f64],
+    block: usize,
+    stride: usize,
+    row0: usize,
+    slots: &[LaneSlot],
+    z: &[[f64; LANES]],
+) -> [[f64; LANES]; H] {
+    blend_lanes_baseline::<H>(packed, block, stride, row0, slots, z)
+}
+
+/// [`blend_lanes`]'s body, inlined into each version it compiles.
+#[inline(always)]
+fn blend_lanes_baseline<const H: usize>(
+    packed: &[f64],
+    block: usize,
+    stride: usize,
+    row0: usize,
+    slots: &[LaneSlot],
+    z: &[[f64; LANES]],
+) -> [[f64; LANES]; H] {
+    let mut acc = [[0.0; LANES]; H];
+    for s in slots {
+        let p0 = s.pt[0];
+        if s.pt.iter().all(|&p| p == p0) {
+            let mat = &packed[p0 * block..(p0 + 1) * block];
+            for (col, zj) in mat.chunks_exact(stride).zip(z) {
+                let wz: [f64; LANES] = std::array::from_fn(|l| s.w[l] * zj[l]);
+                let rows: &[f64; H] = col[row0..row0 + H].try_into().expect("H rows");
+                for (a, &c) in acc.iter_mut().zip(rows) {
+                    for l in 0..LANES {
+                        a[l] += wz[l] * c;
+                    }
+                }
+            }
+        } else {
+            let mats: [&[f64]; LANES] =
+                std::array::from_fn(|l| &packed[s.pt[l] * block..(s.pt[l] + 1) * block]);
+            for (j, zj) in z.iter().enumerate() {
+                let wz: [f64; LANES] = std::array::from_fn(|l| s.w[l] * zj[l]);
+                let at = j * stride + row0;
+                let cols: [&[f64; H]; LANES] =
+                    std::array::from_fn(|l| mats[l][at..at + H].try_into().expect("H rows"));
+                for (r, a) in acc.iter_mut().enumerate() {
+                    for l in 0..LANES {
+                        a[l] += wz[l] * cols[l][r];
+                    }
+                }
+            }
+        }
+    }
+    acc
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -94,6 +177,112 @@ mod tests {
         #[cfg(target_arch = "x86_64")]
         if !std::arch::is_x86_feature_detected!("avx") {
             eprintln!("this CPU has no AVX: only the baseline version was compared");
+        }
+    }
+    /// Lane `l`'s blend over `slots` written out in the documented scalar order, skipping the
+    /// slots where it has weight 0 (as `Grid::weights` drops those corners).
+    fn plain_lane(
+        packed: &[f64],
+        block: usize,
+        stride: usize,
+        slots: &[LaneSlot],
+        z: &[[f64; LANES]],
+        l: usize,
+    ) -> Vec<f64> {
+        let mut acc = vec![0.0; stride];
+        for s in slots.iter().filter(|s| s.w[l] != 0.0) {
+            for (j, zj) in z.iter().enumerate() {
+                for (k, a) in acc.iter_mut().enumerate() {
+                    *a += (s.w[l] * zj[l]) * packed[s.pt[l] * block + j * stride + k];
+                }
+            }
+        }
+        acc
+    }
+
+    #[test]
+    fn each_lane_of_the_batched_blend_has_the_bits_of_its_own_plain_sum() {
+        let (stride, cols, points) = (16, 15, 24);
+        let block = stride * cols;
+        let packed = values(block * points, 4);
+        let zs = values(cols * LANES, 5);
+        let z: Vec<[f64; LANES]> = (0..cols)
+            .map(|j| std::array::from_fn(|l| zs[j * LANES + l]))
+            .collect();
+        let ws = values(16 * LANES, 6);
+        // Slots 0..8 shared by every lane (one cell), some of them absent from a lane (weight
+        // 0, -0 too: a product that underflowed); slots 8..16 gathered from different points.
+        let slots: Vec<LaneSlot> = (0..16)
+            .map(|i| LaneSlot {
+                pt: std::array::from_fn(|l| if i < 8 { i } else { (i + 5 * l) % points }),
+                w: std::array::from_fn(|l| match (i + l) % 5 {
+                    0 => 0.0,
+                    1 if l == 3 => -0.0,
+                    _ => ws[i * LANES + l].abs(),
+                }),
+            })
+            .collect();
+        let plain: Vec<Vec<u64>> = (0..LANES)
+            .map(|l| {
+                plain_lane(&packed, block, stride, &slots, &z, l)
+                    .iter()
+                    .map(|v| v.to_bits())
+                    .collect()
+            })
+            .collect();
+        let check = |row0: usize, got: &[[f64; LANES]], what: &str| {
+            for (r, row) in got.iter().enumerate() {
+                for l in 0..LANES {
+                    assert_eq!(
+                        row[l].to_bits(),
+                        plain[l][row0 + r],
+                        "{what}: row {} lane {l}",
+                        row0 + r
+                    );
+                }
+            }
+        };
+        // Rows in halves of 8, and in other chunks (a stride of 15 rows ends in 7).
+        check(
+            0,
+            &blend_lanes::<8>(&packed, block, stride, 0, &slots, &z),
+            "dispatched",
+        );
+        check(
+            8,
+            &blend_lanes::<8>(&packed, block, stride, 8, &slots, &z),
+            "dispatched",
+        );
+        check(
+            8,
+            &blend_lanes::<7>(&packed, block, stride, 8, &slots, &z),
+            "dispatched",
+        );
+        check(
+            13,
+            &blend_lanes::<3>(&packed, block, stride, 13, &slots, &z),
+            "dispatched",
+        );
+        check(
+            0,
+            &blend_lanes_baseline::<8>(&packed, block, stride, 0, &slots, &z),
+            "baseline",
+        );
+        check(
+            8,
+            &blend_lanes_baseline::<8>(&packed, block, stride, 8, &slots, &z),
+            "baseline",
+        );
+        // And against the scalar kernel itself, fed each lane's non-zero weights.
+        for l in 0..LANES {
+            let weights: Vec<(usize, f64)> = slots
+                .iter()
+                .filter(|s| s.w[l] != 0.0)
+                .map(|s| (s.pt[l], s.w[l]))
+                .collect();
+            let zl: Vec<f64> = z.iter().map(|c| c[l]).collect();
+            let scalar = blend_columns::<16>(&packed, block, &weights, &zl);
+            assert_eq!(scalar.map(f64::to_bits).to_vec(), plain[l], "lane {l}");
         }
     }
 }

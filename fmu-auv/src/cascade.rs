@@ -76,7 +76,7 @@ use std::sync::Arc;
 
 use crate::AuvError;
 use crate::body_limits::BodyLimits;
-use crate::controller::{DiscreteLpv, LpvInstance};
+use crate::controller::{DiscreteLpv, LANES, LaneScratch, LpvInstance};
 use crate::lpv_model::{BODY_SCHEDULING, INNER_SCHEDULING, OUTER_SCHEDULING};
 use crate::plant::{State, rotation, wrap_angle};
 use crate::station::Station;
@@ -505,12 +505,48 @@ impl Cascade {
     /// the body frame the attitude references integrated from the commanded rates (q_d, r_d) over
     /// this inner period.
     pub fn update_inner(&mut self, x: &State) {
+        let (e, rho) = self.inner_input(x);
+        self.inner.step(&rho, &e, &mut self.inner_out);
+    }
+
+    /// [`update_inner`](Self::update_inner) of [`LANES`] cascades of one inner controller at
+    /// once, cascade `l` for state `x[l]`: each cascade's error, scheduling and attitude
+    /// references as its own, then one batched blend ([`LpvInstance::step_lanes`]), so each
+    /// cascade gets the bits of its own `update_inner`.
+    pub fn update_inner_lanes(
+        lanes: [&mut Cascade; LANES],
+        x: [&State; LANES],
+        scratch: &mut LaneScratch,
+    ) {
+        let mut lanes = lanes;
+        let mut input = [([0.0; 3], [0.0; 4]); LANES];
+        for ((c, x), input) in lanes.iter_mut().zip(x).zip(&mut input) {
+            *input = c.inner_input(x);
+        }
+        let [a, b, c, d] = lanes;
+        LpvInstance::step_lanes(
+            [&mut a.inner, &mut b.inner, &mut c.inner, &mut d.inner],
+            input.each_ref().map(|(_, rho)| &rho[..]),
+            input.each_ref().map(|(e, _)| &e[..]),
+            [
+                &mut a.inner_out[..],
+                &mut b.inner_out[..],
+                &mut c.inner_out[..],
+                &mut d.inner_out[..],
+            ],
+            scratch,
+        );
+    }
+
+    /// The inner update's error and scheduling for state `x`: towards (theta_d, psi_d), the
+    /// world loop's held outputs or the body loop's references, advanced here over this inner
+    /// period (so once per update).
+    fn inner_input(&mut self, x: &State) -> ([f64; 3], [f64; 4]) {
         let (theta_d, psi_d) = match self.frame {
             OuterFrame::World => (self.outer_out[1], self.outer_out[2]),
             OuterFrame::Body { .. } => self.advance_attitude_ref(x),
         };
-        let (e, rho) = Self::inner_signals(x, theta_d, psi_d);
-        self.inner.step(&rho, &e, &mut self.inner_out);
+        Self::inner_signals(x, theta_d, psi_d)
     }
 
     /// Integrates the commanded body rates over one inner period into (theta_d, psi_d).

@@ -33,6 +33,9 @@ pub use lpv_file::ss::zoh;
 pub use lpv_file::{Grid, GriddedLpv, StateSpace, spectral_radius};
 
 use crate::AuvError;
+/// Instances one lane-batched update runs ([`LpvInstance::step_lanes`]).
+pub use crate::blend::LANES;
+use crate::blend::{LaneSlot, blend_lanes};
 
 impl DiscreteLpv {
     /// Exact zero-order-hold discretisation of every grid point of `c` at `period`.
@@ -328,5 +331,326 @@ impl LpvInstance {
                 }
             }
         }
+    }
+}
+
+/// Scratch buffers of a lane-batched update ([`LpvInstance::step_lanes`]), kept by the caller
+/// (a fleet) so that updates never allocate.
+#[derive(Debug, Clone, Default)]
+pub struct LaneScratch {
+    slots: Vec<LaneSlot>,
+    z: Vec<[f64; LANES]>,
+}
+
+impl DiscreteLpv {
+    /// Rows `row0..row0 + H` of the lanes' blends ([`crate::blend::blend_lanes`]), written
+    /// into each lane's new state `x` (rows below `n`) and output `y` (the rows after).
+    fn blend_rows<const H: usize>(
+        &self,
+        row0: usize,
+        ls: &LaneScratch,
+        x: &mut [&mut [f64]; LANES],
+        y: &mut [&mut [f64]; LANES],
+    ) {
+        let acc = blend_lanes::<H>(
+            &self.packed,
+            self.block(),
+            self.stride,
+            row0,
+            &ls.slots,
+            &ls.z,
+        );
+        for (r, row) in acc.iter().enumerate() {
+            let at = row0 + r;
+            for l in 0..LANES {
+                if at < self.n {
+                    x[l][at] = row[l];
+                } else {
+                    y[l][at - self.n] = row[l];
+                }
+            }
+        }
+    }
+}
+
+impl LpvInstance {
+    /// [`step`](Self::step) of [`LANES`] instances at once, instance `l` at scheduling `rho[l]`
+    /// with error `e[l]` writing its output to `y[l]`: each instance's state, output and kept
+    /// weights have the bits its own `step` gives (one vehicle per SIMD lane,
+    /// [`crate::blend::blend_lanes`]).
+    ///
+    /// Each lane's weights are [`Grid::weights`]'s, in its order. Their slots: on a grid of
+    /// one cell (every axis at most two values, the shipped inner controller) a corner's slot
+    /// is its flat index, so every lane reads the same matrix in a slot, and a corner a lane
+    /// does not have (on a grid point, clamped) gets weight 0 there; on a larger grid a lane's
+    /// i-th corner is in slot i, padded with weight 0 on its first corner, and lanes in
+    /// different cells read their own matrices. Instances of different models, and lanes whose
+    /// state or error is not finite (where a zero weight would not add zero), run their own
+    /// `step` instead.
+    pub fn step_lanes(
+        lanes: [&mut LpvInstance; LANES],
+        rho: [&[f64]; LANES],
+        e: [&[f64]; LANES],
+        y: [&mut [f64]; LANES],
+        ls: &mut LaneScratch,
+    ) {
+        let shared = lanes.iter().all(|l| Arc::ptr_eq(&l.model, &lanes[0].model));
+        let finite = lanes
+            .iter()
+            .zip(&e)
+            .all(|(l, e)| l.x.iter().chain(e.iter()).all(|v| v.is_finite()));
+        if !(shared && finite) {
+            for (((l, r), e), y) in lanes.into_iter().zip(rho).zip(e).zip(y) {
+                l.step(r, e, y);
+            }
+            return;
+        }
+        let model = Arc::clone(&lanes[0].model);
+        let m = &*model;
+        let (n, p) = (m.n, m.p);
+        debug_assert!(
+            lanes
+                .iter()
+                .zip(&e)
+                .zip(&y)
+                .all(|((l, e), y)| { (l.x.len(), e.len(), y.len()) == (n, m.m, p) })
+        );
+        let mut lanes = lanes;
+        for (l, r) in lanes.iter_mut().zip(rho) {
+            let s = &mut l.scratch;
+            m.grid.weights(r, &mut s.weights, &mut s.tmp);
+        }
+        ls.z.clear();
+        ls.z.extend((0..n).map(|j| std::array::from_fn(|l| lanes[l].x[j])));
+        ls.z.extend((0..m.m).map(|j| std::array::from_fn(|l| e[l][j])));
+        ls.slots.clear();
+        if m.grid.axes.iter().all(|a| a.len() <= 2) {
+            ls.slots.extend((0..m.grid.len()).map(|pt| LaneSlot {
+                pt: [pt; LANES],
+                w: [0.0; LANES],
+            }));
+            for (l, lane) in lanes.iter().enumerate() {
+                for &(pt, w) in &lane.scratch.weights {
+                    ls.slots[pt].w[l] = w;
+                }
+            }
+        } else {
+            let most = lanes
+                .iter()
+                .map(|l| l.scratch.weights.len())
+                .max()
+                .unwrap_or(0);
+            ls.slots.extend((0..most).map(|i| {
+                let at = |l: usize| {
+                    let w = &lanes[l].scratch.weights;
+                    w.get(i)
+                        .copied()
+                        .unwrap_or((w.first().map_or(0, |c| c.0), 0.0))
+                };
+                LaneSlot {
+                    pt: std::array::from_fn(|l| at(l).0),
+                    w: std::array::from_fn(|l| at(l).1),
+                }
+            }));
+        }
+        let [x0, x1, x2, x3] = lanes.map(|l| &mut l.x[..]);
+        let mut x = [x0, x1, x2, x3];
+        let mut y = y;
+        let rows = n + p;
+        let mut row0 = 0;
+        while row0 < rows {
+            let h = (rows - row0).min(8);
+            match h {
+                8 => m.blend_rows::<8>(row0, ls, &mut x, &mut y),
+                7 => m.blend_rows::<7>(row0, ls, &mut x, &mut y),
+                6 => m.blend_rows::<6>(row0, ls, &mut x, &mut y),
+                5 => m.blend_rows::<5>(row0, ls, &mut x, &mut y),
+                4 => m.blend_rows::<4>(row0, ls, &mut x, &mut y),
+                3 => m.blend_rows::<3>(row0, ls, &mut x, &mut y),
+                2 => m.blend_rows::<2>(row0, ls, &mut x, &mut y),
+                _ => m.blend_rows::<1>(row0, ls, &mut x, &mut y),
+            }
+            row0 += h;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vehicle::ControllerSet;
+
+    const REFERENCE: &str =
+        include_str!("../../controllers/reference/hippocampus-lpvtools-controllers.json");
+
+    /// Deterministic values in (-scale/2, scale/2).
+    fn values(n: usize, seed: u64, scale: f64) -> Vec<f64> {
+        let mut s = seed;
+        (0..n)
+            .map(|_| {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((s >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * scale
+            })
+            .collect()
+    }
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    /// Runs `updates` updates of four instances of `model` through `step_lanes` and four
+    /// through their own `step`, lane `l` at scheduling `rho(k, l)` with a random error, and
+    /// compares states, outputs and kept weights bit for bit after each.
+    fn lanes_match(
+        model: &Arc<DiscreteLpv>,
+        models: [&Arc<DiscreteLpv>; LANES],
+        rho: impl Fn(usize, usize) -> Vec<f64>,
+        x0: impl Fn(usize) -> Vec<f64>,
+        updates: usize,
+    ) {
+        let fresh = |l: usize| {
+            let mut i = LpvInstance::new(Arc::clone(models[l]));
+            i.x = x0(l);
+            i
+        };
+        let mut batched: Vec<LpvInstance> = (0..LANES).map(fresh).collect();
+        let mut alone: Vec<LpvInstance> = (0..LANES).map(fresh).collect();
+        let mut ls = LaneScratch::default();
+        for k in 0..updates {
+            let rhos: Vec<Vec<f64>> = (0..LANES).map(|l| rho(k, l)).collect();
+            let es: Vec<Vec<f64>> = (0..LANES)
+                .map(|l| values(model.m, (k * LANES + l) as u64 + 7, 0.4))
+                .collect();
+            let mut yb = vec![vec![0.0; model.p]; LANES];
+            let mut ya = yb.clone();
+            for l in 0..LANES {
+                alone[l].step(&rhos[l], &es[l], &mut ya[l]);
+            }
+            {
+                let [a, b, c, d] = &mut batched[..] else {
+                    unreachable!()
+                };
+                let [y0, y1, y2, y3] = &mut yb[..] else {
+                    unreachable!()
+                };
+                LpvInstance::step_lanes(
+                    [a, b, c, d],
+                    std::array::from_fn(|l| &rhos[l][..]),
+                    std::array::from_fn(|l| &es[l][..]),
+                    [y0, y1, y2, y3],
+                    &mut ls,
+                );
+            }
+            for l in 0..LANES {
+                let what = format!("{} update {k} lane {l} at {:?}", model.name, rhos[l]);
+                assert_eq!(bits(&batched[l].x), bits(&alone[l].x), "state: {what}");
+                assert_eq!(bits(&yb[l]), bits(&ya[l]), "output: {what}");
+                assert_eq!(
+                    batched[l].scratch.weights, alone[l].scratch.weights,
+                    "weights: {what}"
+                );
+            }
+        }
+    }
+
+    fn shipped_inner() -> Arc<DiscreteLpv> {
+        ControllerSet::at_default_periods(&crate::shipped::controller_file(false))
+            .unwrap()
+            .inner
+            .unwrap()
+    }
+
+    #[test]
+    fn batched_updates_of_one_cell_have_each_lanes_bits_inside_on_the_grid_and_clamped() {
+        let inner = shipped_inner();
+        assert!(inner.grid.axes.iter().all(|a| a.len() == 2) && inner.grid.len() == 16);
+        let n = inner.n;
+        // Lane 0 inside the cell; lane 1 on grid points and faces (corners dropped); lane 2
+        // clamped beyond the grid, sometimes NaN (clamps to the first value); lane 3 moving
+        // through all of these.
+        let special = [-1.0, 1.0, -1.7, 3.0, f64::NAN, 0.0, 1e-300, 1.0 - 1e-16];
+        let rho = |k: usize, l: usize| -> Vec<f64> {
+            let v = values(4, (k * 4 + l) as u64 + 100, 1.9);
+            (0..4)
+                .map(|i| match l {
+                    0 => v[i],
+                    1 if (k + i) % 2 == 0 => [-1.0, 1.0][(k / 2 + i) % 2],
+                    2 if (k + i) % 3 != 0 => special[(k + i) % 5 + 2],
+                    3 => special[(k * 3 + i) % special.len()],
+                    _ => v[i],
+                })
+                .collect()
+        };
+        let x0 = |l: usize| values(n, l as u64 + 50, 2.0);
+        lanes_match(&inner, [&inner; LANES], rho, x0, 400);
+    }
+
+    #[test]
+    fn batched_updates_on_a_grid_of_many_cells_have_each_lanes_bits() {
+        // The published outer loop: 5 x 5 x 3 x 3 x 3 points over (theta, psi, u, v, w), up to
+        // 32 corners a cell; lanes in different cells read their own matrices (gather).
+        let outer = ControllerSet::from_json_str(REFERENCE, 1e-3, 0.033)
+            .unwrap()
+            .outer
+            .unwrap();
+        assert!(outer.grid.len() > 32);
+        let n = outer.n;
+        let rho = |k: usize, l: usize| -> Vec<f64> {
+            let v = values(5, (k * 4 + l) as u64 + 300, 5.0);
+            match (l, k % 4) {
+                // Two lanes in one cell now and then, so slots are shared as well as gathered.
+                (1, 0) => values(5, (k * 4) as u64 + 300, 5.0),
+                // On interior grid points of some axes.
+                (2, _) => v
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &x)| {
+                        if (i + k) % 2 == 0 {
+                            x.round().clamp(-1.0, 1.0)
+                        } else {
+                            x
+                        }
+                    })
+                    .collect(),
+                // Far outside: clamped on every axis.
+                (3, 1) => vec![9.0, -9.0, 4.0, -4.0, f64::NAN],
+                _ => v,
+            }
+        };
+        let x0 = |l: usize| values(n, l as u64 + 60, 0.5);
+        lanes_match(&outer, [&outer; LANES], rho, x0, 400);
+    }
+
+    #[test]
+    fn lanes_of_other_models_or_not_finite_run_their_own_update() {
+        let inner = shipped_inner();
+        let n = inner.n;
+        let rho = |k: usize, l: usize| values(4, (k * 4 + l) as u64 + 9, 2.4);
+        // A lane of an equal but separate model.
+        let twin = Arc::new((*inner).clone());
+        lanes_match(
+            &inner,
+            [&inner, &twin, &inner, &inner],
+            rho,
+            |l| values(n, l as u64, 1.0),
+            20,
+        );
+        // A lane whose state has diverged (inf, then NaN): a zero weight on a missing corner
+        // would not add zero there. Clamped scheduling drops corners.
+        let clamped = |k: usize, l: usize| {
+            let mut r = values(4, (k * 4 + l) as u64 + 9, 2.4);
+            r[0] = 5.0;
+            r
+        };
+        let diverged = |l: usize| {
+            let mut x = values(n, l as u64, 1.0);
+            if l == 2 {
+                x[3] = f64::INFINITY;
+            }
+            x
+        };
+        lanes_match(&inner, [&inner; LANES], clamped, diverged, 20);
     }
 }

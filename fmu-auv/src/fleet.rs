@@ -3,11 +3,15 @@
 //! swarm.fmu (a fleet of N) wrap.
 //!
 //! Every vehicle of a fleet has the same periods, the same start time and sees the same steps,
-//! so its controller updates fall on the same instants as every other's: the fleet can run one
-//! update of all its vehicles at once. Each vehicle's arithmetic is its own [`Vehicle`]'s, in
-//! the same order, so a vehicle of a fleet gives the bits of the same vehicle alone.
+//! so its controller updates fall on the same instants as every other's: the fleet runs its
+//! Hippocampus vehicles in lockstep, [`LANES`] at a time, the inner controller's blend of all
+//! of them in one pass, one vehicle per SIMD lane (`Vehicle::step_lanes`). Each vehicle's
+//! arithmetic is its own [`Vehicle`]'s, in the same order, so a vehicle of a fleet gives the
+//! bits of the same vehicle alone (tests/fleet.rs). The vehicles that do not fill a group of
+//! [`LANES`], the unicycle and external mode step as vehicles alone.
 
 use crate::AuvError;
+use crate::controller::{LANES, LaneScratch};
 use crate::vehicle::{ControllerSet, Inputs, Outputs, Vehicle, VehicleConfig, VehicleState};
 
 /// The start pose of one vehicle of a fleet: position [m] (NED) and roll, pitch, yaw [rad].
@@ -33,6 +37,8 @@ pub struct FleetError {
 #[derive(Debug, Clone)]
 pub struct Fleet {
     vehicles: Vec<Vehicle>,
+    /// The batched blend's buffers, so that steps never allocate.
+    lanes: LaneScratch,
 }
 
 impl Fleet {
@@ -59,7 +65,10 @@ impl Fleet {
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;
-        Ok(Self { vehicles })
+        Ok(Self {
+            vehicles,
+            lanes: LaneScratch::default(),
+        })
     }
 
     /// The number of vehicles.
@@ -85,7 +94,15 @@ impl Fleet {
     /// [`Vehicle::step`] panics.
     pub fn step(&mut self, h: f64, inputs: &[Inputs]) {
         assert_eq!(inputs.len(), self.vehicles.len(), "one input per vehicle");
-        for (veh, inp) in self.vehicles.iter_mut().zip(inputs) {
+        let mut groups = self.vehicles.chunks_exact_mut(LANES);
+        let mut group_inputs = inputs.chunks_exact(LANES);
+        for (group, inp) in (&mut groups).zip(&mut group_inputs) {
+            let group: &mut [Vehicle; LANES] = group.try_into().expect("chunks of LANES");
+            let inp: &[Inputs; LANES] = inp.try_into().expect("chunks of LANES");
+            Vehicle::step_lanes(group, h, inp, &mut self.lanes);
+        }
+        let rest = groups.into_remainder();
+        for (veh, inp) in rest.iter_mut().zip(group_inputs.remainder()) {
             veh.step(h, inp);
         }
     }

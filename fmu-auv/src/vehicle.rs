@@ -28,7 +28,7 @@ use serde_json::Value;
 use crate::AuvError;
 use crate::body_limits::BodyLimits;
 use crate::cascade::{BodyAux, Cascade, OuterFrame};
-use crate::controller::{AffineLpv, DiscreteLpv, GriddedLpv};
+use crate::controller::{AffineLpv, DiscreteLpv, GriddedLpv, LANES, LaneScratch};
 use crate::params::HippoParams;
 use crate::plant::{Hippocampus, State, rotation, state, substeps};
 use crate::unicycle::{UniState, Unicycle, guide_towards};
@@ -474,40 +474,112 @@ impl Vehicle {
 
     /// Advances from the current time t by h with the inputs of the communication point t.
     pub fn step(&mut self, h: f64, inp: &Inputs) {
+        let mut clock = self.begin_step(h, inp);
+        let tol = self.segment_tol();
+        loop {
+            let next = self.fire_due_events(clock.t);
+            let (len, last) = clock.segment(next, tol);
+            self.integrate(len);
+            if last {
+                break;
+            }
+        }
+        self.s.t = clock.t_end;
+    }
+
+    /// Takes the inputs of the communication point at the current time (external commands
+    /// act at once) and starts the step's clock.
+    fn begin_step(&mut self, h: f64, inp: &Inputs) -> StepClock {
         let t_start = self.s.t;
         self.s.q_ref = inp.q_ref;
         self.s.p_ref = inp.p_ref;
         self.s.current = inp.current;
         self.s.t_ref = t_start;
-        let internal = self.config.control == ControlMode::Internal;
-        if !internal {
+        if self.config.control != ControlMode::Internal {
             self.apply_external(inp);
         }
-        let t_end = t_start + h.max(0.0);
-        let mut t = t_start;
+        let h = h.max(0.0);
+        StepClock {
+            t_start,
+            t_end: t_start + h,
+            h,
+            t: t_start,
+        }
+    }
+
+    /// Time [s] within which an update counts as due, and the next update as on the end of
+    /// the step.
+    fn segment_tol(&self) -> f64 {
+        1e-9 * self.config.inner_period.min(self.config.outer_period)
+    }
+
+    /// [`step`](Self::step) of [`LANES`] vehicles of one configuration at once, vehicle `l`
+    /// with `inputs[l]`, each with the bits of its own `step`: at each controller instant
+    /// every vehicle's outer updates (its own), then the inner update of all of them with one
+    /// batched blend ([`Cascade::update_inner_lanes`]), then each one's actuation; then every
+    /// plant over the segment ([`integrate_lanes`]). Only Hippocampus vehicles in internal
+    /// mode whose updates fall on the same instants (same start time, time, updates done and
+    /// periods: a fleet's, unless restored otherwise) run so; others run their own `step`.
+    pub(crate) fn step_lanes(
+        group: &mut [Vehicle; LANES],
+        h: f64,
+        inputs: &[Inputs; LANES],
+        scratch: &mut LaneScratch,
+    ) {
+        if !Self::in_lockstep(group) {
+            for (v, inp) in group.iter_mut().zip(inputs) {
+                v.step(h, inp);
+            }
+            return;
+        }
+        let mut clocks = [StepClock::default(); LANES];
+        for ((c, v), inp) in clocks.iter_mut().zip(group.iter_mut()).zip(inputs) {
+            *c = v.begin_step(h, inp);
+        }
+        let tol = group[0].segment_tol();
         loop {
-            let next = if internal {
-                self.fire_due_events(t)
-            } else {
-                f64::INFINITY
-            };
-            // Snap to t_end when the next update is within rounding of it, so no sliver remains.
-            let tol = 1e-9 * self.config.inner_period.min(self.config.outer_period);
-            let seg_end = if next < t_end - tol { next } else { t_end };
-            // The last segment's length is taken from h itself, not from (t_start + h) - t, so a
-            // step without an update inside integrates exactly h (time stamps round, h does not).
-            let len = if seg_end == t_end {
-                h.max(0.0) - (t - t_start)
-            } else {
-                seg_end - t
-            };
-            self.integrate(len);
-            t = seg_end;
-            if seg_end == t_end {
+            let next = Self::fire_due_events_lanes(group, &clocks, scratch);
+            let mut len = [0.0; LANES];
+            let mut last = [false; LANES];
+            for l in 0..LANES {
+                (len[l], last[l]) = clocks[l].segment(next[l], tol);
+            }
+            integrate_lanes(group, &len);
+            // The same clocks and update instants (`in_lockstep`) end the same segments.
+            debug_assert!(last.iter().all(|&b| b == last[0]), "{last:?}");
+            if last[0] {
                 break;
             }
         }
-        self.s.t = t_end;
+        for (v, c) in group.iter_mut().zip(&clocks) {
+            v.s.t = c.t_end;
+        }
+    }
+
+    /// Whether the vehicles of `group` can run in lockstep ([`Self::step_lanes`]).
+    fn in_lockstep(group: &[Vehicle; LANES]) -> bool {
+        let key = |v: &Vehicle| {
+            (
+                [
+                    v.s.t0,
+                    v.s.t,
+                    v.config.inner_period,
+                    v.config.outer_period,
+                    v.config.substep,
+                ]
+                .map(f64::to_bits),
+                v.s.k_outer,
+                v.s.k_inner,
+            )
+        };
+        let first = &group[0];
+        first.config.model == ModelKind::Hippocampus
+            && first.config.control == ControlMode::Internal
+            && group.iter().all(|v| {
+                v.config.model == first.config.model
+                    && v.config.control == first.config.control
+                    && key(v) == key(first)
+            })
     }
 
     fn apply_external(&mut self, inp: &Inputs) {
@@ -522,36 +594,25 @@ impl Vehicle {
     }
 
     /// Runs every controller update due at time t (outer before inner at a common instant, so the
-    /// inner loop uses the fresh attitude reference) and returns the time of the next update.
+    /// inner loop uses the fresh attitude reference) and returns the time of the next update
+    /// (none in external mode).
     fn fire_due_events(&mut self, t: f64) -> f64 {
-        let (ti, to) = (self.config.inner_period, self.config.outer_period);
-        let tol = 1e-9 * ti.min(to);
+        if self.config.control != ControlMode::Internal {
+            return f64::INFINITY;
+        }
         match self.config.model {
             ModelKind::Hippocampus => {
                 let x = self.hippo_state();
-                let q = self.reference_at(t);
-                let p = self.s.p_ref;
-                let c = self.s.current;
-                let cascade = self.cascade.as_mut().expect("internal mode has a cascade");
-                let mut fired = false;
-                while self.s.t0 + self.s.k_outer as f64 * to <= t + tol {
-                    cascade.update_outer(&x, &q, &p, &c);
-                    self.s.k_outer += 1;
-                    fired = true;
-                }
-                while self.s.t0 + self.s.k_inner as f64 * ti <= t + tol {
-                    cascade.update_inner(&x);
+                let mut fired = self.fire_outer(&x, t);
+                while self.inner_due(t) {
+                    self.cascade
+                        .as_mut()
+                        .expect("internal mode has a cascade")
+                        .update_inner(&x);
                     self.s.k_inner += 1;
                     fired = true;
                 }
-                if fired {
-                    let (_, a) = self.hippo.actuate(cascade.outer_out[0], &cascade.inner_out);
-                    self.s.applied = a.applied.into();
-                    self.s.saturated = a.saturated;
-                }
-                let next_o = self.s.t0 + self.s.k_outer as f64 * to;
-                let next_i = self.s.t0 + self.s.k_inner as f64 * ti;
-                next_o.min(next_i)
+                self.actuate_cascade(fired)
             }
             ModelKind::Unicycle => {
                 let planar = self
@@ -576,6 +637,82 @@ impl Vehicle {
                 self.s.t0 + self.s.k_inner as f64 * ts
             }
         }
+    }
+
+    /// [`fire_due_events`](Self::fire_due_events) of a lockstep group: each vehicle's outer
+    /// updates, the inner updates batched while all are due (all or none, in lockstep), each
+    /// vehicle's actuation; the time of each one's next update.
+    fn fire_due_events_lanes(
+        group: &mut [Vehicle; LANES],
+        clocks: &[StepClock; LANES],
+        scratch: &mut LaneScratch,
+    ) -> [f64; LANES] {
+        let x: [State; LANES] = std::array::from_fn(|l| group[l].hippo_state());
+        let mut fired = [false; LANES];
+        for l in 0..LANES {
+            fired[l] = group[l].fire_outer(&x[l], clocks[l].t);
+        }
+        loop {
+            let due: [bool; LANES] = std::array::from_fn(|l| group[l].inner_due(clocks[l].t));
+            if due == [true; LANES] {
+                let cascades = group
+                    .each_mut()
+                    .map(|v| v.cascade.as_mut().expect("internal mode has a cascade"));
+                Cascade::update_inner_lanes(cascades, x.each_ref(), scratch);
+            } else if due == [false; LANES] {
+                break;
+            } else {
+                for l in (0..LANES).filter(|&l| due[l]) {
+                    let c = group[l]
+                        .cascade
+                        .as_mut()
+                        .expect("internal mode has a cascade");
+                    c.update_inner(&x[l]);
+                }
+            }
+            for l in (0..LANES).filter(|&l| due[l]) {
+                group[l].s.k_inner += 1;
+                fired[l] = true;
+            }
+        }
+        std::array::from_fn(|l| group[l].actuate_cascade(fired[l]))
+    }
+
+    /// The Hippocampus's outer updates due at time t; whether there was one.
+    fn fire_outer(&mut self, x: &State, t: f64) -> bool {
+        let to = self.config.outer_period;
+        let tol = self.segment_tol();
+        let q = self.reference_at(t);
+        let p = self.s.p_ref;
+        let c = self.s.current;
+        let cascade = self.cascade.as_mut().expect("internal mode has a cascade");
+        let mut fired = false;
+        while self.s.t0 + self.s.k_outer as f64 * to <= t + tol {
+            cascade.update_outer(x, &q, &p, &c);
+            self.s.k_outer += 1;
+            fired = true;
+        }
+        fired
+    }
+
+    /// Whether the Hippocampus's next inner update is due at time t.
+    fn inner_due(&self, t: f64) -> bool {
+        self.s.t0 + self.s.k_inner as f64 * self.config.inner_period <= t + self.segment_tol()
+    }
+
+    /// After the updates at an instant (`fired`: there was one): the cascade's held outputs
+    /// through the allocation; the time of the next update.
+    fn actuate_cascade(&mut self, fired: bool) -> f64 {
+        let (ti, to) = (self.config.inner_period, self.config.outer_period);
+        if fired {
+            let cascade = self.cascade.as_ref().expect("internal mode has a cascade");
+            let (_, a) = self.hippo.actuate(cascade.outer_out[0], &cascade.inner_out);
+            self.s.applied = a.applied.into();
+            self.s.saturated = a.saturated;
+        }
+        let next_o = self.s.t0 + self.s.k_outer as f64 * to;
+        let next_i = self.s.t0 + self.s.k_inner as f64 * ti;
+        next_o.min(next_i)
     }
 
     fn integrate(&mut self, h: f64) {
@@ -653,4 +790,48 @@ fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
         .map(|(x, y)| (x - y).powi(2))
         .sum::<f64>()
         .sqrt()
+}
+
+/// Where a communication step stands: what [`Vehicle::step`] carries from one segment to the
+/// next.
+#[derive(Debug, Clone, Copy, Default)]
+struct StepClock {
+    t_start: f64,
+    t_end: f64,
+    /// The step's length [s], >= 0.
+    h: f64,
+    /// Where the next segment starts [s].
+    t: f64,
+}
+
+impl StepClock {
+    /// The next segment, up to the next controller update at `next` or the end of the step:
+    /// its length and whether it is the step's last; the clock moves to its end.
+    fn segment(&mut self, next: f64, tol: f64) -> (f64, bool) {
+        // Snap to t_end when the next update is within rounding of it, so no sliver remains.
+        let seg_end = if next < self.t_end - tol {
+            next
+        } else {
+            self.t_end
+        };
+        let last = seg_end == self.t_end;
+        // The last segment's length is taken from h itself, not from (t_start + h) - t, so a
+        // step without an update inside integrates exactly h (time stamps round, h does not).
+        let len = if last {
+            self.h - (self.t - self.t_start)
+        } else {
+            seg_end - self.t
+        };
+        self.t = seg_end;
+        (len, last)
+    }
+}
+
+/// The plants of a lockstep group over one segment, vehicle `l` for `len[l]` [s] with its own
+/// held force and current. The seam for an RK4 across the lanes (`plant_lanes`); until then
+/// each vehicle's own integration.
+fn integrate_lanes(group: &mut [Vehicle; LANES], len: &[f64; LANES]) {
+    for (v, &h) in group.iter_mut().zip(len) {
+        v.integrate(h);
+    }
 }
