@@ -576,8 +576,8 @@ mod tests {
             (0..4)
                 .map(|i| match l {
                     0 => v[i],
-                    1 if (k + i) % 2 == 0 => [-1.0, 1.0][(k / 2 + i) % 2],
-                    2 if (k + i) % 3 != 0 => special[(k + i) % 5 + 2],
+                    1 if (k + i).is_multiple_of(2) => [-1.0, 1.0][(k / 2 + i) % 2],
+                    2 if !(k + i).is_multiple_of(3) => special[(k + i) % 5 + 2],
                     3 => special[(k * 3 + i) % special.len()],
                     _ => v[i],
                 })
@@ -607,7 +607,7 @@ mod tests {
                     .iter()
                     .enumerate()
                     .map(|(i, &x)| {
-                        if (i + k) % 2 == 0 {
+                        if (i + k).is_multiple_of(2) {
                             x.round().clamp(-1.0, 1.0)
                         } else {
                             x
