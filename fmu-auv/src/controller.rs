@@ -600,7 +600,13 @@ mod tests {
         let rho = |k: usize, l: usize| -> Vec<f64> {
             let v = values(5, (k * 4 + l) as u64 + 300, 5.0);
             match (l, k % 4) {
-                // Two lanes in one cell now and then, so slots are shared as well as gathered.
+                // Now and then all four in one cell (theta, u, v in (0, 1), psi, w in (-1, 0)) at
+                // points of their own: the slots are shared as well as gathered.
+                (_, 3) => {
+                    let d = 0.1 * l as f64 + 0.01 * (k % 7) as f64;
+                    vec![0.5 + d, -0.5 - d, 0.3 + d, 0.2 + 0.5 * d, -0.4]
+                }
+                // Two lanes in one cell, the others not.
                 (1, 0) => values(5, (k * 4) as u64 + 300, 5.0),
                 // On interior grid points of some axes.
                 (2, _) => v
