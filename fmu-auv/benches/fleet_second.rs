@@ -1,9 +1,12 @@
 //! Cost per vehicle-second of a fleet stepped in lockstep (`Fleet::step`: the inner
 //! controller's blend four vehicles at a time) against the same vehicles stepped one by one
 //! (`Vehicle::step`), with shoal's controllers as the scenarios fly them: one simulated second,
-//! communication step 10 ms. Results in BENCH_NOTES.md.
+//! communication step 10 ms; and the inner controller's update alone, four instances one after
+//! the other (`LpvInstance::step`) against the four at once (`LpvInstance::step_lanes`).
+//! Results in BENCH_NOTES.md.
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use fmu_auv::controller::{LANES, LaneScratch, LpvInstance};
 use fmu_auv::fleet::{Fleet, Pose};
 use fmu_auv::vehicle::{ControllerSet, Inputs, Vehicle, VehicleConfig};
 use std::hint::black_box;
@@ -60,6 +63,40 @@ fn bench(c: &mut Criterion) {
             )
         });
     }
+    group.finish();
+
+    // The inner update alone (16 corners of 15 x 15): four vehicles' worth, inside the cell.
+    let model = set.inner.clone().unwrap();
+    let rho: [[f64; 4]; LANES] = std::array::from_fn(|l| {
+        let d = 0.1 * l as f64;
+        [0.05 + d, -0.2 + d, 0.1 - d, 0.3 * d]
+    });
+    let e: [[f64; 3]; LANES] = std::array::from_fn(|l| [0.01 * l as f64, -0.02, 0.03]);
+    let mut lanes: [LpvInstance; LANES] = std::array::from_fn(|_| LpvInstance::new(model.clone()));
+    let mut y = [[0.0; 3]; LANES];
+    let mut group = c.benchmark_group("inner update of 4 instances");
+    group.bench_function("one after the other (step)", |b| {
+        b.iter(|| {
+            for ((i, (r, e)), y) in lanes.iter_mut().zip(rho.iter().zip(&e)).zip(&mut y) {
+                i.step(r, e, y);
+            }
+            black_box(&y);
+        })
+    });
+    let mut scratch = LaneScratch::default();
+    group.bench_function("at once (step_lanes)", |b| {
+        b.iter(|| {
+            let [y0, y1, y2, y3] = &mut y;
+            LpvInstance::step_lanes(
+                lanes.each_mut(),
+                rho.each_ref().map(|r| &r[..]),
+                e.each_ref().map(|e| &e[..]),
+                [y0, y1, y2, y3],
+                &mut scratch,
+            );
+            black_box(&y);
+        })
+    });
     group.finish();
 }
 
