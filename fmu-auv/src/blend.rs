@@ -45,7 +45,7 @@ fn blend_columns_baseline<const R: usize>(
     acc
 }
 
-/// Vehicles blended at once by [`blend_lanes`]: one per 64-bit lane of a 256-bit AVX vector.
+/// Vehicles blended at once by `blend_lanes`: one per 64-bit lane of a 256-bit AVX vector.
 pub const LANES: usize = 4;
 
 /// One corner slot of a lane-batched blend: lane `l` adds `w[l]` times grid point `pt[l]`'s

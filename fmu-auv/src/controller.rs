@@ -377,7 +377,7 @@ impl LpvInstance {
     /// [`step`](Self::step) of [`LANES`] instances at once, instance `l` at scheduling `rho[l]`
     /// with error `e[l]` writing its output to `y[l]`: each instance's state, output and kept
     /// weights have the bits its own `step` gives (one vehicle per SIMD lane,
-    /// [`crate::blend::blend_lanes`]).
+    /// `blend::blend_lanes`).
     ///
     /// Each lane's weights are [`Grid::weights`]'s, in its order. Their slots: on a grid of
     /// one cell (every axis at most two values, the shipped inner controller) a corner's slot
