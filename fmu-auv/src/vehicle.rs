@@ -828,10 +828,39 @@ impl StepClock {
 }
 
 /// The plants of a lockstep group over one segment, vehicle `l` for `len[l]` [s] with its own
-/// held force and current. The seam for an RK4 across the lanes (`plant_lanes`); until then
-/// each vehicle's own integration.
+/// held force and current: one RK4 across the lanes ([`crate::plant_lanes`], each lane the
+/// bits of [`Hippocampus::integrate`]) when the segments and the plants' parameters are the
+/// same, as in a fleet; each vehicle's own integration otherwise.
 fn integrate_lanes(group: &mut [Vehicle; LANES], len: &[f64; LANES]) {
-    for (v, &h) in group.iter_mut().zip(len) {
-        v.integrate(h);
+    use crate::plant_lanes::{Row, integrate_lanes, lane, set_lane};
+    let (h, first) = (len[0], &group[0]);
+    let shared = group.iter().zip(len).all(|(v, &l)| {
+        l.to_bits() == h.to_bits()
+            && v.config.params == first.config.params
+            && v.config.substep.to_bits() == first.config.substep.to_bits()
+    });
+    if !shared || h <= 0.0 {
+        for (v, &h) in group.iter_mut().zip(len) {
+            v.integrate(h);
+        }
+        return;
+    }
+    let mut x: [Row; 12] = [[0.0; LANES]; 12];
+    let mut tau: [Row; 6] = [[0.0; LANES]; 6];
+    let mut vc: [Row; 3] = [[0.0; LANES]; 3];
+    for (l, v) in group.iter_mut().enumerate() {
+        if v.s.saturated {
+            v.s.saturated_time += h;
+        }
+        let plant: [f64; 12] = v.s.plant[..].try_into().expect("a Hippocampus state");
+        set_lane(&mut x, l, &plant);
+        let a = v.s.applied;
+        set_lane(&mut tau, l, &[a[0], 0.0, 0.0, a[1], a[2], a[3]]);
+        set_lane(&mut vc, l, &v.s.current);
+    }
+    let sub = group[0].config.substep;
+    integrate_lanes(&group[0].hippo, &mut x, h, sub, &tau, &vc);
+    for (l, v) in group.iter_mut().enumerate() {
+        v.s.plant.copy_from_slice(&lane(&x, l));
     }
 }
