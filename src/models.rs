@@ -33,6 +33,8 @@ pub use entry::{Fit, FmuPaths};
 pub use field::{FIELD, FIELD_ID, field_config};
 pub use flock::{FLOCK, FLOCK_ID, flock_config};
 pub use reference::{REFERENCE, REFERENCE_ID};
+#[cfg(feature = "simulate")]
+pub use swarm::share_threads;
 pub use swarm::{SWARM, SWARM_ID, swarm_config};
 
 /// Every model shoal exports, in the order of the Cargo.toml list (and of an export folder's

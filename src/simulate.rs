@@ -611,10 +611,11 @@ pub fn simulate(args: &SimulateArgs) -> CliResult<Summary> {
             ),
         });
     }
-    let system = loaded.system(&paths).map_err(CliError::from)?;
+    let mut system = loaded.system(&paths).map_err(CliError::from)?;
     if args.fmus.is_some() {
         crate::fit::check(&loaded, &system, &paths)?;
     }
+    crate::models::share_threads(&mut system, args.threads);
     let digest = Digest::new(&loaded, system.experiment.start, system.experiment.stop);
     run_to_end(
         args,

@@ -38,7 +38,9 @@ pub struct FleetError {
 pub struct Fleet {
     vehicles: Vec<Vehicle>,
     /// The batched blend's buffers, so that steps never allocate.
-    lanes: LaneScratch,
+    /// One scratch per thread.
+    lanes: Vec<LaneScratch>,
+    threads: usize,
 }
 
 impl Fleet {
@@ -67,7 +69,8 @@ impl Fleet {
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Self {
             vehicles,
-            lanes: LaneScratch::default(),
+            lanes: vec![LaneScratch::default()],
+            threads: 1,
         })
     }
 
@@ -94,17 +97,35 @@ impl Fleet {
     /// [`Vehicle::step`] panics.
     pub fn step(&mut self, h: f64, inputs: &[Inputs]) {
         assert_eq!(inputs.len(), self.vehicles.len(), "one input per vehicle");
-        let mut groups = self.vehicles.chunks_exact_mut(LANES);
-        let mut group_inputs = inputs.chunks_exact(LANES);
-        for (group, inp) in (&mut groups).zip(&mut group_inputs) {
-            let group: &mut [Vehicle; LANES] = group.try_into().expect("chunks of LANES");
-            let inp: &[Inputs; LANES] = inp.try_into().expect("chunks of LANES");
-            Vehicle::step_lanes(group, h, inp, &mut self.lanes);
+        let groups = self.vehicles.len().div_ceil(LANES);
+        let threads = self.threads.clamp(1, groups.max(1));
+        self.lanes.resize_with(threads, LaneScratch::default);
+        if threads == 1 {
+            step_part(&mut self.vehicles, inputs, h, &mut self.lanes[0]);
+            return;
         }
-        let rest = groups.into_remainder();
-        for (veh, inp) in rest.iter_mut().zip(group_inputs.remainder()) {
-            veh.step(h, inp);
-        }
+        // Whole groups of LANES per thread: each vehicle's arithmetic is the same whichever
+        // thread runs it, so the results do not depend on the number of threads.
+        let per = groups.div_ceil(threads) * LANES;
+        let mut parts = self
+            .vehicles
+            .chunks_mut(per)
+            .zip(inputs.chunks(per))
+            .zip(self.lanes.iter_mut());
+        let ((first, first_inputs), first_scratch) = parts.next().expect("at least one part");
+        std::thread::scope(|scope| {
+            for ((vehicles, inputs), scratch) in parts {
+                scope.spawn(move || step_part(vehicles, inputs, h, scratch));
+            }
+            step_part(first, first_inputs, h, first_scratch);
+        });
+    }
+
+    /// Sets the number of threads [`Self::step`] divides the vehicles between (at least 1;
+    /// more than the groups of [`LANES`] vehicles gain nothing). The results do not depend on
+    /// it.
+    pub fn set_threads(&mut self, threads: usize) {
+        self.threads = threads.max(1);
     }
 
     /// Vehicle `i`'s outputs at the current time.
@@ -139,5 +160,20 @@ impl Fleet {
             })?;
         }
         Ok(())
+    }
+}
+
+/// Steps `vehicles` with `inputs`: whole groups of [`LANES`] in lockstep, the rest alone.
+fn step_part(vehicles: &mut [Vehicle], inputs: &[Inputs], h: f64, scratch: &mut LaneScratch) {
+    let mut groups = vehicles.chunks_exact_mut(LANES);
+    let mut group_inputs = inputs.chunks_exact(LANES);
+    for (group, inp) in (&mut groups).zip(&mut group_inputs) {
+        let group: &mut [Vehicle; LANES] = group.try_into().expect("chunks of LANES");
+        let inp: &[Inputs; LANES] = inp.try_into().expect("chunks of LANES");
+        Vehicle::step_lanes(group, h, inp, scratch);
+    }
+    let rest = groups.into_remainder();
+    for (veh, inp) in rest.iter_mut().zip(group_inputs.remainder()) {
+        veh.step(h, inp);
     }
 }

@@ -271,11 +271,32 @@ pub type AuvFmu = VehiclesFmu<One>;
 /// swarm.fmu.
 pub type SwarmFmu = VehiclesFmu<Swarm>;
 
+fmu_core::variables! {
+    /// The variables only swarm.fmu has (declared after [`Vars`], so auv.fmu's value
+    /// references are the same in both).
+    #[derive(Debug, Clone, Serialize, Deserialize)]
+    struct SwarmVars;
+    names SwarmVarNames;
+    fn declare(t);
+    {
+        threads: Var<i32> = Decl::integer("threads")
+            .parameter()
+            .range(1, MAX_THREADS)
+            .start(1)
+            .doc("threads a step divides the vehicles between, in whole groups of four (the results do not depend on it)"),
+    }
+}
+
+/// The most threads swarm.fmu's `threads` accepts.
+pub const MAX_THREADS: i32 = 256;
+
 /// auv.fmu and swarm.fmu: the variable handles, the controller resource and the vehicles.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(bound = "")]
 pub struct VehiclesFmu<P: Packaging> {
     v: Vars,
+    /// swarm.fmu's own variables (none for auv.fmu).
+    swarm: Option<SwarmVars>,
     /// `None` for auv.fmu, `Some(n)` for a swarm of n ([`Packaging::fleet`]).
     fleet: Option<usize>,
     #[serde(skip)]
@@ -411,14 +432,19 @@ impl<P: Packaging> VehiclesFmu<P> {
         let cfg = self.config(values);
         let poses = self.poses(values);
         let set = self.controllers(cfg.inner_period, cfg.outer_period)?;
-        Fleet::new(cfg, &poses, &set, 0.0).map_err(|e| {
+        let mut fleet = Fleet::new(cfg, &poses, &set, 0.0).map_err(|e| {
             let err = if self.resource_dir.is_none() && cfg.control == ControlMode::Internal {
                 FmuError::NoResources(e.source)
             } else {
                 FmuError::Vehicle(e.source)
             };
             self.of_vehicle(e.index - 1, err)
-        })
+        })?;
+        if let Some(s) = &self.swarm {
+            // The range is declared, so the value is 1..=MAX_THREADS.
+            fleet.set_threads(usize::try_from(s.threads.get(values)).unwrap_or(1));
+        }
+        Ok(fleet)
     }
 
     /// The live vehicles; rebuilt from the parameters and the serialised state after
@@ -541,6 +567,7 @@ impl<P: Packaging> Model for VehiclesFmu<P> {
         let fleet = P::fleet(config);
         VehiclesFmu {
             v: Vars::declare(t, fleet),
+            swarm: fleet.map(|_| SwarmVars::declare(t)),
             fleet,
             resource_dir: None,
             ctrl: None,
@@ -572,6 +599,7 @@ impl<P: Packaging> Model for VehiclesFmu<P> {
     fn rebind(&mut self, live: &Self) {
         // The variable handles are fixed by this instance's configuration, not by the state.
         self.v.clone_from(&live.v);
+        self.swarm.clone_from(&live.swarm);
         self.fleet = live.fleet;
         // The controller comes from this instance's resources, not from where the state was
         // taken (possibly another process, whose unpacked FMU is gone).

@@ -104,8 +104,20 @@ fn state_bits(s: &VehicleState) -> Vec<u64> {
 /// Steps a fleet and the same vehicles alone over `steps` (a communication step each) and
 /// compares every vehicle's outputs and snapshot bit for bit after every step.
 fn same_as_alone(config: VehicleConfig, ctrl: &ControllerSet, n: usize, steps: &[f64]) {
+    same_as_alone_on(config, ctrl, n, steps, 1);
+}
+
+/// [`same_as_alone`] with the fleet's vehicles divided between `threads` threads.
+fn same_as_alone_on(
+    config: VehicleConfig,
+    ctrl: &ControllerSet,
+    n: usize,
+    steps: &[f64],
+    threads: usize,
+) {
     let poses = poses(n);
     let mut fleet = Fleet::new(config, &poses, ctrl, 0.25).unwrap();
+    fleet.set_threads(threads);
     let mut alone: Vec<Vehicle> = poses
         .iter()
         .map(|p| {
@@ -268,5 +280,16 @@ fn vehicles_restored_out_of_step_still_give_their_own_bits() {
                 "vehicle {i} after step {k}"
             );
         }
+    }
+}
+
+#[test]
+fn a_fleet_on_several_threads_gives_each_vehicle_its_own_bits() {
+    let ctrl = shipped();
+    let steps: Vec<f64> = even_steps().into_iter().take(300).collect();
+    // 2 and 3 threads over 5 groups of four (the last part shorter), 7 threads over 2 groups
+    // and a remainder of 1 (more threads than groups), and a fleet smaller than one group.
+    for (n, threads) in [(20, 2), (20, 3), (9, 7), (3, 2)] {
+        same_as_alone_on(VehicleConfig::default(), &ctrl, n, &steps, threads);
     }
 }

@@ -32,6 +32,19 @@ pub fn swarm_config(opts: &ExportOptions) -> ExportConfig<SwarmFmu> {
     }
 }
 
+/// Has the system's swarm.fmu, if it has one, divide its vehicles between `threads` threads
+/// (`shoal simulate --threads`): one component cannot be spread over the master's threads, so
+/// the FMU spreads its own vehicles. The results do not depend on it.
+#[cfg(feature = "simulate")]
+pub fn share_threads(system: &mut crate::master::System, threads: usize) {
+    let name = fmu_auv::fmu::SwarmVarNames::declared().threads.scalar();
+    let threads = threads.clamp(1, fmu_auv::fmu::MAX_THREADS as usize) as i64;
+    for c in system.components.iter_mut().filter(|c| c.name == SWARM_ID) {
+        c.params
+            .push((name.into(), crate::master::ParamValue::Integer(threads)));
+    }
+}
+
 /// The scenario side: the fit check and the wiring.
 #[cfg(feature = "simulate")]
 mod scenario {
