@@ -1186,6 +1186,7 @@ mod row_tests {
             kind: Kind::Boolean { start: None },
             dependencies: Dependencies::default(),
             may_be_infinite: false,
+            group: None,
             first_vr: 0,
             slot: 0,
         }
