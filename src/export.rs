@@ -18,6 +18,31 @@ pub fn parse_field_kind(name: &str) -> Result<FieldKind, crate::package::Unknown
     FieldKind::from_name(name).ok_or_else(|| crate::package::UnknownFieldKind { name: name.into() })
 }
 
+/// `--only`'s identifiers as the registry spells them (`None`: every model); an identifier
+/// the registry does not have is refused, naming it and the ones there are.
+pub fn parse_only(only: &[String]) -> CliResult<Option<Vec<&'static str>>> {
+    if only.is_empty() {
+        return Ok(None);
+    }
+    only.iter()
+        .map(|id| {
+            crate::models::find(id)
+                .map(|m| m.identifier())
+                .ok_or_else(|| {
+                    CliError::option(
+                        "--only",
+                        format!("{id:?}"),
+                        format!(
+                            "not a model; the models are {}",
+                            crate::models::identifiers().join(", ")
+                        ),
+                    )
+                })
+        })
+        .collect::<CliResult<Vec<_>>>()
+        .map(Some)
+}
+
 /// Parses `fmu:name=value` (value as JSON, or as a plain string when it is not JSON).
 pub fn parse_set(text: &str) -> CliResult<(String, String, serde_json::Value)> {
     let bad = || {

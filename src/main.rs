@@ -75,6 +75,15 @@ enum Command {
         #[arg(long = "for", value_name = "SCENARIO",
               conflicts_with_all = ["agents", "field", "sources", "dim", "set", "controller", "fmi"])]
         for_scenario: Option<PathBuf>,
+        /// Export only these models (identifiers, comma-separated, e.g. field,flock; `shoal docs
+        /// --models` lists them); default every model of the registry.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            value_name = "MODEL,...",
+            conflicts_with = "for_scenario"
+        )]
+        only: Vec<String>,
         /// With --for: print that export as JSON (what makes two exports the same) and write
         /// nothing.
         #[arg(long, requires = "for_scenario")]
@@ -221,18 +230,20 @@ fn run(cli: Cli) -> CliResult<()> {
             controller,
             fmi,
             for_scenario,
+            only,
             describe,
         } => {
             if let Some(scenario) = for_scenario {
                 return export_for(&scenario, out, binaries, describe);
             }
+            let models = export::parse_only(&only)?;
             let mut starts: BTreeMap<String, BTreeMap<String, serde_json::Value>> = BTreeMap::new();
             for s in &set {
                 let (fmu, name, value) = export::parse_set(s)?;
                 starts.entry(fmu).or_default().insert(name, value);
             }
             let written = export::export(&export::ExportOptions {
-                models: None,
+                models,
                 out,
                 agents,
                 field_kind: field,

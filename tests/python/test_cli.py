@@ -12,7 +12,7 @@ import zipfile
 
 import pytest
 
-from conftest import ROOT, export, fmu_binaries, shoal, shoal_binary, registry
+from conftest import ROOT, export, fmu_binaries, registry, shoal, shoal_binary
 from fmi2_raw import SIGNATURES
 
 
@@ -161,14 +161,20 @@ def test_export_cost_grows_linearly_with_the_agents(tmp_path):
     def cpu_limit():
         resource.setrlimit(resource.RLIMIT_CPU, (15, 15))
 
-    out = tmp_path / "big"
-    r = subprocess.run([str(shoal_binary()), "export", "--out", str(out), "--agents", "20000"],
-                       capture_output=True, text=True, preexec_fn=cpu_limit,
-                       env={**os.environ, "SHOAL_FMU_BINARIES": str(fmu_binaries())})
-    assert r.returncode == 0, f"rc {r.returncode}: {r.stderr[-500:]}"
-    with zipfile.ZipFile(out / "flock.fmu") as z:
-        xml = z.read("modelDescription.xml").decode()
-    assert 'name="agent[20000].q_ref[3]"' in xml
+    # swarm.fmu (issue 24) holds 43 variables per vehicle, 860,000 at 20,000: its own export,
+    # under the same bound, beside the others'.
+    others = ",".join(m for m in registry() if m != "swarm")
+    for only, fmu, name in [(others, "flock.fmu", "agent[20000].q_ref[3]"),
+                            ("swarm", "swarm.fmu", "vehicle[20000].x[3]")]:
+        out = tmp_path / fmu
+        r = subprocess.run([str(shoal_binary()), "export", "--out", str(out), "--agents", "20000", "--only", only],
+                           capture_output=True, text=True, preexec_fn=cpu_limit,
+                           env={**os.environ, "SHOAL_FMU_BINARIES": str(fmu_binaries())})
+        assert r.returncode == 0, f"{fmu}: rc {r.returncode}: {r.stderr[-500:]}"
+        with zipfile.ZipFile(out / fmu) as z:
+            xml = z.read("modelDescription.xml").decode()
+        assert f'name="{name}"' in xml
+        assert sorted(p.name for p in out.iterdir()) == sorted(f"{m}.fmu" for m in only.split(","))
 
 
 def hanging_fmu(out: pathlib.Path) -> pathlib.Path:

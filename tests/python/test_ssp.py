@@ -108,8 +108,9 @@ def test_ssp_archive_structure(setup):
     # The recorded outputs are connectors too (fmpy's simulate_ssp returns connectors only).
     for name in ("lambda2", "links", "energy", "min_distance"):
         assert f'<ssd:Connector name="{name}" kind="output">' in ssd, name
-    tracks = sum(ssd.count(f'<ssd:Connector name="{vehicle(runs, i, "track_error").split(".", 1)[1]}" kind="output">')
-                 for i in range(1, 21)) if auv else ssd.count('name="track_error"')
+    # One connector per vehicle: `track_error` on each auv.fmu, `vehicle[i].track_error` on swarm.fmu.
+    names = {vehicle(runs, i, "track_error").split(".", 1)[1] for i in range(1, 21)} if auv else {"track_error"}
+    tracks = sum(ssd.count(f'<ssd:Connector name="{n}" kind="output">') for n in names)
     assert tracks == (20 if auv else 0)
     assert '<ssv:Parameter name="delta">' in ssd and '<ssv:Parameter name="agent[20].q0[3]">' in ssd
     if runs["vehicles"] == "auv":

@@ -19,6 +19,7 @@ import re
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
 from conftest import ROOT, shoal
@@ -173,7 +174,7 @@ def test_fmi3_arrays_hold_each_vehicles_bits(fmus, tmp_path):
         s.freeInstance()
 
 
-def test_a_state_of_another_swarm_size_is_refused(tmp_path, capfd):
+def test_a_state_of_another_swarm_size_is_refused(tmp_path):
     small, large = tmp_path / "s3", tmp_path / "s4"
     shoal("export", "--out", str(small), "--agents", "3")
     shoal("export", "--out", str(large), "--agents", "4")
@@ -181,10 +182,10 @@ def test_a_state_of_another_swarm_size_is_refused(tmp_path, capfd):
     s3.doStep(0.0, 0.01)
     blob = s3.serializeFMUstate(s3.getFMUstate())
     s4, _ = instance(large / "swarm.fmu", tmp_path, "b", {})
-    with pytest.raises(Exception):
+    # Another size is another interface, so another GUID: fmu-core refuses the state by it
+    # (the log line says "the FMU state belongs to GUID ...").
+    with pytest.raises(FMICallException, match="fmi2DeSerializeFMUstate failed with status 3"):
         s4.setFMUstate(s4.deSerializeFMUstate(blob))
-    # Another size is another interface, so another GUID: the state is refused by it.
-    assert "the FMU state belongs to GUID" in capfd.readouterr().out
     s3.terminate()
     for s in (s3, s4):
         s.freeInstance()
