@@ -113,12 +113,27 @@ impl Fleet {
             .zip(inputs.chunks(per))
             .zip(self.lanes.iter_mut());
         let ((first, first_inputs), first_scratch) = parts.next().expect("at least one part");
-        std::thread::scope(|scope| {
-            for ((vehicles, inputs), scratch) in parts {
-                scope.spawn(move || step_part(vehicles, inputs, h, scratch));
-            }
+        // A panic on a worker (a plant that overflowed) is caught there, silently like one on
+        // the FMU call's own thread, and resumed on this thread with its message and place
+        // (resuming calls no hook, so nothing reaches stderr), where the FMU's call turns it
+        // into an error.
+        let failed = std::thread::scope(|scope| {
+            let workers: Vec<_> = parts
+                .map(|((vehicles, inputs), scratch)| {
+                    scope.spawn(move || {
+                        fmu_core::catch_panic(|| step_part(vehicles, inputs, h, scratch))
+                    })
+                })
+                .collect();
             step_part(first, first_inputs, h, first_scratch);
+            workers
+                .into_iter()
+                .filter_map(|w| w.join().ok().and_then(Result::err))
+                .next()
         });
+        if let Some(panic) = failed {
+            std::panic::resume_unwind(Box::new(panic.to_string()));
+        }
     }
 
     /// Sets the number of threads [`Self::step`] divides the vehicles between (at least 1;

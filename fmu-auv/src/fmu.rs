@@ -262,6 +262,8 @@ impl Packaging for Swarm {
     };
     type Config = SwarmConfig;
     fn fleet(config: &SwarmConfig) -> Option<usize> {
+        // shoal exports 1 vehicle or more (`--agents`); a configuration edited to 0 gets one
+        // vehicle rather than an FMU without a vehicle's variables.
         Some(config.vehicles.max(1))
     }
 }

@@ -293,3 +293,32 @@ fn a_fleet_on_several_threads_gives_each_vehicle_its_own_bits() {
         same_as_alone_on(VehicleConfig::default(), &ctrl, n, &steps, threads);
     }
 }
+
+#[test]
+fn a_panic_on_a_worker_thread_reaches_the_caller_with_its_message() {
+    // Vehicle 19 runs on the last of 3 threads; a current of 1e150 m/s overflows its plant.
+    let ctrl = shipped();
+    let n = 20;
+    let mut fleet = Fleet::new(VehicleConfig::default(), &poses(n), &ctrl, 0.25).unwrap();
+    fleet.set_threads(3);
+    let mut inp: Vec<Inputs> = (0..n).map(|i| inputs(i, 0.25)).collect();
+    inp[n - 1].current = [1e150, 0.0, 0.0];
+    let mut alone = Vehicle::new(
+        VehicleConfig {
+            x0: poses(n)[n - 1].x0,
+            euler0: poses(n)[n - 1].euler0,
+            ..VehicleConfig::default()
+        },
+        &ctrl,
+        0.25,
+    )
+    .unwrap();
+    let on_worker = fmu_core::catch_panic(|| fleet.step(0.1, &inp)).unwrap_err();
+    let on_caller = fmu_core::catch_panic(|| alone.step(0.1, &inp[n - 1])).unwrap_err();
+    // The same message as the vehicle stepped on the caller's own thread, and the place.
+    assert!(
+        on_worker.message.starts_with(&on_caller.message),
+        "{on_worker} against {on_caller}"
+    );
+    assert!(on_worker.message.contains(" (at "), "{on_worker}");
+}
