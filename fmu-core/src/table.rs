@@ -1045,7 +1045,7 @@ pub enum ValueError {
         unit: Option<String>,
     },
     /// An Integer outside its declared min and max.
-    #[error("{value} is outside [{min:?}, {max:?}]")]
+    #[error("{value} is outside {}", integer_range(*min, *max))]
     Outside {
         /// The value.
         value: i32,
@@ -1067,6 +1067,11 @@ pub enum ValueError {
 }
 
 /// ` unit`, or nothing for a unitless value.
+/// `[min, max]`, with an undeclared bound shown as the Integer type's own.
+fn integer_range(min: Option<i32>, max: Option<i32>) -> String {
+    format!("[{}, {}]", min.unwrap_or(i32::MIN), max.unwrap_or(i32::MAX))
+}
+
 fn in_unit(unit: &Option<String>) -> String {
     unit.as_deref().map(|u| format!(" {u}")).unwrap_or_default()
 }
@@ -1202,5 +1207,26 @@ mod row_tests {
                 assert_eq!(ranged, scanned, "shape {shape:?}, row {row}");
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod value_error_tests {
+    use super::ValueError;
+
+    #[test]
+    fn an_integer_out_of_range_names_its_bounds_as_numbers() {
+        let both = ValueError::Outside {
+            value: 0,
+            min: Some(1),
+            max: Some(256),
+        };
+        assert_eq!(both.to_string(), "0 is outside [1, 256]");
+        let lower = ValueError::Outside {
+            value: -1,
+            min: Some(0),
+            max: None,
+        };
+        assert_eq!(lower.to_string(), "-1 is outside [0, 2147483647]");
     }
 }
