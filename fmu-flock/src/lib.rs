@@ -15,6 +15,7 @@
 //! * [`network`] — parameters, dynamics, the filter state and its two integrators.
 //! * [`graph`] — proximity graph, `links`, `lambda2` (dense / Lanczos).
 //! * [`energy`] — `E = V(q) + k2 sum F(q_i) + p'p/2`.
+//! * [`estimator`] — grad F and hess F fitted to concentration samples (`sensing = estimated`).
 //! * [`theorem2`] — the margin of Theorem 2, reported also when it fails.
 //! * [`stability`] — the sampled closed loop of flock and vehicles, linearised: its spectral radius.
 //! * [`fmu`] — flock.fmu on fmu-core's `Model` (docs/design.md §3 interface).
@@ -69,6 +70,7 @@
 
 pub mod energy;
 pub mod error;
+pub mod estimator;
 pub mod fmu;
 
 /// This crate's name, for shoal's registry of models (which builds and finds its FMU binary by it).
