@@ -345,21 +345,6 @@ pub fn load_with(path: &Path, limits: &RunLimits) -> Result<Loaded, ScenarioErro
 /// 3 m apart did not fit. A million kilometres is any flock's room and far from overflow.
 pub const MAX_BOX_M: f64 = 1e9;
 
-/// SplitMix64: a documented, version-independent generator, so a seed means the same
-/// positions in every build of shoal.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next_f64(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 fn initial_positions(s: &Scenario) -> Result<Vec<[f64; 3]>, Rule> {
     let i = &s.initial;
     if let Some(p) = &i.positions {
@@ -378,7 +363,8 @@ fn initial_positions(s: &Scenario) -> Result<Vec<[f64; 3]>, Rule> {
     if (0..dims).any(|k| hi[k] <= lo[k] || hi[k].is_nan() || lo[k].is_nan()) {
         return Err(Rule::EmptyBox { min: lo, max: hi });
     }
-    let mut rng = SplitMix(i.seed);
+    // SplitMix64: a seed means the same positions in every build of shoal.
+    let mut rng = fmu_core::seeded::SplitMix64(i.seed);
     let mut out: Vec<[f64; 3]> = Vec::with_capacity(s.agents);
     let mut tries = 0u64;
     while out.len() < s.agents {

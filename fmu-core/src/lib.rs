@@ -38,6 +38,7 @@ mod model_structure;
 pub mod names;
 mod quiet_panic;
 pub mod resources;
+pub mod seeded;
 pub mod snapshot;
 mod state_format;
 pub mod states;
