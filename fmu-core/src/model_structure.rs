@@ -17,6 +17,12 @@ impl Table {
         self.blocks[output.block()].dependencies.initial = Initial::Only(on);
     }
 
+    /// Declares that, at initialisation, `output` depends on no parameter (besides its step
+    /// inputs): its value there is a constant, such as a record of steps not yet taken.
+    pub fn initially_constant<T>(&mut self, output: &Var<T>) {
+        self.blocks[output.block()].dependencies.initial = Initial::Only(Vec::new());
+    }
+
     /// The value references (sorted, each once) that element `j` of output block `b` depends
     /// on once initialised (`ModelStructure/Outputs`).
     pub fn step_dependencies(&self, b: usize, j: usize) -> Vec<u32> {

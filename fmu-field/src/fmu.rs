@@ -57,6 +57,22 @@ fmu_core::variables! {
             .unit("1/m2")
             .depends_on_row(&[x])
             .doc("Hessian of F at agent i's query point: xx, xy, xz, yy, yz, zz"),
+        sensor: Var<f64> = Decl::real("agent[{}].sensor")
+            .shape(&[n])
+            .output()
+            .unit("1")
+            .depends_on_row(&[x])
+            .doc("what agent i's concentration sensor reads at its query point: F plus Gaussian noise of standard deviation sensor_noise, drawn from sensor_seed, the agent and the time alone (the same at the same time in every run)"),
+        sensor_noise: Var<f64> = Decl::real("sensor_noise")
+            .tunable()
+            .unit("1")
+            .min(0.0)
+            .start(0.0)
+            .doc("standard deviation of the sensor's noise, in F's unit (0: the sensor reads F)"),
+        sensor_seed: Var<i32> = Decl::integer("sensor_seed")
+            .parameter()
+            .start(1)
+            .doc("seed of the sensor's noise"),
         kind: Var<Enum<FieldKind>> = Decl::enumeration("kind")
             .parameter()
             .start(FieldKind::Quadratic)
@@ -199,10 +215,20 @@ impl Model for FieldFmu {
 
     fn outputs(&mut self, values: &mut Values, ctx: &mut Context) -> Result<(), Infallible> {
         let field = self.field(values);
+        let noise = self.v.sensor_noise.get(values);
+        // The seed's bits as given (a negative seed is a seed too).
+        let seed = u64::from(self.v.sensor_seed.get(values) as u32);
         for i in 0..self.agents {
             let xs = self.v.x.of(values);
             let e = field.eval([xs[3 * i], xs[3 * i + 1], xs[3 * i + 2]], ctx.time);
             self.v.f.of_mut(values)[i] = e.f;
+            // No draw without noise: the sensor then reads F bit for bit.
+            self.v.sensor.of_mut(values)[i] = if noise > 0.0 {
+                let mut draw = fmu_core::seeded::draw(seed, i as u64, ctx.time.to_bits());
+                e.f + noise * draw.next_normal()
+            } else {
+                e.f
+            };
             self.v.grad.of_mut(values)[3 * i..3 * i + 3].copy_from_slice(&e.grad);
             self.v.hess.of_mut(values)[6 * i..6 * i + 6].copy_from_slice(&e.hess);
         }

@@ -132,7 +132,8 @@ fn the_description_of_20_agents_is_valid() {
     };
     let (md, table) = fmu_core::model_description::<FieldFmu>(&cfg).unwrap();
     assert_eq!(fmu_core::md::validate(&md), vec![]);
-    assert_eq!(table.start_values().integer, vec![3]);
+    // sensor_seed's 1, then kind's item 3 (time_varying).
+    assert_eq!(table.start_values().integer, vec![1, 3]);
     let names: Vec<&str> = md
         .model_variables
         .variables
@@ -144,6 +145,8 @@ fn the_description_of_20_agents_is_valid() {
         "agent[20].F",
         "agent[20].grad[3]",
         "agent[20].hess[6]",
+        "agent[20].sensor",
+        "sensor_noise",
         "source[3].centre[3]",
     ] {
         assert!(names.contains(&n), "{n} missing");
@@ -162,4 +165,67 @@ fn the_description_of_20_agents_is_valid() {
     let outputs = &md.model_structure.outputs.as_ref().unwrap().unknowns;
     let u = outputs.iter().find(|u| u.index == f20).unwrap();
     assert_eq!(u.dependencies.as_deref(), Some(&x20[..]));
+}
+
+/// The sensor's reading minus F at one point over `steps` steps of 0.1 s, with the given
+/// noise and seed (set before initialisation).
+fn sensor_errors(noise: f64, seed: i32, steps: usize) -> Vec<f64> {
+    let (mut i, t) = instance(1);
+    i.set(
+        Func::SetReal,
+        Storage::Real,
+        &[vr(&t, "sensor_noise")],
+        &[noise],
+        check_real,
+    )
+    .unwrap();
+    i.set(
+        Func::SetInteger,
+        Storage::Integer,
+        &[vr(&t, "sensor_seed")],
+        &[seed],
+        check_integer,
+    )
+    .unwrap();
+    i.enter_initialization_mode().unwrap();
+    i.exit_initialization_mode().unwrap();
+    let (xs, f, sensor) = (
+        [1, 2, 3].map(|k| vr(&t, &format!("agent[1].x[{k}]"))),
+        vr(&t, "agent[1].F"),
+        vr(&t, "agent[1].sensor"),
+    );
+    i.set(
+        Func::SetReal,
+        Storage::Real,
+        &xs,
+        &[3.0, -2.0, 4.0],
+        check_real,
+    )
+    .unwrap();
+    (0..steps)
+        .map(|n| {
+            let mut out = [0.0; 2];
+            i.get(Func::GetReal, Storage::Real, &[f, sensor], &mut out)
+                .unwrap();
+            i.do_step(n as f64 * 0.1, 0.1).unwrap();
+            out[1] - out[0]
+        })
+        .collect()
+}
+
+#[test]
+fn the_sensor_reads_f_plus_seeded_gaussian_noise_of_the_given_deviation() {
+    // Without noise the sensor reads F bit for bit.
+    assert!(sensor_errors(0.0, 1, 50).iter().all(|e| e.to_bits() == 0));
+    let sigma = 0.25;
+    let e = sensor_errors(sigma, 7, 4000);
+    let mean = e.iter().sum::<f64>() / e.len() as f64;
+    let sd = (e.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / e.len() as f64).sqrt();
+    // Standard errors over 4000 draws: sigma / 63 for the mean, sigma / 89 for the deviation.
+    assert!(mean.abs() < 4.0 * sigma / 63.0, "mean {mean}");
+    assert!((sd / sigma - 1.0).abs() < 4.0 / 89.0, "deviation {sd}");
+    // Its draws are the seed's: the same again, others under another seed.
+    let bits = |v: Vec<f64>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(sensor_errors(sigma, 7, 100)), bits(e[..100].to_vec()));
+    assert_ne!(bits(sensor_errors(sigma, 8, 100)), bits(e[..100].to_vec()));
 }

@@ -70,7 +70,8 @@ pub struct Estimate {
 }
 
 impl Estimate {
-    const NONE: Estimate = Estimate {
+    /// No gradient, no Hessian: what an agent without samples gets.
+    pub const NONE: Estimate = Estimate {
         grad: [0.0; 3],
         hess: [0.0; 6],
         fit: Fit::None,

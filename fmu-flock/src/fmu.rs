@@ -27,9 +27,14 @@ use serde::{Deserialize, Serialize};
 
 use crate::FlockError;
 use crate::energy::energy;
+use crate::estimator::Fit;
 use crate::graph::Graph;
 use crate::neighbors::{CellGrid, min_distance};
 use crate::network::{BetaParams, Coupling, Measured, Network, Obstacle, Params};
+use crate::sensing::{Memory, Sensing};
+
+/// The output `fit` of an agent under exact sensing.
+const EXACT: i32 = 3;
 use crate::theorem2::theorem2;
 
 /// `min_distance` of a single agent (m): no pair, as the largest double; an output is finite.
@@ -118,6 +123,12 @@ fmu_core::variables! {
             .unit("1")
             .start(0.0)
             .doc("F at x_i; used only for the energy output (extension of docs/design.md §3; 0 when unconnected)"),
+        sensor: Var<f64> = Decl::real("agent[{}].sensor")
+            .shape(&[n])
+            .input()
+            .unit("1")
+            .start(0.0)
+            .doc("concentration reading at x_i (field.fmu's agent[i].sensor: F plus noise); read only with sensing = estimated"),
         q_ref: Var<f64> = Decl::real("agent[{}].q_ref[{}]")
             .shape(&[n, 3])
             .output()
@@ -128,6 +139,15 @@ fmu_core::variables! {
             .output()
             .unit("m/s")
             .doc("reference velocity p_i for vehicle i to track"),
+        grad_used: Var<f64> = Decl::real("agent[{}].grad_used[{}]")
+            .shape(&[n, 3])
+            .output()
+            .unit("1/m")
+            .doc("the gradient of F at x_i that the last step used: the input agent[i].grad (sensing = exact) or the estimate (estimated); 0 before the first step"),
+        fit: Var<i32> = Decl::integer("agent[{}].fit")
+            .shape(&[n])
+            .output()
+            .doc("what the gradient and Hessian of the last step were: 3 the inputs (sensing = exact), or the estimate's model: 2 quadratic, 1 linear (Hessian 0), 0 none (gradient 0; also before the first step)"),
         lambda2: Var<f64> = Decl::real("lambda2")
             .output()
             .unit("1")
@@ -181,6 +201,16 @@ fmu_core::variables! {
             .unit("m/s")
             .start(0.0)
             .doc("initial reference velocity"),
+        sensing: Var<Enum<Sensing>> = Decl::enumeration("sensing")
+            .parameter()
+            .start(Sensing::Exact)
+            .doc("exact (the default: the inputs grad and hess, the paper) or estimated (a quadratic fitted to the agent's own recent readings and its neighbours' within r; docs/design.md §8)"),
+        memory: Var<f64> = Decl::real("estimator.memory")
+            .parameter()
+            .unit("s")
+            .min(0.0)
+            .start(2.0)
+            .doc("sensing = estimated: time constant of the weight exp(-age / memory) of an agent's own past readings (at most 16 of them); 0 = only the readings of now"),
         c_f: Var<f64> = param("theorem2.c_F", "1/m2", 4.0, "Lipschitz constant of grad F for the Theorem 2 margin (4 for the paper's 3D field)"),
         gamma_out: Var<f64> = param("theorem2.gamma_out", "1", 4.06, "tracking performance of the vehicles for the Theorem 2 margin (paper: 4.06)"),
         beta_d: Var<f64> = param("beta.d", "m", bp.d_beta, "distance kept from obstacles d' (Olfati-Saber: 0.6 d)"),
@@ -277,6 +307,12 @@ pub struct FlockFmu {
     v: Vars,
     /// None until initialised.
     net: Option<Network>,
+    /// The agents' past readings (sensing = estimated).
+    memory: Memory,
+    /// The gradient each agent's last step used (the output `grad_used`).
+    used: Vec<[f64; 3]>,
+    /// Where it came from (the output `fit`).
+    fits: Vec<i32>,
     #[serde(skip)]
     grid: CellGrid,
 }
@@ -374,10 +410,16 @@ impl Model for FlockFmu {
         // references are its own start values, not every parameter.
         t.initially_on_row(&v.q_ref, &[&v.q0]);
         t.initially_on_row(&v.p_ref, &[&v.p0]);
+        // What the last step used: 0 before the first.
+        t.initially_constant(&v.grad_used);
+        t.initially_constant(&v.fit);
         FlockFmu {
             config: config.clone(),
             v,
             net: None,
+            memory: Memory::new(config.agents),
+            used: vec![[0.0; 3]; config.agents],
+            fits: vec![0; config.agents],
             grid: CellGrid::new(),
         }
     }
@@ -398,12 +440,21 @@ impl Model for FlockFmu {
                 fmu: self.config.agents,
             });
         }
+        let kept = [self.memory.len(), self.used.len(), self.fits.len()];
+        if kept.iter().any(|&k| k != net.len()) {
+            return Err(FmuError::StateAgents {
+                state: kept.into_iter().min().unwrap_or(0),
+                fmu: self.config.agents,
+            });
+        }
         if !net
             .q()
             .iter()
             .chain(net.p())
+            .chain(&self.used)
             .flatten()
             .all(|x| x.is_finite())
+            || !self.memory.is_finite()
         {
             return Err(FmuError::StateNotFinite);
         }
@@ -430,6 +481,9 @@ impl Model for FlockFmu {
         );
         ctx.info(t2.summary());
         self.net = Some(net);
+        self.memory = Memory::new(self.config.agents);
+        self.used = vec![[0.0; 3]; self.config.agents];
+        self.fits = vec![0; self.config.agents];
         Ok(())
     }
 
@@ -438,7 +492,11 @@ impl Model for FlockFmu {
             "flock outputs read before initialisation",
         ))?;
         let (q, p) = (net.q(), net.p());
-        for (dst, src) in [(self.v.q_ref, q), (self.v.p_ref, p)] {
+        for (dst, src) in [
+            (self.v.q_ref, q),
+            (self.v.p_ref, p),
+            (self.v.grad_used, &self.used),
+        ] {
             for (o, s) in dst.of_mut(values).chunks_exact_mut(3).zip(src) {
                 o.copy_from_slice(s);
             }
@@ -450,6 +508,7 @@ impl Model for FlockFmu {
         self.v
             .links
             .set(values, i32::try_from(g.links()).unwrap_or(i32::MAX));
+        self.v.fit.of_mut(values).copy_from_slice(&self.fits);
         self.v.lambda2.set(values, g.lambda2().value);
         let md = min_distance(&mut self.grid, fq, dy.params.r, planar).unwrap_or(NO_PAIR);
         self.v.min_distance.set(values, md);
@@ -478,14 +537,42 @@ impl Model for FlockFmu {
         Ok(())
     }
 
-    fn step(&mut self, values: &mut Values, h: f64, _ctx: &mut Context) -> Result<(), FmuError> {
+    fn step(&mut self, values: &mut Values, h: f64, ctx: &mut Context) -> Result<(), FmuError> {
         let net = self
             .net
             .as_mut()
             .ok_or(FmuError::NotInitialised("doStep before initialisation"))?;
         fmu_core::check_step_work(h, net.dynamics().params.substep, "the filter's sub-step")?;
         let (x, v) = (rows3(self.v.x.of(values)), rows3(self.v.v.of(values)));
-        let (grad, hess) = (rows3(self.v.grad.of(values)), rows6(self.v.hess.of(values)));
+        let (grad, hess) = match self.v.sensing.get(values) {
+            Sensing::Exact => {
+                self.fits.fill(EXACT);
+                (rows3(self.v.grad.of(values)), rows6(self.v.hess.of(values)))
+            }
+            Sensing::Estimated => {
+                let sensor = self.v.sensor.of(values);
+                let p = &net.dynamics().params;
+                let estimates = self.memory.estimates(
+                    &mut self.grid,
+                    ctx.time,
+                    &x,
+                    sensor,
+                    p.r,
+                    self.v.memory.get(values),
+                    p.planar(),
+                );
+                self.memory.record(ctx.time, &x, sensor);
+                for (f, e) in self.fits.iter_mut().zip(&estimates) {
+                    *f = match e.fit {
+                        Fit::Quadratic => 2,
+                        Fit::Linear => 1,
+                        Fit::None => 0,
+                    };
+                }
+                estimates.iter().map(|e| (e.grad, e.hess)).unzip()
+            }
+        };
+        self.used.clone_from(&grad);
         net.step_measured(
             h,
             &Measured {

@@ -15,7 +15,8 @@
 //! * [`network`] — parameters, dynamics, the filter state and its two integrators.
 //! * [`graph`] — proximity graph, `links`, `lambda2` (dense / Lanczos).
 //! * [`energy`] — `E = V(q) + k2 sum F(q_i) + p'p/2`.
-//! * [`estimator`] — grad F and hess F fitted to concentration samples (`sensing = estimated`).
+//! * [`estimator`] — grad F and hess F fitted to concentration samples.
+//! * [`sensing`] — `sensing = exact | estimated`: the samples an agent has, its memory of its path.
 //! * [`theorem2`] — the margin of Theorem 2, reported also when it fails.
 //! * [`stability`] — the sampled closed loop of flock and vehicles, linearised: its spectral radius.
 //! * [`fmu`] — flock.fmu on fmu-core's `Model` (docs/design.md §3 interface).
@@ -79,6 +80,7 @@ pub mod graph;
 pub mod neighbors;
 pub mod network;
 pub mod safety;
+pub mod sensing;
 pub mod sigma;
 pub mod stability;
 pub mod theorem2;

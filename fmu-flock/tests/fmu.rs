@@ -32,7 +32,9 @@ fn vrs(table: &Table, pattern: &str) -> Vec<u32> {
 
 fn get(i: &mut Instance<FlockFmu>, vr: &[u32]) -> Vec<f64> {
     let mut out = vec![0.0; vr.len()];
-    i.get(Func::GetReal, Storage::Real, vr, &mut out).unwrap();
+    if i.get(Func::GetReal, Storage::Real, vr, &mut out).is_err() {
+        panic!("get: {:?}", i.drain_log());
+    }
     out
 }
 
@@ -116,12 +118,99 @@ fn track(i: &mut Instance<FlockFmu>, table: &Table, t: f64, h: f64) {
         &vrs(table, "agent[{}].hess[{}]"),
         &s.iter().flat_map(|s| s.hess).collect::<Vec<_>>(),
     );
-    set(
-        i,
-        &vrs(table, "agent[{}].F"),
-        &s.iter().map(|s| s.f).collect::<Vec<_>>(),
-    );
+    let f: Vec<f64> = s.iter().map(|s| s.f).collect();
+    set(i, &vrs(table, "agent[{}].F"), &f);
+    // A sensor without noise reads F (what sensing = estimated reads).
+    set(i, &vrs(table, "agent[{}].sensor"), &f);
     i.do_step(t, h).unwrap();
+}
+
+/// Sets flock.fmu's `sensing` (1 exact, 2 estimated) before initialisation.
+fn set_sensing(i: &mut Instance<FlockFmu>, table: &Table, item: i32) {
+    i.set(
+        Func::SetInteger,
+        Storage::Integer,
+        &vrs(table, "sensing"),
+        &[item],
+        fmu_core::table::check_integer,
+    )
+    .unwrap();
+}
+
+#[test]
+fn estimated_sensing_on_a_quadratic_field_flies_as_exact_sensing_does() {
+    // Readings without noise, from a cubic lattice 31 m off the source.
+    // The cubic lattice of spacing d = 7 m of 3 x 3 x 3 places, the first 20, moved.
+    let start: Vec<f64> = (0..20)
+        .flat_map(|i| [i % 3, (i / 3) % 3, i / 9].map(|c| 7.0 * c as f64))
+        .enumerate()
+        .map(|(k, q)| q + [20.0, 15.0, -10.0][k % 3])
+        .collect();
+    let run = |item: i32| {
+        let mut i = new();
+        let table = i.table().clone();
+        i.setup_experiment(0.0, None, None).unwrap();
+        i.enter_initialization_mode().unwrap();
+        set_sensing(&mut i, &table, item);
+        set(&mut i, &vrs(&table, "agent[{}].q0[{}]"), &start);
+        i.exit_initialization_mode().unwrap();
+        let (mut qs, mut used, mut exact, mut fits) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for n in 0..1000 {
+            let x = get(&mut i, &vrs(&table, "agent[{}].q_ref[{}]"));
+            track(&mut i, &table, n as f64 * 0.1, 0.1);
+            exact.push(
+                rows(&x)
+                    .iter()
+                    .flat_map(|x| quadratic_3d(x).grad)
+                    .collect::<Vec<_>>(),
+            );
+            used.push(get(&mut i, &vrs(&table, "agent[{}].grad_used[{}]")));
+            let mut fit = vec![0; 20];
+            i.get(
+                Func::GetInteger,
+                Storage::Integer,
+                &vrs(&table, "agent[{}].fit"),
+                &mut fit,
+            )
+            .unwrap();
+            fits.push(fit);
+            qs.push(get(&mut i, &vrs(&table, "agent[{}].q_ref[{}]")));
+        }
+        (qs, used, exact, fits)
+    };
+    let (q_exact, used_exact, grad, fit_exact) = run(1);
+    let (q_est, used_est, truth, fit_est) = run(2);
+    // Exact sensing reports its inputs, bit for bit, as fit 3.
+    assert_eq!(used_exact, grad);
+    assert!(fit_exact.iter().flatten().all(|&f| f == 3));
+    // Where the samples determined the quadratic model, it is the field's own to rounding.
+    let mut quadratic = 0;
+    for ((fit, est), g) in fit_est.iter().zip(&used_est).zip(&truth) {
+        for (i, _) in fit.iter().enumerate().filter(|(_, f)| **f == 2) {
+            quadratic += 1;
+            for k in 3 * i..3 * i + 3 {
+                assert!(
+                    (est[k] - g[k]).abs() <= 1e-9 * g[k].abs().max(1.0),
+                    "agent {i}, axis {k}: {} against {}",
+                    est[k],
+                    g[k]
+                );
+            }
+        }
+    }
+    assert!(quadratic > 0);
+    // Elsewhere (neighbours on the lattice's axes only, or on one side) the linear fit's
+    // gradient is biased by the curvature, and the flock still finds the source about as
+    // fast: the first time its centroid is within 0.5 m.
+    let arrival = |qs: &[Vec<f64>]| {
+        qs.iter()
+            .position(|q| dist(&centroid(&rows(q)), &SOURCE_3D, false) <= 0.5)
+            .map(|n| (n + 1) as f64 * 0.1)
+    };
+    let (exact_at, estimated_at) = (arrival(&q_exact).unwrap(), arrival(&q_est).unwrap());
+    eprintln!("within 0.5 m: exact sensing at {exact_at:.1} s, estimated at {estimated_at:.1} s");
+    assert!(estimated_at <= 1.5 * exact_at, "{exact_at} {estimated_at}");
 }
 
 #[test]
@@ -173,10 +262,18 @@ fn cosimulated_3d_scenario_with_held_inputs_reaches_the_lattice() {
 
 #[test]
 fn state_round_trip_replays_bit_identically() {
+    // Under estimated sensing the state holds the agents' past readings too.
+    for sensing in [1, 2] {
+        state_round_trip(sensing);
+    }
+}
+
+fn state_round_trip(sensing: i32) {
     let mut i = new();
     let table = i.table().clone();
     i.setup_experiment(0.0, None, None).unwrap();
     i.enter_initialization_mode().unwrap();
+    set_sensing(&mut i, &table, sensing);
     let mut rng = common::rng(5);
     let q0 = common::uniform_box(&mut rng, 20, [0.0; 3], [25.0; 3]);
     set(&mut i, &vrs(&table, "agent[{}].q0[{}]"), &q0.concat());
@@ -193,6 +290,7 @@ fn state_round_trip_replays_bit_identically() {
         let mut out = get(i, &vrs(&table, "agent[{}].q_ref[{}]"));
         out.extend(get(i, &vrs(&table, "energy")));
         out.extend(get(i, &vrs(&table, "lambda2")));
+        out.extend(get(i, &vrs(&table, "agent[{}].grad_used[{}]")));
         out.iter().map(|x| x.to_bits()).collect()
     };
     let first = run(&mut i);

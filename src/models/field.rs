@@ -96,6 +96,15 @@ mod scenario {
                 fp.push((v.velocity.at(&[j, kk]), ParamValue::Real(src.velocity[k])));
             }
         }
+        if let Some(noise) = field.sensor_noise {
+            fp.push((v.sensor_noise.scalar().into(), ParamValue::Real(noise)));
+        }
+        if let Some(seed) = field.sensor_seed {
+            fp.push((
+                v.sensor_seed.scalar().into(),
+                ParamValue::Integer(seed.into()),
+            ));
+        }
         loaded.set_params(&field.set, "field", &mut fp)?;
         system.components.push(ComponentSpec {
             name: FIELD_ID.into(),

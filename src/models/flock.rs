@@ -83,15 +83,18 @@ mod scenario {
             (v.k_safe, flock.k_safe),
             (v.reach, flock.reach),
             (v.gamma_out, flock.gamma_out),
+            (v.memory, flock.memory),
             (v.c_f, Some(field.c_f)),
         ] {
             if let Some(value) = value {
                 qp.push((name.scalar().to_string(), ParamValue::Real(value)));
             }
         }
-        if let Some(c) = &flock.coupling {
-            // The FMU checks the item name (and the error names the variable and value).
-            qp.push((v.coupling.scalar().into(), ParamValue::String(c.clone())));
+        // The FMU checks the item names (and the error names the variable and value).
+        for (name, item) in [(v.coupling, &flock.coupling), (v.sensing, &flock.sensing)] {
+            if let Some(item) = item {
+                qp.push((name.scalar().into(), ParamValue::String(item.clone())));
+            }
         }
         for (i, p) in loaded.positions.iter().enumerate() {
             for (k, x) in p.iter().enumerate() {
@@ -99,6 +102,14 @@ mod scenario {
             }
         }
         loaded.set_params(&flock.set, "flock", &mut qp)?;
+        // The readings reach the flock only where it reads them: exact sensing keeps today's
+        // connections, and so today's columns and results.
+        let sensing = v.sensing.scalar().to_string();
+        let estimated = qp
+            .iter()
+            .rev()
+            .find(|(name, _)| *name == sensing)
+            .is_some_and(|(_, value)| matches!(value, ParamValue::String(s) if s == "estimated"));
         system.components.push(ComponentSpec {
             name: FLOCK_ID.into(),
             fmu: fmus.get(FLOCK_ID),
@@ -120,6 +131,16 @@ mod scenario {
             }
             let c = connect(from, f.f.at(&[i]), to, v.f.at(&[i]));
             system.connections.push(c);
+            if estimated {
+                let c = connect(from, f.sensor.at(&[i]), to, v.sensor.at(&[i]));
+                system.connections.push(c);
+                for k in 1..=3 {
+                    system
+                        .record
+                        .push(VarRef::new(FLOCK_ID, &v.grad_used.at(&[i, k])));
+                }
+                system.record.push(VarRef::new(FLOCK_ID, &v.fit.at(&[i])));
+            }
         }
         Ok(())
     }

@@ -123,6 +123,11 @@ pub struct FieldCfg {
     pub sources: Vec<SourceCfg>,
     /// Lipschitz constant of grad F, for the Theorem 2 margin.
     pub c_f: f64,
+    /// Standard deviation of the concentration sensor's noise, in F's unit (field.fmu's
+    /// `sensor_noise`; absent: 0).
+    pub sensor_noise: Option<f64>,
+    /// Seed of that noise (field.fmu's `sensor_seed`; absent: 1).
+    pub sensor_seed: Option<i32>,
     #[serde(default)]
     /// Further field.fmu parameters by name.
     pub set: BTreeMap<String, toml::Value>,
@@ -197,6 +202,12 @@ pub struct FlockCfg {
     pub reach: Option<f64>,
     /// Tracking performance of the vehicles, for the Theorem 2 margin (paper: 4.06).
     pub gamma_out: Option<f64>,
+    /// flock.fmu's `sensing` item: `"exact"` (the field's derivatives, the paper) or
+    /// `"estimated"` (fitted to the concentration readings; absent: exact).
+    pub sensing: Option<String>,
+    /// Time constant [s] of an agent's own past readings in the fit (flock.fmu's
+    /// `estimator.memory`; absent: its default, 2 s).
+    pub memory: Option<f64>,
     #[serde(default)]
     /// Further flock.fmu parameters by name.
     pub set: BTreeMap<String, toml::Value>,
