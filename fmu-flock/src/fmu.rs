@@ -27,14 +27,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::FlockError;
 use crate::energy::energy;
-use crate::estimator::Fit;
 use crate::graph::Graph;
 use crate::neighbors::{CellGrid, min_distance};
 use crate::network::{BetaParams, Coupling, Measured, Network, Obstacle, Params};
-use crate::sensing::{Memory, Sensing};
-
-/// The output `fit` of an agent under exact sensing.
-const EXACT: i32 = 3;
+use crate::sensing::{FIT_EXACT, Memory, Sensing, fit_output};
 use crate::theorem2::theorem2;
 
 /// `min_distance` of a single agent (m): no pair, as the largest double; an output is finite.
@@ -546,7 +542,7 @@ impl Model for FlockFmu {
         let (x, v) = (rows3(self.v.x.of(values)), rows3(self.v.v.of(values)));
         let (grad, hess) = match self.v.sensing.get(values) {
             Sensing::Exact => {
-                self.fits.fill(EXACT);
+                self.fits.fill(FIT_EXACT);
                 (rows3(self.v.grad.of(values)), rows6(self.v.hess.of(values)))
             }
             Sensing::Estimated => {
@@ -563,11 +559,7 @@ impl Model for FlockFmu {
                 );
                 self.memory.record(ctx.time, &x, sensor);
                 for (f, e) in self.fits.iter_mut().zip(&estimates) {
-                    *f = match e.fit {
-                        Fit::Quadratic => 2,
-                        Fit::Linear => 1,
-                        Fit::None => 0,
-                    };
+                    *f = fit_output(e.fit);
                 }
                 estimates.iter().map(|e| (e.grad, e.hess)).unzip()
             }

@@ -16,7 +16,7 @@ use std::collections::VecDeque;
 
 use serde::{Deserialize, Serialize};
 
-use crate::estimator::{Estimate, Sample, estimate};
+use crate::estimator::{Estimate, Fit, Sample, estimate};
 use crate::neighbors::CellGrid;
 
 /// The readings before the current one that an agent keeps of its own path.
@@ -31,6 +31,18 @@ fmu_core::enumeration! {
         Exact = "exact": "the inputs agent[i].grad and agent[i].hess: the field's exact derivatives (the paper)",
         /// Fitted to the concentration readings `agent[i].sensor`.
         Estimated = "estimated": "fitted to the concentration readings agent[i].sensor: the agent's own along its recent path and its neighbours' within r (docs/design.md §8)",
+    }
+}
+
+/// flock.fmu's output `fit` under exact sensing: the inputs were used.
+pub const FIT_EXACT: i32 = 3;
+
+/// flock.fmu's output `fit` for an estimate of this model.
+pub fn fit_output(fit: Fit) -> i32 {
+    match fit {
+        Fit::Quadratic => 2,
+        Fit::Linear => 1,
+        Fit::None => 0,
     }
 }
 

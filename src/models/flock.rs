@@ -39,7 +39,9 @@ mod scenario {
     use crate::master::{ComponentSpec, ParamValue, System, VarRef};
     use crate::models::entry::{Fit, FmuPaths};
     use crate::scenario::{Loaded, ScenarioError, connect};
+    use fmu_core::Item;
     use fmu_flock::fmu::VarNames;
+    use fmu_flock::sensing::Sensing;
 
     // field.fmu's identifier, as its crate declares it.
     const FIELD_ID: &str = <fmu_field::FieldFmu as fmu_core::Model>::INFO.identifier;
@@ -105,11 +107,16 @@ mod scenario {
         // The readings reach the flock only where it reads them: exact sensing keeps today's
         // connections, and so today's columns and results.
         let sensing = v.sensing.scalar().to_string();
+        let estimated = Sensing::Estimated;
         let estimated = qp
             .iter()
             .rev()
             .find(|(name, _)| *name == sensing)
-            .is_some_and(|(_, value)| matches!(value, ParamValue::String(s) if s == "estimated"));
+            .is_some_and(|(_, value)| match value {
+                ParamValue::String(s) => s == estimated.name(),
+                ParamValue::Integer(i) => *i == i64::from(estimated.item()),
+                _ => false,
+            });
         system.components.push(ComponentSpec {
             name: FLOCK_ID.into(),
             fmu: fmus.get(FLOCK_ID),

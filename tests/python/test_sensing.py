@@ -55,6 +55,12 @@ def test_estimated_sensing_reads_the_sensor_and_recovers_the_quadratic_fields_gr
     assert quadratic > 0
 
 
+def test_sensing_set_by_item_number_connects_the_sensor_too(tmp_path):
+    _, rows = run(tmp_path, "by-number", flock="set = { sensing = 2 }")
+    assert "flock.agent[1].grad_used[1]" in rows[0]
+    assert {float(r["flock.agent[1].fit"]) for r in rows[1:]} <= {0.0, 1.0, 2.0}
+
+
 def test_exact_sensing_keeps_todays_columns(tmp_path):
     _, rows = run(tmp_path, "exact", flock='sensing = "exact"')
     assert not [c for c in rows[0] if "grad_used" in c or ".fit" in c or "sensor" in c]
