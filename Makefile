@@ -46,8 +46,9 @@ $(VENV)/.installed: tests/requirements.txt
 venv: $(VENV)/.installed
 
 build: deps
-	$(CARGO) build --release --workspace --bins
-	$(CARGO) build --release -p fmu-auv --example open_loop
+	@# One invocation: the example builds with the workspace's features, on the units the bins
+	@# use (alone, `-p fmu-auv` would resolve other features and compile fmu-auv again).
+	$(CARGO) build --release --workspace --bins --example open_loop
 
 fmus: deps
 	@# One build per crate: swarm.fmu links fmu-auv as a plain library, which one build with
