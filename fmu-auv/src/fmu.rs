@@ -497,21 +497,8 @@ impl<P: Packaging> VehiclesFmu<P> {
 
     /// A stored vehicle state's values, clocks and update counters against `cfg`.
     fn check_vehicle_state(&self, s: &VehicleState, cfg: &VehicleConfig) -> Result<(), FmuError> {
-        let scalars = [s.t0, s.t, s.t_ref, s.saturated_time];
-        let absurd = scalars
-            .iter()
-            .chain(&s.q_ref)
-            .chain(&s.p_ref)
-            .chain(&s.current)
-            .chain(&s.plant)
-            .chain(&s.outer_x)
-            .chain(&s.outer_aux)
-            .chain(&s.inner_x)
-            .chain(&s.planar_x)
-            .chain(&s.outer_out)
-            .chain(&s.inner_out)
-            .chain(&s.applied)
-            .find(|x| !x.is_finite() || x.abs() > STATE_BOUND);
+        // Every real, planar_guide included (the list this check kept by hand had left it out).
+        let absurd = s.reals().find(|x| !x.is_finite() || x.abs() > STATE_BOUND);
         if let Some(x) = absurd {
             return Err(FmuError::StateBound(*x));
         }

@@ -273,6 +273,27 @@ pub struct VehicleState {
     pub k_inner: u64,
 }
 
+impl VehicleState {
+    /// Every real number of the state: the one list that a restored state's check and the
+    /// tests' bit comparisons walk.
+    pub fn reals(&self) -> impl Iterator<Item = &f64> {
+        [&self.t0, &self.t, &self.t_ref, &self.saturated_time]
+            .into_iter()
+            .chain(&self.q_ref)
+            .chain(&self.p_ref)
+            .chain(&self.current)
+            .chain(&self.plant)
+            .chain(&self.outer_x)
+            .chain(&self.outer_aux)
+            .chain(&self.inner_x)
+            .chain(&self.planar_x)
+            .chain(&self.planar_guide)
+            .chain(&self.outer_out)
+            .chain(&self.inner_out)
+            .chain(&self.applied)
+    }
+}
+
 /// One vehicle: configuration, plant, loops and the state that evolves ([`VehicleState`]).
 #[derive(Debug, Clone)]
 pub struct Vehicle {

@@ -81,22 +81,7 @@ fn output_bits(o: &Outputs) -> Vec<u64> {
 }
 
 fn state_bits(s: &VehicleState) -> Vec<u64> {
-    let mut b: Vec<u64> = [s.t0, s.t, s.t_ref, s.saturated_time]
-        .iter()
-        .chain(&s.q_ref)
-        .chain(&s.p_ref)
-        .chain(&s.current)
-        .chain(&s.plant)
-        .chain(&s.outer_x)
-        .chain(&s.outer_aux)
-        .chain(&s.inner_x)
-        .chain(&s.planar_x)
-        .chain(&s.planar_guide)
-        .chain(&s.outer_out)
-        .chain(&s.inner_out)
-        .chain(&s.applied)
-        .map(|v| v.to_bits())
-        .collect();
+    let mut b: Vec<u64> = s.reals().map(|v| v.to_bits()).collect();
     b.extend([s.saturated as u64, s.k_outer, s.k_inner]);
     b
 }
@@ -321,4 +306,34 @@ fn a_panic_on_a_worker_thread_reaches_the_caller_with_its_message() {
         "{on_worker} against {on_caller}"
     );
     assert!(on_worker.message.contains(" (at "), "{on_worker}");
+}
+
+#[test]
+fn a_states_reals_are_every_real_it_holds() {
+    // VehicleState::reals() is the list a restored state's check walks: a field left out of
+    // it (planar_guide once was) would pass unchecked. Its serialised form names every field.
+    let ctrl = shipped();
+    for model in [ModelKind::Hippocampus, ModelKind::Unicycle] {
+        let config = VehicleConfig {
+            model,
+            ..VehicleConfig::default()
+        };
+        let mut v = Vehicle::new(config, &ctrl, 0.25).unwrap();
+        v.step(0.1, &inputs(1, 0.25));
+        let s = v.snapshot();
+        let json = serde_json::to_value(&s).unwrap();
+        let serde_json::Value::Object(fields) = json else {
+            panic!("a state serialises as an object")
+        };
+        let reals: usize = fields
+            .iter()
+            .filter(|(name, _)| !matches!(name.as_str(), "saturated" | "k_outer" | "k_inner"))
+            .map(|(_, value)| match value {
+                serde_json::Value::Number(_) => 1,
+                serde_json::Value::Array(a) => a.len(),
+                other => panic!("{other:?}"),
+            })
+            .sum();
+        assert_eq!(s.reals().count(), reals, "{model:?}");
+    }
 }
